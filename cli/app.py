@@ -1,0 +1,146 @@
+"""The ``fdiv`` typer application: parse, call one library function, render.
+
+Bad input of any kind (a library :class:`~tabular_fdiv.errors.FdivError` or a
+click usage error) ends with one line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+import sys
+from typing import Annotated, Any, Optional
+
+from rich.console import Console
+import typer
+import typer.core
+
+from tabular_fdiv import reports
+from tabular_fdiv.errors import FdivError
+
+from . import render
+
+__all__ = ["app", "main"]
+
+
+class OneLineErrors(typer.core.TyperGroup):
+    """A command group whose errors are one line on stderr with exit status 2.
+
+    Typer (0.29 and later) carries its own copy of click, whose exceptions all
+    derive from :class:`typer.TyperException`; they and the library's
+    :class:`FdivError` are caught here, whatever subcommand raised them.
+    """
+
+    def main(self, args: Any = None, prog_name: Any = None, complete_var: Any = None,
+             standalone_mode: bool = True, **extra: Any) -> Any:
+        try:
+            rv = super().main(args=args, prog_name=prog_name, complete_var=complete_var,
+                              standalone_mode=False, **extra)
+        except typer.TyperException as e:
+            if type(e).__name__ == "NoArgsIsHelpError":  # typer has printed the help
+                sys.exit(0)
+            message = e.format_message() if hasattr(e, "format_message") else str(e)
+            _fail(message)
+        except FdivError as e:
+            _fail(str(e))
+        except typer.Abort:
+            typer.echo("error: aborted", err=True)
+            sys.exit(1)
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
+def _fail(message: str) -> None:
+    typer.echo("error: " + " ".join(message.split()), err=True)
+    sys.exit(2)
+
+
+app = typer.Typer(cls=OneLineErrors, no_args_is_help=True, add_completion=False,
+                  pretty_exceptions_enable=False,
+                  help="Exact analysis of imitation learning as f-divergence minimisation.")
+
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON document instead of tables.")]
+DivOpt = Annotated[Optional[str], typer.Option(
+    "--divergence", help=f"Comma-separated registry names ({', '.join(reports.DIVERGENCE_NAMES)}), "
+                         "families as name=value (alpha=2); default: all.")]
+LimitOpt = Annotated[Optional[int], typer.Option(
+    "--trajectory-limit", help="Refuse trajectory enumeration beyond this many trajectories.")]
+
+
+def _given(**kwargs: Any) -> dict[str, Any]:
+    """Only the options the user gave: the library owns every default."""
+    return {k: v for k, v in kwargs.items() if v is not None}
+
+
+def _show(report: dict[str, Any], as_json: bool, draw: Callable[[dict[str, Any], Console], None]) -> None:
+    if as_json:
+        render.emit_json(report)
+    else:
+        draw(report, Console())
+
+
+@app.command("enumerate")
+def enumerate_cmd(
+    env: Annotated[str, typer.Option("--env", help="bandit or gridworld.")],
+    eps: Annotated[Optional[float], typer.Option("--eps", help="Control noise: eps0 (bandit) or eps1 (gridworld).")] = None,
+    eps2: Annotated[Optional[float], typer.Option("--eps2", help="Gridworld transition noise.")] = None,
+    horizon: Annotated[Optional[int], typer.Option("--horizon", help="Gridworld horizon T.")] = None,
+    noise: Annotated[Optional[str], typer.Option("--noise", help="Control-noise model: uniform, uniform_other, none.")] = None,
+    transition_noise: Annotated[Optional[str], typer.Option("--transition-noise", help="Gridworld slip model: random, perpendicular, stay.")] = None,
+    level: Annotated[Optional[str], typer.Option("--level", help="state_action, state or trajectory.")] = None,
+    divergence: DivOpt = None,
+    top: Annotated[Optional[int], typer.Option("--top", help="List this many best policies per divergence for large classes.")] = None,
+    trajectory_limit: LimitOpt = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """H1: evaluate the whole policy class exactly and show each divergence's optimum."""
+    report = reports.enumerate_report(env, **_given(
+        level=level, divergences=divergence, top=top, trajectory_limit=trajectory_limit,
+        eps=eps, eps2=eps2, horizon=horizon, noise=noise, transition_noise=transition_noise))
+    _show(report, as_json, render.render_enumerate)
+
+
+@app.command("sweep")
+def sweep_cmd(
+    env: Annotated[str, typer.Option("--env", help="bandit (the only environment swept).")],
+    eps_from: Annotated[Optional[float], typer.Option("--eps-from", help="First eps0.")] = None,
+    eps_to: Annotated[Optional[float], typer.Option("--eps-to", help="Last eps0.")] = None,
+    steps: Annotated[Optional[int], typer.Option("--steps", help="Number of eps0 values.")] = None,
+    noise: Annotated[Optional[str], typer.Option("--noise", help="Control-noise model.")] = None,
+    level: Annotated[Optional[str], typer.Option("--level", help="state_action, state or trajectory.")] = None,
+    divergence: DivOpt = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Each divergence of A, B, M and the optimum as a function of eps0 (control-noise figure)."""
+    report = reports.sweep_report(env, **_given(eps_from=eps_from, eps_to=eps_to, steps=steps, noise=noise,
+                                           level=level, divergences=divergence))
+    _show(report, as_json, render.render_sweep)
+
+
+@app.command("occupancy")
+def occupancy_cmd(
+    mdp: Annotated[Path, typer.Option("--mdp", help="JSON MDP file.")],
+    policy: Annotated[str, typer.Option("--policy", help="Policy name in the file.")],
+    as_json: JsonOpt = False,
+) -> None:
+    """Exact per-time state, average state and state-action distributions of a policy."""
+    _show(reports.occupancy_report(mdp, policy), as_json, render.render_occupancy)
+
+
+@app.command("divergence")
+def divergence_cmd(
+    mdp: Annotated[Path, typer.Option("--mdp", help="JSON MDP file.")],
+    expert: Annotated[str, typer.Option("--expert", help="Expert policy name (p).")],
+    learner: Annotated[str, typer.Option("--learner", help="Learner policy name (q).")],
+    divergence: DivOpt = None,
+    trajectory_limit: LimitOpt = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Every divergence D_f(expert, learner) at the trajectory, state-action and state level."""
+    report = reports.divergence_report(mdp, expert, learner,
+                                       **_given(divergences=divergence, trajectory_limit=trajectory_limit))
+    _show(report, as_json, render.render_divergence)
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app()

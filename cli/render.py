@@ -1,0 +1,132 @@
+"""Rendering of report dicts: rich tables for people, one JSON document for programs."""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+
+from tabular_fdiv.reports import ARROWS, jsonable
+
+__all__ = ["emit_json", "fmt", "render_enumerate", "render_sweep", "render_occupancy", "render_divergence"]
+
+
+def emit_json(report: dict[str, Any]) -> None:
+    """The report as one JSON document on stdout (infinities as the string "inf")."""
+    print(json.dumps(jsonable(report), indent=2, allow_nan=False))
+
+
+def fmt(v: Any) -> str:
+    """A number for a table cell: 6 significant digits, ``inf`` spelled out."""
+    if v is None:
+        return "-"
+    if isinstance(v, str):
+        return v
+    if math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return f"{v:.6g}"
+
+
+def _grid(entry: dict[str, Any], settings: dict[str, Any]) -> str:
+    rows, cols = settings["rows"], settings["cols"]
+    start, terminal = tuple(settings["start"]), tuple(settings["terminal"])
+    lines = []
+    for r in range(rows):
+        cells = []
+        for c in range(cols):
+            if (r, c) == terminal:
+                cells.append("T")
+            else:
+                arrow = ARROWS[entry["actions"][f"{r},{c}"]]
+                cells.append(f"[bold]{arrow}[/bold]" if (r, c) == start else arrow)
+        lines.append(" ".join(cells))
+    return "\n".join(lines)
+
+
+def render_enumerate(report: dict[str, Any], console: Console) -> None:
+    """Each divergence's optimum (gridworld: as an arrow grid) and the best policies."""
+    settings = report["settings"]
+    desc = ", ".join(f"{k}={v}" for k, v in settings.items() if k != "env")
+    console.print(f"[bold]{report['env']}[/bold] ({desc}); level {report['level']}; "
+                  f"{report['n_policies']} policies")
+    small = report["n_policies"] == len(report["policies"]) and report["n_policies"] <= 8
+    grid = "actions" in next(iter(report["optimal"].values()))
+    opt = Table(title="D_f(expert, policy) and the optimal policy per divergence")
+    opt.add_column("divergence")
+    if small:
+        for p in report["policies"]:
+            opt.add_column(p["name"], justify="right")
+    opt.add_column("optimal")
+    opt.add_column("value", justify="right")
+    opt.add_column("ties", justify="right")
+    if grid:
+        opt.add_column("start")
+        opt.add_column("arrows (S bold)")
+    for k, e in report["optimal"].items():
+        row = [k]
+        if small:
+            row += [fmt(p["divergences"][k]) for p in report["policies"]]
+        row += [e["policy"], fmt(e["value"]), str(len(e["ties"]))]
+        if grid:
+            row += [e["start_action"], _grid(e, settings)]
+        opt.add_row(*row)
+    console.print(opt)
+    if not small:
+        keys = list(report["optimal"])
+        table = Table(title=f"best policies ({len(report['policies'])} of {report['n_policies']})")
+        table.add_column("policy")
+        for k in keys:
+            table.add_column(k, justify="right")
+        for p in report["policies"]:
+            table.add_row(p["name"], *(f"{p['divergences'][k]:.4g}" for k in keys))
+        console.print(table)
+
+
+def render_sweep(report: dict[str, Any], console: Console) -> None:
+    """The optimum per eps0 and divergence."""
+    keys = list(report["optimal"])
+    table = Table(title="bandit: optimal policy against eps0")
+    table.add_column("eps0", justify="right")
+    for k in keys:
+        table.add_column(k)
+    for i, e in enumerate(report["eps"]):
+        table.add_row(f"{e:.4g}", *(report["optimal"][k][i] for k in keys))
+    console.print(table)
+
+
+def render_occupancy(report: dict[str, Any], console: Console) -> None:
+    """Per-time, average state and state-action distributions."""
+    states, actions = report["states"], report["actions"]
+    t1 = Table(title="state distribution per time rho_t(s)")
+    t1.add_column("t", justify="right")
+    for s in states:
+        t1.add_column(s, justify="right")
+    for t, row in enumerate(report["state_per_time"]):
+        t1.add_row(str(t), *(fmt(v) for v in row))
+    console.print(t1)
+    t2 = Table(title="average state rho(s) and state-action rho(s, a)")
+    t2.add_column("state")
+    t2.add_column("rho(s)", justify="right")
+    for a in actions:
+        t2.add_column(f"rho(s, {a})", justify="right")
+    for s, rs, row in zip(states, report["state"], report["state_action"]):
+        t2.add_row(s, fmt(rs), *(fmt(v) for v in row))
+    console.print(t2)
+
+
+def render_divergence(report: dict[str, Any], console: Console) -> None:
+    """Every divergence at three levels."""
+    levels = ("trajectory", "state_action", "state")
+    keys = list(report["state_action"])
+    table = Table(title="D_f(expert, learner)")
+    table.add_column("divergence")
+    for lv in levels:
+        table.add_column(lv, justify="right")
+    for k in keys:
+        table.add_row(k, *(fmt(report[lv][k]) if report[lv] is not None else "-" for lv in levels))
+    console.print(table)
+    if report.get("trajectory_note"):
+        console.print(f"trajectory level not computed: {report['trajectory_note']}")

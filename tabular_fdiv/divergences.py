@@ -1,0 +1,527 @@
+"""The f-divergence registry: one frozen record per divergence, one place per formula.
+
+Argument order follows the paper, ``D_f(p, q) = sum_x q(x) f(p(x) / q(x))`` with
+``p`` the expert and ``q`` the learner.  So ``kl`` is KL(expert || learner)
+(mode covering, the M-projection) and ``rkl`` is KL(learner || expert) (mode
+seeking, the I-projection).  Natural logarithms: every value is in nats.
+
+Each :class:`Divergence` carries
+
+* ``f``: the generator, called only on finite ``u > 0`` (so ``u log u`` needs no
+  ``xlogy``);
+* ``f_star``: its convex conjugate ``f*(t) = sup_{u >= 0} (t u - f(u))``, called
+  only on ``f_star_domain`` (use :meth:`Divergence.conjugate` for the extended
+  value, ``+inf`` outside the domain);
+* ``f_prime``: the derivative (a subgradient where ``f`` has a kink), ``u > 0``;
+* ``g_f``: the output activation of Nowozin et al. (2016), a map from the real
+  line into ``f_star_domain``;
+* the boundary limits ``f(0+)``, ``f'(0+)`` and ``f'(inf) = lim f(u) / u``, which
+  give the exact value where one distribution vanishes.
+
+The conjugates are taken over ``u >= 0`` (the paper's ``f: R+ -> R``).  Where the
+f-GAN table writes the conjugate of ``f`` extended to the whole line (``pearson``:
+``t + t^2/4`` for every ``t``; ``tv``: domain ``|t| <= 1/2``) the record holds the
+exact conjugate over ``u >= 0`` (``pearson``: ``-1`` below ``t = -2``; ``tv``:
+``max(t, -1/2)`` for ``t <= 1/2``); the two agree on the range of ``f'`` and so
+on the variational optimum.
+
+Conventions fixed by the issue tracker:
+
+* ``js`` is the paper's Table 2 row, ``f(u) = u log u - (u + 1) log((1 + u) / 2)``,
+  which is **twice** the textbook Jensen-Shannon divergence;
+  ``js_weighted`` with ``pi = 1/2`` is the textbook one (``js / 2``).
+* ``gan`` has ``f(1) = -log 4 != 0``: ``D_gan(p, p) = -log 4`` and
+  ``D_gan = js - log 4``.
+* ``hellinger`` is the *squared* Hellinger distance without the 1/2 factor,
+  ``sum (sqrt(p) - sqrt(q))^2`` (range [0, 2]).
+* ``alpha`` is Amari's alpha family
+  ``f(u) = (u^a - 1 - a (u - 1)) / (a (a - 1))`` for ``a`` not in {0, 1}
+  (default ``a = 1/2``, where it equals ``2 * hellinger``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+from scipy.special import log_expit, wrightomega
+
+from .errors import FdivError
+
+__all__ = [
+    "Interval",
+    "Divergence",
+    "Ratio",
+    "DIVERGENCES",
+    "NAMES",
+    "alpha_divergence",
+    "js_weighted",
+    "get_divergence",
+    "parse_divergences",
+    "divergence",
+]
+
+Array = np.ndarray
+Formula = Callable[[Array], Array]
+
+LOG2 = math.log(2.0)
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A real interval ``lo < t < hi`` with each end open or closed (``inf`` ends are open)."""
+
+    lo: float
+    hi: float
+    lo_closed: bool = False
+    hi_closed: bool = False
+
+    def contains(self, t: Array) -> Array:
+        """Boolean mask, same shape as ``t``: which entries lie in the interval."""
+        t = np.asarray(t, dtype=float)
+        above = (t >= self.lo) if self.lo_closed else (t > self.lo)
+        below = (t <= self.hi) if self.hi_closed else (t < self.hi)
+        return above & below
+
+    def __str__(self) -> str:
+        left = "[" if self.lo_closed else "("
+        right = "]" if self.hi_closed else ")"
+        return f"{left}{self.lo:g}, {self.hi:g}{right}"
+
+
+@dataclass(frozen=True)
+class Divergence:
+    """One f-divergence ``D_f(p, q) = sum q f(p / q)``: its formulas and limits.
+
+    Attributes:
+        name: registry name (``kl``, ``rkl``, ``js``, ...).
+        f: generator on finite ``u > 0``.
+        f_star: convex conjugate, evaluated only inside ``f_star_domain``.
+        f_prime: derivative of ``f`` on ``u > 0`` (a subgradient at kinks).
+        g_f: activation, real line -> ``f_star_domain``.
+        f_star_domain: where ``f_star`` is finite.
+        f_at_zero: ``lim_{u -> 0+} f(u)`` (may be ``inf``); the value of a term
+            with ``p = 0 < q`` is ``q * f_at_zero``.
+        f_prime_at_zero: ``lim_{u -> 0+} f'(u)`` (may be ``-inf``).
+        f_prime_at_inf: ``lim_{u -> inf} f(u) / u = lim f'(u)`` (may be ``inf``);
+            the value of a term with ``q = 0 < p`` is ``p * f_prime_at_inf``.
+        params: the family parameters, e.g. ``(("alpha", 0.5),)``.
+        key: the name used in tables and JSON: ``name`` at the default
+            parameters, ``name=value`` otherwise.
+        title: a human-readable name.
+    """
+
+    name: str
+    f: Formula
+    f_star: Formula
+    f_prime: Formula
+    g_f: Formula
+    f_star_domain: Interval
+    f_at_zero: float
+    f_prime_at_zero: float
+    f_prime_at_inf: float
+    title: str
+    params: tuple[tuple[str, float], ...] = ()
+    key: str = ""
+    notes: str = field(default="", compare=False)
+
+    def __post_init__(self) -> None:
+        if not self.key:
+            object.__setattr__(self, "key", self.name)
+
+    # ------------------------------------------------------------------ values
+    def terms(self, p: Array | "Ratio", q: Array | None = None) -> Array:
+        """Elementwise ``q f(p / q)`` with the boundary limits, broadcast shape of p, q.
+
+        ``p = q = 0`` gives 0; ``q = 0 < p`` gives ``p * f'(inf)``; ``p = 0 < q``
+        gives ``q * f(0+)``.  A ratio that overflows float64 (``q < p * 1e-308``)
+        is taken at the ``q = 0`` limit.  Never ``nan``, never a numpy warning.
+        Pass a :class:`Ratio` instead of ``(p, q)`` to share the ratio between
+        several divergences.
+        """
+        r = p if isinstance(p, Ratio) else Ratio.of(p, q)
+        out = r.q * self.f(r.u)
+        if r.edge is not None:
+            out[r.edge] = 0.0
+            out[r.only_q] = _times(r.q[r.only_q], self.f_at_zero)
+            out[r.only_p] = _times(r.p[r.only_p], self.f_prime_at_inf)
+        return out
+
+    def __call__(self, p: Array, q: Array, axis: int | tuple[int, ...] | None = -1) -> Array:
+        """``D_f(p, q)`` summed over ``axis`` (``None``: over everything).
+
+        ``p`` is the expert, ``q`` the learner; both broadcast.  Returns ``inf``
+        where the divergence is infinite, never ``nan``.
+        """
+        return np.sum(self.terms(p, q), axis=axis)
+
+    def of_ratio(self, r: "Ratio", axis: int | tuple[int, ...] | None = -1) -> Array:
+        """``D_f`` from a precomputed :class:`Ratio`, summed over ``axis``."""
+        return np.sum(self.terms(r), axis=axis)
+
+    def conjugate(self, t: Array) -> Array:
+        """Extended-value conjugate: ``f*(t)`` inside the domain, ``+inf`` outside."""
+        t = np.asarray(t, dtype=float)
+        out = np.full(t.shape, np.inf)
+        inside = self.f_star_domain.contains(t)
+        out[inside] = self.f_star(t[inside])
+        return out
+
+    def optimal_estimator(self, p: Array, q: Array) -> Array:
+        """``phi*(x) = f'(p(x) / q(x))``, the maximiser of the variational bound.
+
+        Limits at the boundary: ``q = 0 < p`` gives ``f'(inf)``, ``p = 0 < q``
+        gives ``f'(0+)``; where ``p = q = 0`` any value is optimal and ``f'(1)``
+        is returned.
+        """
+        p, q = np.broadcast_arrays(np.asarray(p, dtype=float), np.asarray(q, dtype=float))
+        out = np.full(p.shape, float(self.f_prime(np.array([1.0]))[0]))
+        inner = (p > 0) & (q > 0)
+        with np.errstate(over="ignore"):
+            u = p[inner] / q[inner]
+        vals = np.full(u.shape, self.f_prime_at_inf)
+        finite = np.isfinite(u)
+        vals[finite] = self.f_prime(u[finite])
+        out[inner] = vals
+        out[(p > 0) & (q == 0)] = self.f_prime_at_inf
+        out[(p == 0) & (q > 0)] = self.f_prime_at_zero
+        return out
+
+    @property
+    def f_at_one(self) -> float:
+        """``f(1)``: the value of ``D_f(p, p)`` (0 for every row but ``gan``)."""
+        return float(self.f(np.array([1.0]))[0])
+
+
+@dataclass(frozen=True)
+class Ratio:
+    """The likelihood ratio ``u = p / q`` of two broadcast arrays, with its edge cases.
+
+    Attributes:
+        p, q: the broadcast inputs (float64).
+        u: ``p / q`` where both are positive and the ratio is finite, 1 elsewhere
+            (so that every ``f`` can be evaluated on all of ``u``).
+        edge: mask of the entries where ``u`` is not the ratio, or ``None``.
+        only_q: ``p = 0 < q``; only_p: ``p > 0`` and ``q = 0`` (or the ratio overflows).
+    """
+
+    p: Array
+    q: Array
+    u: Array
+    edge: Array | None
+    only_q: Array | None
+    only_p: Array | None
+
+    @classmethod
+    def of(cls, p: Array, q: Array) -> "Ratio":
+        """Build the ratio of ``p`` (expert) to ``q`` (learner)."""
+        p, q = np.broadcast_arrays(np.asarray(p, dtype=float), np.asarray(q, dtype=float))
+        if p.size and p.min() > 0 and q.min() > 0:
+            with np.errstate(over="ignore"):
+                u = p / q
+            if np.isfinite(u).all():  # the common case: nothing to patch
+                return cls(p, q, u, None, None, None)
+        u = np.ones(p.shape)
+        with np.errstate(over="ignore"):
+            np.divide(p, q, out=u, where=(p > 0) & (q > 0))
+        regular = np.isfinite(u)
+        u[~regular] = 1.0
+        edge = (p == 0) | (q == 0) | ~regular
+        if not edge.any():
+            return cls(p, q, u, None, None, None)
+        return cls(p, q, u, edge, (p == 0) & (q > 0), (p > 0) & ((q == 0) | ~regular))
+
+
+def _times(x: Array, c: float) -> Array:
+    """``x * c`` for ``x > 0`` without ``0 * inf`` trouble (x is positive here)."""
+    return np.full(x.shape, c) if math.isinf(c) else x * c
+
+
+# ---------------------------------------------------------------- the rows
+def _sign_half(u: Array) -> Array:
+    return 0.5 * np.sign(u - 1.0)
+
+
+KL = Divergence(
+    name="kl",
+    title="Kullback-Leibler KL(p || q)",
+    f=lambda u: u * np.log(u),
+    f_star=lambda t: np.exp(t - 1.0),
+    f_prime=lambda u: 1.0 + np.log(u),
+    g_f=lambda v: np.asarray(v, dtype=float) * 1.0,
+    f_star_domain=Interval(-math.inf, math.inf),
+    f_at_zero=0.0,
+    f_prime_at_zero=-math.inf,
+    f_prime_at_inf=math.inf,
+)
+
+RKL = Divergence(
+    name="rkl",
+    title="reverse Kullback-Leibler KL(q || p)",
+    f=lambda u: -np.log(u),
+    f_star=lambda t: -1.0 - np.log(-t),
+    f_prime=lambda u: -1.0 / u,
+    g_f=lambda v: -np.exp(v),
+    f_star_domain=Interval(-math.inf, 0.0),
+    f_at_zero=math.inf,
+    f_prime_at_zero=-math.inf,
+    f_prime_at_inf=0.0,
+)
+
+JS = Divergence(
+    name="js",
+    title="Jensen-Shannon (paper's Table 2: twice the textbook value)",
+    f=lambda u: u * np.log(u) - (u + 1.0) * (np.log1p(u) - LOG2),
+    f_star=lambda t: -LOG2 - np.log1p(-0.5 * np.exp(t)),
+    f_prime=lambda u: LOG2 + np.log(u) - np.log1p(u),
+    g_f=lambda v: LOG2 + log_expit(v),
+    f_star_domain=Interval(-math.inf, LOG2),
+    f_at_zero=LOG2,
+    f_prime_at_zero=-math.inf,
+    f_prime_at_inf=LOG2,
+)
+
+TV = Divergence(
+    name="tv",
+    title="total variation",
+    f=lambda u: 0.5 * np.abs(u - 1.0),
+    f_star=lambda t: np.maximum(t, -0.5),
+    f_prime=_sign_half,
+    g_f=lambda v: 0.5 * np.tanh(v),
+    f_star_domain=Interval(-math.inf, 0.5, hi_closed=True),
+    f_at_zero=0.5,
+    f_prime_at_zero=-0.5,
+    f_prime_at_inf=0.5,
+)
+
+HELLINGER = Divergence(
+    name="hellinger",
+    title="squared Hellinger sum (sqrt p - sqrt q)^2",
+    f=lambda u: (np.sqrt(u) - 1.0) ** 2,
+    f_star=lambda t: t / (1.0 - t),
+    f_prime=lambda u: 1.0 - 1.0 / np.sqrt(u),
+    g_f=lambda v: -np.expm1(-v),
+    f_star_domain=Interval(-math.inf, 1.0),
+    f_at_zero=1.0,
+    f_prime_at_zero=-math.inf,
+    f_prime_at_inf=1.0,
+)
+
+PEARSON = Divergence(
+    name="pearson",
+    title="Pearson chi-squared",
+    f=lambda u: (u - 1.0) ** 2,
+    f_star=lambda t: np.where(t >= -2.0, t + 0.25 * t * t, -1.0),
+    f_prime=lambda u: 2.0 * (u - 1.0),
+    g_f=lambda v: np.asarray(v, dtype=float) * 1.0,
+    f_star_domain=Interval(-math.inf, math.inf),
+    f_at_zero=1.0,
+    f_prime_at_zero=-2.0,
+    f_prime_at_inf=math.inf,
+)
+
+NEYMAN = Divergence(
+    name="neyman",
+    title="Neyman chi-squared",
+    f=lambda u: (1.0 - u) ** 2 / u,
+    f_star=lambda t: 2.0 - 2.0 * np.sqrt(1.0 - t),
+    f_prime=lambda u: 1.0 - 1.0 / (u * u),
+    g_f=lambda v: -np.expm1(-v),
+    f_star_domain=Interval(-math.inf, 1.0, hi_closed=True),
+    f_at_zero=math.inf,
+    f_prime_at_zero=-math.inf,
+    f_prime_at_inf=1.0,
+)
+
+
+def _jeffreys_star(t: Array) -> Array:
+    w = wrightomega(1.0 - t).real  # W(e^(1 - t)), computed without overflow
+    return w + 1.0 / w + t - 2.0
+
+
+JEFFREYS = Divergence(
+    name="jeffreys",
+    title="Jeffreys KL(p||q) + KL(q||p)",
+    f=lambda u: (u - 1.0) * np.log(u),
+    f_star=_jeffreys_star,
+    f_prime=lambda u: 1.0 + np.log(u) - 1.0 / u,
+    g_f=lambda v: np.asarray(v, dtype=float) * 1.0,
+    f_star_domain=Interval(-math.inf, math.inf),
+    f_at_zero=math.inf,
+    f_prime_at_zero=-math.inf,
+    f_prime_at_inf=math.inf,
+)
+
+GAN = Divergence(
+    name="gan",
+    title="GAN (f(1) = -log 4; equals js - log 4)",
+    f=lambda u: u * np.log(u) - (u + 1.0) * np.log1p(u),
+    f_star=lambda t: -np.log(-np.expm1(t)),
+    f_prime=lambda u: np.log(u) - np.log1p(u),
+    g_f=lambda v: log_expit(v),
+    f_star_domain=Interval(-math.inf, 0.0),
+    f_at_zero=0.0,
+    f_prime_at_zero=-math.inf,
+    f_prime_at_inf=0.0,
+)
+
+
+def js_weighted(pi: float = 0.5) -> Divergence:
+    """The pi-weighted Jensen-Shannon divergence ``pi KL(p||m) + (1-pi) KL(q||m)``.
+
+    ``m = pi p + (1 - pi) q`` and ``f(u) = pi u log u - m(u) log m(u)`` with
+    ``m(u) = pi u + 1 - pi``; ``pi = 1/2`` is the textbook JS (``js / 2``).
+
+    Args:
+        pi: the weight of ``p``, strictly between 0 and 1.
+    """
+    pi = _check_param("js_weighted", "pi", pi, lo=0.0, hi=1.0)
+    c = 1.0 - pi
+    top = -pi * math.log(pi)  # sup of the range of f'
+
+    def f(u: Array) -> Array:
+        m = pi * u + c
+        return pi * u * np.log(u) - m * np.log(m)
+
+    return Divergence(
+        name="js_weighted",
+        key="js_weighted" if pi == 0.5 else f"js_weighted={pi:g}",
+        title=f"weighted Jensen-Shannon (pi = {pi:g})",
+        f=f,
+        f_star=lambda t: c * (math.log(c) - np.log1p(-pi * np.exp(t / pi))),
+        f_prime=lambda u: pi * (np.log(u) - np.log(pi * u + c)),
+        g_f=lambda v: top + pi * log_expit(v),
+        f_star_domain=Interval(-math.inf, top),
+        f_at_zero=-c * math.log(c),
+        f_prime_at_zero=-math.inf,
+        f_prime_at_inf=top,
+        params=(("pi", pi),),
+    )
+
+
+def alpha_divergence(alpha: float = 0.5) -> Divergence:
+    """Amari's alpha-divergence, ``f(u) = (u^a - 1 - a (u - 1)) / (a (a - 1))``.
+
+    ``a -> 1`` is ``kl`` and ``a -> 0`` is ``rkl`` (both excluded: use those rows);
+    ``a = 1/2`` is ``2 * hellinger``, ``a = 2`` is ``pearson / 2``.
+
+    Args:
+        alpha: the order ``a``, finite, not 0 or 1.
+    """
+    a = _check_param("alpha", "alpha", alpha)
+    if a in (0.0, 1.0):
+        raise FdivError(f"alpha: the order must not be 0 or 1 (use rkl or kl), got {alpha!r}")
+    den = a * (a - 1.0)
+
+    def f_star(t: Array) -> Array:
+        y = 1.0 + (a - 1.0) * t
+        val = (np.power(np.maximum(y, 0.0), a / (a - 1.0)) - 1.0) / a
+        return np.where(y > 0, val, -1.0 / a) if a > 1 else val
+
+    if a > 1:
+        domain = Interval(-math.inf, math.inf)
+        g_f: Formula = lambda v: np.asarray(v, dtype=float) * 1.0  # noqa: E731
+        at_zero, slope_zero, slope_inf = 1.0 / a, -1.0 / (a - 1.0), math.inf
+    else:
+        top = 1.0 / (1.0 - a)
+        domain = Interval(-math.inf, top, hi_closed=a < 0)
+        g_f = lambda v: -top * np.expm1(-v)  # noqa: E731
+        at_zero = 1.0 / a if a > 0 else math.inf
+        slope_zero, slope_inf = -math.inf, top
+
+    return Divergence(
+        name="alpha",
+        key="alpha" if a == 0.5 else f"alpha={a:g}",
+        title=f"alpha-divergence (alpha = {a:g})",
+        f=lambda u: (np.power(u, a) - 1.0 - a * (u - 1.0)) / den,
+        f_star=f_star,
+        f_prime=lambda u: (np.power(u, a - 1.0) - 1.0) / (a - 1.0),
+        g_f=g_f,
+        f_star_domain=domain,
+        f_at_zero=at_zero,
+        f_prime_at_zero=slope_zero,
+        f_prime_at_inf=slope_inf,
+        params=(("alpha", a),),
+    )
+
+
+def _check_param(family: str, pname: str, value: float, lo: float | None = None,
+                 hi: float | None = None) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise FdivError(f"{family}: parameter {pname} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise FdivError(f"{family}: parameter {pname} must be finite, got {value!r}")
+    if lo is not None and hi is not None and not lo < v < hi:
+        raise FdivError(f"{family}: parameter {pname} must lie in ({lo:g}, {hi:g}), got {value!r}")
+    return v
+
+
+_FAMILIES: dict[str, Callable[[float], Divergence]] = {
+    "js_weighted": js_weighted,
+    "alpha": alpha_divergence,
+}
+
+#: Every registry row at its default parameters, in display order.
+DIVERGENCES: dict[str, Divergence] = {
+    d.name: d
+    for d in (KL, RKL, JS, TV, HELLINGER, PEARSON, NEYMAN, JEFFREYS, GAN, js_weighted(), alpha_divergence())
+}
+
+#: The registry names, in display order.
+NAMES: tuple[str, ...] = tuple(DIVERGENCES)
+
+
+def get_divergence(spec: str | Divergence) -> Divergence:
+    """Look up a divergence by name, ``name=value`` for a family (``alpha=2``).
+
+    Raises:
+        FdivError: unknown name or bad parameter, naming the value.
+    """
+    if isinstance(spec, Divergence):
+        return spec
+    text = str(spec).strip().lower()
+    name, sep, value = text.partition("=")
+    if sep:
+        if name not in _FAMILIES:
+            raise FdivError(f"divergence: {name!r} takes no parameter (families: "
+                            f"{', '.join(_FAMILIES)}), got {spec!r}")
+        try:
+            number = float(value)
+        except ValueError:
+            raise FdivError(f"divergence: parameter of {name!r} must be a number, got {spec!r}") from None
+        return _FAMILIES[name](number)
+    if name not in DIVERGENCES:
+        raise FdivError(f"divergence: unknown name {spec!r} (known: {', '.join(NAMES)})")
+    return DIVERGENCES[name]
+
+
+def parse_divergences(specs: str | Iterable[str | Divergence] | None) -> list[Divergence]:
+    """A list of divergences from a comma-separated string or an iterable.
+
+    ``None``, ``""`` and ``"all"`` give every registry row.  Duplicates are
+    dropped, order kept.
+    """
+    if specs is None:
+        return list(DIVERGENCES.values())
+    if isinstance(specs, str):
+        if specs.strip().lower() in ("", "all"):
+            return list(DIVERGENCES.values())
+        specs = [s for s in specs.split(",") if s.strip()]
+    out: list[Divergence] = []
+    for s in specs:
+        d = get_divergence(s)
+        if d.key not in {e.key for e in out}:
+            out.append(d)
+    if not out:
+        raise FdivError("divergence: no divergence named")
+    return out
+
+
+def divergence(spec: str | Divergence, p: Array, q: Array,
+               axis: int | tuple[int, ...] | None = -1) -> Array:
+    """``D_f(p, q)`` for a registry name or record; ``p`` expert, ``q`` learner."""
+    return get_divergence(spec)(p, q, axis=axis)

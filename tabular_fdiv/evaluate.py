@@ -1,0 +1,185 @@
+"""Exact divergences of a policy class at the trajectory, state-action and state level.
+
+This is the engine of the paper's H1 experiment ("policy enumeration"): every
+policy of a class is evaluated exactly, as one batched array computation, and
+the minimiser of each divergence is the globally optimal policy of the class.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from .divergences import Divergence, Ratio, parse_divergences
+from .envs import ImitationProblem, bandit
+from .errors import FdivError
+from .mdp import FiniteMDP
+from .occupancy import (
+    DEFAULT_TRAJECTORY_LIMIT,
+    enumerate_trajectories,
+    state_action_distribution,
+    state_distribution,
+)
+from .policy import as_policy_batch
+
+__all__ = [
+    "LEVELS",
+    "level_distributions",
+    "divergence_table",
+    "ClassResult",
+    "evaluate_class",
+    "sweep_bandit",
+    "SweepResult",
+    "TIE_RTOL",
+]
+
+#: The levels at which a divergence between policies is measured.
+LEVELS = ("state_action", "state", "trajectory")
+
+#: Policies whose value is within this relative distance of the minimum are tied optima.
+TIE_RTOL = 1e-12
+
+
+def level_distributions(mdp: FiniteMDP, expert: np.ndarray, learners: np.ndarray, level: str, *,
+                        trajectory_limit: int = DEFAULT_TRAJECTORY_LIMIT) -> tuple[np.ndarray, np.ndarray]:
+    """The expert's and the learners' distributions at ``level``, flattened.
+
+    Args:
+        mdp: the MDP.
+        expert: ``pi*[s, a]``.
+        learners: ``pi[n, s, a]``.
+        level: one of :data:`LEVELS`.
+        trajectory_limit: cap for the trajectory enumeration.
+
+    Returns:
+        ``(p[x], q[n, x])``: the expert's distribution and the learners', over
+        the same outcomes x (state-action pairs, states or trajectories).
+    """
+    expert = as_policy_batch(expert, mdp.n_states, mdp.n_actions, "expert")
+    learners = as_policy_batch(learners, mdp.n_states, mdp.n_actions, "learner")
+    if level == "state_action":
+        return (state_action_distribution(mdp, expert).reshape(-1),
+                state_action_distribution(mdp, learners).reshape(learners.shape[0], -1))
+    if level == "state":
+        return state_distribution(mdp, expert)[0], state_distribution(mdp, learners)
+    if level == "trajectory":
+        traj = enumerate_trajectories(mdp, np.concatenate([expert, learners]), limit=trajectory_limit)
+        return traj.prob[0], traj.prob[1:]
+    raise FdivError(f"level: unknown level {level!r} (known: {', '.join(LEVELS)})")
+
+
+def divergence_table(p: np.ndarray, q: np.ndarray, divergences: Sequence[Divergence]) -> dict[str, np.ndarray]:
+    """``{key: D(p, q[n])}`` for each divergence; ``p[x]`` expert, ``q[n, x]`` learners."""
+    r = Ratio.of(p, q)  # shared by every divergence
+    return {d.key: d.of_ratio(r, axis=-1) for d in divergences}
+
+
+@dataclass(frozen=True)
+class ClassResult:
+    """Exact divergences of every policy of a class.
+
+    Attributes:
+        level: the level measured.
+        names: policy names, length n.
+        values: ``{divergence key: values[n]}``.
+        optimal: ``{divergence key: index of the first minimiser}``.
+        ties: ``{divergence key: indices of every minimiser}`` (within :data:`TIE_RTOL`).
+    """
+
+    level: str
+    names: tuple[str, ...]
+    values: dict[str, np.ndarray]
+    optimal: dict[str, int]
+    ties: dict[str, np.ndarray]
+
+
+def _minimisers(v: np.ndarray) -> tuple[int, np.ndarray]:
+    best = float(np.min(v))
+    if np.isinf(best):
+        return 0, np.arange(v.size)
+    tol = TIE_RTOL * max(abs(best), 1.0)
+    ties = np.flatnonzero(v <= best + tol)
+    return int(ties[0]), ties
+
+
+#: Policies per chunk in :func:`evaluate_class`: small enough that a chunk's
+#: arrays stay in cache, large enough to amortise numpy's per-call overhead.
+DEFAULT_CHUNK = 4096
+
+
+def evaluate_class(problem: ImitationProblem, *, level: str = "state_action",
+                   divergences: str | Sequence[str | Divergence] | None = None,
+                   trajectory_limit: int = DEFAULT_TRAJECTORY_LIMIT,
+                   chunk: int = DEFAULT_CHUNK, threads: int = 2) -> ClassResult:
+    """Evaluate every policy of ``problem.policies`` exactly against the expert.
+
+    The class is processed in chunks of ``chunk`` policies (peak memory grows
+    with the chunk, not the class) on ``threads`` threads (numpy releases the
+    GIL inside its kernels).  Results depend on ``chunk`` only through the
+    rounding of the matrix products (about 1e-15 relative).
+
+    Args:
+        problem: MDP, expert and class.
+        level: one of :data:`LEVELS`.
+        divergences: names (comma-separated string or list); ``None``: all.
+        trajectory_limit: cap for the trajectory enumeration.
+        chunk: policies per chunk (state and state-action levels).
+        threads: worker threads, >= 1.
+    """
+    divs = parse_divergences(divergences)
+    pi = problem.policies.pi
+    if int(chunk) < 1 or int(threads) < 1:
+        raise FdivError(f"chunk, threads: must be >= 1, got {chunk!r}, {threads!r}")
+    if level == "trajectory":
+        p, q = level_distributions(problem.mdp, problem.expert, pi, level, trajectory_limit=trajectory_limit)
+        values = divergence_table(p, q, divs)
+    else:
+        def work(lo: int) -> dict[str, np.ndarray]:
+            p, q = level_distributions(problem.mdp, problem.expert, pi[lo:lo + chunk], level)
+            return divergence_table(p, q, divs)
+
+        starts = range(0, pi.shape[0], int(chunk))
+        if threads > 1 and len(starts) > 1:
+            with ThreadPoolExecutor(max_workers=int(threads)) as pool:
+                parts = list(pool.map(work, starts))
+        else:
+            parts = [work(lo) for lo in starts]
+        values = {d.key: np.concatenate([part[d.key] for part in parts]) for d in divs}
+    optimal, ties = {}, {}
+    for key, v in values.items():
+        optimal[key], ties[key] = _minimisers(v)
+    return ClassResult(level, problem.policies.names, values, optimal, ties)
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """Bandit divergences as a function of eps0 (the control-noise figure's data).
+
+    Attributes:
+        eps: the grid of eps0 values, shape (K,).
+        names: policy names (A, B, M).
+        values: ``{divergence key: values[K, n]}``.
+        optimal: ``{divergence key: tuple of K policy names}`` (first minimiser).
+    """
+
+    eps: np.ndarray
+    names: tuple[str, ...]
+    values: dict[str, np.ndarray]
+    optimal: dict[str, tuple[str, ...]]
+
+
+def sweep_bandit(eps: Sequence[float], *, divergences: str | Sequence[str | Divergence] | None = None,
+                 noise: str = "uniform", level: str = "state_action") -> SweepResult:
+    """Each divergence of A, B and M for every eps0 in ``eps``."""
+    eps = np.asarray(eps, dtype=float)
+    if eps.ndim != 1 or eps.size == 0:
+        raise FdivError(f"eps: expected a non-empty list of values, got shape {eps.shape}")
+    divs = parse_divergences(divergences)
+    results = [evaluate_class(bandit(e, noise=noise), level=level, divergences=divs) for e in eps]
+    names = results[0].names
+    values = {d.key: np.stack([r.values[d.key] for r in results]) for d in divs}
+    optimal = {d.key: tuple(names[r.optimal[d.key]] for r in results) for d in divs}
+    return SweepResult(eps, names, values, optimal)

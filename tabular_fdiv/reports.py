@@ -1,0 +1,207 @@
+"""JSON-ready reports behind the ``fdiv`` commands: one function per command.
+
+Each function validates its inputs, runs the computation and returns plain
+Python data (dicts, lists, floats, strings) in the shape the command prints
+with ``--json``; floats stay floats here (``inf`` included) and
+:func:`jsonable` turns infinities into the strings ``"inf"`` / ``"-inf"``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .divergences import NAMES, parse_divergences
+from .envs import GRID_ACTIONS, ImitationProblem, load_mdp_json, make_env
+from .errors import FdivError
+from .evaluate import LEVELS, divergence_table, evaluate_class, level_distributions, sweep_bandit
+from .occupancy import DEFAULT_TRAJECTORY_LIMIT, state_action_distribution, state_distribution, state_per_time
+
+__all__ = [
+    "jsonable",
+    "enumerate_report",
+    "sweep_report",
+    "occupancy_report",
+    "divergence_report",
+    "grid_arrows",
+]
+
+ARROWS = {"up": "\u2191", "right": "\u2192", "down": "\u2193", "left": "\u2190"}
+
+
+def jsonable(x: Any) -> Any:
+    """Plain JSON data: numpy scalars and arrays to Python, infinities to strings.
+
+    Raises:
+        FdivError: on ``nan`` (never expected: it would signal a bug upstream).
+    """
+    if isinstance(x, Mapping):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return jsonable(x.tolist())
+    if isinstance(x, (np.bool_, bool)):
+        return bool(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        v = float(x)
+        if math.isnan(v):
+            raise FdivError("internal: a nan reached the output")
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return v
+    return x
+
+
+def _check_level(level: str) -> str:
+    if level not in LEVELS:
+        raise FdivError(f"level: unknown level {level!r} (known: {', '.join(LEVELS)})")
+    return level
+
+
+def _check_top(top: int) -> int:
+    if int(top) < 1:
+        raise FdivError(f"top: must be >= 1, got {top!r}")
+    return int(top)
+
+
+def grid_arrows(problem: ImitationProblem, index: int) -> dict[str, Any]:
+    """For a gridworld policy: the start action and ``{"row,col": action}`` per free state."""
+    if problem.grid_shape is None or problem.policies.choices is None:
+        return {}
+    choice = problem.policies.choices[index]
+    actions = {problem.mdp.states[s]: GRID_ACTIONS[a] for s, a in enumerate(choice) if a >= 0}
+    return {"start_action": GRID_ACTIONS[choice[problem.start]], "actions": actions}
+
+
+def enumerate_report(env: str, *, level: str = "state_action", divergences: str | Sequence[str] | None = None,
+                     top: int = 10, trajectory_limit: int = DEFAULT_TRAJECTORY_LIMIT,
+                     **env_settings: Any) -> dict[str, Any]:
+    """H1: evaluate a whole policy class exactly; each divergence's optimum.
+
+    Args:
+        env: ``bandit`` or ``gridworld``.
+        level: one of :data:`~tabular_fdiv.evaluate.LEVELS`.
+        divergences: names; ``None`` for every registry row.
+        top: for classes larger than ``top``, ``policies`` lists the union of
+            each divergence's ``top`` best policies (ordered by the first
+            divergence); smaller classes are listed whole, in class order.
+        trajectory_limit: cap for ``level="trajectory"``.
+        env_settings: settings for the environment (``eps``; ``eps1``, ``eps2``,
+            ``horizon``, ... for the gridworld), defaults where absent.
+
+    Returns:
+        ``{"env", "level", "eps", "noise", "settings", "n_policies",
+        "policies": [{"name", "divergences"}], "optimal": {key: {"policy",
+        "value", "ties", ...}}}``; gridworld optima carry ``start_action`` and
+        ``actions``.
+    """
+    level = _check_level(level)
+    top = _check_top(top)
+    problem = make_env(env, **{k: v for k, v in env_settings.items() if v is not None})
+    result = evaluate_class(problem, level=level, divergences=divergences, trajectory_limit=trajectory_limit)
+    keys = list(result.values)
+    n = len(result.names)
+    if n <= top:
+        listed = list(range(n))
+    else:
+        chosen: set[int] = set()
+        for k in keys:
+            chosen.update(np.argsort(result.values[k], kind="stable")[:top].tolist())
+        listed = sorted(chosen, key=lambda i: (result.values[keys[0]][i], i))
+    policies = [{"name": result.names[i], "divergences": {k: float(result.values[k][i]) for k in keys}}
+                for i in listed]
+    optimal = {}
+    for k in keys:
+        i = result.optimal[k]
+        entry: dict[str, Any] = {"policy": result.names[i], "value": float(result.values[k][i]),
+                                 "ties": [result.names[j] for j in result.ties[k]]}
+        entry.update(grid_arrows(problem, i))
+        optimal[k] = entry
+    settings = dict(problem.settings)
+    eps = settings.get("eps", settings.get("eps1"))
+    return {"env": settings["env"], "level": level, "eps": eps, "noise": settings["noise"],
+            "settings": settings, "n_policies": n, "policies": policies, "optimal": optimal}
+
+
+def sweep_report(env: str = "bandit", *, eps_from: float = 0.01, eps_to: float = 0.49, steps: int = 49,
+                 divergences: str | Sequence[str] | None = None, noise: str = "uniform",
+                 level: str = "state_action") -> dict[str, Any]:
+    """The bandit's divergences and optimum as a function of eps0 (control-noise figure).
+
+    Returns:
+        ``{"eps": [...], "optimal": {key: [policy per eps]},
+        "values": {key: {policy: [...]}}}``.
+    """
+    if str(env).strip().lower() != "bandit":
+        raise FdivError(f"env: the eps0 sweep runs on the bandit only, got {env!r}")
+    if int(steps) < 1:
+        raise FdivError(f"steps: must be >= 1, got {steps!r}")
+    for name, v in (("eps_from", eps_from), ("eps_to", eps_to)):
+        if not (math.isfinite(float(v)) and 0.0 <= float(v) <= 0.5):
+            raise FdivError(f"{name}: must lie in [0, 0.5] (M needs 1 - 2 eps >= 0), got {v!r}")
+    if float(eps_from) > float(eps_to):
+        raise FdivError(f"eps_from: must not exceed eps_to, got {eps_from!r} > {eps_to!r}")
+    eps = np.linspace(float(eps_from), float(eps_to), int(steps))
+    res = sweep_bandit(eps, divergences=divergences, noise=noise, level=_check_level(level))
+    values = {k: {name: v[:, j].tolist() for j, name in enumerate(res.names)} for k, v in res.values.items()}
+    return {"eps": eps.tolist(), "optimal": {k: list(v) for k, v in res.optimal.items()}, "values": values}
+
+
+def _load(mdp_path: str | Path, *names: tuple[str, str]) -> tuple[Any, list[np.ndarray]]:
+    mdp, policies = load_mdp_json(mdp_path)
+    picked = []
+    for field_name, name in names:
+        if name not in policies:
+            raise FdivError(f"{field_name}: unknown policy {name!r} (in the file: {', '.join(policies)})")
+        picked.append(policies[name])
+    return mdp, picked
+
+
+def occupancy_report(mdp_path: str | Path, policy: str) -> dict[str, Any]:
+    """Exact distributions of one policy of an MDP file.
+
+    Returns:
+        ``{"state_per_time": [[...]] (T + 1 rows), "state": [...],
+        "state_action": [[...]], "states", "actions"}``.
+    """
+    mdp, (pi,) = _load(mdp_path, ("policy", policy))
+    return {"state_per_time": state_per_time(mdp, pi).tolist(), "state": state_distribution(mdp, pi).tolist(),
+            "state_action": state_action_distribution(mdp, pi).tolist(),
+            "states": list(mdp.states), "actions": list(mdp.actions)}
+
+
+def divergence_report(mdp_path: str | Path, expert: str, learner: str, *,
+                      divergences: str | Sequence[str] | None = None,
+                      trajectory_limit: int = DEFAULT_TRAJECTORY_LIMIT) -> dict[str, Any]:
+    """Every divergence between two policies of an MDP file, at three levels.
+
+    The trajectory level is ``None`` (JSON ``null``) when enumeration would
+    exceed ``trajectory_limit``; ``trajectory_note`` then says why.
+
+    Returns:
+        ``{"trajectory": {key: value} | None, "state_action": {...}, "state": {...}}``.
+    """
+    mdp, (pe, pl) = _load(mdp_path, ("expert", expert), ("learner", learner))
+    divs = parse_divergences(divergences)
+    out: dict[str, Any] = {}
+    for level in ("trajectory", "state_action", "state"):
+        try:
+            p, q = level_distributions(mdp, pe, pl, level, trajectory_limit=trajectory_limit)
+        except FdivError as e:
+            if level != "trajectory":
+                raise
+            out[level], out["trajectory_note"] = None, str(e)
+            continue
+        out[level] = {k: float(v[0]) for k, v in divergence_table(p, q, divs).items()}
+    return out
+
+
+#: Registry names, re-exported for the command line's help text.
+DIVERGENCE_NAMES = NAMES

@@ -142,7 +142,8 @@ class Divergence:
         several divergences.
         """
         r = p if isinstance(p, Ratio) else Ratio.of(p, q)
-        out = r.q * self.f(r.u)
+        with _limits():
+            out = r.q * self.f(r.u)
         if r.edge is not None:
             out[r.edge] = 0.0
             out[r.only_q] = _times(r.q[r.only_q], self.f_at_zero)
@@ -166,7 +167,8 @@ class Divergence:
         t = np.asarray(t, dtype=float)
         out = np.full(t.shape, np.inf)
         inside = self.f_star_domain.contains(t)
-        out[inside] = self.f_star(t[inside])
+        with _limits():
+            out[inside] = self.f_star(t[inside])
         return out
 
     def optimal_estimator(self, p: Array, q: Array) -> Array:
@@ -183,7 +185,8 @@ class Divergence:
             u = p[inner] / q[inner]
         vals = np.full(u.shape, self.f_prime_at_inf)
         finite = np.isfinite(u)
-        vals[finite] = self.f_prime(u[finite])
+        with _limits():
+            vals[finite] = self.f_prime(u[finite])
         out[inner] = vals
         out[(p > 0) & (q == 0)] = self.f_prime_at_inf
         out[(p == 0) & (q > 0)] = self.f_prime_at_zero
@@ -232,6 +235,13 @@ class Ratio:
         if not edge.any():
             return cls(p, q, u, None, None, None)
         return cls(p, q, u, edge, (p == 0) & (q > 0), (p > 0) & ((q == 0) | ~regular))
+
+
+#: Overflow to +-inf (and 1/0 after an underflow) is the right limiting value of
+#: a formula at extreme but valid arguments (u = 1e-300 in 1/u^2, say); nothing
+#: else is silenced.
+def _limits() -> np.errstate:
+    return np.errstate(over="ignore", divide="ignore")
 
 
 def _times(x: Array, c: float) -> Array:

@@ -1,0 +1,146 @@
+"""The fdiv command line: output shapes, JSON, and one-line errors with exit status 2."""
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from tabular_fdiv_cli import app
+
+EXAMPLE = str(Path(__file__).resolve().parents[1] / "examples" / "two_paths.json")
+runner = CliRunner()
+
+
+def run(*args):
+    return runner.invoke(app, list(args))
+
+
+def run_json(*args):
+    res = run(*args, "--json")
+    assert res.exit_code == 0, res.stderr
+    return json.loads(res.stdout)
+
+
+def test_enumerate_bandit_table_and_json():
+    res = run("enumerate", "--env", "bandit", "--eps", "0.28")
+    assert res.exit_code == 0
+    assert "rkl" in res.stdout and "M" in res.stdout
+    doc = run_json("enumerate", "--env", "bandit", "--eps", "0.28")
+    assert doc["env"] == "bandit" and doc["eps"] == 0.28 and doc["noise"] == "uniform"
+    assert doc["n_policies"] == 3 and [p["name"] for p in doc["policies"]] == ["A", "B", "M"]
+    assert doc["optimal"]["rkl"]["policy"] == "A" and doc["optimal"]["kl"]["policy"] == "M"
+    assert doc["optimal"]["js"]["policy"] == "M"
+    assert set(doc["policies"][0]["divergences"]) == {"kl", "rkl", "js", "tv", "hellinger", "pearson",
+                                                     "neyman", "jeffreys", "gan", "js_weighted", "alpha"}
+
+
+def test_infinite_values_are_the_string_inf():
+    doc = run_json("enumerate", "--env", "bandit", "--eps", "0", "--divergence", "kl,rkl")
+    assert doc["policies"][0]["divergences"]["kl"] == "inf"
+
+
+def test_enumerate_gridworld_json():
+    doc = run_json("enumerate", "--env", "gridworld", "--divergence", "rkl,kl", "--top", "2")
+    assert doc["n_policies"] == 65536 and doc["level"] == "state_action"
+    opt = doc["optimal"]["rkl"]
+    assert opt["start_action"] in ("left", "right")
+    assert len(opt["actions"]) == 8 and opt["actions"]["2,1"] == opt["start_action"]
+    assert 2 <= len(doc["policies"]) <= 4
+
+
+def test_enumerate_trajectory_level():
+    doc = run_json("enumerate", "--env", "bandit", "--level", "trajectory")
+    sa = run_json("enumerate", "--env", "bandit")
+    assert doc["optimal"]["kl"]["value"] == pytest.approx(sa["optimal"]["kl"]["value"], rel=1e-12)
+
+
+def test_sweep_json():
+    doc = run_json("sweep", "--env", "bandit", "--eps-from", "0.01", "--eps-to", "0.49", "--steps", "49")
+    assert len(doc["eps"]) == 49 and doc["eps"][0] == 0.01 and doc["eps"][-1] == 0.49
+    assert len(doc["optimal"]["rkl"]) == 49
+    assert set(doc["values"]["kl"]) == {"A", "B", "M"} and len(doc["values"]["kl"]["M"]) == 49
+    res = run("sweep", "--env", "bandit", "--steps", "3")
+    assert res.exit_code == 0 and "eps0" in res.stdout
+
+
+def test_occupancy_and_divergence_on_a_file():
+    doc = run_json("occupancy", "--mdp", EXAMPLE, "--policy", "mixed")
+    assert len(doc["state_per_time"]) == 4 and len(doc["state"]) == 3
+    assert sum(map(sum, doc["state_action"])) == pytest.approx(1.0, abs=1e-12)
+    div = run_json("divergence", "--mdp", EXAMPLE, "--expert", "expert", "--learner", "left")
+    assert set(div) >= {"trajectory", "state_action", "state"}
+    assert div["trajectory"]["kl"] == "inf"
+    assert div["trajectory"]["tv"] >= div["state_action"]["tv"] - 1e-12  # Theorem 1
+    capped = run_json("divergence", "--mdp", EXAMPLE, "--expert", "expert", "--learner", "left",
+                      "--trajectory-limit", "2")
+    assert capped["trajectory"] is None and "exceed the limit 2" in capped["trajectory_note"]
+    for cmd in (("occupancy", "--mdp", EXAMPLE, "--policy", "left"),
+                ("divergence", "--mdp", EXAMPLE, "--expert", "expert", "--learner", "mixed")):
+        assert run(*cmd).exit_code == 0
+
+
+BAD = [
+    (("enumerate", "--env", "maze"), "env: unknown environment 'maze'"),
+    (("enumerate", "--env", "bandit", "--eps", "0.7"), "eps: must lie in [0, 0.5], got 0.7"),
+    (("enumerate", "--env", "bandit", "--eps", "nan"), "eps: must lie in"),
+    (("enumerate", "--env", "gridworld", "--eps", "-0.1"), "eps1: must lie in [0, 1]"),
+    (("enumerate", "--env", "gridworld", "--eps2", "2"), "eps2: must lie in [0, 1]"),
+    (("enumerate", "--env", "gridworld", "--horizon", "0"), "horizon: must be an integer >= 1, got 0"),
+    (("enumerate", "--env", "bandit", "--eps", "abc"), "Invalid value for '--eps'"),
+    (("enumerate", "--env", "bandit", "--divergence", "kl,foo"), "divergence: unknown name 'foo'"),
+    (("enumerate", "--env", "bandit", "--level", "path"), "level: unknown level 'path'"),
+    (("enumerate", "--env", "bandit", "--top", "0"), "top: must be >= 1"),
+    (("enumerate", "--env", "bandit", "--noise", "gauss"), "noise: unknown model 'gauss'"),
+    (("enumerate", "--env", "gridworld", "--level", "trajectory"), "trajectory limit:"),
+    (("enumerate",), "Missing option '--env'"),
+    (("sweep", "--env", "gridworld"), "env: the eps0 sweep runs on the bandit only"),
+    (("sweep", "--env", "bandit", "--eps-to", "0.6"), "eps_to: must lie in [0, 0.5]"),
+    (("sweep", "--env", "bandit", "--steps", "0"), "steps: must be >= 1"),
+    (("occupancy", "--mdp", EXAMPLE, "--policy", "nobody"), "policy: unknown policy 'nobody'"),
+    (("divergence", "--mdp", EXAMPLE, "--expert", "expert", "--learner", "x"), "learner: unknown policy 'x'"),
+    (("occupancy", "--mdp", "/nonexistent/m.json", "--policy", "a"), "mdp: cannot read"),
+]
+
+
+@pytest.mark.parametrize("args, message", BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_bad_input_is_one_line_exit_2(args, message):
+    res = run(*args)
+    assert res.exit_code == 2
+    assert res.stdout == ""
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), res.stderr
+    assert message in lines[0]
+
+
+def _write(tmp_path, doc):
+    path = tmp_path / "m.json"
+    path.write_text(doc if isinstance(doc, str) else json.dumps(doc))
+    return str(path)
+
+
+GOOD = {"horizon": 1, "initial": [1.0], "transitions": [[[1.0], [1.0]]], "policies": {"a": [[0.5, 0.5]]}}
+BAD_FILES = [
+    ('{"horizon": 1', "malformed JSON"),
+    ({**GOOD, "horizon": -1}, "horizon: must be an integer >= 1, got -1"),
+    ({k: v for k, v in GOOD.items() if k != "initial"}, "missing key 'initial'"),
+    ({**GOOD, "transitions": [[[1.0], [0.5]]]}, "transitions[0, 1]: must sum to 1"),
+    ({**GOOD, "transitions": [[[1.0], [1.0, 0.0]]]}, "transitions: must be a (non-ragged) array"),
+    ({**GOOD, "initial": [-1.0]}, "initial[0]: must be non-negative"),
+    ({**GOOD, "policies": {"a": [[0.5, 0.6]]}}, "policies.a[0]: must sum to 1"),
+    ({**GOOD, "policies": {"a": [[1.0]]}}, "policies.a: expected shape (1, 2)"),
+]
+
+
+@pytest.mark.parametrize("doc, message", BAD_FILES, ids=[m for _, m in BAD_FILES])
+def test_bad_files_are_one_line_exit_2(tmp_path, doc, message):
+    res = run("occupancy", "--mdp", _write(tmp_path, doc), "--policy", "a")
+    assert res.exit_code == 2 and res.stdout == ""
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], res.stderr
+
+
+def test_help_and_no_arguments():
+    assert run("--help").exit_code == 0
+    res = run()
+    assert res.exit_code == 0 and "enumerate" in res.stdout

@@ -86,6 +86,8 @@ def enumerate_cmd(
     horizon: Annotated[Optional[int], typer.Option("--horizon", help="Gridworld horizon T.")] = None,
     noise: Annotated[Optional[str], typer.Option("--noise", help="Control-noise model: uniform, uniform_other, none.")] = None,
     transition_noise: Annotated[Optional[str], typer.Option("--transition-noise", help="Gridworld slip model: random, perpendicular, stay.")] = None,
+    start: Annotated[Optional[str], typer.Option("--start", help="Gridworld start cell 'row,col'.")] = None,
+    terminal: Annotated[Optional[str], typer.Option("--terminal", help="Gridworld terminal cell 'row,col'.")] = None,
     level: Annotated[Optional[str], typer.Option("--level", help="state_action, state or trajectory.")] = None,
     divergence: DivOpt = None,
     top: Annotated[Optional[int], typer.Option("--top", help="List this many best policies per divergence for large classes.")] = None,
@@ -95,7 +97,8 @@ def enumerate_cmd(
     """H1: evaluate the whole policy class exactly and show each divergence's optimum."""
     report = reports.enumerate_report(env, **_given(
         level=level, divergences=divergence, top=top, trajectory_limit=trajectory_limit,
-        eps=eps, eps2=eps2, horizon=horizon, noise=noise, transition_noise=transition_noise))
+        eps=eps, eps2=eps2, horizon=horizon, noise=noise, transition_noise=transition_noise,
+        start=start, terminal=terminal))
     _show(report, as_json, render.render_enumerate)
 
 

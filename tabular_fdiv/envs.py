@@ -111,10 +111,11 @@ TRANSITION_NOISE = {
 }
 
 
-def _parse_cell(cell: Sequence[int], rows: int, cols: int, name: str) -> tuple[int, int]:
+def _parse_cell(cell: Sequence[int] | str, rows: int, cols: int, name: str) -> tuple[int, int]:
+    parts = cell.split(",") if isinstance(cell, str) else cell  # "row,col" from the command line
     try:
-        r, c = (int(cell[0]), int(cell[1]))
-        if len(cell) != 2:
+        r, c = (int(parts[0]), int(parts[1]))
+        if len(parts) != 2:
             raise ValueError
     except (TypeError, ValueError, IndexError):
         raise FdivError(f"{name}: must be a (row, col) pair, got {cell!r}") from None
@@ -152,7 +153,7 @@ def gridworld(eps1: float = 0.14, eps2: float = 0.15, *, horizon: int = 6,
         horizon: T, the number of moves in a trajectory.
         noise: control-noise model name.
         transition_noise: one of :data:`TRANSITION_NOISE`.
-        start, terminal, centre: cells (row, col).
+        start, terminal, centre: cells (row, col), or "row,col" strings.
         expert_centre_action: the expert's action at the centre.
         rows, cols: the grid size (the paper's is 3x3).
     """

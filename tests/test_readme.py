@@ -1,0 +1,41 @@
+"""The README's promises: its two commands, CI running the same test command, examples that run."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _readme_commands():
+    text = (ROOT / "README.md").read_text()
+    block = re.search(r"```bash\n(.*?)```", text, re.S).group(1).strip().splitlines()
+    return text, block
+
+
+def test_readme_opens_with_exactly_two_commands():
+    text, block = _readme_commands()
+    assert text.index("```bash") < 40  # right under the title
+    assert block == ["pip install . && fdiv enumerate --env bandit --eps 0.28",
+                     "pip install '.[test]' && python -m pytest"]
+
+
+def test_ci_runs_the_readmes_test_command():
+    _, block = _readme_commands()
+    ci = (ROOT / ".ci" / "run").read_text().splitlines()
+    assert block[1] in ci
+
+
+def test_gridworld_readings_example_runs():
+    out = subprocess.run([sys.executable, str(ROOT / "examples" / "gridworld_readings.py"), "--quick"],
+                         capture_output=True, text=True, check=True).stdout
+    rows = [line for line in out.splitlines() if line.startswith("| centre") or line.startswith("| corner")]
+    assert len(rows) == 2
+    assert "right" in rows[1].split("|")[6] and "up" in rows[1].split("|")[7]
+
+
+def test_enumerate_benchmark_runs():
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "enumerate.py"), "--repeat", "1",
+                          "--loop-policies", "50", "--json"], capture_output=True, text=True, check=True).stdout
+    assert '"speedup_vs_loop_api"' in out

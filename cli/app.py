@@ -15,7 +15,7 @@ from rich.console import Console
 import typer
 import typer.core
 
-from tabular_fdiv import reports
+from tabular_fdiv import check, reports
 from tabular_fdiv.errors import FdivError
 
 from . import render
@@ -142,6 +142,24 @@ def divergence_cmd(
     report = reports.divergence_report(mdp, expert, learner,
                                        **_given(divergences=divergence, trajectory_limit=trajectory_limit))
     _show(report, as_json, render.render_divergence)
+
+
+@app.command("check")
+def check_cmd(
+    claim: Annotated[Optional[list[str]], typer.Option("--claim", help="Claim id (repeatable); default: all.")] = None,
+    cases: Annotated[Optional[int], typer.Option("--cases", help="Number of random MDPs (default 200).")] = None,
+    seed: Annotated[Optional[int], typer.Option("--seed", help="Seed of the random MDPs.")] = None,
+    out: Annotated[Optional[Path], typer.Option("--out", help="Directory for counterexample files (default counterexamples/).")] = None,
+    markdown: Annotated[bool, typer.Option("--markdown", help="Print the README's summary table.")] = False,
+    as_json: JsonOpt = False,
+) -> None:
+    """Check every theorem, lemma and corollary numerically; write counterexamples."""
+    with render.progress_bar("checking claims") as advance:
+        report = check.check_report(claim, progress=advance, **_given(cases=cases, seed=seed, out=out))
+    if markdown:
+        print(check.check_markdown(report))
+    else:
+        _show(report, as_json, render.render_check)
 
 
 def main() -> None:

@@ -6,12 +6,16 @@ import json
 import math
 from typing import Any
 
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+
 from rich.console import Console
+from rich.progress import Progress
 from rich.table import Table
 
 from tabular_fdiv.reports import ARROWS, jsonable
 
-__all__ = ["emit_json", "fmt", "render_enumerate", "render_sweep", "render_occupancy", "render_divergence"]
+__all__ = ["progress_bar", "render_check", "emit_json", "fmt", "render_enumerate", "render_sweep", "render_occupancy", "render_divergence"]
 
 
 def emit_json(report: dict[str, Any]) -> None:
@@ -130,3 +134,35 @@ def render_divergence(report: dict[str, Any], console: Console) -> None:
     console.print(table)
     if report.get("trajectory_note"):
         console.print(f"trajectory level not computed: {report['trajectory_note']}")
+
+
+@contextmanager
+def progress_bar(label: str) -> Iterator[Callable[[int, int], None]]:
+    """A progress bar on stderr; yields ``advance(done, total)``."""
+    with Progress(console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task(label, total=None)
+
+        def advance(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        yield advance
+
+
+def render_check(report: dict[str, Any], console: Console) -> None:
+    """One row per (claim, divergence)."""
+    console.width = max(console.width, 132)  # nine columns: wider than a default pipe
+    table = Table(title=f"paper's statements checked on {report['cases']} random MDPs + the paper's "
+                        f"environments (seed {report['seed']})")
+    table.add_column("claim", no_wrap=True)
+    table.add_column("divergence", no_wrap=True)
+    table.add_column("cases", justify="right")
+    table.add_column("verdict", no_wrap=True)
+    table.add_column("max violation", justify="right")
+    table.add_column("min slack", justify="right")
+    table.add_column("counterexample")
+    for c in report["claims"]:
+        verdict = "[green]holds[/green]" if c["holds"] else (
+            "[red]FAILS[/red] (claimed)" if c["claimed"] else "fails (not claimed)")
+        table.add_row(c["id"], c["divergence"] or "-", str(c["cases"]), verdict, f"{c['max_violation']:.2g}",
+                      "-" if c["min_slack"] is None else f"{c['min_slack']:.2g}", c["counterexample"] or "-")
+    console.print(table)

@@ -147,3 +147,30 @@ def test_help_and_no_arguments():
     assert run("--help").exit_code == 0
     res = run()
     assert res.exit_code == 0 and "enumerate" in res.stdout
+
+
+def test_check_json_and_files(tmp_path):
+    out = tmp_path / "cex"
+    doc = run_json("check", "--claim", "triangle-upper-bound", "--claim", "log-sum", "--cases", "8",
+                   "--seed", "2", "--out", str(out))
+    ids = {c["id"] for c in doc["claims"]}
+    assert ids == {"triangle-upper-bound", "log-sum"}
+    hell = next(c for c in doc["claims"] if c["id"] == "triangle-upper-bound" and c["divergence"] == "hellinger")
+    if not hell["holds"]:
+        assert Path(hell["counterexample"]).exists()
+        assert run("divergence", "--mdp", hell["counterexample"], "--expert", "expert",
+                   "--learner", "learner").exit_code == 0
+    res = run("check", "--claim", "state-tally", "--cases", "3", "--out", str(out))
+    assert res.exit_code == 0 and "state-tally" in res.stdout
+    md = run("check", "--claim", "state-tally", "--cases", "3", "--markdown", "--out", str(out))
+    assert md.stdout.startswith("| claim |")
+
+
+@pytest.mark.parametrize("args, message", [
+    (("check", "--claim", "nope"), "claim: unknown id 'nope'"),
+    (("check", "--cases", "0"), "cases: must be >= 1"),
+])
+def test_check_bad_input(tmp_path, args, message):
+    res = run(*args, "--out", str(tmp_path / "never"))
+    assert res.exit_code == 2 and message in res.stderr.strip().splitlines()[-1]
+    assert not (tmp_path / "never").exists()  # nothing half-written

@@ -136,11 +136,13 @@ def divergence_cmd(
     learner: Annotated[str, typer.Option("--learner", help="Learner policy name (q).")],
     divergence: DivOpt = None,
     trajectory_limit: LimitOpt = None,
+    mc_samples: Annotated[Optional[int], typer.Option("--mc-samples", help="Trajectories for Monte Carlo estimates beyond the limit.")] = None,
+    seed: Annotated[Optional[int], typer.Option("--seed", help="Seed of the Monte Carlo estimates.")] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Every divergence D_f(expert, learner) at the trajectory, state-action and state level."""
-    report = reports.divergence_report(mdp, expert, learner,
-                                       **_given(divergences=divergence, trajectory_limit=trajectory_limit))
+    report = reports.divergence_report(mdp, expert, learner, **_given(
+        divergences=divergence, trajectory_limit=trajectory_limit, mc_samples=mc_samples, seed=seed))
     _show(report, as_json, render.render_divergence)
 
 

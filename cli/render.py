@@ -129,11 +129,18 @@ def render_divergence(report: dict[str, Any], console: Console) -> None:
     table.add_column("divergence")
     for lv in levels:
         table.add_column(lv, justify="right")
+    estimates = report.get("trajectory_estimates", {})
     for k in keys:
-        table.add_row(k, *(fmt(report[lv][k]) if report[lv] is not None else "-" for lv in levels))
+        cells = [fmt(report[lv][k]) for lv in levels]
+        if k in estimates:
+            lo, hi = estimates[k]["ci95"]
+            cells[0] = f"~{fmt(report['trajectory'][k])} [{fmt(lo)}, {fmt(hi)}]"
+        table.add_row(k, *cells)
     console.print(table)
-    if report.get("trajectory_note"):
-        console.print(f"trajectory level not computed: {report['trajectory_note']}")
+    if estimates:
+        n = next(iter(estimates.values()))["samples"]
+        console.print(f"~: Monte Carlo estimate from {n} trajectories with a 95% interval "
+                      "(too many trajectories to enumerate); every other value is exact.")
 
 
 @contextmanager

@@ -24,11 +24,13 @@ from .occupancy import (
     state_distribution,
 )
 from .policy import as_policy_batch
+from .trajectory import DP_DIVERGENCES, dp_divergence, supports_dp
 
 __all__ = [
     "LEVELS",
     "level_distributions",
     "divergence_table",
+    "trajectory_table",
     "ClassResult",
     "evaluate_class",
     "sweep_bandit",
@@ -75,6 +77,27 @@ def divergence_table(p: np.ndarray, q: np.ndarray, divergences: Sequence[Diverge
     """``{key: D(p, q[n])}`` for each divergence; ``p[x]`` expert, ``q[n, x]`` learners."""
     r = Ratio.of(p, q)  # shared by every divergence
     return {d.key: d.of_ratio(r, axis=-1) for d in divergences}
+
+
+def trajectory_table(mdp: FiniteMDP, expert: np.ndarray, learners: np.ndarray, divergences: Sequence[Divergence], *,
+                     trajectory_limit: int = DEFAULT_TRAJECTORY_LIMIT) -> dict[str, np.ndarray]:
+    """Exact trajectory-level divergences of a batch: by recursion where one exists, else by enumeration.
+
+    Raises:
+        FdivError: when a divergence without a recursion needs more trajectories
+            than ``trajectory_limit``; the message names the count and the exact rows.
+    """
+    learners = as_policy_batch(learners, mdp.n_states, mdp.n_actions, "learner")
+    out = {d.key: dp_divergence(mdp, expert, learners, d) for d in divergences if supports_dp(d)}
+    rest = [d for d in divergences if not supports_dp(d)]
+    if rest:
+        try:
+            p, q = level_distributions(mdp, expert, learners, "trajectory", trajectory_limit=trajectory_limit)
+        except FdivError as e:
+            raise FdivError(f"{e}; {', '.join(d.key for d in rest)} need enumeration at the trajectory level "
+                            f"(exact at any horizon: {', '.join(DP_DIVERGENCES)})") from None
+        out.update(divergence_table(p, q, rest))
+    return {d.key: out[d.key] for d in divergences}
 
 
 @dataclass(frozen=True)
@@ -134,8 +157,7 @@ def evaluate_class(problem: ImitationProblem, *, level: str = "state_action",
     if int(chunk) < 1 or int(threads) < 1:
         raise FdivError(f"chunk, threads: must be >= 1, got {chunk!r}, {threads!r}")
     if level == "trajectory":
-        p, q = level_distributions(problem.mdp, problem.expert, pi, level, trajectory_limit=trajectory_limit)
-        values = divergence_table(p, q, divs)
+        values = trajectory_table(problem.mdp, problem.expert, pi, divs, trajectory_limit=trajectory_limit)
     else:
         def work(lo: int) -> dict[str, np.ndarray]:
             p, q = level_distributions(problem.mdp, problem.expert, pi[lo:lo + chunk], level)

@@ -18,8 +18,9 @@ import numpy as np
 from .divergences import NAMES, parse_divergences
 from .envs import GRID_ACTIONS, ImitationProblem, load_mdp_json, make_env
 from .errors import FdivError
-from .evaluate import LEVELS, divergence_table, evaluate_class, level_distributions, sweep_bandit
+from .evaluate import LEVELS, divergence_table, evaluate_class, level_distributions, sweep_bandit, trajectory_table
 from .occupancy import DEFAULT_TRAJECTORY_LIMIT, state_action_distribution, state_distribution, state_per_time
+from .trajectory import monte_carlo_divergence, supports_dp
 
 __all__ = [
     "jsonable",
@@ -179,26 +180,39 @@ def occupancy_report(mdp_path: str | Path, policy: str) -> dict[str, Any]:
 
 def divergence_report(mdp_path: str | Path, expert: str, learner: str, *,
                       divergences: str | Sequence[str] | None = None,
-                      trajectory_limit: int = DEFAULT_TRAJECTORY_LIMIT) -> dict[str, Any]:
+                      trajectory_limit: int = DEFAULT_TRAJECTORY_LIMIT,
+                      mc_samples: int = 20_000, seed: int = 0) -> dict[str, Any]:
     """Every divergence between two policies of an MDP file, at three levels.
 
-    The trajectory level is ``None`` (JSON ``null``) when enumeration would
-    exceed ``trajectory_limit``; ``trajectory_note`` then says why.
+    At the trajectory level, kl, rkl, jeffreys, hellinger, pearson, neyman and
+    alpha are exact at any horizon (recursions in :mod:`tabular_fdiv.trajectory`);
+    the others are exact by enumeration up to ``trajectory_limit`` trajectories
+    and beyond it Monte Carlo estimates (``mc_samples`` trajectories, ``seed``),
+    listed under ``trajectory_estimates`` with ``"exact": false`` and ``ci95``.
 
     Returns:
-        ``{"trajectory": {key: value} | None, "state_action": {...}, "state": {...}}``.
+        ``{"trajectory": {key: value}, "trajectory_estimates": {key: {"exact",
+        "ci95", "samples"}}, "state_action": {...}, "state": {...}}``.
     """
     mdp, (pe, pl) = _load(mdp_path, ("expert", expert), ("learner", learner))
     divs = parse_divergences(divergences)
-    out: dict[str, Any] = {}
-    for level in ("trajectory", "state_action", "state"):
+    out: dict[str, Any] = {"trajectory": {}, "trajectory_estimates": {}}
+    exact = [d for d in divs if supports_dp(d)]
+    rest = [d for d in divs if not supports_dp(d)]
+    values = trajectory_table(mdp, pe, pl, exact) if exact else {}
+    if rest:
         try:
-            p, q = level_distributions(mdp, pe, pl, level, trajectory_limit=trajectory_limit)
-        except FdivError as e:
-            if level != "trajectory":
-                raise
-            out[level], out["trajectory_note"] = None, str(e)
-            continue
+            values.update(trajectory_table(mdp, pe, pl, rest, trajectory_limit=trajectory_limit))
+        except FdivError:
+            rng = np.random.default_rng(int(seed))
+            for d in rest:
+                est = monte_carlo_divergence(mdp, pe, pl, d, samples=mc_samples, rng=rng)
+                values[d.key] = np.array([est.value])
+                out["trajectory_estimates"][d.key] = {"exact": False, "ci95": list(est.ci95),
+                                                      "samples": est.samples}
+    out["trajectory"] = {d.key: float(np.asarray(values[d.key]).ravel()[0]) for d in divs}
+    for level in ("state_action", "state"):
+        p, q = level_distributions(mdp, pe, pl, level)
         out[level] = {k: float(v[0]) for k, v in divergence_table(p, q, divs).items()}
     return out
 

@@ -72,9 +72,19 @@ def test_occupancy_and_divergence_on_a_file():
     assert set(div) >= {"trajectory", "state_action", "state"}
     assert div["trajectory"]["kl"] == "inf"
     assert div["trajectory"]["tv"] >= div["state_action"]["tv"] - 1e-12  # Theorem 1
-    capped = run_json("divergence", "--mdp", EXAMPLE, "--expert", "expert", "--learner", "left",
-                      "--trajectory-limit", "2")
-    assert capped["trajectory"] is None and "exceed the limit 2" in capped["trajectory_note"]
+    capped = run_json("divergence", "--mdp", EXAMPLE, "--expert", "expert", "--learner", "mixed",
+                      "--trajectory-limit", "2", "--mc-samples", "40000", "--seed", "3")
+    full = run_json("divergence", "--mdp", EXAMPLE, "--expert", "expert", "--learner", "mixed")
+    assert full["trajectory_estimates"] == {}
+    for k in ("kl", "hellinger", "pearson", "alpha"):  # exact recursions, whatever the limit
+        assert capped["trajectory"][k] == pytest.approx(full["trajectory"][k], rel=1e-12)
+    est = capped["trajectory_estimates"]
+    assert set(est) == {"js", "tv", "gan", "js_weighted"}
+    for k, e in est.items():
+        assert e["exact"] is False and e["samples"] == 40000
+        lo, hi = e["ci95"]
+        assert lo <= capped["trajectory"][k] <= hi
+        assert lo - 3 * (hi - lo) <= full["trajectory"][k] <= hi + 3 * (hi - lo)
     for cmd in (("occupancy", "--mdp", EXAMPLE, "--policy", "left"),
                 ("divergence", "--mdp", EXAMPLE, "--expert", "expert", "--learner", "mixed")):
         assert run(*cmd).exit_code == 0

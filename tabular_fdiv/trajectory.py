@@ -1,0 +1,241 @@
+"""Trajectory-level divergences without enumeration.
+
+The trajectory likelihood ratio is a product over time,
+``rho*(tau) / rho(tau) = prod_t pi*(a_t | s_{t-1}) / pi(a_t | s_{t-1})`` (the
+dynamics cancel), so some divergences factorise:
+
+* ``kl`` and ``rkl`` by the chain rule: ``KL = T E_{s ~ rho*} KL(pi*(.|s) || pi(.|s))``
+  and ``RKL = T E_{s ~ rho_pi} KL(pi(.|s) || pi*(.|s))``; ``jeffreys`` is their sum;
+* the alpha family through ``S_a = sum_tau rho*(tau)^a rho(tau)^(1-a)``, a forward
+  recursion over states in O(T S^2 A) per policy:
+  ``D_alpha = (S_a - 1) / (a (a - 1))``; ``hellinger = 2 - 2 S_(1/2)``,
+  ``pearson = S_2 - 1``, ``neyman = S_(-1) - 1``.  The recursion is rescaled at
+  every step, so ``log S_a`` is exact where ``S_a`` itself would under- or
+  overflow.
+
+Where a divergence is infinite is decided on the supports (boolean
+reachability), never from floating-point masses that may underflow.  Every
+other divergence (``tv``, ``js``, ``gan``, ``js_weighted``) is exact by
+enumeration up to the trajectory limit and, beyond it, estimated by Monte Carlo
+with a 95% confidence interval (:func:`monte_carlo_divergence`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from .divergences import DIVERGENCES, Divergence, get_divergence
+from .errors import FdivError
+from .mdp import FiniteMDP
+from .occupancy import _state_per_time
+from .policy import as_policy_batch
+
+__all__ = ["DP_DIVERGENCES", "supports_dp", "alpha_of", "dp_divergence", "log_alpha_sum",
+           "TrajectoryEstimate", "monte_carlo_divergence", "sample_trajectories"]
+
+#: Rows whose trajectory-level value has an exact recursion.
+DP_DIVERGENCES = ("kl", "rkl", "jeffreys", "hellinger", "pearson", "neyman", "alpha")
+
+
+def alpha_of(div: Divergence) -> float | None:
+    """The order a of the alpha-type sum behind ``div`` (None for kl, rkl, jeffreys)."""
+    return {"hellinger": 0.5, "pearson": 2.0, "neyman": -1.0}.get(div.name, dict(div.params).get("alpha"))
+
+
+def supports_dp(div: str | Divergence) -> bool:
+    """Whether :func:`dp_divergence` computes ``div`` exactly."""
+    return get_divergence(div).name in DP_DIVERGENCES
+
+
+def _reachable(mdp: FiniteMDP, pi: np.ndarray) -> np.ndarray:
+    """``R[n, t, s]``: s reachable at time t (t = 0..T-1) under pi[n], from the supports alone."""
+    n, S, _ = pi.shape
+    step = ((pi > 0)[:, :, :, None] & (mdp.P > 0)[None]).any(axis=2)  # (n, S, S')
+    R = np.zeros((n, mdp.horizon, S), dtype=bool)
+    R[:, 0] = mdp.rho0 > 0
+    for t in range(1, mdp.horizon):
+        R[:, t] = np.einsum("ns,nst->nt", R[:, t - 1].astype(np.int64), step.astype(np.int64)) > 0
+    return R
+
+
+def _missing(expert: np.ndarray, learner: np.ndarray) -> np.ndarray:
+    """``M[n, s]``: some action has ``expert > 0 = learner`` at state s."""
+    return ((expert > 0) & (learner == 0)).any(axis=-1)
+
+
+def _infinite_kl(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray) -> np.ndarray:
+    """``KL(rho*(tau) || rho(tau)) = inf``: the expert reaches a state where the learner lacks an action."""
+    reach = _reachable(mdp, expert[None])[0].any(axis=0)  # (S,)
+    return (_missing(expert[None], learner) & reach[None]).any(axis=-1)
+
+
+def _infinite_rkl(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray) -> np.ndarray:
+    """``KL(rho(tau) || rho*(tau)) = inf``: the learner reaches a state where it does what the expert never does."""
+    reach = _reachable(mdp, learner).any(axis=1)  # (n, S)
+    return (_missing(learner, expert[None]) & reach).any(axis=-1)
+
+
+def log_alpha_sum(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, alpha: float) -> np.ndarray:
+    """``log sum_tau rho*(tau)^a rho(tau)^(1-a)`` over every pair, shape (n,), by a rescaled recursion.
+
+    Terms with a zero factor are dropped (they are zero, or make the divergence
+    infinite, which the caller decides from the supports).
+
+    Args:
+        expert: ``pi*[s, a]``; learner: ``pi[n, s, a]``.
+    """
+    both = (expert[None] > 0) & (learner > 0)
+    with np.errstate(divide="ignore"):
+        log_k = np.where(both, alpha * np.log(np.where(both, expert[None], 1.0))
+                         + (1 - alpha) * np.log(np.where(both, learner, 1.0)), -np.inf)
+    n, S, A = learner.shape
+    P_flat = mdp.P.reshape(S * A, S)
+    shift = np.where(np.isfinite(log_k), log_k, -np.inf).max(axis=(1, 2), keepdims=True)  # per policy
+    shift = np.where(np.isfinite(shift), shift, 0.0)
+    K = np.exp(log_k - shift)  # (n, S, A), entries <= 1
+    W = np.broadcast_to(mdp.rho0, (n, S)).copy()
+    log_scale = np.zeros(n)
+    alive = np.ones(n, dtype=bool)
+    for _ in range(mdp.horizon):
+        W = (W[:, :, None] * K).reshape(n, S * A) @ P_flat
+        c = W.sum(axis=1)
+        alive &= c > 0
+        c = np.where(c > 0, c, 1.0)
+        W /= c[:, None]
+        log_scale += np.log(c)
+    out = log_scale + mdp.horizon * shift[:, 0, 0]
+    return np.where(alive, out, -np.inf)
+
+
+def dp_divergence(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, div: str | Divergence) -> np.ndarray:
+    """Exact ``D_f(rho*(tau), rho_pi(tau))`` without enumerating trajectories.
+
+    Args:
+        mdp: the MDP.
+        expert: ``pi*[s, a]``.
+        learner: ``pi[s, a]`` or ``pi[n, s, a]``.
+        div: one of :data:`DP_DIVERGENCES` (any ``alpha=a``).
+
+    Returns:
+        Values, shape (n,) (a float for one learner).
+
+    Raises:
+        FdivError: for a divergence without a recursion.
+    """
+    d = get_divergence(div)
+    if d.name not in DP_DIVERGENCES:
+        raise FdivError(f"divergence: {d.key!r} has no exact trajectory recursion "
+                        f"(exact: {', '.join(DP_DIVERGENCES)}); enumerate or use monte_carlo_divergence")
+    single = np.ndim(learner) == 2
+    pe = as_policy_batch(expert, mdp.n_states, mdp.n_actions, "expert")[0]
+    pl = as_policy_batch(learner, mdp.n_states, mdp.n_actions, "learner")
+    if d.name in ("kl", "rkl", "jeffreys"):
+        kl = DIVERGENCES["kl"]
+        T = mdp.horizon
+        out = np.zeros(pl.shape[0])
+        if d.name in ("kl", "jeffreys"):
+            rho_star = _state_per_time(mdp, pe[None])[0, :-1].mean(axis=0)
+            per = kl(pe[None], pl, axis=-1)  # (n, S): KL(pi*(.|s) || pi(.|s))
+            finite = np.where(rho_star[None] > 0, np.where(np.isfinite(per), per, 0.0), 0.0)
+            out += np.where(_infinite_kl(mdp, pe, pl), np.inf, T * np.einsum("ns,s->n", finite, rho_star))
+        if d.name in ("rkl", "jeffreys"):
+            rho = _state_per_time(mdp, pl)[:, :-1].mean(axis=1)  # (n, S)
+            per = kl(pl, pe[None], axis=-1)  # KL(pi(.|s) || pi*(.|s))
+            finite = np.where(rho > 0, np.where(np.isfinite(per), per, 0.0), 0.0)
+            out += np.where(_infinite_rkl(mdp, pe, pl), np.inf, T * np.einsum("ns,ns->n", finite, rho))
+    else:
+        a = alpha_of(d)
+        log_s = log_alpha_sum(mdp, pe, pl, a)
+        with np.errstate(over="ignore"):
+            if d.name == "hellinger":
+                out = -2.0 * np.expm1(log_s)
+            elif d.name == "pearson":
+                out = np.expm1(log_s)
+            elif d.name == "neyman":
+                out = np.expm1(log_s)
+            else:
+                out = np.expm1(log_s) / (a * (a - 1.0))
+        if a > 1:
+            out = np.where(_infinite_kl(mdp, pe, pl), np.inf, out)
+        elif a < 0:
+            out = np.where(_infinite_rkl(mdp, pe, pl), np.inf, out)
+    return float(out[0]) if single else out
+
+
+# ------------------------------------------------------------ Monte Carlo
+def sample_trajectories(mdp: FiniteMDP, pi: np.ndarray, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` trajectories of one policy: ``states[n, T + 1]``, ``actions[n, T]``."""
+    pi = as_policy_batch(pi, mdp.n_states, mdp.n_actions)[0]
+    states = np.empty((n, mdp.horizon + 1), dtype=int)
+    actions = np.empty((n, mdp.horizon), dtype=int)
+    states[:, 0] = _categorical(rng, np.broadcast_to(mdp.rho0, (n, mdp.n_states)))
+    for t in range(mdp.horizon):
+        actions[:, t] = _categorical(rng, pi[states[:, t]])
+        states[:, t + 1] = _categorical(rng, mdp.P[states[:, t], actions[:, t]])
+    return states, actions
+
+
+def _categorical(rng: np.random.Generator, probs: np.ndarray) -> np.ndarray:
+    """One draw per row of ``probs[n, k]`` (inverse CDF, vectorised)."""
+    cdf = np.cumsum(probs, axis=1)
+    u = rng.random(probs.shape[0]) * cdf[:, -1]
+    return np.minimum((cdf < u[:, None]).sum(axis=1), probs.shape[1] - 1)
+
+
+@dataclass(frozen=True)
+class TrajectoryEstimate:
+    """A Monte Carlo estimate of a trajectory-level divergence.
+
+    Attributes:
+        value: the estimate; ci95: (lo, hi), a normal-approximation 95% interval;
+        samples: trajectories drawn; exact: always ``False``.
+    """
+
+    value: float
+    ci95: tuple[float, float]
+    samples: int
+    exact: bool = False
+
+
+def monte_carlo_divergence(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, div: str | Divergence, *,
+                           samples: int = 20_000, rng: np.random.Generator) -> TrajectoryEstimate:
+    """Unbiased estimate of ``D_f(rho*(tau), rho(tau))`` from trajectories of the mixture ``m = (p + q)/2``.
+
+    ``D_f = E_m[q f(p/q) / m] = E_m[2 f(u) / (1 + u)]`` with ``u`` the trajectory
+    likelihood ratio, computed exactly from the policies (the dynamics cancel);
+    ``u = inf`` contributes ``2 f'(inf)`` and ``u = 0`` contributes ``2 f(0)``.  The
+    integrand is bounded when ``f(0)`` and ``f'(inf)`` are finite (tv, js, gan,
+    js_weighted, hellinger), which is where this estimator is meant to be used.
+    """
+    d = get_divergence(div)
+    if int(samples) < 2:
+        raise FdivError(f"samples: must be >= 2, got {samples!r}")
+    pe = as_policy_batch(expert, mdp.n_states, mdp.n_actions, "expert")[0]
+    pl = as_policy_batch(learner, mdp.n_states, mdp.n_actions, "learner")[0]
+    n_e = int(rng.binomial(int(samples), 0.5))
+    parts = [sample_trajectories(mdp, pe, n_e, rng), sample_trajectories(mdp, pl, int(samples) - n_e, rng)]
+    states = np.concatenate([p[0] for p in parts])
+    actions = np.concatenate([p[1] for p in parts])
+    s_prev = states[:, :-1]
+    with np.errstate(divide="ignore"):
+        log_e = np.log(pe[s_prev, actions]).sum(axis=1)
+        log_l = np.log(pl[s_prev, actions]).sum(axis=1)
+    g = np.empty(states.shape[0])
+    only_e, only_l = np.isinf(log_l), np.isinf(log_e)
+    both = ~(only_e | only_l)
+    g[only_e] = 2.0 * d.f_prime_at_inf
+    g[only_l] = 2.0 * d.f_at_zero
+    with np.errstate(over="ignore"):
+        u = np.exp(log_e[both] - log_l[both])
+    big = ~np.isfinite(u)
+    vals = np.empty(u.shape)
+    vals[big] = 2.0 * d.f_prime_at_inf
+    ub = u[~big]
+    vals[~big] = 2.0 * d.terms(ub, np.ones_like(ub)) / (1.0 + ub)
+    g[both] = vals
+    mean = float(g.mean())
+    half = 1.96 * float(g.std(ddof=1)) / math.sqrt(g.size) if np.all(np.isfinite(g)) else math.inf
+    return TrajectoryEstimate(mean, (mean - half, mean + half), int(g.size))

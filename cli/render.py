@@ -73,7 +73,7 @@ def render_enumerate(report: dict[str, Any], console: Console) -> None:
         row = [k]
         if small:
             row += [fmt(p["divergences"][k]) for p in report["policies"]]
-        row += [e["policy"], fmt(e["value"]), str(len(e["ties"]))]
+        row += [e["policy"], fmt(e["value"]), str(e["n_ties"])]
         if grid:
             row += [e["start_action"], _grid(e, settings)]
         opt.add_row(*row)
@@ -85,7 +85,8 @@ def render_enumerate(report: dict[str, Any], console: Console) -> None:
         for k in keys:
             table.add_column(k, justify="right")
         for p in report["policies"]:
-            table.add_row(p["name"], *(f"{p['divergences'][k]:.4g}" for k in keys))
+            table.add_row(p["name"], *(f"{p['divergences'][k]:.4g}" if k in p["divergences"] else "-"
+                                       for k in keys))
         console.print(table)
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 import inspect
 import json
 import math
@@ -18,7 +19,7 @@ import numpy as np
 
 from .errors import FdivError
 from .mdp import FiniteMDP, check_distribution
-from .policy import PolicySet, as_policy_batch, deterministic_class, get_noise
+from .policy import PolicySet, ProductClass, as_policy_batch, get_noise, noisy_choices
 
 __all__ = [
     "ImitationProblem",
@@ -43,7 +44,9 @@ class ImitationProblem:
     Attributes:
         mdp: the MDP.
         expert: the expert's executed policy ``pi*[s, a]``, shape (S, A).
-        policies: the policy class (executed policies, control noise included).
+        policy_class: the class: a :class:`ProductClass` (one option per
+            state, never built whole unless asked) or an explicit
+            :class:`PolicySet`; executed policies, control noise included.
         settings: the parameters that built it (for reports and JSON).
         grid_shape: (rows, cols) for gridworlds, else ``None``.
         start: the start state index for gridworlds, else ``None``.
@@ -51,7 +54,7 @@ class ImitationProblem:
 
     mdp: FiniteMDP
     expert: np.ndarray
-    policies: PolicySet
+    policy_class: ProductClass | PolicySet
     settings: Mapping[str, Any] = field(default_factory=dict)
     grid_shape: tuple[int, int] | None = None
     start: int | None = None
@@ -59,9 +62,17 @@ class ImitationProblem:
     def __post_init__(self) -> None:
         expert = as_policy_batch(self.expert, self.mdp.n_states, self.mdp.n_actions, "expert")[0]
         object.__setattr__(self, "expert", expert)
-        if self.policies.pi.shape[1:] != (self.mdp.n_states, self.mdp.n_actions):
-            raise FdivError(f"policies: expected shape (n, {self.mdp.n_states}, {self.mdp.n_actions}), "
-                            f"got {self.policies.pi.shape}")
+        pc = self.policy_class
+        shape = (len(pc.options), pc.options[0].shape[1]) if isinstance(pc, ProductClass) else pc.pi.shape[1:]
+        if tuple(shape) != (self.mdp.n_states, self.mdp.n_actions):
+            raise FdivError(f"policy class: expected policies over {self.mdp.n_states} states and "
+                            f"{self.mdp.n_actions} actions, got {tuple(shape)}")
+
+    @cached_property
+    def policies(self) -> PolicySet:
+        """The whole class as one array ``pi[n, s, a]`` (product classes up to 2**20 policies)."""
+        pc = self.policy_class
+        return pc.materialise() if isinstance(pc, ProductClass) else pc
 
 
 def _check_eps(name: str, eps: float, lo: float = 0.0, hi: float = 1.0) -> float:
@@ -91,10 +102,10 @@ def bandit(eps: float = 0.28, *, noise: str = "uniform") -> ImitationProblem:
     model = get_noise(noise)
     mdp = FiniteMDP(np.ones((1, 3, 1)), np.ones(1), 1, states=("s",), actions=("a", "b", "c"), name="bandit")
     expert = model(np.array([[0.5, 0.5, 0.0]]), eps)
-    chosen = model(np.eye(3)[:2][:, None, :], eps)  # A, B
-    M = np.array([[[eps, eps, 1.0 - 2.0 * eps]]])
-    policies = PolicySet(np.concatenate([chosen, M]), ("A", "B", "M"))
-    return ImitationProblem(mdp, expert, policies, {"env": "bandit", "eps": eps, "noise": model.name})
+    chosen = model(np.eye(3)[:2], eps)  # A, B
+    M = np.array([[eps, eps, 1.0 - 2.0 * eps]])
+    cls = ProductClass((np.concatenate([chosen, M]),), (("A", "B", "M"),))
+    return ImitationProblem(mdp, expert, cls, {"env": "bandit", "eps": eps, "noise": model.name})
 
 
 # --------------------------------------------------------------- gridworld
@@ -126,9 +137,10 @@ def _parse_cell(cell: Sequence[int] | str, rows: int, cols: int, name: str) -> t
 
 def gridworld(eps1: float = 0.14, eps2: float = 0.15, *, horizon: int = 6,
               noise: str = "uniform", transition_noise: str = "random",
-              start: Sequence[int] = (2, 1), terminal: Sequence[int] = (0, 1),
-              centre: Sequence[int] = (1, 1), expert_centre_action: str = "up",
-              rows: int = 3, cols: int = 3) -> ImitationProblem:
+              start: Sequence[int] | str | None = None, terminal: Sequence[int] | str | None = None,
+              centre: Sequence[int] | str | None = None, expert_centre_action: str = "up",
+              rows: int = 3, cols: int = 3,
+              obstacles: Sequence[Sequence[int] | str] = ()) -> ImitationProblem:
     """The paper's gridworld: a start S, a terminal T, an undesirable centre.
 
     Cells are (row, col) with row 0 at the top; state index ``row * cols + col``.
@@ -153,9 +165,13 @@ def gridworld(eps1: float = 0.14, eps2: float = 0.15, *, horizon: int = 6,
         horizon: T, the number of moves in a trajectory.
         noise: control-noise model name.
         transition_noise: one of :data:`TRANSITION_NOISE`.
-        start, terminal, centre: cells (row, col), or "row,col" strings.
+        start, terminal, centre: cells (row, col), or "row,col" strings;
+            defaults: the bottom row's middle cell, the top row's middle cell,
+            the grid's middle cell ((2, 1), (0, 1), (1, 1) on 3x3).
         expert_centre_action: the expert's action at the centre.
-        rows, cols: the grid size (the paper's is 3x3).
+        rows, cols: the grid size (the paper's is 3x3), each >= 2.
+        obstacles: cells that cannot be entered (a move into one leaves the
+            agent in place); they stay states, unreachable, with one option.
     """
     eps1 = _check_eps("eps1", eps1)
     eps2 = _check_eps("eps2", eps2)
@@ -166,9 +182,16 @@ def gridworld(eps1: float = 0.14, eps2: float = 0.15, *, horizon: int = 6,
     if expert_centre_action not in GRID_ACTIONS:
         raise FdivError(f"expert_centre_action: unknown action {expert_centre_action!r} "
                         f"(known: {', '.join(GRID_ACTIONS)})")
-    s_r, s_c = _parse_cell(start, rows, cols, "start")
-    t_r, t_c = _parse_cell(terminal, rows, cols, "terminal")
-    c_r, c_c = _parse_cell(centre, rows, cols, "centre")
+    for nm, v in (("rows", rows), ("cols", cols)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 2:
+            raise FdivError(f"{nm}: must be an integer >= 2, got {v!r}")
+    mid = (cols - 1) // 2
+    s_r, s_c = _parse_cell((rows - 1, mid) if start is None else start, rows, cols, "start")
+    t_r, t_c = _parse_cell((0, mid) if terminal is None else terminal, rows, cols, "terminal")
+    c_r, c_c = _parse_cell(((rows - 1) // 2, mid) if centre is None else centre, rows, cols, "centre")
+    blocked = {_parse_cell(o, rows, cols, "obstacles") for o in obstacles}
+    if (s_r, s_c) in blocked or (t_r, t_c) in blocked:
+        raise FdivError(f"obstacles: must not cover the start or the terminal, got {list(obstacles)!r}")
     if (s_r, s_c) == (t_r, t_c):
         raise FdivError(f"terminal: must differ from start, got {terminal!r}")
     if s_c == t_c and s_c in (0, cols - 1):
@@ -186,7 +209,7 @@ def gridworld(eps1: float = 0.14, eps2: float = 0.15, *, horizon: int = 6,
         for c in range(cols):
             for m, (dr, dc) in enumerate(_MOVES):
                 nr, nc = r + dr, c + dc
-                if not (0 <= nr < rows and 0 <= nc < cols):
+                if not (0 <= nr < rows and 0 <= nc < cols) or (nr, nc) in blocked:
                     nr, nc = r, c
                 D[idx(r, c), m, idx(nr, nc)] = 1.0
     if transition_noise == "random":
@@ -214,19 +237,23 @@ def gridworld(eps1: float = 0.14, eps2: float = 0.15, *, horizon: int = 6,
     expert = model(chosen, eps1)
     expert[T] = uniform
 
-    free = [s for s in range(S) if s != T]
-    fixed = np.zeros((S, A))
-    fixed[T] = uniform
+    moves = noisy_choices(A, model, eps1)
+    fixed = {T} | {idx(r, c) for r, c in blocked}
+    for s in fixed:
+        expert[s] = uniform
+    options = tuple(uniform[None] if s in fixed else moves for s in range(S))
+    labels = tuple((("T" if s == T else "#"),) if s in fixed else tuple(_LETTERS) for s in range(S))
 
     def name(choice: np.ndarray) -> str:
-        cells = ["T" if s == T else _LETTERS[choice[s]] for s in range(S)]
+        cells = [labels[s][0] if s in fixed else _LETTERS[choice[s]] for s in range(S)]
         return "/".join("".join(cells[r * cols:(r + 1) * cols]) for r in range(rows))
 
-    policies = deterministic_class(S, A, free, fixed, noise=model, eps=eps1, namer=name)
+    policies = ProductClass(options, labels, namer=name)
     settings = {"env": "gridworld", "eps1": eps1, "eps2": eps2, "horizon": mdp.horizon,
                 "noise": model.name, "transition_noise": transition_noise,
                 "start": [s_r, s_c], "terminal": [t_r, t_c], "centre": [c_r, c_c],
-                "expert_centre_action": expert_centre_action, "rows": rows, "cols": cols}
+                "expert_centre_action": expert_centre_action, "rows": rows, "cols": cols,
+                "obstacles": sorted([list(b) for b in blocked])}
     return ImitationProblem(mdp, expert, policies, settings, grid_shape=(rows, cols), start=idx(s_r, s_c))
 
 

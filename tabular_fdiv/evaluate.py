@@ -15,6 +15,7 @@ import numpy as np
 
 from .divergences import Divergence, Ratio, parse_divergences
 from .envs import ImitationProblem, bandit
+from .policy import PolicySet, ProductClass
 from .errors import FdivError
 from .mdp import FiniteMDP
 from .occupancy import (
@@ -106,74 +107,141 @@ class ClassResult:
 
     Attributes:
         level: the level measured.
-        names: policy names, length n.
-        values: ``{divergence key: values[n]}``.
+        size: the number of policies n.
+        values: ``{divergence key: values[n]}``, or ``None`` when the class was
+            too large to keep every value (then only ``top`` is kept).
         optimal: ``{divergence key: index of the first minimiser}``.
-        ties: ``{divergence key: indices of every minimiser}`` (within :data:`TIE_RTOL`).
+        ties: ``{divergence key: indices of every minimiser}`` (within
+            :data:`TIE_RTOL`; among the ``top`` kept when ``values`` is None).
+        top: ``{divergence key: (indices, values)}``, the best policies in order.
+        policy_class: the class, for names (:meth:`name`).
     """
 
     level: str
-    names: tuple[str, ...]
-    values: dict[str, np.ndarray]
+    size: int
+    values: dict[str, np.ndarray] | None
     optimal: dict[str, int]
     ties: dict[str, np.ndarray]
+    top: dict[str, tuple[np.ndarray, np.ndarray]]
+    policy_class: ProductClass | PolicySet
+
+    def name(self, i: int) -> str:
+        """The name of policy ``i``."""
+        return self.policy_class.name_of(int(i))
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Every policy's name (classes up to 2**20 policies)."""
+        pc = self.policy_class
+        return (pc.materialise() if isinstance(pc, ProductClass) else pc).names
 
 
-def _minimisers(v: np.ndarray) -> tuple[int, np.ndarray]:
+def _minimisers(v: np.ndarray, idx: np.ndarray | None = None) -> tuple[int, np.ndarray]:
+    idx = np.arange(v.size) if idx is None else idx
     best = float(np.min(v))
     if np.isinf(best):
-        return 0, np.arange(v.size)
+        return int(idx.min()), np.sort(idx)
     tol = TIE_RTOL * max(abs(best), 1.0)
-    ties = np.flatnonzero(v <= best + tol)
-    return int(ties[0]), ties
+    ties = idx[np.flatnonzero(v <= best + tol)]
+    return int(ties.min()), np.sort(ties)
+
+
+def _merge_top(old: tuple[np.ndarray, np.ndarray] | None, idx: np.ndarray, vals: np.ndarray,
+               k: int) -> tuple[np.ndarray, np.ndarray]:
+    if old is not None:
+        idx, vals = np.concatenate([old[0], idx]), np.concatenate([old[1], vals])
+    order = np.lexsort((idx, vals))[:k]  # by value, then index
+    return idx[order], vals[order]
 
 
 #: Policies per chunk in :func:`evaluate_class`: small enough that a chunk's
 #: arrays stay in cache, large enough to amortise numpy's per-call overhead.
-DEFAULT_CHUNK = 4096
+DEFAULT_CHUNK = 1024
+#: Classes up to this size keep every value; larger ones keep the ``top`` best.
+MAX_KEEP = 1 << 22
+#: Largest class :func:`evaluate_class` enumerates.
+MAX_ENUMERATE = 1 << 34
 
 
 def evaluate_class(problem: ImitationProblem, *, level: str = "state_action",
                    divergences: str | Sequence[str | Divergence] | None = None,
                    trajectory_limit: int = DEFAULT_TRAJECTORY_LIMIT,
-                   chunk: int = DEFAULT_CHUNK, threads: int = 2) -> ClassResult:
-    """Evaluate every policy of ``problem.policies`` exactly against the expert.
+                   chunk: int = DEFAULT_CHUNK, threads: int = 2, top: int = 10,
+                   keep_values: bool | None = None) -> ClassResult:
+    """Evaluate every policy of ``problem.policy_class`` exactly against the expert.
 
-    The class is processed in chunks of ``chunk`` policies (peak memory grows
-    with the chunk, not the class) on ``threads`` threads (numpy releases the
-    GIL inside its kernels).  Results depend on ``chunk`` only through the
-    rounding of the matrix products (about 1e-15 relative).
+    The class is generated and evaluated in chunks of ``chunk`` policies on
+    ``threads`` threads (numpy releases the GIL inside its kernels), so peak
+    memory grows with the chunk, not the class.  Classes larger than
+    :data:`MAX_KEEP` keep only each divergence's ``top`` best policies.
+    Results depend on ``chunk`` only through the rounding of the matrix
+    products (about 1e-15 relative).
 
     Args:
         problem: MDP, expert and class.
         level: one of :data:`LEVELS`.
         divergences: names (comma-separated string or list); ``None``: all.
-        trajectory_limit: cap for the trajectory enumeration.
-        chunk: policies per chunk (state and state-action levels).
+        trajectory_limit: cap for trajectory enumeration (divergences without
+            a recursion only).
+        chunk: policies per chunk.
         threads: worker threads, >= 1.
+        top: how many best policies to keep per divergence.
+        keep_values: keep every value (default: when the class has at most
+            :data:`MAX_KEEP` policies).
     """
     divs = parse_divergences(divergences)
-    pi = problem.policies.pi
-    if int(chunk) < 1 or int(threads) < 1:
-        raise FdivError(f"chunk, threads: must be >= 1, got {chunk!r}, {threads!r}")
-    if level == "trajectory":
-        values = trajectory_table(problem.mdp, problem.expert, pi, divs, trajectory_limit=trajectory_limit)
-    else:
-        def work(lo: int) -> dict[str, np.ndarray]:
-            p, q = level_distributions(problem.mdp, problem.expert, pi[lo:lo + chunk], level)
-            return divergence_table(p, q, divs)
+    if level not in LEVELS:
+        raise FdivError(f"level: unknown level {level!r} (known: {', '.join(LEVELS)})")
+    if int(chunk) < 1 or int(threads) < 1 or int(top) < 1:
+        raise FdivError(f"chunk, threads, top: must be >= 1, got {chunk!r}, {threads!r}, {top!r}")
+    pc = problem.policy_class
+    n = pc.size
+    if n > MAX_ENUMERATE:
+        raise FdivError(f"policy class: {n:.3g} policies are too many to enumerate (limit {MAX_ENUMERATE:.3g}); "
+                        "fdiv optimize finds kl and rkl optima without enumeration")
+    keep = n <= MAX_KEEP if keep_values is None else bool(keep_values)
+    # divergences without a recursion enumerate trajectories once for the whole class
+    chunk = n if level == "trajectory" and any(not supports_dp(d) for d in divs) else int(chunk)
+    threads = int(threads)
 
-        starts = range(0, pi.shape[0], int(chunk))
-        if threads > 1 and len(starts) > 1:
-            with ThreadPoolExecutor(max_workers=int(threads)) as pool:
-                parts = list(pool.map(work, starts))
-        else:
-            parts = [work(lo) for lo in starts]
+    def work(lo: int) -> dict[str, np.ndarray]:
+        pi, _ = pc.chunk(lo, min(lo + chunk, n))
+        if level == "trajectory":
+            return trajectory_table(problem.mdp, problem.expert, pi, divs, trajectory_limit=trajectory_limit)
+        p, q = level_distributions(problem.mdp, problem.expert, pi, level)
+        return divergence_table(p, q, divs)
+
+    starts = list(range(0, n, chunk))
+    parts: list[dict[str, np.ndarray]] = []
+    best: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    pool = ThreadPoolExecutor(max_workers=threads) if threads > 1 and len(starts) > 1 else None
+    try:
+        for b in range(0, len(starts), threads):
+            batch = starts[b:b + threads]
+            results = list(pool.map(work, batch)) if pool else [work(lo) for lo in batch]
+            for lo, res in zip(batch, results):
+                if keep:
+                    parts.append(res)
+                    continue
+                idx = np.arange(lo, lo + next(iter(res.values())).size)
+                for key, v in res.items():
+                    best[key] = _merge_top(best.get(key), idx, v, max(int(top), 64))
+    finally:
+        if pool:
+            pool.shutdown()
+    optimal, ties, tops = {}, {}, {}
+    values = None
+    if keep:
         values = {d.key: np.concatenate([part[d.key] for part in parts]) for d in divs}
-    optimal, ties = {}, {}
-    for key, v in values.items():
-        optimal[key], ties[key] = _minimisers(v)
-    return ClassResult(level, problem.policies.names, values, optimal, ties)
+        for key, v in values.items():
+            optimal[key], ties[key] = _minimisers(v)
+            order = np.lexsort((np.arange(n), v))[: int(top)]
+            tops[key] = (order, v[order])
+    else:
+        for key, (idx, v) in best.items():
+            optimal[key], ties[key] = _minimisers(v, idx)
+            tops[key] = (idx[: int(top)], v[: int(top)])
+    return ClassResult(level, n, values, optimal, ties, tops, pc)
 
 
 @dataclass(frozen=True)

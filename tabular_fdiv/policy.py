@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
@@ -11,12 +12,14 @@ from .errors import FdivError
 from .mdp import check_distribution
 
 __all__ = [
+    "ProductClass",
+    "MAX_MATERIALISE",
+    "noisy_choices",
     "NoiseModel",
     "NOISE_MODELS",
     "get_noise",
     "as_policy_batch",
     "PolicySet",
-    "deterministic_class",
 ]
 
 
@@ -103,8 +106,8 @@ class PolicySet:
     Attributes:
         pi: the policies ``pi[n, s, a]``, shape (n, S, A), rows summing to one.
         names: one name per policy, length n.
-        choices: for deterministic classes the chosen action index per state,
-            ``choices[n, s]`` (-1 where the state is not free), else ``None``.
+        choices: for product classes the option chosen at each state,
+            ``choices[n, s]``, else ``None``.
     """
 
     pi: np.ndarray
@@ -123,6 +126,19 @@ class PolicySet:
     def __len__(self) -> int:
         return self.pi.shape[0]
 
+    @property
+    def size(self) -> int:
+        """Number of policies."""
+        return self.pi.shape[0]
+
+    def chunk(self, lo: int, hi: int) -> tuple[np.ndarray, np.ndarray | None]:
+        """Policies ``lo .. hi - 1``: ``(pi[n, s, a], choices[n, s] or None)``."""
+        return self.pi[lo:hi], None if self.choices is None else self.choices[lo:hi]
+
+    def name_of(self, i: int) -> str:
+        """The name of policy ``i``."""
+        return self.names[int(i)]
+
     def index(self, name: str) -> int:
         """Position of a policy by name."""
         try:
@@ -132,35 +148,105 @@ class PolicySet:
                             f"{', ...' if len(self.names) > 20 else ''})") from None
 
 
-def deterministic_class(n_states: int, n_actions: int, free_states: Sequence[int],
-                        fixed: np.ndarray, *, noise: NoiseModel | str = "none", eps: float = 0.0,
-                        namer: Callable[[np.ndarray], str] | None = None) -> PolicySet:
-    """Every deterministic choice of action on ``free_states``, with control noise.
+#: Largest class :meth:`ProductClass.materialise` builds as one array.
+MAX_MATERIALISE = 1 << 20
 
-    Args:
-        n_states: S.
-        n_actions: A.
-        free_states: the K states where the policy picks one action.
-        fixed: ``fixed[s, a]``, shape (S, A): the (already executed) action
-            distribution on the states that are not free; ignored on free states.
-        noise: control-noise model applied to the chosen actions.
-        eps: control-noise level.
-        namer: maps ``choices[s]`` (-1 on fixed states) to a policy name;
-            default: the action indices joined, e.g. ``"0.3.1"``.
 
-    Returns:
-        A :class:`PolicySet` of ``A**K`` policies, in lexicographic order of the
-        choices (the first free state varies slowest).
+@dataclass(frozen=True)
+class ProductClass:
+    """Policies that pick one of a few action distributions at every state, independently.
+
+    ``pi(. | s) = options[s][k_s]`` for a choice vector ``k``; policies are
+    numbered in lexicographic order of ``k`` (state 0 varies slowest).  The
+    paper's classes are of this kind: the bandit's {A, B, M} (one state, three
+    options) and the gridworld's one-move-per-state class under control noise.
+    The class is never built whole unless asked (:meth:`materialise`).
+
+    Attributes:
+        options: per state, the executed action distributions ``options[s][k, a]``.
+        labels: per state, a label for each option.
+        namer: maps a choice vector ``k[s]`` to a policy name (default: labels joined by '.').
     """
-    free = np.asarray(free_states, dtype=int)
-    K = free.size
-    total = n_actions ** K
-    codes = np.stack(np.unravel_index(np.arange(total), (n_actions,) * K), axis=-1) if K else np.zeros((1, 0), int)
-    pi = np.broadcast_to(np.asarray(fixed, dtype=float), (codes.shape[0], n_states, n_actions)).copy()
-    onehot = np.eye(n_actions)[codes]  # (n, K, A)
-    pi[:, free, :] = get_noise(noise)(onehot, eps)
-    choices = np.full((codes.shape[0], n_states), -1, dtype=int)
-    choices[:, free] = codes
-    namer = namer or (lambda c: ".".join(str(int(a)) for a in c[free]))
-    names = tuple(namer(c) for c in choices)
-    return PolicySet(pi, names, choices)
+
+    options: tuple[np.ndarray, ...]
+    labels: tuple[tuple[str, ...], ...]
+    namer: Callable[[np.ndarray], str] | None = None
+
+    def __post_init__(self) -> None:
+        opts = tuple(np.atleast_2d(np.asarray(o, dtype=float)) for o in self.options)
+        if not opts:
+            raise FdivError("policy class: needs at least one state")
+        A = opts[0].shape[1]
+        for s, o in enumerate(opts):
+            if o.ndim != 2 or o.shape[1] != A or o.shape[0] == 0:
+                raise FdivError(f"policy class: options of state {s} must have shape (k, {A}), got {o.shape}")
+            check_distribution(o, f"policy class options[{s}]", axis=-1)
+        if len(self.labels) != len(opts) or any(len(lb) != o.shape[0] for lb, o in zip(self.labels, opts)):
+            raise FdivError("policy class: one label per option and state")
+        object.__setattr__(self, "options", opts)
+        object.__setattr__(self, "labels", tuple(tuple(str(x) for x in lb) for lb in self.labels))
+
+    @property
+    def sizes(self) -> tuple[int, ...]:
+        """Number of options per state."""
+        return tuple(o.shape[0] for o in self.options)
+
+    @property
+    def size(self) -> int:
+        """Number of policies (a Python int: may exceed any index type)."""
+        return math.prod(self.sizes)
+
+    def __len__(self) -> int:
+        return self.size
+
+    def choices(self, index: np.ndarray) -> np.ndarray:
+        """Choice vectors ``k[n, s]`` of policies by their index in the class."""
+        scalar = np.ndim(index) == 0
+        idx = np.atleast_1d(np.asarray(index, dtype=np.int64 if self.size < 2**63 else object))
+        out = np.empty((idx.size, len(self.sizes)), dtype=np.int64)
+        for s in range(len(self.sizes) - 1, -1, -1):  # mixed radix, the last state fastest
+            out[:, s] = (idx % self.sizes[s]).astype(np.int64)
+            idx = idx // self.sizes[s]
+        return out[0] if scalar else out
+
+    def index(self, choices: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`choices`."""
+        k = np.atleast_2d(np.asarray(choices, dtype=np.int64))
+        idx = np.zeros(k.shape[0], dtype=np.int64 if self.size < 2**63 else object)
+        for s, size in enumerate(self.sizes):
+            idx = idx * size + k[:, s]
+        return idx
+
+    def policies(self, choices: np.ndarray) -> np.ndarray:
+        """The executed policies ``pi[n, s, a]`` for choice vectors ``k[n, s]``."""
+        k = np.atleast_2d(choices)
+        return np.stack([self.options[s][k[:, s]] for s in range(k.shape[1])], axis=1)
+
+    def chunk(self, lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
+        """Policies ``lo .. hi - 1``: ``(pi[n, s, a], choices[n, s])``."""
+        k = self.choices(np.arange(lo, hi))
+        return self.policies(k), k
+
+    def name_of(self, i: int) -> str:
+        """The name of policy ``i``."""
+        return self.name(self.choices(int(i)))
+
+    def name(self, choice: np.ndarray) -> str:
+        """The name of the policy with choice vector ``choice[s]``."""
+        if self.namer is not None:
+            return self.namer(np.asarray(choice))
+        return ".".join(self.labels[s][int(c)] for s, c in enumerate(choice))
+
+    def materialise(self, limit: int = MAX_MATERIALISE) -> PolicySet:
+        """The whole class as a :class:`PolicySet` (refused beyond ``limit`` policies)."""
+        n = self.size
+        if n > limit:
+            raise FdivError(f"policy class: {n} policies exceed the limit {limit} for building the class "
+                            "as one array; evaluate it in chunks instead")
+        pi, k = self.chunk(0, n)
+        return PolicySet(pi, tuple(self.name(c) for c in k), k)
+
+
+def noisy_choices(n_actions: int, noise: NoiseModel | str, eps: float) -> np.ndarray:
+    """The executed distributions of the ``A`` one-hot choices under control noise, shape (A, A)."""
+    return get_noise(noise)(np.eye(n_actions), eps)

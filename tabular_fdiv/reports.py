@@ -74,10 +74,12 @@ def _check_top(top: int) -> int:
 
 def grid_arrows(problem: ImitationProblem, index: int) -> dict[str, Any]:
     """For a gridworld policy: the start action and ``{"row,col": action}`` per free state."""
-    if problem.grid_shape is None or problem.policies.choices is None:
+    if problem.grid_shape is None:
         return {}
-    choice = problem.policies.choices[index]
-    actions = {problem.mdp.states[s]: GRID_ACTIONS[a] for s, a in enumerate(choice) if a >= 0}
+    pc = problem.policy_class
+    choice = pc.choices(index)
+    sizes = pc.sizes
+    actions = {problem.mdp.states[s]: GRID_ACTIONS[a] for s, a in enumerate(choice) if sizes[s] == len(GRID_ACTIONS)}
     return {"start_action": GRID_ACTIONS[choice[problem.start]], "actions": actions}
 
 
@@ -106,23 +108,35 @@ def enumerate_report(env: str, *, level: str = "state_action", divergences: str 
     level = _check_level(level)
     top = _check_top(top)
     problem = make_env(env, **{k: v for k, v in env_settings.items() if v is not None})
-    result = evaluate_class(problem, level=level, divergences=divergences, trajectory_limit=trajectory_limit)
-    keys = list(result.values)
-    n = len(result.names)
+    result = evaluate_class(problem, level=level, divergences=divergences, trajectory_limit=trajectory_limit,
+                            top=top)
+    keys = list(result.optimal)
+    n = result.size
     if n <= top:
         listed = list(range(n))
     else:
         chosen: set[int] = set()
         for k in keys:
-            chosen.update(np.argsort(result.values[k], kind="stable")[:top].tolist())
-        listed = sorted(chosen, key=lambda i: (result.values[keys[0]][i], i))
-    policies = [{"name": result.names[i], "divergences": {k: float(result.values[k][i]) for k in keys}}
+            chosen.update(result.top[k][0].tolist())
+        first = dict(zip(*(a.tolist() for a in result.top[keys[0]])))
+        listed = sorted(chosen, key=lambda i: (first.get(i, math.inf), i))
+
+    def value(k: str, i: int) -> float:
+        if result.values is not None:
+            return float(result.values[k][i])
+        idx, vals = result.top[k]
+        hit = np.flatnonzero(idx == i)
+        return float(vals[hit[0]]) if hit.size else float("nan")
+
+    policies = [{"name": result.name(i), "divergences": {k: value(k, i) for k in keys
+                                                         if not math.isnan(value(k, i))}}
                 for i in listed]
     optimal = {}
     for k in keys:
         i = result.optimal[k]
-        entry: dict[str, Any] = {"policy": result.names[i], "value": float(result.values[k][i]),
-                                 "ties": [result.names[j] for j in result.ties[k]]}
+        entry: dict[str, Any] = {"policy": result.name(i), "value": value(k, i),
+                                 "ties": [result.name(j) for j in result.ties[k][:100]],
+                                 "n_ties": int(result.ties[k].size)}
         entry.update(grid_arrows(problem, i))
         optimal[k] = entry
     settings = dict(problem.settings)

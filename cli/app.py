@@ -102,6 +102,32 @@ def enumerate_cmd(
     _show(report, as_json, render.render_enumerate)
 
 
+@app.command("optimize")
+def optimize_cmd(
+    env: Annotated[str, typer.Option("--env", help="bandit or gridworld.")],
+    divergence: Annotated[str, typer.Option("--divergence", help="kl or rkl (trajectory level).")],
+    klass: Annotated[Optional[str], typer.Option("--class", help="deterministic (one option per state) or stochastic (mixtures).")] = None,
+    time_indexed: Annotated[bool, typer.Option("--time-indexed", help="Allow policies that depend on time.")] = False,
+    eps: Annotated[Optional[float], typer.Option("--eps", help="Control noise: eps0 (bandit) or eps1 (gridworld).")] = None,
+    eps2: Annotated[Optional[float], typer.Option("--eps2", help="Gridworld transition noise.")] = None,
+    horizon: Annotated[Optional[int], typer.Option("--horizon", help="Gridworld horizon T.")] = None,
+    rows: Annotated[Optional[int], typer.Option("--rows", help="Gridworld rows.")] = None,
+    cols: Annotated[Optional[int], typer.Option("--cols", help="Gridworld columns.")] = None,
+    start: Annotated[Optional[str], typer.Option("--start", help="Gridworld start cell 'row,col'.")] = None,
+    terminal: Annotated[Optional[str], typer.Option("--terminal", help="Gridworld terminal cell 'row,col'.")] = None,
+    obstacle: Annotated[Optional[list[str]], typer.Option("--obstacle", help="Gridworld obstacle cell 'row,col' (repeatable).")] = None,
+    noise: Annotated[Optional[str], typer.Option("--noise", help="Control-noise model.")] = None,
+    transition_noise: Annotated[Optional[str], typer.Option("--transition-noise", help="Gridworld slip model.")] = None,
+    max_nodes: Annotated[Optional[int], typer.Option("--max-nodes", help="Node limit of the stationary search.")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Global optimum of trajectory kl or rkl without enumerating the class (certified)."""
+    report = reports.optimize_report(env, divergence=divergence, time_indexed=time_indexed, **_given(
+        klass=klass, max_nodes=max_nodes, eps=eps, eps2=eps2, horizon=horizon, rows=rows, cols=cols,
+        start=start, terminal=terminal, obstacles=obstacle, noise=noise, transition_noise=transition_noise))
+    _show(report, as_json, render.render_optimize)
+
+
 @app.command("sweep")
 def sweep_cmd(
     env: Annotated[str, typer.Option("--env", help="bandit (the only environment swept).")],

@@ -90,6 +90,28 @@ def render_enumerate(report: dict[str, Any], console: Console) -> None:
         console.print(table)
 
 
+def render_optimize(report: dict[str, Any], console: Console) -> None:
+    """The optimum, its certificate and (gridworld) its arrows."""
+    settings = report["settings"]
+    desc = ", ".join(f"{k}={v}" for k, v in settings.items() if k != "env")
+    kind = "time-indexed" if report["time_indexed"] else "stationary"
+    console.print(f"[bold]{report['env']}[/bold] ({desc})")
+    console.print(f"trajectory {report['divergence']} over {kind} {report['class']} policies: "
+                  f"[bold]{fmt(report['value'])}[/bold] nats "
+                  f"({'certified optimal' if report['certified'] else 'not certified: lower bound ' + fmt(report['lower_bound'])}); "
+                  f"time-indexed optimum {fmt(report['time_indexed_value'])}; {report['nodes']} search nodes")
+    pol = report["policy"]
+    if isinstance(pol, dict) and "per_time" not in pol:
+        rows, cols = settings["rows"], settings["cols"]
+        lines = []
+        for r in range(rows):
+            lines.append(" ".join(ARROWS[pol[f"{r},{c}"]] if f"{r},{c}" in pol else
+                                  ("T" if [r, c] == settings["terminal"] else "#") for c in range(cols)))
+        console.print("\n".join(lines))
+    elif isinstance(pol, list) and pol and isinstance(pol[0], str):
+        console.print("policy: " + ", ".join(pol))
+
+
 def render_sweep(report: dict[str, Any], console: Console) -> None:
     """The optimum per eps0 and divergence."""
     keys = list(report["optimal"])

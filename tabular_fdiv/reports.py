@@ -19,6 +19,7 @@ from .divergences import NAMES, parse_divergences
 from .envs import GRID_ACTIONS, ImitationProblem, load_mdp_json, make_env
 from .errors import FdivError
 from .evaluate import LEVELS, divergence_table, evaluate_class, level_distributions, sweep_bandit, trajectory_table
+from .optimize import optimize
 from .occupancy import DEFAULT_TRAJECTORY_LIMIT, state_action_distribution, state_distribution, state_per_time
 from .trajectory import monte_carlo_divergence, supports_dp
 
@@ -29,6 +30,7 @@ __all__ = [
     "occupancy_report",
     "divergence_report",
     "grid_arrows",
+    "optimize_report",
 ]
 
 ARROWS = {"up": "\u2191", "right": "\u2192", "down": "\u2193", "left": "\u2190"}
@@ -228,6 +230,43 @@ def divergence_report(mdp_path: str | Path, expert: str, learner: str, *,
     for level in ("state_action", "state"):
         p, q = level_distributions(mdp, pe, pl, level)
         out[level] = {k: float(v[0]) for k, v in divergence_table(p, q, divs).items()}
+    return out
+
+
+def optimize_report(env: str, *, divergence: str, klass: str = "deterministic", time_indexed: bool = False,
+                    max_nodes: int = 100_000, **env_settings: Any) -> dict[str, Any]:
+    """Global optimum of trajectory-level kl or rkl over the class, without enumeration.
+
+    Returns:
+        ``{"env", "settings", "divergence", "class", "time_indexed", "value",
+        "certified", "lower_bound", "time_indexed_value", "nodes", "policy"}``;
+        ``policy`` is ``{"row,col": action}`` for deterministic gridworld optima
+        (per time step ``t`` under ``"per_time"`` when time-indexed) and the
+        action probabilities ``[[...]]`` otherwise.
+    """
+    problem = make_env(env, **{k: v for k, v in env_settings.items() if v is not None})
+    opt = optimize(problem, divergence, klass=klass, time_indexed=bool(time_indexed), max_nodes=int(max_nodes))
+    out: dict[str, Any] = {
+        "env": problem.settings["env"], "settings": dict(problem.settings), "divergence": opt.divergence,
+        "class": opt.policy_class, "time_indexed": opt.time_indexed, "value": opt.value,
+        "certified": opt.certified, "lower_bound": opt.lower_bound, "time_indexed_value": opt.time_indexed_value,
+        "nodes": opt.nodes,
+    }
+    pc = problem.policy_class
+    labels = problem.mdp.states
+    if opt.choices is not None and problem.grid_shape is not None:
+        def grid(choice: np.ndarray) -> dict[str, str]:
+            return {labels[s]: GRID_ACTIONS[int(k)] for s, k in enumerate(choice) if pc.sizes[s] == 4}
+        if opt.time_indexed:
+            out["policy"] = {"per_time": [grid(c) for c in opt.choices]}
+        else:
+            out["policy"] = grid(opt.choices)
+            out["policy_name"] = pc.name(opt.choices)
+    elif opt.choices is not None:
+        names = [pc.labels[s][int(k)] for s, k in enumerate(np.atleast_2d(opt.choices)[0])]
+        out["policy"] = names
+    else:
+        out["policy"] = opt.policy.tolist()
     return out
 
 

@@ -184,3 +184,29 @@ def test_check_bad_input(tmp_path, args, message):
     res = run(*args, "--out", str(tmp_path / "never"))
     assert res.exit_code == 2 and message in res.stderr.strip().splitlines()[-1]
     assert not (tmp_path / "never").exists()  # nothing half-written
+
+
+def test_optimize_json():
+    doc = run_json("optimize", "--env", "gridworld", "--divergence", "rkl")
+    assert doc["certified"] and doc["class"] == "deterministic" and doc["time_indexed"] is False
+    assert doc["policy_name"] == "RTL/UUU/URU" and doc["policy"]["2,1"] == "right"
+    enum = run_json("enumerate", "--env", "gridworld", "--level", "trajectory", "--divergence", "rkl", "--top", "1")
+    assert doc["value"] == pytest.approx(enum["optimal"]["rkl"]["value"], rel=1e-12)
+    ti = run_json("optimize", "--env", "gridworld", "--divergence", "rkl", "--time-indexed", "--rows", "4",
+                  "--cols", "5", "--horizon", "12", "--obstacle", "1,2")
+    assert len(ti["policy"]["per_time"]) == 12 and ti["settings"]["obstacles"] == [[1, 2]]
+    st = run_json("optimize", "--env", "gridworld", "--divergence", "kl", "--class", "stochastic")
+    assert len(st["policy"]) == 9 and st["value"] == pytest.approx(0.0, abs=1e-12)
+    assert run("optimize", "--env", "bandit", "--divergence", "rkl").exit_code == 0
+
+
+@pytest.mark.parametrize("args, message", [
+    (("optimize", "--env", "gridworld", "--divergence", "tv"), "optimize handles kl and rkl"),
+    (("optimize", "--env", "gridworld", "--divergence", "kl", "--class", "x"), "class: unknown class 'x'"),
+    (("optimize", "--env", "gridworld", "--divergence", "kl", "--rows", "1"), "rows: must be an integer >= 2"),
+    (("optimize", "--env", "gridworld", "--divergence", "kl", "--obstacle", "2,1"), "obstacles: must not cover"),
+])
+def test_optimize_bad_input(args, message):
+    res = run(*args)
+    assert res.exit_code == 2 and res.stdout == ""
+    assert message in res.stderr.strip()

@@ -39,3 +39,13 @@ def test_enumerate_benchmark_runs():
     out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "enumerate.py"), "--repeat", "1",
                           "--loop-policies", "50", "--json"], capture_output=True, text=True, check=True).stdout
     assert '"speedup_vs_loop_api"' in out
+
+
+def test_benchmark_runner_runs():
+    import json
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick", "--json"],
+                         capture_output=True, text=True, check=True).stdout
+    doc = json.loads(out)
+    assert set(doc) >= {"machine", "enumerate", "dp_vs_enumeration", "dp_10x10_T100", "optimum_vs_enumeration",
+                        "optimum_30x30_T100", "check"}
+    assert doc["dp_vs_enumeration"]["max_rel_diff"] < 1e-10 and doc["optimum_vs_enumeration"]["agree"]

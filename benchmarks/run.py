@@ -1,0 +1,192 @@
+"""All benchmarks in one run: each path against a baseline measured in the same run.
+
+Prints a table of times, ratios and peak memory (tracemalloc, one extra run):
+
+* ``enumerate``: the gridworld class (65,536 policies, every registry divergence,
+  state-action level) against the straightforward per-policy API loop (one
+  divergence) and against a roofline estimate (the floating-point work divided
+  by numpy throughputs measured here);
+* ``dp_vs_enumeration``: trajectory-level kl, rkl, jeffreys, hellinger, pearson,
+  neyman and alpha by recursion against trajectory enumeration, on the 3x3
+  gridworld at the largest horizon enumeration reaches;
+* ``dp_10x10_T100``: the same recursions alone on a 10x10 grid at T = 100 (goal < 50 ms);
+* ``optimum_vs_enumeration``: the certified stationary rkl optimum (backward
+  induction inside branch and bound) against enumerating the 3x3 class;
+* ``optimum_30x30_T100``: the time-indexed rkl optimum alone on a 30x30 grid at T = 100 (goal < 1 s);
+* ``check``: ``fdiv check`` throughput (random MDPs per second, all claims).
+
+Run: ``python benchmarks/run.py [--quick] [--json]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+import tracemalloc
+from typing import Any, Callable
+
+import numpy as np
+from scipy.special import rel_entr
+
+from tabular_fdiv import DIVERGENCES, gridworld
+from tabular_fdiv.check import run_checks
+from tabular_fdiv.evaluate import evaluate_class
+from tabular_fdiv.occupancy import count_trajectories, enumerate_trajectories, state_action_distribution
+from tabular_fdiv.optimize import optimize
+from tabular_fdiv.trajectory import DP_DIVERGENCES, dp_divergence
+
+
+def measure(fn: Callable[[], Any], repeat: int = 3, *, memory: bool = True) -> tuple[float, float, Any]:
+    """(best seconds of ``repeat`` untraced runs, peak MiB of one traced run or nan, result)."""
+    best, out = float("inf"), None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    peak = float("nan")
+    if memory:
+        tracemalloc.start()
+        fn()
+        peak = tracemalloc.get_traced_memory()[1] / 2**20
+        tracemalloc.stop()
+    return best, peak, out
+
+
+def throughputs() -> dict[str, float]:
+    """Measured numpy throughput: elementwise flop/s (a * b + c), log/s, and GEMM flop/s."""
+    n = 4_000_000
+    a, b, c = (np.random.default_rng(i).random(n) for i in range(3))
+    t_elem, _, _ = measure(lambda: a * b + c, 5)
+    t_log, _, _ = measure(lambda: np.log(a), 5)
+    A, B = np.random.default_rng(3).random((65536, 36)), np.random.default_rng(4).random((36, 9))
+    t_gemm, _, _ = measure(lambda: A @ B, 5)
+    return {"elementwise_flops": 2 * n / t_elem, "logs": n / t_log, "gemm_flops": 2 * A.size * B.shape[1] / t_gemm}
+
+
+def bench_enumerate(quick: bool) -> dict[str, Any]:
+    g = gridworld()
+    pols = g.policies.pi
+    p = state_action_distribution(g.mdp, g.expert)
+    n_loop = 2000 if quick else len(pols)
+    t_b, m_b, _ = measure(lambda: evaluate_class(g), 1 if quick else 3)
+    t_l, m_l, _ = measure(lambda: [rel_entr(p, state_action_distribution(g.mdp, pi)).sum() for pi in pols[:n_loop]],
+                          1, memory=False)
+    t_l *= len(pols) / n_loop
+    # roofline: occupancy (T steps of an n x S x A product and a GEMM) + about 6 elementwise
+    # passes and one log per entry and divergence
+    n, S, A, T = pols.shape[0], g.mdp.n_states, g.mdp.n_actions, g.mdp.horizon
+    thr = throughputs()
+    entries = n * S * A
+    t_roof = (T * entries / thr["elementwise_flops"] + T * 2 * entries * S / thr["gemm_flops"]
+              + len(DIVERGENCES) * (6 * entries / thr["elementwise_flops"] + entries / thr["logs"]))
+    return {"batched_s": t_b, "peak_mib": m_b, "baseline": "per-policy API loop, kl only",
+            "baseline_s": t_l, "baseline_peak_mib": m_l, "ratio": t_l / t_b,
+            "roofline_s": t_roof, "time_over_roofline": t_b / t_roof, "throughputs": thr}
+
+
+def bench_dp_vs_enum(quick: bool) -> dict[str, Any]:
+    T = 1
+    while count_trajectories(gridworld(horizon=T + 1).mdp, gridworld().expert) * 2 <= 1_000_000:
+        T += 1
+    T = min(T, 3) if quick else T
+    g = gridworld(horizon=T)
+    pl = g.policies.pi[12345]
+
+    def dp():
+        return {k: dp_divergence(g.mdp, g.expert, pl, k) for k in DP_DIVERGENCES}
+
+    def enum():
+        t = enumerate_trajectories(g.mdp, np.stack([g.expert, pl]))
+        return {k: DIVERGENCES[k](t.prob[0], t.prob[1]) for k in DP_DIVERGENCES}
+
+    t_d, m_d, vd = measure(dp)
+    t_e, m_e, ve = measure(enum, 3)
+    err = max(abs(vd[k] - ve[k]) / (1 + abs(ve[k])) for k in vd)
+    return {"horizon": T, "trajectories": len(enumerate_trajectories(g.mdp, np.stack([g.expert, pl]))),
+            "dp_s": t_d, "dp_peak_mib": m_d, "baseline": "trajectory enumeration",
+            "baseline_s": t_e, "baseline_peak_mib": m_e, "ratio": t_e / t_d, "max_rel_diff": err}
+
+
+def bench_dp_large() -> dict[str, Any]:
+    g = gridworld(rows=10, cols=10, horizon=100)
+    pl = g.policy_class.policies(g.policy_class.choices(12345))[0]
+    t, m, _ = measure(lambda: {k: dp_divergence(g.mdp, g.expert, pl, k) for k in DP_DIVERGENCES})
+    return {"seconds": t, "peak_mib": m, "goal_s": 0.05, "divergences": len(DP_DIVERGENCES)}
+
+
+def bench_optimum_vs_enum() -> dict[str, Any]:
+    g = gridworld()
+    t_o, m_o, o = measure(lambda: optimize(g, "rkl"))
+    t_e, m_e, r = measure(lambda: evaluate_class(g, level="trajectory", divergences="rkl"), 1, memory=False)
+    return {"optimum_s": t_o, "peak_mib": m_o, "baseline": "enumerate the 65,536-policy class (trajectory rkl)",
+            "baseline_s": t_e, "baseline_peak_mib": m_e, "ratio": t_e / t_o,
+            "agree": bool(abs(o.value - r.values["rkl"].min()) <= 1e-12 * (1 + o.value))}
+
+
+def bench_optimum_large() -> dict[str, Any]:
+    g = gridworld(rows=30, cols=30, horizon=100)
+    t, m, o = measure(lambda: optimize(g, "rkl", time_indexed=True))
+    return {"seconds": t, "peak_mib": m, "goal_s": 1.0, "value": o.value}
+
+
+def bench_check(quick: bool) -> dict[str, Any]:
+    cases = 20 if quick else 200
+    t, _, res = measure(lambda: run_checks(cases=cases, seed=0), 1, memory=False)
+    return {"cases": cases, "seconds": t, "cases_per_s": (cases + 4) / t,
+            "pairs": len(res), "failing_pairs": sum(not r.holds for r in res)}
+
+
+def machine() -> dict[str, Any]:
+    info: dict[str, Any] = {"python": platform.python_version(), "numpy": np.__version__,
+                            "cores": os.cpu_count(), "processor": platform.machine()}
+    blas = np.show_config(mode="dicts").get("Build Dependencies", {}).get("blas", {})
+    info["blas"] = f"{blas.get('name', '?')} {blas.get('version', '')}".strip()
+    return info
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="smaller loops (for the tests)")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    report = {
+        "machine": machine(),
+        "enumerate": bench_enumerate(args.quick),
+        "dp_vs_enumeration": bench_dp_vs_enum(args.quick),
+        "dp_10x10_T100": bench_dp_large(),
+        "optimum_vs_enumeration": bench_optimum_vs_enum(),
+        "optimum_30x30_T100": bench_optimum_large(),
+        "check": bench_check(args.quick),
+    }
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return
+    mach = report["machine"]
+    print(f"machine: {mach['cores']} cores, {mach['processor']}, Python {mach['python']}, numpy {mach['numpy']}, "
+          f"BLAS {mach['blas']}")
+    e = report["enumerate"]
+    print(f"enumerate (65,536 policies, {len(DIVERGENCES)} divergences): {e['batched_s']:.3f} s, "
+          f"{e['peak_mib']:.1f} MiB; loop (1 divergence) {e['baseline_s']:.2f} s: {e['ratio']:.1f}x; "
+          f"pass-count roofline {e['roofline_s']:.3f} s (time / roofline {e['time_over_roofline']:.2f})")
+    d = report["dp_vs_enumeration"]
+    print(f"DP trajectory divergences at T = {d['horizon']} ({d['trajectories']} trajectories): {d['dp_s'] * 1e3:.2f} ms "
+          f"vs enumeration {d['baseline_s'] * 1e3:.1f} ms: {d['ratio']:.0f}x, peak {d['dp_peak_mib']:.2f} vs "
+          f"{d['baseline_peak_mib']:.1f} MiB, max rel diff {d['max_rel_diff']:.1e}")
+    d = report["dp_10x10_T100"]
+    print(f"DP trajectory divergences, 10x10 grid, T = 100: {d['seconds'] * 1e3:.1f} ms for {d['divergences']} "
+          f"(goal < 50 ms), peak {d['peak_mib']:.2f} MiB")
+    o = report["optimum_vs_enumeration"]
+    print(f"stationary rkl optimum, 3x3: {o['optimum_s'] * 1e3:.2f} ms vs enumeration {o['baseline_s']:.3f} s: "
+          f"{o['ratio']:.0f}x (agree: {o['agree']})")
+    o = report["optimum_30x30_T100"]
+    print(f"time-indexed rkl optimum, 30x30 grid, T = 100: {o['seconds']:.3f} s (goal < 1 s), peak {o['peak_mib']:.1f} MiB")
+    c = report["check"]
+    print(f"fdiv check, {c['cases']} random MDPs, every claim: {c['seconds']:.1f} s ({c['cases_per_s']:.1f} MDPs/s, "
+          f"{c['pairs']} pairs, {c['failing_pairs']} failing)")
+
+
+if __name__ == "__main__":
+    main()

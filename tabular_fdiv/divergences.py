@@ -42,11 +42,12 @@ Conventions fixed by the issue tracker:
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
+from typing import Any
 from dataclasses import dataclass, field
 import math
 
 import numpy as np
-from scipy.special import log_expit, wrightomega
+from scipy.special import expit, log_expit, wrightomega
 
 from .errors import FdivError
 
@@ -107,6 +108,12 @@ class Divergence:
         f_prime_at_zero: ``lim_{u -> 0+} f'(u)`` (may be ``-inf``).
         f_prime_at_inf: ``lim_{u -> inf} f(u) / u = lim f'(u)`` (may be ``inf``);
             the value of a term with ``q = 0 < p`` is ``p * f_prime_at_inf``.
+        f_star_prime: derivative of ``f*`` inside its domain (the inverse of
+            ``f'``): the gradients of the variational objective, no autodiff.
+        g_f_prime: derivative of ``g_f``.
+        f_star_cvx: ``f*`` as a DCP expression of a cvxpy expression ``t`` (for
+            the concave programs of :mod:`tabular_fdiv.estimation`); ``None``
+            where f* has no DCP form (jeffreys).  Tested equal to ``f_star``.
         params: the family parameters, e.g. ``(("alpha", 0.5),)``.
         key: the name used in tables and JSON: ``name`` at the default
             parameters, ``name=value`` otherwise.
@@ -123,6 +130,9 @@ class Divergence:
     f_prime_at_zero: float
     f_prime_at_inf: float
     title: str
+    f_star_prime: Formula | None = None
+    g_f_prime: Formula | None = None
+    f_star_cvx: Callable[[Any], Any] | None = None
     params: tuple[tuple[str, float], ...] = ()
     key: str = ""
     notes: str = field(default="", compare=False)
@@ -244,6 +254,13 @@ def _limits() -> np.errstate:
     return np.errstate(over="ignore", divide="ignore")
 
 
+def _cp() -> Any:
+    """cvxpy, imported on first use (it is a dependency, but slow to import)."""
+    import cvxpy
+
+    return cvxpy
+
+
 def _times(x: Array, c: float) -> Array:
     """``x * c`` for ``x > 0`` without ``0 * inf`` trouble (x is positive here)."""
     return np.full(x.shape, c) if math.isinf(c) else x * c
@@ -259,6 +276,9 @@ KL = Divergence(
     title="Kullback-Leibler KL(p || q)",
     f=lambda u: u * np.log(u),
     f_star=lambda t: np.exp(t - 1.0),
+    f_star_prime=lambda t: np.exp(t - 1.0),
+    g_f_prime=lambda v: np.ones_like(np.asarray(v, dtype=float)),
+    f_star_cvx=lambda t: _cp().exp(t - 1.0),
     f_prime=lambda u: 1.0 + np.log(u),
     g_f=lambda v: np.asarray(v, dtype=float) * 1.0,
     f_star_domain=Interval(-math.inf, math.inf),
@@ -272,6 +292,9 @@ RKL = Divergence(
     title="reverse Kullback-Leibler KL(q || p)",
     f=lambda u: -np.log(u),
     f_star=lambda t: -1.0 - np.log(-t),
+    f_star_prime=lambda t: -1.0 / t,
+    g_f_prime=lambda v: -np.exp(v),
+    f_star_cvx=lambda t: -1.0 - _cp().log(-t),
     f_prime=lambda u: -1.0 / u,
     g_f=lambda v: -np.exp(v),
     f_star_domain=Interval(-math.inf, 0.0),
@@ -285,6 +308,9 @@ JS = Divergence(
     title="Jensen-Shannon (paper's Table 2: twice the textbook value)",
     f=lambda u: u * np.log(u) - (u + 1.0) * (np.log1p(u) - LOG2),
     f_star=lambda t: -LOG2 - np.log1p(-0.5 * np.exp(t)),
+    f_star_prime=lambda t: np.exp(t) / (2.0 - np.exp(t)),
+    g_f_prime=lambda v: expit(-np.asarray(v, dtype=float)),
+    f_star_cvx=lambda t: -_cp().log(2.0 - _cp().exp(t)),
     f_prime=lambda u: LOG2 + np.log(u) - np.log1p(u),
     g_f=lambda v: LOG2 + log_expit(v),
     f_star_domain=Interval(-math.inf, LOG2),
@@ -298,6 +324,9 @@ TV = Divergence(
     title="total variation",
     f=lambda u: 0.5 * np.abs(u - 1.0),
     f_star=lambda t: np.maximum(t, -0.5),
+    f_star_prime=lambda t: (np.asarray(t) > -0.5).astype(float),
+    g_f_prime=lambda v: 0.5 / np.cosh(v) ** 2,
+    f_star_cvx=lambda t: _cp().maximum(t, -0.5),
     f_prime=_sign_half,
     g_f=lambda v: 0.5 * np.tanh(v),
     f_star_domain=Interval(-math.inf, 0.5, hi_closed=True),
@@ -311,6 +340,9 @@ HELLINGER = Divergence(
     title="squared Hellinger sum (sqrt p - sqrt q)^2",
     f=lambda u: (np.sqrt(u) - 1.0) ** 2,
     f_star=lambda t: t / (1.0 - t),
+    f_star_prime=lambda t: 1.0 / (1.0 - t) ** 2,
+    g_f_prime=lambda v: np.exp(-np.asarray(v, dtype=float)),
+    f_star_cvx=lambda t: _cp().inv_pos(1.0 - t) - 1.0,
     f_prime=lambda u: 1.0 - 1.0 / np.sqrt(u),
     g_f=lambda v: -np.expm1(-v),
     f_star_domain=Interval(-math.inf, 1.0),
@@ -324,6 +356,9 @@ PEARSON = Divergence(
     title="Pearson chi-squared",
     f=lambda u: (u - 1.0) ** 2,
     f_star=lambda t: np.where(t >= -2.0, t + 0.25 * t * t, -1.0),
+    f_star_prime=lambda t: np.maximum(0.5 * t + 1.0, 0.0),
+    g_f_prime=lambda v: np.ones_like(np.asarray(v, dtype=float)),
+    f_star_cvx=lambda t: _cp().square(_cp().pos(0.5 * t + 1.0)) - 1.0,
     f_prime=lambda u: 2.0 * (u - 1.0),
     g_f=lambda v: np.asarray(v, dtype=float) * 1.0,
     f_star_domain=Interval(-math.inf, math.inf),
@@ -337,6 +372,9 @@ NEYMAN = Divergence(
     title="Neyman chi-squared",
     f=lambda u: (1.0 - u) ** 2 / u,
     f_star=lambda t: 2.0 - 2.0 * np.sqrt(1.0 - t),
+    f_star_prime=lambda t: 1.0 / np.sqrt(1.0 - t),
+    g_f_prime=lambda v: np.exp(-np.asarray(v, dtype=float)),
+    f_star_cvx=lambda t: 2.0 - 2.0 * _cp().sqrt(1.0 - t),
     f_prime=lambda u: 1.0 - 1.0 / (u * u),
     g_f=lambda v: -np.expm1(-v),
     f_star_domain=Interval(-math.inf, 1.0, hi_closed=True),
@@ -356,6 +394,8 @@ JEFFREYS = Divergence(
     title="Jeffreys KL(p||q) + KL(q||p)",
     f=lambda u: (u - 1.0) * np.log(u),
     f_star=_jeffreys_star,
+    f_star_prime=lambda t: 1.0 / wrightomega(1.0 - t).real,
+    g_f_prime=lambda v: np.ones_like(np.asarray(v, dtype=float)),
     f_prime=lambda u: 1.0 + np.log(u) - 1.0 / u,
     g_f=lambda v: np.asarray(v, dtype=float) * 1.0,
     f_star_domain=Interval(-math.inf, math.inf),
@@ -369,6 +409,9 @@ GAN = Divergence(
     title="GAN (f(1) = -log 4; equals js - log 4)",
     f=lambda u: u * np.log(u) - (u + 1.0) * np.log1p(u),
     f_star=lambda t: -np.log(-np.expm1(t)),
+    f_star_prime=lambda t: np.exp(t) / (-np.expm1(t)),
+    g_f_prime=lambda v: expit(-np.asarray(v, dtype=float)),
+    f_star_cvx=lambda t: -_cp().log(1.0 - _cp().exp(t)),
     f_prime=lambda u: np.log(u) - np.log1p(u),
     g_f=lambda v: log_expit(v),
     f_star_domain=Interval(-math.inf, 0.0),
@@ -401,6 +444,9 @@ def js_weighted(pi: float = 0.5) -> Divergence:
         title=f"weighted Jensen-Shannon (pi = {pi:g})",
         f=f,
         f_star=lambda t: c * (math.log(c) - np.log1p(-pi * np.exp(t / pi))),
+        f_star_prime=lambda t: c * np.exp(t / pi) / (1.0 - pi * np.exp(t / pi)),
+        g_f_prime=lambda v: pi * expit(-np.asarray(v, dtype=float)),
+        f_star_cvx=lambda t: c * math.log(c) - c * _cp().log(1.0 - pi * _cp().exp(t / pi)),
         f_prime=lambda u: pi * (np.log(u) - np.log(pi * u + c)),
         g_f=lambda v: top + pi * log_expit(v),
         f_star_domain=Interval(-math.inf, top),
@@ -430,14 +476,27 @@ def alpha_divergence(alpha: float = 0.5) -> Divergence:
         val = (np.power(np.maximum(y, 0.0), a / (a - 1.0)) - 1.0) / a
         return np.where(y > 0, val, -1.0 / a) if a > 1 else val
 
+    expo = a / (a - 1.0)
+
+    def star_cvx(t: Any) -> Any:
+        cp = _cp()
+        y = 1.0 + (a - 1.0) * t
+        if a > 1:  # convex power of the positive part
+            return (cp.power(cp.pos(y), expo) - 1.0) / a
+        if a > 0:  # negative exponent: convex on y > 0
+            return (cp.power(y, expo) - 1.0) / a
+        return (cp.power(y, expo) - 1.0) / a  # exponent in (0, 1), concave, divided by a < 0
+
     if a > 1:
         domain = Interval(-math.inf, math.inf)
         g_f: Formula = lambda v: np.asarray(v, dtype=float) * 1.0  # noqa: E731
+        g_prime: Formula = lambda v: np.ones_like(np.asarray(v, dtype=float))  # noqa: E731
         at_zero, slope_zero, slope_inf = 1.0 / a, -1.0 / (a - 1.0), math.inf
     else:
         top = 1.0 / (1.0 - a)
         domain = Interval(-math.inf, top, hi_closed=a < 0)
         g_f = lambda v: -top * np.expm1(-v)  # noqa: E731
+        g_prime = lambda v: top * np.exp(-np.asarray(v, dtype=float))  # noqa: E731
         at_zero = 1.0 / a if a > 0 else math.inf
         slope_zero, slope_inf = -math.inf, top
 
@@ -447,6 +506,10 @@ def alpha_divergence(alpha: float = 0.5) -> Divergence:
         title=f"alpha-divergence (alpha = {a:g})",
         f=lambda u: (np.power(u, a) - 1.0 - a * (u - 1.0)) / den,
         f_star=f_star,
+        f_star_prime=lambda t: np.power(np.maximum(1.0 + (a - 1.0) * t, 0.0), 1.0 / (a - 1.0)) if a > 1
+        else np.power(1.0 + (a - 1.0) * t, 1.0 / (a - 1.0)),
+        g_f_prime=g_prime,
+        f_star_cvx=star_cvx,
         f_prime=lambda u: (np.power(u, a - 1.0) - 1.0) / (a - 1.0),
         g_f=g_f,
         f_star_domain=domain,

@@ -191,3 +191,37 @@ def test_parse_divergences_lists_and_dedupes():
     assert len(parse_divergences(None)) == len(DIVERGENCES)
     with pytest.raises(FdivError):
         parse_divergences(",")
+
+
+@pytest.mark.parametrize("d", ALL, ids=IDS)
+def test_derivatives_match_finite_differences(d):
+    """f*' (the inverse of f') and g_f' against central differences, inside the domain."""
+    v = np.linspace(-2.5, 2.5, 41)
+    h = 1e-6
+    assert np.allclose(d.g_f_prime(v), (d.g_f(v + h) - d.g_f(v - h)) / (2 * h), rtol=1e-6, atol=1e-8)
+    t = d.g_f(v)
+    t = t[d.f_star_domain.contains(t + 2e-6) & d.f_star_domain.contains(t - 2e-6)]
+    if math.isfinite(d.f_prime_at_zero):  # f* has a kink where u* reaches 0 (tv, pearson, alpha > 1)
+        t = t[np.abs(t - d.f_prime_at_zero) > 1e-3]
+    num = (d.conjugate(t + h) - d.conjugate(t - h)) / (2 * h)
+    assert np.allclose(d.f_star_prime(t), num, rtol=1e-5, atol=1e-7)
+    # f*' inverts f': f'(f*'(t)) = t where f*'(t) > 0
+    u = d.f_star_prime(t)
+    pos = u > 1e-9
+    if d.name != "tv":
+        assert np.allclose(d.f_prime(u[pos]), t[pos], rtol=1e-8, atol=1e-8)
+
+
+@pytest.mark.parametrize("d", [x for x in ALL if x.f_star_cvx is not None], ids=lambda x: x.key)
+def test_cvxpy_conjugate_equals_the_numpy_one(d):
+    import cvxpy as cp
+    t = d.g_f(np.linspace(-3, 3, 25))
+    expr = d.f_star_cvx(cp.Constant(t))
+    assert expr.is_convex()
+    assert np.allclose(expr.value, d.conjugate(t), rtol=1e-10, atol=1e-12)
+    var = cp.Variable(3)
+    assert d.f_star_cvx(var).is_dcp()
+
+
+def test_only_jeffreys_lacks_a_dcp_conjugate():
+    assert [d.key for d in DIVERGENCES.values() if d.f_star_cvx is None] == ["jeffreys"]

@@ -13,7 +13,8 @@ Prints a table of times, ratios and peak memory (tracemalloc, one extra run):
 * ``optimum_vs_enumeration``: the certified stationary rkl optimum (backward
   induction inside branch and bound) against enumerating the 3x3 class;
 * ``optimum_30x30_T100``: the time-indexed rkl optimum alone on a 30x30 grid at T = 100 (goal < 1 s);
-* ``check``: ``fdiv check`` throughput (random MDPs per second, all claims).
+* ``check``: ``fdiv check`` throughput (random MDPs per second, all claims);
+* ``estimate``: the H2 estimation on the bandit (N = 10,000, R = 100) against a per-repetition loop.
 
 Run: ``python benchmarks/run.py [--quick] [--json]``.
 """
@@ -139,6 +140,30 @@ def bench_check(quick: bool) -> dict[str, Any]:
             "pairs": len(res), "failing_pairs": sum(not r.holds for r in res)}
 
 
+def bench_estimate(quick: bool) -> dict[str, Any]:
+    from tabular_fdiv import bandit
+    from tabular_fdiv.estimation import h2_experiment, sample_state_actions, tabular_estimate
+
+    b = bandit()
+    N, R = (2000, 20) if quick else (10_000, 100)
+    t_v, m_v, _ = measure(lambda: h2_experiment(b, samples=N, repeats=R, seed=0))
+
+    def loop() -> None:
+        rng = np.random.default_rng(0)
+        for _ in range(R):
+            s, a = sample_state_actions(b.mdp, b.expert, N, rng)
+            pc = np.bincount(s * 3 + a, minlength=3)
+            for pi in b.policies.pi:
+                s2, a2 = sample_state_actions(b.mdp, pi, N, rng)
+                qc = np.bincount(s2 * 3 + a2, minlength=3)
+                for d in ("kl", "rkl", "js"):
+                    tabular_estimate(d, pc, qc)
+
+    t_l, _, _ = measure(loop, 1, memory=False)
+    return {"samples": N, "repeats": R, "seconds": t_v, "peak_mib": m_v, "baseline": "per-repetition loop",
+            "baseline_s": t_l, "ratio": t_l / t_v, "estimates_per_s": 9 * R / t_v}
+
+
 def machine() -> dict[str, Any]:
     info: dict[str, Any] = {"python": platform.python_version(), "numpy": np.__version__,
                             "cores": os.cpu_count(), "processor": platform.machine()}
@@ -160,6 +185,7 @@ def main() -> None:
         "optimum_vs_enumeration": bench_optimum_vs_enum(),
         "optimum_30x30_T100": bench_optimum_large(),
         "check": bench_check(args.quick),
+        "estimate": bench_estimate(args.quick),
     }
     if args.json:
         print(json.dumps(report, indent=2))
@@ -186,6 +212,9 @@ def main() -> None:
     c = report["check"]
     print(f"fdiv check, {c['cases']} random MDPs, every claim: {c['seconds']:.1f} s ({c['cases_per_s']:.1f} MDPs/s, "
           f"{c['pairs']} pairs, {c['failing_pairs']} failing)")
+    e = report["estimate"]
+    print(f"H2 estimation, bandit, kl/rkl/js, N = {e['samples']}, R = {e['repeats']}: {e['seconds'] * 1e3:.1f} ms vs "
+          f"per-repetition loop {e['baseline_s']:.3f} s: {e['ratio']:.0f}x ({e['estimates_per_s']:.0f} estimates/s)")
 
 
 if __name__ == "__main__":

@@ -128,6 +128,27 @@ def optimize_cmd(
     _show(report, as_json, render.render_optimize)
 
 
+@app.command("estimate")
+def estimate_cmd(
+    env: Annotated[str, typer.Option("--env", help="bandit or gridworld.")],
+    divergence: Annotated[Optional[str], typer.Option("--divergence", help="Comma-separated names (default kl,rkl,js).")] = None,
+    samples: Annotated[Optional[int], typer.Option("--samples", help="State-action pairs per sample (N).")] = None,
+    repeats: Annotated[Optional[int], typer.Option("--repeats", help="Repetitions (R).")] = None,
+    estimator: Annotated[Optional[str], typer.Option("--estimator", help="tabular, linear, bounded or fgan.")] = None,
+    seed: Annotated[Optional[int], typer.Option("--seed", help="Seed.")] = None,
+    mode: Annotated[Optional[str], typer.Option("--mode", help="rollouts (the paper's) or iid pairs.")] = None,
+    max_policies: Annotated[Optional[int], typer.Option("--max-policies", help="Subsample larger classes to this many policies.")] = None,
+    eps: Annotated[Optional[float], typer.Option("--eps", help="Control noise: eps0 (bandit) or eps1 (gridworld).")] = None,
+    horizon: Annotated[Optional[int], typer.Option("--horizon", help="Gridworld horizon T.")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """H2: sample estimates against the true divergence for every policy; preferred policies."""
+    report = reports.estimate_report(env, **_given(
+        divergences=divergence, samples=samples, repeats=repeats, estimator=estimator, seed=seed, mode=mode,
+        max_policies=max_policies, eps=eps, horizon=horizon))
+    _show(report, as_json, render.render_estimate)
+
+
 @app.command("sweep")
 def sweep_cmd(
     env: Annotated[str, typer.Option("--env", help="bandit (the only environment swept).")],

@@ -112,6 +112,31 @@ def render_optimize(report: dict[str, Any], console: Console) -> None:
         console.print("policy: " + ", ".join(pol))
 
 
+def render_estimate(report: dict[str, Any], console: Console) -> None:
+    """True and estimated divergence per policy (the first 20), and the per-divergence summary."""
+    console.print(f"[bold]{report['env']}[/bold]: {report['estimator']} estimator, N = {report['samples']} "
+                  f"{report['mode']} pairs, R = {report['repeats']}, seed {report['seed']}; "
+                  f"{report['n_policies']} of {report['class_size']} policies")
+    table = Table(title="true against estimated divergence")
+    for col in ("policy", "divergence", "true", "estimate mean", "estimate std", "preferred"):
+        table.add_column(col, justify="right" if col in ("true", "estimate mean", "estimate std") else "left")
+    shown: dict[str, int] = {}
+    for r in report["results"]:
+        shown[r["divergence"]] = shown.get(r["divergence"], 0) + 1
+        if shown[r["divergence"]] > 20:
+            continue
+        table.add_row(r["policy"], r["divergence"], fmt(r["true"]), fmt(r["estimate_mean"]), fmt(r["estimate_std"]),
+                      "yes" if r["policy"] in report["preferred"][r["divergence"]] else "")
+    console.print(table)
+    summ = Table(title="bias of the estimates (relative to the truth; negative: underestimation)")
+    for col in ("divergence", "mean relative bias", "preferred policies", "share underestimated", "infinite estimates"):
+        summ.add_column(col, justify="left" if col == "divergence" else "right")
+    for k, v in report["summary"].items():
+        summ.add_row(k, fmt(v["mean_relative_bias"]), fmt(v["preferred_mean_relative_bias"]),
+                     fmt(v["share_underestimated"]), str(v["infinite_estimates"]))
+    console.print(summ)
+
+
 def render_sweep(report: dict[str, Any], console: Console) -> None:
     """The optimum per eps0 and divergence."""
     keys = list(report["optimal"])

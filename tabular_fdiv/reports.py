@@ -31,6 +31,7 @@ __all__ = [
     "divergence_report",
     "grid_arrows",
     "optimize_report",
+    "estimate_report",
 ]
 
 ARROWS = {"up": "\u2191", "right": "\u2192", "down": "\u2193", "left": "\u2190"}
@@ -268,6 +269,38 @@ def optimize_report(env: str, *, divergence: str, klass: str = "deterministic", 
     else:
         out["policy"] = opt.policy.tolist()
     return out
+
+
+def estimate_report(env: str, *, divergences: str | Sequence[str] | None = "kl,rkl,js", samples: int = 1000,
+                    repeats: int = 20, estimator: str = "tabular", seed: int = 0, mode: str = "rollouts",
+                    max_policies: int = 200, percentile: float = 1.0, **env_settings: Any) -> dict[str, Any]:
+    """H2: sample estimates against the true state-action divergence for every policy of a class.
+
+    Returns:
+        ``{"env", "samples", "repeats", "estimator", "mode", "seed", "results":
+        [{"policy", "divergence", "true", "estimate_mean", "estimate_std",
+        "true_normalised", "estimate_normalised"}], "preferred": {key: [policy]},
+        "summary": {key: {...}}}``; normalised values are divided by the largest
+        finite value over the policies.
+    """
+    from .estimation import _normalise, h2_experiment, h2_summary
+
+    problem = make_env(env, **{k: v for k, v in env_settings.items() if v is not None})
+    res = h2_experiment(problem, divergences=divergences, samples=samples, repeats=repeats, estimator=estimator,
+                        seed=seed, mode=mode, max_policies=max_policies, percentile=percentile)
+    results = []
+    for key in res.divergences:
+        mean, std = res.mean(key), res.std(key)
+        tn, en = _normalise(res.true[key]), _normalise(mean)
+        for i, name in enumerate(res.names):
+            results.append({"policy": name, "divergence": key, "true": float(res.true[key][i]),
+                            "estimate_mean": float(mean[i]), "estimate_std": float(std[i]),
+                            "true_normalised": float(tn[i]), "estimate_normalised": float(en[i])})
+    return {"env": problem.settings["env"], "samples": res.samples, "repeats": res.repeats,
+            "estimator": res.estimator, "mode": res.mode, "seed": res.seed, "n_policies": len(res.names),
+            "class_size": problem.policy_class.size, "results": results,
+            "preferred": {k: [res.names[i] for i in v] for k, v in res.preferred.items()},
+            "summary": h2_summary(res)}
 
 
 #: Registry names, re-exported for the command line's help text.

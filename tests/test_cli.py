@@ -210,3 +210,30 @@ def test_optimize_bad_input(args, message):
     res = run(*args)
     assert res.exit_code == 2 and res.stdout == ""
     assert message in res.stderr.strip()
+
+
+def test_estimate_json():
+    doc = run_json("estimate", "--env", "bandit", "--divergence", "kl,rkl,js", "--samples", "200", "--repeats", "10",
+                   "--estimator", "tabular", "--seed", "3")
+    assert doc["env"] == "bandit" and doc["samples"] == 200 and doc["repeats"] == 10 and doc["estimator"] == "tabular"
+    assert len(doc["results"]) == 9
+    r = doc["results"][0]
+    assert set(r) >= {"policy", "divergence", "true", "estimate_mean", "estimate_std"}
+    assert set(doc["preferred"]) == {"kl", "rkl", "js"}
+    again = run_json("estimate", "--env", "bandit", "--divergence", "kl,rkl,js", "--samples", "200", "--repeats", "10",
+                     "--estimator", "tabular", "--seed", "3")
+    assert again == doc
+    g = run_json("estimate", "--env", "gridworld", "--samples", "100", "--repeats", "2", "--max-policies", "5",
+                 "--estimator", "bounded")
+    assert g["n_policies"] == 5 and g["class_size"] == 65536
+    assert run("estimate", "--env", "bandit", "--samples", "50", "--repeats", "3").exit_code == 0
+
+
+@pytest.mark.parametrize("args, message", [
+    (("estimate", "--env", "bandit", "--estimator", "mle"), "estimator: unknown estimator 'mle'"),
+    (("estimate", "--env", "bandit", "--samples", "0"), "samples: must be an integer >= 1"),
+    (("estimate", "--env", "bandit", "--mode", "x"), "mode: unknown sampling mode 'x'"),
+])
+def test_estimate_bad_input(args, message):
+    res = run(*args)
+    assert res.exit_code == 2 and message in res.stderr

@@ -47,5 +47,11 @@ def test_benchmark_runner_runs():
                          capture_output=True, text=True, check=True).stdout
     doc = json.loads(out)
     assert set(doc) >= {"machine", "enumerate", "dp_vs_enumeration", "dp_10x10_T100", "optimum_vs_enumeration",
-                        "optimum_30x30_T100", "check"}
+                        "optimum_30x30_T100", "check", "estimate"}
     assert doc["dp_vs_enumeration"]["max_rel_diff"] < 1e-10 and doc["optimum_vs_enumeration"]["agree"]
+
+
+def test_h2_table_example_runs():
+    out = subprocess.run([sys.executable, str(ROOT / "examples" / "h2_table.py"), "--quick"],
+                         capture_output=True, text=True, check=True).stdout
+    assert out.startswith("| env | estimator |") and "| bandit | tabular | 100 |" in out

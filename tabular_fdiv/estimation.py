@@ -1,0 +1,544 @@
+"""Divergence estimation from samples (the paper's H2) and density-ratio estimation.
+
+Variational estimators of ``D_f(p, q) >= sup_phi E_p[phi] - E_q[f*(phi)]`` from
+samples of ``p`` (expert) and ``q`` (learner), every formula from the registry:
+
+* :func:`tabular_estimate`: one free value per outcome, solved exactly.  The
+  supremum is attained outcome by outcome at ``phi = f'(p_hat / q_hat)`` and
+  equals the plug-in ``D_f(p_hat, q_hat)`` *with its boundary terms*: an outcome
+  seen only in the expert sample contributes ``p_hat f'(inf)`` (``inf`` for kl:
+  the estimate is infinite), one seen only in the learner sample ``q_hat f(0)``
+  (``inf`` for rkl).  Outcomes the learner never produces but the expert does
+  with tiny probability are where the appendix's divide-by-zero bites: they are
+  rarely sampled, so the estimate misses their (possibly infinite) contribution.
+* :func:`linear_estimate` and :func:`bounded_table_estimate`: restricted classes
+  (``phi = F theta`` linear in features of (s, a); a table with ``|phi| <= B``)
+  as concave programs in cvxpy, solver Clarabel.  Cones: exponential for kl,
+  rkl, js, gan, js_weighted; second-order for hellinger, pearson, neyman; power
+  for alpha; linear for tv.  jeffreys' conjugate (Lambert W) is not DCP: it is
+  solved by L-BFGS-B on the same objective with its exact gradient.
+* :func:`fgan_estimate`: the f-GAN parameterisation ``phi = g_f(V)`` with a
+  tabular ``V`` (the paper's Algorithm 1) trained by gradient ascent with
+  hand-written gradients ``g_f'(V) (p_hat - q_hat f*'(g_f(V)))``.
+
+Density-ratio estimation (appendix D): the least-squares estimator of eq.
+(specific_DRE) in closed form (tabular, and kernel / uLSIF), as a cvxpy program
+with the range constraint ``[c, 1/c]``, and the conditional trick of interactive
+DRE, which estimates ``pi(a|s) / pi*(a|s)`` from a learner batch and an expert
+batch queried on the same states.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+import math
+from typing import Any
+import warnings
+
+import numpy as np
+from scipy.optimize import minimize
+
+from .divergences import Divergence, get_divergence, parse_divergences
+from .envs import ImitationProblem
+from .errors import FdivError
+from .mdp import FiniteMDP
+from .occupancy import state_action_distribution
+from .policy import as_policy_batch
+from .trajectory import sample_trajectories
+
+__all__ = [
+    "SAMPLING_MODES", "ESTIMATORS",
+    "sample_state_actions", "sample_counts",
+    "tabular_estimate", "tabular_witness", "fixed_estimator_bound",
+    "linear_estimate", "bounded_table_estimate", "fgan_estimate", "state_action_features",
+    "lsq_ratio_tabular", "lsq_ratio_kernel", "lsq_ratio_cvx", "conditional_ratio",
+    "H2Result", "h2_experiment", "h2_summary",
+]
+
+#: How state-action samples are drawn: all T pairs of ceil(N / T) rollouts, or N independent pairs.
+SAMPLING_MODES = ("rollouts", "iid")
+#: Estimator classes of the H2 experiment.
+ESTIMATORS = ("tabular", "linear", "bounded", "fgan")
+
+
+def _check_positive(name: str, value: int) -> int:
+    if isinstance(value, bool) or int(value) != value or int(value) < 1:
+        raise FdivError(f"{name}: must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
+# ----------------------------------------------------------------- samples
+def sample_state_actions(mdp: FiniteMDP, pi: np.ndarray, n: int, rng: np.random.Generator, *,
+                         mode: str = "rollouts") -> tuple[np.ndarray, np.ndarray]:
+    """``n`` state-action pairs of a policy: ``(states[n], actions[n])``.
+
+    ``mode="rollouts"`` takes every pair ``(s_{t-1}, a_t)`` of ``ceil(n / T)``
+    trajectories (the paper's samples; pairs of one trajectory are dependent);
+    ``mode="iid"`` draws each pair from its own trajectory at a uniform time,
+    i.e. i.i.d. from ``rho_pi(s, a)``.
+    """
+    n = _check_positive("samples", n)
+    if mode not in SAMPLING_MODES:
+        raise FdivError(f"mode: unknown sampling mode {mode!r} (known: {', '.join(SAMPLING_MODES)})")
+    T = mdp.horizon
+    if mode == "rollouts":
+        states, actions = sample_trajectories(mdp, pi, -(-n // T), rng)
+        return states[:, :-1].ravel()[:n], actions.ravel()[:n]
+    states, actions = sample_trajectories(mdp, pi, n, rng)
+    t = rng.integers(T, size=n)
+    return states[np.arange(n), t], actions[np.arange(n), t]
+
+
+def sample_counts(mdp: FiniteMDP, pi: np.ndarray, n: int, repeats: int, rng: np.random.Generator, *,
+                  mode: str = "rollouts") -> np.ndarray:
+    """Counts of (s, a) in ``repeats`` independent samples of ``n`` pairs: ``counts[R, s * A + a]``.
+
+    All repetitions are drawn in one vectorised pass.  I.i.d. pairs (and
+    rollouts of horizon 1, which are the same thing) are drawn directly as
+    multinomial counts of the exact ``rho_pi(s, a)``.
+    """
+    R = _check_positive("repeats", repeats)
+    n = _check_positive("samples", n)
+    if mode not in SAMPLING_MODES:
+        raise FdivError(f"mode: unknown sampling mode {mode!r} (known: {', '.join(SAMPLING_MODES)})")
+    if mode == "iid" or mdp.horizon == 1:
+        rho = state_action_distribution(mdp, as_policy_batch(pi, mdp.n_states, mdp.n_actions)[0]).ravel()
+        return rng.multinomial(n, rho / rho.sum(), size=R)
+    s, a = sample_state_actions(mdp, pi, n * R if mode == "iid" else -(-n // mdp.horizon) * mdp.horizon * R,
+                                rng, mode=mode)
+    X = mdp.n_states * mdp.n_actions
+    if mode == "rollouts":  # each repetition owns whole trajectories; keep its first n pairs
+        per = -(-n // mdp.horizon) * mdp.horizon
+        s, a = s.reshape(R, per)[:, :n].ravel(), a.reshape(R, per)[:, :n].ravel()
+    rep = np.repeat(np.arange(R), n)
+    return np.bincount(rep * X + s * mdp.n_actions + a, minlength=R * X).reshape(R, X)
+
+
+# -------------------------------------------------------------- estimators
+def tabular_estimate(div: str | Divergence, p_counts: np.ndarray, q_counts: np.ndarray) -> np.ndarray:
+    """The exact supremum over tabular estimators, per repetition: ``D_f(p_hat, q_hat)``.
+
+    Args:
+        p_counts, q_counts: counts ``[..., x]`` (or empirical distributions).
+    """
+    d = get_divergence(div)
+    p = np.asarray(p_counts, dtype=float)
+    q = np.asarray(q_counts, dtype=float)
+    p_hat = p / p.sum(axis=-1, keepdims=True)
+    q_hat = q / q.sum(axis=-1, keepdims=True)
+    return d(p_hat, q_hat, axis=-1)
+
+
+def tabular_witness(div: str | Divergence, p_hat: np.ndarray, q_hat: np.ndarray) -> np.ndarray:
+    """The maximising tabular estimator ``phi(x) = f'(p_hat(x) / q_hat(x))`` (boundary limits included)."""
+    return get_divergence(div).optimal_estimator(p_hat, q_hat)
+
+
+def fixed_estimator_bound(div: str | Divergence, p_counts: np.ndarray, q_counts: np.ndarray,
+                          phi: np.ndarray) -> np.ndarray:
+    """``E_p_hat[phi] - E_q_hat[f*(phi)]`` for an estimator ``phi`` fixed in advance.
+
+    Unbiased for ``E_p[phi] - E_q[f*(phi)] <= D_f(p, q)``: in expectation it
+    never exceeds the true divergence.  The fitted estimators above can (they
+    choose ``phi`` on the same samples): at ``p = q`` the plug-in is > 0 = D_f.
+    """
+    d = get_divergence(div)
+    p = np.asarray(p_counts, dtype=float)
+    q = np.asarray(q_counts, dtype=float)
+    p_hat, q_hat = p / p.sum(axis=-1, keepdims=True), q / q.sum(axis=-1, keepdims=True)
+    fstar = d.conjugate(phi)
+    term_q = np.where(q_hat > 0, q_hat * np.where(q_hat > 0, fstar, 0.0), 0.0)
+    return np.sum(p_hat * phi, axis=-1) - np.sum(term_q, axis=-1)
+
+
+def state_action_features(n_states: int, n_actions: int) -> np.ndarray:
+    """Default features of (s, a): one-hot state, one-hot action, a bias: ``F[s * A + a, k]``.
+
+    ``phi = F theta`` is then additive, ``phi(s, a) = w_s + v_a + b``.
+    """
+    S, A = n_states, n_actions
+    F = np.zeros((S * A, S + A + 1))
+    for s in range(S):
+        for a in range(A):
+            F[s * A + a, s] = 1.0
+            F[s * A + a, S + a] = 1.0
+    F[:, -1] = 1.0
+    return F
+
+
+def _variational_program(d: Divergence, F: np.ndarray, box: float | None) -> Any:
+    """A parameterised cvxpy problem: max p.phi - q.f*(phi), phi = F theta (compiled once, DPP)."""
+    import cvxpy as cp
+
+    X, k = F.shape
+    theta = cp.Variable(k)
+    p = cp.Parameter(X, nonneg=True)
+    q = cp.Parameter(X, nonneg=True)
+    phi = F @ theta
+    cons = []
+    dom = d.f_star_domain
+    if math.isfinite(dom.hi) and dom.hi_closed:
+        cons.append(phi <= dom.hi)
+    if box is not None:
+        cons.append(cp.abs(phi) <= box)
+    objective = cp.Maximize(p @ phi - q @ d.f_star_cvx(phi))
+    return cp.Problem(objective, cons), theta, p, q
+
+
+def _solve_restricted(d: Divergence, p_hat: np.ndarray, q_hat: np.ndarray, F: np.ndarray,
+                      box: float | None, solver: str) -> tuple[np.ndarray, np.ndarray]:
+    p_hat, q_hat = np.atleast_2d(p_hat), np.atleast_2d(q_hat)
+    R = p_hat.shape[0]
+    values, thetas = np.empty(R), np.empty((R, F.shape[1]))
+    if d.f_star_cvx is None:
+        for r in range(R):
+            values[r], thetas[r] = _lbfgs(d, p_hat[r], q_hat[r], F, box)
+        return values, thetas
+    import cvxpy as cp
+
+    prob, theta, p, q = _variational_program(d, F, box)
+    for r in range(R):
+        p.value, q.value = p_hat[r], q_hat[r]
+        status = None
+        for name in dict.fromkeys((solver, "SCS")):  # the requested solver, then SCS
+            try:
+                with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
+                    # "optimal_inaccurate" is accepted: the exact objective is re-evaluated at
+                    # the solver's point below (and rejected if that point is infeasible)
+                    warnings.simplefilter("ignore", UserWarning)
+                    prob.solve(solver=name)
+                status = prob.status
+            except cp.SolverError:
+                status = None
+            if status in ("optimal", "optimal_inaccurate", "unbounded"):
+                break
+        if status == "unbounded":
+            values[r], thetas[r] = math.inf, np.nan
+            continue
+        if status not in ("optimal", "optimal_inaccurate") or theta.value is None:
+            values[r], thetas[r] = _lbfgs(d, p_hat[r], q_hat[r], F, box)  # last resort, same objective
+            continue
+        # the exact objective at the solver's point (not the solver's own rounding of it)
+        th = theta.value
+        value = _objective(d, p_hat[r], q_hat[r], F @ th)
+        if not np.isfinite(value):  # an inaccurate point outside dom f*: solve again by L-BFGS-B
+            values[r], thetas[r] = _lbfgs(d, p_hat[r], q_hat[r], F, box)
+            continue
+        values[r], thetas[r] = value, th
+    return values, thetas
+
+
+def _objective(d: Divergence, p: np.ndarray, q: np.ndarray, phi: np.ndarray) -> float:
+    """``E_p[phi] - E_q[f*(phi)]`` with outcomes outside q's support contributing nothing to the second term."""
+    on = q > 0
+    return float(p @ phi - q[on] @ d.conjugate(phi[on]))
+
+
+def _lbfgs(d: Divergence, p: np.ndarray, q: np.ndarray, F: np.ndarray, box: float | None) -> tuple[float, np.ndarray]:
+    """Maximise the variational objective by L-BFGS-B with its exact gradient.
+
+    For conjugates with no DCP form (jeffreys) and as the last resort when the
+    conic solvers fail.  A box applies to ``theta`` (exact for the tabular class).
+    """
+    dom = d.f_star_domain
+    start = np.zeros(F.shape[1])
+    if not dom.contains(np.zeros(1))[0]:
+        start = np.full(F.shape[1], float(d.g_f(np.zeros(1))[0])) if np.allclose(F, np.eye(F.shape[0])) else start
+
+    def neg(theta: np.ndarray) -> tuple[float, np.ndarray]:
+        phi = F @ theta
+        on = q > 0
+        val = _objective(d, p, q, phi)
+        if not np.isfinite(val):
+            return 1e300, np.zeros_like(theta)
+        grad_phi = p - np.where(on, q * d.f_star_prime(np.where(on, phi, 0.0)), 0.0)
+        return -float(val), -(F.T @ grad_phi)
+
+    bounds = None if box is None else [(-box, box)] * F.shape[1]
+    res = minimize(neg, start, jac=True, method="L-BFGS-B", bounds=bounds)
+    return _objective(d, p, q, F @ res.x), res.x
+
+
+def linear_estimate(div: str | Divergence, p_hat: np.ndarray, q_hat: np.ndarray, features: np.ndarray, *,
+                    solver: str = "CLARABEL") -> tuple[np.ndarray, np.ndarray]:
+    """Restricted class ``phi = F theta``: ``max_theta p_hat.F theta - q_hat.f*(F theta)``.
+
+    Args:
+        p_hat, q_hat: empirical distributions ``[R, X]`` (or ``[X]``).
+        features: ``F[x, k]``.
+
+    Returns:
+        ``(values[R], theta[R, k])``; a lower bound on the tabular estimate.
+    """
+    d = get_divergence(div)
+    return _solve_restricted(d, p_hat, q_hat, np.asarray(features, dtype=float), None, solver)
+
+
+def bounded_table_estimate(div: str | Divergence, p_hat: np.ndarray, q_hat: np.ndarray, *, bound: float = 5.0,
+                           solver: str = "CLARABEL") -> tuple[np.ndarray, np.ndarray]:
+    """Norm-bounded tabular class ``|phi(x)| <= bound``: a bounded discriminator.
+
+    Finite even where the tabular estimate is infinite (an outcome only the
+    expert produced contributes at most ``p_hat * bound``).
+    """
+    if not (math.isfinite(bound) and bound > 0):
+        raise FdivError(f"bound: must be a positive number, got {bound!r}")
+    d = get_divergence(div)
+    X = np.atleast_2d(p_hat).shape[1]
+    return _solve_restricted(d, p_hat, q_hat, np.eye(X), float(bound), solver)
+
+
+def fgan_estimate(div: str | Divergence, p_hat: np.ndarray, q_hat: np.ndarray, *, steps: int = 2000,
+                  lr: float = 1.0, init: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """f-GAN estimator ``phi = g_f(V)`` with a tabular ``V``, by gradient ascent (no autodiff).
+
+    ``dJ/dV = g_f'(V) (p_hat - q_hat f*'(g_f(V)))`` for
+    ``J(V) = p_hat.g_f(V) - q_hat.f*(g_f(V))``; vectorised over repetitions.
+    The step is preconditioned per outcome by ``1 / (p_hat + q_hat)`` (a
+    diagonal rescaling so rare outcomes move as fast as common ones).
+
+    Returns:
+        ``(J[R] after the last step, V[R, X])``.
+    """
+    d = get_divergence(div)
+    steps = _check_positive("steps", steps)
+    p = np.atleast_2d(np.asarray(p_hat, dtype=float))
+    q = np.atleast_2d(np.asarray(q_hat, dtype=float))
+    V = np.zeros(p.shape) if init is None else np.array(init, dtype=float, copy=True)
+    scale = 1.0 / np.maximum(p + q, 1e-12)
+    for _ in range(steps):
+        t = d.g_f(V)
+        grad = d.g_f_prime(V) * (p - q * d.f_star_prime(t))
+        V += lr * scale * grad
+        np.clip(V, -30.0, 30.0, out=V)  # keep g_f and f* finite; the optimum may sit at infinity
+    t = d.g_f(V)
+    fstar = d.conjugate(t)
+    J = np.sum(p * t, axis=-1) - np.sum(np.where(q > 0, q * fstar, 0.0), axis=-1)
+    return J, V
+
+
+# ---------------------------------------------------- density-ratio estimation
+def lsq_ratio_tabular(p_hat: np.ndarray, q_hat: np.ndarray, *, ridge: float = 0.0) -> np.ndarray:
+    """Least-squares DRE (eq. specific_DRE) over all tables: ``g = p_hat / (q_hat + ridge)``.
+
+    Minimises ``E_q_hat[g^2] - 2 E_p_hat[g] + ridge |g|^2``.  Without a ridge,
+    outcomes with ``q_hat = 0 < p_hat`` have no minimiser (``inf``) and those with
+    ``p_hat = q_hat = 0`` any (0 is returned).
+    """
+    if not (math.isfinite(ridge) and ridge >= 0):
+        raise FdivError(f"ridge: must be >= 0, got {ridge!r}")
+    p, q = np.asarray(p_hat, dtype=float), np.asarray(q_hat, dtype=float)
+    den = q + ridge
+    out = np.zeros(np.broadcast(p, q).shape)
+    pos = den > 0
+    out[pos] = (p * np.ones_like(q))[pos] / den[pos]
+    out[(den == 0) & (p > 0)] = math.inf
+    return out
+
+
+def lsq_ratio_kernel(x_p: np.ndarray, x_q: np.ndarray, centres: np.ndarray, *, sigma: float = 1.0,
+                     ridge: float = 1e-3) -> np.ndarray:
+    """Kernel least-squares DRE (uLSIF, Kanamori et al.): ``g(x) = sum_l alpha_l k(x, c_l)``.
+
+    ``alpha = (H + ridge I)^-1 h`` with ``H = mean_q k k^T`` and ``h = mean_p k``,
+    Gaussian kernel of width ``sigma``; solved with a linear solve, no inverse.
+
+    Args:
+        x_p: features of the samples from p, shape (n_p, d); x_q: from q, (n_q, d).
+        centres: kernel centres, shape (L, d).
+
+    Returns:
+        ``alpha[L]``; evaluate with :func:`_gauss` (see :func:`conditional_ratio`).
+    """
+    if not (sigma > 0 and ridge >= 0):
+        raise FdivError(f"sigma, ridge: need sigma > 0 and ridge >= 0, got {sigma!r}, {ridge!r}")
+    Kq = _gauss(np.atleast_2d(x_q), centres, sigma)
+    Kp = _gauss(np.atleast_2d(x_p), centres, sigma)
+    H = Kq.T @ Kq / Kq.shape[0]
+    h = Kp.mean(axis=0)
+    return np.linalg.solve(H + ridge * np.eye(H.shape[0]), h)
+
+
+def _gauss(x: np.ndarray, c: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian kernel matrix ``k(x_i, c_l)``."""
+    d2 = ((x[:, None, :] - c[None, :, :]) ** 2).sum(axis=-1)
+    return np.exp(-d2 / (2 * sigma**2))
+
+
+def lsq_ratio_cvx(p_hat: np.ndarray, q_hat: np.ndarray, *, c: float | None = None, ridge: float = 0.0,
+                  features: np.ndarray | None = None, solver: str = "CLARABEL") -> np.ndarray:
+    """Least-squares DRE as a convex QP in cvxpy, optionally with the range ``c <= g <= 1/c``.
+
+    ``g = F theta`` (tabular when ``features`` is None).  Returns ``g[x]``.
+    """
+    import cvxpy as cp
+
+    p, q = np.asarray(p_hat, dtype=float), np.asarray(q_hat, dtype=float)
+    F = np.eye(p.size) if features is None else np.asarray(features, dtype=float)
+    theta = cp.Variable(F.shape[1])
+    g = F @ theta
+    cons = []
+    if c is not None:
+        if not 0 < c <= 1:
+            raise FdivError(f"c: must lie in (0, 1], got {c!r}")
+        cons = [g >= c, g <= 1.0 / c]
+    obj = cp.Minimize(q @ cp.square(g) - 2 * p @ g + ridge * cp.sum_squares(theta))
+    cp.Problem(obj, cons).solve(solver=solver)
+    if theta.value is None:
+        raise FdivError("solver: the least-squares DRE has no bounded minimiser (add a ridge or a range)")
+    return F @ theta.value
+
+
+def conditional_ratio(states: np.ndarray, learner_actions: np.ndarray, expert_actions: np.ndarray,
+                      n_states: int, n_actions: int, *, method: str = "tabular", ridge: float = 0.0,
+                      c: float | None = None, sigma: float = 0.5) -> np.ndarray:
+    """Interactive DRE's conditional trick: ``r[s, a] ~ pi(a|s) / pi*(a|s)``.
+
+    The learner batch ``(s, a)`` is a sample of ``rho_pi(s) pi(a|s)``; querying
+    the expert on the same states gives ``(s, a*)`` from ``rho_pi(s) pi*(a|s)``;
+    their density ratio is the conditional ratio.  ``method``: ``tabular``
+    (closed form), ``cvx`` (with range ``[c, 1/c]``) or ``kernel`` (uLSIF on
+    one-hot (s, a) features).
+    """
+    S, A = int(n_states), int(n_actions)
+    s, a, b = (np.asarray(x, dtype=int) for x in (states, learner_actions, expert_actions))
+    if not (s.shape == a.shape == b.shape) or s.size == 0:
+        raise FdivError(f"states, actions: need equal non-empty lengths, got {s.shape}, {a.shape}, {b.shape}")
+    p_hat = np.bincount(s * A + a, minlength=S * A) / s.size  # learner: numerator
+    q_hat = np.bincount(s * A + b, minlength=S * A) / s.size  # expert on the same states
+    if method == "tabular":
+        r = lsq_ratio_tabular(p_hat, q_hat, ridge=ridge)
+    elif method == "cvx":
+        r = lsq_ratio_cvx(p_hat, q_hat, c=c, ridge=ridge)
+    elif method == "kernel":
+        onehot = np.eye(S * A)
+        alpha = lsq_ratio_kernel(onehot[s * A + a], onehot[s * A + b], onehot, sigma=sigma, ridge=max(ridge, 1e-9))
+        r = _gauss(onehot, onehot, sigma) @ alpha
+    else:
+        raise FdivError(f"method: unknown DRE method {method!r} (known: tabular, cvx, kernel)")
+    return r.reshape(S, A)
+
+
+# ------------------------------------------------------------ H2 experiment
+@dataclass(frozen=True)
+class H2Result:
+    """True against estimated divergence for every policy of a class.
+
+    Attributes:
+        names: the policies evaluated (a sample of the class if it is large).
+        divergences: the keys.
+        true: ``{key: true state-action divergence[n]}``.
+        estimates: ``{key: estimates[n, R]}``.
+        preferred: ``{key: indices of the preferred policies}``: those with an
+            estimate in the lowest ``percentile`` % of all estimates.
+        samples, repeats, estimator, mode, seed, percentile: the settings.
+    """
+
+    names: tuple[str, ...]
+    divergences: tuple[str, ...]
+    true: dict[str, np.ndarray]
+    estimates: dict[str, np.ndarray]
+    preferred: dict[str, np.ndarray]
+    samples: int
+    repeats: int
+    estimator: str
+    mode: str
+    seed: int
+    percentile: float
+
+    def mean(self, key: str) -> np.ndarray:
+        """Mean estimate per policy (``inf`` if any repetition is infinite)."""
+        return self.estimates[key].mean(axis=1)
+
+    def std(self, key: str) -> np.ndarray:
+        """Standard deviation of the estimates per policy (0 where they are all infinite)."""
+        e = self.estimates[key]
+        finite = np.isfinite(e).all(axis=1)
+        out = np.full(e.shape[0], math.inf)
+        out[finite] = e[finite].std(axis=1, ddof=1) if e.shape[1] > 1 else 0.0
+        out[np.isinf(e).all(axis=1)] = 0.0
+        return out
+
+    def relative_bias(self, key: str) -> np.ndarray:
+        """``(mean estimate - truth) / truth`` per policy (negative: underestimation)."""
+        t, m = self.true[key], self.mean(key)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out = np.where((t > 0) & np.isfinite(t), (m - t) / np.where(t > 0, t, 1.0), np.nan)
+        return out
+
+
+def _normalise(x: np.ndarray) -> np.ndarray:
+    """``x / max(x)`` over the finite values (the H2 figure's axes); ``inf`` stays ``inf``."""
+    fin = np.isfinite(x)
+    top = np.max(x[fin]) if fin.any() else 1.0
+    return x / top if top > 0 else x
+
+
+def h2_experiment(problem: ImitationProblem, *, divergences: str | Sequence[str] | None = "kl,rkl,js",
+                  samples: int = 1000, repeats: int = 20, estimator: str = "tabular", seed: int = 0,
+                  mode: str = "rollouts", max_policies: int = 200, percentile: float = 1.0,
+                  fgan_steps: int = 500, bound: float = 5.0) -> H2Result:
+    """The paper's H2: sample estimates against the true divergence for every policy.
+
+    One expert dataset per repetition is shared by all policies; each policy
+    gets its own learner samples.  Classes larger than ``max_policies`` are
+    subsampled uniformly (seeded).  The truth is the exact state-action divergence.
+    """
+    divs = parse_divergences(divergences)
+    if estimator not in ESTIMATORS:
+        raise FdivError(f"estimator: unknown estimator {estimator!r} (known: {', '.join(ESTIMATORS)})")
+    if not 0 < percentile <= 100:
+        raise FdivError(f"percentile: must lie in (0, 100], got {percentile!r}")
+    samples, repeats = _check_positive("samples", samples), _check_positive("repeats", repeats)
+    max_policies = _check_positive("max_policies", max_policies)
+    rng = np.random.default_rng(int(seed))
+    pc = problem.policy_class
+    n_all = pc.size
+    idx = np.arange(n_all) if n_all <= max_policies else np.sort(rng.choice(n_all, max_policies, replace=False))
+    pols = np.concatenate([pc.chunk(int(i), int(i) + 1)[0] for i in idx])
+    mdp = problem.mdp
+    p_true = state_action_distribution(mdp, problem.expert).ravel()
+    q_true = state_action_distribution(mdp, pols).reshape(len(idx), -1)
+    expert_counts = sample_counts(mdp, problem.expert, samples, repeats, rng, mode=mode)  # (R, X)
+    learner_counts = np.stack([sample_counts(mdp, pi, samples, repeats, rng, mode=mode) for pi in pols])  # (n, R, X)
+    p_hat = expert_counts / samples
+    q_hat = learner_counts / samples
+    F = state_action_features(mdp.n_states, mdp.n_actions)
+    true, est, preferred = {}, {}, {}
+    for d in divs:
+        true[d.key] = d(p_true, q_true, axis=-1)
+        if estimator == "tabular":
+            e = tabular_estimate(d, p_hat[None], q_hat)
+        elif estimator == "fgan":
+            e = np.stack([fgan_estimate(d, p_hat, q_hat[i], steps=fgan_steps)[0] for i in range(len(idx))])
+        elif estimator == "linear":
+            e = np.stack([linear_estimate(d, p_hat, q_hat[i], F)[0] for i in range(len(idx))])
+        else:
+            e = np.stack([bounded_table_estimate(d, p_hat, q_hat[i], bound=bound)[0] for i in range(len(idx))])
+        est[d.key] = e
+        flat = e[np.isfinite(e)]
+        cut = np.percentile(flat, percentile) if flat.size else math.inf
+        preferred[d.key] = np.flatnonzero((e <= cut).any(axis=1))
+    names = tuple(pc.name_of(int(i)) for i in idx)
+    return H2Result(names, tuple(d.key for d in divs), true, est, preferred, samples, repeats, estimator, mode,
+                    int(seed), float(percentile))
+
+
+def h2_summary(res: H2Result) -> dict[str, dict[str, float]]:
+    """Per divergence: mean relative bias over policies (all, and the preferred ones), share underestimated."""
+    out = {}
+    for key in res.divergences:
+        rb = res.relative_bias(key)
+        fin = np.isfinite(rb)
+        pref = np.zeros(rb.size, dtype=bool)
+        pref[res.preferred[key]] = True
+        out[key] = {
+            "mean_relative_bias": float(np.mean(rb[fin])) if fin.any() else math.nan,
+            "preferred_mean_relative_bias": float(np.mean(rb[fin & pref])) if (fin & pref).any() else math.nan,
+            "share_underestimated": float(np.mean(rb[fin] < 0)) if fin.any() else math.nan,
+            "infinite_estimates": int(np.isinf(res.estimates[key]).sum()),
+            "normalised_gap": float(np.mean(_normalise(res.mean(key))[fin] - _normalise(res.true[key])[fin]))
+            if fin.any() else math.nan,
+        }
+    return out

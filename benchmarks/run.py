@@ -14,7 +14,8 @@ Prints a table of times, ratios and peak memory (tracemalloc, one extra run):
   induction inside branch and bound) against enumerating the 3x3 class;
 * ``optimum_30x30_T100``: the time-indexed rkl optimum alone on a 30x30 grid at T = 100 (goal < 1 s);
 * ``check``: ``fdiv check`` throughput (random MDPs per second, all claims);
-* ``estimate``: the H2 estimation on the bandit (N = 10,000, R = 100) against a per-repetition loop.
+* ``estimate``: the H2 estimation on the bandit (N = 10,000, R = 100) against a per-repetition loop;
+* ``h3``: exact rkl/js/kl-VIM on the gridworld over 100 seeds, vectorised against a per-seed loop.
 
 Run: ``python benchmarks/run.py [--quick] [--json]``.
 """
@@ -164,6 +165,20 @@ def bench_estimate(quick: bool) -> dict[str, Any]:
             "baseline_s": t_l, "ratio": t_l / t_v, "estimates_per_s": 9 * R / t_v}
 
 
+def bench_h3(quick: bool) -> dict[str, Any]:
+    from tabular_fdiv.learning import h3_experiment
+
+    g = gridworld()
+    seeds, iters = (10, 50) if quick else (100, 200)
+    algos = ("rkl-vim", "js-vim", "kl-vim")
+    t_v, m_v, a = measure(lambda: h3_experiment(g, algos=algos, seeds=seeds, iterations=iters), 1)
+    t_l, _, b = measure(lambda: h3_experiment(g, algos=algos, seeds=seeds, iterations=iters, vectorise=False), 1,
+                        memory=False)
+    same = all(a[k]["collapsed"] == b[k]["collapsed"] for k in algos)
+    return {"seeds": seeds, "iterations": iters, "seconds": t_v, "peak_mib": m_v, "baseline": "per-seed loop",
+            "baseline_s": t_l, "ratio": t_l / t_v, "agree": same}
+
+
 def machine() -> dict[str, Any]:
     info: dict[str, Any] = {"python": platform.python_version(), "numpy": np.__version__,
                             "cores": os.cpu_count(), "processor": platform.machine()}
@@ -186,6 +201,7 @@ def main() -> None:
         "optimum_30x30_T100": bench_optimum_large(),
         "check": bench_check(args.quick),
         "estimate": bench_estimate(args.quick),
+        "h3": bench_h3(args.quick),
     }
     if args.json:
         print(json.dumps(report, indent=2))
@@ -215,6 +231,9 @@ def main() -> None:
     e = report["estimate"]
     print(f"H2 estimation, bandit, kl/rkl/js, N = {e['samples']}, R = {e['repeats']}: {e['seconds'] * 1e3:.1f} ms vs "
           f"per-repetition loop {e['baseline_s']:.3f} s: {e['ratio']:.0f}x ({e['estimates_per_s']:.0f} estimates/s)")
+    h = report["h3"]
+    print(f"H3, gridworld, exact rkl/js/kl-VIM, {h['seeds']} seeds x {h['iterations']} iterations: {h['seconds']:.2f} s "
+          f"vs per-seed loop {h['baseline_s']:.1f} s: {h['ratio']:.0f}x (same verdicts: {h['agree']})")
 
 
 if __name__ == "__main__":

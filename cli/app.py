@@ -149,6 +149,54 @@ def estimate_cmd(
     _show(report, as_json, render.render_estimate)
 
 
+@app.command("landscape")
+def landscape_cmd(
+    env: Annotated[str, typer.Option("--env", help="bandit or gridworld.")],
+    divergence: Annotated[Optional[str], typer.Option("--divergence", help="Comma-separated names (default rkl,js,kl).")] = None,
+    points: Annotated[Optional[int], typer.Option("--points", help="Grid points on [-pi, pi).")] = None,
+    mapping: Annotated[Optional[str], typer.Option("--mapping", help="Bandit: actions of V[0], V[1], V[2] (abc literal, acb).")] = None,
+    level: Annotated[Optional[str], typer.Option("--level", help="state_action, or trajectory (kl, rkl, ...).")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """H3: the exact divergence along the policy angle; local minima, collapsed or covering."""
+    report = reports.landscape_report(env, **_given(divergences=divergence, points=points, mapping=mapping, level=level))
+    _show(report, as_json, render.render_landscape)
+
+
+@app.command("train")
+def train_cmd(
+    env: Annotated[str, typer.Option("--env", help="bandit or gridworld.")],
+    algo: Annotated[str, typer.Option("--algo", help="kl-vim, rkl-vim, js-vim, rkl-ivim, dre, bc or dagger.")],
+    iterations: Annotated[Optional[int], typer.Option("--iterations", help="Iterations.")] = None,
+    samples: Annotated[Optional[int], typer.Option("--samples", help="State-action pairs per iteration.")] = None,
+    seed: Annotated[Optional[int], typer.Option("--seed", help="Seed.")] = None,
+    init: Annotated[Optional[float], typer.Option("--init", help="Initial angle (every state); default random.")] = None,
+    exact: Annotated[bool, typer.Option("--exact", help="Exact occupancies instead of samples (VIMs, BC).")] = False,
+    mapping: Annotated[Optional[str], typer.Option("--mapping", help="Bandit action mapping (abc, acb).")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Run one algorithm; exact divergence after every iteration."""
+    report = reports.train_report(env, algo=algo, exact=exact, **_given(iterations=iterations, samples=samples,
+                                                                         seed=seed, init=init, mapping=mapping))
+    _show(report, as_json, render.render_train)
+
+
+@app.command("h3")
+def h3_cmd(
+    env: Annotated[str, typer.Option("--env", help="bandit or gridworld.")],
+    algos: Annotated[Optional[str], typer.Option("--algos", help="Comma-separated algorithms (default rkl-vim,js-vim,kl-vim).")] = None,
+    seeds: Annotated[Optional[int], typer.Option("--seeds", help="Runs per algorithm.")] = None,
+    iterations: Annotated[Optional[int], typer.Option("--iterations", help="Iterations per run.")] = None,
+    sampled: Annotated[bool, typer.Option("--sampled", help="Sampled updates instead of exact occupancies.")] = False,
+    mapping: Annotated[Optional[str], typer.Option("--mapping", help="Bandit action mapping (abc, acb).")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """H3: over many seeds and initial angles, the share of runs that collapse onto one mode."""
+    report = reports.h3_report(env, exact=not sampled, **_given(algos=algos, seeds=seeds, iterations=iterations,
+                                                                mapping=mapping))
+    _show(report, as_json, render.render_h3)
+
+
 @app.command("sweep")
 def sweep_cmd(
     env: Annotated[str, typer.Option("--env", help="bandit (the only environment swept).")],

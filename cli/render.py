@@ -137,6 +137,51 @@ def render_estimate(report: dict[str, Any], console: Console) -> None:
     console.print(summ)
 
 
+def render_landscape(report: dict[str, Any], console: Console) -> None:
+    """Local minima per divergence."""
+    extra = f", mapping {report['mapping']}" if report.get("mapping") else ", slice along the start state's angle"
+    console.print(f"[bold]{report['env']}[/bold]{extra}; {len(report['theta'])} angles; level {report['level']}")
+    table = Table(title="local minima of the exact divergence")
+    for col in ("divergence", "theta", "value", "kind", "mode", "mode share"):
+        table.add_column(col, justify="right" if col in ("theta", "value", "mode share") else "left")
+    for k, mins in report["local_minima"].items():
+        for m in sorted(mins, key=lambda m: m["value"]):
+            table.add_row(k, f"{m['theta']:.4f}", fmt(m["value"]), m["kind"], m["mode"] or "-", f"{m['share']:.3f}")
+    console.print(table)
+
+
+def render_train(report: dict[str, Any], console: Console) -> None:
+    """The learning curve (every tenth iteration) and the outcome."""
+    table = Table(title=f"{report['algo']} on {report['env']} (seed {report['seed']}): exact divergences")
+    keys = list(report["iterations"][0]["divergences"])
+    table.add_column("iteration", justify="right")
+    for k in keys:
+        table.add_column(k, justify="right")
+    rows = report["iterations"]
+    step = max(1, len(rows) // 10)
+    for r in rows[::step] + ([rows[-1]] if (len(rows) - 1) % step else []):
+        table.add_row(str(r["iteration"]), *(fmt(r["divergences"][k]) for k in keys))
+    console.print(table)
+    verdict = f"collapsed onto {report['mode']}" if report["collapsed"] else "not collapsed"
+    console.print(f"final policy: {verdict} (mode share {report['share']:.3f})")
+    if report["extras"]:
+        ex = report["extras"]
+        console.print("interactive DRE: " + ", ".join(f"{k} = {fmt(v)}" for k, v in ex.items()
+                                                      if isinstance(v, float)))
+
+
+def render_h3(report: dict[str, Any], console: Console) -> None:
+    """The share of collapsed runs per algorithm."""
+    kind = "exact" if report["exact"] else "sampled"
+    table = Table(title=f"H3 on {report['env']}: {report['seeds']} runs each, {report['iterations']} iterations, "
+                        f"{kind} updates")
+    for col in ("algorithm", "collapsed", "modes"):
+        table.add_column(col)
+    for algo, r in report["results"].items():
+        table.add_row(algo, f"{r['collapsed']:.0%}", ", ".join(f"{m}: {n}" for m, n in r["modes"].items()) or "-")
+    console.print(table)
+
+
 def render_sweep(report: dict[str, Any], console: Console) -> None:
     """The optimum per eps0 and divergence."""
     keys = list(report["optimal"])

@@ -32,6 +32,9 @@ __all__ = [
     "grid_arrows",
     "optimize_report",
     "estimate_report",
+    "landscape_report",
+    "train_report",
+    "h3_report",
 ]
 
 ARROWS = {"up": "\u2191", "right": "\u2192", "down": "\u2193", "left": "\u2190"}
@@ -301,6 +304,78 @@ def estimate_report(env: str, *, divergences: str | Sequence[str] | None = "kl,r
             "class_size": problem.policy_class.size, "results": results,
             "preferred": {k: [res.names[i] for i in v] for k, v in res.preferred.items()},
             "summary": h2_summary(res)}
+
+
+def landscape_report(env: str, *, divergences: str | Sequence[str] | None = "rkl,js,kl", points: int = 721,
+                     mapping: str = "abc", level: str = "state_action", **env_settings: Any) -> dict[str, Any]:
+    """Exact landscape of each divergence along the policy angle, with classified local minima.
+
+    Returns:
+        ``{"env", "mapping", "level", "theta": [...], "values": {key: [...]},
+        "local_minima": {key: [{"theta", "value", "kind", "mode", "share"}]},
+        "reference": [...] or null}`` (gridworld: a slice along the start state's
+        angle, the other angles pointing at the expert's actions).
+    """
+    from .learning import landscape
+
+    problem = make_env(env, **{k: v for k, v in env_settings.items() if v is not None})
+    res = landscape(problem, divergences=divergences, points=points, mapping=mapping, level=level)
+    return {"env": problem.settings["env"], "mapping": mapping if problem.settings["env"] == "bandit" else None,
+            "level": level, "theta": res.theta.tolist(), "values": {k: v.tolist() for k, v in res.values.items()},
+            "local_minima": res.local_minima, "reference": None if res.reference is None else res.reference.tolist()}
+
+
+def train_report(env: str, *, algo: str, iterations: int | None = None, samples: int | None = None,
+                 seed: int = 0, init: float | None = None, exact: bool = False, mapping: str = "abc",
+                 **env_settings: Any) -> dict[str, Any]:
+    """One training run: exact divergences per iteration, the final policy, collapse.
+
+    Returns:
+        ``{"algo", "env", "seed", "iterations": [{"iteration", "divergences"}],
+        "final_policy": [[...]], "collapsed", "mode", "share", "theta", "extras"}``.
+    """
+    from .learning import train
+
+    problem = make_env(env, **{k: v for k, v in env_settings.items() if v is not None})
+    kw: dict[str, Any] = {"seed": int(seed)}
+    if iterations is not None:
+        kw["iterations"] = int(iterations)
+    if samples is not None:
+        kw["samples"] = int(samples)
+    if init is not None:
+        kw["init"] = init
+    if algo != "dre":
+        kw["mapping"] = mapping
+        if algo != "dagger":
+            kw["exact"] = bool(exact)
+    r = train(problem, algo, **kw)
+    extras = {k: v for k, v in r.extras.items()}
+    return {"algo": r.algo, "env": r.env, "seed": r.seed, "iterations": r.history,
+            "final_policy": r.final_policy.tolist(), "collapsed": r.collapsed, "mode": r.mode, "share": r.share,
+            "theta": None if r.theta is None else r.theta.tolist(), "extras": extras}
+
+
+def h3_report(env: str, *, algos: str = "rkl-vim,js-vim,kl-vim", seeds: int = 20, iterations: int = 200,
+              samples: int = 500, exact: bool = True, mapping: str = "abc", **env_settings: Any) -> dict[str, Any]:
+    """H3: the share of runs (seeds, random initial angles) whose final policy collapses.
+
+    Returns:
+        ``{"env", "mapping", "exact", "seeds", "iterations", "results": {algo:
+        {"collapsed", "modes", "runs", "final": [...]}}}``.
+    """
+    from .learning import ALGORITHMS, h3_experiment
+
+    names = [a.strip().lower() for a in str(algos).split(",") if a.strip()]
+    for a in names:
+        if a not in ALGORITHMS:
+            raise FdivError(f"algo: unknown algorithm {a!r} (known: {', '.join(ALGORITHMS)})")
+    if int(seeds) < 1 or int(iterations) < 1:
+        raise FdivError(f"seeds, iterations: must be >= 1, got {seeds!r}, {iterations!r}")
+    problem = make_env(env, **{k: v for k, v in env_settings.items() if v is not None})
+    res = h3_experiment(problem, algos=names, seeds=int(seeds), iterations=int(iterations), samples=int(samples),
+                        exact=bool(exact), mapping=mapping)
+    return {"env": problem.settings["env"], "mapping": mapping, "exact": bool(exact), "seeds": int(seeds),
+            "iterations": int(iterations), "results": res}
 
 
 #: Registry names, re-exported for the command line's help text.

@@ -237,3 +237,37 @@ def test_estimate_json():
 def test_estimate_bad_input(args, message):
     res = run(*args)
     assert res.exit_code == 2 and message in res.stderr
+
+
+def test_landscape_train_h3_json():
+    doc = run_json("landscape", "--env", "bandit", "--divergence", "rkl,kl", "--points", "90")
+    assert len(doc["theta"]) == 90 and set(doc["values"]) == {"rkl", "kl"}
+    m = doc["local_minima"]["rkl"][0]
+    assert set(m) >= {"theta", "value", "kind"} and m["kind"] in ("collapsed", "covering")
+    g = run_json("landscape", "--env", "gridworld", "--divergence", "rkl", "--points", "36")
+    assert len(g["reference"]) == 8
+    t = run_json("train", "--env", "bandit", "--algo", "rkl-vim", "--iterations", "5", "--seed", "1")
+    assert t["algo"] == "rkl-vim" and t["env"] == "bandit" and t["seed"] == 1 and len(t["iterations"]) == 6
+    assert set(t["iterations"][0]["divergences"]) == {"rkl", "js", "kl"}
+    assert isinstance(t["collapsed"], bool) and len(t["final_policy"]) == 1
+    assert (t["mode"] is None) == (not t["collapsed"])
+    d = run_json("train", "--env", "gridworld", "--algo", "dre", "--iterations", "3")
+    assert set(d["extras"]) >= {"gamma", "epsilon_class", "bound", "best_rkl"}
+    h = run_json("h3", "--env", "bandit", "--seeds", "3", "--iterations", "10")
+    assert set(h["results"]) == {"rkl-vim", "js-vim", "kl-vim"} and h["results"]["kl-vim"]["runs"] == 3
+    for cmd in (("landscape", "--env", "bandit", "--points", "40"),
+                ("train", "--env", "gridworld", "--algo", "bc", "--iterations", "3"),
+                ("h3", "--env", "bandit", "--seeds", "2", "--iterations", "5", "--sampled")):
+        assert run(*cmd).exit_code == 0
+
+
+@pytest.mark.parametrize("args, message", [
+    (("train", "--env", "bandit", "--algo", "gail"), "algo: unknown algorithm 'gail'"),
+    (("train", "--env", "bandit", "--algo", "bc", "--iterations", "0"), "iterations: must be >= 1"),
+    (("landscape", "--env", "bandit", "--points", "3"), "points: must be >= 8"),
+    (("landscape", "--env", "bandit", "--mapping", "xyz"), "mapping: must be a permutation"),
+    (("h3", "--env", "bandit", "--algos", "foo"), "algo: unknown algorithm 'foo'"),
+])
+def test_learning_bad_input(args, message):
+    res = run(*args)
+    assert res.exit_code == 2 and message in res.stderr

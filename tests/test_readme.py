@@ -47,7 +47,7 @@ def test_benchmark_runner_runs():
                          capture_output=True, text=True, check=True).stdout
     doc = json.loads(out)
     assert set(doc) >= {"machine", "enumerate", "dp_vs_enumeration", "dp_10x10_T100", "optimum_vs_enumeration",
-                        "optimum_30x30_T100", "check", "estimate"}
+                        "optimum_30x30_T100", "check", "estimate", "h3"}
     assert doc["dp_vs_enumeration"]["max_rel_diff"] < 1e-10 and doc["optimum_vs_enumeration"]["agree"]
 
 
@@ -55,3 +55,9 @@ def test_h2_table_example_runs():
     out = subprocess.run([sys.executable, str(ROOT / "examples" / "h2_table.py"), "--quick"],
                          capture_output=True, text=True, check=True).stdout
     assert out.startswith("| env | estimator |") and "| bandit | tabular | 100 |" in out
+
+
+def test_h3_table_example_runs():
+    out = subprocess.run([sys.executable, str(ROOT / "examples" / "h3_table.py"), "--quick"],
+                         capture_output=True, text=True, check=True).stdout
+    assert "| bandit | abc | exact |" in out and "| gridworld | - | exact |" in out

@@ -15,7 +15,7 @@ from rich.console import Console
 import typer
 import typer.core
 
-from tabular_fdiv import check, reports
+from tabular_fdiv import check, reports, reproduce
 from tabular_fdiv.errors import FdivError
 
 from . import render
@@ -195,6 +195,25 @@ def h3_cmd(
     report = reports.h3_report(env, exact=not sampled, **_given(algos=algos, seeds=seeds, iterations=iterations,
                                                                 mapping=mapping))
     _show(report, as_json, render.render_h3)
+
+
+@app.command("reproduce")
+def reproduce_cmd(
+    out: Annotated[Optional[Path], typer.Option("--out", help="Directory for the figures (default figures/).")] = None,
+    quick: Annotated[bool, typer.Option("--quick", help="A reduced run (fewer seeds and samples), under a minute.")] = False,
+    seed: Annotated[Optional[int], typer.Option("--seed", help="Seed of every random experiment.")] = None,
+    markdown: Annotated[bool, typer.Option("--markdown", help="Print the claims as a markdown table.")] = False,
+    as_json: JsonOpt = False,
+) -> None:
+    """Every table and figure of the paper, and a claim-by-claim report."""
+    with render.progress_bar("reproducing") as advance:
+        steps = iter(range(1, 100))
+        report = reproduce.reproduce_report(**_given(out=out, seed=seed), quick=quick,
+                                            progress=lambda name: advance(next(steps), 10))
+    if markdown:
+        print(render.claims_markdown(report))
+    else:
+        _show(report, as_json, render.render_reproduce)
 
 
 @app.command("sweep")

@@ -266,3 +266,27 @@ def render_check(report: dict[str, Any], console: Console) -> None:
         table.add_row(c["id"], c["divergence"] or "-", str(c["cases"]), verdict, f"{c['max_violation']:.2g}",
                       "-" if c["min_slack"] is None else f"{c['min_slack']:.2g}", c["counterexample"] or "-")
     console.print(table)
+
+
+def claims_markdown(report: dict[str, Any]) -> str:
+    """The claims as a markdown table (the README's)."""
+    rows = ["| claim | where | the paper says | we measured | verdict | command |", "|---|---|---|---|---|---|"]
+    for c in report["claims"]:
+        rows.append(f"| `{c['id']}` | {c['where']} | {c['paper']} | {c['measured']} | **{c['verdict']}** | "
+                    f"`{c['command']}` |")
+    return "\n".join(rows)
+
+
+def render_reproduce(report: dict[str, Any], console: Console) -> None:
+    """Figures written and the claims table."""
+    console.width = max(console.width, 140)
+    for f in report["figures"]:
+        console.print(f"wrote {', '.join(f['paths'])}")
+    table = Table(title="the paper's claims, measured")
+    for col in ("claim", "where", "paper", "measured", "verdict", "command"):
+        table.add_column(col, overflow="fold")
+    colour = {"holds": "green", "partly": "yellow", "does not hold": "red", "not run": "dim"}
+    for c in report["claims"]:
+        table.add_row(c["id"], c["where"], c["paper"], c["measured"],
+                      f"[{colour.get(c['verdict'], 'white')}]{c['verdict']}[/]", c["command"])
+    console.print(table)

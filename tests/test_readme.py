@@ -17,7 +17,7 @@ def _readme_commands():
 def test_readme_opens_with_exactly_two_commands():
     text, block = _readme_commands()
     assert text.index("```bash") < 40  # right under the title
-    assert block == ["pip install . && fdiv enumerate --env bandit --eps 0.28",
+    assert block == ["pip install . && fdiv reproduce",
                      "pip install '.[test]' && python -m pytest"]
 
 

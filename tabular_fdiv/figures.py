@@ -1,0 +1,307 @@
+"""One function per figure of the paper: computed data in, a matplotlib Figure out.
+
+Every function takes the data (never recomputes it) and an optional ``ax``
+(or ``axes``), and returns the Figure.  Figures are built with
+:class:`matplotlib.figure.Figure` directly, so no pyplot state and no GUI
+backend are involved.  One colour per divergence across every figure, from the
+Okabe-Ito colour-blind-safe palette.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+import math
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+__all__ = ["COLOURS", "steering_figure", "cartoon_figure", "bandit_expert_figure", "gridworld_figure",
+           "grid_policy_figure", "rollouts_figure", "table1_figure", "control_noise_figure", "h2_figure",
+           "dagger_figure", "mujoco_figure", "landscape_figure"]
+
+#: Okabe-Ito colours, one per divergence (and for the expert).
+COLOURS = {"expert": "#000000", "rkl": "#0072B2", "js": "#E69F00", "kl": "#009E73", "tv": "#CC79A7",
+           "hellinger": "#56B4E9", "pearson": "#D55E00", "neyman": "#F0E442", "jeffreys": "#999999",
+           "gan": "#882255", "js_weighted": "#44AA99", "alpha": "#332288", "preferred": "#D55E00"}
+LABELS = {"rkl": "RKL", "js": "JS", "kl": "KL", "tv": "TV", "expert": "expert"}
+ARROW = {"up": (0, 0.32), "right": (0.32, 0), "down": (0, -0.32), "left": (-0.32, 0)}
+GRID_ACTIONS = ("up", "right", "down", "left")
+
+
+def _fig_ax(ax: Axes | None, size: tuple[float, float] = (4.0, 3.0)) -> tuple[Figure, Axes]:
+    if ax is not None:
+        return ax.figure, ax
+    fig = Figure(figsize=size, dpi=150, layout="constrained")
+    return fig, fig.add_subplot()
+
+
+def _style(ax: Axes) -> None:
+    ax.tick_params(labelsize=8)
+    for side in ("top", "right"):
+        ax.spines[side].set_visible(False)
+
+
+# ------------------------------------------------------- steering / cartoon
+def steering_figure(fit: Any, ax: Axes | None = None) -> Figure:
+    """Fig. 1: a two-mode expert steering around an obstacle and the Gaussian learner each divergence fits."""
+    fig, ax = _fig_ax(ax, (5.0, 3.0))
+    deg = np.degrees(fit.angle)
+    ax.axvspan(-math.degrees(fit.obstacle), math.degrees(fit.obstacle), color="#dddddd", label="obstacle")
+    ax.plot(deg, fit.expert, color=COLOURS["expert"], lw=2, label="expert (left or right)")
+    for key, q in fit.learners.items():
+        ax.plot(deg, q, color=COLOURS.get(key, "grey"), lw=1.5, ls="--",
+                label=f"{LABELS.get(key, key)} fit: P(crash) = {fit.crash[key]:.2f}")
+    ax.set_xlabel("steering angle (degrees)", fontsize=9)
+    ax.set_ylabel("probability per grid cell", fontsize=9)
+    ax.set_title("unimodal learner fitted to a bimodal expert", fontsize=10)
+    ax.legend(fontsize=7, frameon=False)
+    _style(ax)
+    return fig
+
+
+def cartoon_figure(fit: Any, axes: Sequence[Axes] | None = None) -> Figure:
+    """Fig. 2 (mode collapsing vs covering): expert and each fitted learner, one panel each."""
+    keys = list(fit.learners)
+    if axes is None:
+        fig = Figure(figsize=(3.0 * len(keys), 2.6), dpi=150, layout="constrained")
+        axes = fig.subplots(1, len(keys), sharey=True)
+    else:
+        fig = axes[0].figure
+    deg = np.degrees(fit.angle)
+    for ax, key in zip(np.atleast_1d(axes), keys):
+        ax.axvspan(-math.degrees(fit.obstacle), math.degrees(fit.obstacle), color="#dddddd")
+        ax.fill_between(deg, fit.expert, color=COLOURS["expert"], alpha=0.25, label="expert")
+        ax.plot(deg, fit.learners[key], color=COLOURS.get(key, "grey"), lw=2, label=LABELS.get(key, key))
+        kind = "mode covering" if fit.crash[key] > 0.3 else "mode collapsing"
+        ax.set_title(f"{LABELS.get(key, key)}: {kind}", fontsize=10)
+        ax.set_xlabel("steering angle (degrees)", fontsize=9)
+        ax.legend(fontsize=7, frameon=False)
+        _style(ax)
+    np.atleast_1d(axes)[0].set_ylabel("probability per grid cell", fontsize=9)
+    return fig
+
+
+# ------------------------------------------------------------ environments
+def bandit_expert_figure(chosen: np.ndarray, executed: np.ndarray, ax: Axes | None = None) -> Figure:
+    """Fig. 3a: the bandit expert's action distribution (chosen, and executed under control noise)."""
+    fig, ax = _fig_ax(ax, (3.2, 2.6))
+    x = np.arange(3)
+    ax.bar(x - 0.2, chosen, 0.4, color="#bbbbbb", label="chosen")
+    ax.bar(x + 0.2, executed, 0.4, color=COLOURS["expert"], label="executed (with noise)")
+    ax.set_xticks(x, ["a", "b", "c"])
+    ax.set_ylabel("probability", fontsize=9)
+    ax.set_xlabel("action", fontsize=9)
+    ax.set_title("bandit expert", fontsize=10)
+    ax.legend(fontsize=7, frameon=False)
+    _style(ax)
+    return fig
+
+
+def _grid_axes(ax: Axes, rows: int, cols: int) -> None:
+    ax.set_xlim(-0.5, cols - 0.5)
+    ax.set_ylim(rows - 0.5, -0.5)
+    ax.set_xticks(range(cols))
+    ax.set_yticks(range(rows))
+    ax.set_xticks(np.arange(-0.5, cols), minor=True)
+    ax.set_yticks(np.arange(-0.5, rows), minor=True)
+    ax.grid(which="minor", color="#888888", lw=0.8)
+    ax.tick_params(which="both", length=0, labelsize=7)
+    ax.set_aspect("equal")
+
+
+def gridworld_figure(settings: Mapping[str, Any], ax: Axes | None = None) -> Figure:
+    """Fig. 3b: the gridworld: start S, terminal T, the undesirable centre, obstacles."""
+    fig, ax = _fig_ax(ax, (2.6, 2.6))
+    rows, cols = settings["rows"], settings["cols"]
+    _grid_axes(ax, rows, cols)
+    c_r, c_c = settings["centre"]
+    ax.add_patch(_rect(c_r, c_c, "#D55E00", 0.35))
+    for r, c in settings.get("obstacles", []):
+        ax.add_patch(_rect(r, c, "#444444", 0.8))
+    for (r, c), text in ((settings["start"], "S"), (settings["terminal"], "T")):
+        ax.text(c, r, text, ha="center", va="center", fontsize=14, weight="bold")
+    ax.text(c_c, c_r + 0.32, "undesirable", ha="center", va="center", fontsize=6)
+    ax.set_title("gridworld", fontsize=10)
+    return fig
+
+
+def _rect(r: int, c: int, colour: str, alpha: float) -> Any:
+    from matplotlib.patches import Rectangle
+
+    return Rectangle((c - 0.5, r - 0.5), 1, 1, color=colour, alpha=alpha, lw=0)
+
+
+def grid_policy_figure(policy: np.ndarray, settings: Mapping[str, Any], ax: Axes | None = None, *,
+                       title: str = "", colour: str = "#000000") -> Figure:
+    """A gridworld policy as arrows whose length is the probability of each move (Fig. 3c, Table 1)."""
+    fig, ax = _fig_ax(ax, (2.6, 2.6))
+    rows, cols = settings["rows"], settings["cols"]
+    _grid_axes(ax, rows, cols)
+    t = tuple(settings["terminal"])
+    obstacles = {tuple(o) for o in settings.get("obstacles", [])}
+    for s in range(rows * cols):
+        r, c = divmod(s, cols)
+        if (r, c) == t or (r, c) in obstacles:
+            ax.text(c, r, "T" if (r, c) == t else "#", ha="center", va="center", fontsize=12, weight="bold")
+            continue
+        for a, name in enumerate(GRID_ACTIONS):
+            dx, dy = ARROW[name]
+            p = float(policy[s, a])
+            if p > 0.06:  # control noise alone puts eps/4 on every move: leave those out
+                ax.arrow(c, r, dx * p * 1.4, -dy * p * 1.4, width=0.02 + 0.05 * p, head_width=0.1 + 0.12 * p,
+                         length_includes_head=True, color=colour, alpha=0.35 + 0.65 * p, lw=0)
+    s_r, s_c = settings["start"]
+    ax.text(s_c - 0.35, s_r + 0.38, "S", fontsize=8, weight="bold")
+    ax.set_title(title, fontsize=9)
+    return fig
+
+
+def rollouts_figure(paths: Sequence[np.ndarray], settings: Mapping[str, Any], ax: Axes | None = None) -> Figure:
+    """Fig. 3d: expert rollouts, cell paths with a small seeded jitter so that overlapping paths show."""
+    fig, ax = _fig_ax(ax, (2.6, 2.6))
+    rows, cols = settings["rows"], settings["cols"]
+    _grid_axes(ax, rows, cols)
+    rng = np.random.default_rng(0)
+    for states in paths:
+        r, c = np.divmod(np.asarray(states), cols)
+        j = rng.normal(scale=0.06, size=2)
+        ax.plot(c + j[0], r + j[1], color="#0072B2", alpha=0.35, lw=1)
+    for (r, c), text in ((settings["start"], "S"), (settings["terminal"], "T")):
+        ax.text(c, r, text, ha="center", va="center", fontsize=12, weight="bold")
+    ax.set_title(f"{len(paths)} expert rollouts", fontsize=10)
+    return fig
+
+
+def _bars(ax: Axes, probs: np.ndarray, colour: str, title: str) -> None:
+    ax.bar(np.arange(3), probs, color=colour)
+    ax.set_xticks(range(3), ["a", "b", "c"])
+    ax.set_ylim(0, 1)
+    ax.set_title(title, fontsize=9)
+    _style(ax)
+
+
+def table1_figure(h1: Mapping[str, Mapping[str, Any]], h3: Mapping[str, Mapping[str, Any]],
+                  settings: Mapping[str, Any]) -> Figure:
+    """Table 1: global optima by enumeration (H1) and policy-gradient local optima (H3), bandit and gridworld.
+
+    Args:
+        h1, h3: ``{"bandit": {key: pi[1, 3]}, "gridworld": {key: pi[S, 4]}}``.
+        settings: the gridworld's settings.
+    """
+    keys = list(h1["bandit"])
+    fig = Figure(figsize=(2.0 * 2 * len(keys), 4.6), dpi=150, layout="constrained")
+    axes = fig.subplots(2, 2 * len(keys))
+    for row, (name, data) in enumerate((("H1 global", h1), ("H3 local (policy gradient)", h3))):
+        for j, key in enumerate(keys):
+            _bars(axes[row, j], np.asarray(data["bandit"][key])[0], COLOURS.get(key, "grey"),
+                  f"{name}\nbandit, {LABELS.get(key, key)}")
+            grid_policy_figure(np.asarray(data["gridworld"][key]), settings, axes[row, len(keys) + j],
+                               title=f"{name}\ngridworld, {LABELS.get(key, key)}", colour=COLOURS.get(key, "grey"))
+        axes[row, 0].set_ylabel("probability", fontsize=8)
+    return fig
+
+
+def control_noise_figure(eps: np.ndarray, values: Mapping[str, Mapping[str, np.ndarray]],
+                         optimal: Mapping[str, Sequence[str]], axes: Sequence[Axes] | None = None) -> Figure:
+    """Fig. 4: each policy's divergence against eps0, one panel per divergence, the optimum marked."""
+    keys = list(values)
+    if axes is None:
+        fig = Figure(figsize=(3.2 * len(keys), 2.8), dpi=150, layout="constrained")
+        axes = fig.subplots(1, len(keys))
+    else:
+        fig = axes[0].figure
+    styles = {"A": "-", "B": ":", "M": "--"}
+    for ax, key in zip(np.atleast_1d(axes), keys):
+        for pol, v in values[key].items():
+            ax.plot(eps, v, ls=styles.get(pol, "-"), color=COLOURS.get(key, "grey"), lw=1.5, label=pol)
+        best = np.array([values[key][p][i] for i, p in enumerate(optimal[key])])
+        ax.scatter(eps, best, s=6, color="#000000", zorder=3, label="optimum")
+        switches = [i for i in range(1, len(eps)) if optimal[key][i] != optimal[key][i - 1]]
+        for i in switches:
+            ax.axvline(eps[i], color="#888888", lw=0.6)
+        ax.set_xlabel("control noise eps0", fontsize=9)
+        ax.set_ylabel(f"{LABELS.get(key, key)} (nats)", fontsize=9)
+        ax.set_title(LABELS.get(key, key), fontsize=10)
+        ax.legend(fontsize=7, frameon=False)
+        _style(ax)
+    return fig
+
+
+def h2_figure(true: Mapping[str, np.ndarray], estimate: Mapping[str, np.ndarray],
+              preferred: Mapping[str, np.ndarray], axes: Sequence[Axes] | None = None) -> Figure:
+    """Fig. 5: normalised estimate against normalised truth per policy; preferred policies highlighted."""
+    keys = list(true)
+    if axes is None:
+        fig = Figure(figsize=(3.0 * len(keys), 3.0), dpi=150, layout="constrained")
+        axes = fig.subplots(1, len(keys))
+    else:
+        fig = axes[0].figure
+    for ax, key in zip(np.atleast_1d(axes), keys):
+        t, e = np.asarray(true[key], dtype=float), np.asarray(estimate[key], dtype=float)
+        fin = np.isfinite(t) & np.isfinite(e)
+        tn = t / np.max(t[fin]) if fin.any() else t
+        en = e / np.max(e[fin]) if fin.any() else e
+        pref = np.zeros(t.size, dtype=bool)
+        pref[np.asarray(preferred[key], dtype=int)] = True
+        ax.scatter(tn[fin & ~pref], en[fin & ~pref], s=10, color=COLOURS.get(key, "grey"), alpha=0.7, label="policies")
+        ax.scatter(tn[fin & pref], en[fin & pref], s=24, color=COLOURS["preferred"], marker="D",
+                   label="preferred (1st percentile)")
+        ax.plot([0, 1], [0, 1], color="#888888", lw=0.8, ls="--")
+        n_inf = int((~fin).sum())
+        ax.set_title(f"{LABELS.get(key, key)}" + (f" ({n_inf} infinite)" if n_inf else ""), fontsize=10)
+        ax.set_xlabel("true divergence / max", fontsize=9)
+        ax.set_ylabel("mean estimate / max", fontsize=9)
+        ax.legend(fontsize=7, frameon=False)
+        _style(ax)
+    return fig
+
+
+def dagger_figure(ex: Any, ax: Axes | None = None) -> Figure:
+    """Fig. 6: the DAgger counterexample: DAgger's TV objective against trajectory RKL for the two learners."""
+    fig, ax = _fig_ax(ax, (4.2, 3.0))
+    names = list(ex.learners)
+    x = np.arange(len(names))
+    ax.bar(x - 0.2, [ex.dagger_tv[n] for n in names], 0.4, color=COLOURS["tv"], label="DAgger objective T E[TV]")
+    ax.bar(x + 0.2, [ex.rkl[n] for n in names], 0.4, color=COLOURS["rkl"], label="trajectory RKL")
+    ax.set_xticks(x, [f"learner {n}\n(off track {ex.off_track[n]:.0%})" for n in names], fontsize=8)
+    ax.set_ylabel("nats (RKL) / total variation", fontsize=9)
+    ax.set_title("DAgger prefers the learner that leaves the track", fontsize=10)
+    ax.legend(fontsize=7, frameon=False)
+    _style(ax)
+    return fig
+
+
+def landscape_figure(theta: np.ndarray, values: Mapping[str, np.ndarray], minima: Mapping[str, Sequence[Mapping[str, Any]]],
+                     ax: Axes | None = None) -> Figure:
+    """The exact H3 landscape along the policy angle, local minima marked (filled: collapsed)."""
+    fig, ax = _fig_ax(ax, (4.5, 3.0))
+    for key, v in values.items():
+        ax.plot(theta, v, color=COLOURS.get(key, "grey"), label=LABELS.get(key, key))
+        for m in minima[key]:
+            ax.scatter([m["theta"]], [m["value"]], color=COLOURS.get(key, "grey"), zorder=3,
+                       facecolors=COLOURS.get(key, "grey") if m["kind"] == "collapsed" else "white")
+    ax.set_xlabel("policy angle theta (radians)", fontsize=9)
+    ax.set_ylabel("divergence (nats)", fontsize=9)
+    ax.set_title("landscape: filled = collapsed minimum, open = covering", fontsize=9)
+    ax.legend(fontsize=7, frameon=False)
+    _style(ax)
+    return fig
+
+
+def mujoco_figure(curves: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]]]) -> Figure:
+    """Fig. 7: mean true episodic return (band: spread over seeds) against environment steps, per task."""
+    tasks = list(curves)
+    fig = Figure(figsize=(3.0 * max(1, len(tasks)), 2.8), dpi=150, layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, max(1, len(tasks))))
+    for ax, task in zip(axes, tasks):
+        for key, (steps, mean, spread) in curves[task].items():
+            ax.plot(steps, mean, color=COLOURS.get(key, "grey"), label=f"{LABELS.get(key, key)}-VIM")
+            ax.fill_between(steps, mean - spread, mean + spread, color=COLOURS.get(key, "grey"), alpha=0.2)
+        ax.set_title(task, fontsize=10)
+        ax.set_xlabel("environment steps", fontsize=9)
+        ax.set_ylabel("episodic return", fontsize=9)
+        ax.legend(fontsize=7, frameon=False)
+        _style(ax)
+    return fig

@@ -1,0 +1,259 @@
+"""``fdiv reproduce``: every experiment behind the paper's tables and figures, and a claims report.
+
+:func:`run_experiments` computes everything (nothing is computed inside the
+plots); :func:`write_figures` draws and saves each figure as PNG and PDF;
+:func:`claims` compares each measured result with the paper's statement.
+Every setting is a parameter of :class:`Settings`, with the full and the quick
+(test) values side by side.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+import math
+import os
+from pathlib import Path
+import tempfile
+from typing import Any
+
+import numpy as np
+
+from .check import run_checks
+from .envs import bandit, gridworld
+from .errors import FdivError
+from .estimation import h2_experiment, h2_summary
+from .evaluate import evaluate_class, sweep_bandit
+from .experiments import dagger_counterexample, steering_fits
+from .learning import h3_experiment, landscape, train
+from .trajectory import sample_trajectories
+
+__all__ = ["Settings", "run_experiments", "write_figures", "claims", "reproduce_report", "FIGURE_IDS"]
+
+#: The figures written, in order.
+FIGURE_IDS = ("intro-steering", "cartoon-modes", "bandit-expert", "gridworld", "gridworld-expert",
+              "gridworld-rollouts", "table1", "control-noise", "h2-true-vs-estimated", "h3-landscape-bandit",
+              "dagger-counterexample")
+
+
+@dataclass(frozen=True)
+class Settings:
+    """What :func:`run_experiments` runs (defaults: the full run; :meth:`quick` for tests)."""
+
+    seed: int = 0
+    check_cases: int = 200
+    h2_samples: int = 1000
+    h2_repeats: int = 10
+    h2_policies: int = 200
+    h2_estimator: str = "bounded"
+    h3_seeds_bandit: int = 50
+    h3_seeds_grid: int = 20
+    h3_iterations: int = 300
+    sweep_steps: int = 49
+    rollouts: int = 30
+
+    @classmethod
+    def quick(cls, seed: int = 0) -> "Settings":
+        """A reduced run (under a minute on two cores)."""
+        return cls(seed=seed, check_cases=12, h2_samples=300, h2_repeats=3, h2_policies=30, h3_seeds_bandit=6,
+                   h3_seeds_grid=4, h3_iterations=60, sweep_steps=13, rollouts=15)
+
+
+def run_experiments(settings: Settings, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Every experiment, in order; ``progress(name)`` is called before each."""
+    def step(name: str) -> None:
+        if progress:
+            progress(name)
+
+    out: dict[str, Any] = {"settings": asdict(settings)}
+    keys = ("rkl", "js", "kl")
+    step("steering fits")
+    out["steering"] = steering_fits(keys)
+    b, g = bandit(), gridworld()
+    out["bandit_problem"], out["grid_problem"] = b, g
+    step("H1 bandit")
+    out["h1_bandit"] = evaluate_class(b, divergences=keys)
+    step("H1 gridworld")
+    out["h1_grid"] = evaluate_class(g, divergences=keys)
+    step("control noise sweep")
+    out["sweep"] = sweep_bandit(np.linspace(0.01, 0.49, settings.sweep_steps), divergences=keys)
+    step("H2 estimation")
+    out["h2"] = h2_experiment(g, divergences=keys, samples=settings.h2_samples, repeats=settings.h2_repeats,
+                              estimator=settings.h2_estimator, seed=settings.seed, max_policies=settings.h2_policies)
+    step("H3 landscapes")
+    out["landscape_bandit"] = landscape(b, divergences=keys)
+    out["landscape_grid"] = landscape(g, divergences=keys, points=181)
+    step("H3 policy gradient")
+    algos = ("rkl-vim", "js-vim", "kl-vim")
+    out["h3_bandit"] = h3_experiment(b, algos=algos, seeds=settings.h3_seeds_bandit, iterations=settings.h3_iterations)
+    out["h3_grid"] = h3_experiment(g, algos=algos, seeds=settings.h3_seeds_grid, iterations=settings.h3_iterations)
+    out["h3_examples"] = {env: {a.split("-")[0]: train(pb, a, iterations=settings.h3_iterations, seed=settings.seed,
+                                                        exact=True).final_policy for a in algos}
+                          for env, pb in (("bandit", b), ("gridworld", g))}
+    step("appendix checks")
+    out["checks"] = run_checks(cases=settings.check_cases, seed=settings.seed)
+    step("DAgger counterexample")
+    out["dagger"] = dagger_counterexample()
+    states, _ = sample_trajectories(g.mdp, g.expert, settings.rollouts, np.random.default_rng(settings.seed))
+    out["rollouts"] = list(states)
+    return out
+
+
+def _figures(data: dict[str, Any]) -> dict[str, Any]:
+    from . import figures as F
+
+    b, g = data["bandit_problem"], data["grid_problem"]
+    h1b, h1g = data["h1_bandit"], data["h1_grid"]
+    keys = list(h1b.optimal)
+    h1 = {"bandit": {k: b.policies.pi[h1b.optimal[k]] for k in keys},
+          "gridworld": {k: g.policies.pi[h1g.optimal[k]] for k in keys}}
+    h3 = {"bandit": {k: data["h3_examples"]["bandit"][k] for k in keys},
+          "gridworld": {k: data["h3_examples"]["gridworld"][k] for k in keys}}
+    sw = data["sweep"]
+    values = {k: {name: sw.values[k][:, j] for j, name in enumerate(sw.names)} for k in keys}
+    h2 = data["h2"]
+    lb = data["landscape_bandit"]
+    chosen = np.array([0.5, 0.5, 0.0])
+    return {
+        "intro-steering": F.steering_figure(data["steering"]),
+        "cartoon-modes": F.cartoon_figure(data["steering"]),
+        "bandit-expert": F.bandit_expert_figure(chosen, b.expert[0]),
+        "gridworld": F.gridworld_figure(g.settings),
+        "gridworld-expert": F.grid_policy_figure(g.expert, g.settings, title="expert policy"),
+        "gridworld-rollouts": F.rollouts_figure(data["rollouts"], g.settings),
+        "table1": F.table1_figure(h1, h3, g.settings),
+        "control-noise": F.control_noise_figure(sw.eps, values, sw.optimal),
+        "h2-true-vs-estimated": F.h2_figure(h2.true, {k: h2.mean(k) for k in h2.divergences}, h2.preferred),
+        "h3-landscape-bandit": F.landscape_figure(lb.theta, lb.values, lb.local_minima),
+        "dagger-counterexample": F.dagger_figure(data["dagger"]),
+    }
+
+
+def write_figures(data: dict[str, Any], out: str | Path) -> list[dict[str, Any]]:
+    """Draw every figure and save it as PNG and PDF under ``out`` (each file written atomically)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for fid, fig in _figures(data).items():
+        paths = []
+        for ext in ("png", "pdf"):
+            path = out / f"{fid}.{ext}"
+            fd, tmp = tempfile.mkstemp(dir=out, prefix=".tmp-", suffix=f".{ext}")
+            os.close(fd)
+            meta = {"CreationDate": None} if ext == "pdf" else {}  # byte-identical reruns
+            fig.savefig(tmp, format=ext, dpi=150 if ext == "png" else None, metadata=meta)
+            os.chmod(tmp, 0o644)  # mkstemp creates 0600
+            os.replace(tmp, path)
+            paths.append(str(path))
+        written.append({"id": fid, "paths": paths})
+    return written
+
+
+def _runs(opt: list[str]) -> str:
+    return ", ".join(opt)
+
+
+def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
+    """Each of the paper's claims against what was measured."""
+    out = []
+    s = data["settings"]
+    h1b, h1g = data["h1_bandit"], data["h1_grid"]
+    bo = {k: h1b.names[v] for k, v in h1b.optimal.items()}
+    ok = bo["rkl"] in ("A", "B") and bo["js"] == "M" and bo["kl"] == "M"
+    out.append({"id": "h1-bandit", "where": "Table 1 (a), section 6.1",
+                "paper": "RKL's optimum collapses (A); JS and KL pick M (eps0 = 0.28)",
+                "measured": f"RKL {bo['rkl']} (tied with its mirror), JS {bo['js']}, KL {bo['kl']}",
+                "verdict": "holds" if ok else "does not hold", "command": "fdiv enumerate --env bandit --eps 0.28"})
+    g = data["grid_problem"]
+    starts = {k: ("up", "right", "down", "left")[g.policy_class.choices(v)[g.start]] for k, v in h1g.optimal.items()}
+    from .occupancy import state_distribution
+
+    centre = {k: float(state_distribution(g.mdp, g.policies.pi[v])[4]) for k, v in h1g.optimal.items()}
+    e_centre = float(state_distribution(g.mdp, g.expert)[4])
+    out.append({"id": "h1-gridworld", "where": "Table 1 (b), section 6.1",
+                "paper": "RKL's optimum goes Right (one mode); JS and KL go Up (interpolate through the centre)",
+                "measured": f"start actions RKL {starts['rkl']}, JS {starts['js']}, KL {starts['kl']} (each tied with "
+                            f"its mirror); mass on the centre {centre['rkl']:.3f} / {centre['js']:.3f} / "
+                            f"{centre['kl']:.3f} vs the expert's {e_centre:.3f}: all optima go round one side",
+                "verdict": "does not hold", "command": "fdiv enumerate --env gridworld --divergence rkl,js,kl"})
+    sw = data["sweep"]
+
+    def first_m(key: str) -> float:
+        return next((float(e) for e, p in zip(sw.eps, sw.optimal[key]) if p == "M"), math.inf)
+
+    fm = {k: first_m(k) for k in ("rkl", "js", "kl")}
+    kl_m = float(np.mean([p == "M" for p in sw.optimal["kl"]]))
+    order = fm["kl"] <= fm["js"] <= fm["rkl"]
+    out.append({"id": "control-noise", "where": "Fig. (control noise), section 6.1",
+                "paper": "RKL strongly prefers A (except at high control noise), KL strongly prefers M, JS between",
+                "measured": f"first eps0 where M is optimal: KL {fm['kl']:.2f}, JS {fm['js']:.2f}, RKL {fm['rkl']:.2f}; "
+                            f"KL picks M on {kl_m:.0%} of the grid",
+                "verdict": "holds" if order and kl_m > 0.9 else ("partly" if order else "does not hold"),
+                "command": "fdiv sweep --env bandit --eps-from 0.01 --eps-to 0.49 --steps 49"})
+    h2 = h2_summary(data["h2"])
+    b = {k: h2[k]["mean_relative_bias"] for k in ("kl", "rkl", "js")}
+    holds = all(not math.isnan(v) for v in b.values()) and b["kl"] < b["rkl"] and b["js"] < b["rkl"]
+    out.append({"id": "h2", "where": "Fig. (true vs estimated), section 6.1",
+                "paper": "sample estimates of KL and JS underestimate the divergence more than RKL's",
+                "measured": f"{s['h2_estimator']} estimator, N = {s['h2_samples']}, gridworld: mean relative bias "
+                            f"KL {b['kl']:+.3f}, RKL {b['rkl']:+.3f}, JS {b['js']:+.3f}",
+                "verdict": "holds" if holds else "does not hold",
+                "command": f"fdiv estimate --env gridworld --samples {s['h2_samples']} --repeats {s['h2_repeats']} "
+                           f"--estimator {s['h2_estimator']}"})
+    for env, key, seeds in (("bandit", "h3_bandit", s["h3_seeds_bandit"]), ("gridworld", "h3_grid", s["h3_seeds_grid"])):
+        r = data[key]
+        col = {a: r[a]["collapsed"] for a in r}
+        holds = col["rkl-vim"] > col["js-vim"] and col["rkl-vim"] > col["kl-vim"]
+        strict = col["rkl-vim"] >= 0.9 and col["js-vim"] <= 0.1 and col["kl-vim"] <= 0.1
+        out.append({"id": f"h3-{env}", "where": f"Table 1 ({'c' if env == 'bandit' else 'd'}), section 6.1",
+                    "paper": "RKL-VIM's policy-gradient optimum collapses to one mode; JS-VIM's and KL-VIM's do not",
+                    "measured": f"share of {seeds} runs that collapse: RKL {col['rkl-vim']:.0%}, JS {col['js-vim']:.0%}, "
+                                f"KL {col['kl-vim']:.0%} (exact updates, random initial angles)",
+                    "verdict": "holds" if strict else ("partly" if holds else "does not hold"),
+                    "command": f"fdiv h3 --env {env} --seeds {seeds}"})
+    checks = data["checks"]
+    claimed = [r for r in checks if r.claimed]
+    failing = sorted({f"{r.claim.id} ({r.divergence})" for r in claimed if not r.holds})
+    out.append({"id": "appendix", "where": "appendix A-D",
+                "paper": "every lemma, theorem and corollary as stated",
+                "measured": f"{sum(r.holds for r in claimed)} of {len(claimed)} claimed (statement, divergence) pairs "
+                            f"hold on {s['check_cases']} random MDPs; failing: {', '.join(failing) or 'none'}",
+                "verdict": "holds" if not failing else "partly", "command": f"fdiv check --cases {s['check_cases']}"})
+    dx = data["dagger"]
+    holds = dx.dagger_tv["leaves"] < dx.dagger_tv["stays"] and dx.rkl["leaves"] > dx.rkl["stays"]
+    out.append({"id": "dagger-counterexample", "where": "appendix C, Fig. (problem with DAgger)",
+                "paper": "DAgger's objective can prefer a learner that leaves the track and imitates off it; RKL penalises it",
+                "measured": f"DAgger objective (T E TV): leaves {dx.dagger_tv['leaves']:.3f} < stays "
+                            f"{dx.dagger_tv['stays']:.3f}; trajectory RKL: leaves {dx.rkl['leaves']:.3f} > stays "
+                            f"{dx.rkl['stays']:.3f}",
+                "verdict": "holds" if holds else "does not hold",
+                "command": "python -c 'from tabular_fdiv.experiments import *; print(describe(dagger_counterexample()))'"})
+    st = data["steering"]
+    holds = st.crash["kl"] > 0.3 and st.crash["rkl"] < st.crash["kl"]
+    out.append({"id": "intro-bc-crashes", "where": "Fig. 1, section 1",
+                "paper": "behaviour cloning (KL) interpolates between the modes and crashes into the obstacle",
+                "measured": f"P(steer into the obstacle): KL fit {st.crash['kl']:.2f}, JS {st.crash['js']:.2f}, "
+                            f"RKL {st.crash['rkl']:.2f} (learner width {st.width})",
+                "verdict": "holds" if holds else "does not hold",
+                "command": "python -c 'from tabular_fdiv.experiments import *; print(steering_fits().crash)'"})
+    out.append({"id": "mujoco", "where": "Fig. (MuJoCo), section 6.2",
+                "paper": "RKL-VIM higher than GAIL on Ant, Hopper, HalfCheetah; similar on Humanoid, Reacher, Walker2d",
+                "measured": "not run: the optional torch/MuJoCo module is not part of this build",
+                "verdict": "not run", "command": "-"})
+    return out
+
+
+def reproduce_report(out: str | Path | None = "figures", *, quick: bool = False, seed: int = 0,
+                     progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Run everything, write the figures (when ``out`` is given) and return the claims.
+
+    Returns:
+        ``{"figures": [{"id", "paths"}], "claims": [{"id", "where", "paper",
+        "measured", "verdict", "command"}], "settings": {...}}``.
+    """
+    if int(seed) < 0:
+        raise FdivError(f"seed: must be >= 0, got {seed!r}")
+    settings = Settings.quick(int(seed)) if quick else Settings(seed=int(seed))
+    data = run_experiments(settings, progress)
+    figs = write_figures(data, out) if out is not None else []
+    return {"figures": figs, "claims": claims(data), "settings": asdict(settings)}

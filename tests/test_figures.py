@@ -1,0 +1,102 @@
+"""Every figure function on small data (Agg, no pyplot): it draws the library's numbers; reproduce --quick."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from tabular_fdiv import bandit, gridworld
+from tabular_fdiv import figures as F
+from tabular_fdiv.estimation import h2_experiment
+from tabular_fdiv.evaluate import evaluate_class, sweep_bandit
+from tabular_fdiv.experiments import dagger_counterexample, steering_fits
+from tabular_fdiv.learning import landscape
+from tabular_fdiv.reproduce import FIGURE_IDS
+from tabular_fdiv_cli import app
+
+
+def _lines(fig):
+    return [line for ax in fig.axes for line in ax.get_lines()]
+
+
+def test_steering_and_cartoon_plot_the_fits():
+    fit = steering_fits()
+    fig = F.steering_figure(fit)
+    ys = [line.get_ydata() for line in _lines(fig)]
+    assert any(np.array_equal(y, fit.expert) for y in ys)
+    for q in fit.learners.values():
+        assert any(np.array_equal(y, q) for y in ys)
+    assert fit.crash["kl"] > fit.crash["rkl"]  # KL's learner sits on the obstacle
+    fig2 = F.cartoon_figure(fit)
+    assert len(fig2.axes) == 3
+
+
+def test_control_noise_plots_the_sweep():
+    sw = sweep_bandit(np.linspace(0.05, 0.45, 5), divergences="rkl,js,kl")
+    values = {k: {name: sw.values[k][:, j] for j, name in enumerate(sw.names)} for k in sw.values}
+    fig = F.control_noise_figure(sw.eps, values, sw.optimal)
+    assert len(fig.axes) == 3
+    ax = fig.axes[0]
+    assert np.array_equal(ax.get_lines()[0].get_ydata(), sw.values["rkl"][:, 0])
+    optimum = ax.collections[0].get_offsets()[:, 1]
+    assert np.allclose(optimum, sw.values["rkl"].min(axis=1))
+
+
+def test_h2_figure_plots_normalised_values_and_highlights_preferred():
+    res = h2_experiment(bandit(), samples=200, repeats=5, seed=0)
+    fig = F.h2_figure(res.true, {k: res.mean(k) for k in res.divergences}, res.preferred)
+    ax = fig.axes[0]
+    pts = np.concatenate([c.get_offsets() for c in ax.collections])
+    t = res.true["kl"]
+    assert np.allclose(np.sort(pts[:, 0]), np.sort(t / t.max()))
+    assert len(ax.collections[1].get_offsets()) == len(res.preferred["kl"])
+
+
+def test_grid_figures_and_table1():
+    g = gridworld()
+    b = bandit()
+    r = evaluate_class(g, divergences="rkl,js,kl")
+    rb = evaluate_class(b, divergences="rkl,js,kl")
+    h1 = {"bandit": {k: b.policies.pi[rb.optimal[k]] for k in rb.optimal},
+          "gridworld": {k: g.policies.pi[r.optimal[k]] for k in r.optimal}}
+    fig = F.table1_figure(h1, h1, g.settings)
+    assert len(fig.axes) == 12
+    bars = [p.get_height() for p in fig.axes[0].patches]
+    assert np.allclose(bars, h1["bandit"]["rkl"][0])
+    assert F.gridworld_figure(g.settings).axes and F.grid_policy_figure(g.expert, g.settings).axes
+    from tabular_fdiv.trajectory import sample_trajectories
+    states, _ = sample_trajectories(g.mdp, g.expert, 5, np.random.default_rng(0))
+    fig = F.rollouts_figure(list(states), g.settings)
+    assert len(fig.axes[0].get_lines()) == 5
+    assert F.bandit_expert_figure(np.array([0.5, 0.5, 0]), b.expert[0]).axes
+
+
+def test_dagger_and_landscape_figures():
+    ex = dagger_counterexample()
+    fig = F.dagger_figure(ex)
+    heights = [p.get_height() for p in fig.axes[0].patches]
+    assert np.allclose(heights, [ex.dagger_tv["leaves"], ex.dagger_tv["stays"], ex.rkl["leaves"], ex.rkl["stays"]])
+    L = landscape(bandit(), points=90)
+    fig = F.landscape_figure(L.theta, L.values, L.local_minima)
+    assert np.array_equal(fig.axes[0].get_lines()[0].get_ydata(), L.values["rkl"])
+    curves = {"Hopper": {"rkl": (np.arange(3), np.ones(3), np.zeros(3))}}
+    assert F.mujoco_figure(curves).axes
+
+
+def test_reproduce_quick_writes_every_figure_and_claim(tmp_path):
+    out = tmp_path / "figs"
+    res = CliRunner().invoke(app, ["reproduce", "--quick", "--out", str(out), "--json"])
+    assert res.exit_code == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert [f["id"] for f in doc["figures"]] == list(FIGURE_IDS)
+    for f in doc["figures"]:
+        assert len(f["paths"]) == 2 and all(Path(p).stat().st_size > 1000 for p in f["paths"])
+    ids = {c["id"] for c in doc["claims"]}
+    assert ids == {"h1-bandit", "h1-gridworld", "control-noise", "h2", "h3-bandit", "h3-gridworld", "appendix",
+                   "dagger-counterexample", "intro-bc-crashes", "mujoco"}
+    for c in doc["claims"]:
+        assert set(c) >= {"id", "paper", "measured", "verdict", "command"}
+        assert c["verdict"] in ("holds", "partly", "does not hold", "not run")
+    assert not list(out.glob(".tmp-*"))  # nothing half-written

@@ -202,13 +202,14 @@ def reproduce_cmd(
     out: Annotated[Optional[Path], typer.Option("--out", help="Directory for the figures (default figures/).")] = None,
     quick: Annotated[bool, typer.Option("--quick", help="A reduced run (fewer seeds and samples), under a minute.")] = False,
     seed: Annotated[Optional[int], typer.Option("--seed", help="Seed of every random experiment.")] = None,
+    mujoco_runs: Annotated[Optional[str], typer.Option("--mujoco-runs", help="Logged MuJoCo runs (default results/mujoco).")] = None,
     markdown: Annotated[bool, typer.Option("--markdown", help="Print the claims as a markdown table.")] = False,
     as_json: JsonOpt = False,
 ) -> None:
     """Every table and figure of the paper, and a claim-by-claim report."""
     with render.progress_bar("reproducing") as advance:
         steps = iter(range(1, 100))
-        report = reproduce.reproduce_report(**_given(out=out, seed=seed), quick=quick,
+        report = reproduce.reproduce_report(**_given(out=out, seed=seed, mujoco_runs=mujoco_runs), quick=quick,
                                             progress=lambda name: advance(next(steps), 10))
     if markdown:
         print(render.claims_markdown(report))
@@ -276,6 +277,11 @@ def check_cmd(
         print(check.check_markdown(report))
     else:
         _show(report, as_json, render.render_check)
+
+
+from .mujoco import mujoco_app  # noqa: E402
+
+app.add_typer(mujoco_app, name="mujoco")
 
 
 def main() -> None:

@@ -254,6 +254,60 @@ def _limits() -> np.errstate:
     return np.errstate(over="ignore", divide="ignore")
 
 
+class _NumpyNS:
+    """The numpy/scipy versions of the elementary functions the formulas use (warning-free)."""
+
+    log, exp, log1p, expm1, sqrt, tanh = np.log, np.exp, np.log1p, np.expm1, np.sqrt, np.tanh
+    maximum, where, pow = staticmethod(np.maximum), staticmethod(np.where), staticmethod(np.power)
+    log_expit = staticmethod(log_expit)
+
+    @staticmethod
+    def identity(v: Any) -> Any:
+        return np.asarray(v, dtype=float) * 1.0
+
+
+class _ArrayAPINS:
+    """The same functions for any array-API namespace (torch through array_api_compat)."""
+
+    def __init__(self, xp: Any) -> None:
+        self.xp = xp
+        for name in ("log", "exp", "log1p", "expm1", "sqrt", "tanh", "pow"):
+            setattr(self, name, getattr(xp, name))
+
+    def maximum(self, x: Any, c: float) -> Any:
+        return self.xp.where(x > c, x, self.xp.full_like(x, c))
+
+    def where(self, cond: Any, x: Any, y: Any) -> Any:
+        xp = self.xp
+        ref = x if not isinstance(x, (int, float)) else y
+        as_arr = lambda z: z if not isinstance(z, (int, float)) else xp.full_like(ref, z)  # noqa: E731
+        return xp.where(cond, as_arr(x), as_arr(y))
+
+    def log_expit(self, v: Any) -> Any:  # log(1 / (1 + e^-v)) = -log(1 + e^-v), stable
+        return -self.xp.logaddexp(self.xp.zeros_like(v), -v)
+
+    @staticmethod
+    def identity(v: Any) -> Any:
+        return v
+
+
+_NUMPY = _NumpyNS()
+
+
+def _ns(x: Any) -> Any:
+    """The elementary functions for ``x``'s array library: numpy/scipy, or the array API (torch).
+
+    The registry's ``f_star`` and ``g_f`` go through this, so the same formula
+    serves the tabular code (numpy) and the torch discriminator of
+    :mod:`tabular_fdiv.deep`; array_api_compat is imported only for non-numpy input.
+    """
+    if isinstance(x, (np.ndarray, np.generic, float, int)):
+        return _NUMPY
+    from array_api_compat import array_namespace
+
+    return _ArrayAPINS(array_namespace(x))
+
+
 def _cp() -> Any:
     """cvxpy, imported on first use (it is a dependency, but slow to import)."""
     import cvxpy
@@ -275,12 +329,12 @@ KL = Divergence(
     name="kl",
     title="Kullback-Leibler KL(p || q)",
     f=lambda u: u * np.log(u),
-    f_star=lambda t: np.exp(t - 1.0),
+    f_star=lambda t: _ns(t).exp(t - 1.0),
     f_star_prime=lambda t: np.exp(t - 1.0),
     g_f_prime=lambda v: np.ones_like(np.asarray(v, dtype=float)),
     f_star_cvx=lambda t: _cp().exp(t - 1.0),
     f_prime=lambda u: 1.0 + np.log(u),
-    g_f=lambda v: np.asarray(v, dtype=float) * 1.0,
+    g_f=lambda v: _ns(v).identity(v),
     f_star_domain=Interval(-math.inf, math.inf),
     f_at_zero=0.0,
     f_prime_at_zero=-math.inf,
@@ -291,12 +345,12 @@ RKL = Divergence(
     name="rkl",
     title="reverse Kullback-Leibler KL(q || p)",
     f=lambda u: -np.log(u),
-    f_star=lambda t: -1.0 - np.log(-t),
+    f_star=lambda t: -1.0 - _ns(t).log(-t),
     f_star_prime=lambda t: -1.0 / t,
     g_f_prime=lambda v: -np.exp(v),
     f_star_cvx=lambda t: -1.0 - _cp().log(-t),
     f_prime=lambda u: -1.0 / u,
-    g_f=lambda v: -np.exp(v),
+    g_f=lambda v: -_ns(v).exp(v),
     f_star_domain=Interval(-math.inf, 0.0),
     f_at_zero=math.inf,
     f_prime_at_zero=-math.inf,
@@ -307,12 +361,12 @@ JS = Divergence(
     name="js",
     title="Jensen-Shannon (paper's Table 2: twice the textbook value)",
     f=lambda u: u * np.log(u) - (u + 1.0) * (np.log1p(u) - LOG2),
-    f_star=lambda t: -LOG2 - np.log1p(-0.5 * np.exp(t)),
+    f_star=lambda t: -LOG2 - _ns(t).log1p(-0.5 * _ns(t).exp(t)),
     f_star_prime=lambda t: np.exp(t) / (2.0 - np.exp(t)),
     g_f_prime=lambda v: expit(-np.asarray(v, dtype=float)),
     f_star_cvx=lambda t: -_cp().log(2.0 - _cp().exp(t)),
     f_prime=lambda u: LOG2 + np.log(u) - np.log1p(u),
-    g_f=lambda v: LOG2 + log_expit(v),
+    g_f=lambda v: LOG2 + _ns(v).log_expit(v),
     f_star_domain=Interval(-math.inf, LOG2),
     f_at_zero=LOG2,
     f_prime_at_zero=-math.inf,
@@ -323,12 +377,12 @@ TV = Divergence(
     name="tv",
     title="total variation",
     f=lambda u: 0.5 * np.abs(u - 1.0),
-    f_star=lambda t: np.maximum(t, -0.5),
+    f_star=lambda t: _ns(t).maximum(t, -0.5),
     f_star_prime=lambda t: (np.asarray(t) > -0.5).astype(float),
     g_f_prime=lambda v: 0.5 / np.cosh(v) ** 2,
     f_star_cvx=lambda t: _cp().maximum(t, -0.5),
     f_prime=_sign_half,
-    g_f=lambda v: 0.5 * np.tanh(v),
+    g_f=lambda v: 0.5 * _ns(v).tanh(v),
     f_star_domain=Interval(-math.inf, 0.5, hi_closed=True),
     f_at_zero=0.5,
     f_prime_at_zero=-0.5,
@@ -344,7 +398,7 @@ HELLINGER = Divergence(
     g_f_prime=lambda v: np.exp(-np.asarray(v, dtype=float)),
     f_star_cvx=lambda t: _cp().inv_pos(1.0 - t) - 1.0,
     f_prime=lambda u: 1.0 - 1.0 / np.sqrt(u),
-    g_f=lambda v: -np.expm1(-v),
+    g_f=lambda v: -_ns(v).expm1(-v),
     f_star_domain=Interval(-math.inf, 1.0),
     f_at_zero=1.0,
     f_prime_at_zero=-math.inf,
@@ -355,12 +409,12 @@ PEARSON = Divergence(
     name="pearson",
     title="Pearson chi-squared",
     f=lambda u: (u - 1.0) ** 2,
-    f_star=lambda t: np.where(t >= -2.0, t + 0.25 * t * t, -1.0),
+    f_star=lambda t: _ns(t).where(t >= -2.0, t + 0.25 * t * t, -1.0),
     f_star_prime=lambda t: np.maximum(0.5 * t + 1.0, 0.0),
     g_f_prime=lambda v: np.ones_like(np.asarray(v, dtype=float)),
     f_star_cvx=lambda t: _cp().square(_cp().pos(0.5 * t + 1.0)) - 1.0,
     f_prime=lambda u: 2.0 * (u - 1.0),
-    g_f=lambda v: np.asarray(v, dtype=float) * 1.0,
+    g_f=lambda v: _ns(v).identity(v),
     f_star_domain=Interval(-math.inf, math.inf),
     f_at_zero=1.0,
     f_prime_at_zero=-2.0,
@@ -371,12 +425,12 @@ NEYMAN = Divergence(
     name="neyman",
     title="Neyman chi-squared",
     f=lambda u: (1.0 - u) ** 2 / u,
-    f_star=lambda t: 2.0 - 2.0 * np.sqrt(1.0 - t),
+    f_star=lambda t: 2.0 - 2.0 * _ns(t).sqrt(1.0 - t),
     f_star_prime=lambda t: 1.0 / np.sqrt(1.0 - t),
     g_f_prime=lambda v: np.exp(-np.asarray(v, dtype=float)),
     f_star_cvx=lambda t: 2.0 - 2.0 * _cp().sqrt(1.0 - t),
     f_prime=lambda u: 1.0 - 1.0 / (u * u),
-    g_f=lambda v: -np.expm1(-v),
+    g_f=lambda v: -_ns(v).expm1(-v),
     f_star_domain=Interval(-math.inf, 1.0, hi_closed=True),
     f_at_zero=math.inf,
     f_prime_at_zero=-math.inf,
@@ -385,6 +439,8 @@ NEYMAN = Divergence(
 
 
 def _jeffreys_star(t: Array) -> Array:
+    if _ns(t) is not _NUMPY:
+        raise FdivError("jeffreys: its conjugate needs scipy's Wright omega, numpy arrays only")
     w = wrightomega(1.0 - t).real  # W(e^(1 - t)), computed without overflow
     return w + 1.0 / w + t - 2.0
 
@@ -397,7 +453,7 @@ JEFFREYS = Divergence(
     f_star_prime=lambda t: 1.0 / wrightomega(1.0 - t).real,
     g_f_prime=lambda v: np.ones_like(np.asarray(v, dtype=float)),
     f_prime=lambda u: 1.0 + np.log(u) - 1.0 / u,
-    g_f=lambda v: np.asarray(v, dtype=float) * 1.0,
+    g_f=lambda v: _ns(v).identity(v),
     f_star_domain=Interval(-math.inf, math.inf),
     f_at_zero=math.inf,
     f_prime_at_zero=-math.inf,
@@ -408,12 +464,12 @@ GAN = Divergence(
     name="gan",
     title="GAN (f(1) = -log 4; equals js - log 4)",
     f=lambda u: u * np.log(u) - (u + 1.0) * np.log1p(u),
-    f_star=lambda t: -np.log(-np.expm1(t)),
+    f_star=lambda t: -_ns(t).log(-_ns(t).expm1(t)),
     f_star_prime=lambda t: np.exp(t) / (-np.expm1(t)),
     g_f_prime=lambda v: expit(-np.asarray(v, dtype=float)),
     f_star_cvx=lambda t: -_cp().log(1.0 - _cp().exp(t)),
     f_prime=lambda u: np.log(u) - np.log1p(u),
-    g_f=lambda v: log_expit(v),
+    g_f=lambda v: _ns(v).log_expit(v),
     f_star_domain=Interval(-math.inf, 0.0),
     f_at_zero=0.0,
     f_prime_at_zero=-math.inf,
@@ -443,12 +499,12 @@ def js_weighted(pi: float = 0.5) -> Divergence:
         key="js_weighted" if pi == 0.5 else f"js_weighted={pi:g}",
         title=f"weighted Jensen-Shannon (pi = {pi:g})",
         f=f,
-        f_star=lambda t: c * (math.log(c) - np.log1p(-pi * np.exp(t / pi))),
+        f_star=lambda t: c * (math.log(c) - _ns(t).log1p(-pi * _ns(t).exp(t / pi))),
         f_star_prime=lambda t: c * np.exp(t / pi) / (1.0 - pi * np.exp(t / pi)),
         g_f_prime=lambda v: pi * expit(-np.asarray(v, dtype=float)),
         f_star_cvx=lambda t: c * math.log(c) - c * _cp().log(1.0 - pi * _cp().exp(t / pi)),
         f_prime=lambda u: pi * (np.log(u) - np.log(pi * u + c)),
-        g_f=lambda v: top + pi * log_expit(v),
+        g_f=lambda v: top + pi * _ns(v).log_expit(v),
         f_star_domain=Interval(-math.inf, top),
         f_at_zero=-c * math.log(c),
         f_prime_at_zero=-math.inf,
@@ -472,9 +528,10 @@ def alpha_divergence(alpha: float = 0.5) -> Divergence:
     den = a * (a - 1.0)
 
     def f_star(t: Array) -> Array:
+        xp = _ns(t)
         y = 1.0 + (a - 1.0) * t
-        val = (np.power(np.maximum(y, 0.0), a / (a - 1.0)) - 1.0) / a
-        return np.where(y > 0, val, -1.0 / a) if a > 1 else val
+        val = (xp.pow(xp.maximum(y, 0.0), a / (a - 1.0)) - 1.0) / a
+        return xp.where(y > 0, val, -1.0 / a) if a > 1 else val
 
     expo = a / (a - 1.0)
 
@@ -489,13 +546,13 @@ def alpha_divergence(alpha: float = 0.5) -> Divergence:
 
     if a > 1:
         domain = Interval(-math.inf, math.inf)
-        g_f: Formula = lambda v: np.asarray(v, dtype=float) * 1.0  # noqa: E731
+        g_f: Formula = lambda v: _ns(v).identity(v)  # noqa: E731
         g_prime: Formula = lambda v: np.ones_like(np.asarray(v, dtype=float))  # noqa: E731
         at_zero, slope_zero, slope_inf = 1.0 / a, -1.0 / (a - 1.0), math.inf
     else:
         top = 1.0 / (1.0 - a)
         domain = Interval(-math.inf, top, hi_closed=a < 0)
-        g_f = lambda v: -top * np.expm1(-v)  # noqa: E731
+        g_f = lambda v: -top * _ns(v).expm1(-v)  # noqa: E731
         g_prime = lambda v: top * np.exp(-np.asarray(v, dtype=float))  # noqa: E731
         at_zero = 1.0 / a if a > 0 else math.inf
         slope_zero, slope_inf = -math.inf, top

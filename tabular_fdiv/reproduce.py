@@ -33,7 +33,7 @@ __all__ = ["Settings", "run_experiments", "write_figures", "claims", "reproduce_
 #: The figures written, in order.
 FIGURE_IDS = ("intro-steering", "cartoon-modes", "bandit-expert", "gridworld", "gridworld-expert",
               "gridworld-rollouts", "table1", "control-noise", "h2-true-vs-estimated", "h3-landscape-bandit",
-              "dagger-counterexample")
+              "dagger-counterexample", "mujoco")
 
 
 @dataclass(frozen=True)
@@ -51,12 +51,19 @@ class Settings:
     h3_iterations: int = 300
     sweep_steps: int = 49
     rollouts: int = 30
+    mujoco_runs: str = "results/mujoco"
 
     @classmethod
     def quick(cls, seed: int = 0) -> "Settings":
         """A reduced run (under a minute on two cores)."""
         return cls(seed=seed, check_cases=12, h2_samples=300, h2_repeats=3, h2_policies=30, h3_seeds_bandit=6,
                    h3_seeds_grid=4, h3_iterations=60, sweep_steps=13, rollouts=15)
+
+    def with_runs(self, path: str | None) -> "Settings":
+        """The same settings reading MuJoCo logs from ``path``."""
+        from dataclasses import replace
+
+        return self if path is None else replace(self, mujoco_runs=str(path))
 
 
 def run_experiments(settings: Settings, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
@@ -96,6 +103,10 @@ def run_experiments(settings: Settings, progress: Callable[[str], None] | None =
     out["dagger"] = dagger_counterexample()
     states, _ = sample_trajectories(g.mdp, g.expert, settings.rollouts, np.random.default_rng(settings.seed))
     out["rollouts"] = list(states)
+    from .runlogs import find_runs
+
+    root = Path(settings.mujoco_runs)
+    out["mujoco_runs"] = find_runs(root) if root.is_dir() else []
     return out
 
 
@@ -126,7 +137,14 @@ def _figures(data: dict[str, Any]) -> dict[str, Any]:
         "h2-true-vs-estimated": F.h2_figure(h2.true, {k: h2.mean(k) for k in h2.divergences}, h2.preferred),
         "h3-landscape-bandit": F.landscape_figure(lb.theta, lb.values, lb.local_minima),
         "dagger-counterexample": F.dagger_figure(data["dagger"]),
+        **({"mujoco": F.mujoco_figure(_curves(data["mujoco_runs"]))} if data.get("mujoco_runs") else {}),
     }
+
+
+def _curves(runs: list[Path]) -> Any:
+    from .runlogs import group_curves
+
+    return group_curves(runs)
 
 
 def write_figures(data: dict[str, Any], out: str | Path) -> list[dict[str, Any]]:
@@ -236,14 +254,45 @@ def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
                             f"RKL {st.crash['rkl']:.2f} (learner width {st.width})",
                 "verdict": "holds" if holds else "does not hold",
                 "command": "python -c 'from tabular_fdiv.experiments import *; print(steering_fits().crash)'"})
-    out.append({"id": "mujoco", "where": "Fig. (MuJoCo), section 6.2",
-                "paper": "RKL-VIM higher than GAIL on Ant, Hopper, HalfCheetah; similar on Humanoid, Reacher, Walker2d",
-                "measured": "not run: the optional torch/MuJoCo module is not part of this build",
-                "verdict": "not run", "command": "-"})
+    out.append(_mujoco_claim(data.get("mujoco_runs") or []))
     return out
 
 
+#: The paper's MuJoCo statements: RKL-VIM higher on these tasks, similar on the others.
+_RKL_HIGHER = ("Ant", "Hopper", "HalfCheetah")
+
+
+def _mujoco_claim(runs: list[Path]) -> dict[str, Any]:
+    claim = {"id": "mujoco", "where": "Fig. (MuJoCo), section 6.2",
+             "paper": "RKL-VIM higher than GAIL on Ant, Hopper, HalfCheetah; similar on Humanoid, Reacher, Walker2d",
+             "command": "examples/mujoco_runs.sh (needs the extra 'mujoco')"}
+    if not runs:
+        return {**claim, "measured": "not run: no logged runs found", "verdict": "not run"}
+    from .runlogs import group_curves, load_config
+
+    curves = group_curves(runs)
+    steps = {load_config(r)["env"]: int(load_config(r)["timesteps"]) for r in runs}
+    parts, verdicts = [], []
+    for task, by_div in curves.items():
+        if not {"rkl", "js"} <= set(by_div):
+            continue
+        final = {k: float(np.nanmean(v[1][-3:])) for k, v in by_div.items()}
+        spread = abs(final["rkl"]) + abs(final["js"]) + 1e-9
+        similar = abs(final["rkl"] - final["js"]) <= 0.1 * spread
+        expect_higher = task.split("-")[0] in _RKL_HIGHER
+        ok = final["rkl"] > final["js"] and not similar if expect_higher else similar
+        verdicts.append(ok)
+        parts.append(f"{task} ({steps[task]} steps, 1 seed): RKL {final['rkl']:.1f}, JS {final['js']:.1f} "
+                     f"({'matches' if ok else 'differs from'} the paper)")
+    if not verdicts:
+        return {**claim, "measured": "not run: no task with both rkl and js runs", "verdict": "not run"}
+    verdict = "holds" if all(verdicts) else ("partly" if any(verdicts) else "does not hold")
+    return {**claim, "measured": "; ".join(parts) + " — final mean true return, far below the paper's budget",
+            "verdict": verdict}
+
+
 def reproduce_report(out: str | Path | None = "figures", *, quick: bool = False, seed: int = 0,
+                     mujoco_runs: str | None = None,
                      progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Run everything, write the figures (when ``out`` is given) and return the claims.
 
@@ -253,7 +302,7 @@ def reproduce_report(out: str | Path | None = "figures", *, quick: bool = False,
     """
     if int(seed) < 0:
         raise FdivError(f"seed: must be >= 0, got {seed!r}")
-    settings = Settings.quick(int(seed)) if quick else Settings(seed=int(seed))
+    settings = (Settings.quick(int(seed)) if quick else Settings(seed=int(seed))).with_runs(mujoco_runs)
     data = run_experiments(settings, progress)
     figs = write_figures(data, out) if out is not None else []
     return {"figures": figs, "claims": claims(data), "settings": asdict(settings)}

@@ -87,10 +87,11 @@ def test_dagger_and_landscape_figures():
 
 def test_reproduce_quick_writes_every_figure_and_claim(tmp_path):
     out = tmp_path / "figs"
-    res = CliRunner().invoke(app, ["reproduce", "--quick", "--out", str(out), "--json"])
+    runs = Path(__file__).resolve().parents[1] / "results" / "mujoco"
+    res = CliRunner().invoke(app, ["reproduce", "--quick", "--out", str(out), "--json", "--mujoco-runs", str(runs)])
     assert res.exit_code == 0, res.stderr
     doc = json.loads(res.stdout)
-    assert [f["id"] for f in doc["figures"]] == list(FIGURE_IDS)
+    assert [f["id"] for f in doc["figures"]] == [f for f in FIGURE_IDS if f != "mujoco" or runs.is_dir()]
     for f in doc["figures"]:
         assert len(f["paths"]) == 2 and all(Path(p).stat().st_size > 1000 for p in f["paths"])
     ids = {c["id"] for c in doc["claims"]}

@@ -18,7 +18,7 @@ def test_readme_opens_with_exactly_two_commands():
     text, block = _readme_commands()
     assert text.index("```bash") < 40  # right under the title
     assert block == ["pip install . && fdiv reproduce",
-                     "pip install '.[test]' && python -m pytest"]
+                     "pip install '.[test,mujoco]' && python -m pytest"]
 
 
 def test_ci_runs_the_readmes_test_command():

@@ -48,9 +48,11 @@ def train_cmd(
     alpha: Annotated[Optional[float], typer.Option("--alpha", help="Share of the true reward (paper: 0.2).")] = None,
     seed: Annotated[Optional[int], typer.Option("--seed", help="Seed.")] = None,
     device: Annotated[Optional[str], typer.Option("--device", help="cpu or cuda.")] = None,
+    no_shift: Annotated[bool, typer.Option("--no-shift", help="Do not shift the imitation reward to be nonnegative.")] = False,
 ) -> None:
     """f-VIM with PPO; logs a CSV learning curve; resumes from the run directory's checkpoint."""
     kw = {k: v for k, v in {"alpha": alpha, "seed": seed, "device": device}.items() if v is not None}
+    kw["shift"] = not no_shift
     _print(_deep().train_vim(env, divergence=divergence, demos=demos, timesteps=timesteps, out=out, **kw))
 
 

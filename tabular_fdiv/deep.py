@@ -8,7 +8,25 @@ mixing and the loop.  The formulas come from the registry, whose ``g_f`` and
 ``f_star`` work on torch tensors as on numpy arrays:
 
 * discriminator objective ``E_expert[g_f(V_w)] - E_learner[f*(g_f(V_w))]`` (maximised);
-* generator reward ``(1 - alpha) (-f*(g_f(V_w(s, a)))) + alpha r(s, a)``, alpha = 0.2.
+* generator reward ``(1 - alpha) f*(g_f(V_w(s, a))) + alpha r(s, a)``, alpha = 0.2.
+
+A sign the paper gets wrong: section 6.2 writes the mixed term as
+``(1 - alpha)(-f*(g_f(V_w))) + alpha r`` and calls it the generator *loss*.
+The learner minimises ``E_p[g_f(V)] - E_q[f*(g_f(V))]`` over q, that is it
+maximises ``E_q[f*(g_f(V))]``: Algorithm 1's ``Q = -sum f*(g_f(V))`` is a
+*cost* descended by policy gradient.  As a reward to maximise (with the true
+reward added, as the paper does) the imitation term is ``+f*(g_f(V))``: for JS
+it is GAIL's ``-log(1 - D)`` (up to a constant), for RKL ``-1 - V``, with
+``V* = log(q/p)``, so maximising it minimises KL(q || p).  With the paper's
+sign the learner is rewarded for moving away from the expert (we ran it: on
+Reacher-v5 it ended below a random policy).
+
+One choice the paper leaves open matters in tasks that end early (Hopper
+falls): a negative per-step reward teaches the agent to end the episode.
+``shift=True`` (the default) subtracts the imitation reward's minimum over the
+discriminator's clipped range (:func:`reward_offset`), so it is never negative; for
+JS this is exactly GAIL's ``-log(1 - D)``.  The shift is a constant: it changes
+nothing but the incentive to survive.
 
 The generator is stable-baselines3's PPO; the learned reward reaches it through
 a gymnasium reward wrapper, the discriminator is updated by a callback after
@@ -38,7 +56,8 @@ try:  # the optional extra
 except ImportError as exc:  # pragma: no cover - exercised only without the extra
     raise ImportError("tabular_fdiv.deep needs the optional extra: pip install 'tabular-fdiv[mujoco]'") from exc
 
-__all__ = ["Discriminator", "variational_objective", "imitation_reward", "mixed_reward", "RewardWrapper",
+__all__ = ["Discriminator", "variational_objective", "imitation_reward", "reward_offset", "mixed_reward",
+           "RewardWrapper",
            "train_expert", "train_vim", "load_curves", "plot_runs"]
 
 
@@ -66,18 +85,29 @@ def variational_objective(div: str | Divergence, v_expert: torch.Tensor, v_learn
     return d.g_f(v_expert).mean() - d.f_star(d.g_f(v_learner)).mean()
 
 
-def imitation_reward(div: str | Divergence, v: torch.Tensor) -> torch.Tensor:
-    """The generator's reward from the discriminator: ``-f*(g_f(V))``."""
+def imitation_reward(div: str | Divergence, v: torch.Tensor, *, offset: float = 0.0) -> torch.Tensor:
+    """The generator's reward from the discriminator: ``f*(g_f(V)) - offset`` (Algorithm 1's negated cost)."""
     d = get_divergence(div)
-    return -d.f_star(d.g_f(v))
+    return d.f_star(d.g_f(v)) - offset
+
+
+def reward_offset(div: str | Divergence, clip: float) -> float:
+    """The least imitation reward a discriminator clipped to ``[-clip, clip]`` gives.
+
+    ``f*`` increases on its domain and ``g_f`` is monotone (decreasing for rkl's
+    ``-exp(v)``), so the minimum of ``f*(g_f(V))`` sits at one end of the range.
+    """
+    d = get_divergence(div)
+    ends = d.f_star(d.g_f(np.array([-float(clip), float(clip)])))
+    return float(np.min(ends))
 
 
 def mixed_reward(div: str | Divergence, v: torch.Tensor, true_reward: torch.Tensor | float,
-                 alpha: float) -> torch.Tensor:
-    """``(1 - alpha) (-f*(g_f(V))) + alpha r``, the paper's mixed generator reward."""
+                 alpha: float, *, offset: float = 0.0) -> torch.Tensor:
+    """``(1 - alpha) (f*(g_f(V)) - offset) + alpha r``: the mixed generator reward (see the module note)."""
     if not 0.0 <= float(alpha) <= 1.0:
         raise FdivError(f"alpha: must lie in [0, 1], got {alpha!r}")
-    return (1.0 - alpha) * imitation_reward(div, v) + alpha * true_reward
+    return (1.0 - alpha) * imitation_reward(div, v, offset=offset) + alpha * true_reward
 
 
 class RewardWrapper(gym.Wrapper):
@@ -87,9 +117,10 @@ class RewardWrapper(gym.Wrapper):
     the logged episode returns are the true ones.
     """
 
-    def __init__(self, env: gym.Env, disc: Discriminator, div: str, alpha: float) -> None:
+    def __init__(self, env: gym.Env, disc: Discriminator, div: str, alpha: float, *, shift: bool = False) -> None:
         super().__init__(env)
         self.disc, self.div, self.alpha = disc, get_divergence(div), float(alpha)
+        self.offset = reward_offset(self.div, disc.clip) if shift else 0.0
         self._obs: np.ndarray | None = None
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
@@ -103,7 +134,7 @@ class RewardWrapper(gym.Wrapper):
             o = torch.as_tensor(self._obs, dtype=torch.float32)[None]
             a = torch.as_tensor(np.asarray(action, dtype=np.float32))[None]
             v = self.disc(o, a)
-            mixed = float(mixed_reward(self.div, v, float(reward), self.alpha)[0])
+            mixed = float(mixed_reward(self.div, v, float(reward), self.alpha, offset=self.offset)[0])
         info["true_reward"] = float(reward)
         self._obs = obs
         return obs, mixed, terminated, truncated, info
@@ -235,7 +266,8 @@ def _load_demos(path: str | Path) -> dict[str, np.ndarray]:
 
 def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int, out: str | Path,
               alpha: float = 0.2, seed: int = 0, device: str = "cpu", n_steps: int = 2048,
-              disc_steps: int = 10, batch: int = 256, lr: float = 3e-4, threads: int = 1) -> dict[str, Any]:
+              disc_steps: int = 10, batch: int = 256, lr: float = 3e-4, threads: int = 1,
+              shift: bool = True) -> dict[str, Any]:
     """f-VIM with PPO as the generator; resumes from ``out`` if a checkpoint is there.
 
     Logs ``progress.csv`` (environment steps, mean true episodic return of the
@@ -258,7 +290,7 @@ def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int
                         f"{env_id}'s observation and action sizes {obs_dim}, {act_dim}")
     disc = Discriminator(obs_dim, act_dim)
     opt = torch.optim.Adam(disc.parameters(), lr=lr)
-    env = RewardWrapper(base, disc, d.key, alpha)
+    env = RewardWrapper(base, disc, d.key, alpha, shift=shift)
     ckpt, done = out / "checkpoint.zip", 0
     if ckpt.exists() and (out / "discriminator.pt").exists():
         model = PPO.load(ckpt, env=env, device=device)
@@ -271,7 +303,8 @@ def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int
         with open(out / PROGRESS, "w", newline="") as fh:
             csv.writer(fh).writerow(COLUMNS)
         (out / "config.json").write_text(json.dumps({"env": env_id, "divergence": d.key, "alpha": alpha,
-                                                     "seed": seed, "timesteps": int(timesteps)}, indent=2))
+                                                     "seed": seed, "timesteps": int(timesteps), "shift": shift,
+                                                     "clip": disc.clip}, indent=2))
     remaining = int(timesteps) - done
     cb = _VIMCallback(disc, opt, d, demo, out, int(disc_steps), int(batch), seed, int(timesteps))
     if remaining > 0:

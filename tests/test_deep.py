@@ -46,11 +46,33 @@ def test_reward_mixing_is_exact(div):
     v = torch.tensor([-1.0, 0.0, 2.0], dtype=torch.float64)
     r = torch.tensor([0.5, -1.0, 3.0], dtype=torch.float64)
     d = DIVERGENCES[div]
-    want = 0.8 * (-d.f_star(d.g_f(v.numpy()))) + 0.2 * r.numpy()
+    want = 0.8 * d.f_star(d.g_f(v.numpy())) + 0.2 * r.numpy()
     assert np.allclose(deep.mixed_reward(div, v, r, 0.2).numpy(), want, rtol=1e-14)
     assert np.allclose(deep.mixed_reward(div, v, r, 1.0).numpy(), r.numpy())
     with pytest.raises(FdivError, match="alpha: must lie in"):
         deep.mixed_reward(div, v, r, 1.5)
+
+
+@pytest.mark.parametrize("div", ["rkl", "js"])
+def test_shifted_reward_is_nonnegative_and_gail_for_js(div):
+    clip = 10.0
+    off = deep.reward_offset(div, clip)
+    v = torch.linspace(-clip, clip, 41, dtype=torch.float64)
+    r = deep.imitation_reward(div, v, offset=off)
+    assert float(r.min()) == pytest.approx(0.0, abs=1e-12)
+    if div == "js":  # GAIL's -log(1 - D), D = sigmoid(V), minus its value at V = -clip
+        gail = -torch.log(1 - torch.sigmoid(v))
+        assert torch.allclose(r, gail - gail[0], atol=1e-12)
+
+
+@pytest.mark.parametrize("div", ["rkl", "js"])
+def test_imitation_reward_is_higher_where_the_discriminator_says_expert(div):
+    """At the optimal discriminator the reward is increasing in p/q: it pulls the learner to the expert."""
+    d = DIVERGENCES[div]
+    ratios = np.array([0.25, 1.0, 4.0])  # p/q
+    t = d.f_prime(ratios)  # the optimal phi = g_f(V*)
+    reward = d.f_star(t)
+    assert np.all(np.diff(reward) > 0)
 
 
 @pytest.mark.parametrize("div", ["rkl", "js"])

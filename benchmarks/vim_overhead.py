@@ -1,7 +1,7 @@
 """Benchmark: environment steps per second of f-VIM training against plain PPO, same task, same run.
 
 Needs the extra 'mujoco'.  The discriminator update and the reward wrapper should
-cost less than 25% on top of PPO.  Run: ``python benchmarks/mujoco.py [--env Hopper-v5]
+cost less than 25% on top of PPO.  Run: ``python benchmarks/vim_overhead.py [--env Hopper-v5]
 [--steps 20480] [--json]``.
 """
 

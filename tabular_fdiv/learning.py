@@ -33,7 +33,7 @@ from .estimation import conditional_ratio
 from .occupancy import _state_per_time
 from .parametric import CosineSoftmax, collapse, divergence_values, family_for, gradient, objective
 from .policy import ProductClass
-from .trajectory import dp_divergence, sample_trajectories
+from .trajectory import _categorical, dp_divergence, sample_trajectories
 
 __all__ = ["ALGORITHMS", "TrainResult", "train", "f_vim", "f_vim_exact_batch", "i_vim", "interactive_dre", "behaviour_cloning",
            "dagger", "landscape", "LandscapeResult", "h3_experiment"]
@@ -247,8 +247,8 @@ def i_vim(problem: ImitationProblem, *, iterations: int = 200, samples: int = 50
             ls, la = _pairs(problem, pi, samples, rng)
             q_hat = _sa_counts(problem, ls, la)
             s_prev = ls[:, :-1].ravel()
-            a_star = (rng.random(s_prev.size)[:, None] > np.cumsum(problem.expert[s_prev], axis=1)).sum(axis=1)
-            p_hat = np.bincount(s_prev * A + np.minimum(a_star, A - 1), minlength=S * A) / s_prev.size
+            a_star = _categorical(rng, problem.expert[s_prev])  # the interactive expert's answers
+            p_hat = np.bincount(s_prev * A + a_star, minlength=S * A) / s_prev.size
         scale = 1.0 / np.maximum(p_hat + q_hat, 1e-12)
         for _ in range(int(w_steps)):  # maximise q.V - p.exp(V): V* = log(q / p) = log(pi / pi*)
             V = np.clip(V + lr_w * scale * (q_hat - p_hat * np.exp(V)), -30.0, 30.0)
@@ -305,8 +305,7 @@ def dagger(problem: ImitationProblem, *, iterations: int = 50, samples: int = 50
     for _ in range(int(iterations)):
         ls, _ = _pairs(problem, pis[-1], samples, rng)
         s_prev = ls[:, :-1].ravel()
-        u = rng.random(s_prev.size)[:, None]
-        a_star = np.minimum((u > np.cumsum(problem.expert[s_prev], axis=1)).sum(axis=1), A - 1)
+        a_star = _categorical(rng, problem.expert[s_prev])
         np.add.at(data, (s_prev, a_star), 1.0)
         theta = _fit_loglik(family, theta, data, fit_steps, lr)
         pis.append(family.policy(theta))
@@ -339,8 +338,7 @@ def interactive_dre(problem: ImitationProblem, *, iterations: int = 20, samples:
         pi = pis[-1]
         ls, la = _pairs(problem, pi, samples, rng)
         s_prev = ls[:, :-1].ravel()
-        a_star = np.minimum((rng.random(s_prev.size)[:, None] > np.cumsum(problem.expert[s_prev], axis=1)).sum(axis=1),
-                            A - 1)
+        a_star = _categorical(rng, problem.expert[s_prev])
         r_hat = conditional_ratio(s_prev, la.ravel(), a_star, S, A, method="tabular", ridge=ridge)
         r_hat = np.where(np.isfinite(r_hat), r_hat, 1.0 / max(ridge, 1e-12))
         rho = _state_per_time(problem.mdp, pi[None])[0, :-1].mean(axis=0)

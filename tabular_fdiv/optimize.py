@@ -32,7 +32,6 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.special import rel_entr
 
 from .divergences import DIVERGENCES
 from .envs import ImitationProblem
@@ -102,8 +101,8 @@ def _box(pc: ProductClass) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _kl_terms(m: np.ndarray, expert: np.ndarray) -> np.ndarray:
-    """``sum_a m(a) log(m(a)/pi*(a))`` over the last axis (``inf`` where ``pi* = 0 < m``)."""
-    return rel_entr(m, expert).sum(axis=-1)
+    """``KL(m || pi*) = sum_a m(a) log(m(a)/pi*(a))`` over the last axis, from the registry (``inf`` where ``pi* = 0 < m``)."""
+    return DIVERGENCES["kl"](m, expert, axis=-1)
 
 
 def kl_cost(problem: ImitationProblem) -> tuple[np.ndarray, np.ndarray]:
@@ -231,7 +230,7 @@ def rkl_backward(problem: ImitationProblem, klass: str = "deterministic",
             fixed = pin >= 0
             valid[fixed] = False
             valid[fixed, pin[fixed]] = True
-        own = rel_entr(opts, expert[:, None, :]).sum(axis=-1)  # (S, K): KL(option || pi*)
+        own = _kl_terms(opts, expert[:, None, :])  # (S, K): KL(option || pi*)
     else:
         lo, hi = _box(pc)
     for t in range(T - 1, -1, -1):

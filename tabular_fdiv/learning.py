@@ -159,31 +159,40 @@ def f_vim(problem: ImitationProblem, div: str | Divergence, *, iterations: int =
     rng = np.random.default_rng(int(seed))
     family = family_for(problem, mapping=mapping)
     theta = _init_theta(family, rng, init)
+    if exact:  # one row of the batched exact run
+        _, _, path = f_vim_exact_batch(problem, d, theta[None], iterations=iterations, lr=lr, lr_w=lr_w,
+                                       w_steps=w_steps, mapping=mapping)
+        pis = [family.policy(th[0]) for th in path]
+        return _finish(problem, f"{d.key}-vim", int(seed), pis, path[-1][0])
     X = problem.mdp.n_states * problem.mdp.n_actions
-    if exact:
-        p_hat = _exact_sa(problem, problem.expert)
-    else:
-        es, ea = _pairs(problem, problem.expert, samples, rng)
-        p_hat = _sa_counts(problem, es, ea)
+    es, ea = _pairs(problem, problem.expert, samples, rng)
+    p_hat = _sa_counts(problem, es, ea)
     V = np.zeros(X)
     pis = [family.policy(theta)]
     for _ in range(int(iterations)):
-        pi = pis[-1]
-        if exact:
-            q_hat = _exact_sa(problem, pi)
-        else:
-            ls, la = _pairs(problem, pi, samples, rng)
-            q_hat = _sa_counts(problem, ls, la)
-        scale = 1.0 / np.maximum(p_hat + q_hat, 1e-12)
-        for _ in range(int(w_steps)):
-            t = d.g_f(V)
-            V = np.clip(V + lr_w * scale * d.g_f_prime(V) * (p_hat - q_hat * d.f_star_prime(t)), -30.0, 30.0)
-        cost = -d.conjugate(d.g_f(V)).reshape(problem.mdp.n_states, problem.mdp.n_actions)
-        cost = np.where(np.isfinite(cost), cost, 0.0)
-        g = _exact_pg(problem, family, theta, cost) if exact else _score_pg(problem, family, theta, ls, la, cost)
-        theta = theta - lr * g
+        ls, la = _pairs(problem, pis[-1], samples, rng)
+        q_hat = _sa_counts(problem, ls, la)
+        V = _estimator_steps(d, V, p_hat, q_hat, lr_w, w_steps)
+        cost = _vim_cost(d, V, problem.mdp.n_states, problem.mdp.n_actions)
+        theta = theta - lr * _score_pg(problem, family, theta, ls, la, cost)
         pis.append(family.policy(theta))
     return _finish(problem, f"{d.key}-vim", int(seed), pis, theta)
+
+
+def _estimator_steps(d: Divergence, V: np.ndarray, p_hat: np.ndarray, q_hat: np.ndarray, lr_w: float,
+                     steps: int) -> np.ndarray:
+    """Preconditioned gradient ascent on the tabular estimator (as in ``fgan_estimate``), warm-started."""
+    scale = 1.0 / np.maximum(p_hat + q_hat, 1e-12)
+    for _ in range(int(steps)):
+        t = d.g_f(V)
+        V = np.clip(V + lr_w * scale * d.g_f_prime(V) * (p_hat - q_hat * d.f_star_prime(t)), -30.0, 30.0)
+    return V
+
+
+def _vim_cost(d: Divergence, V: np.ndarray, S: int, A: int) -> np.ndarray:
+    """Algorithm 1's per-step cost ``-f*(g_f(V))`` as ``cost[..., s, a]``."""
+    cost = -d.conjugate(d.g_f(V)).reshape(V.shape[:-1] + (S, A))
+    return np.where(np.isfinite(cost), cost, 0.0)
 
 
 def f_vim_exact_batch(problem: ImitationProblem, div: str | Divergence, thetas: np.ndarray, *,
@@ -194,7 +203,8 @@ def f_vim_exact_batch(problem: ImitationProblem, div: str | Divergence, thetas: 
     The same updates as :func:`f_vim` with ``exact=True``, on a leading batch axis.
 
     Returns:
-        ``(theta[n, k] final, curve[N + 1, n]: the exact state-action divergence per iteration)``.
+        ``(theta[n, k] final, curve[N + 1, n]`` the exact state-action divergence per
+        iteration, ``path``: the angles ``[n, k]`` after each iteration, N + 1 of them).
     """
     from .parametric import _q_values
 
@@ -206,25 +216,22 @@ def f_vim_exact_batch(problem: ImitationProblem, div: str | Divergence, thetas: 
     p_hat = _exact_sa(problem, problem.expert)
     V = np.zeros((n, S * A))
     free = family.free
-    curve = []
+    curve, path = [], []
     for it in range(int(iterations) + 1):
+        path.append(theta.copy())
         pi = family.policy(theta)
         rho_t = _state_per_time(problem.mdp, pi)[:, :-1]
         q_hat = (rho_t.mean(axis=1)[:, :, None] * pi).reshape(n, -1)
         curve.append(d(p_hat[None], q_hat, axis=-1))
         if it == int(iterations):
             break
-        scale = 1.0 / np.maximum(p_hat[None] + q_hat, 1e-12)
-        for _ in range(int(w_steps)):
-            t = d.g_f(V)
-            V = np.clip(V + lr_w * scale * d.g_f_prime(V) * (p_hat[None] - q_hat * d.f_star_prime(t)), -30.0, 30.0)
-        cost = -d.conjugate(d.g_f(V)).reshape(n, S, A)
-        cost = np.where(np.isfinite(cost), cost, 0.0)
+        V = _estimator_steps(d, V, p_hat[None], q_hat, lr_w, w_steps)
+        cost = _vim_cost(d, V, S, A)
         Q = _q_values(problem, pi, np.broadcast_to(cost[:, None], (n, T, S, A)))
         dpi = family.policy_jacobian(theta)
         g = np.einsum("ntk,ntka,nka->nk", rho_t[:, :, free], Q[:, :, free], dpi) / T
         theta = theta - lr * g
-    return theta, np.stack(curve)
+    return theta, np.stack(curve), path
 
 
 def i_vim(problem: ImitationProblem, *, iterations: int = 200, samples: int = 500, lr: float = 0.5,
@@ -475,7 +482,7 @@ def h3_experiment(problem: ImitationProblem, *, algos: Sequence[str] = ("rkl-vim
             family = family_for(problem, mapping=mapping)
             inits = np.stack([np.random.default_rng(s).uniform(-math.pi, math.pi, size=family.dim)
                               for s in range(int(seeds))])
-            final, _ = f_vim_exact_batch(problem, algo[:-4], inits, iterations=iterations, lr=lr, mapping=mapping)
+            final, _, _ = f_vim_exact_batch(problem, algo[:-4], inits, iterations=iterations, lr=lr, mapping=mapping)
             for seed, th in enumerate(final):
                 pi = family.policy(th)
                 c, mode, share = collapse(problem, pi)

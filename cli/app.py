@@ -15,7 +15,8 @@ from rich.console import Console
 import typer
 import typer.core
 
-from tabular_fdiv import check, reports, reproduce
+from tabular_fdiv import check, reports
+from tabular_fdiv.paper import reproduce
 from tabular_fdiv.errors import FdivError
 
 from . import render
@@ -65,10 +66,38 @@ DivOpt = Annotated[Optional[str], typer.Option(
 LimitOpt = Annotated[Optional[int], typer.Option(
     "--trajectory-limit", help="Refuse trajectory enumeration beyond this many trajectories.")]
 
+# The problem: --env NAME (bandit, gridworld, a gymnasium toy-text id) or --mdp FILE, and the factory's options.
+# Options a factory does not take are refused by the library, naming them.
+EnvOpt = Annotated[Optional[str], typer.Option(
+    "--env", help="bandit, gridworld, or a gymnasium toy-text id (FrozenLake-v1, FrozenLake8x8-v1, "
+                  "CliffWalking-v1, CliffWalkingSlippery-v1, Taxi-v4; extra 'gym').")]
+MdpOpt = Annotated[Optional[Path], typer.Option("--mdp", help="A JSON MDP file (instead of --env).")]
+EpsOpt = Annotated[Optional[float], typer.Option(
+    "--eps", help="Control noise of the class (bandit: eps0; gridworld: eps1; files: overrides the file's).")]
+NoiseOpt = Annotated[Optional[str], typer.Option("--noise", help="Control-noise model: uniform, uniform_other, none.")]
+HorizonOpt = Annotated[Optional[int], typer.Option("--horizon", help="Horizon T (gridworld, gymnasium: required).")]
+Eps2Opt = Annotated[Optional[float], typer.Option("--eps2", help="Gridworld transition noise.")]
+TNoiseOpt = Annotated[Optional[str], typer.Option("--transition-noise", help="Gridworld slip model: random, perpendicular, stay.")]
+StartOpt = Annotated[Optional[str], typer.Option("--start", help="Gridworld start cell 'row,col'.")]
+TerminalOpt = Annotated[Optional[str], typer.Option("--terminal", help="Gridworld terminal cell 'row,col'.")]
+RowsOpt = Annotated[Optional[int], typer.Option("--rows", help="Gridworld rows.")]
+ColsOpt = Annotated[Optional[int], typer.Option("--cols", help="Gridworld columns.")]
+ObstacleOpt = Annotated[Optional[list[str]], typer.Option("--obstacle", help="Gridworld obstacle cell 'row,col' (repeatable).")]
+EnvArgOpt = Annotated[Optional[list[str]], typer.Option(
+    "--env-arg", help="key=value passed to gymnasium.make (repeatable), e.g. is_slippery=false, map_name=8x8.")]
+ExpertKindOpt = Annotated[Optional[str], typer.Option(
+    "--expert", help="Gymnasium expert: optimal (uniform over the actions optimal under the discounted reward) or uniform.")]
+GammaOpt = Annotated[Optional[float], typer.Option("--gamma", help="Gymnasium: discount of the optimal expert (default 0.99).")]
+
 
 def _given(**kwargs: Any) -> dict[str, Any]:
     """Only the options the user gave: the library owns every default."""
     return {k: v for k, v in kwargs.items() if v is not None}
+
+
+def _problem(env: Optional[str], mdp: Optional[Path], **options: Any) -> dict[str, Any]:
+    """``env``, ``mdp`` and the factory options the user gave, as the reports take them."""
+    return {"env": env, "mdp": mdp, "env_options": _given(**options)}
 
 
 def _show(report: dict[str, Any], as_json: bool, draw: Callable[[dict[str, Any], Console], None]) -> None:
@@ -80,14 +109,10 @@ def _show(report: dict[str, Any], as_json: bool, draw: Callable[[dict[str, Any],
 
 @app.command("enumerate")
 def enumerate_cmd(
-    env: Annotated[str, typer.Option("--env", help="bandit or gridworld.")],
-    eps: Annotated[Optional[float], typer.Option("--eps", help="Control noise: eps0 (bandit) or eps1 (gridworld).")] = None,
-    eps2: Annotated[Optional[float], typer.Option("--eps2", help="Gridworld transition noise.")] = None,
-    horizon: Annotated[Optional[int], typer.Option("--horizon", help="Gridworld horizon T.")] = None,
-    noise: Annotated[Optional[str], typer.Option("--noise", help="Control-noise model: uniform, uniform_other, none.")] = None,
-    transition_noise: Annotated[Optional[str], typer.Option("--transition-noise", help="Gridworld slip model: random, perpendicular, stay.")] = None,
-    start: Annotated[Optional[str], typer.Option("--start", help="Gridworld start cell 'row,col'.")] = None,
-    terminal: Annotated[Optional[str], typer.Option("--terminal", help="Gridworld terminal cell 'row,col'.")] = None,
+    env: EnvOpt = None, mdp: MdpOpt = None, eps: EpsOpt = None, noise: NoiseOpt = None, horizon: HorizonOpt = None,
+    eps2: Eps2Opt = None, transition_noise: TNoiseOpt = None, start: StartOpt = None, terminal: TerminalOpt = None,
+    rows: RowsOpt = None, cols: ColsOpt = None, obstacle: ObstacleOpt = None, env_arg: EnvArgOpt = None,
+    expert: ExpertKindOpt = None, gamma: GammaOpt = None,
     level: Annotated[Optional[str], typer.Option("--level", help="state_action, state or trajectory.")] = None,
     divergence: DivOpt = None,
     top: Annotated[Optional[int], typer.Option("--top", help="List this many best policies per divergence for large classes.")] = None,
@@ -95,105 +120,119 @@ def enumerate_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """H1: evaluate the whole policy class exactly and show each divergence's optimum."""
-    report = reports.enumerate_report(env, **_given(
-        level=level, divergences=divergence, top=top, trajectory_limit=trajectory_limit,
-        eps=eps, eps2=eps2, horizon=horizon, noise=noise, transition_noise=transition_noise,
-        start=start, terminal=terminal))
+    report = reports.enumerate_report(**_problem(
+        env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
+        terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
+        **_given(level=level, divergences=divergence, top=top, trajectory_limit=trajectory_limit))
     _show(report, as_json, render.render_enumerate)
 
 
 @app.command("optimize")
 def optimize_cmd(
-    env: Annotated[str, typer.Option("--env", help="bandit or gridworld.")],
     divergence: Annotated[str, typer.Option("--divergence", help="kl or rkl (trajectory level).")],
+    env: EnvOpt = None, mdp: MdpOpt = None, eps: EpsOpt = None, noise: NoiseOpt = None, horizon: HorizonOpt = None,
+    eps2: Eps2Opt = None, transition_noise: TNoiseOpt = None, start: StartOpt = None, terminal: TerminalOpt = None,
+    rows: RowsOpt = None, cols: ColsOpt = None, obstacle: ObstacleOpt = None, env_arg: EnvArgOpt = None,
+    expert: ExpertKindOpt = None, gamma: GammaOpt = None,
     klass: Annotated[Optional[str], typer.Option("--class", help="deterministic (one option per state) or stochastic (mixtures).")] = None,
     time_indexed: Annotated[bool, typer.Option("--time-indexed", help="Allow policies that depend on time.")] = False,
-    eps: Annotated[Optional[float], typer.Option("--eps", help="Control noise: eps0 (bandit) or eps1 (gridworld).")] = None,
-    eps2: Annotated[Optional[float], typer.Option("--eps2", help="Gridworld transition noise.")] = None,
-    horizon: Annotated[Optional[int], typer.Option("--horizon", help="Gridworld horizon T.")] = None,
-    rows: Annotated[Optional[int], typer.Option("--rows", help="Gridworld rows.")] = None,
-    cols: Annotated[Optional[int], typer.Option("--cols", help="Gridworld columns.")] = None,
-    start: Annotated[Optional[str], typer.Option("--start", help="Gridworld start cell 'row,col'.")] = None,
-    terminal: Annotated[Optional[str], typer.Option("--terminal", help="Gridworld terminal cell 'row,col'.")] = None,
-    obstacle: Annotated[Optional[list[str]], typer.Option("--obstacle", help="Gridworld obstacle cell 'row,col' (repeatable).")] = None,
-    noise: Annotated[Optional[str], typer.Option("--noise", help="Control-noise model.")] = None,
-    transition_noise: Annotated[Optional[str], typer.Option("--transition-noise", help="Gridworld slip model.")] = None,
     max_nodes: Annotated[Optional[int], typer.Option("--max-nodes", help="Node limit of the stationary search.")] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Global optimum of trajectory kl or rkl without enumerating the class (certified)."""
-    report = reports.optimize_report(env, divergence=divergence, time_indexed=time_indexed, **_given(
-        klass=klass, max_nodes=max_nodes, eps=eps, eps2=eps2, horizon=horizon, rows=rows, cols=cols,
-        start=start, terminal=terminal, obstacles=obstacle, noise=noise, transition_noise=transition_noise))
+    report = reports.optimize_report(**_problem(
+        env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
+        terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
+        divergence=divergence, time_indexed=time_indexed, **_given(klass=klass, max_nodes=max_nodes))
     _show(report, as_json, render.render_optimize)
 
 
 @app.command("estimate")
 def estimate_cmd(
-    env: Annotated[str, typer.Option("--env", help="bandit or gridworld.")],
+    env: EnvOpt = None, mdp: MdpOpt = None, eps: EpsOpt = None, noise: NoiseOpt = None, horizon: HorizonOpt = None,
+    eps2: Eps2Opt = None, transition_noise: TNoiseOpt = None, start: StartOpt = None, terminal: TerminalOpt = None,
+    rows: RowsOpt = None, cols: ColsOpt = None, obstacle: ObstacleOpt = None, env_arg: EnvArgOpt = None,
+    expert: ExpertKindOpt = None, gamma: GammaOpt = None,
     divergence: Annotated[Optional[str], typer.Option("--divergence", help="Comma-separated names (default kl,rkl,js).")] = None,
     samples: Annotated[Optional[int], typer.Option("--samples", help="State-action pairs per sample (N).")] = None,
     repeats: Annotated[Optional[int], typer.Option("--repeats", help="Repetitions (R).")] = None,
     estimator: Annotated[Optional[str], typer.Option("--estimator", help="tabular, linear, bounded or fgan.")] = None,
-    seed: Annotated[Optional[int], typer.Option("--seed", help="Seed.")] = None,
+    seed: Annotated[Optional[int], typer.Option("--seed", help="Seed (>= 0).")] = None,
     mode: Annotated[Optional[str], typer.Option("--mode", help="rollouts (the paper's) or iid pairs.")] = None,
     max_policies: Annotated[Optional[int], typer.Option("--max-policies", help="Subsample larger classes to this many policies.")] = None,
-    eps: Annotated[Optional[float], typer.Option("--eps", help="Control noise: eps0 (bandit) or eps1 (gridworld).")] = None,
-    horizon: Annotated[Optional[int], typer.Option("--horizon", help="Gridworld horizon T.")] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """H2: sample estimates against the true divergence for every policy; preferred policies."""
-    report = reports.estimate_report(env, **_given(
-        divergences=divergence, samples=samples, repeats=repeats, estimator=estimator, seed=seed, mode=mode,
-        max_policies=max_policies, eps=eps, horizon=horizon))
+    report = reports.estimate_report(**_problem(
+        env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
+        terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
+        **_given(divergences=divergence, samples=samples, repeats=repeats, estimator=estimator, seed=seed, mode=mode,
+                 max_policies=max_policies))
     _show(report, as_json, render.render_estimate)
 
 
 @app.command("landscape")
 def landscape_cmd(
-    env: Annotated[str, typer.Option("--env", help="bandit or gridworld.")],
+    env: EnvOpt = None, mdp: MdpOpt = None, eps: EpsOpt = None, noise: NoiseOpt = None, horizon: HorizonOpt = None,
+    eps2: Eps2Opt = None, transition_noise: TNoiseOpt = None, start: StartOpt = None, terminal: TerminalOpt = None,
+    rows: RowsOpt = None, cols: ColsOpt = None, obstacle: ObstacleOpt = None, env_arg: EnvArgOpt = None,
+    expert: ExpertKindOpt = None, gamma: GammaOpt = None,
     divergence: Annotated[Optional[str], typer.Option("--divergence", help="Comma-separated names (default rkl,js,kl).")] = None,
     points: Annotated[Optional[int], typer.Option("--points", help="Grid points on [-pi, pi).")] = None,
-    mapping: Annotated[Optional[str], typer.Option("--mapping", help="Bandit: actions of V[0], V[1], V[2] (abc literal, acb).")] = None,
+    mapping: Annotated[Optional[str], typer.Option("--mapping", help="Bandit only: actions of V[0], V[1], V[2] (abc literal, acb).")] = None,
     level: Annotated[Optional[str], typer.Option("--level", help="state_action, or trajectory (kl, rkl, ...).")] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """H3: the exact divergence along the policy angle; local minima, collapsed or covering."""
-    report = reports.landscape_report(env, **_given(divergences=divergence, points=points, mapping=mapping, level=level))
+    report = reports.landscape_report(**_problem(
+        env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
+        terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
+        **_given(divergences=divergence, points=points, mapping=mapping, level=level))
     _show(report, as_json, render.render_landscape)
 
 
 @app.command("train")
 def train_cmd(
-    env: Annotated[str, typer.Option("--env", help="bandit or gridworld.")],
     algo: Annotated[str, typer.Option("--algo", help="kl-vim, rkl-vim, js-vim, rkl-ivim, dre, bc or dagger.")],
+    env: EnvOpt = None, mdp: MdpOpt = None, eps: EpsOpt = None, noise: NoiseOpt = None, horizon: HorizonOpt = None,
+    eps2: Eps2Opt = None, transition_noise: TNoiseOpt = None, start: StartOpt = None, terminal: TerminalOpt = None,
+    rows: RowsOpt = None, cols: ColsOpt = None, obstacle: ObstacleOpt = None, env_arg: EnvArgOpt = None,
+    expert: ExpertKindOpt = None, gamma: GammaOpt = None,
     iterations: Annotated[Optional[int], typer.Option("--iterations", help="Iterations.")] = None,
     samples: Annotated[Optional[int], typer.Option("--samples", help="State-action pairs per iteration.")] = None,
-    seed: Annotated[Optional[int], typer.Option("--seed", help="Seed.")] = None,
-    init: Annotated[Optional[float], typer.Option("--init", help="Initial angle (every state); default random.")] = None,
-    exact: Annotated[bool, typer.Option("--exact", help="Exact occupancies instead of samples (VIMs, BC).")] = False,
-    mapping: Annotated[Optional[str], typer.Option("--mapping", help="Bandit action mapping (abc, acb).")] = None,
+    seed: Annotated[Optional[int], typer.Option("--seed", help="Seed (>= 0).")] = None,
+    init: Annotated[Optional[float], typer.Option("--init", help="Initial parameter (every state); default random.")] = None,
+    exact: Annotated[bool, typer.Option("--exact", help="Exact occupancies instead of samples (VIMs, i-VIM, BC).")] = False,
+    mapping: Annotated[Optional[str], typer.Option("--mapping", help="Bandit only: action mapping (abc, acb).")] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Run one algorithm; exact divergence after every iteration."""
-    report = reports.train_report(env, algo=algo, exact=exact, **_given(iterations=iterations, samples=samples,
-                                                                         seed=seed, init=init, mapping=mapping))
+    report = reports.train_report(**_problem(
+        env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
+        terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
+        algo=algo, **_given(iterations=iterations, samples=samples, seed=seed, init=init, mapping=mapping,
+                            exact=exact or None))
     _show(report, as_json, render.render_train)
 
 
 @app.command("h3")
 def h3_cmd(
-    env: Annotated[str, typer.Option("--env", help="bandit or gridworld.")],
+    env: EnvOpt = None, mdp: MdpOpt = None, eps: EpsOpt = None, noise: NoiseOpt = None, horizon: HorizonOpt = None,
+    eps2: Eps2Opt = None, transition_noise: TNoiseOpt = None, start: StartOpt = None, terminal: TerminalOpt = None,
+    rows: RowsOpt = None, cols: ColsOpt = None, obstacle: ObstacleOpt = None, env_arg: EnvArgOpt = None,
+    expert: ExpertKindOpt = None, gamma: GammaOpt = None,
     algos: Annotated[Optional[str], typer.Option("--algos", help="Comma-separated algorithms (default rkl-vim,js-vim,kl-vim).")] = None,
     seeds: Annotated[Optional[int], typer.Option("--seeds", help="Runs per algorithm.")] = None,
     iterations: Annotated[Optional[int], typer.Option("--iterations", help="Iterations per run.")] = None,
     sampled: Annotated[bool, typer.Option("--sampled", help="Sampled updates instead of exact occupancies.")] = False,
-    mapping: Annotated[Optional[str], typer.Option("--mapping", help="Bandit action mapping (abc, acb).")] = None,
+    mapping: Annotated[Optional[str], typer.Option("--mapping", help="Bandit only: action mapping (abc, acb).")] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """H3: over many seeds and initial angles, the share of runs that collapse onto one mode."""
-    report = reports.h3_report(env, exact=not sampled, **_given(algos=algos, seeds=seeds, iterations=iterations,
-                                                                mapping=mapping))
+    report = reports.h3_report(**_problem(
+        env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
+        terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
+        exact=not sampled, **_given(algos=algos, seeds=seeds, iterations=iterations, mapping=mapping))
     _show(report, as_json, render.render_h3)
 
 
@@ -219,46 +258,78 @@ def reproduce_cmd(
 
 @app.command("sweep")
 def sweep_cmd(
-    env: Annotated[str, typer.Option("--env", help="bandit (the only environment swept).")],
-    eps_from: Annotated[Optional[float], typer.Option("--eps-from", help="First eps0.")] = None,
-    eps_to: Annotated[Optional[float], typer.Option("--eps-to", help="Last eps0.")] = None,
-    steps: Annotated[Optional[int], typer.Option("--steps", help="Number of eps0 values.")] = None,
-    noise: Annotated[Optional[str], typer.Option("--noise", help="Control-noise model.")] = None,
+    env: EnvOpt = None, mdp: MdpOpt = None, noise: NoiseOpt = None, horizon: HorizonOpt = None,
+    eps2: Eps2Opt = None, transition_noise: TNoiseOpt = None, start: StartOpt = None, terminal: TerminalOpt = None,
+    rows: RowsOpt = None, cols: ColsOpt = None, obstacle: ObstacleOpt = None, env_arg: EnvArgOpt = None,
+    expert: ExpertKindOpt = None, gamma: GammaOpt = None,
+    eps_from: Annotated[Optional[float], typer.Option("--eps-from", help="First control noise.")] = None,
+    eps_to: Annotated[Optional[float], typer.Option("--eps-to", help="Last control noise.")] = None,
+    steps: Annotated[Optional[int], typer.Option("--steps", help="Number of values.")] = None,
     level: Annotated[Optional[str], typer.Option("--level", help="state_action, state or trajectory.")] = None,
     divergence: DivOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
-    """Each divergence of A, B, M and the optimum as a function of eps0 (control-noise figure)."""
-    report = reports.sweep_report(env, **_given(eps_from=eps_from, eps_to=eps_to, steps=steps, noise=noise,
-                                           level=level, divergences=divergence))
+    """Each divergence's optimum (and, for small classes, every policy's value) against the control noise."""
+    report = reports.sweep_report(**_problem(
+        env, mdp, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
+        terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
+        **_given(eps_from=eps_from, eps_to=eps_to, steps=steps, level=level, divergences=divergence))
     _show(report, as_json, render.render_sweep)
 
 
 @app.command("occupancy")
 def occupancy_cmd(
-    mdp: Annotated[Path, typer.Option("--mdp", help="JSON MDP file.")],
-    policy: Annotated[str, typer.Option("--policy", help="Policy name in the file.")],
+    env: EnvOpt = None, mdp: MdpOpt = None, eps: EpsOpt = None, noise: NoiseOpt = None, horizon: HorizonOpt = None,
+    eps2: Eps2Opt = None, transition_noise: TNoiseOpt = None, start: StartOpt = None, terminal: TerminalOpt = None,
+    rows: RowsOpt = None, cols: ColsOpt = None, obstacle: ObstacleOpt = None, env_arg: EnvArgOpt = None,
+    expert: ExpertKindOpt = None, gamma: GammaOpt = None,
+    policy: Annotated[str, typer.Option("--policy", help="Policy name: expert, uniform, a file's, or one of the class.")] = "expert",
     as_json: JsonOpt = False,
 ) -> None:
     """Exact per-time state, average state and state-action distributions of a policy."""
-    _show(reports.occupancy_report(mdp, policy), as_json, render.render_occupancy)
+    report = reports.occupancy_report(**_problem(
+        env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
+        terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
+        policy=policy)
+    _show(report, as_json, render.render_occupancy)
 
 
 @app.command("divergence")
 def divergence_cmd(
-    mdp: Annotated[Path, typer.Option("--mdp", help="JSON MDP file.")],
-    expert: Annotated[str, typer.Option("--expert", help="Expert policy name (p).")],
-    learner: Annotated[str, typer.Option("--learner", help="Learner policy name (q).")],
+    learner: Annotated[str, typer.Option("--learner", help="Learner policy name (q): uniform, a file's, or one of the class.")],
+    env: EnvOpt = None, mdp: MdpOpt = None, eps: EpsOpt = None, noise: NoiseOpt = None, horizon: HorizonOpt = None,
+    eps2: Eps2Opt = None, transition_noise: TNoiseOpt = None, start: StartOpt = None, terminal: TerminalOpt = None,
+    rows: RowsOpt = None, cols: ColsOpt = None, obstacle: ObstacleOpt = None, env_arg: EnvArgOpt = None,
+    gamma: GammaOpt = None,
+    expert: Annotated[str, typer.Option("--expert", help="Expert policy name (p); default: the problem's expert.")] = "expert",
     divergence: DivOpt = None,
     trajectory_limit: LimitOpt = None,
     mc_samples: Annotated[Optional[int], typer.Option("--mc-samples", help="Trajectories for Monte Carlo estimates beyond the limit.")] = None,
-    seed: Annotated[Optional[int], typer.Option("--seed", help="Seed of the Monte Carlo estimates.")] = None,
+    seed: Annotated[Optional[int], typer.Option("--seed", help="Seed of the Monte Carlo estimates (>= 0).")] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Every divergence D_f(expert, learner) at the trajectory, state-action and state level."""
-    report = reports.divergence_report(mdp, expert, learner, **_given(
-        divergences=divergence, trajectory_limit=trajectory_limit, mc_samples=mc_samples, seed=seed))
+    report = reports.divergence_report(**_problem(
+        env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
+        terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, gamma=gamma),
+        expert=expert, learner=learner, **_given(divergences=divergence, trajectory_limit=trajectory_limit,
+                                                 mc_samples=mc_samples, seed=seed))
     _show(report, as_json, render.render_divergence)
+
+
+@app.command("export")
+def export_cmd(
+    out: Annotated[Path, typer.Option("--out", help="The JSON file to write (must not exist).")],
+    env: EnvOpt = None, mdp: MdpOpt = None, eps: EpsOpt = None, noise: NoiseOpt = None, horizon: HorizonOpt = None,
+    eps2: Eps2Opt = None, transition_noise: TNoiseOpt = None, start: StartOpt = None, terminal: TerminalOpt = None,
+    rows: RowsOpt = None, cols: ColsOpt = None, obstacle: ObstacleOpt = None, env_arg: EnvArgOpt = None,
+    expert: ExpertKindOpt = None, gamma: GammaOpt = None,
+) -> None:
+    """Write the problem as a JSON MDP file that every --mdp command reads back to the same output."""
+    doc = reports.export_report(**_problem(
+        env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
+        terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma))
+    render.write_json_file(doc, out)
 
 
 @app.command("check")

@@ -13,9 +13,13 @@ from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
-from tabular_fdiv.reports import ARROWS, jsonable
+from tabular_fdiv.errors import FdivError
+from tabular_fdiv.reports import jsonable
 
-__all__ = ["progress_bar", "render_check", "emit_json", "fmt", "render_enumerate", "render_sweep", "render_occupancy", "render_divergence"]
+#: Arrows for the usual grid action labels.
+ARROWS = {"up": "\u2191", "right": "\u2192", "down": "\u2193", "left": "\u2190"}
+
+__all__ = ["write_json_file", "progress_bar", "render_check", "emit_json", "fmt", "render_enumerate", "render_sweep", "render_occupancy", "render_divergence"]
 
 
 def emit_json(report: dict[str, Any]) -> None:
@@ -34,30 +38,59 @@ def fmt(v: Any) -> str:
     return f"{v:.6g}"
 
 
-def _grid(entry: dict[str, Any], settings: dict[str, Any]) -> str:
-    rows, cols = settings["rows"], settings["cols"]
-    start, terminal = tuple(settings["start"]), tuple(settings["terminal"])
+def write_json_file(doc: dict[str, Any], path: Any) -> None:
+    """Write ``doc`` as JSON to a new file (never over an existing one; nothing half-written)."""
+    from pathlib import Path
+    import os
+    import tempfile
+
+    path = Path(path)
+    if path.exists():
+        raise FdivError(f"out: {path} exists; choose a new file")
+    if not path.parent.is_dir():
+        raise FdivError(f"out: the folder {path.parent} does not exist")
+    text = json.dumps(jsonable(doc), indent=1, allow_nan=False)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".fdiv-", suffix=".json")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text + "\n")
+        os.link(tmp, path)  # fails if the file appeared meanwhile
+    except FileExistsError:
+        raise FdivError(f"out: {path} exists; choose a new file") from None
+    finally:
+        os.unlink(tmp)
+
+
+def _describe(report: dict[str, Any]) -> str:
+    p = report["problem"]
+    desc = ", ".join(f"{k}={v}" for k, v in p["settings"].items() if v is not None and v != [] and v != ())
+    return f"[bold]{p['kind']}[/bold] {p['name']} ({desc})"
+
+
+def _grid(actions: dict[str, str], layout: dict[str, Any]) -> str:
+    """The grid as text: an arrow (or the action's first letter) per cell, marks as letters, the start bold."""
+    marks = {int(s): m for s, m in layout["marks"]}
+    states = layout["states"]
     lines = []
-    for r in range(rows):
+    for r in range(layout["rows"]):
         cells = []
-        for c in range(cols):
-            if (r, c) == terminal:
-                cells.append("T")
-            else:
-                arrow = ARROWS[entry["actions"][f"{r},{c}"]]
-                cells.append(f"[bold]{arrow}[/bold]" if (r, c) == start else arrow)
+        for c in range(layout["cols"]):
+            s = r * layout["cols"] + c
+            if s in marks:
+                cells.append(marks[s])
+                continue
+            a = actions.get(states[s], "?")
+            arrow = ARROWS.get(a, a[:1])
+            cells.append(f"[bold]{arrow}[/bold]" if s == layout["start"] else arrow)
         lines.append(" ".join(cells))
     return "\n".join(lines)
 
 
 def render_enumerate(report: dict[str, Any], console: Console) -> None:
     """Each divergence's optimum (gridworld: as an arrow grid) and the best policies."""
-    settings = report["settings"]
-    desc = ", ".join(f"{k}={v}" for k, v in settings.items() if k != "env")
-    console.print(f"[bold]{report['env']}[/bold] ({desc}); level {report['level']}; "
-                  f"{report['n_policies']} policies")
+    console.print(f"{_describe(report)}; level {report['level']}; {report['n_policies']} policies")
     small = report["n_policies"] == len(report["policies"]) and report["n_policies"] <= 8
-    grid = "actions" in next(iter(report["optimal"].values()))
+    grid = "layout" in report and "actions" in next(iter(report["optimal"].values()))
     opt = Table(title="D_f(expert, policy) and the optimal policy per divergence")
     opt.add_column("divergence")
     if small:
@@ -68,14 +101,14 @@ def render_enumerate(report: dict[str, Any], console: Console) -> None:
     opt.add_column("ties", justify="right")
     if grid:
         opt.add_column("start")
-        opt.add_column("arrows (S bold)")
+        opt.add_column("actions (start bold)")
     for k, e in report["optimal"].items():
         row = [k]
         if small:
             row += [fmt(p["divergences"][k]) for p in report["policies"]]
         row += [e["policy"], fmt(e["value"]), str(e["n_ties"])]
         if grid:
-            row += [e["start_action"], _grid(e, settings)]
+            row += [e.get("start_action", "-"), _grid(e["actions"], report["layout"])]
         opt.add_row(*row)
     console.print(opt)
     if not small:
@@ -92,29 +125,22 @@ def render_enumerate(report: dict[str, Any], console: Console) -> None:
 
 def render_optimize(report: dict[str, Any], console: Console) -> None:
     """The optimum, its certificate and (gridworld) its arrows."""
-    settings = report["settings"]
-    desc = ", ".join(f"{k}={v}" for k, v in settings.items() if k != "env")
     kind = "time-indexed" if report["time_indexed"] else "stationary"
-    console.print(f"[bold]{report['env']}[/bold] ({desc})")
+    console.print(_describe(report))
     console.print(f"trajectory {report['divergence']} over {kind} {report['class']} policies: "
                   f"[bold]{fmt(report['value'])}[/bold] nats "
                   f"({'certified optimal' if report['certified'] else 'not certified: lower bound ' + fmt(report['lower_bound'])}); "
                   f"time-indexed optimum {fmt(report['time_indexed_value'])}; {report['nodes']} search nodes")
     pol = report["policy"]
-    if isinstance(pol, dict) and "per_time" not in pol:
-        rows, cols = settings["rows"], settings["cols"]
-        lines = []
-        for r in range(rows):
-            lines.append(" ".join(ARROWS[pol[f"{r},{c}"]] if f"{r},{c}" in pol else
-                                  ("T" if [r, c] == settings["terminal"] else "#") for c in range(cols)))
-        console.print("\n".join(lines))
+    if isinstance(pol, dict) and "per_time" not in pol and "layout" in report:
+        console.print(_grid(pol, report["layout"]))
     elif isinstance(pol, list) and pol and isinstance(pol[0], str):
         console.print("policy: " + ", ".join(pol))
 
 
 def render_estimate(report: dict[str, Any], console: Console) -> None:
     """True and estimated divergence per policy (the first 20), and the per-divergence summary."""
-    console.print(f"[bold]{report['env']}[/bold]: {report['estimator']} estimator, N = {report['samples']} "
+    console.print(f"{_describe(report)}: {report['estimator']} estimator, N = {report['samples']} "
                   f"{report['mode']} pairs, R = {report['repeats']}, seed {report['seed']}; "
                   f"{report['n_policies']} of {report['class_size']} policies")
     table = Table(title="true against estimated divergence")
@@ -139,14 +165,15 @@ def render_estimate(report: dict[str, Any], console: Console) -> None:
 
 def render_landscape(report: dict[str, Any], console: Console) -> None:
     """Local minima per divergence."""
-    extra = f", mapping {report['mapping']}" if report.get("mapping") else ", slice along the start state's angle"
-    console.print(f"[bold]{report['env']}[/bold]{extra}; {len(report['theta'])} angles; level {report['level']}")
+    extra = f", mapping {report['mapping']}" if report.get("mapping") else (
+        ", slice through the start state" if report["dim"] > 1 else "")
+    console.print(f"{_describe(report)}{extra}; {len(report['theta'])} angles; level {report['level']}")
     table = Table(title="local minima of the exact divergence")
     for col in ("divergence", "theta", "value", "kind", "mode", "mode share"):
         table.add_column(col, justify="right" if col in ("theta", "value", "mode share") else "left")
     for k, mins in report["local_minima"].items():
         for m in sorted(mins, key=lambda m: m["value"]):
-            table.add_row(k, f"{m['theta']:.4f}", fmt(m["value"]), m["kind"], m["mode"] or "-", f"{m['share']:.3f}")
+            table.add_row(k, f"{m['theta']:.4f}", fmt(m["value"]), m["kind"] or "-", m["mode"] or "-", fmt(m["share"]))
     console.print(table)
 
 
@@ -162,8 +189,9 @@ def render_train(report: dict[str, Any], console: Console) -> None:
     for r in rows[::step] + ([rows[-1]] if (len(rows) - 1) % step else []):
         table.add_row(str(r["iteration"]), *(fmt(r["divergences"][k]) for k in keys))
     console.print(table)
-    verdict = f"collapsed onto {report['mode']}" if report["collapsed"] else "not collapsed"
-    console.print(f"final policy: {verdict} (mode share {report['share']:.3f})")
+    if report["collapsed"] is not None:
+        verdict = f"collapsed onto {report['mode']}" if report["collapsed"] else "not collapsed"
+        console.print(f"final policy: {verdict} (mode share {report['share']:.3f})")
     if report["extras"]:
         ex = report["extras"]
         console.print("interactive DRE: " + ", ".join(f"{k} = {fmt(v)}" for k, v in ex.items()
@@ -178,20 +206,25 @@ def render_h3(report: dict[str, Any], console: Console) -> None:
     for col in ("algorithm", "collapsed", "modes"):
         table.add_column(col)
     for algo, r in report["results"].items():
-        table.add_row(algo, f"{r['collapsed']:.0%}", ", ".join(f"{m}: {n}" for m, n in r["modes"].items()) or "-")
+        table.add_row(algo, "-" if r["collapsed"] is None else f"{r['collapsed']:.0%}", ", ".join(f"{m}: {n}" for m, n in r["modes"].items()) or "-")
     console.print(table)
 
 
 def render_sweep(report: dict[str, Any], console: Console) -> None:
-    """The optimum per eps0 and divergence."""
-    keys = list(report["optimal"])
-    table = Table(title="bandit: optimal policy against eps0")
-    table.add_column("eps0", justify="right")
-    for k in keys:
-        table.add_column(k)
-    for i, e in enumerate(report["eps"]):
-        table.add_row(f"{e:.4g}", *(report["optimal"][k][i] for k in keys))
-    console.print(table)
+    """Per divergence: every policy's value (small classes) and the optimum, against eps."""
+    console.print(_describe(report))
+    for k, best in report["optimal"].items():
+        values = report["values"].get(k, {})
+        table = Table(title=f"{k}: D_f(expert, policy) against the control noise eps (optimum marked *)")
+        table.add_column("eps", justify="right")
+        for n in values:
+            table.add_column(n, justify="right")
+        table.add_column("optimum")
+        table.add_column("value", justify="right")
+        for i, e in enumerate(report["eps"]):
+            table.add_row(f"{e:.4g}", *(fmt(v[i]) + ("*" if n == best[i] else "") for n, v in values.items()),
+                          best[i], fmt(report["optimal_values"][k][i]))
+        console.print(table)
 
 
 def render_occupancy(report: dict[str, Any], console: Console) -> None:
@@ -231,7 +264,7 @@ def render_divergence(report: dict[str, Any], console: Console) -> None:
         table.add_row(k, *cells)
     console.print(table)
     if estimates:
-        n = next(iter(estimates.values()))["samples"]
+        n = next(iter(estimates.values()))["mc_samples"]
         console.print(f"~: Monte Carlo estimate from {n} trajectories with a 95% interval "
                       "(too many trajectories to enumerate); every other value is exact.")
 

@@ -16,7 +16,18 @@ Each :class:`Divergence` carries
 * ``g_f``: the output activation of Nowozin et al. (2016), a map from the real
   line into ``f_star_domain``;
 * the boundary limits ``f(0+)``, ``f'(0+)`` and ``f'(inf) = lim f(u) / u``, which
-  give the exact value where one distribution vanishes.
+  give the exact value where one distribution vanishes;
+* ``perspective``: the term ``q f(p / q)`` written in ``p``, ``q`` and the log
+  ratio so that it cannot overflow or underflow where the value itself is a
+  float (``p log(p/q)``, ``(p - q)^2 / q``, ``p^a q^(1-a)`` as an exponential of
+  logs, ...): ``D_f`` is exact for ``q`` down to the subnormals, where
+  ``q f(p / q)`` evaluated as written returns ``inf`` once ``p / q`` overflows;
+* ``f_prime_log``: ``f'(e^L)`` as a function of the log ratio ``L``, for the
+  optimal estimator where ``p / q`` is not a normal float.
+
+The variational lower bound ``E_p[phi] - E_q[f*(phi)]`` has one implementation,
+:func:`variational_bound` (tables of probabilities) and its sample-mean twin
+:func:`variational_bound_samples` (numpy or torch), with one rule at the boundary.
 
 The conjugates are taken over ``u >= 0`` (the paper's ``f: R+ -> R``).  Where the
 f-GAN table writes the conjugate of ``f`` extended to the whole line (``pearson``:
@@ -44,6 +55,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from typing import Any
 from dataclasses import dataclass, field
+from functools import cached_property
 import math
 
 import numpy as np
@@ -62,12 +74,16 @@ __all__ = [
     "get_divergence",
     "parse_divergences",
     "divergence",
+    "variational_bound",
+    "variational_bound_samples",
 ]
 
 Array = np.ndarray
 Formula = Callable[[Array], Array]
 
 LOG2 = math.log(2.0)
+#: The smallest positive normal float64: a ratio below it has lost precision.
+_TINY = float(np.finfo(float).tiny)
 
 
 @dataclass(frozen=True)
@@ -114,6 +130,14 @@ class Divergence:
         f_star_cvx: ``f*`` as a DCP expression of a cvxpy expression ``t`` (for
             the concave programs of :mod:`tabular_fdiv.estimation`); ``None``
             where f* has no DCP form (jeffreys).  Tested equal to ``f_star``.
+        perspective: ``q f(p / q)`` on the entries of a :class:`Ratio` where
+            ``p, q > 0``, in a form that overflows or underflows only where the
+            value does (any finite value at the boundary entries, which are
+            replaced by the limits).  ``None``: ``q * f(p / q)`` as written, a
+            ratio that is not a normal float taken at its limit (a record built
+            outside the registry).
+        f_prime_log: ``f'(e^L)`` for any real log ratio ``L`` (used where
+            ``p / q`` overflows or is subnormal); ``None``: the limits.
         params: the family parameters, e.g. ``(("alpha", 0.5),)``.
         key: the name used in tables and JSON: ``name`` at the default
             parameters, ``name=value`` otherwise.
@@ -133,6 +157,8 @@ class Divergence:
     f_star_prime: Formula | None = None
     g_f_prime: Formula | None = None
     f_star_cvx: Callable[[Any], Any] | None = None
+    perspective: Callable[["Ratio"], Array] | None = field(default=None, compare=False)
+    f_prime_log: Formula | None = field(default=None, compare=False)
     params: tuple[tuple[str, float], ...] = ()
     key: str = ""
     notes: str = field(default="", compare=False)
@@ -146,14 +172,23 @@ class Divergence:
         """Elementwise ``q f(p / q)`` with the boundary limits, broadcast shape of p, q.
 
         ``p = q = 0`` gives 0; ``q = 0 < p`` gives ``p * f'(inf)``; ``p = 0 < q``
-        gives ``q * f(0+)``.  A ratio that overflows float64 (``q < p * 1e-308``)
-        is taken at the ``q = 0`` limit.  Never ``nan``, never a numpy warning.
-        Pass a :class:`Ratio` instead of ``(p, q)`` to share the ratio between
-        several divergences.
+        gives ``q * f(0+)``.  Where both are positive the term is exact even when
+        ``p / q`` overflows float64 or is subnormal (``q = 1e-310``, say): it is
+        ``inf`` only where its value is beyond float64.  Never ``nan``, never a
+        numpy warning.  Pass a :class:`Ratio` instead of ``(p, q)`` to share the
+        ratio between several divergences.
         """
         r = p if isinstance(p, Ratio) else Ratio.of(p, q)
         with _limits():
-            out = r.q * self.f(r.u)
+            if self.perspective is not None:
+                out = np.array(self.perspective(r), dtype=float)
+            else:
+                out = r.q * self.f(r.u)
+        if self.perspective is None and r.wide is not None:  # no exact form: the limits
+            big = r.wide & (r.p > r.q)
+            out[big] = _times(r.p[big], self.f_prime_at_inf)
+            small = r.wide & ~big
+            out[small] = _times(r.q[small], self.f_at_zero)
         if r.edge is not None:
             out[r.edge] = 0.0
             out[r.only_q] = _times(r.q[r.only_q], self.f_at_zero)
@@ -166,19 +201,26 @@ class Divergence:
         ``p`` is the expert, ``q`` the learner; both broadcast.  Returns ``inf``
         where the divergence is infinite, never ``nan``.
         """
-        return np.sum(self.terms(p, q), axis=axis)
+        return _sum(self.terms(p, q), axis)
 
     def of_ratio(self, r: "Ratio", axis: int | tuple[int, ...] | None = -1) -> Array:
         """``D_f`` from a precomputed :class:`Ratio`, summed over ``axis``."""
-        return np.sum(self.terms(r), axis=axis)
+        return _sum(self.terms(r), axis)
 
     def conjugate(self, t: Array) -> Array:
-        """Extended-value conjugate: ``f*(t)`` inside the domain, ``+inf`` outside."""
+        """Extended-value conjugate: ``f*(t)`` inside the domain, ``+inf`` outside.
+
+        At ``t = -inf`` it is the limit ``-f(0+)`` (which is ``-inf`` where
+        ``f(0+) = inf``), the value of ``f*`` at the optimal estimator
+        ``f'(0+) = -inf`` of an outcome with ``p = 0``.
+        """
         t = np.asarray(t, dtype=float)
         out = np.full(t.shape, np.inf)
         inside = self.f_star_domain.contains(t)
         with _limits():
             out[inside] = self.f_star(t[inside])
+        if self.f_star_domain.lo == -math.inf:
+            out[t == -math.inf] = -self.f_at_zero
         return out
 
     def optimal_estimator(self, p: Array, q: Array) -> Array:
@@ -186,26 +228,32 @@ class Divergence:
 
         Limits at the boundary: ``q = 0 < p`` gives ``f'(inf)``, ``p = 0 < q``
         gives ``f'(0+)``; where ``p = q = 0`` any value is optimal and ``f'(1)``
-        is returned.
+        is returned.  A ratio that overflows or is subnormal is taken through
+        its logarithm (``f_prime_log``), so ``phi*`` is exact there too.
         """
-        p, q = np.broadcast_arrays(np.asarray(p, dtype=float), np.asarray(q, dtype=float))
-        out = np.full(p.shape, float(self.f_prime(np.array([1.0]))[0]))
-        inner = (p > 0) & (q > 0)
-        with np.errstate(over="ignore"):
-            u = p[inner] / q[inner]
-        vals = np.full(u.shape, self.f_prime_at_inf)
-        finite = np.isfinite(u)
+        r = Ratio.of(p, q)
         with _limits():
-            vals[finite] = self.f_prime(u[finite])
-        out[inner] = vals
-        out[(p > 0) & (q == 0)] = self.f_prime_at_inf
-        out[(p == 0) & (q > 0)] = self.f_prime_at_zero
+            out = np.array(self.f_prime(r.u), dtype=float)  # f'(1) at the boundary entries
+            if r.wide is not None:
+                w = r.wide
+                if self.f_prime_log is not None:
+                    out[w] = self.f_prime_log(r.log_u[w])
+                else:
+                    out[w] = np.where(r.p[w] > r.q[w], self.f_prime_at_inf, self.f_prime_at_zero)
+        if r.edge is not None:
+            out[r.only_p] = self.f_prime_at_inf
+            out[r.only_q] = self.f_prime_at_zero
         return out
 
     @property
     def f_at_one(self) -> float:
         """``f(1)``: the value of ``D_f(p, p)`` (0 for every row but ``gan``)."""
         return float(self.f(np.array([1.0]))[0])
+
+    @property
+    def phi_at_one(self) -> float:
+        """``f'(1)``: the optimal estimator where ``p = q``, a point inside ``f_star_domain``."""
+        return float(self.f_prime(np.array([1.0]))[0])
 
 
 @dataclass(frozen=True)
@@ -214,10 +262,13 @@ class Ratio:
 
     Attributes:
         p, q: the broadcast inputs (float64).
-        u: ``p / q`` where both are positive and the ratio is finite, 1 elsewhere
-            (so that every ``f`` can be evaluated on all of ``u``).
-        edge: mask of the entries where ``u`` is not the ratio, or ``None``.
-        only_q: ``p = 0 < q``; only_p: ``p > 0`` and ``q = 0`` (or the ratio overflows).
+        u: ``p / q`` where both are positive and the ratio is a normal float, 1
+            elsewhere (so that every formula can be evaluated on all of ``u``).
+        edge: mask of the boundary entries (``p = 0`` or ``q = 0``), or ``None``.
+        only_q: ``p = 0 < q``; only_p: ``p > 0 = q``.
+        wide: mask of the entries with ``p, q > 0`` whose ratio overflows float64
+            or is subnormal (``u`` holds 1 there; :attr:`log_u` the exact log), or
+            ``None``.
     """
 
     p: Array
@@ -226,25 +277,61 @@ class Ratio:
     edge: Array | None
     only_q: Array | None
     only_p: Array | None
+    wide: Array | None = None
 
     @classmethod
     def of(cls, p: Array, q: Array) -> "Ratio":
         """Build the ratio of ``p`` (expert) to ``q`` (learner)."""
         p, q = np.broadcast_arrays(np.asarray(p, dtype=float), np.asarray(q, dtype=float))
         if p.size and p.min() > 0 and q.min() > 0:
-            with np.errstate(over="ignore"):
+            with np.errstate(over="ignore", under="ignore"):
                 u = p / q
-            if np.isfinite(u).all():  # the common case: nothing to patch
+            if u.max() < math.inf and u.min() >= _TINY:  # the common case: nothing to patch
                 return cls(p, q, u, None, None, None)
         u = np.ones(p.shape)
-        with np.errstate(over="ignore"):
-            np.divide(p, q, out=u, where=(p > 0) & (q > 0))
-        regular = np.isfinite(u)
-        u[~regular] = 1.0
-        edge = (p == 0) | (q == 0) | ~regular
-        if not edge.any():
-            return cls(p, q, u, None, None, None)
-        return cls(p, q, u, edge, (p == 0) & (q > 0), (p > 0) & ((q == 0) | ~regular))
+        inner = (p > 0) & (q > 0)
+        with np.errstate(over="ignore", under="ignore"):
+            np.divide(p, q, out=u, where=inner)
+        wide = inner & ~((u >= _TINY) & (u < math.inf))
+        u[wide] = 1.0
+        edge = (p == 0) | (q == 0)
+        return cls(p, q, u,
+                   edge if edge.any() else None,
+                   (p == 0) & (q > 0) if edge.any() else None,
+                   (p > 0) & (q == 0) if edge.any() else None,
+                   wide if wide.any() else None)
+
+    @cached_property
+    def ps(self) -> Array:
+        """``p`` with 1 at the boundary entries (safe to divide by, to take logs of)."""
+        return self.p if self.edge is None else np.where(self.edge, 1.0, self.p)
+
+    @cached_property
+    def qs(self) -> Array:
+        """``q`` with 1 at the boundary entries (safe to divide by, to take logs of)."""
+        return self.q if self.edge is None else np.where(self.edge, 1.0, self.q)
+
+    @cached_property
+    def log_u(self) -> Array:
+        """``log(p / q)`` where both are positive, exact also where ``u`` is not (0 at the boundary)."""
+        out = np.log(self.u)
+        if self.wide is not None:  # the ratio is beyond float64: its log is not
+            w = self.wide
+            out[w] = np.log(self.p[w]) - np.log(self.q[w])
+        return out
+
+    def patch_wide(self, out: Array, form: Callable[[Array, Array, Array], Array]) -> Array:
+        """Overwrite ``out`` on the :attr:`wide` entries with ``form(p, q, log(p/q))`` there."""
+        if self.wide is not None:
+            w = self.wide
+            out[w] = form(self.p[w], self.q[w], self.log_u[w])
+        return out
+
+
+def _sum(x: Array, axis: int | tuple[int, ...] | None) -> Array:
+    """``np.sum`` whose overflow to ``inf`` (a sum beyond float64) is not a warning."""
+    with np.errstate(over="ignore"):
+        return np.sum(x, axis=axis)
 
 
 #: Overflow to +-inf (and 1/0 after an underflow) is the right limiting value of

@@ -1,30 +1,37 @@
-"""Environments: the paper's bandit and gridworld, random MDPs, JSON files, gymnasium.
+"""Environment factories: the paper's bandit and gridworld, random MDPs, JSON files, gymnasium.
 
-An :class:`ImitationProblem` bundles an MDP, the expert's (executed) policy and
-a policy class, which is what the H1 experiments enumerate.
+Each factory is a typed settings record (:class:`BanditSettings`,
+:class:`GridworldSettings`, :class:`FileSettings`, and
+:class:`~tabular_fdiv.toytext.GymSettings`) whose ``build()`` returns the
+whole :class:`~tabular_fdiv.problem.Problem`: MDP, expert, class, parametric
+family, mode classifier and layout.  :func:`make_problem` finds the factory by
+name, like gymnasium's registry, and refuses options the factory does not take.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
-from functools import cached_property
-import inspect
+from dataclasses import dataclass
+from functools import partial
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from .errors import FdivError
 from .mdp import FiniteMDP, check_distribution
-from .policy import PolicySet, ProductClass, as_policy_batch, get_noise, noisy_choices
+from .policy import PolicySet, ProductClass, get_noise, noisy_choices
+from .problem import ClassSpec, GridLayout, Modes, Problem, Settings, check_eps, deterministic_class
 
 __all__ = [
-    "ImitationProblem",
+    "Problem",
+    "BanditSettings",
+    "GridworldSettings",
+    "FileSettings",
     "ENVIRONMENTS",
-    "make_env",
+    "make_problem",
     "bandit",
     "gridworld",
     "GRID_ACTIONS",
@@ -32,87 +39,77 @@ __all__ = [
     "random_mdp",
     "random_policies",
     "load_mdp_json",
+    "load_problem",
     "mdp_to_json",
-    "from_gymnasium",
+    "problem_to_json",
+    "MAX_HORIZON",
 ]
 
-
-@dataclass(frozen=True)
-class ImitationProblem:
-    """An MDP, an expert and a policy class to search.
-
-    Attributes:
-        mdp: the MDP.
-        expert: the expert's executed policy ``pi*[s, a]``, shape (S, A).
-        policy_class: the class: a :class:`ProductClass` (one option per
-            state, never built whole unless asked) or an explicit
-            :class:`PolicySet`; executed policies, control noise included.
-        settings: the parameters that built it (for reports and JSON).
-        grid_shape: (rows, cols) for gridworlds, else ``None``.
-        start: the start state index for gridworlds, else ``None``.
-    """
-
-    mdp: FiniteMDP
-    expert: np.ndarray
-    policy_class: ProductClass | PolicySet
-    settings: Mapping[str, Any] = field(default_factory=dict)
-    grid_shape: tuple[int, int] | None = None
-    start: int | None = None
-
-    def __post_init__(self) -> None:
-        expert = as_policy_batch(self.expert, self.mdp.n_states, self.mdp.n_actions, "expert")[0]
-        object.__setattr__(self, "expert", expert)
-        pc = self.policy_class
-        shape = (len(pc.options), pc.options[0].shape[1]) if isinstance(pc, ProductClass) else pc.pi.shape[1:]
-        if tuple(shape) != (self.mdp.n_states, self.mdp.n_actions):
-            raise FdivError(f"policy class: expected policies over {self.mdp.n_states} states and "
-                            f"{self.mdp.n_actions} actions, got {tuple(shape)}")
-
-    @cached_property
-    def policies(self) -> PolicySet:
-        """The whole class as one array ``pi[n, s, a]`` (product classes up to 2**20 policies)."""
-        pc = self.policy_class
-        return pc.materialise() if isinstance(pc, ProductClass) else pc
+#: Largest horizon a factory or a file accepts.
+MAX_HORIZON = 1_000_000
 
 
-def _check_eps(name: str, eps: float, lo: float = 0.0, hi: float = 1.0) -> float:
-    try:
-        value = float(eps)
-    except (TypeError, ValueError):
-        raise FdivError(f"{name}: must be a number, got {eps!r}") from None
-    if not (math.isfinite(value) and lo <= value <= hi):
-        raise FdivError(f"{name}: must lie in [{lo:g}, {hi:g}], got {eps!r}")
-    return value
+def _check_int(name: str, value: object, lo: int, hi: int | None = None) -> int:
+    """A Python or numpy integer (not a bool, not a float) in ``[lo, hi]``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise FdivError(f"{name}: must be an integer >= {lo}, got {value!r}")
+    v = int(value)
+    if v < lo:
+        raise FdivError(f"{name}: must be an integer >= {lo}, got {v}")
+    if hi is not None and v > hi:
+        raise FdivError(f"{name}: must be an integer <= {hi}, got {v}")
+    return v
 
 
 # ------------------------------------------------------------------ bandit
-def bandit(eps: float = 0.28, *, noise: str = "uniform") -> ImitationProblem:
-    """The paper's bandit: one state, actions a, b, c, horizon 1.
+@dataclass(frozen=True)
+class BanditSettings(Settings):
+    """The paper's bandit (section 6.1).
 
-    The expert picks a or b with probability 1/2 each.  The class is
-    {A, B, M}: A picks a, B picks b, M draws (a, b, c) with probabilities
-    (eps, eps, 1 - 2 eps).  Control noise ``noise`` at level ``eps`` is applied
-    to the expert, A and B; M's distribution is the paper's, as it stands.
-
-    Args:
+    Attributes:
         eps: the paper's eps0, in [0, 0.5] (so that M is a distribution).
-        noise: control-noise model name (see :data:`~tabular_fdiv.policy.NOISE_MODELS`).
+        noise: control-noise model of the expert, A and B.
     """
-    eps = _check_eps("eps", eps, 0.0, 0.5)
-    model = get_noise(noise)
-    mdp = FiniteMDP(np.ones((1, 3, 1)), np.ones(1), 1, states=("s",), actions=("a", "b", "c"), name="bandit")
-    expert = model(np.array([[0.5, 0.5, 0.0]]), eps)
-    chosen = model(np.eye(3)[:2], eps)  # A, B
-    M = np.array([[eps, eps, 1.0 - 2.0 * eps]])
-    cls = ProductClass((np.concatenate([chosen, M]),), (("A", "B", "M"),))
-    return ImitationProblem(mdp, expert, cls, {"env": "bandit", "eps": eps, "noise": model.name})
+
+    kind: ClassVar[str] = "bandit"
+    eps: float = 0.28
+    noise: str = "uniform"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "eps", check_eps("eps", self.eps, 0.0, 0.5))
+        object.__setattr__(self, "noise", get_noise(self.noise).name)
+
+    def build(self) -> Problem:
+        """One state, actions a, b, c, horizon 1; the class {A, B, M}.
+
+        The expert picks a or b with probability 1/2 each.  A picks a, B picks
+        b, M draws (a, b, c) with probabilities (eps, eps, 1 - 2 eps).  Control
+        noise at level ``eps`` is applied to the expert, A and B; M's
+        distribution is the paper's, as it stands.  Modes: a and b.
+        """
+        from .parametric import bandit_family
+
+        eps, model = self.eps, get_noise(self.noise)
+        mdp = FiniteMDP(np.ones((1, 3, 1)), np.ones(1), 1, states=("s",), actions=("a", "b", "c"), name="bandit")
+        expert = model(np.array([[0.5, 0.5, 0.0]]), eps)
+        chosen = model(np.eye(3)[:2], eps)  # A, B
+        M = np.array([[eps, eps, 1.0 - 2.0 * eps]])
+        cls = ProductClass((np.concatenate([chosen, M]),), (("A", "B", "M"),))
+        modes = Modes(("a", "b"), np.eye(3, dtype=bool)[:2, None, :], np.ones((1, 3), dtype=bool))
+        return Problem(mdp, expert, cls, self, ClassSpec("listed", model.name, eps),
+                       family_factory=partial(bandit_family, noise=model.name, eps=eps),
+                       family_options=("mapping",), modes=modes)
+
+
+def bandit(eps: float = 0.28, *, noise: str = "uniform") -> Problem:
+    """The paper's bandit (see :class:`BanditSettings`)."""
+    return BanditSettings(eps, noise).build()
 
 
 # --------------------------------------------------------------- gridworld
 #: Gridworld action labels, in index order.
 GRID_ACTIONS = ("up", "right", "down", "left")
 _MOVES = np.array([(-1, 0), (0, 1), (1, 0), (0, -1)])
-_LETTERS = "URDL"
 
 #: How a gridworld move slips with probability eps2.
 TRANSITION_NOISE = {
@@ -125,22 +122,20 @@ TRANSITION_NOISE = {
 def _parse_cell(cell: Sequence[int] | str, rows: int, cols: int, name: str) -> tuple[int, int]:
     parts = cell.split(",") if isinstance(cell, str) else cell  # "row,col" from the command line
     try:
-        r, c = (int(parts[0]), int(parts[1]))
-        if len(parts) != 2:
+        if isinstance(parts, (str, bytes)) or len(parts) != 2:
             raise ValueError
+        if any(isinstance(p, bool) or isinstance(p, float) for p in parts):
+            raise ValueError
+        r, c = (int(parts[0]), int(parts[1]))
     except (TypeError, ValueError, IndexError):
-        raise FdivError(f"{name}: must be a (row, col) pair, got {cell!r}") from None
+        raise FdivError(f"{name}: must be a (row, col) pair of integers, got {cell!r}") from None
     if not (0 <= r < rows and 0 <= c < cols):
         raise FdivError(f"{name}: cell {cell!r} lies outside the {rows}x{cols} grid")
     return r, c
 
 
-def gridworld(eps1: float = 0.14, eps2: float = 0.15, *, horizon: int = 6,
-              noise: str = "uniform", transition_noise: str = "random",
-              start: Sequence[int] | str | None = None, terminal: Sequence[int] | str | None = None,
-              centre: Sequence[int] | str | None = None, expert_centre_action: str = "up",
-              rows: int = 3, cols: int = 3,
-              obstacles: Sequence[Sequence[int] | str] = ()) -> ImitationProblem:
+@dataclass(frozen=True)
+class GridworldSettings(Settings):
     """The paper's gridworld: a start S, a terminal T, an undesirable centre.
 
     Cells are (row, col) with row 0 at the top; state index ``row * cols + col``.
@@ -151,16 +146,17 @@ def gridworld(eps1: float = 0.14, eps2: float = 0.15, *, horizon: int = 6,
     centre on either side (on the default 3x3: left, up, up, right or right,
     up, up, left); with S and T in different columns (e.g. the corners) it
     takes the two L-shaped paths.  At the centre, which it never visits, it
-    takes ``expert_centre_action``.  At T every policy, the
-    expert's too, is uniform (T is absorbing, so the action there only matters
-    through the shared uniform distribution).
+    takes ``expert_centre_action``.  At T every policy, the expert's too, is
+    uniform (T is absorbing, so the action there only matters through the
+    shared uniform distribution).
 
     The class: one of up / right / down / left at every non-terminal state,
     ``4 ** (rows * cols - 1)`` policies (65,536 on 3x3), each executed under
-    control noise.
+    control noise.  Modes: the side columns (left and right of the start's
+    column); shares are taken over every state but the start and the terminal.
 
-    Args:
-        eps1: control noise of the policies, expert included, in [0, 1].
+    Attributes:
+        eps: control noise of the policies, expert included (the paper's eps1), in [0, 1].
         eps2: transition noise, in [0, 1].
         horizon: T, the number of moves in a trajectory.
         noise: control-noise model name.
@@ -173,88 +169,113 @@ def gridworld(eps1: float = 0.14, eps2: float = 0.15, *, horizon: int = 6,
         obstacles: cells that cannot be entered (a move into one leaves the
             agent in place); they stay states, unreachable, with one option.
     """
-    eps1 = _check_eps("eps1", eps1)
-    eps2 = _check_eps("eps2", eps2)
-    model = get_noise(noise)
-    if transition_noise not in TRANSITION_NOISE:
-        raise FdivError(f"transition_noise: unknown model {transition_noise!r} "
-                        f"(known: {', '.join(TRANSITION_NOISE)})")
-    if expert_centre_action not in GRID_ACTIONS:
-        raise FdivError(f"expert_centre_action: unknown action {expert_centre_action!r} "
-                        f"(known: {', '.join(GRID_ACTIONS)})")
-    for nm, v in (("rows", rows), ("cols", cols)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 2:
-            raise FdivError(f"{nm}: must be an integer >= 2, got {v!r}")
-    mid = (cols - 1) // 2
-    s_r, s_c = _parse_cell((rows - 1, mid) if start is None else start, rows, cols, "start")
-    t_r, t_c = _parse_cell((0, mid) if terminal is None else terminal, rows, cols, "terminal")
-    c_r, c_c = _parse_cell(((rows - 1) // 2, mid) if centre is None else centre, rows, cols, "centre")
-    blocked = {_parse_cell(o, rows, cols, "obstacles") for o in obstacles}
-    if (s_r, s_c) in blocked or (t_r, t_c) in blocked:
-        raise FdivError(f"obstacles: must not cover the start or the terminal, got {list(obstacles)!r}")
-    if (s_r, s_c) == (t_r, t_c):
-        raise FdivError(f"terminal: must differ from start, got {terminal!r}")
-    if s_c == t_c and s_c in (0, cols - 1):
-        raise FdivError(f"start: with start and terminal in one column that column must be an inner "
-                        f"one (the expert goes round on both sides), got start {start!r}")
-    if s_r == t_r:
-        raise FdivError(f"terminal: must lie in another row than start, got start {start!r} "
-                        f"and terminal {terminal!r}")
-    S, A = rows * cols, 4
-    idx = lambda r, c: r * cols + c  # noqa: E731
 
-    # Deterministic move kernel D[s, m, s'], then slips.
-    D = np.zeros((S, A, S))
-    for r in range(rows):
-        for c in range(cols):
-            for m, (dr, dc) in enumerate(_MOVES):
-                nr, nc = r + dr, c + dc
-                if not (0 <= nr < rows and 0 <= nc < cols) or (nr, nc) in blocked:
-                    nr, nc = r, c
-                D[idx(r, c), m, idx(nr, nc)] = 1.0
-    if transition_noise == "random":
-        slip = np.full((A, A), 1.0 / A)
-    elif transition_noise == "perpendicular":
-        slip = np.array([[0, .5, 0, .5], [.5, 0, .5, 0], [0, .5, 0, .5], [.5, 0, .5, 0]])
-    else:
-        slip = None
-    if slip is None:
-        stay = np.broadcast_to(np.eye(S)[:, None, :], (S, A, S))
-        P = (1.0 - eps2) * D + eps2 * stay
-    else:
-        P = (1.0 - eps2) * D + eps2 * np.einsum("mk,skt->smt", slip, D)
-    T = idx(t_r, t_c)
-    P[T] = 0.0
-    P[T, :, T] = 1.0
-    rho0 = np.zeros(S)
-    rho0[idx(s_r, s_c)] = 1.0
-    labels = tuple(f"{r},{c}" for r in range(rows) for c in range(cols))
-    mdp = FiniteMDP(P, rho0, horizon, states=labels, actions=GRID_ACTIONS, name="gridworld")
+    kind: ClassVar[str] = "gridworld"
+    eps: float = 0.14
+    eps2: float = 0.15
+    horizon: int = 6
+    noise: str = "uniform"
+    transition_noise: str = "random"
+    start: Any = None
+    terminal: Any = None
+    centre: Any = None
+    expert_centre_action: str = "up"
+    rows: int = 3
+    cols: int = 3
+    obstacles: Any = ()
 
-    uniform = np.full(A, 1.0 / A)
-    chosen = _expert_choices(rows, cols, (s_r, s_c), (t_r, t_c))
-    chosen[idx(c_r, c_c)] = np.eye(A)[GRID_ACTIONS.index(expert_centre_action)]
-    expert = model(chosen, eps1)
-    expert[T] = uniform
+    def __post_init__(self) -> None:
+        put = partial(object.__setattr__, self)
+        put("eps", check_eps("eps", self.eps))
+        put("eps2", check_eps("eps2", self.eps2))
+        put("horizon", _check_int("horizon", self.horizon, 1, MAX_HORIZON))
+        put("noise", get_noise(self.noise).name)
+        if self.transition_noise not in TRANSITION_NOISE:
+            raise FdivError(f"transition_noise: unknown model {self.transition_noise!r} "
+                            f"(known: {', '.join(TRANSITION_NOISE)})")
+        if self.expert_centre_action not in GRID_ACTIONS:
+            raise FdivError(f"expert_centre_action: unknown action {self.expert_centre_action!r} "
+                            f"(known: {', '.join(GRID_ACTIONS)})")
+        rows = _check_int("rows", self.rows, 2, 4096)
+        cols = _check_int("cols", self.cols, 2, 4096)
+        mid = (cols - 1) // 2
+        start = _parse_cell((rows - 1, mid) if self.start is None else self.start, rows, cols, "start")
+        terminal = _parse_cell((0, mid) if self.terminal is None else self.terminal, rows, cols, "terminal")
+        centre = _parse_cell(((rows - 1) // 2, mid) if self.centre is None else self.centre, rows, cols, "centre")
+        if isinstance(self.obstacles, (str, bytes)):
+            raise FdivError(f"obstacles: must be a list of cells, got {self.obstacles!r}")
+        blocked = tuple(sorted({_parse_cell(o, rows, cols, "obstacles") for o in self.obstacles}))
+        if start in blocked or terminal in blocked:
+            raise FdivError(f"obstacles: must not cover the start or the terminal, got {list(self.obstacles)!r}")
+        if start == terminal:
+            raise FdivError(f"terminal: must differ from start, got {self.terminal!r}")
+        if start[1] == terminal[1] and start[1] in (0, cols - 1):
+            raise FdivError(f"start: with start and terminal in one column that column must be an inner "
+                            f"one (the expert goes round on both sides), got start {self.start!r}")
+        if start[0] == terminal[0]:
+            raise FdivError(f"terminal: must lie in another row than start, got start {self.start!r} "
+                            f"and terminal {self.terminal!r}")
+        for name, v in (("rows", rows), ("cols", cols), ("start", start), ("terminal", terminal),
+                        ("centre", centre), ("obstacles", blocked)):
+            put(name, v)
 
-    moves = noisy_choices(A, model, eps1)
-    fixed = {T} | {idx(r, c) for r, c in blocked}
-    for s in fixed:
-        expert[s] = uniform
-    options = tuple(uniform[None] if s in fixed else moves for s in range(S))
-    labels = tuple((("T" if s == T else "#"),) if s in fixed else tuple(_LETTERS) for s in range(S))
+    def build(self) -> Problem:
+        """The MDP, the two-mode expert, the one-move-per-state class, the cosine family, modes, layout."""
+        from .parametric import gridworld_family
 
-    def name(choice: np.ndarray) -> str:
-        cells = [labels[s][0] if s in fixed else _LETTERS[choice[s]] for s in range(S)]
-        return "/".join("".join(cells[r * cols:(r + 1) * cols]) for r in range(rows))
+        rows, cols, eps2 = self.rows, self.cols, self.eps2
+        (s_r, s_c), (t_r, t_c), (c_r, c_c) = self.start, self.terminal, self.centre
+        blocked = set(self.obstacles)
+        S, A = rows * cols, 4
+        idx = lambda r, c: r * cols + c  # noqa: E731
+        # Deterministic move kernel D[s, m, s'], then slips.
+        D = np.zeros((S, A, S))
+        for r in range(rows):
+            for c in range(cols):
+                for m, (dr, dc) in enumerate(_MOVES):
+                    nr, nc = r + dr, c + dc
+                    if not (0 <= nr < rows and 0 <= nc < cols) or (nr, nc) in blocked:
+                        nr, nc = r, c
+                    D[idx(r, c), m, idx(nr, nc)] = 1.0
+        if self.transition_noise == "random":
+            P = (1.0 - eps2) * D + eps2 * np.einsum("mk,skt->smt", np.full((A, A), 1.0 / A), D)
+        elif self.transition_noise == "perpendicular":
+            slip = np.array([[0, .5, 0, .5], [.5, 0, .5, 0], [0, .5, 0, .5], [.5, 0, .5, 0]])
+            P = (1.0 - eps2) * D + eps2 * np.einsum("mk,skt->smt", slip, D)
+        else:
+            P = (1.0 - eps2) * D + eps2 * np.broadcast_to(np.eye(S)[:, None, :], (S, A, S))
+        T = idx(t_r, t_c)
+        P[T] = 0.0
+        P[T, :, T] = 1.0
+        rho0 = np.zeros(S)
+        rho0[idx(s_r, s_c)] = 1.0
+        labels = tuple(f"{r},{c}" for r in range(rows) for c in range(cols))
+        mdp = FiniteMDP(P, rho0, self.horizon, states=labels, actions=GRID_ACTIONS, name="gridworld")
 
-    policies = ProductClass(options, labels, namer=name)
-    settings = {"env": "gridworld", "eps1": eps1, "eps2": eps2, "horizon": mdp.horizon,
-                "noise": model.name, "transition_noise": transition_noise,
-                "start": [s_r, s_c], "terminal": [t_r, t_c], "centre": [c_r, c_c],
-                "expert_centre_action": expert_centre_action, "rows": rows, "cols": cols,
-                "obstacles": sorted([list(b) for b in blocked])}
-    return ImitationProblem(mdp, expert, policies, settings, grid_shape=(rows, cols), start=idx(s_r, s_c))
+        model = get_noise(self.noise)
+        uniform = np.full(A, 1.0 / A)
+        chosen = _expert_choices(rows, cols, (s_r, s_c), (t_r, t_c))
+        chosen[idx(c_r, c_c)] = np.eye(A)[GRID_ACTIONS.index(self.expert_centre_action)]
+        expert = model(chosen, self.eps)
+        marks = {T: "T"} | {idx(r, c): "#" for r, c in blocked}
+        expert[list(marks)] = uniform
+        spec = ClassSpec("deterministic", model.name, self.eps)
+        layout = GridLayout(rows, cols, start=idx(s_r, s_c), marks=marks, centre=idx(c_r, c_c))
+        policies = deterministic_class(mdp, spec, fixed={s: (uniform, m) for s, m in marks.items()}, layout=layout)
+        # modes: the side columns, over every state but the start and the terminal
+        col = np.arange(S) % cols
+        scope = np.ones(S, dtype=bool)
+        scope[[idx(s_r, s_c), T]] = False
+        masks = np.stack([(col < s_c) & scope, (col > s_c) & scope])[:, :, None].repeat(A, axis=2)
+        modes = Modes(("left", "right"), masks, scope[:, None].repeat(A, axis=1))
+        return Problem(mdp, expert, policies, self, spec, family_factory=partial(gridworld_family, mdp, policies,
+                                                                                model.name, self.eps),
+                       modes=modes, layout=layout)
+
+
+def gridworld(**settings: Any) -> Problem:
+    """The paper's gridworld (keyword settings as in :class:`GridworldSettings`)."""
+    return GridworldSettings(**settings).build()
 
 
 def _expert_choices(rows: int, cols: int, start: tuple[int, int], terminal: tuple[int, int]) -> np.ndarray:
@@ -293,28 +314,6 @@ def _expert_choices(rows: int, cols: int, start: tuple[int, int], terminal: tupl
     return chosen
 
 
-#: Environments by name, for the command line.
-ENVIRONMENTS = {"bandit": bandit, "gridworld": gridworld}
-
-
-def make_env(name: str, **kwargs: Any) -> ImitationProblem:
-    """Build a named environment (``bandit`` or ``gridworld``) with keyword settings.
-
-    ``eps`` names the control noise of either environment (``eps1`` of the gridworld).
-    """
-    key = str(name).strip().lower()
-    if key not in ENVIRONMENTS:
-        raise FdivError(f"env: unknown environment {name!r} (known: {', '.join(ENVIRONMENTS)})")
-    build = ENVIRONMENTS[key]
-    if key == "gridworld" and "eps" in kwargs:  # --eps is the control noise of either env
-        kwargs["eps1"] = kwargs.pop("eps")
-    allowed = inspect.signature(build).parameters
-    for k in kwargs:
-        if k not in allowed:
-            raise FdivError(f"{k}: not a setting of the {key} environment (settings: {', '.join(allowed)})")
-    return build(**kwargs)
-
-
 # ------------------------------------------------------------ random MDPs
 def _random_simplex(rng: np.random.Generator, shape: tuple[int, ...], n: int, sparsity: float) -> np.ndarray:
     """Dirichlet(1) rows of length n with entries dropped at rate ``sparsity`` (one always kept)."""
@@ -338,9 +337,8 @@ def random_mdp(rng: np.random.Generator, n_states: int, n_actions: int, horizon:
             is always kept), in [0, 1).
     """
     for nm, v in (("n_states", n_states), ("n_actions", n_actions), ("horizon", horizon)):
-        if int(v) < 1:
-            raise FdivError(f"{nm}: must be >= 1, got {v!r}")
-    sparsity = _check_eps("sparsity", sparsity, 0.0, 1.0)
+        _check_int(nm, v, 1)
+    sparsity = check_eps("sparsity", sparsity, 0.0, 1.0)
     P = _random_simplex(rng, (n_states, n_actions), n_states, sparsity)
     rho0 = _random_simplex(rng, (1,), n_states, sparsity)[0]
     return FiniteMDP(P, rho0, horizon, name="random")
@@ -348,45 +346,106 @@ def random_mdp(rng: np.random.Generator, n_states: int, n_actions: int, horizon:
 
 def random_policies(rng: np.random.Generator, mdp: FiniteMDP, n: int, *, sparsity: float = 0.0) -> np.ndarray:
     """``n`` random stochastic policies ``pi[n, s, a]`` (Dirichlet(1) rows, optional zeros)."""
-    return _random_simplex(rng, (n, mdp.n_states), mdp.n_actions, _check_eps("sparsity", sparsity, 0.0, 1.0))
+    return _random_simplex(rng, (n, mdp.n_states), mdp.n_actions, check_eps("sparsity", sparsity, 0.0, 1.0))
 
 
 # ------------------------------------------------------------------- files
 _REQUIRED = ("horizon", "initial", "transitions", "policies")
-_OPTIONAL = ("states", "actions", "name")
+_OPTIONAL = ("states", "actions", "name", "expert", "class", "modes", "mode_scope", "layout", "family")
+#: Deepest nesting a JSON MDP document may have (transitions are 3 deep inside the top object).
+MAX_JSON_DEPTH = 8
+
+
+def _depth_ok(text: str) -> bool:
+    """Whether brackets never nest deeper than :data:`MAX_JSON_DEPTH` (outside strings)."""
+    depth, in_str, esc = 0, False, False
+    for ch in text:
+        if in_str:
+            if esc:
+                esc = False
+            elif ch == "\\":
+                esc = True
+            elif ch == '"':
+                in_str = False
+        elif ch == '"':
+            in_str = True
+        elif ch in "[{":
+            depth += 1
+            if depth > MAX_JSON_DEPTH:
+                return False
+        elif ch in "]}":
+            depth -= 1
+    return True
+
+
+def _read_json(source: str | Path) -> Any:
+    path = Path(source)
+    where = str(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as e:
+        raise FdivError(f"mdp: cannot read {where}: {e.strerror or e}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise FdivError(f"mdp: {where} is not UTF-8 text (byte {e.start})") from None
+    if not _depth_ok(text):
+        raise FdivError(f"mdp: {where} nests deeper than {MAX_JSON_DEPTH} levels")
+    try:
+        return json.loads(text, parse_constant=lambda c: float(c))
+    except json.JSONDecodeError as e:
+        raise FdivError(f"mdp: malformed JSON in {where} at line {e.lineno} column {e.colno}: {e.msg}") from None
+    except (RecursionError, ValueError) as e:
+        raise FdivError(f"mdp: unreadable JSON in {where}: {e}") from None
+
+
+def _numbers(x: Any, field_name: str, depth: int) -> Any:
+    """Nested lists of JSON numbers exactly ``depth`` deep (no strings, booleans or nulls)."""
+    if depth == 0:
+        if isinstance(x, bool) or not isinstance(x, (int, float)):
+            raise FdivError(f"{field_name}: must be a number, got {x!r}"[:200])
+        return x
+    if not isinstance(x, list):
+        raise FdivError(f"{field_name}: must be a (non-ragged) array of numbers, got {type(x).__name__}")
+    return [_numbers(v, field_name, depth - 1) for v in x]
+
+
+def _label_list(x: Any, field_name: str) -> tuple[str, ...]:
+    if not isinstance(x, list) or not all(isinstance(v, str) for v in x):
+        raise FdivError(f"{field_name}: must be a list of strings, got {x!r}"[:200])
+    return tuple(x)
 
 
 def load_mdp_json(source: str | Path | Mapping[str, Any]) -> tuple[FiniteMDP, dict[str, np.ndarray]]:
-    """Read the JSON MDP format.
+    """Read the JSON MDP format: the MDP and its named policies.
 
     ``{"horizon": int, "initial": [S], "transitions": [S][A][S],
     "policies": {"name": [S][A], ...}}`` with optional ``"states"``,
-    ``"actions"`` (label lists) and ``"name"``.
+    ``"actions"`` (label lists) and ``"name"``, and the problem keys that
+    :func:`load_problem` reads (``expert``, ``class``, ``modes``,
+    ``mode_scope``, ``layout``, ``family``).  Probabilities are JSON numbers
+    (not strings or booleans), labels strings, the horizon an integer in
+    ``[1, MAX_HORIZON]``.
 
     Args:
         source: a path, or an already parsed mapping.
 
-    Returns:
-        The MDP and the named policies (each of shape (S, A)).
-
     Raises:
-        FdivError: unreadable file, malformed JSON, missing or unknown keys, or
-            any invalid field; the message names the field and value.
+        FdivError: unreadable or non-UTF-8 file, malformed or too deeply nested
+            JSON, missing or unknown keys, or any invalid field; the message
+            names the field and value.
     """
+    mdp, policies, _ = _load_doc(source)
+    return mdp, policies
+
+
+def _load_doc(source: str | Path | Mapping[str, Any]) -> tuple[FiniteMDP, dict[str, np.ndarray], Mapping[str, Any]]:
     if isinstance(source, Mapping):
         doc: Any = source
         where = "mdp"
     else:
-        path = Path(source)
-        where = str(path)
-        try:
-            text = path.read_text()
-        except OSError as e:
-            raise FdivError(f"mdp: cannot read {where}: {e.strerror or e}") from None
-        try:
-            doc = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise FdivError(f"mdp: malformed JSON in {where} at line {e.lineno} column {e.colno}: {e.msg}") from None
+        where = str(source)
+        doc = _read_json(source)
     if not isinstance(doc, Mapping):
         raise FdivError(f"mdp: the top level of {where} must be an object, got {type(doc).__name__}")
     missing = [k for k in _REQUIRED if k not in doc]
@@ -398,17 +457,22 @@ def load_mdp_json(source: str | Path | Mapping[str, Any]) -> tuple[FiniteMDP, di
                         f"(allowed: {', '.join(_REQUIRED + _OPTIONAL)})")
     horizon = doc["horizon"]
     if isinstance(horizon, bool) or not isinstance(horizon, int):
-        raise FdivError(f"horizon: must be an integer >= 1, got {horizon!r}")
-    mdp = FiniteMDP(doc["transitions"], doc["initial"], horizon,
-                    states=doc.get("states") or (), actions=doc.get("actions") or (),
-                    name=str(doc.get("name", "mdp")))
+        raise FdivError(f"horizon: must be an integer >= 1, got {horizon!r}"[:200])
+    _check_int("horizon", horizon, 1, MAX_HORIZON)
+    if "name" in doc and not isinstance(doc["name"], str):
+        raise FdivError(f"name: must be a string, got {doc['name']!r}"[:200])
+    states = _label_list(doc["states"], "states") if "states" in doc else ()
+    actions = _label_list(doc["actions"], "actions") if "actions" in doc else ()
+    mdp = FiniteMDP(_numbers(doc["transitions"], "transitions", 3), _numbers(doc["initial"], "initial", 1), horizon,
+                    states=states, actions=actions, name=doc.get("name", "mdp"))
     pols = doc["policies"]
     if not isinstance(pols, Mapping) or not pols:
         raise FdivError("policies: must be a non-empty object mapping names to [S][A] arrays")
     policies = {}
     for name, pi in pols.items():
-        policies[str(name)] = check_distribution(pi, f"policies.{name}", shape=(mdp.n_states, mdp.n_actions))
-    return mdp, policies
+        policies[str(name)] = check_distribution(_numbers(pi, f"policies.{name}", 2), f"policies.{name}",
+                                                 shape=(mdp.n_states, mdp.n_actions))
+    return mdp, policies, doc
 
 
 def mdp_to_json(mdp: FiniteMDP, policies: Mapping[str, np.ndarray]) -> dict[str, Any]:
@@ -424,35 +488,252 @@ def mdp_to_json(mdp: FiniteMDP, policies: Mapping[str, np.ndarray]) -> dict[str,
     }
 
 
-# -------------------------------------------------------------- gymnasium
-def from_gymnasium(env: Any, horizon: int) -> FiniteMDP:
-    """A :class:`FiniteMDP` from a gymnasium toy-text environment (FrozenLake, Taxi, CliffWalking).
+def _state_index(mdp: FiniteMDP, x: Any, field_name: str) -> int:
+    """A state given as an index or a label."""
+    if isinstance(x, str) and x in mdp.states:
+        return mdp.states.index(x)
+    if isinstance(x, bool) or not isinstance(x, int) or not 0 <= x < mdp.n_states:
+        raise FdivError(f"{field_name}: must be a state index in [0, {mdp.n_states - 1}] or a state label, got {x!r}"[:200])
+    return x
 
-    Reads the model table ``env.unwrapped.P[s][a] = [(prob, next_state, reward,
-    terminated), ...]`` and the initial distribution ``env.unwrapped.initial_state_distrib``
-    (``isd`` in older versions).  A transition flagged ``terminated`` leads to
-    its next state, which is made absorbing.  Rewards are dropped (the paper's
-    MDPs have none).  Gymnasium itself is not imported here.
+
+def _pairs_mask(mdp: FiniteMDP, pairs: Any, field_name: str) -> np.ndarray:
+    """``mask[s, a]`` from a list of ``[s, a]`` pairs (indices or labels)."""
+    if not isinstance(pairs, list) or not pairs:
+        raise FdivError(f"{field_name}: must be a non-empty list of [state, action] pairs, got {pairs!r}"[:200])
+    mask = np.zeros((mdp.n_states, mdp.n_actions), dtype=bool)
+    for pair in pairs:
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise FdivError(f"{field_name}: each entry must be a [state, action] pair, got {pair!r}"[:200])
+        s = _state_index(mdp, pair[0], field_name)
+        a = pair[1]
+        if isinstance(a, str) and a in mdp.actions:
+            a = mdp.actions.index(a)
+        if isinstance(a, bool) or not isinstance(a, int) or not 0 <= a < mdp.n_actions:
+            raise FdivError(f"{field_name}: action {pair[1]!r} lies outside the MDP's {mdp.n_actions} actions"[:200])
+        mask[s, a] = True
+    return mask
+
+
+def _object(doc: Mapping[str, Any], key: str, allowed: tuple[str, ...]) -> Mapping[str, Any]:
+    x = doc[key]
+    if not isinstance(x, Mapping):
+        raise FdivError(f"{key}: must be an object, got {x!r}"[:200])
+    for k in x:
+        if k not in allowed:
+            raise FdivError(f"{key}: unknown key {k!r} (allowed: {', '.join(allowed)})")
+    return x
+
+
+@dataclass(frozen=True)
+class FileSettings(Settings):
+    """A problem from a JSON MDP file (:func:`load_problem`).
+
+    Attributes:
+        path: the file.
+        noise, eps: override the file's ``class`` noise model and level.
     """
-    base = getattr(env, "unwrapped", env)
-    table = getattr(base, "P", None)
-    if not isinstance(table, Mapping):
-        raise FdivError("env: expected a toy-text environment with a model table env.unwrapped.P")
-    S = len(table)
-    A = len(table[0])
-    P = np.zeros((S, A, S))
-    absorbing: set[int] = set()
-    for s in range(S):
-        for a in range(A):
-            for prob, nxt, _reward, done in table[s][a]:
-                P[s, a, int(nxt)] += float(prob)
-                if done:
-                    absorbing.add(int(nxt))
-    for s in absorbing:
-        P[s] = 0.0
-        P[s, :, s] = 1.0
-    isd = getattr(base, "initial_state_distrib", getattr(base, "isd", None))
-    if isd is None:
-        raise FdivError("env: the environment has no initial_state_distrib")
-    name = getattr(getattr(env, "spec", None), "id", None) or type(base).__name__
-    return FiniteMDP(P, np.asarray(isd, dtype=float), horizon, name=str(name))
+
+    kind: ClassVar[str] = "file"
+    path: str = ""
+    noise: str | None = None
+    eps: float | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.path, (str, Path)) or not str(self.path):
+            raise FdivError(f"mdp: must name a JSON file, got {self.path!r}")
+        object.__setattr__(self, "path", str(self.path))
+        if self.noise is not None:
+            object.__setattr__(self, "noise", get_noise(self.noise).name)
+        if self.eps is not None:
+            object.__setattr__(self, "eps", check_eps("eps", self.eps))
+
+    def build(self) -> Problem:
+        """The file's MDP, expert, class, modes, layout and family."""
+        return load_problem(self.path, noise=self.noise, eps=self.eps, settings=self)
+
+
+def load_problem(source: str | Path | Mapping[str, Any], *, noise: str | None = None, eps: float | None = None,
+                 settings: Settings | None = None) -> Problem:
+    """A whole :class:`Problem` from the JSON MDP format.
+
+    Beyond :func:`load_mdp_json`'s keys:
+
+    * ``"expert"``: the name of the expert's policy (default ``"expert"``);
+    * ``"class"``: ``{"kind": "deterministic", "noise": M, "eps": E, "fixed":
+      [s, ...]}`` (one action per state executed under control noise; the
+      default, with noise ``uniform`` and ``eps`` 0; ``fixed`` states keep the
+      expert's distribution as their only option) or ``{"kind": "listed"}``
+      (the file's policies other than the expert).  ``noise`` / ``eps`` here
+      override the file's.  Policies in a file are executed distributions; the
+      class's noise applies to the class's own choices only;
+    * ``"modes"``: ``{"name": [[s, a], ...], ...}`` (indices or labels) and
+      optionally ``"mode_scope"``: ``[[s, a], ...]`` (default: every action at
+      the states the modes mention); see :class:`~tabular_fdiv.problem.Modes`;
+    * ``"layout"``: ``{"rows", "cols", "start", "marks": [[s, letter], ...],
+      "centre"}`` for arrow displays;
+    * ``"family"``: ``{"kind": "softmax"}`` (the default) or ``{"kind":
+      "cosine_softmax", "offsets": [S][A], "free": [s, ...], "sharpness": k,
+      "noise": M, "eps": E}`` (see :mod:`tabular_fdiv.parametric`).
+    """
+    from .parametric import CosineSoftmax
+
+    mdp, policies, doc = _load_doc(source)
+    settings = settings if settings is not None else FileSettings(str(source) if not isinstance(source, Mapping) else "-")
+    expert_name = doc.get("expert", "expert")
+    if not isinstance(expert_name, str):
+        raise FdivError(f"expert: must name a policy of the file, got {expert_name!r}"[:200])
+    if expert_name not in policies:
+        raise FdivError(f"expert: unknown policy {expert_name!r} (in the file: {', '.join(list(policies)[:20])})")
+    expert = policies[expert_name]
+    spec_doc = _object(doc, "class", ("kind", "noise", "eps", "fixed")) if "class" in doc else {}
+    kind = spec_doc.get("kind", "deterministic")
+    if not isinstance(kind, str):
+        raise FdivError(f"class.kind: must be a string, got {kind!r}"[:200])
+    file_noise = spec_doc.get("noise", "uniform")
+    if not isinstance(file_noise, str):
+        raise FdivError(f"class.noise: must be a string, got {file_noise!r}"[:200])
+    file_eps = spec_doc.get("eps", 0.0)
+    if isinstance(file_eps, bool) or not isinstance(file_eps, (int, float)):
+        raise FdivError(f"class.eps: must be a number in [0, 1], got {file_eps!r}"[:200])
+    spec = ClassSpec(kind, noise if noise is not None else file_noise, eps if eps is not None else file_eps)
+    layout = None
+    if "layout" in doc:
+        ld = _object(doc, "layout", ("rows", "cols", "start", "marks", "centre"))
+        rows = _check_int("layout.rows", ld.get("rows"), 1)
+        cols = _check_int("layout.cols", ld.get("cols"), 1)
+        if rows * cols > mdp.n_states:
+            raise FdivError(f"layout: {rows}x{cols} cells exceed the MDP's {mdp.n_states} states")
+        marks = {}
+        for m in ld.get("marks", []):
+            if not isinstance(m, list) or len(m) != 2 or not isinstance(m[1], str):
+                raise FdivError(f"layout.marks: each entry must be [state, letter], got {m!r}"[:200])
+            marks[_state_index(mdp, m[0], "layout.marks")] = m[1]
+        start = None if ld.get("start") is None else _state_index(mdp, ld["start"], "layout.start")
+        centre = None if ld.get("centre") is None else _state_index(mdp, ld["centre"], "layout.centre")
+        layout = GridLayout(rows, cols, start=start, marks=marks, centre=centre)
+    if spec.kind == "listed":
+        names = tuple(k for k in policies if k != expert_name)
+        if not names:
+            raise FdivError("class: a listed class needs policies other than the expert in the file")
+        if "fixed" in spec_doc:
+            raise FdivError("class.fixed: applies to a deterministic class only")
+        policy_class: ProductClass | PolicySet = PolicySet(np.stack([policies[k] for k in names]), names)
+    else:
+        fixed_list = spec_doc.get("fixed", [])
+        if not isinstance(fixed_list, list):
+            raise FdivError(f"class.fixed: must be a list of states, got {fixed_list!r}"[:200])
+        fixed = {}
+        for s in fixed_list:
+            i = _state_index(mdp, s, "class.fixed")
+            fixed[i] = (expert[i], layout.marks.get(i, "*") if layout else "*")
+        policy_class = deterministic_class(mdp, spec, fixed=fixed, layout=layout)
+    modes = None
+    if "modes" in doc:
+        md = doc["modes"]
+        if not isinstance(md, Mapping) or not md:
+            raise FdivError(f"modes: must be a non-empty object mapping names to [state, action] pairs, got {md!r}"[:200])
+        masks = np.stack([_pairs_mask(mdp, v, f"modes.{k}") for k, v in md.items()])
+        scope = _pairs_mask(mdp, doc["mode_scope"], "mode_scope") if "mode_scope" in doc else None
+        modes = Modes(tuple(md), masks, scope)
+    elif "mode_scope" in doc:
+        raise FdivError("mode_scope: needs modes")
+    family_factory, family_options = None, ()
+    if "family" in doc:
+        fd = _object(doc, "family", ("kind", "offsets", "free", "sharpness", "noise", "eps"))
+        fkind = fd.get("kind", "softmax")
+        if fkind == "cosine_softmax":
+            offsets = np.asarray(_numbers(fd.get("offsets"), "family.offsets", 2), dtype=float)
+            if offsets.shape != (mdp.n_states, mdp.n_actions) or not np.all(np.isfinite(offsets)):
+                raise FdivError(f"family.offsets: expected finite [S][A] = {(mdp.n_states, mdp.n_actions)}, "
+                                f"got {offsets.shape}")
+            free = np.array([_state_index(mdp, s, "family.free") for s in fd.get("free", [])], dtype=int)
+            if free.size == 0:
+                raise FdivError("family.free: needs at least one state")
+            sharp = fd.get("sharpness", 2.5)
+            if isinstance(sharp, bool) or not isinstance(sharp, (int, float)) or not math.isfinite(sharp):
+                raise FdivError(f"family.sharpness: must be a number, got {sharp!r}"[:200])
+            fnoise = get_noise(fd.get("noise", spec.noise)).name
+            feps = check_eps("family.eps", fd.get("eps", spec.eps))
+            fam = CosineSoftmax(offsets, free, np.array(expert), float(sharp), fnoise, feps)
+            family_factory = lambda: fam  # noqa: E731
+        elif fkind != "softmax":
+            raise FdivError(f"family.kind: unknown kind {fkind!r} (known: softmax, cosine_softmax)")
+    return Problem(mdp, expert, policy_class, settings, spec, family_factory=family_factory,
+                   family_options=family_options, modes=modes, layout=layout, named_policies=policies)
+
+
+def problem_to_json(problem: Problem) -> dict[str, Any]:
+    """The JSON document of a whole problem; :func:`load_problem` reads it back to the same problem.
+
+    Policies: the expert (named ``expert``), and for a deterministic class a
+    ``uniform`` policy, for a listed class exactly the class's policies.  The
+    class spec (with its single-option states as ``fixed``), the modes, the
+    layout and a cosine-softmax family are written where the problem has them.
+    """
+    mdp, pc = problem.mdp, problem.policy_class
+    spec = problem.class_spec or ClassSpec("listed")
+    if isinstance(pc, ProductClass) and spec.kind == "deterministic":
+        policies = {"expert": problem.expert,
+                    "uniform": np.full((mdp.n_states, mdp.n_actions), 1.0 / mdp.n_actions)}
+        cls = spec.to_dict() | {"fixed": [s for s, k in enumerate(pc.sizes) if k == 1]}
+    else:
+        listed = problem.policies
+        if "expert" in listed.names:
+            raise FdivError("export: a listed class may not contain a policy named 'expert'")
+        policies = {"expert": problem.expert} | {n: listed.pi[i] for i, n in enumerate(listed.names)}
+        cls = {"kind": "listed"}
+    doc = mdp_to_json(mdp, policies) | {"expert": "expert", "class": cls}
+    if problem.modes is not None:
+        doc |= problem.modes.to_dict()
+    if problem.layout is not None:
+        lay = problem.layout.to_dict()
+        doc["layout"] = {k: v for k, v in lay.items() if v is not None}
+    fam = problem.family() if problem.family_factory is not None else None
+    from .parametric import CosineSoftmax
+
+    if isinstance(fam, CosineSoftmax):
+        doc["family"] = {"kind": "cosine_softmax", "offsets": fam.offsets.tolist(), "free": fam.free.tolist(),
+                         "sharpness": fam.sharpness, "noise": fam.noise, "eps": fam.eps}
+    return doc
+
+
+# -------------------------------------------------------------- registry
+#: The named environment factories (gymnasium ids are the others).
+ENVIRONMENTS: dict[str, type[Settings]] = {"bandit": BanditSettings, "gridworld": GridworldSettings}
+
+
+def make_problem(env: str | None = None, *, mdp: str | Path | None = None, **options: Any) -> Problem:
+    """Build a problem by name: ``bandit``, ``gridworld``, a gymnasium toy-text id, or a JSON file.
+
+    Args:
+        env: an environment name or a gymnasium id (exclusive with ``mdp``).
+        mdp: a JSON MDP file (exclusive with ``env``).
+        options: the factory's settings (``None`` values are dropped: the
+            factory's defaults apply); an option the factory does not take is
+            refused, naming it.
+    """
+    given = {k: v for k, v in options.items() if v is not None}
+    if (env is None) == (mdp is None):
+        raise FdivError("env: give exactly one of --env NAME and --mdp FILE")
+    if mdp is not None:
+        cls: type[Settings] = FileSettings
+        given["path"] = str(mdp)
+    else:
+        key = str(env).strip()
+        if key.lower() in ENVIRONMENTS:
+            cls = ENVIRONMENTS[key.lower()]
+        else:
+            from .toytext import GymSettings, parse_env_args
+
+            cls = GymSettings
+            given["env"] = key
+            args = given.get("env_args")
+            if isinstance(args, (list, tuple)) and all(isinstance(a, str) for a in args):
+                given["env_args"] = parse_env_args(args)
+    allowed = cls.option_names()
+    for k in given:
+        if k not in allowed:
+            shown = [o for o in allowed if o not in ("path", "env")]
+            raise FdivError(f"{k}: does not apply to {cls.kind} problems (their options: {', '.join(shown)})")
+    return cls(**given).build()

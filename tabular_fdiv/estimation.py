@@ -40,7 +40,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from .divergences import Divergence, get_divergence, parse_divergences
-from .envs import ImitationProblem
+from .problem import Problem
 from .errors import FdivError
 from .mdp import FiniteMDP
 from .occupancy import state_action_distribution
@@ -475,7 +475,7 @@ def _normalise(x: np.ndarray) -> np.ndarray:
     return x / top if top > 0 else x
 
 
-def h2_experiment(problem: ImitationProblem, *, divergences: str | Sequence[str] | None = "kl,rkl,js",
+def h2_experiment(problem: Problem, *, divergences: str | Sequence[str] | None = "kl,rkl,js",
                   samples: int = 1000, repeats: int = 20, estimator: str = "tabular", seed: int = 0,
                   mode: str = "rollouts", max_policies: int = 200, percentile: float = 1.0,
                   fgan_steps: int = 500, bound: float = 5.0) -> H2Result:

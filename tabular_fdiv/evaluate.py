@@ -9,13 +9,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .divergences import Divergence, Ratio, parse_divergences
-from .envs import ImitationProblem, bandit
 from .policy import PolicySet, ProductClass
+from .problem import Problem
 from .errors import FdivError
 from .mdp import FiniteMDP
 from .occupancy import (
@@ -34,8 +34,9 @@ __all__ = [
     "trajectory_table",
     "ClassResult",
     "evaluate_class",
-    "sweep_bandit",
+    "sweep_eps",
     "SweepResult",
+    "SWEEP_LIST",
     "TIE_RTOL",
 ]
 
@@ -163,7 +164,7 @@ MAX_KEEP = 1 << 22
 MAX_ENUMERATE = 1 << 34
 
 
-def evaluate_class(problem: ImitationProblem, *, level: str = "state_action",
+def evaluate_class(problem: Problem, *, level: str = "state_action",
                    divergences: str | Sequence[str | Divergence] | None = None,
                    trajectory_limit: int = DEFAULT_TRAJECTORY_LIMIT,
                    chunk: int = DEFAULT_CHUNK, threads: int = 2, top: int = 10,
@@ -246,30 +247,47 @@ def evaluate_class(problem: ImitationProblem, *, level: str = "state_action",
 
 @dataclass(frozen=True)
 class SweepResult:
-    """Bandit divergences as a function of eps0 (the control-noise figure's data).
+    """A problem's divergences as a function of its control noise ``eps`` (the control-noise figure's data).
 
     Attributes:
-        eps: the grid of eps0 values, shape (K,).
-        names: policy names (A, B, M).
-        values: ``{divergence key: values[K, n]}``.
-        optimal: ``{divergence key: tuple of K policy names}`` (first minimiser).
+        eps: the grid of eps values, shape (K,).
+        names: policy names (classes up to :data:`SWEEP_LIST` policies; else empty).
+        values: ``{divergence key: values[K, n]}`` for those classes, else ``{}``.
+        optimal: ``{divergence key: tuple of K optimal policy names}`` (first minimiser).
+        optimal_values: ``{divergence key: values[K]}``, the optimum's value.
     """
 
     eps: np.ndarray
     names: tuple[str, ...]
     values: dict[str, np.ndarray]
     optimal: dict[str, tuple[str, ...]]
+    optimal_values: dict[str, np.ndarray]
 
 
-def sweep_bandit(eps: Sequence[float], *, divergences: str | Sequence[str | Divergence] | None = None,
-                 noise: str = "uniform", level: str = "state_action") -> SweepResult:
-    """Each divergence of A, B and M for every eps0 in ``eps``."""
+#: Classes up to this size list every policy's value in a sweep.
+SWEEP_LIST = 64
+
+
+def sweep_eps(problem: Problem, eps: Sequence[float], *,
+              divergences: str | Sequence[str | Divergence] | None = None, level: str = "state_action",
+              trajectory_limit: int = DEFAULT_TRAJECTORY_LIMIT) -> SweepResult:
+    """Each divergence of every policy of the class, and the optimum, for every control noise in ``eps``.
+
+    The problem is rebuilt at each ``eps`` from its settings
+    (``dataclasses.replace(problem.settings, eps=e).build()``), so every
+    factory whose settings have an ``eps`` can be swept.
+    """
     eps = np.asarray(eps, dtype=float)
     if eps.ndim != 1 or eps.size == 0:
         raise FdivError(f"eps: expected a non-empty list of values, got shape {eps.shape}")
+    if "eps" not in problem.settings.option_names():
+        raise FdivError(f"eps: {problem.kind} problems have no control noise to sweep")
     divs = parse_divergences(divergences)
-    results = [evaluate_class(bandit(e, noise=noise), level=level, divergences=divs) for e in eps]
-    names = results[0].names
-    values = {d.key: np.stack([r.values[d.key] for r in results]) for d in divs}
-    optimal = {d.key: tuple(names[r.optimal[d.key]] for r in results) for d in divs}
-    return SweepResult(eps, names, values, optimal)
+    results = [evaluate_class(replace(problem.settings, eps=float(e)).build(), level=level, divergences=divs,
+                              trajectory_limit=trajectory_limit) for e in eps]
+    listed = results[0].size <= SWEEP_LIST
+    names = results[0].names if listed else ()
+    values = {d.key: np.stack([r.values[d.key] for r in results]) for d in divs} if listed else {}
+    optimal = {d.key: tuple(r.name(r.optimal[d.key]) for r in results) for d in divs}
+    best = {d.key: np.array([r.top[d.key][1][0] for r in results]) for d in divs}
+    return SweepResult(eps, names, values, optimal, best)

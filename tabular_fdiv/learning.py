@@ -10,7 +10,8 @@
 * :func:`interactive_dre`: Algorithm 3 (least-squares DRE, cost-sensitive
   classification, data aggregation) with the theorem's gamma and epsilon_class;
 * :func:`behaviour_cloning` and :func:`dagger`;
-* :func:`h3_experiment`: many seeds and initialisations; the share that collapses.
+
+The H3 experiment over many seeds lives in :mod:`tabular_fdiv.paper.h3`.
 
 Every gradient is hand-written (see :mod:`tabular_fdiv.parametric`); numpy and
 scipy only.
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import partial
 import math
 from typing import Any
 
@@ -27,20 +29,20 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from .divergences import DIVERGENCES, Divergence, get_divergence, parse_divergences
-from .envs import ImitationProblem
 from .errors import FdivError
 from .estimation import conditional_ratio
-from .occupancy import _state_per_time
-from .parametric import CosineSoftmax, collapse, divergence_values, family_for, gradient, objective
+from .occupancy import cost_to_go, state_action_distribution, state_distribution, state_per_time
+from .parametric import PolicyFamily, divergence_values, objective, policy_gradient
 from .policy import ProductClass
+from .problem import Problem
 from .trajectory import _categorical, dp_divergence, sample_trajectories
 
 __all__ = ["ALGORITHMS", "TrainResult", "train", "f_vim", "f_vim_exact_batch", "i_vim", "interactive_dre", "behaviour_cloning",
-           "dagger", "landscape", "LandscapeResult", "h3_experiment"]
+           "dagger", "landscape", "LandscapeResult",
+           "Algorithm", "get_algorithm"]
 
-#: The algorithms of ``fdiv train``.
-ALGORITHMS = ("kl-vim", "rkl-vim", "js-vim", "rkl-ivim", "dre", "bc", "dagger")
-_CURVE = ("rkl", "js", "kl")
+#: The divergences recorded after every iteration (exact, state-action level).
+CURVE = ("rkl", "js", "kl")
 
 
 @dataclass
@@ -53,7 +55,8 @@ class TrainResult:
         policies: the executed policy after each iteration ``[N + 1, S, A]`` (iteration 0: the initial one).
         final_policy: ``pi[s, a]`` after the last iteration.
         theta: the final angles (parametric algorithms), else ``None``.
-        collapsed, mode, share: see :func:`tabular_fdiv.parametric.collapse`.
+        collapsed, mode, share: the problem's mode classifier on the final policy
+            (:meth:`~tabular_fdiv.problem.Problem.classify`; ``None`` without one).
         extras: algorithm-specific numbers (interactive DRE: gamma, epsilon_class, the bound).
     """
 
@@ -64,25 +67,25 @@ class TrainResult:
     policies: np.ndarray
     final_policy: np.ndarray
     theta: np.ndarray | None
-    collapsed: bool
+    collapsed: bool | None
     mode: str | None
-    share: float
+    share: float | None
     extras: dict[str, Any] = field(default_factory=dict)
 
 
-def _record(problem: ImitationProblem, pis: list[np.ndarray]) -> list[dict[str, Any]]:
-    return [{"iteration": i, "divergences": divergence_values(problem, pi, _CURVE)} for i, pi in enumerate(pis)]
+def _record(problem: Problem, pis: list[np.ndarray]) -> list[dict[str, Any]]:
+    return [{"iteration": i, "divergences": divergence_values(problem, pi, CURVE)} for i, pi in enumerate(pis)]
 
 
-def _finish(problem: ImitationProblem, algo: str, seed: int, pis: list[np.ndarray], theta: np.ndarray | None,
+def _finish(problem: Problem, algo: str, seed: int, pis: list[np.ndarray], theta: np.ndarray | None,
             extras: dict[str, Any] | None = None) -> TrainResult:
     final = pis[-1]
-    c, mode, share = collapse(problem, final)
-    return TrainResult(algo, str(problem.settings.get("env")), seed, _record(problem, pis), np.stack(pis), final,
+    c, mode, share = problem.classify(final)
+    return TrainResult(algo, problem.kind, seed, _record(problem, pis), np.stack(pis), final,
                        theta, c, mode if c else None, share, extras or {})
 
 
-def _init_theta(family: CosineSoftmax, rng: np.random.Generator, init: float | Sequence[float] | None) -> np.ndarray:
+def _init_theta(family: PolicyFamily, rng: np.random.Generator, init: float | Sequence[float] | None) -> np.ndarray:
     if init is None:
         return rng.uniform(-math.pi, math.pi, size=family.dim)
     th = np.broadcast_to(np.asarray(init, dtype=float), (family.dim,)).copy()
@@ -91,62 +94,55 @@ def _init_theta(family: CosineSoftmax, rng: np.random.Generator, init: float | S
     return th
 
 
-def _pairs(problem: ImitationProblem, pi: np.ndarray, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def _pairs(problem: Problem, pi: np.ndarray, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """ceil(n / T) learner trajectories: states[m, T + 1], actions[m, T]."""
     return sample_trajectories(problem.mdp, pi, max(1, -(-n // problem.mdp.horizon)), rng)
 
 
-def _score_pg(problem: ImitationProblem, family: CosineSoftmax, theta: np.ndarray, states: np.ndarray,
+def _score_pg(problem: Problem, family: PolicyFamily, theta: np.ndarray, states: np.ndarray,
               actions: np.ndarray, cost: np.ndarray) -> np.ndarray:
     """Sampled policy gradient ``mean_traj sum_t dlog pi(a_t|s_{t-1}) Q_hat_t / T`` with cost-to-go ``Q_hat``.
 
     ``cost[s, a]`` is the per-step cost; ``Q_hat_t = sum_{i >= t} cost(s_{i-1}, a_i)``.
     """
     pi = family.policy(theta)
-    dpi = family.policy_jacobian(theta)  # (k, A)
+    dpi = family.policy_jacobian(theta)  # (k, J, A)
     T = problem.mdp.horizon
     s_prev = states[:, :-1]
     c = cost[s_prev, actions]  # (m, T)
     q_hat = np.cumsum(c[:, ::-1], axis=1)[:, ::-1]
     where = np.full(problem.mdp.n_states, -1)
-    where[family.free] = np.arange(family.dim)
+    where[family.free] = np.arange(family.free.size)
     k = where[s_prev]
-    g = np.zeros(family.dim)
     on = k >= 0
-    score = np.zeros(s_prev.shape)
-    score[on] = dpi[k[on], actions[on]] / pi[s_prev[on], actions[on]]
-    np.add.at(g, k[on], (score * q_hat)[on])
-    return g / (T * states.shape[0])
+    g = np.zeros(dpi.shape[:2])
+    score = dpi[k[on], :, actions[on]] / pi[s_prev[on], actions[on]][:, None]  # (visits, J)
+    np.add.at(g, k[on], score * q_hat[on][:, None])
+    return g.reshape(-1) / (T * states.shape[0])
 
 
-def _exact_pg(problem: ImitationProblem, family: CosineSoftmax, theta: np.ndarray, cost: np.ndarray) -> np.ndarray:
+def _exact_pg(problem: Problem, family: PolicyFamily, theta: np.ndarray, cost: np.ndarray) -> np.ndarray:
     """Exact gradient of ``(1/T) E sum_t cost(s_{t-1}, a_t)`` (policy-gradient theorem, exact occupancies)."""
-    from .parametric import _q_values
-
     pi = family.policy(theta[None])
-    dpi = family.policy_jacobian(theta[None])
-    T = problem.mdp.horizon
-    rho_t = _state_per_time(problem.mdp, pi)[:, :-1]
-    Q = _q_values(problem, pi, np.broadcast_to(cost, (1, T) + cost.shape))
-    free = family.free
-    return np.einsum("ntk,ntka,nka->nk", rho_t[:, :, free], Q[:, :, free], dpi)[0] / T
+    rho_t = state_per_time(problem.mdp, pi)[:, :-1]
+    Q = cost_to_go(problem.mdp, pi, cost)
+    return policy_gradient(rho_t, Q, family.policy_jacobian(theta[None]), family.free)[0] / problem.mdp.horizon
 
 
-def _sa_counts(problem: ImitationProblem, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+def _sa_counts(problem: Problem, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
     A = problem.mdp.n_actions
     X = problem.mdp.n_states * A
     return np.bincount((states[:, :-1] * A + actions).ravel(), minlength=X) / actions.size
 
 
-def _exact_sa(problem: ImitationProblem, pi: np.ndarray) -> np.ndarray:
-    rho = _state_per_time(problem.mdp, pi[None])[0, :-1].mean(axis=0)
-    return (rho[:, None] * pi).ravel()
+def _exact_sa(problem: Problem, pi: np.ndarray) -> np.ndarray:
+    return state_action_distribution(problem.mdp, pi).ravel()
 
 
 # -------------------------------------------------------------- f-VIM
-def f_vim(problem: ImitationProblem, div: str | Divergence, *, iterations: int = 200, samples: int = 500,
+def f_vim(problem: Problem, div: str | Divergence, *, iterations: int = 200, samples: int = 500,
           lr: float = 0.5, lr_w: float = 0.5, w_steps: int = 20, seed: int = 0,
-          init: float | Sequence[float] | None = None, exact: bool = False, mapping: str = "abc") -> TrainResult:
+          init: float | Sequence[float] | None = None, exact: bool = False, mapping: str | None = None) -> TrainResult:
     """Algorithm 1 (f-VIM) on the paper's parameterised class.
 
     Each iteration: ``w_steps`` preconditioned gradient-ascent steps on the
@@ -157,7 +153,7 @@ def f_vim(problem: ImitationProblem, div: str | Divergence, *, iterations: int =
     """
     d = get_divergence(div)
     rng = np.random.default_rng(int(seed))
-    family = family_for(problem, mapping=mapping)
+    family = problem.family(mapping=mapping)
     theta = _init_theta(family, rng, init)
     if exact:  # one row of the batched exact run
         _, _, path = f_vim_exact_batch(problem, d, theta[None], iterations=iterations, lr=lr, lr_w=lr_w,
@@ -195,9 +191,9 @@ def _vim_cost(d: Divergence, V: np.ndarray, S: int, A: int) -> np.ndarray:
     return np.where(np.isfinite(cost), cost, 0.0)
 
 
-def f_vim_exact_batch(problem: ImitationProblem, div: str | Divergence, thetas: np.ndarray, *,
+def f_vim_exact_batch(problem: Problem, div: str | Divergence, thetas: np.ndarray, *,
                       iterations: int = 200, lr: float = 0.5, lr_w: float = 0.5, w_steps: int = 20,
-                      mapping: str = "abc") -> tuple[np.ndarray, np.ndarray]:
+                      mapping: str | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Exact f-VIM for many initial angles at once (the H3 experiment vectorised over seeds).
 
     The same updates as :func:`f_vim` with ``exact=True``, on a leading batch axis.
@@ -206,10 +202,8 @@ def f_vim_exact_batch(problem: ImitationProblem, div: str | Divergence, thetas: 
         ``(theta[n, k] final, curve[N + 1, n]`` the exact state-action divergence per
         iteration, ``path``: the angles ``[n, k]`` after each iteration, N + 1 of them).
     """
-    from .parametric import _q_values
-
     d = get_divergence(div)
-    family = family_for(problem, mapping=mapping)
+    family = problem.family(mapping=mapping)
     theta = np.array(thetas, dtype=float, copy=True).reshape(-1, family.dim)
     n = theta.shape[0]
     S, A, T = problem.mdp.n_states, problem.mdp.n_actions, problem.mdp.horizon
@@ -220,27 +214,27 @@ def f_vim_exact_batch(problem: ImitationProblem, div: str | Divergence, thetas: 
     for it in range(int(iterations) + 1):
         path.append(theta.copy())
         pi = family.policy(theta)
-        rho_t = _state_per_time(problem.mdp, pi)[:, :-1]
+        per_time = state_per_time(problem.mdp, pi)
+        rho_t = per_time[:, :-1]
         q_hat = (rho_t.mean(axis=1)[:, :, None] * pi).reshape(n, -1)
         curve.append(d(p_hat[None], q_hat, axis=-1))
         if it == int(iterations):
             break
         V = _estimator_steps(d, V, p_hat[None], q_hat, lr_w, w_steps)
         cost = _vim_cost(d, V, S, A)
-        Q = _q_values(problem, pi, np.broadcast_to(cost[:, None], (n, T, S, A)))
-        dpi = family.policy_jacobian(theta)
-        g = np.einsum("ntk,ntka,nka->nk", rho_t[:, :, free], Q[:, :, free], dpi) / T
+        Q = cost_to_go(problem.mdp, pi, cost[:, None])
+        g = policy_gradient(rho_t, Q, family.policy_jacobian(theta), free) / T
         theta = theta - lr * g
     return theta, np.stack(curve), path
 
 
-def i_vim(problem: ImitationProblem, *, iterations: int = 200, samples: int = 500, lr: float = 0.5,
+def i_vim(problem: Problem, *, iterations: int = 200, samples: int = 500, lr: float = 0.5,
           lr_w: float = 0.5, w_steps: int = 20, seed: int = 0, init: float | Sequence[float] | None = None,
-          exact: bool = False, mapping: str = "abc") -> TrainResult:
+          exact: bool = False, mapping: str | None = None) -> TrainResult:
     """Algorithm 2 (RKL-iVIM): the estimator learns ``log(pi / pi*)`` from a learner batch and
     expert actions queried at the learner's states; the policy follows ``Q^{V}``."""
     rng = np.random.default_rng(int(seed))
-    family = family_for(problem, mapping=mapping)
+    family = problem.family(mapping=mapping)
     theta = _init_theta(family, rng, init)
     S, A = problem.mdp.n_states, problem.mdp.n_actions
     V = np.zeros(S * A)
@@ -248,7 +242,7 @@ def i_vim(problem: ImitationProblem, *, iterations: int = 200, samples: int = 50
     for _ in range(int(iterations)):
         pi = pis[-1]
         if exact:
-            rho = _state_per_time(problem.mdp, pi[None])[0, :-1].mean(axis=0)
+            rho = state_distribution(problem.mdp, pi)
             q_hat, p_hat = (rho[:, None] * pi).ravel(), (rho[:, None] * problem.expert).ravel()
         else:
             ls, la = _pairs(problem, pi, samples, rng)
@@ -267,24 +261,25 @@ def i_vim(problem: ImitationProblem, *, iterations: int = 200, samples: int = 50
 
 
 # ------------------------------------------------------ BC and DAgger
-def _fit_loglik(family: CosineSoftmax, theta: np.ndarray, counts: np.ndarray, steps: int, lr: float) -> np.ndarray:
+def _fit_loglik(family: PolicyFamily, theta: np.ndarray, counts: np.ndarray, steps: int, lr: float) -> np.ndarray:
     """Gradient ascent on ``sum_{s, a} counts[s, a] log pi_theta(a|s)`` (normalised), hand-written gradient."""
     w = counts / max(counts.sum(), 1e-300)
     for _ in range(int(steps)):
         pi = family.policy(theta)
         dpi = family.policy_jacobian(theta)
-        wf = w[family.free]
-        g = np.sum(np.where(wf > 0, wf * dpi / pi[family.free], 0.0), axis=-1)
+        wf = w[family.free][:, None, :]  # (k, 1, A)
+        pf = pi[family.free][:, None, :]
+        g = np.sum(np.where(wf > 0, wf * dpi / np.where(wf > 0, pf, 1.0), 0.0), axis=-1).reshape(-1)
         theta = theta + lr * g
     return theta
 
 
-def behaviour_cloning(problem: ImitationProblem, *, iterations: int = 200, samples: int = 500, lr: float = 0.5,
+def behaviour_cloning(problem: Problem, *, iterations: int = 200, samples: int = 500, lr: float = 0.5,
                       seed: int = 0, init: float | Sequence[float] | None = None, exact: bool = False,
-                      mapping: str = "abc") -> TrainResult:
+                      mapping: str | None = None) -> TrainResult:
     """Behaviour cloning: maximum likelihood of the expert's actions (KL, M-projection)."""
     rng = np.random.default_rng(int(seed))
-    family = family_for(problem, mapping=mapping)
+    family = problem.family(mapping=mapping)
     theta = _init_theta(family, rng, init)
     S, A = problem.mdp.n_states, problem.mdp.n_actions
     if exact:
@@ -299,12 +294,12 @@ def behaviour_cloning(problem: ImitationProblem, *, iterations: int = 200, sampl
     return _finish(problem, "bc", int(seed), pis, theta)
 
 
-def dagger(problem: ImitationProblem, *, iterations: int = 50, samples: int = 500, lr: float = 0.5,
+def dagger(problem: Problem, *, iterations: int = 50, samples: int = 500, lr: float = 0.5,
            fit_steps: int = 20, seed: int = 0, init: float | Sequence[float] | None = None,
-           mapping: str = "abc") -> TrainResult:
+           mapping: str | None = None) -> TrainResult:
     """DAgger: roll out, label the visited states with expert actions, aggregate, refit by likelihood."""
     rng = np.random.default_rng(int(seed))
-    family = family_for(problem, mapping=mapping)
+    family = problem.family(mapping=mapping)
     theta = _init_theta(family, rng, init)
     S, A = problem.mdp.n_states, problem.mdp.n_actions
     data = np.zeros((S, A))
@@ -320,7 +315,7 @@ def dagger(problem: ImitationProblem, *, iterations: int = 50, samples: int = 50
 
 
 # ---------------------------------------------------- interactive DRE
-def interactive_dre(problem: ImitationProblem, *, iterations: int = 20, samples: int = 500, ridge: float = 1e-3,
+def interactive_dre(problem: Problem, *, iterations: int = 20, samples: int = 500, ridge: float = 1e-3,
                     seed: int = 0, init: int | None = None) -> TrainResult:
     """Algorithm 3 over the deterministic class: DRE, data aggregation, cost-sensitive classification.
 
@@ -348,7 +343,7 @@ def interactive_dre(problem: ImitationProblem, *, iterations: int = 20, samples:
         a_star = _categorical(rng, problem.expert[s_prev])
         r_hat = conditional_ratio(s_prev, la.ravel(), a_star, S, A, method="tabular", ridge=ridge)
         r_hat = np.where(np.isfinite(r_hat), r_hat, 1.0 / max(ridge, 1e-12))
-        rho = _state_per_time(problem.mdp, pi[None])[0, :-1].mean(axis=0)
+        rho = state_distribution(problem.mdp, pi)
         with np.errstate(divide="ignore"):
             r_true = np.where(problem.expert > 0, pi / np.where(problem.expert > 0, problem.expert, 1.0), np.inf)
         gammas.append(float(np.sum(rho[:, None] * problem.expert * np.abs(r_hat - r_true))))
@@ -369,26 +364,57 @@ def interactive_dre(problem: ImitationProblem, *, iterations: int = 20, samples:
     return _finish(problem, "dre", int(seed), pis, None, extras)
 
 
-def train(problem: ImitationProblem, algo: str, **kwargs: Any) -> TrainResult:
-    """Run one of :data:`ALGORITHMS` (keyword options as in the function it calls)."""
-    key = str(algo).strip().lower()
+@dataclass(frozen=True)
+class Algorithm:
+    """One algorithm of ``fdiv train``: its name, the options it accepts and the function.
+
+    Attributes:
+        name: the registry name (``rkl-vim``, ``dre``, ...).
+        run: ``run(problem, **options) -> TrainResult``.
+        options: the keyword options ``run`` accepts (anything else is refused).
+        parametric: whether it trains a parametric family (needs ``problem.family``).
+    """
+
+    name: str
+    run: Any
+    options: tuple[str, ...]
+    parametric: bool = True
+
+
+_PG = ("iterations", "samples", "lr", "seed", "init", "exact", "mapping")
+
+#: The algorithms of ``fdiv train``, by name.
+ALGORITHMS: dict[str, Algorithm] = {a.name: a for a in (
+    *(Algorithm(f"{k}-vim", partial(lambda problem, _k, **kw: f_vim(problem, _k, **kw), _k=k), _PG + ("lr_w", "w_steps"))
+      for k in ("kl", "rkl", "js")),
+    Algorithm("rkl-ivim", i_vim, _PG + ("lr_w", "w_steps")),
+    Algorithm("bc", behaviour_cloning, _PG),
+    Algorithm("dagger", dagger, ("iterations", "samples", "lr", "fit_steps", "seed", "init", "mapping")),
+    Algorithm("dre", interactive_dre, ("iterations", "samples", "ridge", "seed", "init"), parametric=False),
+)}
+
+
+def get_algorithm(name: str) -> Algorithm:
+    """Look up an algorithm by name."""
+    key = str(name).strip().lower()
     if key not in ALGORITHMS:
-        raise FdivError(f"algo: unknown algorithm {algo!r} (known: {', '.join(ALGORITHMS)})")
+        raise FdivError(f"algo: unknown algorithm {name!r} (known: {', '.join(ALGORITHMS)})")
+    return ALGORITHMS[key]
+
+
+def train(problem: Problem, algo: str, **options: Any) -> TrainResult:
+    """Run one of :data:`ALGORITHMS`; options it does not accept are refused (``None`` values dropped)."""
+    a = get_algorithm(algo)
+    given = {k: v for k, v in options.items() if v is not None and not (k == "exact" and v is False)}
+    for k in given:
+        if k not in a.options:
+            raise FdivError(f"{k}: does not apply to {a.name} (its options: {', '.join(a.options)})")
     for name in ("iterations", "samples"):
-        if name in kwargs and (int(kwargs[name]) < 1):
-            raise FdivError(f"{name}: must be >= 1, got {kwargs[name]!r}")
-    if key.endswith("-vim"):
-        return f_vim(problem, key[:-4], **kwargs)
-    if key == "rkl-ivim":
-        return i_vim(problem, **kwargs)
-    if key == "bc":
-        return behaviour_cloning(problem, **kwargs)
-    if key == "dagger":
-        kwargs.pop("exact", None)
-        return dagger(problem, **kwargs)
-    for unused in ("init", "lr", "exact", "mapping"):
-        kwargs.pop(unused, None)
-    return interactive_dre(problem, **kwargs)
+        if name in given and (isinstance(given[name], bool) or int(given[name]) < 1):
+            raise FdivError(f"{name}: must be >= 1, got {given[name]!r}")
+    if "seed" in given and int(given["seed"]) < 0:
+        raise FdivError(f"seed: must be >= 0, got {given['seed']!r}")
+    return a.run(problem, **given)
 
 
 # ------------------------------------------------------------ landscape
@@ -409,24 +435,23 @@ class LandscapeResult:
     reference: np.ndarray | None
 
 
-def _reference_angles(problem: ImitationProblem, family: CosineSoftmax) -> np.ndarray:
-    """Angles pointing at the expert's most likely action at each free state."""
-    angles = np.array([0.0, math.pi / 2, math.pi, -math.pi / 2])
-    return angles[np.argmax(problem.expert[family.free], axis=1)]
-
-
-def landscape(problem: ImitationProblem, *, divergences: str | Sequence[str] | None = "rkl,js,kl", points: int = 721,
-              mapping: str = "abc", level: str = "state_action") -> LandscapeResult:
+def landscape(problem: Problem, *, divergences: str | Sequence[str] | None = "rkl,js,kl", points: int = 721,
+              mapping: str | None = None, level: str = "state_action") -> LandscapeResult:
     """The exact objective on ``points`` angles in [-pi, pi); every local minimum, refined and classified.
 
-    Grid points below both neighbours (the circle wraps) are refined by a
-    bounded scalar minimisation between the neighbours; each minimum's policy
-    is classified by :func:`~tabular_fdiv.parametric.collapse`.
+    One-parameter families are evaluated at every angle; larger ones along a
+    one-dimensional slice (:meth:`~tabular_fdiv.parametric.CosineSoftmax.slice`):
+    every free state at the family's reference (pointing at the expert's most
+    likely action), the state with the most initial mass moved through the
+    angle.  Grid points below both neighbours (the circle wraps) are refined by
+    a bounded scalar minimisation between the neighbours; each minimum's policy
+    is classified by the problem's mode classifier (``kind`` ``collapsed`` or
+    ``covering``; ``None`` without one).
     """
-    if int(points) < 8:
+    if isinstance(points, bool) or int(points) < 8:
         raise FdivError(f"points: must be >= 8, got {points!r}")
     divs = parse_divergences(divergences)
-    family = family_for(problem, mapping=mapping)
+    family = problem.family(mapping=mapping)
     theta = np.linspace(-math.pi, math.pi, int(points), endpoint=False)
     if family.dim == 1:
         ref = None
@@ -435,15 +460,12 @@ def landscape(problem: ImitationProblem, *, divergences: str | Sequence[str] | N
         def lift(x: float) -> np.ndarray:
             return np.array([x])
     else:
-        ref = _reference_angles(problem, family)
-        k0 = int(np.flatnonzero(family.free == problem.start)[0])
-        grid = np.broadcast_to(ref, (theta.size, family.dim)).copy()
-        grid[:, k0] = theta
+        ref = family.reference(problem.expert)
+        k0 = int(np.argmax(problem.mdp.rho0[family.free]))
+        grid = family.slice(theta, ref, k0)
 
         def lift(x: float) -> np.ndarray:
-            v = ref.copy()
-            v[k0] = x
-            return v
+            return family.slice(np.array([x]), ref, k0)[0]
     values, minima = {}, {}
     step = theta[1] - theta[0]
     for d in divs:
@@ -455,56 +477,9 @@ def landscape(problem: ImitationProblem, *, divergences: str | Sequence[str] | N
                                   bounds=(theta[i] - step, theta[i] + step), method="bounded",
                                   options={"xatol": 1e-10})
             x = float((res.x + math.pi) % (2 * math.pi) - math.pi)
-            c, mode, share = collapse(problem, family.policy(lift(x)))
-            found.append({"theta": x, "value": float(res.fun), "kind": "collapsed" if c else "covering",
+            c, mode, share = problem.classify(family.policy(lift(x)))
+            kind = None if c is None else ("collapsed" if c else "covering")
+            found.append({"theta": x, "value": float(res.fun), "kind": kind,
                           "mode": mode if c else None, "share": share})
         minima[d.key] = found
     return LandscapeResult(theta, values, minima, ref)
-
-
-# ------------------------------------------------------------------ H3
-def h3_experiment(problem: ImitationProblem, *, algos: Sequence[str] = ("rkl-vim", "js-vim", "kl-vim"),
-                  seeds: int = 20, iterations: int = 200, samples: int = 500, exact: bool = True,
-                  mapping: str = "abc", lr: float = 0.5, vectorise: bool = True) -> dict[str, dict[str, Any]]:
-    """Many seeds (each a random initial angle and its own samples) per algorithm: how many collapse.
-
-    Exact f-VIM runs are vectorised over seeds (:func:`f_vim_exact_batch`, the
-    same initial angles as the per-seed runs); ``vectorise=False`` loops.
-
-    Returns:
-        ``{algo: {"collapsed": fraction, "modes": {mode: count}, "runs": n,
-        "final": [{"seed", "collapsed", "mode", "share", "divergences"}]}}``.
-    """
-    out: dict[str, dict[str, Any]] = {}
-    for algo in algos:
-        runs = []
-        if exact and algo in ("kl-vim", "rkl-vim", "js-vim") and vectorise:
-            family = family_for(problem, mapping=mapping)
-            inits = np.stack([np.random.default_rng(s).uniform(-math.pi, math.pi, size=family.dim)
-                              for s in range(int(seeds))])
-            final, _, _ = f_vim_exact_batch(problem, algo[:-4], inits, iterations=iterations, lr=lr, mapping=mapping)
-            for seed, th in enumerate(final):
-                pi = family.policy(th)
-                c, mode, share = collapse(problem, pi)
-                runs.append({"seed": seed, "collapsed": c, "mode": mode if c else None, "share": share,
-                             "divergences": divergence_values(problem, pi, _CURVE)})
-            out[algo] = _h3_summary(runs)
-            continue
-        for seed in range(int(seeds)):
-            kw: dict[str, Any] = {"iterations": iterations, "samples": samples, "seed": seed}
-            if algo != "dre":
-                kw.update(exact=exact, mapping=mapping, lr=lr)
-            r = train(problem, algo, **kw)
-            runs.append({"seed": seed, "collapsed": r.collapsed, "mode": r.mode, "share": r.share,
-                         "divergences": r.history[-1]["divergences"]})
-        out[algo] = _h3_summary(runs)
-    return out
-
-
-def _h3_summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
-    modes: dict[str, int] = {}
-    for r in runs:
-        if r["mode"]:
-            modes[r["mode"]] = modes.get(r["mode"], 0) + 1
-    return {"collapsed": float(np.mean([r["collapsed"] for r in runs])), "modes": modes, "runs": len(runs),
-            "final": runs}

@@ -29,7 +29,9 @@ from .policy import as_policy_batch
 __all__ = [
     "DEFAULT_TRAJECTORY_LIMIT",
     "state_per_time",
+    "average_state",
     "state_distribution",
+    "cost_to_go",
     "state_action_distribution",
     "Trajectories",
     "count_trajectories",
@@ -52,34 +54,64 @@ def _out(x: np.ndarray, batched: bool) -> np.ndarray:
 
 
 def state_per_time(mdp: FiniteMDP, pi: object) -> np.ndarray:
-    """Per-time state distributions ``rho_t[n, t, s]``, shape (n, T + 1, S) (or (T + 1, S))."""
+    """Per-time state distributions ``rho_t[n, t, s]``, shape (n, T + 1, S) (or (T + 1, S)).
+
+    ``rho_t(s') = sum_{s, a} rho_{t-1}(s) pi(a | s) P(s' | s, a)``, one GEMM per step
+    over the shared ``P[(s, a), s']``.
+    """
     pib, batched = _batch(mdp, pi)
-    return _out(_state_per_time(mdp, pib), batched)
-
-
-def _state_per_time(mdp: FiniteMDP, pib: np.ndarray) -> np.ndarray:
     n, S, A = pib.shape
     P_flat = mdp.P.reshape(S * A, S)  # P[(s, a), s']
     rho = np.empty((n, mdp.horizon + 1, S))
     rho[:, 0] = mdp.rho0
     for t in range(1, mdp.horizon + 1):
-        # rho_t[n, s'] = sum_{s, a} rho_{t-1}[n, s] pi[n, s, a] P[s, a, s'], as one GEMM
-        joint = (rho[:, t - 1, :, None] * pib).reshape(n, S * A)
+        joint = (rho[:, t - 1, :, None] * pib).reshape(n, S * A)  # rho_{t-1}[n, s] pi[n, s, a]
         rho[:, t] = joint @ P_flat
-    return rho
+    return _out(rho, batched)
+
+
+def average_state(per_time: np.ndarray) -> np.ndarray:
+    """``rho[..., s] = (1/T) sum_{t<T} rho_t[..., t, s]`` from per-time distributions ``[..., T + 1, S]``."""
+    return per_time[..., :-1, :].mean(axis=-2)
 
 
 def state_distribution(mdp: FiniteMDP, pi: object) -> np.ndarray:
-    """Average state distribution ``rho[n, s] = (1/T) sum_{t<T} rho_t[n, s]``, shape (n, S)."""
-    pib, batched = _batch(mdp, pi)
-    return _out(_state_per_time(mdp, pib)[:, :-1].mean(axis=1), batched)
+    """Average state distribution ``rho[n, s] = (1/T) sum_{t<T} rho_t[n, s]``, shape (n, S) (or (S,))."""
+    return average_state(state_per_time(mdp, pi))
 
 
 def state_action_distribution(mdp: FiniteMDP, pi: object) -> np.ndarray:
-    """Average state-action distribution ``rho[n, s, a] = rho[n, s] pi[n, s, a]``, shape (n, S, A)."""
+    """Average state-action distribution ``rho[n, s, a] = rho[n, s] pi[n, s, a]``, shape (n, S, A) (or (S, A))."""
     pib, batched = _batch(mdp, pi)
-    rho = _state_per_time(mdp, pib)[:, :-1].mean(axis=1)
+    rho = average_state(state_per_time(mdp, pib))
     return _out(np.einsum("ns,nsa->nsa", rho, pib), batched)
+
+
+def cost_to_go(mdp: FiniteMDP, pi: object, cost: np.ndarray) -> np.ndarray:
+    """``Q[n, t, s, a] = cost[n, t, s, a] + sum_s' P(s'|s, a) V_{t+1}(s')`` by backward induction.
+
+    ``V_t(s) = sum_a pi(a|s) Q_t(s, a)``, ``V_T = 0``; ``t = 0..T-1`` indexes the
+    T decisions (``Q_t`` is the cost-to-go of the action taken at ``s_t``).
+
+    Args:
+        mdp: the MDP.
+        pi: ``pi[n, s, a]`` (or ``pi[s, a]``).
+        cost: per-step costs broadcastable to ``[n, T, S, A]``.
+
+    Returns:
+        ``Q[n, t, s, a]``, shape (n, T, S, A) (or (T, S, A) for one policy).
+    """
+    pib, batched = _batch(mdp, pi)
+    n, S, A = pib.shape
+    T = mdp.horizon
+    cost = np.broadcast_to(np.asarray(cost, dtype=float), (n, T, S, A))
+    Q = np.empty((n, T, S, A))
+    V = np.zeros((n, S))
+    P_flat = mdp.P.reshape(S * A, S)
+    for t in range(T - 1, -1, -1):
+        Q[:, t] = cost[:, t] + (V @ P_flat.T).reshape(n, S, A)  # sum_s' P[s, a, s'] V[n, s']
+        V = np.sum(pib * Q[:, t], axis=-1)
+    return _out(Q, batched)
 
 
 @dataclass(frozen=True)

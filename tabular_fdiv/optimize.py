@@ -34,9 +34,9 @@ from typing import Any
 import numpy as np
 
 from .divergences import DIVERGENCES
-from .envs import ImitationProblem
+from .problem import Problem
 from .errors import FdivError
-from .occupancy import _state_per_time
+from .occupancy import state_distribution, state_per_time
 from .policy import ProductClass
 
 __all__ = ["Optimum", "CLASSES", "optimize", "stationary_rkl", "kl_cost", "rkl_backward"]
@@ -76,7 +76,7 @@ class Optimum:
     notes: dict[str, Any] = field(default_factory=dict)
 
 
-def _options(problem: ImitationProblem) -> ProductClass:
+def _options(problem: Problem) -> ProductClass:
     pc = problem.policy_class
     if not isinstance(pc, ProductClass):
         raise FdivError("policy class: optimisation needs a per-state (product) class, not an explicit list")
@@ -105,20 +105,20 @@ def _kl_terms(m: np.ndarray, expert: np.ndarray) -> np.ndarray:
     return DIVERGENCES["kl"](m, expert, axis=-1)
 
 
-def kl_cost(problem: ImitationProblem) -> tuple[np.ndarray, np.ndarray]:
+def kl_cost(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     """Per state and option: ``KL(pi*(.|s) || option)``, and the expert's average occupancy.
 
     Returns:
         ``(cost[s][k] as a ragged list of arrays, rho*[s])``.
     """
     pc = _options(problem)
-    rho_star = _state_per_time(problem.mdp, problem.expert[None])[0, :-1].mean(axis=0)
+    rho_star = state_distribution(problem.mdp, problem.expert)
     kl = DIVERGENCES["kl"]
     cost = [kl(problem.expert[s][None], o, axis=-1) for s, o in enumerate(pc.options)]
     return cost, rho_star
 
 
-def _kl_optimum(problem: ImitationProblem, klass: str, time_indexed: bool) -> Optimum:
+def _kl_optimum(problem: Problem, klass: str, time_indexed: bool) -> Optimum:
     pc = _options(problem)
     T = problem.mdp.horizon
     cost, rho_star = kl_cost(problem)
@@ -196,7 +196,7 @@ def _soft_box(expert: np.ndarray, Q: np.ndarray, lo: np.ndarray, hi: np.ndarray)
     return m, value
 
 
-def rkl_backward(problem: ImitationProblem, klass: str = "deterministic",
+def rkl_backward(problem: Problem, klass: str = "deterministic",
                  pinned: np.ndarray | None = None) -> tuple[float, np.ndarray, np.ndarray | None, np.ndarray]:
     """Backward induction for trajectory rkl over time-indexed policies.
 
@@ -249,10 +249,10 @@ def rkl_backward(problem: ImitationProblem, klass: str = "deterministic",
     return float(mdp.rho0 @ values[0]), policy, choices, values
 
 
-def stationary_rkl(problem: ImitationProblem, policy: np.ndarray) -> float:
+def stationary_rkl(problem: Problem, policy: np.ndarray) -> float:
     """Exact trajectory rkl of one stationary policy: ``T E_{s ~ rho_pi} KL(pi(.|s) || pi*(.|s))``."""
     mdp = problem.mdp
-    rho = _state_per_time(mdp, policy[None])[0, :-1].mean(axis=0)
+    rho = state_distribution(mdp, policy)
     per = _kl_terms(policy, problem.expert)
     on = rho > 0
     if np.any(on & np.isinf(per)):
@@ -260,7 +260,7 @@ def stationary_rkl(problem: ImitationProblem, policy: np.ndarray) -> float:
     return float(mdp.horizon * np.sum(rho[on] * per[on]))
 
 
-def _stationary_rkl_search(problem: ImitationProblem, max_nodes: int) -> Optimum:
+def _stationary_rkl_search(problem: Problem, max_nodes: int) -> Optimum:
     pc = _options(problem)
     S = problem.mdp.n_states
     free0 = np.array([-1 if k > 1 else 0 for k in pc.sizes])
@@ -272,7 +272,7 @@ def _stationary_rkl_search(problem: ImitationProblem, max_nodes: int) -> Optimum
 
     best_choice = complete(free0, ti_choices)
     best = stationary_rkl(problem, pc.policies(best_choice)[0])
-    rho_relaxed = _state_per_time(problem.mdp, ti_policy[:1])[0, :-1].mean(axis=0)
+    rho_relaxed = state_distribution(problem.mdp, ti_policy[0])
     heap: list[tuple[float, int, np.ndarray, np.ndarray]] = [(ti_value, 0, free0, ti_choices)]
     counter, nodes, lower = 1, 0, ti_value
 
@@ -314,7 +314,7 @@ def _stationary_rkl_search(problem: ImitationProblem, max_nodes: int) -> Optimum
                    lower_bound, ti_value, nodes, {"gap_to_time_indexed": best - ti_value})
 
 
-def optimize(problem: ImitationProblem, divergence: str, *, klass: str = "deterministic",
+def optimize(problem: Problem, divergence: str, *, klass: str = "deterministic",
              time_indexed: bool = False, max_nodes: int = 100_000) -> Optimum:
     """The global optimum of trajectory-level ``kl`` or ``rkl`` over the class.
 
@@ -340,7 +340,7 @@ def optimize(problem: ImitationProblem, divergence: str, *, klass: str = "determ
         return _stationary_rkl_search(problem, int(max_nodes))
     # stochastic stationary: no exact method here; report the time-indexed bound and a stationary candidate
     value, policy, _, _ = rkl_backward(problem, "stochastic")
-    rho_t = _state_per_time(problem.mdp, policy[:1])[0]
+    rho_t = state_per_time(problem.mdp, policy[0])
     cand = policy[0]
     v = stationary_rkl(problem, cand)
     return Optimum("rkl", "stochastic", False, v, cand, None, math.isclose(v, value, rel_tol=1e-12, abs_tol=1e-15),

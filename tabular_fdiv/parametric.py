@@ -15,6 +15,13 @@ The chosen distribution is then executed under the environment's control noise
 (the same model as the expert's and the H1 classes'); states with a single
 option (the terminal, obstacles) keep it.
 
+Problems without a paper-specific family (JSON files, gymnasium) get the
+per-state softmax family :class:`Softmax`, ``pi(a|s) = noise(softmax(theta[s, :]))``,
+one logit per free state and action.  Both families share one interface:
+``theta[..., dim]`` with ``dim = k * per_state`` for the ``k`` free states,
+``policy(theta) -> pi[..., s, a]`` and ``policy_jacobian(theta) -> dpi[..., k, j, a]``
+(``d pi(a | free[k]) / d theta[k, j]``: a parameter moves only its own state).
+
 Exact gradients without autodiff: an objective ``J(theta)`` of the policy is
 differentiated by the policy-gradient theorem with exact occupancies and exact
 ``Q_t`` from backward induction, ``dJ = sum_t sum_s rho_t(s) sum_a dpi(a|s) Q_t(s, a)``
@@ -27,28 +34,62 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+from typing import Any, Protocol
 
 import numpy as np
 from scipy.special import softmax
 
 from .divergences import DIVERGENCES, Divergence, get_divergence
-from .envs import GRID_ACTIONS, ImitationProblem
 from .errors import FdivError
-from .occupancy import _state_per_time
-from .policy import ProductClass, get_noise
+from .mdp import FiniteMDP
+from .occupancy import average_state, cost_to_go, state_distribution, state_per_time
+from .policy import PolicySet, ProductClass, get_noise
 
-__all__ = ["CosineSoftmax", "bandit_family", "gridworld_family", "family_for", "objective", "gradient",
-           "OBJECTIVE_LEVELS", "collapse"]
+__all__ = ["PolicyFamily", "CosineSoftmax", "Softmax", "bandit_family", "gridworld_family", "softmax_family",
+           "objective", "gradient", "policy_gradient", "OBJECTIVE_LEVELS", "divergence_values"]
 
 #: Levels of the objectives with exact gradients.
 OBJECTIVE_LEVELS = ("state_action", "trajectory")
+
+
+class PolicyFamily(Protocol):
+    """A parameterised policy class with per-state parameters (see the module docstring)."""
+
+    free: np.ndarray
+    per_state: int
+
+    @property
+    def dim(self) -> int: ...
+    def policy(self, theta: np.ndarray) -> np.ndarray: ...
+    def policy_jacobian(self, theta: np.ndarray) -> np.ndarray: ...
+    def reference(self, expert: np.ndarray) -> np.ndarray: ...
+    def slice(self, x: np.ndarray, reference: np.ndarray, k: int) -> np.ndarray: ...
+
+
+def _noise_linear(noise: str, eps: float, A: int) -> np.ndarray:
+    """The linear part ``L[j, a]`` of an (affine) control-noise model: ``d executed / d chosen``."""
+    model = get_noise(noise)
+    return model(np.eye(A), eps) - model(np.zeros((A, A)), eps)
+
+
+def _check_theta(theta: np.ndarray, dim: int) -> np.ndarray:
+    th = np.asarray(theta, dtype=float)
+    if th.shape[-1:] != (dim,) or not np.all(np.isfinite(th)):
+        raise FdivError(f"theta: expected {dim} finite parameters (last axis), got shape {th.shape}")
+    return th
+
+
+def _execute(fixed: np.ndarray, free: np.ndarray, sig: np.ndarray, noise: str, eps: float) -> np.ndarray:
+    pi = np.broadcast_to(fixed, sig.shape[:-2] + fixed.shape).copy()
+    pi[..., free, :] = get_noise(noise)(sig, eps)
+    return pi
 
 
 @dataclass(frozen=True)
 class CosineSoftmax:
     """A cosine-softmax family: ``pi_theta(a | s) = noise(softmax(A (cos(offsets[s, a] - theta_s) + 1)))``.
 
-    ``theta`` has one entry per *free* state; fixed states keep ``fixed[s]``.
+    ``theta`` has one angle per *free* state; fixed states keep ``fixed[s]``.
 
     Attributes:
         offsets: ``offsets[s, a]``: the angle at which action a's score peaks.
@@ -64,90 +105,167 @@ class CosineSoftmax:
     sharpness: float = 2.5
     noise: str = "uniform"
     eps: float = 0.0
+    per_state = 1
 
     @property
     def dim(self) -> int:
-        """Number of parameters."""
+        """Number of parameters (one angle per free state)."""
         return int(self.free.size)
-
-    def _check(self, theta: np.ndarray) -> np.ndarray:
-        th = np.asarray(theta, dtype=float)
-        if th.shape[-1:] != (self.dim,) or not np.all(np.isfinite(th)):
-            raise FdivError(f"theta: expected {self.dim} finite angles (last axis), got shape {th.shape}")
-        return th
 
     def chosen(self, theta: np.ndarray) -> np.ndarray:
         """``sigma[..., k, a]``: the softmax distributions at the free states."""
-        th = self._check(theta)
+        th = _check_theta(theta, self.dim)
         V = np.cos(self.offsets[self.free] - th[..., :, None])
         return softmax(self.sharpness * (V + 1.0), axis=-1)
 
     def policy(self, theta: np.ndarray) -> np.ndarray:
         """The executed policy ``pi[..., s, a]`` for ``theta[..., k]``."""
-        th = self._check(theta)
-        sig = self.chosen(th)
-        pi = np.broadcast_to(self.fixed, th.shape[:-1] + self.fixed.shape).copy()
-        pi[..., self.free, :] = get_noise(self.noise)(sig, self.eps)
-        return pi
+        return _execute(self.fixed, self.free, self.chosen(theta), self.noise, self.eps)
 
     def policy_jacobian(self, theta: np.ndarray) -> np.ndarray:
-        """``dpi[..., k, a] = d pi(a | free[k]) / d theta_k`` (each angle moves only its own state)."""
-        th = self._check(theta)
+        """``dpi[..., k, 1, a] = d pi(a | free[k]) / d theta_k`` (each angle moves only its own state)."""
+        th = _check_theta(theta, self.dim)
         sig = self.chosen(th)
-        dV = np.sin(self.offsets[self.free] - th[..., :, None])  # d cos(o - theta)/d theta
-        g = self.sharpness * dV
+        g = self.sharpness * np.sin(self.offsets[self.free] - th[..., :, None])  # d A cos(o - theta)/d theta
         dsig = sig * (g - np.sum(sig * g, axis=-1, keepdims=True))
+        return (dsig @ _noise_linear(self.noise, self.eps, sig.shape[-1]))[..., None, :]
+
+    def reference(self, expert: np.ndarray) -> np.ndarray:
+        """Angles pointing at the expert's most likely action at each free state, ``theta[k]``."""
+        return self.offsets[self.free, np.argmax(expert[self.free], axis=1)]
+
+    def slice(self, x: np.ndarray, reference: np.ndarray, k: int) -> np.ndarray:
+        """``theta[K, dim]``: ``reference`` with free state ``k``'s angle set to each ``x``."""
+        grid = np.broadcast_to(reference, (np.size(x), self.dim)).copy()
+        grid[:, k] = x
+        return grid
+
+
+@dataclass(frozen=True)
+class Softmax:
+    """The per-state softmax family ``pi(a|s) = noise(softmax(theta[s, :]))`` at the free states.
+
+    ``theta[..., k * A]`` holds the logits ``theta[k, a]`` of the free states
+    (row-major); fixed states keep ``fixed[s]``.
+
+    Attributes:
+        free: the states with logits, shape (k,).
+        fixed: ``fixed[s, a]`` for the other states.
+        noise, eps: the control noise applied to the chosen distribution.
+        sharpness: the logit amplitude of :meth:`reference` and :meth:`slice`.
+    """
+
+    free: np.ndarray
+    fixed: np.ndarray
+    noise: str = "uniform"
+    eps: float = 0.0
+    sharpness: float = 2.5
+
+    @property
+    def per_state(self) -> int:
+        """Parameters per free state: one logit per action."""
+        return int(self.fixed.shape[1])
+
+    @property
+    def dim(self) -> int:
+        """Number of parameters, ``k * A``."""
+        return int(self.free.size) * self.per_state
+
+    def chosen(self, theta: np.ndarray) -> np.ndarray:
+        """``sigma[..., k, a] = softmax(theta[..., k, :])``."""
+        th = _check_theta(theta, self.dim)
+        return softmax(th.reshape(th.shape[:-1] + (self.free.size, self.per_state)), axis=-1)
+
+    def policy(self, theta: np.ndarray) -> np.ndarray:
+        """The executed policy ``pi[..., s, a]``."""
+        return _execute(self.fixed, self.free, self.chosen(theta), self.noise, self.eps)
+
+    def policy_jacobian(self, theta: np.ndarray) -> np.ndarray:
+        """``dpi[..., k, j, a] = d pi(a | free[k]) / d theta[k, j] = (sigma_a (delta_ja - sigma_j)) L``."""
+        sig = self.chosen(theta)
         A = sig.shape[-1]
-        # the noise models are affine in the chosen distribution: apply their linear part
-        lin = get_noise(self.noise)(np.eye(A), self.eps) - get_noise(self.noise)(np.zeros((A, A)), self.eps)
-        return dsig @ lin
+        dsig = sig[..., None, :] * (np.eye(A) - sig[..., :, None])
+        return dsig @ _noise_linear(self.noise, self.eps, A)
+
+    def _wheel(self, angle: np.ndarray) -> np.ndarray:
+        """Logits ``sharpness * cos(angle - 2 pi a / A)``: a cosine wheel over the actions, ``[..., A]``."""
+        A = self.per_state
+        return self.sharpness * np.cos(np.asarray(angle, dtype=float)[..., None] - 2 * math.pi * np.arange(A) / A)
+
+    def reference(self, expert: np.ndarray) -> np.ndarray:
+        """Logits pointing at the expert's most likely action at each free state (a wheel at its angle)."""
+        a = np.argmax(expert[self.free], axis=1)
+        return self._wheel(2 * math.pi * a / self.per_state).reshape(-1)
+
+    def slice(self, x: np.ndarray, reference: np.ndarray, k: int) -> np.ndarray:
+        """``theta[K, dim]``: ``reference`` with free state ``k``'s logits a wheel at each angle ``x``."""
+        grid = np.broadcast_to(reference, (np.size(x), self.dim)).copy().reshape(np.size(x), -1, self.per_state)
+        grid[:, k] = self._wheel(np.asarray(x, dtype=float).reshape(-1))
+        return grid.reshape(np.size(x), self.dim)
 
 
-def bandit_family(problem: ImitationProblem, *, mapping: str = "abc", sharpness: float = 2.5) -> CosineSoftmax:
+def bandit_family(mapping: str = "abc", *, noise: str = "uniform", eps: float = 0.0,
+                  sharpness: float = 2.5) -> CosineSoftmax:
     """The bandit's one-angle family; ``mapping`` names the action of V[0], V[1], V[2]."""
-    if sorted(mapping) != ["a", "b", "c"]:
+    if not isinstance(mapping, str) or sorted(mapping) != ["a", "b", "c"]:
         raise FdivError(f"mapping: must be a permutation of 'abc', got {mapping!r}")
     base = np.array([-math.pi / 4, 0.0, math.pi / 4])  # cos(-theta - pi/4) = cos(theta - (-pi/4)), ...
     offsets = np.empty(3)
     for entry, action in enumerate(mapping):
         offsets["abc".index(action)] = base[entry]
-    s = problem.settings
-    return CosineSoftmax(offsets[None], np.array([0]), np.zeros((1, 3)), sharpness, s.get("noise", "uniform"),
-                         float(s.get("eps", 0.0)))
+    return CosineSoftmax(offsets[None], np.array([0]), np.zeros((1, 3)), sharpness, noise, float(eps))
 
 
-def gridworld_family(problem: ImitationProblem, *, sharpness: float = 2.5) -> CosineSoftmax:
-    """The gridworld's one-angle-per-state family (terminal and obstacles fixed)."""
-    pc = problem.policy_class
-    if not isinstance(pc, ProductClass):
-        raise FdivError("policy class: the gridworld family needs the gridworld's product class")
-    S = problem.mdp.n_states
+def _free_and_fixed(pc: ProductClass | PolicySet, S: int, A: int) -> tuple[np.ndarray, np.ndarray]:
+    """The states with a choice, and the single option of the others (uniform placeholders at free states)."""
+    if isinstance(pc, PolicySet):
+        return np.arange(S), np.full((S, A), 1.0 / A)
+    free = np.array([s for s in range(S) if pc.sizes[s] > 1], dtype=int)
+    fixed = np.stack([o[0] if o.shape[0] == 1 else np.full(A, 1.0 / A) for o in pc.options])
+    return free, fixed
+
+
+def gridworld_family(mdp: FiniteMDP, policy_class: ProductClass, noise: str, eps: float, *,
+                     sharpness: float = 2.5) -> CosineSoftmax:
+    """The gridworld's one-angle-per-state family (single-option states fixed)."""
+    S = mdp.n_states
     angles = np.array([0.0, math.pi / 2, math.pi, -math.pi / 2])  # up, right, down, left
-    offsets = np.broadcast_to(angles, (S, 4)).copy()
-    free = np.array([s for s in range(S) if pc.sizes[s] == len(GRID_ACTIONS)])
-    fixed = np.stack([o[0] for o in pc.options])
-    s = problem.settings
-    return CosineSoftmax(offsets, free, fixed, sharpness, s.get("noise", "uniform"), float(s.get("eps1", 0.0)))
+    free, fixed = _free_and_fixed(policy_class, S, 4)
+    return CosineSoftmax(np.broadcast_to(angles, (S, 4)).copy(), free, fixed, sharpness, noise, float(eps))
 
 
-def family_for(problem: ImitationProblem, **kwargs: object) -> CosineSoftmax:
-    """The paper's family for the bandit or the gridworld."""
-    env = problem.settings.get("env")
-    if env == "bandit":
-        return bandit_family(problem, **kwargs)  # type: ignore[arg-type]
-    if env == "gridworld":
-        return gridworld_family(problem, **{k: v for k, v in kwargs.items() if k != "mapping"})  # type: ignore[arg-type]
-    raise FdivError(f"env: no parameterised family for {env!r}")
+def softmax_family(problem: Any) -> Softmax:
+    """The per-state softmax family of a problem: its class's free states, under the class's noise."""
+    S, A = problem.mdp.n_states, problem.mdp.n_actions
+    free, fixed = _free_and_fixed(problem.policy_class, S, A)
+    spec = problem.class_spec
+    noise, eps = ("none", 0.0) if spec is None else (spec.noise, spec.eps)
+    if free.size == 0:
+        raise FdivError("family: the problem's class has no state with a choice")
+    return Softmax(free, fixed, noise, eps)
+
+
+def policy_gradient(rho_t: np.ndarray, Q: np.ndarray, dpi: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """The policy-gradient contraction ``g[n, k * J] = sum_t sum_k rho_t(s_k) sum_a dpi[k, j, a] Q_t(s_k, a)``.
+
+    Args:
+        rho_t: per-time state distributions of the decisions, ``rho_t[n, t, s]`` (t < T).
+        Q: the cost-to-go ``Q[n, t, s, a]``.
+        dpi: the family's ``dpi[n, k, j, a]``.
+        free: the family's free states ``[k]``.
+    """
+    g = np.einsum("ntk,ntka,nkja->nkj", rho_t[:, :, free], Q[:, :, free], dpi)
+    return g.reshape(g.shape[0], -1)
 
 
 # ------------------------------------------------------------- objectives
-def _sa(problem: ImitationProblem, pi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _sa(mdp: FiniteMDP, pi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(rho_t[n, t, s] for t < T, q[n, s, a] the average state-action distribution)."""
-    rho_t = _state_per_time(problem.mdp, pi)[:, :-1]
-    return rho_t, np.einsum("ns,nsa->nsa", rho_t.mean(axis=1), pi)
+    per_time = state_per_time(mdp, pi)
+    return per_time[:, :-1], np.einsum("ns,nsa->nsa", average_state(per_time), pi)
 
 
-def objective(problem: ImitationProblem, family: CosineSoftmax, theta: np.ndarray, div: str | Divergence, *,
+def objective(problem: Any, family: PolicyFamily, theta: np.ndarray, div: str | Divergence, *,
               level: str = "state_action") -> np.ndarray:
     """``J(theta) = D_f(expert, pi_theta)`` at the state-action level (or trajectory kl / rkl), shape (...)."""
     d = get_divergence(div)
@@ -155,8 +273,8 @@ def objective(problem: ImitationProblem, family: CosineSoftmax, theta: np.ndarra
     batch = th.reshape(-1, family.dim)
     pi = family.policy(batch)
     if level == "state_action":
-        _, q = _sa(problem, pi)
-        _, p = _sa(problem, problem.expert[None])
+        _, q = _sa(problem.mdp, pi)
+        _, p = _sa(problem.mdp, problem.expert[None])
         out = d(p, q, axis=(-2, -1))
     elif level == "trajectory":
         from .trajectory import dp_divergence
@@ -167,19 +285,7 @@ def objective(problem: ImitationProblem, family: CosineSoftmax, theta: np.ndarra
     return np.asarray(out).reshape(th.shape[:-1])
 
 
-def _q_values(problem: ImitationProblem, pi: np.ndarray, cost: np.ndarray) -> np.ndarray:
-    """``Q[n, t, s, a] = cost[n, t, s, a] + sum_s' P(s'|s,a) V_{t+1}(s')`` by backward induction."""
-    n, S, A = pi.shape
-    T = problem.mdp.horizon
-    Q = np.empty((n, T, S, A))
-    V = np.zeros((n, S))
-    for t in range(T - 1, -1, -1):
-        Q[:, t] = cost[:, t] + np.einsum("sat,nt->nsa", problem.mdp.P, V)
-        V = np.sum(pi * Q[:, t], axis=-1)
-    return Q
-
-
-def gradient(problem: ImitationProblem, family: CosineSoftmax, theta: np.ndarray, div: str | Divergence, *,
+def gradient(problem: Any, family: PolicyFamily, theta: np.ndarray, div: str | Divergence, *,
              level: str = "state_action") -> np.ndarray:
     """Exact ``dJ/dtheta`` of :func:`objective`, same shape as ``theta``.
 
@@ -196,13 +302,14 @@ def gradient(problem: ImitationProblem, family: CosineSoftmax, theta: np.ndarray
     th = np.asarray(theta, dtype=float)
     batch = th.reshape(-1, family.dim)
     pi = family.policy(batch)
-    dpi = family.policy_jacobian(batch)  # (n, k, A)
+    dpi = family.policy_jacobian(batch)  # (n, k, J, A)
     n, S, A = pi.shape
-    T = problem.mdp.horizon
+    mdp = problem.mdp
+    T = mdp.horizon
     free = family.free
     if level == "state_action":
-        rho_t, q = _sa(problem, pi)
-        _, p = _sa(problem, problem.expert[None])
+        rho_t, q = _sa(mdp, pi)
+        _, p = _sa(mdp, problem.expert[None])
         p = np.broadcast_to(p, q.shape)
         if not np.all(np.isfinite(d(p, q, axis=(-2, -1)))):
             raise FdivError(f"gradient: {d.key} is infinite at this theta")
@@ -211,63 +318,30 @@ def gradient(problem: ImitationProblem, family: CosineSoftmax, theta: np.ndarray
         with np.errstate(divide="ignore", invalid="ignore"):
             c = np.where((q > 0) & (p > 0), d.f(u) - u * d.f_prime(u), np.where(q > 0, d.f_at_zero, 0.0))
         c = np.where(np.isfinite(c), c, 0.0)
-        Q = _q_values(problem, pi, np.broadcast_to(c[:, None], (n, T, S, A)))
-        g = np.einsum("ntk,ntka,nka->nk", rho_t[:, :, free], Q[:, :, free], dpi) / T
+        Q = cost_to_go(mdp, pi, c[:, None])
+        g = policy_gradient(rho_t, Q, dpi, free) / T
     elif level == "trajectory" and d.name == "rkl":
         exp = np.broadcast_to(problem.expert, pi.shape)
         if np.any((pi > 0) & (exp == 0)):
             raise FdivError("gradient: trajectory rkl is infinite at this theta")
         with np.errstate(divide="ignore"):
             cost = np.where(pi > 0, np.log(np.where(pi > 0, pi, 1.0)) - np.log(np.where(exp > 0, exp, 1.0)), 0.0)
-        rho_t = _state_per_time(problem.mdp, pi)[:, :-1]
-        Q = _q_values(problem, pi, np.broadcast_to(cost[:, None], (n, T, S, A)))
-        g = np.einsum("ntk,ntka,nka->nk", rho_t[:, :, free], Q[:, :, free], dpi)
+        rho_t = state_per_time(mdp, pi)[:, :-1]
+        Q = cost_to_go(mdp, pi, cost[:, None])
+        g = policy_gradient(rho_t, Q, dpi, free)
     elif level == "trajectory" and d.name == "kl":
-        rho_star = _state_per_time(problem.mdp, problem.expert[None])[0, :-1].mean(axis=0)
+        rho_star = state_distribution(mdp, problem.expert)
         star = problem.expert[free]
-        g = -T * np.einsum("k,ka,nka->nk", rho_star[free], np.where(star > 0, star, 0.0),
-                           np.where(star[None] > 0, dpi / pi[:, free], 0.0))
+        score = np.where(star[None, :, None, :] > 0, dpi / pi[:, free, None, :], 0.0)  # (n, k, J, A)
+        g = -T * np.einsum("k,ka,nkja->nkj", rho_star[free], np.where(star > 0, star, 0.0), score).reshape(n, -1)
     else:
         raise FdivError(f"gradient: exact gradients for levels {', '.join(OBJECTIVE_LEVELS)} "
                         "(trajectory: kl and rkl only)")
     return g.reshape(th.shape)
 
 
-# -------------------------------------------------------------- collapse
-def collapse(problem: ImitationProblem, pi: np.ndarray) -> tuple[bool, str | None, float]:
-    """Whether a policy collapses onto one expert mode: ``(collapsed, mode, share)``.
-
-    Bandit: the mass of the most likely expert mode (a or b) over all mass;
-    gridworld: the average state mass of the busier side column over the mass on
-    the two side columns and the centre column (start and terminal excluded).
-    Collapsed when the share exceeds 1/2: one mode outweighs the other mode and
-    the interpolation together.
-    """
-    pi = np.asarray(pi, dtype=float)
-    env = problem.settings.get("env")
-    if env == "bandit":
-        a, b, c = pi[0]
-        share = max(a, b) / (a + b + c)
-        return bool(share > 0.5), ("a" if a >= b else "b"), float(share)
-    if env == "gridworld":
-        rows, cols = problem.grid_shape
-        rho = _state_per_time(problem.mdp, pi[None])[0, :-1].mean(axis=0).reshape(rows, cols)
-        s_r, s_c = problem.settings["start"]
-        t_r, t_c = problem.settings["terminal"]
-        mask = np.ones((rows, cols), dtype=bool)
-        mask[s_r, s_c] = mask[t_r, t_c] = False
-        mid = s_c
-        left = float((rho * mask)[:, :mid].sum())
-        right = float((rho * mask)[:, mid + 1:].sum())
-        centre = float((rho * mask)[:, mid].sum())
-        total = left + right + centre
-        share = max(left, right) / total if total > 0 else 0.0
-        return bool(share > 0.5), ("left" if left >= right else "right"), float(share)
-    raise FdivError(f"env: collapse is defined for the bandit and the gridworld, got {env!r}")
-
-
-def divergence_values(problem: ImitationProblem, pi: np.ndarray, keys: tuple[str, ...] = ("rkl", "js", "kl")) -> dict[str, float]:
+def divergence_values(problem: Any, pi: np.ndarray, keys: tuple[str, ...] = ("rkl", "js", "kl")) -> dict[str, float]:
     """Exact state-action divergences of one policy, for learning curves."""
-    _, q = _sa(problem, pi[None])
-    _, p = _sa(problem, problem.expert[None])
+    _, q = _sa(problem.mdp, pi[None])
+    _, p = _sa(problem.mdp, problem.expert[None])
     return {k: float(DIVERGENCES[k](p[0], q[0], axis=None)) for k in keys}

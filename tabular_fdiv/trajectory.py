@@ -30,7 +30,7 @@ import numpy as np
 from .divergences import DIVERGENCES, Divergence, get_divergence
 from .errors import FdivError
 from .mdp import FiniteMDP
-from .occupancy import _state_per_time
+from .occupancy import state_distribution
 from .policy import as_policy_batch
 
 __all__ = ["DP_DIVERGENCES", "supports_dp", "alpha_of", "dp_divergence", "log_alpha_sum",
@@ -137,12 +137,12 @@ def dp_divergence(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, div: 
         T = mdp.horizon
         out = np.zeros(pl.shape[0])
         if d.name in ("kl", "jeffreys"):
-            rho_star = _state_per_time(mdp, pe[None])[0, :-1].mean(axis=0)
+            rho_star = state_distribution(mdp, pe[None])[0]
             per = kl(pe[None], pl, axis=-1)  # (n, S): KL(pi*(.|s) || pi(.|s))
             finite = np.where(rho_star[None] > 0, np.where(np.isfinite(per), per, 0.0), 0.0)
             out += np.where(_infinite_kl(mdp, pe, pl), np.inf, T * np.einsum("ns,s->n", finite, rho_star))
         if d.name in ("rkl", "jeffreys"):
-            rho = _state_per_time(mdp, pl)[:, :-1].mean(axis=1)  # (n, S)
+            rho = state_distribution(mdp, pl)  # (n, S)
             per = kl(pl, pe[None], axis=-1)  # KL(pi(.|s) || pi*(.|s))
             finite = np.where(rho > 0, np.where(np.isfinite(per), per, 0.0), 0.0)
             out += np.where(_infinite_rkl(mdp, pe, pl), np.inf, T * np.einsum("ns,ns->n", finite, rho))

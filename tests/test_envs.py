@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.special import rel_entr
 
-from tabular_fdiv import FdivError, bandit, gridworld, load_mdp_json, make_env
-from tabular_fdiv.envs import from_gymnasium, mdp_to_json
+from tabular_fdiv import FdivError, bandit, gridworld, load_mdp_json, make_problem
+from tabular_fdiv.envs import mdp_to_json
 from tabular_fdiv.evaluate import evaluate_class
 
 
@@ -89,11 +89,12 @@ def test_gridworld_corner_layout_and_errors():
 
 
 def test_make_env_errors():
+    pytest.importorskip("gymnasium")
     with pytest.raises(FdivError, match="env: unknown environment 'maze'"):
-        make_env("maze")
-    with pytest.raises(FdivError, match="eps2: not a setting of the bandit"):
-        make_env("bandit", eps2=0.1)
-    assert make_env("gridworld", eps=0.2).settings["eps1"] == 0.2
+        make_problem("maze")
+    with pytest.raises(FdivError, match="eps2: does not apply to bandit problems"):
+        make_problem("bandit", eps2=0.1)
+    assert make_problem("gridworld", eps=0.2).settings.eps == 0.2
 
 
 def _doc():
@@ -155,9 +156,11 @@ def test_from_gymnasium_model_table():
     }
     env = SimpleNamespace(unwrapped=SimpleNamespace(P=table, initial_state_distrib=np.array([1.0, 0, 0])),
                           spec=SimpleNamespace(id="Toy-v0"))
-    mdp = from_gymnasium(env, horizon=4)
+    from tabular_fdiv.toytext import toytext_mdp
+
+    mdp, _, _ = toytext_mdp(env, horizon=4)
     assert mdp.name == "Toy-v0"
     assert mdp.P[0, 0].tolist() == [0.2, 0.8, 0.0]
     assert mdp.P[2, :, 2].tolist() == [1.0, 1.0]
     with pytest.raises(FdivError, match="model table"):
-        from_gymnasium(SimpleNamespace(), horizon=2)
+        toytext_mdp(SimpleNamespace(), horizon=2)

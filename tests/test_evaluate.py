@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from tabular_fdiv import DIVERGENCES, bandit, enumerate_trajectories, gridworld, random_mdp, random_policies
-from tabular_fdiv.envs import ImitationProblem
-from tabular_fdiv.evaluate import evaluate_class, sweep_bandit
+from tabular_fdiv.problem import Problem
+from tabular_fdiv.evaluate import evaluate_class
+from tabular_fdiv.paper.h1 import sweep_bandit
 from tabular_fdiv.occupancy import state_action_distribution, state_distribution
 from tabular_fdiv.policy import PolicySet
 
@@ -15,7 +16,7 @@ def small_problem(rng):
     mdp = random_mdp(rng, 3, 2, 3, sparsity=0.3)
     pols = random_policies(rng, mdp, 5, sparsity=0.3)
     expert = random_policies(rng, mdp, 1)[0]
-    return ImitationProblem(mdp, expert, PolicySet(pols, tuple(f"p{i}" for i in range(5))))
+    return Problem(mdp, expert, PolicySet(pols, tuple(f"p{i}" for i in range(5))))
 
 
 @pytest.mark.parametrize("level", ["state_action", "state", "trajectory"])
@@ -53,7 +54,7 @@ def test_gridworld_h1_default_reading():
     """
     g = gridworld()
     r = evaluate_class(g, divergences="rkl,js,kl")
-    start = g.policies.choices[:, g.start]
+    start = g.policies.choices[:, g.layout.start]
     centre = g.policies.choices[:, 4]
     for key in ("rkl", "js", "kl"):
         assert len(r.ties[key]) == 2  # the left-right mirror
@@ -69,7 +70,7 @@ def test_gridworld_h1_corner_reading_gives_the_papers_labels():
     """Pinned: S bottom-left, T top-right, T = 6: RKL starts Right, JS and KL start Up."""
     g = gridworld(start=(2, 0), terminal=(0, 2), horizon=6)
     r = evaluate_class(g, divergences="rkl,js,kl")
-    start = g.policies.choices[:, g.start]
+    start = g.policies.choices[:, g.layout.start]
     assert start[r.optimal["rkl"]] == 1
     assert start[r.optimal["js"]] == 0 and start[r.optimal["kl"]] == 0
 

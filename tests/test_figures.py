@@ -8,12 +8,13 @@ import pytest
 from typer.testing import CliRunner
 
 from tabular_fdiv import bandit, gridworld
-from tabular_fdiv import figures as F
-from tabular_fdiv.estimation import h2_experiment
-from tabular_fdiv.evaluate import evaluate_class, sweep_bandit
-from tabular_fdiv.experiments import dagger_counterexample, steering_fits
+from tabular_fdiv.evaluate import evaluate_class
 from tabular_fdiv.learning import landscape
-from tabular_fdiv.reproduce import FIGURE_IDS
+from tabular_fdiv.paper import figures as F
+from tabular_fdiv.paper.experiments import dagger_counterexample, steering_fits
+from tabular_fdiv.paper.h1 import sweep_bandit
+from tabular_fdiv.paper.h2 import h2_experiment
+from tabular_fdiv.paper.reproduce import FIGURE_IDS
 from tabular_fdiv_cli import app
 
 
@@ -61,14 +62,14 @@ def test_grid_figures_and_table1():
     rb = evaluate_class(b, divergences="rkl,js,kl")
     h1 = {"bandit": {k: b.policies.pi[rb.optimal[k]] for k in rb.optimal},
           "gridworld": {k: g.policies.pi[r.optimal[k]] for k in r.optimal}}
-    fig = F.table1_figure(h1, h1, g.settings)
+    fig = F.table1_figure(h1, h1, g.settings.to_dict())
     assert len(fig.axes) == 12
     bars = [p.get_height() for p in fig.axes[0].patches]
     assert np.allclose(bars, h1["bandit"]["rkl"][0])
-    assert F.gridworld_figure(g.settings).axes and F.grid_policy_figure(g.expert, g.settings).axes
+    assert F.gridworld_figure(g.settings.to_dict()).axes and F.grid_policy_figure(g.expert, g.settings.to_dict()).axes
     from tabular_fdiv.trajectory import sample_trajectories
     states, _ = sample_trajectories(g.mdp, g.expert, 5, np.random.default_rng(0))
-    fig = F.rollouts_figure(list(states), g.settings)
+    fig = F.rollouts_figure(list(states), g.settings.to_dict())
     assert len(fig.axes[0].get_lines()) == 5
     assert F.bandit_expert_figure(np.array([0.5, 0.5, 0]), b.expert[0]).axes
 

@@ -1,13 +1,15 @@
 """Parameterised policies, exact gradients against finite differences, landscapes and the algorithms."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from tabular_fdiv import DIVERGENCES, FdivError, bandit, gridworld
-from tabular_fdiv.learning import ALGORITHMS, h3_experiment, landscape, train
-from tabular_fdiv.parametric import bandit_family, collapse, family_for, gradient, gridworld_family, objective
+from tabular_fdiv.learning import ALGORITHMS, landscape, train
+from tabular_fdiv.paper.h3 import h3_experiment
+from tabular_fdiv.parametric import gradient, objective
 
 SMOOTH = [k for k in DIVERGENCES if k != "tv"]  # tv has kinks where p = q
 
@@ -21,19 +23,19 @@ def central(f, x, i, h=1e-4):
 
 def test_bandit_family_is_the_papers_formula():
     b = bandit(eps=0.0, noise="none")
-    fam = bandit_family(b)
+    fam = b.family()
     th = 0.3
     V = np.array([math.cos(-th - math.pi / 4), math.cos(th), math.cos(-th + math.pi / 4)])
     want = np.exp(2.5 * (V + 1)) / np.exp(2.5 * (V + 1)).sum()
     assert np.allclose(fam.policy(np.array([th]))[0], want, atol=1e-15)
     # the other reading puts the interpolating action c between the two modes
-    alt = bandit_family(b, mapping="acb").policy(np.array([th]))[0]
+    alt = b.family(mapping="acb").policy(np.array([th]))[0]
     assert np.allclose(alt, want[[0, 2, 1]], atol=1e-15)
 
 
 def test_gridworld_family_is_the_papers_formula():
-    g = gridworld(eps1=0.0, noise="none")
-    fam = gridworld_family(g)
+    g = gridworld(eps=0.0, noise="none")
+    fam = g.family()
     th = np.linspace(-1, 1, fam.dim)
     pi = fam.policy(th)
     k = 3
@@ -43,11 +45,23 @@ def test_gridworld_family_is_the_papers_formula():
     assert np.allclose(pi[1], 0.25)  # terminal fixed
 
 
-@pytest.mark.parametrize("env", ["bandit", "gridworld"])
+def _two_paths():
+    """The example file with a full-support expert (so every divergence is finite), under uniform noise 0.1."""
+    import json
+
+    from tabular_fdiv import load_problem
+
+    doc = json.loads((Path(__file__).resolve().parents[1] / "examples" / "two_paths.json").read_text())
+    doc["policies"]["expert"] = [[0.5, 0.5], [0.8, 0.2], [0.5, 0.5]]
+    return load_problem(doc, eps=0.1)
+
+
+@pytest.mark.parametrize("env", ["bandit", "gridworld", "file"])
 @pytest.mark.parametrize("d", SMOOTH)
 def test_state_action_gradient_matches_central_differences(env, d):
-    pb = bandit() if env == "bandit" else gridworld(horizon=4)
-    fam = family_for(pb)
+    """The cosine families and the per-state softmax family (a JSON file) against finite differences."""
+    pb = bandit() if env == "bandit" else gridworld(horizon=4) if env == "gridworld" else _two_paths()
+    fam = pb.family()
     th = np.random.default_rng(3).uniform(-3, 3, size=(2, fam.dim))
     g = gradient(pb, fam, th, d)
     for i in range(fam.dim):
@@ -55,10 +69,11 @@ def test_state_action_gradient_matches_central_differences(env, d):
         assert np.allclose(g[:, i], num, rtol=1e-7, atol=1e-10)
 
 
+@pytest.mark.parametrize("env", ["gridworld", "file"])
 @pytest.mark.parametrize("d", ["kl", "rkl"])
-def test_trajectory_gradient_matches_central_differences(d):
-    pb = gridworld(horizon=5)
-    fam = family_for(pb)
+def test_trajectory_gradient_matches_central_differences(env, d):
+    pb = gridworld(horizon=5) if env == "gridworld" else _two_paths()
+    fam = pb.family()
     th = np.random.default_rng(4).uniform(-3, 3, size=fam.dim)
     g = gradient(pb, fam, th, d, level="trajectory")
     for i in range(fam.dim):
@@ -68,7 +83,7 @@ def test_trajectory_gradient_matches_central_differences(d):
 
 def test_landscape_minima_are_local_minima():
     res = landscape(bandit(), points=360)
-    fam = bandit_family(bandit())
+    fam = bandit().family()
     for key, mins in res.local_minima.items():
         assert mins
         for m in mins:
@@ -83,11 +98,11 @@ def test_landscape_minima_are_local_minima():
 
 def test_collapse_definition():
     b = bandit()
-    assert collapse(b, np.array([[0.6, 0.3, 0.1]]))[:2] == (True, "a")
-    assert collapse(b, np.array([[0.4, 0.4, 0.2]]))[0] is False
+    assert b.classify(np.array([[0.6, 0.3, 0.1]]))[:2] == (True, "a")
+    assert b.classify(np.array([[0.4, 0.4, 0.2]]))[0] is False
     g = gridworld()
     right = g.policies.pi[g.policies.index("RTL/UUU/URU")]
-    c, mode, share = collapse(g, right)
+    c, mode, share = g.classify(right)
     assert c and mode == "right" and share > 0.8
 
 
@@ -115,7 +130,7 @@ def test_exact_f_vim_decreases_its_divergence(algo):
 def test_exact_rkl_ivim_reaches_a_stationary_point_of_trajectory_rkl():
     b = bandit()
     r = train(b, "rkl-ivim", iterations=400, seed=0, exact=True, init=2.0)
-    fam = bandit_family(b)
+    fam = b.family()
     g = gradient(b, fam, r.theta, "rkl", level="trajectory")
     assert abs(float(g[0])) < 1e-3
 
@@ -123,7 +138,7 @@ def test_exact_rkl_ivim_reaches_a_stationary_point_of_trajectory_rkl():
 def test_bc_converges_to_the_likelihood_maximiser():
     g = gridworld()
     r = train(g, "bc", iterations=2000, seed=0, exact=True)
-    fam = gridworld_family(g)
+    fam = g.family()
     assert np.max(np.abs(gradient(g, fam, r.theta, "kl", level="trajectory"))) < 1e-3
 
 
@@ -153,4 +168,4 @@ def test_train_bad_input(kwargs, match):
 
 def test_mapping_must_be_a_permutation():
     with pytest.raises(FdivError, match="mapping: must be a permutation"):
-        bandit_family(bandit(), mapping="abd")
+        bandit().family(mapping="abd")

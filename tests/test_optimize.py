@@ -7,7 +7,7 @@ import pytest
 from scipy.optimize import minimize
 
 from tabular_fdiv import FdivError, bandit, gridworld, random_mdp, random_policies
-from tabular_fdiv.envs import ImitationProblem
+from tabular_fdiv.problem import Problem
 from tabular_fdiv.evaluate import evaluate_class
 from tabular_fdiv.optimize import _soft_box, optimize, rkl_backward, stationary_rkl
 from tabular_fdiv.policy import ProductClass, noisy_choices
@@ -21,7 +21,7 @@ def _random_problem(rng, noise="uniform"):
     eps = float(rng.uniform(0.05, 0.5))
     opts = noisy_choices(A, noise, eps)
     pc = ProductClass(tuple(opts for _ in range(S)), tuple(tuple("abc"[:A]) for _ in range(S)))
-    return ImitationProblem(mdp, expert, pc)
+    return Problem(mdp, expert, pc)
 
 
 @pytest.mark.parametrize("seed", range(40))

@@ -20,10 +20,10 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from .divergences import DIVERGENCES, get_divergence
-from .mdp import FiniteMDP
-from .occupancy import state_distribution
-from .trajectory import dp_divergence
+from ..divergences import DIVERGENCES, get_divergence
+from ..mdp import FiniteMDP
+from ..occupancy import state_distribution
+from ..trajectory import dp_divergence
 
 __all__ = ["SteeringFit", "steering_fits", "DaggerExample", "dagger_counterexample", "describe"]
 
@@ -144,7 +144,7 @@ def dagger_counterexample(length: int = 4, horizon: int = 8, expert_drift: float
     learners = {"leaves": leaves, "stays": stays}
     kl, tvd = DIVERGENCES["kl"], DIVERGENCES["tv"]
     dtv, dkl, rkl, tv, off = {}, {}, {}, {}, {}
-    from .occupancy import enumerate_trajectories
+    from ..occupancy import enumerate_trajectories
 
     for name, pi in learners.items():
         rho = state_distribution(mdp, pi)

@@ -19,14 +19,16 @@ from typing import Any
 
 import numpy as np
 
-from .check import run_checks
-from .envs import bandit, gridworld
-from .errors import FdivError
-from .estimation import h2_experiment, h2_summary
-from .evaluate import evaluate_class, sweep_bandit
+from ..check import run_checks
+from ..envs import bandit, gridworld
+from ..errors import FdivError
+from ..evaluate import evaluate_class
+from ..learning import landscape, train
+from ..trajectory import sample_trajectories
 from .experiments import dagger_counterexample, steering_fits
-from .learning import h3_experiment, landscape, train
-from .trajectory import sample_trajectories
+from .h1 import sweep_bandit
+from .h2 import h2_experiment, h2_summary
+from .h3 import h3_experiment
 
 __all__ = ["Settings", "run_experiments", "write_figures", "claims", "reproduce_report", "FIGURE_IDS"]
 
@@ -103,7 +105,7 @@ def run_experiments(settings: Settings, progress: Callable[[str], None] | None =
     out["dagger"] = dagger_counterexample()
     states, _ = sample_trajectories(g.mdp, g.expert, settings.rollouts, np.random.default_rng(settings.seed))
     out["rollouts"] = list(states)
-    from .runlogs import find_runs
+    from ..runlogs import find_runs
 
     root = Path(settings.mujoco_runs)
     out["mujoco_runs"] = find_runs(root) if root.is_dir() else []
@@ -129,10 +131,10 @@ def _figures(data: dict[str, Any]) -> dict[str, Any]:
         "intro-steering": F.steering_figure(data["steering"]),
         "cartoon-modes": F.cartoon_figure(data["steering"]),
         "bandit-expert": F.bandit_expert_figure(chosen, b.expert[0]),
-        "gridworld": F.gridworld_figure(g.settings),
-        "gridworld-expert": F.grid_policy_figure(g.expert, g.settings, title="expert policy"),
-        "gridworld-rollouts": F.rollouts_figure(data["rollouts"], g.settings),
-        "table1": F.table1_figure(h1, h3, g.settings),
+        "gridworld": F.gridworld_figure(g.settings.to_dict()),
+        "gridworld-expert": F.grid_policy_figure(g.expert, g.settings.to_dict(), title="expert policy"),
+        "gridworld-rollouts": F.rollouts_figure(data["rollouts"], g.settings.to_dict()),
+        "table1": F.table1_figure(h1, h3, g.settings.to_dict()),
         "control-noise": F.control_noise_figure(sw.eps, values, sw.optimal),
         "h2-true-vs-estimated": F.h2_figure(h2.true, {k: h2.mean(k) for k in h2.divergences}, h2.preferred),
         "h3-landscape-bandit": F.landscape_figure(lb.theta, lb.values, lb.local_minima),
@@ -142,7 +144,7 @@ def _figures(data: dict[str, Any]) -> dict[str, Any]:
 
 
 def _curves(runs: list[Path]) -> Any:
-    from .runlogs import group_curves
+    from ..runlogs import group_curves
 
     return group_curves(runs)
 
@@ -183,11 +185,12 @@ def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
                 "measured": f"RKL {bo['rkl']} (tied with its mirror), JS {bo['js']}, KL {bo['kl']}",
                 "verdict": "holds" if ok else "does not hold", "command": "fdiv enumerate --env bandit --eps 0.28"})
     g = data["grid_problem"]
-    starts = {k: ("up", "right", "down", "left")[g.policy_class.choices(v)[g.start]] for k, v in h1g.optimal.items()}
-    from .occupancy import state_distribution
+    start, mid = g.layout.start, g.layout.centre
+    starts = {k: g.mdp.actions[g.policy_class.choices(v)[start]] for k, v in h1g.optimal.items()}
+    from ..occupancy import state_distribution
 
-    centre = {k: float(state_distribution(g.mdp, g.policies.pi[v])[4]) for k, v in h1g.optimal.items()}
-    e_centre = float(state_distribution(g.mdp, g.expert)[4])
+    centre = {k: float(state_distribution(g.mdp, g.policies.pi[v])[mid]) for k, v in h1g.optimal.items()}
+    e_centre = float(state_distribution(g.mdp, g.expert)[mid])
     out.append({"id": "h1-gridworld", "where": "Table 1 (b), section 6.1",
                 "paper": "RKL's optimum goes Right (one mode); JS and KL go Up (interpolate through the centre)",
                 "measured": f"start actions RKL {starts['rkl']}, JS {starts['js']}, KL {starts['kl']} (each tied with "
@@ -245,7 +248,7 @@ def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
                             f"{dx.dagger_tv['stays']:.3f}; trajectory RKL: leaves {dx.rkl['leaves']:.3f} > stays "
                             f"{dx.rkl['stays']:.3f}",
                 "verdict": "holds" if holds else "does not hold",
-                "command": "python -c 'from tabular_fdiv.experiments import *; print(describe(dagger_counterexample()))'"})
+                "command": "python -c 'from tabular_fdiv.paper.experiments import *; print(describe(dagger_counterexample()))'"})
     st = data["steering"]
     holds = st.crash["kl"] > 0.3 and st.crash["rkl"] < st.crash["kl"]
     out.append({"id": "intro-bc-crashes", "where": "Fig. 1, section 1",
@@ -253,7 +256,7 @@ def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
                 "measured": f"P(steer into the obstacle): KL fit {st.crash['kl']:.2f}, JS {st.crash['js']:.2f}, "
                             f"RKL {st.crash['rkl']:.2f} (learner width {st.width})",
                 "verdict": "holds" if holds else "does not hold",
-                "command": "python -c 'from tabular_fdiv.experiments import *; print(steering_fits().crash)'"})
+                "command": "python -c 'from tabular_fdiv.paper.experiments import *; print(steering_fits().crash)'"})
     out.append(_mujoco_claim(data.get("mujoco_runs") or []))
     return out
 
@@ -268,7 +271,7 @@ def _mujoco_claim(runs: list[Path]) -> dict[str, Any]:
              "command": "examples/mujoco_runs.sh (needs the extra 'mujoco')"}
     if not runs:
         return {**claim, "measured": "not run: no logged runs found", "verdict": "not run"}
-    from .runlogs import group_curves, load_config
+    from ..runlogs import group_curves, load_config
 
     curves = group_curves(runs)
     steps = {load_config(r)["env"]: int(load_config(r)["timesteps"]) for r in runs}

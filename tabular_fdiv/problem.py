@@ -1,0 +1,322 @@
+"""The typed problem: one record that every analysis takes.
+
+A :class:`Problem` holds the MDP, the expert's executed policy, the policy
+class, and the optional pieces some analyses need: a parametric family (for
+landscapes and policy gradient), a mode classifier (for ``collapsed`` /
+``mode``), a grid layout (for arrow displays) and the typed settings that
+built it.  Every environment factory (:mod:`tabular_fdiv.envs`: the paper's
+bandit and gridworld, JSON files, gymnasium toy-text) builds the whole record,
+so no module outside the factories asks which environment it is.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, fields
+from functools import cached_property
+import math
+from typing import Any, ClassVar
+
+import numpy as np
+
+from .errors import FdivError
+from .mdp import FiniteMDP
+from .policy import PolicySet, ProductClass, as_policy_batch, get_noise, noisy_choices
+
+__all__ = [
+    "Problem",
+    "Settings",
+    "CustomSettings",
+    "ClassSpec",
+    "CLASS_KINDS",
+    "GridLayout",
+    "Modes",
+    "deterministic_class",
+    "check_eps",
+]
+
+#: The kinds of policy class a problem declares.
+CLASS_KINDS = ("deterministic", "listed")
+
+
+def check_eps(name: str, eps: object, lo: float = 0.0, hi: float = 1.0) -> float:
+    """A number in ``[lo, hi]`` (booleans and strings refused), as a float."""
+    if isinstance(eps, bool) or not isinstance(eps, (int, float, np.integer, np.floating)):
+        raise FdivError(f"{name}: must be a number in [{lo:g}, {hi:g}], got {eps!r}")
+    value = float(eps)
+    if not (math.isfinite(value) and lo <= value <= hi):
+        raise FdivError(f"{name}: must lie in [{lo:g}, {hi:g}], got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Base of the typed settings records, one per environment kind.
+
+    A record is validated on construction and rebuilds its problem with
+    :meth:`build`; :func:`dataclasses.replace` on it and ``build()`` give the
+    same problem under another reading (e.g. another ``eps``).
+    """
+
+    kind: ClassVar[str] = "settings"
+
+    def build(self) -> "Problem":  # pragma: no cover - every kind overrides it
+        raise NotImplementedError
+
+    def to_dict(self) -> dict[str, Any]:
+        """The settings as plain data (for reports and JSON)."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, tuple):
+                v = [list(x) if isinstance(x, tuple) else x for x in v]
+            elif isinstance(v, Mapping):
+                v = dict(v)
+            out[f.name] = v
+        return out
+
+    @classmethod
+    def option_names(cls) -> tuple[str, ...]:
+        """The options this kind accepts (its field names)."""
+        return tuple(f.name for f in fields(cls))
+
+
+@dataclass(frozen=True)
+class CustomSettings(Settings):
+    """Settings of a problem built by hand (no factory)."""
+
+    kind: ClassVar[str] = "custom"
+
+
+@dataclass(frozen=True)
+class ClassSpec:
+    """How a policy class was built.
+
+    Attributes:
+        kind: ``deterministic`` (one action per state, executed under control
+            noise ``noise`` at level ``eps``) or ``listed`` (an explicit list
+            of executed policies).
+        noise: the control-noise model of the class's own choices (and of the
+            parametric family).
+        eps: its level, in [0, 1].
+    """
+
+    kind: str = "deterministic"
+    noise: str = "uniform"
+    eps: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in CLASS_KINDS:
+            raise FdivError(f"class.kind: unknown kind {self.kind!r} (known: {', '.join(CLASS_KINDS)})")
+        object.__setattr__(self, "noise", get_noise(self.noise).name)
+        object.__setattr__(self, "eps", check_eps("eps", self.eps))
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"kind", "noise", "eps"}`` (``{"kind"}`` only for a listed class)."""
+        if self.kind == "listed":
+            return {"kind": "listed"}
+        return {"kind": self.kind, "noise": self.noise, "eps": self.eps}
+
+
+def deterministic_class(mdp: FiniteMDP, spec: ClassSpec, *, fixed: Mapping[int, tuple[np.ndarray, str]] | None = None,
+                        layout: "GridLayout | None" = None) -> ProductClass:
+    """One action per state, executed under the spec's control noise: ``A ** S`` policies.
+
+    Args:
+        mdp: the MDP (its action labels name the options).
+        spec: the class spec (``kind`` must be ``deterministic``).
+        fixed: states with a single option, ``{s: (distribution[A], label)}``
+            (e.g. a terminal or an obstacle).
+        layout: names policies as grid rows of letters (see :meth:`GridLayout.namer`);
+            default: option labels joined by '.'.
+    """
+    moves = noisy_choices(mdp.n_actions, spec.noise, spec.eps)
+    fixed = dict(fixed or {})
+    options = tuple(np.asarray(fixed[s][0], dtype=float)[None] if s in fixed else moves for s in range(mdp.n_states))
+    labels = tuple((fixed[s][1],) if s in fixed else mdp.actions for s in range(mdp.n_states))
+    return ProductClass(options, labels, namer=None if layout is None else layout.namer(labels))
+
+
+@dataclass(frozen=True)
+class GridLayout:
+    """Where the states of a grid problem lie, for grid displays and figures.
+
+    Attributes:
+        rows, cols: the grid; cell (r, c) is state ``r * cols + c`` (states
+            beyond ``rows * cols``, such as absorbing copies, are not drawn).
+        start: the start state (drawn bold), or ``None``.
+        marks: ``{state: letter}`` for cells drawn as a letter instead of an
+            action (terminal ``T``, obstacle ``#``, hole ``H``, goal ``G``).
+        centre: the cell the paper's expert avoids (gridworld), or ``None``.
+    """
+
+    rows: int
+    cols: int
+    start: int | None = None
+    marks: Mapping[int, str] = field(default_factory=dict)
+    centre: int | None = None
+
+    def cell(self, s: int) -> tuple[int, int]:
+        """``(row, col)`` of state ``s``."""
+        return divmod(int(s), self.cols)
+
+    def namer(self, labels: tuple[tuple[str, ...], ...]) -> Callable[[np.ndarray], str]:
+        """Policy names as grid rows: the first letter of each chosen option's label (upper case),
+        single-option states by their label, rows joined by '/' (states beyond the grid after '|')."""
+        letters = [tuple(str(x)[:1].upper() for x in lb) for lb in labels]
+        if any(len(set(lt)) != len(lt) for lt in letters):  # ambiguous first letters: option numbers
+            letters = [tuple(str(i) for i in range(len(lb))) if len(lb) > 1 else (lb[0],) for lb in labels]
+        rows, cols, n_grid = self.rows, self.cols, self.rows * self.cols
+
+        def name(choice: np.ndarray) -> str:
+            cells = [letters[s][int(k)] for s, k in enumerate(choice)]
+            grid = "/".join("".join(cells[r * cols:(r + 1) * cols]) for r in range(rows))
+            return grid if len(cells) == n_grid else grid + "|" + "".join(cells[n_grid:])
+        return name
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data: rows, cols, start, marks (as ``[[state, letter], ...]``), centre."""
+        return {"rows": self.rows, "cols": self.cols, "start": self.start,
+                "marks": [[int(s), m] for s, m in sorted(self.marks.items())], "centre": self.centre}
+
+
+@dataclass(frozen=True)
+class Modes:
+    """A mode classifier over average state-action mass.
+
+    A policy's ``share`` is the average state-action mass on its busiest mode
+    divided by the mass inside ``scope``; the policy *collapses* onto that mode
+    when the share exceeds 1/2 (one mode outweighs the other modes and the
+    interpolation together).  On the bandit the modes are actions a and b and
+    the scope is the whole state, so ``share = max(a, b) / (a + b + c)``; on the
+    gridworld the modes are the side columns and the scope every state but the
+    start and the terminal.
+
+    Attributes:
+        names: mode names, length m.
+        masks: ``masks[m, s, a]``: the state-action pairs of each mode.
+        scope: ``scope[s, a]``: the pairs the share is taken over (default:
+            every action at the states the modes mention).
+    """
+
+    names: tuple[str, ...]
+    masks: np.ndarray
+    scope: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        masks = np.asarray(self.masks, dtype=bool)
+        if masks.ndim != 3 or masks.shape[0] != len(self.names) or masks.shape[0] < 1:
+            raise FdivError(f"modes: expected one [S][A] mask per mode name, got shape {masks.shape}")
+        if len(set(self.names)) != len(self.names):
+            raise FdivError(f"modes: names must be distinct, got {list(self.names)}")
+        scope = masks.any(axis=(0, 2))[:, None].repeat(masks.shape[2], axis=1) if self.scope is None \
+            else np.asarray(self.scope, dtype=bool)
+        if scope.shape != masks.shape[1:]:
+            raise FdivError(f"modes.scope: expected shape {masks.shape[1:]}, got {scope.shape}")
+        masks.setflags(write=False)
+        scope.setflags(write=False)
+        object.__setattr__(self, "names", tuple(str(n) for n in self.names))
+        object.__setattr__(self, "masks", masks)
+        object.__setattr__(self, "scope", scope)
+
+    def classify(self, sa: np.ndarray) -> tuple[bool, str, float]:
+        """``(collapsed, busiest mode, share)`` of an average state-action distribution ``sa[s, a]``."""
+        mass = np.einsum("msa,sa->m", self.masks, sa)
+        total = float(np.sum(sa, where=self.scope))
+        k = int(np.argmax(mass))  # ties: the first mode
+        share = float(mass[k]) / total if total > 0 else 0.0
+        return bool(share > 0.5), self.names[k], share
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"modes": {name: [[s, a], ...]}, "mode_scope": [[s, a], ...]}`` (the JSON format)."""
+        return {"modes": {n: np.argwhere(m).tolist() for n, m in zip(self.names, self.masks)},
+                "mode_scope": np.argwhere(self.scope).tolist()}
+
+
+@dataclass(frozen=True)
+class Problem:
+    """An imitation problem: MDP, expert, policy class, and what some analyses need.
+
+    Attributes:
+        mdp: the MDP (its labels name states and actions).
+        expert: the expert's executed policy ``pi*[s, a]``, shape (S, A).
+        policy_class: a :class:`ProductClass` (one option per state, never
+            built whole unless asked) or an explicit :class:`PolicySet`;
+            executed policies, control noise included.
+        settings: the typed settings record that built it.
+        class_spec: how the class was built (``None``: by hand).
+        family_factory: ``family_factory(**options)`` builds the parametric
+            family (:mod:`tabular_fdiv.parametric`); ``None``: the per-state
+            softmax family under the class's noise.
+        family_options: the option names ``family_factory`` accepts.
+        modes: the mode classifier, or ``None`` (no ``collapsed`` / ``mode``).
+        layout: the grid layout, or ``None``.
+        named_policies: policies by name (a file's; always ``expert`` and
+            ``uniform``), for ``fdiv occupancy`` and ``fdiv divergence``.
+    """
+
+    mdp: FiniteMDP
+    expert: np.ndarray
+    policy_class: ProductClass | PolicySet
+    settings: Settings = field(default_factory=CustomSettings)
+    class_spec: ClassSpec | None = None
+    family_factory: Callable[..., Any] | None = None
+    family_options: tuple[str, ...] = ()
+    modes: Modes | None = None
+    layout: GridLayout | None = None
+    named_policies: Mapping[str, np.ndarray] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        S, A = self.mdp.n_states, self.mdp.n_actions
+        expert = as_policy_batch(self.expert, S, A, "expert")[0]
+        expert.setflags(write=False)
+        object.__setattr__(self, "expert", expert)
+        named = {k: as_policy_batch(v, S, A, f"policies.{k}")[0] for k, v in self.named_policies.items()}
+        named.setdefault("expert", expert)
+        named.setdefault("uniform", np.full((S, A), 1.0 / A))
+        object.__setattr__(self, "named_policies", named)
+        pc = self.policy_class
+        shape = (len(pc.options), pc.options[0].shape[1]) if isinstance(pc, ProductClass) else pc.pi.shape[1:]
+        if tuple(shape) != (S, A):
+            raise FdivError(f"policy class: expected policies over {S} states and {A} actions, got {tuple(shape)}")
+        if self.modes is not None and self.modes.masks.shape[1:] != (S, A):
+            raise FdivError(f"modes: expected [S][A] masks of shape {(S, A)}, got {self.modes.masks.shape[1:]}")
+
+    @property
+    def kind(self) -> str:
+        """The environment kind (``bandit``, ``gridworld``, ``file``, ``gym``, ``custom``)."""
+        return self.settings.kind
+
+    @cached_property
+    def policies(self) -> PolicySet:
+        """The whole class as one array ``pi[n, s, a]`` (product classes up to 2**20 policies)."""
+        pc = self.policy_class
+        return pc.materialise() if isinstance(pc, ProductClass) else pc
+
+    def family(self, **options: Any) -> Any:
+        """The parametric family; options (e.g. the bandit's ``mapping``) that do not apply are refused."""
+        given = {k: v for k, v in options.items() if v is not None}
+        for k in given:
+            if k not in self.family_options:
+                raise FdivError(f"{k}: does not apply to {self.kind} problems "
+                                f"({'options: ' + ', '.join(self.family_options) if self.family_options else 'no family options'})")
+        if self.family_factory is not None:
+            return self.family_factory(**given)
+        from .parametric import softmax_family
+
+        return softmax_family(self)
+
+    def classify(self, pi: np.ndarray) -> tuple[bool | None, str | None, float | None]:
+        """``(collapsed, mode, share)`` of an executed policy ``pi[s, a]``; ``(None, None, None)`` without modes."""
+        if self.modes is None:
+            return None, None, None
+        from .occupancy import state_action_distribution
+
+        return self.modes.classify(state_action_distribution(self.mdp, pi))
+
+    def describe(self) -> dict[str, Any]:
+        """What the problem is, for reports: kind, name, sizes, settings, class."""
+        return {"kind": self.kind, "name": self.mdp.name, "states": self.mdp.n_states,
+                "actions": self.mdp.n_actions, "horizon": self.mdp.horizon,
+                "class": None if self.class_spec is None else self.class_spec.to_dict(),
+                "class_size": self.policy_class.size, "settings": self.settings.to_dict()}

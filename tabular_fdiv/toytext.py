@@ -1,0 +1,628 @@
+"""Gymnasium toy-text environments as imitation problems.
+
+:class:`GymSettings` turns a gymnasium toy-text id (``FrozenLake-v1``,
+``FrozenLake8x8-v1``, ``CliffWalking-v1``, ``CliffWalkingSlippery-v1``,
+``Taxi-v4``, or any environment whose ``env.unwrapped`` carries a model table
+``P[s][a] = [(prob, next_state, reward, terminated), ...]`` and an
+``initial_state_distrib``) into a :class:`~tabular_fdiv.problem.Problem`: the
+finite MDP read from the model table, an expert (discounted-optimal under the
+environment's reward, or uniform) executed under control noise, the
+deterministic policy class under the same noise, and a grid layout where the
+environment is a grid.  Gymnasium is imported only when a problem is built,
+never by ``import tabular_fdiv.toytext``.
+
+Terminal handling
+-----------------
+The paper's MDPs run for exactly ``T`` steps, so an episode that gymnasium
+ends (a transition flagged ``terminated``) continues here in an *absorbing*
+state: every action loops back to it, with reward 0 and value 0.  Which
+state absorbs is decided per next state ``x`` of a terminating transition:
+
+* if ``x`` is entered *only* by terminating transitions and has no initial
+  mass, ``x`` itself is made absorbing (its own rows of the model table are
+  never used by the real environment before it terminates).  Transitions of
+  positive probability count; a non-terminating transition *from* a state
+  that is itself made absorbing does not count (it never happens in the real
+  environment), and the rule is applied until nothing changes.  FrozenLake's
+  holes and goal and CliffWalking's goal are of this kind.
+* otherwise (``x`` is also entered by a non-terminating transition, or has
+  initial mass) an absorbing *copy* of ``x`` is added, with index ``S + j``
+  (copies in increasing order of ``x``) and label ``"<label of x>*"``; the
+  terminating transitions into ``x`` are routed to the copy and the original
+  keeps its own dynamics.  Taxi's four delivered states are of this kind.
+
+So a rollout of the real environment maps onto the MDP as: the observation,
+until a step reports ``terminated``; from then on the absorbing state of the
+observation it terminated in (its copy where one exists), for the rest of the
+horizon.  Truncation (gymnasium's time limit) plays no part: the horizon is
+``T``.
+
+The expected reward ``R[s, a] = sum prob * reward`` is read along (0 at the
+absorbing states) for the optimal expert; the MDP itself carries no reward.
+
+Labels and layout
+-----------------
+Actions: FrozenLake ``left, down, right, up``; CliffWalking ``up, right,
+down, left``; Taxi ``south, north, east, west, pickup, dropoff``; others
+``0, 1, ...``.  States: ``"r,c"`` on FrozenLake (its ``desc``) and
+CliffWalking (4 x 12); ``"taxi_row,taxi_col,passenger,destination"`` on Taxi
+(``decode``); others ``"0", "1", ...``; absorbing copies add ``*``.
+FrozenLake and CliffWalking get a :class:`~tabular_fdiv.problem.GridLayout`
+(start: the one state with initial mass; marks: holes ``H`` and goal ``G``,
+or cliff cells ``C`` and goal ``G``); other environments none.  The class
+gives every absorbing state the single option ``*`` (uniform: every action
+has the same effect there), so FrozenLake 4x4 has ``4 ** 11`` policies.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+import math
+import operator
+import re
+from typing import Any, ClassVar
+import warnings
+
+import numpy as np
+
+from .errors import FdivError
+from .mdp import FiniteMDP
+from .policy import get_noise
+from .problem import ClassSpec, GridLayout, Problem, Settings, check_eps, deterministic_class
+
+__all__ = [
+    "GymSettings",
+    "parse_env_args",
+    "toytext_mdp",
+    "optimal_q",
+    "EXPERTS",
+    "TOYTEXT_IDS",
+    "MAX_HORIZON",
+    "MAX_DENSE_BYTES",
+    "TIE_TOL",
+    "VI_TOL",
+    "VI_MAX_ITER",
+]
+
+#: The expert kinds: discounted-optimal under the env's reward, or uniform.
+EXPERTS = ("optimal", "uniform")
+#: The toy-text ids named in error messages (any env with a model table works).
+TOYTEXT_IDS = ("FrozenLake-v1", "FrozenLake8x8-v1", "CliffWalking-v1", "CliffWalkingSlippery-v1", "Taxi-v4")
+#: Largest horizon accepted.
+MAX_HORIZON = 1_000_000
+#: Largest dense transition array ``P[s, a, s']`` built (8 bytes an entry).
+MAX_DENSE_BYTES = 2 * 1024**3
+#: Actions within this of the best ``Q*`` are ties (the expert mixes them uniformly).
+TIE_TOL = 1e-9
+#: Value iteration stops when the sup-norm change is below this (times ``max(1, max |V|)``).
+VI_TOL = 1e-12
+#: Value iteration gives up (with an error) after this many sweeps.
+VI_MAX_ITER = 100_000
+
+_GYM_MISSING = "env: gymnasium is not installed; pip install 'tabular-fdiv[gym]'"
+_UNKNOWN = ("env: unknown environment {id!r}{why} (known: bandit, gridworld, and gymnasium toy-text ids such as "
+            + ", ".join(TOYTEXT_IDS) + ")")
+
+#: Action labels of the known toy-text classes (by class name, so no import is needed).
+_ACTIONS = {
+    "FrozenLakeEnv": ("left", "down", "right", "up"),
+    "CliffWalkingEnv": ("up", "right", "down", "left"),
+    "TaxiEnv": ("south", "north", "east", "west", "pickup", "dropoff"),
+}
+
+
+class _TableError(FdivError):
+    """The environment was made but its model table is unusable (bad settings or not tabular)."""
+
+    def __init__(self, message: str, reason: str) -> None:
+        super().__init__(message)
+        self.reason = reason
+
+
+# ------------------------------------------------------------------ settings
+@dataclass(frozen=True)
+class GymSettings(Settings):
+    """A gymnasium toy-text environment as an imitation problem.
+
+    Attributes:
+        env: the gymnasium id, e.g. ``FrozenLake-v1``.
+        horizon: ``T``, an integer in ``[1, 10**6]`` (required).
+        env_args: keyword arguments for ``gymnasium.make``, typed
+            (:func:`parse_env_args` makes them from ``key=value`` strings).
+        noise: the control-noise model of the class and the expert.
+        eps: its level, in [0, 1].
+        expert: ``optimal`` (uniform over the discounted-optimal actions,
+            executed under the noise) or ``uniform``.
+        gamma: the discount of the optimal expert, in (0, 1).
+    """
+
+    kind: ClassVar[str] = "gym"
+
+    env: str
+    horizon: int | None = None
+    env_args: tuple[tuple[str, Any], ...] = ()
+    noise: str = "uniform"
+    eps: float = 0.1
+    expert: str = "optimal"
+    gamma: float = 0.99
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.env, str) or not self.env.strip():
+            raise FdivError(f"env: must be a gymnasium id such as FrozenLake-v1, got {self.env!r}")
+        object.__setattr__(self, "env", self.env.strip())
+        _check_registered(self.env)
+        object.__setattr__(self, "horizon", _check_horizon(self.horizon))
+        object.__setattr__(self, "env_args", _check_env_args(self.env_args))
+        object.__setattr__(self, "noise", get_noise(self.noise).name)
+        object.__setattr__(self, "eps", check_eps("eps", self.eps))
+        if not isinstance(self.expert, str) or self.expert.strip().lower() not in EXPERTS:
+            raise FdivError(f"expert: must be one of {', '.join(EXPERTS)}, got {self.expert!r}")
+        object.__setattr__(self, "expert", self.expert.strip().lower())
+        object.__setattr__(self, "gamma", _check_gamma(self.gamma))
+
+    def build(self) -> Problem:
+        """Make the environment, read its model table, and build the problem."""
+        env = _make(self.env, self.env_args)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                try:
+                    mdp, R, absorbing = toytext_mdp(env, self.horizon)
+                except _TableError as e:
+                    if self.env_args:
+                        raise FdivError(f"env-arg: {_show_args(self.env_args)} not accepted by {self.env}: "
+                                        f"{e.reason}") from None
+                    raise
+                layout = _layout(env.unwrapped, mdp)
+        finally:
+            _close(env)
+        S, A = mdp.n_states, mdp.n_actions
+        uniform = np.full(A, 1.0 / A)
+        if self.expert == "optimal":
+            Q = optimal_q(mdp.P, R, self.gamma)
+            ties = Q >= Q.max(axis=1, keepdims=True) - TIE_TOL
+            chosen = ties / ties.sum(axis=1, keepdims=True)
+            expert = get_noise(self.noise)(chosen, self.eps)
+        else:
+            expert = np.tile(uniform, (S, 1))
+        expert[absorbing] = uniform
+        spec = ClassSpec("deterministic", self.noise, self.eps)
+        marks = {} if layout is None else layout.marks
+        fixed = {int(s): (uniform, marks.get(int(s), "*")) for s in np.flatnonzero(absorbing)}
+        policy_class = deterministic_class(mdp, spec, fixed=fixed, layout=layout)
+        return Problem(mdp, expert, policy_class, settings=self, class_spec=spec, layout=layout)
+
+
+def parse_env_args(items: Sequence[str]) -> tuple[tuple[str, Any], ...]:
+    """``key=value`` strings as typed keyword arguments for ``gymnasium.make``.
+
+    A value ``true`` / ``false`` (any case) is a bool, an integer literal an
+    int, a decimal or scientific literal a float, anything else the string
+    itself (``nan`` and ``inf`` stay strings).
+
+    Raises:
+        FdivError: an item without ``=``, with an empty or non-identifier key,
+            or a key given twice.
+    """
+    if isinstance(items, str):
+        items = [items]
+    out: list[tuple[str, Any]] = []
+    seen: set[str] = set()
+    for item in items:
+        if not isinstance(item, str):
+            raise FdivError(f"env-arg: expected key=value, got {item!r}")
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep:
+            raise FdivError(f"env-arg: expected key=value, got {item!r}")
+        if not key:
+            raise FdivError(f"env-arg: empty key in {item!r}")
+        if not key.isidentifier():
+            raise FdivError(f"env-arg: key must be a Python identifier, got {key!r} in {item!r}")
+        if key in seen:
+            raise FdivError(f"env-arg: duplicate key {key!r} in {item!r}")
+        seen.add(key)
+        out.append((key, _parse_value(raw.strip())))
+    return tuple(out)
+
+
+_INT = re.compile(r"[+-]?\d+")
+_FLOAT = re.compile(r"[+-]?(\d+\.\d*|\.\d+|\d+)([eE][+-]?\d+)?")
+
+
+def _parse_value(raw: str) -> Any:
+    low = raw.lower()
+    if low in ("true", "false"):
+        return low == "true"
+    if _INT.fullmatch(raw):
+        return int(raw)
+    if _FLOAT.fullmatch(raw):
+        return float(raw)
+    return raw
+
+
+def _check_horizon(horizon: object) -> int:
+    if horizon is None:
+        raise FdivError("horizon: required for gymnasium environments (--horizon T)")
+    if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
+        raise FdivError(f"horizon: must be an integer >= 1, got {horizon!r}")
+    h = int(horizon)
+    if not 1 <= h <= MAX_HORIZON:
+        raise FdivError(f"horizon: must be an integer in [1, {MAX_HORIZON}], got {h}")
+    return h
+
+
+def _check_gamma(gamma: object) -> float:
+    if isinstance(gamma, bool) or not isinstance(gamma, (int, float, np.integer, np.floating)):
+        raise FdivError(f"gamma: must be a number in (0, 1), got {gamma!r}")
+    g = float(gamma)
+    if not (math.isfinite(g) and 0.0 < g < 1.0):
+        raise FdivError(f"gamma: must lie in (0, 1), got {g!r}")
+    return g
+
+
+def _check_env_args(env_args: object) -> tuple[tuple[str, Any], ...]:
+    if isinstance(env_args, Mapping):
+        env_args = tuple(env_args.items())
+    if isinstance(env_args, (str, bytes)) or not isinstance(env_args, Sequence):
+        raise FdivError(f"env-arg: expected (key, value) pairs, got {env_args!r}")
+    out: list[tuple[str, Any]] = []
+    seen: set[str] = set()
+    for pair in env_args:
+        if isinstance(pair, (str, bytes)) or not isinstance(pair, Sequence) or len(pair) != 2:
+            raise FdivError(f"env-arg: expected a (key, value) pair, got {pair!r}")
+        key, value = pair
+        if not isinstance(key, str) or not key.isidentifier():
+            raise FdivError(f"env-arg: key must be a Python identifier, got {key!r}")
+        if key in seen:
+            raise FdivError(f"env-arg: duplicate key {key!r}")
+        if key == "render_mode":
+            raise FdivError(f"env-arg: render_mode={value} not accepted (the model table is read, nothing is rendered)")
+        seen.add(key)
+        out.append((key, value))
+    return tuple(out)
+
+
+def _show_args(args: Sequence[tuple[str, Any]]) -> str:
+    return ", ".join(f"{k}={v}" for k, v in args)
+
+
+# ------------------------------------------------------------------ making
+def _gymnasium() -> Any:
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            import gymnasium
+    except ImportError:
+        raise FdivError(_GYM_MISSING) from None
+    return gymnasium
+
+
+def _reason(e: BaseException) -> str:
+    msg = str(e).strip().splitlines()[0] if str(e).strip() else ""
+    msg = msg.split(" was raised from the environment creator")[0]
+    if len(msg) > 200:
+        msg = msg[:197] + "..."
+    return f"{type(e).__name__}: {msg}" if msg else type(e).__name__
+
+
+def _check_registered(env_id: str) -> None:
+    """Refuse an id gymnasium's registry does not know (before any other setting is checked)."""
+    gym = _gymnasium()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if any(k.startswith(env_id + "-v") for k in gym.registry):  # unversioned: make takes the newest
+            return
+        try:
+            gym.spec(env_id)
+        except (gym.error.UnregisteredEnv, gym.error.DeprecatedEnv) as e:
+            why = f": {_reason(e).split(': ', 1)[1]}" if isinstance(e, gym.error.DeprecatedEnv) else ""
+            raise FdivError(_UNKNOWN.format(id=env_id, why=why)) from None
+        except gym.error.Error:
+            raise FdivError(_UNKNOWN.format(id=env_id, why="")) from None
+
+
+def _make(env_id: str, env_args: tuple[tuple[str, Any], ...]) -> Any:
+    """``gymnasium.make(env_id, **env_args)`` with every failure as one FdivError."""
+    gym = _gymnasium()
+    error = gym.error
+    kwargs = dict(env_args)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            return gym.make(env_id, **kwargs)
+        except (error.UnregisteredEnv, error.DeprecatedEnv) as e:
+            why = f": {_reason(e).split(': ', 1)[1]}" if isinstance(e, error.DeprecatedEnv) else ""
+            raise FdivError(_UNKNOWN.format(id=env_id, why=why)) from None
+        except error.DependencyNotInstalled as e:
+            raise FdivError(f"env: {env_id} needs a dependency that is not installed: {_reason(e)}") from None
+        except Exception as e:  # env constructors raise anything for bad keywords
+            if type(e) is error.Error and "malformed environment id" in str(e).lower():
+                raise FdivError(_UNKNOWN.format(id=env_id, why="")) from None
+            if not kwargs:
+                raise FdivError(f"env: {env_id} could not be made: {_reason(e)}") from None
+            text = str(e)
+            named = [(k, v) for k, v in env_args if repr(k) in text or f" {k}" in text or
+                     (isinstance(v, str) and v and repr(v) in text)]
+            raise FdivError(f"env-arg: {_show_args(named or env_args)} not accepted by {env_id}: "
+                            f"{_reason(e)}") from None
+
+
+def _close(env: Any) -> None:
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            env.close()
+    except Exception:  # pragma: no cover - closing a toy-text env does not fail
+        pass
+
+
+# ------------------------------------------------------------------ the MDP
+def _env_name(env: Any) -> str:
+    base = getattr(env, "unwrapped", env)
+    spec = getattr(env, "spec", None) or getattr(base, "spec", None)
+    return str(getattr(spec, "id", None) or type(base).__name__)
+
+
+def _class_names(base: Any) -> set[str]:
+    return {c.__name__ for c in type(base).__mro__}
+
+
+def toytext_mdp(env: Any, horizon: int) -> tuple[FiniteMDP, np.ndarray, np.ndarray]:
+    """The finite MDP of a toy-text environment, its expected reward and its absorbing states.
+
+    Reads ``env.unwrapped.P`` and ``env.unwrapped.initial_state_distrib``
+    (``isd`` in older versions) with the terminal handling of the module
+    docstring.  Gymnasium itself is not imported here (a stand-in with the
+    same attributes works).
+
+    Returns:
+        ``(mdp, R, absorbing)``: the MDP (``S`` table states plus the absorbing
+        copies; labels as in :class:`GymSettings`), the expected reward
+        ``R[s, a] = sum prob * reward`` (0 at absorbing states), and the mask
+        ``absorbing[s]`` of the states made absorbing and the copies.
+
+    Raises:
+        FdivError: no model table, a malformed table or initial distribution,
+            a dense ``P`` over 2 GiB, or a bad horizon.
+    """
+    horizon = _check_horizon(horizon)
+    base = getattr(env, "unwrapped", env)
+    name = _env_name(env)
+    table = getattr(base, "P", None)
+    if (not isinstance(table, (Mapping, Sequence)) or isinstance(table, (str, bytes))
+            or len(table) == 0):
+        raise FdivError(f"env: {name} is not a tabular toy-text environment (no model table env.unwrapped.P)")
+    if getattr(base, "fickle_passenger", False):
+        raise _TableError(f"env: {name} with fickle_passenger=True is not tabular (its destination changes "
+                          "are not in the model table)",
+                          "the fickle passenger's destination changes are not in the model table")
+    S = len(table)
+    try:
+        A = len(table[0])
+    except Exception:
+        raise _bad_table(name, "P[0]", "missing or not a list of actions") from None
+    if A == 0:
+        raise _bad_table(name, "P[0]", "has no actions")
+    _size_guard(name, S, A)
+
+    src: list[int] = []
+    nxt: list[int] = []
+    prob: list[float] = []
+    rew: list[float] = []
+    done: list[bool] = []
+    for s in range(S):
+        try:
+            row = table[s]
+        except Exception:
+            raise _bad_table(name, f"P[{s}]", "missing") from None
+        if not hasattr(row, "__len__") or len(row) != A:
+            raise _bad_table(name, f"P[{s}]", f"expected {A} actions")
+        for a in range(A):
+            try:
+                entries = row[a]
+            except Exception:
+                raise _bad_table(name, f"P[{s}][{a}]", "missing") from None
+            total = 0.0
+            for entry in entries:
+                try:
+                    p, x, r, d = entry
+                    p, r, x = float(p), float(r), operator.index(x)
+                except Exception:
+                    raise _bad_table(name, f"P[{s}][{a}]", f"expected (prob, next_state, reward, terminated) "
+                                     f"entries, got {entry!r}") from None
+                if not (math.isfinite(p) and 0.0 <= p <= 1.0 + 1e-12):
+                    raise _bad_table(name, f"P[{s}][{a}]", f"probability {p!r} outside [0, 1]")
+                if not 0 <= x < S:
+                    raise _bad_table(name, f"P[{s}][{a}]", f"next state {x} outside [0, {S - 1}]")
+                if not math.isfinite(r):
+                    raise _bad_table(name, f"P[{s}][{a}]", f"reward {r!r} is not finite")
+                total += p
+                src.append(s * A + a)
+                nxt.append(x)
+                prob.append(p)
+                rew.append(r)
+                done.append(bool(d))
+            if abs(total - 1.0) > 1e-9:
+                raise _bad_table(name, f"P[{s}][{a}]", f"probabilities sum to {total!r}, not 1")
+
+    isd = getattr(base, "initial_state_distrib", None)
+    if isd is None:
+        isd = getattr(base, "isd", None)
+    try:
+        rho = np.asarray(isd, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        rho = np.zeros(0)
+    if (isd is None or rho.shape != (S,) or not np.all(np.isfinite(rho)) or np.any(rho < 0)
+            or abs(rho.sum() - 1.0) > 1e-9):
+        raise _TableError(f"env: {name} has no valid initial state distribution over its {S} states "
+                          "(env.unwrapped.initial_state_distrib)", "no valid initial state distribution")
+
+    src_a = np.asarray(src, dtype=np.int64)
+    nxt_a = np.asarray(nxt, dtype=np.int64)
+    prob_a = np.asarray(prob, dtype=float)
+    rew_a = np.asarray(rew, dtype=float)
+    done_a = np.asarray(done, dtype=bool)
+    src_state = src_a // A
+    pos = prob_a > 0
+    initial = rho > 0
+
+    entered_term = np.zeros(S, dtype=bool)
+    entered_term[nxt_a[done_a & pos]] = True
+    made = np.zeros(S, dtype=bool)  # the states made absorbing themselves (fixpoint)
+    while True:
+        live = pos & ~done_a & ~made[src_state]
+        entered_live = np.zeros(S, dtype=bool)
+        entered_live[nxt_a[live]] = True
+        new = entered_term & ~entered_live & ~initial
+        if np.array_equal(new, made):
+            break
+        made = new
+    copied = np.flatnonzero(entered_term & ~made)
+    S_total = S + copied.size
+    _size_guard(name, S_total, A)
+    target = np.arange(S)
+    target[copied] = S + np.arange(copied.size)
+
+    dest = np.where(done_a, target[nxt_a], nxt_a)
+    P = np.zeros((S_total * A, S_total))
+    np.add.at(P, (src_a, dest), prob_a)
+    P = P.reshape(S_total, A, S_total)
+    R = np.zeros(S_total * A)
+    np.add.at(R, src_a, prob_a * rew_a)
+    R = R.reshape(S_total, A)
+    absorbing = np.zeros(S_total, dtype=bool)
+    absorbing[:S] = made
+    absorbing[S:] = True
+    for x in np.flatnonzero(absorbing):
+        P[x] = 0.0
+        P[x, :, x] = 1.0
+    R[absorbing] = 0.0
+    # rows of the table sum to one within 1e-9; renormalise so the MDP's check never trips on rounding
+    P /= P.sum(axis=2, keepdims=True)
+    rho0 = np.zeros(S_total)
+    rho0[:S] = rho / rho.sum()
+
+    labels = _state_labels(base, S)
+    labels = labels + tuple(f"{labels[x]}*" for x in copied)
+    if len(set(labels)) != len(labels):
+        labels = tuple(str(s) for s in range(S)) + tuple(f"{x}*" for x in copied)
+    actions = _ACTIONS.get(next((n for n in _ACTIONS if n in _class_names(base)), ""), ())
+    if len(actions) != A:
+        actions = tuple(str(a) for a in range(A))
+    mdp = FiniteMDP(P, rho0, horizon, states=labels, actions=actions, name=name)
+    absorbing.setflags(write=False)
+    return mdp, R, absorbing
+
+
+def _bad_table(name: str, where: str, why: str) -> _TableError:
+    return _TableError(f"env: {name} has a malformed model table at {where}: {why}",
+                       f"malformed model table at {where}: {why}")
+
+
+def _size_guard(name: str, S: int, A: int) -> None:
+    need = S * A * S * 8
+    if need > MAX_DENSE_BYTES:
+        raise FdivError(f"env: {name} is too large for a dense model: {S} states x {A} actions x {S} states "
+                        f"take about {need / 1024**3:.1f} GiB (limit {MAX_DENSE_BYTES / 1024**3:.0f} GiB)")
+
+
+def _grid_shape(base: Any, S: int) -> tuple[int, int] | None:
+    names = _class_names(base)
+    shape: Any = None
+    if "FrozenLakeEnv" in names and getattr(base, "desc", None) is not None:
+        shape = np.shape(base.desc)
+    elif "CliffWalkingEnv" in names:
+        shape = tuple(getattr(base, "shape", (4, 12)))
+    if shape is None or len(shape) != 2 or int(shape[0]) * int(shape[1]) != S:
+        return None
+    return int(shape[0]), int(shape[1])
+
+
+def _state_labels(base: Any, S: int) -> tuple[str, ...]:
+    grid = _grid_shape(base, S)
+    if grid is not None:
+        return tuple(f"{s // grid[1]},{s % grid[1]}" for s in range(S))
+    if "TaxiEnv" in _class_names(base) and callable(getattr(base, "decode", None)):
+        try:
+            return tuple(",".join(str(int(v)) for v in base.decode(s)) for s in range(S))
+        except Exception:  # pragma: no cover - a Taxi look-alike without the usual decode
+            pass
+    return tuple(str(s) for s in range(S))
+
+
+def _layout(base: Any, mdp: FiniteMDP) -> GridLayout | None:
+    """The grid layout of FrozenLake and CliffWalking (``None`` elsewhere)."""
+    S = len(base.P)
+    grid = _grid_shape(base, S)
+    if grid is None:
+        return None
+    rows, cols = grid
+    starts = np.flatnonzero(mdp.rho0 > 0)
+    start = int(starts[0]) if starts.size == 1 else None
+    marks: dict[int, str] = {}
+    names = _class_names(base)
+    if "FrozenLakeEnv" in names:
+        desc = np.asarray(base.desc)
+        for s in range(S):
+            cell = desc[s // cols, s % cols]
+            letter = cell.decode() if isinstance(cell, bytes) else str(cell)
+            if letter in ("H", "G"):
+                marks[s] = letter
+    else:
+        cliff = getattr(base, "_cliff", None)
+        cliff = np.asarray(cliff, dtype=bool) if cliff is not None else None
+        if cliff is None or cliff.shape != (rows, cols):
+            cliff = np.zeros((rows, cols), dtype=bool)
+            cliff[rows - 1, 1:-1] = True
+        for r, c in np.argwhere(cliff):
+            marks[int(r * cols + c)] = "C"
+        marks[rows * cols - 1] = "G"
+    return GridLayout(rows, cols, start=start, marks=marks)
+
+
+# ------------------------------------------------------------------ the expert
+def optimal_q(P: np.ndarray, R: np.ndarray, gamma: float) -> np.ndarray:
+    """The discounted optimal action values ``Q*(s, a) = R(s, a) + gamma sum_s' P(s'|s,a) V*(s')``.
+
+    Value iteration from ``V = 0`` on the sparse transition matrix, until the
+    sup-norm change of ``V`` is below ``VI_TOL * max(1, max |V|)``; the
+    returned ``Q`` is ``R + gamma P V`` of the last iterate, so its Bellman
+    optimality residual is at most ``gamma`` times that change and its
+    distance from ``Q*`` at most ``gamma / (1 - gamma)`` times it.
+
+    Args:
+        P: transitions ``P[s, a, s']``, shape (S, A, S).
+        R: expected rewards ``R[s, a]``, shape (S, A), finite.
+        gamma: the discount, in (0, 1).
+
+    Raises:
+        FdivError: shapes that do not match, non-finite rewards, a gamma
+            outside (0, 1), or no convergence within ``VI_MAX_ITER`` sweeps.
+    """
+    from scipy import sparse
+
+    gamma = _check_gamma(gamma)
+    P = np.asarray(P, dtype=float)
+    R = np.asarray(R, dtype=float)
+    if P.ndim != 3 or P.shape[0] != P.shape[2]:
+        raise FdivError(f"transitions: expected shape (S, A, S), got {P.shape}")
+    S, A, _ = P.shape
+    if R.shape != (S, A):
+        raise FdivError(f"reward: expected shape {(S, A)}, got {R.shape}")
+    if not np.all(np.isfinite(R)):
+        raise FdivError("reward: must be finite")
+    M = sparse.csr_matrix(P.reshape(S * A, S))
+    r = R.reshape(S * A)
+    V = np.zeros(S)
+    change = math.inf
+    for _ in range(VI_MAX_ITER):
+        Q = r + gamma * (M @ V)
+        V_new = Q.reshape(S, A).max(axis=1)
+        change = float(np.max(np.abs(V_new - V)))
+        V = V_new
+        if change < VI_TOL * max(1.0, float(np.max(np.abs(V)))):
+            return (r + gamma * (M @ V)).reshape(S, A)
+    raise FdivError(f"gamma: value iteration did not converge within {VI_MAX_ITER} sweeps at gamma={gamma} "
+                    f"(last change {change:.3g}); use a smaller gamma")

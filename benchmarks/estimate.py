@@ -13,7 +13,8 @@ import time
 import numpy as np
 
 from tabular_fdiv import bandit
-from tabular_fdiv.estimation import h2_experiment, sample_state_actions, tabular_estimate
+from tabular_fdiv.estimation import sample_state_actions, tabular_estimate
+from tabular_fdiv.paper.h2 import h2_experiment
 
 
 def main() -> None:

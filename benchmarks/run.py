@@ -15,7 +15,9 @@ Prints a table of times, ratios and peak memory (tracemalloc, one extra run):
 * ``optimum_30x30_T100``: the time-indexed rkl optimum alone on a 30x30 grid at T = 100 (goal < 1 s);
 * ``check``: ``fdiv check`` throughput (random MDPs per second, all claims);
 * ``estimate``: the H2 estimation on the bandit (N = 10,000, R = 100) against a per-repetition loop;
-* ``h3``: exact rkl/js/kl-VIM on the gridworld over 100 seeds, vectorised against a per-seed loop.
+* ``h3``: exact rkl/js/kl-VIM on the gridworld over 100 seeds, vectorised against a per-seed loop;
+* ``startup``: whole-process time of ``fdiv --help`` and ``fdiv enumerate --env bandit --eps 0.28``
+  against ``python -c "import numpy"`` in the same run (best of 5), and which heavy packages each loads.
 
 Run: ``python benchmarks/run.py [--quick] [--json]``.
 """
@@ -143,7 +145,8 @@ def bench_check(quick: bool) -> dict[str, Any]:
 
 def bench_estimate(quick: bool) -> dict[str, Any]:
     from tabular_fdiv import bandit
-    from tabular_fdiv.estimation import h2_experiment, sample_state_actions, tabular_estimate
+    from tabular_fdiv.estimation import sample_state_actions, tabular_estimate
+    from tabular_fdiv.paper.h2 import h2_experiment
 
     b = bandit()
     N, R = (2000, 20) if quick else (10_000, 100)
@@ -166,7 +169,7 @@ def bench_estimate(quick: bool) -> dict[str, Any]:
 
 
 def bench_h3(quick: bool) -> dict[str, Any]:
-    from tabular_fdiv.learning import h3_experiment
+    from tabular_fdiv.paper.h3 import h3_experiment
 
     g = gridworld()
     seeds, iters = (10, 50) if quick else (100, 200)
@@ -177,6 +180,33 @@ def bench_h3(quick: bool) -> dict[str, Any]:
     same = all(a[k]["collapsed"] == b[k]["collapsed"] for k in algos)
     return {"seeds": seeds, "iterations": iters, "seconds": t_v, "peak_mib": m_v, "baseline": "per-seed loop",
             "baseline_s": t_l, "ratio": t_l / t_v, "agree": same}
+
+
+def bench_startup(quick: bool) -> dict[str, Any]:
+    import subprocess
+    import sys
+
+    probe = ("import sys, runpy; sys.argv = ['fdiv'] + {args!r}\n"
+             "try:\n    from tabular_fdiv_cli.app import main; main()\nexcept SystemExit:\n    pass\n"
+             "heavy = [m for m in ('cvxpy', 'matplotlib', 'gymnasium', 'torch') if m in sys.modules]\n"
+             "sys.stderr.write(repr(heavy))")
+    runs = 2 if quick else 5
+
+    def best(code: str) -> tuple[float, str]:
+        t, err = float("inf"), ""
+        for _ in range(runs):
+            t0 = time.perf_counter()
+            done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+            t = min(t, time.perf_counter() - t0)
+            err = done.stderr
+        return t, err
+
+    base, _ = best("import numpy")
+    out: dict[str, Any] = {"baseline": "python -c 'import numpy'", "baseline_s": base, "runs": runs}
+    for key, args in (("help", ["--help"]), ("enumerate_bandit", ["enumerate", "--env", "bandit", "--eps", "0.28"])):
+        t, err = best(probe.format(args=args))
+        out[key] = {"seconds": t, "over_numpy": t / base, "heavy_imports": err.strip()}
+    return out
 
 
 def machine() -> dict[str, Any]:
@@ -202,6 +232,7 @@ def main() -> None:
         "check": bench_check(args.quick),
         "estimate": bench_estimate(args.quick),
         "h3": bench_h3(args.quick),
+        "startup": bench_startup(args.quick),
     }
     if args.json:
         print(json.dumps(report, indent=2))
@@ -234,6 +265,10 @@ def main() -> None:
     h = report["h3"]
     print(f"H3, gridworld, exact rkl/js/kl-VIM, {h['seeds']} seeds x {h['iterations']} iterations: {h['seconds']:.2f} s "
           f"vs per-seed loop {h['baseline_s']:.1f} s: {h['ratio']:.0f}x (same verdicts: {h['agree']})")
+    u = report["startup"]
+    for key, label in (("help", "fdiv --help"), ("enumerate_bandit", "fdiv enumerate --env bandit --eps 0.28")):
+        print(f"start-up, {label}: {u[key]['seconds']:.2f} s = {u[key]['over_numpy']:.1f}x python -c 'import numpy' "
+              f"({u['baseline_s']:.2f} s); heavy packages loaded: {u[key]['heavy_imports']}")
 
 
 if __name__ == "__main__":

@@ -15,8 +15,7 @@ from rich.console import Console
 import typer
 import typer.core
 
-from tabular_fdiv import check, reports
-from tabular_fdiv.paper import reproduce
+from tabular_fdiv import reports
 from tabular_fdiv.errors import FdivError
 
 from . import render
@@ -246,6 +245,8 @@ def reproduce_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Every table and figure of the paper, and a claim-by-claim report."""
+    from tabular_fdiv.paper import reproduce
+
     with render.progress_bar("reproducing") as advance:
         steps = iter(range(1, 100))
         report = reproduce.reproduce_report(**_given(out=out, seed=seed, mujoco_runs=mujoco_runs), quick=quick,
@@ -342,6 +343,8 @@ def check_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Check every theorem, lemma and corollary numerically; write counterexamples."""
+    from tabular_fdiv import check
+
     with render.progress_bar("checking claims") as advance:
         report = check.check_report(claim, progress=advance, **_given(cases=cases, seed=seed, out=out))
     if markdown:

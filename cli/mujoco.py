@@ -62,7 +62,9 @@ def plot_cmd(
     out: Annotated[Path, typer.Option("--out", help="Figure file (png or pdf).")] = Path("figures/mujoco.png"),
 ) -> None:
     """The paper's MuJoCo figure: mean true return against steps, spread over seeds."""
-    fig = _deep().plot_runs(list(runs))
+    from tabular_fdiv.paper.figures import plot_runs
+
+    fig = plot_runs(list(runs))
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out)
     _print({"figure": str(out)})

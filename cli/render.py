@@ -215,7 +215,7 @@ def render_sweep(report: dict[str, Any], console: Console) -> None:
     console.print(_describe(report))
     for k, best in report["optimal"].items():
         values = report["values"].get(k, {})
-        table = Table(title=f"{k}: D_f(expert, policy) against the control noise eps (optimum marked *)")
+        table = Table(title=f"{k}: D_f(expert, policy) against the control noise eps (the paper's eps0 on the bandit, eps1 on the gridworld); optimum marked *")
         table.add_column("eps", justify="right")
         for n in values:
             table.add_column(n, justify="right")

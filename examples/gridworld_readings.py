@@ -39,7 +39,7 @@ def main() -> None:
         for key in ("rkl", "js", "kl"):
             i = r.optimal[key]
             mass = state_distribution(g.mdp, g.policies.pi[i])[centre]
-            start = GRID_ACTIONS[g.policies.choices[i, g.start]]
+            start = GRID_ACTIONS[g.policies.choices[i, g.layout.start]]
             tie = f" (tied x{len(r.ties[key])})" if len(r.ties[key]) > 1 else ""
             cells.append(f"{start}{tie}, {mass:.3f}")
         expert_mass = state_distribution(g.mdp, g.expert)[centre]

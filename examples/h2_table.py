@@ -20,7 +20,7 @@ import itertools
 import math
 
 from tabular_fdiv import bandit, gridworld
-from tabular_fdiv.estimation import h2_experiment, h2_summary
+from tabular_fdiv.paper.h2 import h2_experiment, h2_summary
 
 
 def fmt(x: float) -> str:

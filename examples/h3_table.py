@@ -13,7 +13,8 @@ from __future__ import annotations
 import argparse
 
 from tabular_fdiv import bandit, gridworld
-from tabular_fdiv.learning import h3_experiment, landscape
+from tabular_fdiv.learning import landscape
+from tabular_fdiv.paper.h3 import h3_experiment
 
 ALGOS = ("rkl-vim", "js-vim", "kl-vim", "rkl-ivim", "bc", "dagger", "dre")
 
@@ -28,7 +29,7 @@ def main() -> None:
     print("| env | mapping | landscape minima rkl / js / kl (global kind) |")
     print("|---|---|---|")
     for env, mapping, pb in settings:
-        res = landscape(pb, mapping=mapping if env == "bandit" else "abc", points=181 if args.quick else 721)
+        res = landscape(pb, mapping=mapping if env == "bandit" else None, points=181 if args.quick else 721)
         cells = []
         for k in ("rkl", "js", "kl"):
             mins = sorted(res.local_minima[k], key=lambda m: m["value"])
@@ -42,7 +43,7 @@ def main() -> None:
             if env == "gridworld" and not exact and args.quick:
                 continue
             res = h3_experiment(pb, algos=ALGOS, seeds=seeds if env == "bandit" else max(2, seeds // 2),
-                                iterations=iters, exact=exact, mapping=mapping if env == "bandit" else "abc")
+                                iterations=iters, exact=exact, mapping=mapping if env == "bandit" else None)
             cells = [f"{res[a]['collapsed']:.0%}" for a in ALGOS]
             print(f"| {env} | {mapping} | {'exact' if exact else 'sampled'} | " + " | ".join(cells) + " |")
 

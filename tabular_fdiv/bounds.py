@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from .divergences import DIVERGENCES, Divergence, get_divergence
+from .divergences import DIVERGENCES, Divergence, get_divergence, variational_bound
 from .errors import FdivError
 from .mdp import FiniteMDP
 from .occupancy import (
@@ -278,10 +278,8 @@ def bc_kl_identity(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, *, a
 def variational_lower_bound(p: np.ndarray, q: np.ndarray, phi: np.ndarray, div: str | Divergence) -> Sides:
     """Eq. (fdiv_lb): ``D_f(p, q) >= E_p[phi] - E_q[f*(phi)]`` for any estimator ``phi``."""
     d = _div(div)
-    fstar = d.conjugate(phi)
-    # E_q[f*(phi)] over q's support only (q = 0 entries contribute nothing).
-    eq = float(np.sum(q[q > 0] * fstar[q > 0]))
-    return Sides(d(p, q, axis=None), float(np.sum(p * phi)) - eq, ">=")
+    # the registry's bound: q = 0 adds nothing to E_q, p = 0 nothing to E_p (divergences.variational_bound)
+    return Sides(d(p, q, axis=None), float(variational_bound(d, p, q, phi, axis=None)), ">=")
 
 
 def variational_tightness(p: np.ndarray, q: np.ndarray, div: str | Divergence) -> Sides:
@@ -290,7 +288,7 @@ def variational_tightness(p: np.ndarray, q: np.ndarray, div: str | Divergence) -
     if not (np.all(p > 0) and np.all(q > 0)):
         return Sides(0.0, 0.0, "==", applicable=False)
     phi = d.optimal_estimator(p, q)
-    return Sides(d(p, q, axis=None), float(np.sum(p * phi) - np.sum(q * d.conjugate(phi))), "==")
+    return Sides(d(p, q, axis=None), float(variational_bound(d, p, q, phi, axis=None)), "==")
 
 
 def rkl_ratio_upper_bound(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, *,

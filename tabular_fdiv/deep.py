@@ -43,9 +43,9 @@ from typing import Any
 
 import numpy as np
 
-from .divergences import Divergence, get_divergence
+from .divergences import Divergence, get_divergence, variational_bound_samples
 from .errors import FdivError
-from .runlogs import COLUMNS, PROGRESS, group_curves, load_curves
+from .runlogs import COLUMNS, PROGRESS, load_curves
 
 try:  # the optional extra
     import gymnasium as gym
@@ -58,7 +58,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
 
 __all__ = ["Discriminator", "variational_objective", "imitation_reward", "reward_offset", "mixed_reward",
            "RewardWrapper",
-           "train_expert", "train_vim", "load_curves", "plot_runs"]
+           "train_expert", "train_vim", "load_curves"]
 
 
 class Discriminator(torch.nn.Module):
@@ -80,9 +80,13 @@ class Discriminator(torch.nn.Module):
 
 
 def variational_objective(div: str | Divergence, v_expert: torch.Tensor, v_learner: torch.Tensor) -> torch.Tensor:
-    """``mean g_f(V_expert) - mean f*(g_f(V_learner))``: a lower bound on ``D_f(expert, learner)``."""
+    """``mean g_f(V_expert) - mean f*(g_f(V_learner))``: a lower bound on ``D_f(expert, learner)``.
+
+    The registry's sample-mean bound (:func:`~tabular_fdiv.divergences.variational_bound_samples`),
+    with its boundary rule; ``g_f`` maps into ``dom f*``, so on a discriminator's output it is finite.
+    """
     d = get_divergence(div)
-    return d.g_f(v_expert).mean() - d.f_star(d.g_f(v_learner)).mean()
+    return variational_bound_samples(d, d.g_f(v_expert), d.g_f(v_learner))
 
 
 def imitation_reward(div: str | Divergence, v: torch.Tensor, *, offset: float = 0.0) -> torch.Tensor:
@@ -313,10 +317,3 @@ def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int
     return {"env": env_id, "divergence": d.key, "steps": int(model.num_timesteps),
             "final_mean_true_return": float(curve["mean_true_return"][-1]) if len(curve["steps"]) else math.nan,
             "resumed_from": done}
-
-
-def plot_runs(runs: list[str | Path]) -> Any:
-    """The paper's MuJoCo figure from logged runs: mean and spread over seeds per (task, divergence)."""
-    from .figures import mujoco_figure
-
-    return mujoco_figure(group_curves(runs))

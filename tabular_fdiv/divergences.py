@@ -407,9 +407,74 @@ def _times(x: Array, c: float) -> Array:
     return np.full(x.shape, c) if math.isinf(c) else x * c
 
 
-# ---------------------------------------------------------------- the rows
+# ------------------------------------------- exact perspectives q f(p / q)
+# Each takes a Ratio and is evaluated on every entry (the boundary ones hold p = q = 1
+# in ``ps``, ``qs`` and are overwritten by the limits afterwards).  The forms never
+# build p / q beyond float64: logs of the ratio (exact, from ``Ratio.log_u``), or
+# algebraic rewrites in p and q.  A form written in ``u`` patches the ``wide``
+# entries (ratio not a normal float) from the logs.
 def _sign_half(u: Array) -> Array:
     return 0.5 * np.sign(u - 1.0)
+
+
+def _log_u_over_1pu(u: Array) -> Array:
+    """``log(u / (1 + u))`` without the cancellation of ``log u - log1p(u)`` at large ``u``."""
+    u = np.asarray(u, dtype=float)
+    return np.where(u < 1.0, np.log(u) - np.log1p(u), -np.log1p(1.0 / np.maximum(u, 1.0)))
+
+
+def _kl_terms(r: "Ratio") -> Array:  # q (u log u) = p log(p / q)
+    return r.ps * r.log_u
+
+
+def _rkl_terms(r: "Ratio") -> Array:  # q (-log u) = -q log(p / q)
+    return -(r.qs * r.log_u)
+
+
+def _jeffreys_terms(r: "Ratio") -> Array:  # q (u - 1) log u = (p - q) log(p / q)
+    return (r.ps - r.qs) * r.log_u
+
+
+def _tv_terms(r: "Ratio") -> Array:  # q |u - 1| / 2 = |p - q| / 2
+    return 0.5 * np.abs(r.ps - r.qs)
+
+
+def _hellinger_terms(r: "Ratio") -> Array:  # q (sqrt u - 1)^2 = (p - q)^2 / (sqrt p + sqrt q)^2, no cancellation
+    P, Q = r.ps, r.qs
+    return ((P - Q) / (np.sqrt(P) + np.sqrt(Q))) ** 2
+
+
+def _square_over(d: Array, w: Array) -> Array:
+    """``d^2 / w`` (w > 0) as ``d * (d / w)``: no underflow of ``d^2``; ``d^2 / w`` where ``d / w`` overflows."""
+    t = d / w
+    out = d * t
+    big = np.isinf(t)
+    if big.any():  # |d| > w * 1.8e308 >= 1e-15 here: d^2 neither under- nor spuriously overflows
+        out[big] = d[big] ** 2 / w[big]
+    return out
+
+
+def _pearson_terms(r: "Ratio") -> Array:  # q (u - 1)^2 = (p - q)^2 / q
+    return _square_over(r.ps - r.qs, r.qs)
+
+
+def _neyman_terms(r: "Ratio") -> Array:  # q (1 - u)^2 / u = (p - q)^2 / p
+    return _square_over(r.ps - r.qs, r.ps)
+
+
+def _js_terms(r: "Ratio") -> Array:
+    # q f(u) = p log(2p / (p + q)) + q log(2q / (p + q)), each log as log1p of a small argument
+    u = r.u
+    out = -(r.ps * np.log1p(0.5 * (1.0 / u - 1.0)) + r.qs * np.log1p(0.5 * (u - 1.0)))
+    return r.patch_wide(out, lambda p, q, L: p * (LOG2 + log_expit(L)) + q * (LOG2 + log_expit(-L)))
+
+
+def _gan_terms(r: "Ratio") -> Array:  # q f(u) = p log(p / (p + q)) + q log(q / (p + q))
+    u = r.u
+    out = -(r.ps * np.log1p(1.0 / u) + r.qs * np.log1p(u))
+    return r.patch_wide(out, lambda p, q, L: p * log_expit(L) + q * log_expit(-L))
+
+
 
 
 KL = Divergence(
@@ -426,6 +491,8 @@ KL = Divergence(
     f_at_zero=0.0,
     f_prime_at_zero=-math.inf,
     f_prime_at_inf=math.inf,
+    perspective=_kl_terms,
+    f_prime_log=lambda L: 1.0 + L,
 )
 
 RKL = Divergence(
@@ -442,6 +509,8 @@ RKL = Divergence(
     f_at_zero=math.inf,
     f_prime_at_zero=-math.inf,
     f_prime_at_inf=0.0,
+    perspective=_rkl_terms,
+    f_prime_log=lambda L: -np.exp(-L),
 )
 
 JS = Divergence(
@@ -452,12 +521,14 @@ JS = Divergence(
     f_star_prime=lambda t: np.exp(t) / (2.0 - np.exp(t)),
     g_f_prime=lambda v: expit(-np.asarray(v, dtype=float)),
     f_star_cvx=lambda t: -_cp().log(2.0 - _cp().exp(t)),
-    f_prime=lambda u: LOG2 + np.log(u) - np.log1p(u),
+    f_prime=lambda u: LOG2 + _log_u_over_1pu(u),
     g_f=lambda v: LOG2 + _ns(v).log_expit(v),
     f_star_domain=Interval(-math.inf, LOG2),
     f_at_zero=LOG2,
     f_prime_at_zero=-math.inf,
     f_prime_at_inf=LOG2,
+    perspective=_js_terms,
+    f_prime_log=lambda L: LOG2 + log_expit(L),
 )
 
 TV = Divergence(
@@ -474,6 +545,8 @@ TV = Divergence(
     f_at_zero=0.5,
     f_prime_at_zero=-0.5,
     f_prime_at_inf=0.5,
+    perspective=_tv_terms,
+    f_prime_log=lambda L: 0.5 * np.sign(L),
 )
 
 HELLINGER = Divergence(
@@ -490,6 +563,8 @@ HELLINGER = Divergence(
     f_at_zero=1.0,
     f_prime_at_zero=-math.inf,
     f_prime_at_inf=1.0,
+    perspective=_hellinger_terms,
+    f_prime_log=lambda L: -np.expm1(-0.5 * L),
 )
 
 PEARSON = Divergence(
@@ -506,6 +581,8 @@ PEARSON = Divergence(
     f_at_zero=1.0,
     f_prime_at_zero=-2.0,
     f_prime_at_inf=math.inf,
+    perspective=_pearson_terms,
+    f_prime_log=lambda L: 2.0 * np.expm1(L),
 )
 
 NEYMAN = Divergence(
@@ -522,6 +599,8 @@ NEYMAN = Divergence(
     f_at_zero=math.inf,
     f_prime_at_zero=-math.inf,
     f_prime_at_inf=1.0,
+    perspective=_neyman_terms,
+    f_prime_log=lambda L: -np.expm1(-2.0 * L),
 )
 
 
@@ -529,7 +608,8 @@ def _jeffreys_star(t: Array) -> Array:
     if _ns(t) is not _NUMPY:
         raise FdivError("jeffreys: its conjugate needs scipy's Wright omega, numpy arrays only")
     w = wrightomega(1.0 - t).real  # W(e^(1 - t)), computed without overflow
-    return w + 1.0 / w + t - 2.0
+    # w + 1/w + t - 2 with w + t = 1 - log w (w + log w = 1 - t): no cancellation of w against t
+    return 1.0 / w - np.log(w) - 1.0
 
 
 JEFFREYS = Divergence(
@@ -545,6 +625,8 @@ JEFFREYS = Divergence(
     f_at_zero=math.inf,
     f_prime_at_zero=-math.inf,
     f_prime_at_inf=math.inf,
+    perspective=_jeffreys_terms,
+    f_prime_log=lambda L: 1.0 + L - np.exp(-L),
 )
 
 GAN = Divergence(
@@ -555,12 +637,14 @@ GAN = Divergence(
     f_star_prime=lambda t: np.exp(t) / (-np.expm1(t)),
     g_f_prime=lambda v: expit(-np.asarray(v, dtype=float)),
     f_star_cvx=lambda t: -_cp().log(1.0 - _cp().exp(t)),
-    f_prime=lambda u: np.log(u) - np.log1p(u),
+    f_prime=_log_u_over_1pu,
     g_f=lambda v: _ns(v).log_expit(v),
     f_star_domain=Interval(-math.inf, 0.0),
     f_at_zero=0.0,
     f_prime_at_zero=-math.inf,
     f_prime_at_inf=0.0,
+    perspective=_gan_terms,
+    f_prime_log=lambda L: log_expit(L),
 )
 
 
@@ -581,6 +665,15 @@ def js_weighted(pi: float = 0.5) -> Divergence:
         m = pi * u + c
         return pi * u * np.log(u) - m * np.log(m)
 
+    log_pi, log_c = math.log(pi), math.log(c)
+
+    def terms(r: Ratio) -> Array:
+        # q f(u) = pi p log(p / M) + c q log(q / M), M = pi p + c q; the logs as log1p of small arguments
+        u = r.u
+        out = -(pi * r.ps * np.log1p(c * (1.0 / u - 1.0)) + c * r.qs * np.log1p(pi * (u - 1.0)))
+        return r.patch_wide(out, lambda p, q, L: -(pi * p * np.logaddexp(log_pi, log_c - L)
+                                                   + c * q * np.logaddexp(log_pi + L, log_c)))
+
     return Divergence(
         name="js_weighted",
         key="js_weighted" if pi == 0.5 else f"js_weighted={pi:g}",
@@ -590,12 +683,15 @@ def js_weighted(pi: float = 0.5) -> Divergence:
         f_star_prime=lambda t: c * np.exp(t / pi) / (1.0 - pi * np.exp(t / pi)),
         g_f_prime=lambda v: pi * expit(-np.asarray(v, dtype=float)),
         f_star_cvx=lambda t: c * math.log(c) - c * _cp().log(1.0 - pi * _cp().exp(t / pi)),
-        f_prime=lambda u: pi * (np.log(u) - np.log(pi * u + c)),
+        f_prime=lambda u: np.where(u < 1.0, pi * (np.log(u) - np.log(pi * u + c)),
+                                   -pi * np.log1p(c * (1.0 / np.maximum(u, 1.0) - 1.0))),
         g_f=lambda v: top + pi * _ns(v).log_expit(v),
         f_star_domain=Interval(-math.inf, top),
         f_at_zero=-c * math.log(c),
         f_prime_at_zero=-math.inf,
         f_prime_at_inf=top,
+        perspective=terms,
+        f_prime_log=lambda L: -pi * np.logaddexp(log_pi, log_c - L),
         params=(("pi", pi),),
     )
 
@@ -621,6 +717,22 @@ def alpha_divergence(alpha: float = 0.5) -> Divergence:
         return xp.where(y > 0, val, -1.0 / a) if a > 1 else val
 
     expo = a / (a - 1.0)
+
+    def far(p: Array, q: Array, L: Array) -> Array:  # (p^a q^(1-a) - a p - (1-a) q) / den, p^a q^(1-a) from logs
+        return (np.exp(np.log(q) + a * L) - a * p - (1.0 - a) * q) / den
+
+    def terms(r: Ratio) -> Array:
+        # q f(u) = (q (u^a - 1) - a (p - q)) / den with q (u^a - 1) = q expm1(a L): one order less
+        # cancellation near u = 1 than u^a - 1 - a (u - 1), and exact on the wide entries (L is);
+        # where expm1(a L) alone overflows, q e^(aL) = p^a q^(1-a) from logs.
+        P, Q = r.ps, r.qs
+        L = r.log_u
+        e = np.expm1(a * L)
+        out = (Q * e - a * (P - Q)) / den
+        big = np.isinf(e)
+        if big.any():
+            out[big] = far(P[big], Q[big], L[big])
+        return out
 
     def star_cvx(t: Any) -> Any:
         cp = _cp()
@@ -660,6 +772,8 @@ def alpha_divergence(alpha: float = 0.5) -> Divergence:
         f_at_zero=at_zero,
         f_prime_at_zero=slope_zero,
         f_prime_at_inf=slope_inf,
+        perspective=terms,
+        f_prime_log=lambda L: np.expm1((a - 1.0) * L) / (a - 1.0),
         params=(("alpha", a),),
     )
 
@@ -742,3 +856,83 @@ def divergence(spec: str | Divergence, p: Array, q: Array,
                axis: int | tuple[int, ...] | None = -1) -> Array:
     """``D_f(p, q)`` for a registry name or record; ``p`` expert, ``q`` learner."""
     return get_divergence(spec)(p, q, axis=axis)
+
+
+# ------------------------------------------------------ the variational bound
+def variational_bound(div: str | Divergence, p: Array, q: Array, phi: Array,
+                      axis: int | tuple[int, ...] | None = -1) -> Array:
+    """The variational lower bound ``E_p[phi] - E_q[f*(phi)] <= D_f(p, q)``, summed over ``axis``.
+
+    ``p`` (expert) and ``q`` (learner) are weights (probabilities, or any
+    non-negative masses), ``phi`` the estimator's values; all three broadcast.
+    The one rule at the boundary, for every caller:
+
+    * an outcome with ``q = 0`` contributes nothing to ``E_q``, whatever
+      ``f*(phi)`` is there (``+inf``, or ``phi`` outside ``dom f*``);
+    * an outcome with ``p = 0`` contributes nothing to ``E_p``, whatever ``phi``
+      is there (``+-inf`` included);
+    * an outcome with ``q > 0`` and ``phi`` outside ``dom f*`` (``f*(phi) =
+      +inf``), or with ``p > 0`` and ``phi = -inf``, makes the bound ``-inf``:
+      the objective is an extended-real concave function and ``+inf - inf`` is
+      ``-inf`` (inf-addition), so it never gives ``nan``.
+
+    ``phi = -inf`` with ``p = 0 < q`` is the optimal estimator ``f'(0+)`` of such
+    an outcome: ``f*(-inf) = -f(0+)``, so it contributes ``q f(0+)``.  With
+    ``phi = optimal_estimator(p, q)`` the bound equals ``D_f(p, q)`` term by term,
+    boundary terms included.
+
+    The inequality ``<= D_f(p, q)`` is Fenchel-Young outcome by outcome and holds
+    for every ``phi`` with values in the closure of ``dom f*`` (the variational
+    class; ``g_f`` maps into it, and the cvxpy programs impose it through the
+    atoms' domains).  Where ``q = 0 < p`` the rule above counts ``p phi`` alone,
+    so a ``phi`` above ``sup dom f* = f'(inf)`` there is outside the class and
+    may exceed ``p f'(inf)``.  ``f*(phi)`` is evaluated in float64 before the
+    weighting: where it overflows (``kl`` at ``phi > 710``, reached by
+    ``optimal_estimator`` only at ratios beyond ``e^709``) the bound is ``-inf``.
+    Numpy only (tables); for sample means, numpy or torch, see
+    :func:`variational_bound_samples`.
+    """
+    d = get_divergence(div)
+    p, q, phi = np.broadcast_arrays(np.asarray(p, dtype=float), np.asarray(q, dtype=float),
+                                    np.asarray(phi, dtype=float))
+    on_p, on_q = p > 0, q > 0
+    fstar = d.conjugate(np.where(on_q, phi, d.phi_at_one))  # finite off q's support
+    bad = (on_q & (fstar == math.inf)) | (on_p & (phi == -math.inf))
+    with np.errstate(over="ignore"):
+        gain = np.where(on_p & ~bad, p * np.where(on_p & ~bad, phi, 0.0), 0.0)
+        cost = np.where(on_q & ~bad, q * np.where(on_q & ~bad, fstar, 0.0), 0.0)
+        # gain is finite or +inf, cost finite or -inf here: their difference is never inf - inf
+        total = np.sum(gain - cost, axis=axis)
+    return np.where(np.any(bad, axis=axis), -math.inf, total)[()]
+
+
+def variational_bound_samples(div: str | Divergence, phi_p: Any, phi_q: Any) -> Any:
+    """The sample form ``mean phi(x_p) - mean f*(phi(x_q))``: samples ``x_p ~ p``, ``x_q ~ q``.
+
+    ``phi_p``, ``phi_q``: the estimator's values on the expert and the learner
+    samples (any shapes; every entry is one sample).  The rule of
+    :func:`variational_bound` with weights ``1/n`` on each sample: an empty
+    sample contributes nothing, a learner value outside ``dom f*`` makes the
+    bound ``-inf``.  numpy input gives a float; torch (any array-API) input a
+    0-d tensor that carries gradients (``f*`` is evaluated only inside its
+    domain, so an out-of-domain value makes the value ``-inf`` but never a
+    ``nan`` gradient; values are taken finite there, as a discriminator's are).
+    """
+    d = get_divergence(div)
+    xp = _ns(phi_q)
+    if xp is _NUMPY:
+        a = np.asarray(phi_p, dtype=float).ravel()
+        b = np.asarray(phi_q, dtype=float).ravel()
+        w_p = np.full(a.size, 1.0 / max(a.size, 1))
+        w_q = np.full(b.size, 1.0 / max(b.size, 1))
+        return float(variational_bound(d, np.concatenate([w_p, np.zeros(b.size)]),
+                                       np.concatenate([np.zeros(a.size), w_q]), np.concatenate([a, b]), axis=None))
+    x = xp.xp
+    dom = d.f_star_domain
+    above = (phi_q >= dom.lo) if dom.lo_closed else (phi_q > dom.lo)
+    below = (phi_q <= dom.hi) if dom.hi_closed else (phi_q < dom.hi)
+    inside = above & below
+    safe = xp.where(inside, phi_q, d.phi_at_one)
+    n_p, n_q = math.prod(phi_p.shape), math.prod(phi_q.shape)
+    value = x.sum(phi_p) / max(n_p, 1) - x.sum(d.f_star(safe)) / max(n_q, 1)
+    return xp.where(x.all(inside), value, -math.inf)

@@ -128,7 +128,7 @@ def _parse_cell(cell: Sequence[int] | str, rows: int, cols: int, name: str) -> t
             raise ValueError
         r, c = (int(parts[0]), int(parts[1]))
     except (TypeError, ValueError, IndexError):
-        raise FdivError(f"{name}: must be a (row, col) pair of integers, got {cell!r}") from None
+        raise FdivError(f"{name}: must be a (row, col) pair, got {cell!r}") from None
     if not (0 <= r < rows and 0 <= c < cols):
         raise FdivError(f"{name}: cell {cell!r} lies outside the {rows}x{cols} grid")
     return r, c
@@ -682,7 +682,7 @@ def problem_to_json(problem: Problem) -> dict[str, Any]:
         if "expert" in listed.names:
             raise FdivError("export: a listed class may not contain a policy named 'expert'")
         policies = {"expert": problem.expert} | {n: listed.pi[i] for i, n in enumerate(listed.names)}
-        cls = {"kind": "listed"}
+        cls = spec.to_dict() | {"kind": "listed"}
     doc = mdp_to_json(mdp, policies) | {"expert": "expert", "class": cls}
     if problem.modes is not None:
         doc |= problem.modes.to_dict()

@@ -39,7 +39,7 @@ import warnings
 import numpy as np
 from scipy.optimize import minimize
 
-from .divergences import Divergence, get_divergence, parse_divergences
+from .divergences import Divergence, get_divergence, parse_divergences, variational_bound
 from .problem import Problem
 from .errors import FdivError
 from .mdp import FiniteMDP
@@ -115,6 +115,23 @@ def sample_counts(mdp: FiniteMDP, pi: np.ndarray, n: int, repeats: int, rng: np.
     return np.bincount(rep * X + s * mdp.n_actions + a, minlength=R * X).reshape(R, X)
 
 
+def _empirical(name: str, counts: np.ndarray) -> np.ndarray:
+    """Counts ``[..., x]`` (or weights) normalised over the last axis; an empty sample is an error.
+
+    A repetition with no sample at all has no empirical distribution (``0 / 0``):
+    it is refused, naming the argument, rather than turned into ``nan``.
+    """
+    c = np.asarray(counts, dtype=float)
+    if c.ndim == 0 or c.shape[-1] == 0:
+        raise FdivError(f"{name}: need counts over at least one outcome, got shape {c.shape}")
+    if not np.all(np.isfinite(c)) or np.any(c < 0):
+        raise FdivError(f"{name}: counts must be finite and >= 0, got {c.ravel()[:8].tolist()}")
+    total = c.sum(axis=-1, keepdims=True)
+    if np.any(total == 0):
+        raise FdivError(f"{name}: every repetition needs at least one sample (a positive total), got a total of 0")
+    return c / total
+
+
 # -------------------------------------------------------------- estimators
 def tabular_estimate(div: str | Divergence, p_counts: np.ndarray, q_counts: np.ndarray) -> np.ndarray:
     """The exact supremum over tabular estimators, per repetition: ``D_f(p_hat, q_hat)``.
@@ -123,11 +140,7 @@ def tabular_estimate(div: str | Divergence, p_counts: np.ndarray, q_counts: np.n
         p_counts, q_counts: counts ``[..., x]`` (or empirical distributions).
     """
     d = get_divergence(div)
-    p = np.asarray(p_counts, dtype=float)
-    q = np.asarray(q_counts, dtype=float)
-    p_hat = p / p.sum(axis=-1, keepdims=True)
-    q_hat = q / q.sum(axis=-1, keepdims=True)
-    return d(p_hat, q_hat, axis=-1)
+    return d(_empirical("p_counts", p_counts), _empirical("q_counts", q_counts), axis=-1)
 
 
 def tabular_witness(div: str | Divergence, p_hat: np.ndarray, q_hat: np.ndarray) -> np.ndarray:
@@ -143,13 +156,8 @@ def fixed_estimator_bound(div: str | Divergence, p_counts: np.ndarray, q_counts:
     never exceeds the true divergence.  The fitted estimators above can (they
     choose ``phi`` on the same samples): at ``p = q`` the plug-in is > 0 = D_f.
     """
-    d = get_divergence(div)
-    p = np.asarray(p_counts, dtype=float)
-    q = np.asarray(q_counts, dtype=float)
-    p_hat, q_hat = p / p.sum(axis=-1, keepdims=True), q / q.sum(axis=-1, keepdims=True)
-    fstar = d.conjugate(phi)
-    term_q = np.where(q_hat > 0, q_hat * np.where(q_hat > 0, fstar, 0.0), 0.0)
-    return np.sum(p_hat * phi, axis=-1) - np.sum(term_q, axis=-1)
+    p_hat, q_hat = _empirical("p_counts", p_counts), _empirical("q_counts", q_counts)
+    return variational_bound(div, p_hat, q_hat, phi, axis=-1)
 
 
 def state_action_features(n_states: int, n_actions: int) -> np.ndarray:
@@ -230,9 +238,8 @@ def _solve_restricted(d: Divergence, p_hat: np.ndarray, q_hat: np.ndarray, F: np
 
 
 def _objective(d: Divergence, p: np.ndarray, q: np.ndarray, phi: np.ndarray) -> float:
-    """``E_p[phi] - E_q[f*(phi)]`` with outcomes outside q's support contributing nothing to the second term."""
-    on = q > 0
-    return float(p @ phi - q[on] @ d.conjugate(phi[on]))
+    """``E_p[phi] - E_q[f*(phi)]``, the rule of :func:`~tabular_fdiv.divergences.variational_bound`."""
+    return float(variational_bound(d, p, q, phi, axis=None))
 
 
 def _lbfgs(d: Divergence, p: np.ndarray, q: np.ndarray, F: np.ndarray, box: float | None) -> tuple[float, np.ndarray]:
@@ -243,8 +250,9 @@ def _lbfgs(d: Divergence, p: np.ndarray, q: np.ndarray, F: np.ndarray, box: floa
     """
     dom = d.f_star_domain
     start = np.zeros(F.shape[1])
-    if not dom.contains(np.zeros(1))[0]:
-        start = np.full(F.shape[1], float(d.g_f(np.zeros(1))[0])) if np.allclose(F, np.eye(F.shape[0])) else start
+    if not dom.contains(np.zeros(1))[0]:  # phi = 0 is outside dom f*: start at the constant f'(1) if F spans it
+        guess = np.linalg.lstsq(F, np.full(F.shape[0], d.phi_at_one), rcond=None)[0]
+        start = guess if dom.contains(F @ guess).all() else start
 
     def neg(theta: np.ndarray) -> tuple[float, np.ndarray]:
         phi = F @ theta
@@ -252,7 +260,7 @@ def _lbfgs(d: Divergence, p: np.ndarray, q: np.ndarray, F: np.ndarray, box: floa
         val = _objective(d, p, q, phi)
         if not np.isfinite(val):
             return 1e300, np.zeros_like(theta)
-        grad_phi = p - np.where(on, q * d.f_star_prime(np.where(on, phi, 0.0)), 0.0)
+        grad_phi = p - np.where(on, q * d.f_star_prime(np.where(on, phi, d.phi_at_one)), 0.0)
         return -float(val), -(F.T @ grad_phi)
 
     bounds = None if box is None else [(-box, box)] * F.shape[1]
@@ -312,9 +320,7 @@ def fgan_estimate(div: str | Divergence, p_hat: np.ndarray, q_hat: np.ndarray, *
         grad = d.g_f_prime(V) * (p - q * d.f_star_prime(t))
         V += lr * scale * grad
         np.clip(V, -30.0, 30.0, out=V)  # keep g_f and f* finite; the optimum may sit at infinity
-    t = d.g_f(V)
-    fstar = d.conjugate(t)
-    J = np.sum(p * t, axis=-1) - np.sum(np.where(q > 0, q * fstar, 0.0), axis=-1)
+    J = variational_bound(d, p, q, d.g_f(V), axis=-1)
     return J, V
 
 
@@ -448,8 +454,8 @@ class H2Result:
     percentile: float
 
     def mean(self, key: str) -> np.ndarray:
-        """Mean estimate per policy (``inf`` if any repetition is infinite)."""
-        return self.estimates[key].mean(axis=1)
+        """Mean estimate per policy (``inf`` if any repetition is infinite; ``-inf`` wins over ``inf``)."""
+        return _extended_mean(self.estimates[key], axis=1)
 
     def std(self, key: str) -> np.ndarray:
         """Standard deviation of the estimates per policy (0 where they are all infinite)."""
@@ -461,15 +467,61 @@ class H2Result:
         return out
 
     def relative_bias(self, key: str) -> np.ndarray:
-        """``(mean estimate - truth) / truth`` per policy (negative: underestimation)."""
-        t, m = self.true[key], self.mean(key)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            out = np.where((t > 0) & np.isfinite(t), (m - t) / np.where(t > 0, t, 1.0), np.nan)
-        return out
+        """``(mean estimate - truth) / (truth - f(1))`` per policy (negative: underestimation).
+
+        Relative to the divergence above its least value ``f(1)`` (``D_f >= f(1)``
+        with equality iff ``p = q``): ``f(1) = 0`` for every row but ``gan``,
+        whose ``D_gan = js - log 4`` is negative, so that dividing by the truth
+        itself flips the sign and (the old rule, ``truth > 0`` only) left no
+        policy at all.  Every entry is defined, by its limit, never ``nan``:
+
+        * infinite truth: 0 for an infinite estimate (both right), -1 for a
+          finite one (0 % of the truth);
+        * infinite estimate of a finite truth: ``+inf``; an estimate of ``-inf``
+          (no feasible estimator): ``-inf``;
+        * truth at its minimum ``f(1)`` (the policy is the expert): 0 for an
+          exact estimate, ``+inf`` / ``-inf`` for one above / below.
+        """
+        f1 = _f_at_one(key)
+        t = np.maximum(np.asarray(self.true[key], dtype=float) - f1, 0.0)  # >= 0; rounding can dip below
+        m = np.asarray(self.mean(key), dtype=float) - f1
+        regular = np.isfinite(m) & np.isfinite(t) & (t > 0)
+        ratio = np.zeros(t.shape)
+        np.divide(m - np.where(regular, t, 0.0), t, out=ratio, where=regular)
+        return np.select(
+            [regular, m == -math.inf, np.isinf(t), m == math.inf, m == t],
+            [ratio, -math.inf, np.where(m == math.inf, 0.0, -1.0), math.inf, 0.0],
+            default=np.where(m > 0, math.inf, -math.inf))  # t == 0 != m
+
+
+def _f_at_one(key: str) -> float:
+    """``f(1)`` of a result key (``gan``: ``-log 4``); 0 for a record outside the registry."""
+    try:
+        return get_divergence(key).f_at_one
+    except FdivError:
+        return 0.0
+
+
+def _extended_mean(x: np.ndarray, axis: int | None = None) -> np.ndarray | float:
+    """Mean over extended reals, never ``nan``: any ``-inf`` gives ``-inf``, else any ``inf`` gives ``inf``.
+
+    ``inf - inf`` is resolved as ``-inf`` (inf-addition), the rule of
+    :func:`~tabular_fdiv.divergences.variational_bound`.
+    """
+    x = np.asarray(x, dtype=float)
+    with np.errstate(over="ignore"):
+        m = np.mean(np.where(x == math.inf, 0.0, x), axis=axis)  # finite or -inf
+    out = np.where(np.any(x == math.inf, axis=axis) & (m > -math.inf), math.inf, m)
+    return float(out) if out.ndim == 0 else out
 
 
 def _normalise(x: np.ndarray) -> np.ndarray:
-    """``x / max(x)`` over the finite values (the H2 figure's axes); ``inf`` stays ``inf``."""
+    """``x / max(x)`` over the finite values (the H2 figure's axes); ``inf`` stays ``inf``.
+
+    Meant for values whose least possible value is 0: for ``gan`` (``f(1) = -log 4``)
+    pass ``x - f(1)`` (as :func:`h2_summary` does); with no positive finite value
+    ``x`` is returned as it is (a maximum of 0 or below is no scale).
+    """
     fin = np.isfinite(x)
     top = np.max(x[fin]) if fin.any() else 1.0
     return x / top if top > 0 else x
@@ -529,16 +581,18 @@ def h2_summary(res: H2Result) -> dict[str, dict[str, float]]:
     """Per divergence: mean relative bias over policies (all, and the preferred ones), share underestimated."""
     out = {}
     for key in res.divergences:
-        rb = res.relative_bias(key)
-        fin = np.isfinite(rb)
+        rb = res.relative_bias(key)  # defined for every policy (limits), see H2Result.relative_bias
         pref = np.zeros(rb.size, dtype=bool)
         pref[res.preferred[key]] = True
+        f1 = _f_at_one(key)
+        est_n, true_n = _normalise(res.mean(key) - f1), _normalise(res.true[key] - f1)
+        same = est_n == true_n  # equal infinities included: no gap
+        gap = np.where(same, 0.0, est_n - np.where(same, 0.0, true_n))
         out[key] = {
-            "mean_relative_bias": float(np.mean(rb[fin])) if fin.any() else math.nan,
-            "preferred_mean_relative_bias": float(np.mean(rb[fin & pref])) if (fin & pref).any() else math.nan,
-            "share_underestimated": float(np.mean(rb[fin] < 0)) if fin.any() else math.nan,
+            "mean_relative_bias": _extended_mean(rb),
+            "preferred_mean_relative_bias": _extended_mean(rb[pref]),
+            "share_underestimated": float(np.mean(rb < 0)),
             "infinite_estimates": int(np.isinf(res.estimates[key]).sum()),
-            "normalised_gap": float(np.mean(_normalise(res.mean(key))[fin] - _normalise(res.true[key])[fin]))
-            if fin.any() else math.nan,
+            "normalised_gap": _extended_mean(gap),
         }
     return out

@@ -35,7 +35,7 @@ from .occupancy import cost_to_go, state_action_distribution, state_distribution
 from .parametric import PolicyFamily, divergence_values, objective, policy_gradient
 from .policy import ProductClass
 from .problem import Problem
-from .trajectory import _categorical, dp_divergence, sample_trajectories
+from .trajectory import categorical, dp_divergence, sample_trajectories
 
 __all__ = ["ALGORITHMS", "TrainResult", "train", "f_vim", "f_vim_exact_batch", "i_vim", "interactive_dre", "behaviour_cloning",
            "dagger", "landscape", "LandscapeResult",
@@ -248,7 +248,7 @@ def i_vim(problem: Problem, *, iterations: int = 200, samples: int = 500, lr: fl
             ls, la = _pairs(problem, pi, samples, rng)
             q_hat = _sa_counts(problem, ls, la)
             s_prev = ls[:, :-1].ravel()
-            a_star = _categorical(rng, problem.expert[s_prev])  # the interactive expert's answers
+            a_star = categorical(rng, problem.expert[s_prev])  # the interactive expert's answers
             p_hat = np.bincount(s_prev * A + a_star, minlength=S * A) / s_prev.size
         scale = 1.0 / np.maximum(p_hat + q_hat, 1e-12)
         for _ in range(int(w_steps)):  # maximise q.V - p.exp(V): V* = log(q / p) = log(pi / pi*)
@@ -307,7 +307,7 @@ def dagger(problem: Problem, *, iterations: int = 50, samples: int = 500, lr: fl
     for _ in range(int(iterations)):
         ls, _ = _pairs(problem, pis[-1], samples, rng)
         s_prev = ls[:, :-1].ravel()
-        a_star = _categorical(rng, problem.expert[s_prev])
+        a_star = categorical(rng, problem.expert[s_prev])
         np.add.at(data, (s_prev, a_star), 1.0)
         theta = _fit_loglik(family, theta, data, fit_steps, lr)
         pis.append(family.policy(theta))
@@ -340,7 +340,7 @@ def interactive_dre(problem: Problem, *, iterations: int = 20, samples: int = 50
         pi = pis[-1]
         ls, la = _pairs(problem, pi, samples, rng)
         s_prev = ls[:, :-1].ravel()
-        a_star = _categorical(rng, problem.expert[s_prev])
+        a_star = categorical(rng, problem.expert[s_prev])
         r_hat = conditional_ratio(s_prev, la.ravel(), a_star, S, A, method="tabular", ridge=ridge)
         r_hat = np.where(np.isfinite(r_hat), r_hat, 1.0 / max(ridge, 1e-12))
         rho = state_distribution(problem.mdp, pi)

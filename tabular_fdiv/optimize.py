@@ -38,6 +38,7 @@ from .problem import Problem
 from .errors import FdivError
 from .occupancy import state_distribution, state_per_time
 from .policy import ProductClass
+from .trajectory import dp_divergence, reachable
 
 __all__ = ["Optimum", "CLASSES", "optimize", "stationary_rkl", "kl_cost", "rkl_backward"]
 
@@ -122,7 +123,7 @@ def _kl_optimum(problem: Problem, klass: str, time_indexed: bool) -> Optimum:
     pc = _options(problem)
     T = problem.mdp.horizon
     cost, rho_star = kl_cost(problem)
-    visited = rho_star > 0
+    visited = reachable(problem.mdp, problem.expert[None])[0].any(axis=0)  # the one rule for inf
     if klass == "deterministic":
         choices = np.array([int(np.argmin(c)) for c in cost])
         per = np.array([c[k] for c, k in zip(cost, choices)])
@@ -250,14 +251,12 @@ def rkl_backward(problem: Problem, klass: str = "deterministic",
 
 
 def stationary_rkl(problem: Problem, policy: np.ndarray) -> float:
-    """Exact trajectory rkl of one stationary policy: ``T E_{s ~ rho_pi} KL(pi(.|s) || pi*(.|s))``."""
-    mdp = problem.mdp
-    rho = state_distribution(mdp, policy)
-    per = _kl_terms(policy, problem.expert)
-    on = rho > 0
-    if np.any(on & np.isinf(per)):
-        return math.inf
-    return float(mdp.horizon * np.sum(rho[on] * per[on]))
+    """Exact trajectory rkl of one stationary policy: ``T E_{s ~ rho_pi} KL(pi(.|s) || pi*(.|s))``.
+
+    The recursion of :func:`~tabular_fdiv.trajectory.dp_divergence`, whose
+    reachability rule decides ``inf``.
+    """
+    return float(dp_divergence(problem.mdp, problem.expert, policy, "rkl"))
 
 
 def _stationary_rkl_search(problem: Problem, max_nodes: int) -> Optimum:

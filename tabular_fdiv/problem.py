@@ -112,9 +112,7 @@ class ClassSpec:
         object.__setattr__(self, "eps", check_eps("eps", self.eps))
 
     def to_dict(self) -> dict[str, Any]:
-        """``{"kind", "noise", "eps"}`` (``{"kind"}`` only for a listed class)."""
-        if self.kind == "listed":
-            return {"kind": "listed"}
+        """``{"kind", "noise", "eps"}`` (for a listed class: the noise of its parametric family)."""
         return {"kind": self.kind, "noise": self.noise, "eps": self.eps}
 
 

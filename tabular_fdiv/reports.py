@@ -12,6 +12,7 @@ strings ``"inf"`` / ``"-inf"``.  Every report carries ``"problem"``
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 import math
 from pathlib import Path
 from typing import Any
@@ -204,6 +205,13 @@ def sweep_report(env: str | None = None, mdp: str | Path | None = None,
     if float(eps_from) > float(eps_to):
         raise FdivError(f"eps_from: must not exceed eps_to, got {eps_from!r} > {eps_to!r}")
     problem = problem_report(env, mdp, env_options)
+    if "eps" not in problem.settings.option_names():
+        raise FdivError(f"eps: {problem.kind} problems have no control noise to sweep")
+    for name, v in (("eps_from", eps_from), ("eps_to", eps_to)):  # the factory's own range, before any work
+        try:
+            replace(problem.settings, eps=float(v))
+        except FdivError as e:
+            raise FdivError(f"{name}: {str(e).split(': ', 1)[1]}") from None
     eps = np.round(np.linspace(float(eps_from), float(eps_to), steps), 12)
     res = sweep_eps(problem, eps, divergences=divergences, level=_check_level(level))
     values = {k: {name: v[:, j].tolist() for j, name in enumerate(res.names)} for k, v in res.values.items()}

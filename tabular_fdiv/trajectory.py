@@ -33,7 +33,8 @@ from .mdp import FiniteMDP
 from .occupancy import state_distribution
 from .policy import as_policy_batch
 
-__all__ = ["DP_DIVERGENCES", "supports_dp", "alpha_of", "dp_divergence", "log_alpha_sum",
+__all__ = [
+    "reachable", "categorical", "DP_DIVERGENCES", "supports_dp", "alpha_of", "dp_divergence", "log_alpha_sum",
            "TrajectoryEstimate", "monte_carlo_divergence", "sample_trajectories"]
 
 #: Rows whose trajectory-level value has an exact recursion.
@@ -50,14 +51,20 @@ def supports_dp(div: str | Divergence) -> bool:
     return get_divergence(div).name in DP_DIVERGENCES
 
 
-def _reachable(mdp: FiniteMDP, pi: np.ndarray) -> np.ndarray:
-    """``R[n, t, s]``: s reachable at time t (t = 0..T-1) under pi[n], from the supports alone."""
+def reachable(mdp: FiniteMDP, pi: np.ndarray) -> np.ndarray:
+    """``R[n, t, s]``: s reachable at time t (t = 0..T-1) under ``pi[n, s, a]``, from the supports alone.
+
+    This is the one rule that decides where a divergence is infinite (here, in
+    :mod:`tabular_fdiv.optimize` and in the recursions): a state counts as
+    visited when a positive-probability path reaches it, never by testing a
+    float occupancy against zero (which underflows on long horizons).
+    """
     n, S, _ = pi.shape
-    step = ((pi > 0)[:, :, :, None] & (mdp.P > 0)[None]).any(axis=2)  # (n, S, S')
+    step = ((pi > 0)[:, :, :, None] & (mdp.P > 0)[None]).any(axis=2).astype(float)  # (n, S, S')
     R = np.zeros((n, mdp.horizon, S), dtype=bool)
     R[:, 0] = mdp.rho0 > 0
     for t in range(1, mdp.horizon):
-        R[:, t] = np.einsum("ns,nst->nt", R[:, t - 1].astype(np.int64), step.astype(np.int64)) > 0
+        R[:, t] = np.einsum("ns,nst->nt", R[:, t - 1].astype(float), step) > 0
     return R
 
 
@@ -68,13 +75,13 @@ def _missing(expert: np.ndarray, learner: np.ndarray) -> np.ndarray:
 
 def _infinite_kl(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray) -> np.ndarray:
     """``KL(rho*(tau) || rho(tau)) = inf``: the expert reaches a state where the learner lacks an action."""
-    reach = _reachable(mdp, expert[None])[0].any(axis=0)  # (S,)
+    reach = reachable(mdp, expert[None])[0].any(axis=0)  # (S,)
     return (_missing(expert[None], learner) & reach[None]).any(axis=-1)
 
 
 def _infinite_rkl(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray) -> np.ndarray:
     """``KL(rho(tau) || rho*(tau)) = inf``: the learner reaches a state where it does what the expert never does."""
-    reach = _reachable(mdp, learner).any(axis=1)  # (n, S)
+    reach = reachable(mdp, learner).any(axis=1)  # (n, S)
     return (_missing(learner, expert[None]) & reach).any(axis=-1)
 
 
@@ -171,14 +178,14 @@ def sample_trajectories(mdp: FiniteMDP, pi: np.ndarray, n: int, rng: np.random.G
     pi = as_policy_batch(pi, mdp.n_states, mdp.n_actions)[0]
     states = np.empty((n, mdp.horizon + 1), dtype=int)
     actions = np.empty((n, mdp.horizon), dtype=int)
-    states[:, 0] = _categorical(rng, np.broadcast_to(mdp.rho0, (n, mdp.n_states)))
+    states[:, 0] = categorical(rng, np.broadcast_to(mdp.rho0, (n, mdp.n_states)))
     for t in range(mdp.horizon):
-        actions[:, t] = _categorical(rng, pi[states[:, t]])
-        states[:, t + 1] = _categorical(rng, mdp.P[states[:, t], actions[:, t]])
+        actions[:, t] = categorical(rng, pi[states[:, t]])
+        states[:, t + 1] = categorical(rng, mdp.P[states[:, t], actions[:, t]])
     return states, actions
 
 
-def _categorical(rng: np.random.Generator, probs: np.ndarray) -> np.ndarray:
+def categorical(rng: np.random.Generator, probs: np.ndarray) -> np.ndarray:
     """One draw per row of ``probs[n, k]`` (inverse CDF, vectorised)."""
     cdf = np.cumsum(probs, axis=1)
     u = rng.random(probs.shape[0]) * cdf[:, -1]

@@ -123,6 +123,29 @@ def test_variational_lower_bound(d, pq, v):
 
 
 @pytest.mark.parametrize("d", ALL)
+@given(pq=distribution_pairs())
+def test_variational_lower_bound_at_the_optimum_with_zeros(d, pq):
+    """phi* = f'(p/q) with its boundary values (f'(inf) where q = 0 < p, f'(0+) = -inf possibly, where
+    p = 0 < q): the registry's bound rule gives D_f itself (inf included), never nan."""
+    p, q = pq
+    div = DIVERGENCES[d]
+    s = bounds.variational_lower_bound(p, q, div.optimal_estimator(p, q), d)
+    _holds(s)
+    assert not math.isnan(s.rhs)
+    assert s.rhs == (s.lhs if math.isinf(s.lhs) else pytest.approx(s.lhs, rel=1e-9, abs=1e-9))
+
+
+@pytest.mark.parametrize("d", ALL)
+def test_variational_lower_bound_outside_the_domain_is_minus_inf(d):
+    div = DIVERGENCES[d]
+    hi = div.f_star_domain.hi
+    p, q = np.array([0.3, 0.7, 0.0]), np.array([0.5, 0.5, 0.0])
+    phi = np.array([hi + 1.0 if math.isfinite(hi) else math.inf, 0.0, 1e300])  # p = q = 0 at the last
+    s = bounds.variational_lower_bound(p, q, phi, d)
+    assert s.rhs == -math.inf and s.holds()
+
+
+@pytest.mark.parametrize("d", ALL)
 @given(pq=distribution_pairs(zeros=False))
 def test_variational_bound_is_tight_at_f_prime_of_the_ratio(d, pq):
     _holds(bounds.variational_tightness(*pq, d))

@@ -81,7 +81,7 @@ def test_occupancy_and_divergence_on_a_file():
     est = capped["trajectory_estimates"]
     assert set(est) == {"js", "tv", "gan", "js_weighted"}
     for k, e in est.items():
-        assert e["exact"] is False and e["samples"] == 40000
+        assert e["exact"] is False and e["mc_samples"] == 40000
         lo, hi = e["ci95"]
         assert lo <= capped["trajectory"][k] <= hi
         assert lo - 3 * (hi - lo) <= full["trajectory"][k] <= hi + 3 * (hi - lo)
@@ -94,7 +94,7 @@ BAD = [
     (("enumerate", "--env", "maze"), "env: unknown environment 'maze'"),
     (("enumerate", "--env", "bandit", "--eps", "0.7"), "eps: must lie in [0, 0.5], got 0.7"),
     (("enumerate", "--env", "bandit", "--eps", "nan"), "eps: must lie in"),
-    (("enumerate", "--env", "gridworld", "--eps", "-0.1"), "eps1: must lie in [0, 1]"),
+    (("enumerate", "--env", "gridworld", "--eps", "-0.1"), "eps: must lie in [0, 1]"),
     (("enumerate", "--env", "gridworld", "--eps2", "2"), "eps2: must lie in [0, 1]"),
     (("enumerate", "--env", "gridworld", "--horizon", "0"), "horizon: must be an integer >= 1, got 0"),
     (("enumerate", "--env", "bandit", "--eps", "abc"), "Invalid value for '--eps'"),
@@ -103,11 +103,11 @@ BAD = [
     (("enumerate", "--env", "bandit", "--top", "0"), "top: must be >= 1"),
     (("enumerate", "--env", "bandit", "--noise", "gauss"), "noise: unknown model 'gauss'"),
     (("enumerate", "--env", "gridworld", "--level", "trajectory"), "trajectory limit:"),
-    (("enumerate",), "Missing option '--env'"),
+    (("enumerate",), "env: give exactly one of --env NAME and --mdp FILE"),
     (("enumerate", "--env", "gridworld", "--start", "2"), "start: must be a (row, col) pair, got '2'"),
     (("enumerate", "--env", "gridworld", "--terminal", "5,1"), "terminal: cell '5,1' lies outside"),
-    (("enumerate", "--env", "bandit", "--start", "2,1"), "start: not a setting of the bandit"),
-    (("sweep", "--env", "gridworld"), "env: the eps0 sweep runs on the bandit only"),
+    (("enumerate", "--env", "bandit", "--start", "2,1"), "start: does not apply to bandit problems"),
+    (("sweep", "--env", "gridworld", "--steps", "0"), "steps: must be >= 1"),
     (("sweep", "--env", "bandit", "--eps-to", "0.6"), "eps_to: must lie in [0, 0.5]"),
     (("sweep", "--env", "bandit", "--steps", "0"), "steps: must be >= 1"),
     (("occupancy", "--mdp", EXAMPLE, "--policy", "nobody"), "policy: unknown policy 'nobody'"),
@@ -194,7 +194,7 @@ def test_optimize_json():
     assert doc["value"] == pytest.approx(enum["optimal"]["rkl"]["value"], rel=1e-12)
     ti = run_json("optimize", "--env", "gridworld", "--divergence", "rkl", "--time-indexed", "--rows", "4",
                   "--cols", "5", "--horizon", "12", "--obstacle", "1,2")
-    assert len(ti["policy"]["per_time"]) == 12 and ti["settings"]["obstacles"] == [[1, 2]]
+    assert len(ti["policy"]["per_time"]) == 12 and ti["problem"]["settings"]["obstacles"] == [[1, 2]]
     st = run_json("optimize", "--env", "gridworld", "--divergence", "kl", "--class", "stochastic")
     assert len(st["policy"]) == 9 and st["value"] == pytest.approx(0.0, abs=1e-12)
     assert run("optimize", "--env", "bandit", "--divergence", "rkl").exit_code == 0

@@ -116,7 +116,9 @@ def test_loop_runs_logs_and_resumes(tmp_path):
     rows = list(csv.DictReader(open(run / "progress.csv")))
     assert [int(r["steps"]) for r in rows] == [256, 512, 768]
     assert all(math.isfinite(float(r["divergence_estimate"])) for r in rows)
-    fig = deep.plot_runs([run])
+    from tabular_fdiv.paper.figures import plot_runs  # reads the CSV logs; no torch needed
+
+    fig = plot_runs([run])
     assert fig.axes and fig.axes[0].get_lines()
 
 

@@ -225,3 +225,276 @@ def test_cvxpy_conjugate_equals_the_numpy_one(d):
 
 def test_only_jeffreys_lacks_a_dcp_conjugate():
     assert [d.key for d in DIVERGENCES.values() if d.f_star_cvx is None] == ["jeffreys"]
+
+
+# ------------------------------------------- exactness at extreme ratios (mpmath)
+import mpmath  # noqa: E402
+from hypothesis import settings  # noqa: E402
+
+from tabular_fdiv.divergences import variational_bound, variational_bound_samples  # noqa: E402
+
+#: Every registry row, and the families at several parameters (alpha on both sides of 0 and 1).
+EXTREME = list(DIVERGENCES.values()) + [alpha_divergence(a) for a in (-1.0, 0.3, 2.0, 3.0)] + [
+    js_weighted(0.2), js_weighted(0.9)]
+EXTREME_IDS = [d.key for d in EXTREME]
+MAX = np.finfo(float).max
+mpmath.mp.dps = 60
+
+
+def _mp_f(d):
+    """The generator in mpmath, from its defining formula (not from the registry's code)."""
+    log, sqrt = mpmath.log, mpmath.sqrt
+    a = dict(d.params).get("alpha")
+    pi = dict(d.params).get("pi")
+    return {
+        "kl": lambda u: u * log(u),
+        "rkl": lambda u: -log(u),
+        "js": lambda u: u * log(u) - (u + 1) * log((1 + u) / 2),
+        "tv": lambda u: abs(u - 1) / 2,
+        "hellinger": lambda u: (sqrt(u) - 1) ** 2,
+        "pearson": lambda u: (u - 1) ** 2,
+        "neyman": lambda u: (1 - u) ** 2 / u,
+        "jeffreys": lambda u: (u - 1) * log(u),
+        "gan": lambda u: u * log(u) - (u + 1) * log(1 + u),
+        "js_weighted": lambda u: pi * u * log(u) - (pi * u + 1 - pi) * log(pi * u + 1 - pi),
+        "alpha": lambda u: (u ** a - 1 - a * (u - 1)) / (a * (a - 1)),
+    }[d.name]
+
+
+def _mp_fprime(d):
+    log, sqrt = mpmath.log, mpmath.sqrt
+    a = dict(d.params).get("alpha")
+    pi = dict(d.params).get("pi")
+    return {
+        "kl": lambda u: 1 + log(u),
+        "rkl": lambda u: -1 / u,
+        "js": lambda u: log(2) + log(u) - log(1 + u),
+        "tv": lambda u: mpmath.sign(u - 1) / 2,
+        "hellinger": lambda u: 1 - 1 / sqrt(u),
+        "pearson": lambda u: 2 * (u - 1),
+        "neyman": lambda u: 1 - 1 / u ** 2,
+        "jeffreys": lambda u: 1 + log(u) - 1 / u,
+        "gan": lambda u: log(u) - log(1 + u),
+        "js_weighted": lambda u: pi * (log(u) - log(pi * u + 1 - pi)),
+        "alpha": lambda u: (u ** (a - 1) - 1) / (a - 1),
+    }[d.name]
+
+
+def _mp_terms(d, p, q):
+    """``q f(p / q)`` per entry (p, q > 0), in 60 digits from the float inputs' exact values."""
+    f = _mp_f(d)
+    return [mpmath.mpf(float(y)) * f(mpmath.mpf(float(x)) / mpmath.mpf(float(y))) for x, y in zip(p, q)]
+
+
+def _as_float(x) -> float:
+    """The float nearest an mpmath value, ``+-inf`` beyond float64's range."""
+    return math.copysign(math.inf, x) if abs(x) > MAX else float(x)
+
+
+def _close(got: float, want, rel: float = 1e-12, abs_: float = 0.0) -> bool:
+    w = _as_float(want)
+    if math.isinf(w):
+        return got == w
+    return abs(got - w) <= rel * abs(w) + abs_
+
+
+#: q down to 1e-300, subnormal and the smallest subnormal; ratios that overflow and that underflow.
+TINY_MASSES = [1e-10, 1e-100, 1e-200, 1e-300, 1e-305, 1e-310, 1e-320, 5e-324]
+EXTREME_PAIRS = (
+    [((0.5, 0.5), (x, 1.0 - x)) for x in TINY_MASSES]
+    + [((x, 1.0 - x), (0.5, 0.5)) for x in TINY_MASSES]
+    + [((0.5, 0.5), (1.0 - x, x)) for x in TINY_MASSES]
+    + [((1e-300, 0.3, 0.7 - 1e-300), (1e-20, 1e-310, 1.0 - 1e-20)),
+       ((1e-310, 2e-310, 1.0), (3e-320, 1e-308, 1.0)),
+       ((0.2, 0.3, 0.5), (0.5, 0.3, 0.2))]
+)
+
+
+@pytest.mark.parametrize("d", EXTREME, ids=EXTREME_IDS)
+@pytest.mark.parametrize("pq", EXTREME_PAIRS, ids=lambda pq: f"p={pq[0]},q={pq[1]}")
+def test_exact_at_extreme_ratios(d, pq):
+    """D_f within 1e-12 (relative) of a 60-digit reference for q down to the smallest subnormal;
+    ``inf`` exactly where the value is beyond float64."""
+    p, q = (np.array(x, dtype=float) for x in pq)
+    want = mpmath.fsum(_mp_terms(d, p, q))
+    got = float(d(p, q))
+    assert _close(got, want), (got, want)
+    # the shared-ratio path gives the same numbers
+    assert float(d.of_ratio(Ratio.of(p, q))) == got
+
+
+@pytest.mark.parametrize("d", EXTREME, ids=EXTREME_IDS)
+@settings(max_examples=150, deadline=None)
+@given(p=st.floats(5e-324, 1.0), q=st.floats(5e-324, 1.0))
+def test_every_term_matches_high_precision(d, p, q):
+    """Each term ``q f(p/q)`` of two positive floats, subnormals included: relative 1e-12, up to the
+    rounding that the inputs themselves carry near ``p = q`` (a few ulps of ``p + q``)."""
+    got = float(d.terms(np.array([p]), np.array([q]))[0])
+    want = _mp_terms(d, [p], [q])[0]
+    assert _close(got, want, abs_=1e-14 * (p + q) + 1e-321), (got, want)
+
+
+def test_reported_overflows_are_gone():
+    neyman, kl = DIVERGENCES["neyman"], DIVERGENCES["kl"]
+    half = np.array([0.5, 0.5])
+    for x in (1e-200, 1e-300, 1e-310):
+        q = np.array([x, 1.0 - x])
+        want = float(mpmath.fsum(_mp_terms(neyman, half, q)))
+        assert neyman(half, q) == pytest.approx(want, rel=1e-14)
+        assert want == pytest.approx(1.0, rel=1e-12)
+    v = kl(half, np.array([1.0 - 1e-310, 1e-310]))
+    assert v == pytest.approx(356.2075422335172, rel=1e-14)
+    assert v == pytest.approx(float(mpmath.fsum(_mp_terms(kl, half, np.array([1.0 - 1e-310, 1e-310])))), rel=1e-14)
+    # true overflow stays inf: (1/2)^2 / 1e-310 is beyond float64
+    assert DIVERGENCES["pearson"](half, np.array([1e-310, 1.0 - 1e-310])) == math.inf
+
+
+@pytest.mark.parametrize("d", EXTREME, ids=EXTREME_IDS)
+def test_shared_ratio_with_edges_and_wide_entries_equals_the_loop(d):
+    """Zeros, overflowing and subnormal ratios in one batch: the shared Ratio path, the batched call
+    and the row-by-row loop agree bit for bit (the engine's path is elementwise)."""
+    p = np.array([0.5, 0.5 - 1e-300, 1e-300, 0.0])
+    q = np.array([[1e-310, 0.5, 0.5, 0.0], [0.25, 0.25, 0.25, 0.25], [0.0, 1.0, 5e-324, 0.0],
+                  [1.0 - 1e-320, 1e-320, 0.0, 0.0]])
+    r = Ratio.of(p, q)
+    assert r.wide is not None and r.edge is not None
+    batched = d(p, q)
+    assert np.array_equal(d.of_ratio(r), batched)
+    assert np.array_equal(batched, np.array([d(p, row) for row in q]))
+    assert not np.isnan(batched).any()
+
+
+@pytest.mark.parametrize("d", EXTREME, ids=EXTREME_IDS)
+@pytest.mark.parametrize("pq", EXTREME_PAIRS[:-1], ids=lambda pq: f"p={pq[0]},q={pq[1]}")
+def test_optimal_estimator_exact_at_extreme_ratios(d, pq):
+    p, q = (np.array(x, dtype=float) for x in pq)
+    got = d.optimal_estimator(p, q)
+    fp = _mp_fprime(d)
+    for g, x, y in zip(got, p, q):
+        want = fp(mpmath.mpf(float(x)) / mpmath.mpf(float(y)))
+        assert _close(float(g), want, rel=1e-12, abs_=1e-15), (float(g), want, x, y)
+
+
+# ---------------------------------------------------------- variational bound
+@pytest.mark.parametrize("d", EXTREME, ids=EXTREME_IDS)
+@given(pq=distribution_pairs())
+def test_variational_bound_at_the_optimum_is_the_divergence(d, pq):
+    """With phi* = f'(p/q) the bound equals D_f term by term, boundary terms (and inf) included."""
+    p, q = pq
+    v = variational_bound(d, p, q, d.optimal_estimator(p, q))
+    want = d(p, q)
+    assert not math.isnan(v)
+    if math.isinf(want):
+        assert v == want
+    else:
+        assert v == pytest.approx(want, rel=1e-9, abs=1e-9)
+
+
+@pytest.mark.parametrize("d", EXTREME, ids=EXTREME_IDS)
+@pytest.mark.parametrize("pq", EXTREME_PAIRS, ids=lambda pq: f"p={pq[0]},q={pq[1]}")
+def test_variational_bound_at_the_optimum_at_extreme_ratios(d, pq):
+    """Where phi* and f*(phi*) are floats the bound is D_f; where phi* rounds onto the edge of
+    dom f* (js at p/q = 1e100: f'(u) = log 2 - 2e-100 is log 2) or f*(phi*) overflows, it is -inf:
+    a true (trivial) lower bound, never nan."""
+    p, q = (np.array(x, dtype=float) for x in pq)
+    phi = d.optimal_estimator(p, q)
+    v = float(variational_bound(d, p, q, phi))
+    want = float(d(p, q))
+    assert not math.isnan(v)
+    if np.isfinite(d.conjugate(phi[q > 0])).all() and (phi[p > 0] > -math.inf).all():
+        assert v == (want if math.isinf(want) else pytest.approx(want, rel=1e-9, abs=1e-12))
+    else:
+        assert v == -math.inf
+
+
+@pytest.mark.parametrize("d", EXTREME, ids=EXTREME_IDS)
+def test_variational_bound_boundary_rule(d):
+    """q = 0: no E_q contribution (even outside dom f*); p = 0: no E_p contribution (even phi = +-inf);
+    q > 0 with phi outside dom f*, or p > 0 with phi = -inf: -inf.  Never nan, never a warning."""
+    hi = d.f_star_domain.hi
+    outside = hi + 1.0 if math.isfinite(hi) else math.inf  # f*(outside) = +inf
+    inside = d.phi_at_one
+    p = np.array([0.6, 0.4, 0.0])
+    q = np.array([0.5, 0.5, 0.0])
+    base = float(variational_bound(d, p, q, np.array([inside, inside, inside])))
+    assert base == pytest.approx(d.f_at_one)
+    # the p = q = 0 outcome: anything there contributes nothing
+    for junk in (outside, math.inf, -math.inf):
+        assert variational_bound(d, p, q, np.array([inside, inside, junk])) == base
+    # q = 0 < p: only E_p counts, whatever f*(phi) is
+    p2, q2 = np.array([0.5, 0.5]), np.array([1.0, 0.0])
+    assert variational_bound(d, p2, q2, np.array([inside, outside])) == (
+        math.inf if math.isinf(outside) else pytest.approx(0.5 * inside + 0.5 * outside - d.conjugate(np.array([inside]))[0]))
+    # p = 0 < q with phi = +inf: E_p ignores it, E_q sees f*(+inf) = +inf -> -inf
+    assert variational_bound(d, q2, p2, np.array([inside, math.inf])) == -math.inf
+    # q > 0 outside the domain -> -inf, even against an infinite E_p
+    assert variational_bound(d, p, q, np.array([math.inf, outside, inside])) == -math.inf
+    # p > 0 with phi = -inf -> -inf, even where f*(-inf) = -inf makes -E_q infinite
+    assert variational_bound(d, p, q, np.array([-math.inf, inside, inside])) == -math.inf
+    # p = 0 < q with phi = -inf is the optimal estimator there: it contributes q f(0+)
+    v = variational_bound(d, np.array([1.0, 0.0]), np.array([0.5, 0.5]), np.array([d.phi_at_one, -math.inf]))
+    assert not math.isnan(v)
+    assert v == (math.inf if math.isinf(d.f_at_zero) else pytest.approx(
+        d.phi_at_one - 0.5 * d.conjugate(np.array([d.phi_at_one]))[0] + 0.5 * d.f_at_zero))
+
+
+def test_variational_bound_broadcasts_and_sums_over_axis(rng):
+    d = DIVERGENCES["js"]
+    p = rng.dirichlet(np.ones(4), size=3)
+    q = rng.dirichlet(np.ones(4))
+    phi = d.g_f(rng.normal(size=4))
+    v = variational_bound(d, p, q, phi)
+    assert v.shape == (3,)
+    assert np.allclose(v, [np.sum(row * phi) - np.sum(q * d.conjugate(phi)) for row in p], rtol=1e-14)
+    assert float(variational_bound("js", p[0], q, phi, axis=None)) == pytest.approx(v[0], rel=1e-14)
+
+
+@pytest.mark.parametrize("d", EXTREME, ids=EXTREME_IDS)
+def test_sample_bound_is_the_weighted_bound_with_equal_weights(d, rng):
+    phi_p = d.g_f(rng.normal(size=7))
+    phi_q = d.g_f(rng.normal(size=5))
+    want = phi_p.mean() - d.conjugate(phi_q).mean()
+    assert variational_bound_samples(d, phi_p, phi_q) == pytest.approx(want, rel=1e-12, abs=1e-12)
+    assert variational_bound_samples(d, phi_p, np.array([])) == pytest.approx(phi_p.mean(), rel=1e-12)
+    assert variational_bound_samples(d, np.array([]), np.array([])) == 0.0
+    if math.isfinite(d.f_star_domain.hi):
+        assert variational_bound_samples(d, phi_p, np.append(phi_q, d.f_star_domain.hi + 1)) == -math.inf
+
+
+@pytest.mark.parametrize("name", ["kl", "rkl", "js", "gan", "neyman", "tv", "alpha"])
+def test_sample_bound_on_torch_carries_gradients(name):
+    torch = pytest.importorskip("torch")
+    pytest.importorskip("array_api_compat")
+    d = DIVERGENCES[name]
+    v = torch.linspace(-2, 2, 5, dtype=torch.float64, requires_grad=True)
+    w = torch.linspace(-1, 3, 4, dtype=torch.float64, requires_grad=True)
+    out = variational_bound_samples(d, d.g_f(v), d.g_f(w))
+    out.backward()
+    want = variational_bound_samples(d, d.g_f(v.detach().numpy()), d.g_f(w.detach().numpy()))
+    assert float(out.detach()) == pytest.approx(want, rel=1e-12)
+    assert torch.isfinite(v.grad).all() and torch.isfinite(w.grad).all()
+    if math.isfinite(d.f_star_domain.hi):  # outside the domain: -inf, and still no nan gradient
+        w2 = torch.tensor([d.f_star_domain.hi + 1.0, 0.0], dtype=torch.float64, requires_grad=True)
+        out2 = variational_bound_samples(d, d.g_f(v), w2)
+        assert float(out2.detach()) == -math.inf
+        out2.backward()
+        assert not torch.isnan(w2.grad).any()
+
+
+def test_conjugate_at_minus_infinity_is_minus_f_at_zero():
+    for d in EXTREME:
+        assert d.conjugate(np.array([-math.inf]))[0] == -d.f_at_zero
+
+
+def test_a_record_without_an_exact_perspective_falls_back_to_the_limits():
+    """A Divergence built outside the registry (no ``perspective``): q f(p/q) as written, a ratio
+    that is not a normal float taken at its limit; still no nan and no warning."""
+    import dataclasses
+
+    plain = dataclasses.replace(DIVERGENCES["kl"], perspective=None, f_prime_log=None, name="plain", key="plain")
+    p, q = np.array([0.2, 0.3, 0.5]), np.array([0.5, 0.3, 0.2])
+    assert plain(p, q) == pytest.approx(DIVERGENCES["kl"](p, q), rel=1e-14)
+    half = np.array([0.5, 0.5])
+    assert plain(half, np.array([1.0 - 1e-310, 1e-310])) == math.inf  # the q = 0 limit, p f'(inf)
+    assert plain(np.array([1e-320, 1.0]), half) == pytest.approx(math.log(2.0))  # the p = 0 limit, q f(0) = 0
+    assert plain.optimal_estimator(half, np.array([1.0, 1e-320]))[1] == math.inf

@@ -214,3 +214,174 @@ def test_h2_subsamples_large_classes_and_is_seeded():
 def test_h2_bad_input(kwargs, match):
     with pytest.raises(FdivError, match=match):
         h2_experiment(bandit(), **kwargs)
+
+
+# ------------------------------------------- never nan: empty cells, one outcome, disjoint supports
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from tabular_fdiv.divergences import alpha_divergence, js_weighted  # noqa: E402
+from tabular_fdiv.estimation import H2Result  # noqa: E402
+
+#: every registry row, and the families at a couple of other parameters
+ROWS = list(DIVERGENCES.values()) + [alpha_divergence(-1.0), alpha_divergence(2.0), js_weighted(0.2)]
+ROW_IDS = [d.key for d in ROWS]
+
+
+@st.composite
+def count_pairs(draw):
+    """Expert and learner counts ``[R, X]`` (R = 1 or 2, X = 1..4): empty cells, a single outcome,
+    disjoint supports; every repetition has at least one sample."""
+    kind = draw(st.sampled_from(["any", "single", "disjoint"]))
+    X = 1 if kind == "single" else draw(st.integers(2 if kind == "disjoint" else 1, 4))
+    R = draw(st.integers(1, 2))
+    cells = st.lists(st.integers(0, 6), min_size=X, max_size=X)
+    p = np.array([draw(cells) for _ in range(R)])
+    q = np.array([draw(cells) for _ in range(R)])
+    if kind == "disjoint":
+        split = draw(st.integers(1, X - 1))
+        p[:, split:] = 0
+        q[:, :split] = 0
+        p[:, 0] = np.maximum(p[:, 0], 1)
+        q[:, -1] = np.maximum(q[:, -1], 1)
+    p[p.sum(axis=1) == 0, 0] = 1
+    q[q.sum(axis=1) == 0, -1] = 1
+    return p, q
+
+
+def _no_nan(v):
+    v = np.asarray(v, dtype=float)
+    assert not np.isnan(v).any(), v
+    return v
+
+
+def _check_every_estimator(d, pc, qc):
+    """Every estimator: finite or inf, never nan; each restricted one at most the tabular supremum."""
+    p_hat, q_hat = pc / pc.sum(axis=1, keepdims=True), qc / qc.sum(axis=1, keepdims=True)
+    X = pc.shape[1]
+    tab = _no_nan(tabular_estimate(d, pc, qc))
+    assert np.all(tab > -math.inf)
+    slack = 1e-9 * (1.0 + np.abs(np.where(np.isfinite(tab), tab, 0.0)))
+    # the fixed bound at the witness is the tabular value; at any phi it is below it (or -inf)
+    witness = tabular_witness(d, p_hat, q_hat)
+    fixed = _no_nan(fixed_estimator_bound(d, pc, qc, witness))
+    assert np.all((fixed == tab) | np.isclose(fixed, tab, rtol=1e-9, atol=1e-12)), (fixed, tab)
+    # any phi: never nan.  phi in the closure of dom f* (the variational class): below the supremum
+    # (outside it, at an outcome only the expert has, p * phi may exceed p * f'(inf))
+    line = np.linspace(-3.0, 3.0, X)
+    _no_nan(fixed_estimator_bound(d, pc, qc, line))
+    for phi in (np.zeros(X), np.minimum(line, d.f_star_domain.hi), d.g_f(np.linspace(-2.0, 2.0, X))):
+        assert np.all(_no_nan(fixed_estimator_bound(d, pc, qc, phi)) <= tab + slack)
+    F = np.column_stack([np.ones(X), np.arange(X, dtype=float)])
+    for est in (linear_estimate(d, p_hat, q_hat, F)[0], bounded_table_estimate(d, p_hat, q_hat, bound=3.0)[0],
+                fgan_estimate(d, p_hat, q_hat, steps=40)[0]):
+        est = _no_nan(est)
+        assert np.all(est > -math.inf) and np.all(est <= tab + slack), (est, tab)
+
+
+@pytest.mark.parametrize("d", ROWS, ids=ROW_IDS)
+@settings(max_examples=25, deadline=None)
+@given(pq=count_pairs())
+def test_every_estimator_is_finite_or_inf_on_edge_counts(d, pq):
+    _check_every_estimator(d, *pq)
+
+
+EDGE_COUNTS = {
+    "empty_cells": (np.array([[3, 0, 2, 0]]), np.array([[1, 0, 0, 4]])),
+    "single_outcome": (np.array([[5]]), np.array([[2]])),
+    "disjoint": (np.array([[4, 1, 0, 0]]), np.array([[0, 0, 2, 3]])),
+    "one_sample_each": (np.array([[0, 1, 0]]), np.array([[1, 0, 0]])),
+}
+
+
+@pytest.mark.parametrize("case", EDGE_COUNTS)
+@pytest.mark.parametrize("d", ROWS, ids=ROW_IDS)
+def test_every_estimator_on_the_named_edge_cases(d, case):
+    _check_every_estimator(d, *EDGE_COUNTS[case])
+
+
+def test_fixed_bound_boundary_rule():
+    """phi* = f'(0+) = -inf where the expert has no sample: 0 * -inf used to give nan."""
+    kl = DIVERGENCES["kl"]
+    pc, qc = np.array([2, 0, 0]), np.array([1, 1, 0])
+    phi = tabular_witness(kl, pc / 2, qc / 2)
+    assert phi[1] == -math.inf
+    assert fixed_estimator_bound(kl, pc, qc, phi) == pytest.approx(tabular_estimate(kl, pc, qc), rel=1e-12)
+    # rkl there is inf: f*(-inf) = -f(0+) = -inf and the bound reaches the divergence
+    assert fixed_estimator_bound("rkl", pc, qc, tabular_witness("rkl", pc / 2, qc / 2)) == math.inf
+    # outside dom f* where the learner has samples: -inf; where it has none: no contribution
+    assert fixed_estimator_bound("gan", pc, qc, np.array([-1.0, 0.5, -1.0])) == -math.inf
+    assert math.isfinite(fixed_estimator_bound("gan", pc, qc, np.array([-1.0, -1.0, 0.5])))
+
+
+@pytest.mark.parametrize("fn", [tabular_estimate, lambda d, p, q: fixed_estimator_bound(d, p, q, np.zeros(3))])
+def test_an_empty_sample_is_refused_not_nan(fn):
+    with pytest.raises(FdivError, match="p_counts: every repetition needs at least one sample"):
+        fn("kl", np.array([[1, 2, 0], [0, 0, 0]]), np.array([[1, 1, 1], [1, 1, 1]]))
+    with pytest.raises(FdivError, match="q_counts: counts must be finite and >= 0"):
+        fn("kl", np.array([1, 2, 0]), np.array([1, -1, 1]))
+
+
+# --------------------------------------------------- H2 summaries: never nan
+def _walk_nan(obj, path=""):
+    if isinstance(obj, dict):
+        return [p for k, v in obj.items() for p in _walk_nan(v, f"{path}.{k}")]
+    if isinstance(obj, (list, tuple)):
+        return [p for i, v in enumerate(obj) for p in _walk_nan(v, f"{path}[{i}]")]
+    if isinstance(obj, (float, np.floating)) and math.isnan(obj):
+        return [path]
+    return []
+
+
+def test_estimate_report_for_gan_has_no_nan():
+    """`fdiv estimate --env bandit --divergence gan`: D_gan = js - log 4 < 0 left no policy with
+    truth > 0 for the relative bias, and the summary was nan."""
+    from tabular_fdiv.reports import estimate_report
+
+    rep = estimate_report("bandit", divergences="gan", repeats=5)
+    assert _walk_nan(rep) == []
+    s = rep["summary"]["gan"]
+    # relative to D - f(1): gan's relative bias is js's (same samples, D_gan = js - log 4)
+    js = estimate_report("bandit", divergences="js", repeats=5)["summary"]["js"]
+    assert s["mean_relative_bias"] == pytest.approx(js["mean_relative_bias"], rel=1e-9, abs=1e-12)
+    assert s["normalised_gap"] == pytest.approx(js["normalised_gap"], rel=1e-9, abs=1e-12)
+
+
+def test_estimate_report_with_every_estimate_infinite_has_no_nan():
+    """`fdiv estimate --env gridworld --samples 100`: every kl / rkl estimate is inf (an outcome only
+    one sample has) while the truth is finite; the summary averaged over an empty set."""
+    from tabular_fdiv.reports import estimate_report
+
+    rep = estimate_report("gridworld", samples=100, repeats=3, max_policies=10)
+    assert _walk_nan(rep) == []
+    assert rep["summary"]["kl"]["infinite_estimates"] == 30
+    assert rep["summary"]["kl"]["mean_relative_bias"] == math.inf  # infinitely over the finite truth
+    assert rep["summary"]["kl"]["share_underestimated"] == 0.0
+
+
+def _result(true, est, key="kl"):
+    est = np.asarray(est, dtype=float)
+    return H2Result(tuple(f"p{i}" for i in range(len(true))), (key,), {key: np.asarray(true, dtype=float)},
+                    {key: est}, {key: np.arange(len(true))}, 10, est.shape[1], "tabular", "iid", 0, 1.0)
+
+
+def test_relative_bias_limits():
+    inf = math.inf
+    res = _result([1.0, 1.0, inf, inf, 0.0, 0.0, 2.0, 1.0],
+                  [[1.5], [inf], [3.0], [inf], [0.0], [0.5], [-inf], [0.5]])
+    assert res.relative_bias("kl").tolist() == [0.5, inf, -1.0, 0.0, 0.0, inf, -inf, -0.5]
+    gan = _result([-math.log(4) + 0.5], [[-math.log(4) + 0.25]], key="gan")
+    assert gan.relative_bias("gan")[0] == pytest.approx(-0.5)
+
+
+@given(true=st.lists(st.sampled_from([0.0, 0.3, 1.0, math.inf]), min_size=1, max_size=4),
+       est=st.lists(st.sampled_from([0.0, 0.2, 2.0, math.inf, -math.inf]), min_size=8, max_size=8),
+       key=st.sampled_from(["kl", "gan", "tv"]))
+@settings(max_examples=60, deadline=None)
+def test_h2_summary_is_never_nan(true, est, key):
+    f1 = DIVERGENCES[key].f_at_one
+    n = len(true)
+    res = _result(np.array(true) + f1, (np.array(est[: 2 * n]) + f1).reshape(n, 2), key=key)
+    assert _walk_nan(h2_summary(res)) == []
+    assert not np.isnan(res.relative_bias(key)).any()
+    assert not np.isnan(res.mean(key)).any()

@@ -305,3 +305,10 @@ def mujoco_figure(curves: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray
         ax.legend(fontsize=7, frameon=False)
         _style(ax)
     return fig
+
+
+def plot_runs(runs: Sequence[Any]) -> Figure:
+    """The paper's MuJoCo figure from logged run directories (CSV logs only: no torch needed)."""
+    from ..runlogs import group_curves
+
+    return mujoco_figure(group_curves(list(runs)))

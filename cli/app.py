@@ -119,10 +119,12 @@ def enumerate_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """H1: evaluate the whole policy class exactly and show each divergence's optimum."""
-    report = reports.enumerate_report(**_problem(
-        env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
-        terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
-        **_given(level=level, divergences=divergence, top=top, trajectory_limit=trajectory_limit))
+    with render.progress_bar("policies") as advance:
+        report = reports.enumerate_report(**_problem(
+            env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise,
+            start=start, terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg,
+            expert=expert, gamma=gamma),
+            **_given(level=level, divergences=divergence, top=top, trajectory_limit=trajectory_limit), progress=advance)
     _show(report, as_json, render.render_enumerate)
 
 

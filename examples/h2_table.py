@@ -42,7 +42,7 @@ def main() -> None:
         if env == "gridworld" and est != "tabular" and N > 1000 and args.quick:
             continue
         res = h2_experiment(pb, samples=N, repeats=R, estimator=est, seed=0,
-                            max_policies=20 if args.quick else 60, fgan_steps=300)
+                            max_policies=20 if args.quick else 60, **({"steps": 300} if est == "fgan" else {}))
         s = h2_summary(res)
         b = {k: s[k]["mean_relative_bias"] for k in ("kl", "rkl", "js")}
         holds = "n/a" if any(math.isnan(v) for v in b.values()) else (

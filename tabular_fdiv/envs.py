@@ -22,7 +22,7 @@ import numpy as np
 
 from .errors import FdivError
 from .mdp import FiniteMDP, check_distribution
-from .policy import PolicySet, ProductClass, get_noise, noisy_choices
+from .policy import PolicySet, ProductClass, get_noise
 from .problem import ClassSpec, GridLayout, Modes, Problem, Settings, check_eps, deterministic_class
 
 __all__ = [
@@ -564,7 +564,8 @@ def load_problem(source: str | Path | Mapping[str, Any], *, noise: str | None = 
       [s, ...]}`` (one action per state executed under control noise; the
       default, with noise ``uniform`` and ``eps`` 0; ``fixed`` states keep the
       expert's distribution as their only option) or ``{"kind": "listed"}``
-      (the file's policies other than the expert).  ``noise`` / ``eps`` here
+      (the file's policies other than the expert; over a single state this is
+      a product class, as the bandit's {A, B, M}).  ``noise`` / ``eps`` here
       override the file's.  Policies in a file are executed distributions; the
       class's noise applies to the class's own choices only;
     * ``"modes"``: ``{"name": [[s, a], ...], ...}`` (indices or labels) and
@@ -618,7 +619,10 @@ def load_problem(source: str | Path | Mapping[str, Any], *, noise: str | None = 
             raise FdivError("class: a listed class needs policies other than the expert in the file")
         if "fixed" in spec_doc:
             raise FdivError("class.fixed: applies to a deterministic class only")
-        policy_class: ProductClass | PolicySet = PolicySet(np.stack([policies[k] for k in names]), names)
+        stacked = np.stack([policies[k] for k in names])
+        # over one state a list is a product class (one option per state): searchable like the others
+        policy_class: ProductClass | PolicySet = (ProductClass((stacked[:, 0],), (names,)) if mdp.n_states == 1
+                                                  else PolicySet(stacked, names))
     else:
         fixed_list = spec_doc.get("fixed", [])
         if not isinstance(fixed_list, list):

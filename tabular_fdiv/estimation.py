@@ -1,4 +1,4 @@
-"""Divergence estimation from samples (the paper's H2) and density-ratio estimation.
+"""Divergence estimation from samples and density-ratio estimation (the paper's H2 experiment: :mod:`tabular_fdiv.paper.h2`).
 
 Variational estimators of ``D_f(p, q) >= sup_phi E_p[phi] - E_q[f*(phi)]`` from
 samples of ``p`` (expert) and ``q`` (learner), every formula from the registry:
@@ -30,7 +30,7 @@ batch queried on the same states.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 import math
 from typing import Any
@@ -39,8 +39,7 @@ import warnings
 import numpy as np
 from scipy.optimize import minimize
 
-from .divergences import Divergence, get_divergence, parse_divergences, variational_bound
-from .problem import Problem
+from .divergences import Divergence, get_divergence, variational_bound
 from .errors import FdivError
 from .mdp import FiniteMDP
 from .occupancy import state_action_distribution
@@ -53,16 +52,14 @@ __all__ = [
     "tabular_estimate", "tabular_witness", "fixed_estimator_bound",
     "linear_estimate", "bounded_table_estimate", "fgan_estimate", "state_action_features",
     "lsq_ratio_tabular", "lsq_ratio_kernel", "lsq_ratio_cvx", "conditional_ratio",
-    "H2Result", "h2_experiment", "h2_summary",
+    "Estimator", "ESTIMATOR_REGISTRY", "get_estimator", "check_positive", "discriminator_ascent", "V_CLIP",
 ]
 
 #: How state-action samples are drawn: all T pairs of ceil(N / T) rollouts, or N independent pairs.
 SAMPLING_MODES = ("rollouts", "iid")
-#: Estimator classes of the H2 experiment.
-ESTIMATORS = ("tabular", "linear", "bounded", "fgan")
 
 
-def _check_positive(name: str, value: int) -> int:
+def check_positive(name: str, value: int) -> int:
     if isinstance(value, bool) or int(value) != value or int(value) < 1:
         raise FdivError(f"{name}: must be an integer >= 1, got {value!r}")
     return int(value)
@@ -78,7 +75,7 @@ def sample_state_actions(mdp: FiniteMDP, pi: np.ndarray, n: int, rng: np.random.
     ``mode="iid"`` draws each pair from its own trajectory at a uniform time,
     i.e. i.i.d. from ``rho_pi(s, a)``.
     """
-    n = _check_positive("samples", n)
+    n = check_positive("samples", n)
     if mode not in SAMPLING_MODES:
         raise FdivError(f"mode: unknown sampling mode {mode!r} (known: {', '.join(SAMPLING_MODES)})")
     T = mdp.horizon
@@ -98,8 +95,8 @@ def sample_counts(mdp: FiniteMDP, pi: np.ndarray, n: int, repeats: int, rng: np.
     rollouts of horizon 1, which are the same thing) are drawn directly as
     multinomial counts of the exact ``rho_pi(s, a)``.
     """
-    R = _check_positive("repeats", repeats)
-    n = _check_positive("samples", n)
+    R = check_positive("repeats", repeats)
+    n = check_positive("samples", n)
     if mode not in SAMPLING_MODES:
         raise FdivError(f"mode: unknown sampling mode {mode!r} (known: {', '.join(SAMPLING_MODES)})")
     if mode == "iid" or mdp.horizon == 1:
@@ -310,18 +307,38 @@ def fgan_estimate(div: str | Divergence, p_hat: np.ndarray, q_hat: np.ndarray, *
         ``(J[R] after the last step, V[R, X])``.
     """
     d = get_divergence(div)
-    steps = _check_positive("steps", steps)
+    steps = check_positive("steps", steps)
     p = np.atleast_2d(np.asarray(p_hat, dtype=float))
     q = np.atleast_2d(np.asarray(q_hat, dtype=float))
-    V = np.zeros(p.shape) if init is None else np.array(init, dtype=float, copy=True)
-    scale = 1.0 / np.maximum(p + q, 1e-12)
-    for _ in range(steps):
-        t = d.g_f(V)
-        grad = d.g_f_prime(V) * (p - q * d.f_star_prime(t))
-        V += lr * scale * grad
-        np.clip(V, -30.0, 30.0, out=V)  # keep g_f and f* finite; the optimum may sit at infinity
+    V = discriminator_ascent(d, np.zeros(p.shape) if init is None else init, p, q, lr=lr, steps=steps)
     J = variational_bound(d, p, q, d.g_f(V), axis=-1)
     return J, V
+
+
+#: Bound on the tabular estimator ``|V|`` in :func:`discriminator_ascent` (keeps ``g_f`` and ``f*`` finite;
+#: the optimum may sit at infinity).
+V_CLIP = 30.0
+
+
+def discriminator_ascent(div: str | Divergence, V: np.ndarray, p_hat: np.ndarray, q_hat: np.ndarray, *,
+                         lr: float, steps: int) -> np.ndarray:
+    """``steps`` preconditioned gradient-ascent steps on ``J(V) = p_hat.g_f(V) - q_hat.f*(g_f(V))``.
+
+    The one discriminator step of f-GAN estimation and of f-VIM (Algorithm 1):
+    ``V <- clip(V + lr (p_hat + q_hat)^-1 g_f'(V) (p_hat - q_hat f*'(g_f(V))), +-V_CLIP)``,
+    elementwise over any leading batch axes (a warm start is the ``V`` passed in, never modified).
+
+    Returns:
+        The new ``V``, same shape.
+    """
+    d = get_divergence(div)
+    V = np.array(V, dtype=float, copy=True)
+    scale = 1.0 / np.maximum(p_hat + q_hat, 1e-12)
+    for _ in range(int(steps)):
+        grad = d.g_f_prime(V) * (p_hat - q_hat * d.f_star_prime(d.g_f(V)))
+        V += lr * scale * grad
+        np.clip(V, -V_CLIP, V_CLIP, out=V)
+    return V
 
 
 # ---------------------------------------------------- density-ratio estimation
@@ -427,172 +444,61 @@ def conditional_ratio(states: np.ndarray, learner_actions: np.ndarray, expert_ac
 
 
 # ------------------------------------------------------------ H2 experiment
+
+
+# ------------------------------------------------------------ registry
 @dataclass(frozen=True)
-class H2Result:
-    """True against estimated divergence for every policy of a class.
+class Estimator:
+    """A divergence estimator from empirical distributions, as one record.
 
     Attributes:
-        names: the policies evaluated (a sample of the class if it is large).
-        divergences: the keys.
-        true: ``{key: true state-action divergence[n]}``.
-        estimates: ``{key: estimates[n, R]}``.
-        preferred: ``{key: indices of the preferred policies}``: those with an
-            estimate in the lowest ``percentile`` % of all estimates.
-        samples, repeats, estimator, mode, seed, percentile: the settings.
+        name: the registry name.
+        run: ``run(d, p_hat[R, X], q_hat[n, R, X], features[X, k], **options) -> estimates[n, R]``.
+        options: the keyword options ``run`` accepts.
+        description: one line for the docs.
     """
 
-    names: tuple[str, ...]
-    divergences: tuple[str, ...]
-    true: dict[str, np.ndarray]
-    estimates: dict[str, np.ndarray]
-    preferred: dict[str, np.ndarray]
-    samples: int
-    repeats: int
-    estimator: str
-    mode: str
-    seed: int
-    percentile: float
+    name: str
+    run: Callable[..., np.ndarray]
+    options: tuple[str, ...]
+    description: str
 
-    def mean(self, key: str) -> np.ndarray:
-        """Mean estimate per policy (``inf`` if any repetition is infinite; ``-inf`` wins over ``inf``)."""
-        return _extended_mean(self.estimates[key], axis=1)
-
-    def std(self, key: str) -> np.ndarray:
-        """Standard deviation of the estimates per policy (0 where they are all infinite)."""
-        e = self.estimates[key]
-        finite = np.isfinite(e).all(axis=1)
-        out = np.full(e.shape[0], math.inf)
-        out[finite] = e[finite].std(axis=1, ddof=1) if e.shape[1] > 1 else 0.0
-        out[np.isinf(e).all(axis=1)] = 0.0
-        return out
-
-    def relative_bias(self, key: str) -> np.ndarray:
-        """``(mean estimate - truth) / (truth - f(1))`` per policy (negative: underestimation).
-
-        Relative to the divergence above its least value ``f(1)`` (``D_f >= f(1)``
-        with equality iff ``p = q``): ``f(1) = 0`` for every row but ``gan``,
-        whose ``D_gan = js - log 4`` is negative, so that dividing by the truth
-        itself flips the sign and (the old rule, ``truth > 0`` only) left no
-        policy at all.  Every entry is defined, by its limit, never ``nan``:
-
-        * infinite truth: 0 for an infinite estimate (both right), -1 for a
-          finite one (0 % of the truth);
-        * infinite estimate of a finite truth: ``+inf``; an estimate of ``-inf``
-          (no feasible estimator): ``-inf``;
-        * truth at its minimum ``f(1)`` (the policy is the expert): 0 for an
-          exact estimate, ``+inf`` / ``-inf`` for one above / below.
-        """
-        f1 = _f_at_one(key)
-        t = np.maximum(np.asarray(self.true[key], dtype=float) - f1, 0.0)  # >= 0; rounding can dip below
-        m = np.asarray(self.mean(key), dtype=float) - f1
-        regular = np.isfinite(m) & np.isfinite(t) & (t > 0)
-        ratio = np.zeros(t.shape)
-        np.divide(m - np.where(regular, t, 0.0), t, out=ratio, where=regular)
-        return np.select(
-            [regular, m == -math.inf, np.isinf(t), m == math.inf, m == t],
-            [ratio, -math.inf, np.where(m == math.inf, 0.0, -1.0), math.inf, 0.0],
-            default=np.where(m > 0, math.inf, -math.inf))  # t == 0 != m
+    def __call__(self, d: Divergence, p_hat: np.ndarray, q_hat: np.ndarray, features: np.ndarray,
+                 **options: Any) -> np.ndarray:
+        """Estimates ``[n, R]`` (options it does not accept are refused)."""
+        for k in options:
+            if k not in self.options:
+                raise FdivError(f"{k}: does not apply to the {self.name} estimator "
+                                f"(its options: {', '.join(self.options) or 'none'})")
+        return self.run(d, p_hat, q_hat, features, **options)
 
 
-def _f_at_one(key: str) -> float:
-    """``f(1)`` of a result key (``gan``: ``-log 4``); 0 for a record outside the registry."""
-    try:
-        return get_divergence(key).f_at_one
-    except FdivError:
-        return 0.0
+def _per_policy(fn: Callable[..., tuple[np.ndarray, Any]]) -> Callable[..., np.ndarray]:
+    def run(d: Divergence, p_hat: np.ndarray, q_hat: np.ndarray, features: np.ndarray, **kw: Any) -> np.ndarray:
+        return np.stack([fn(d, p_hat, q_hat[i], features, **kw)[0] for i in range(q_hat.shape[0])])
+    return run
 
 
-def _extended_mean(x: np.ndarray, axis: int | None = None) -> np.ndarray | float:
-    """Mean over extended reals, never ``nan``: any ``-inf`` gives ``-inf``, else any ``inf`` gives ``inf``.
-
-    ``inf - inf`` is resolved as ``-inf`` (inf-addition), the rule of
-    :func:`~tabular_fdiv.divergences.variational_bound`.
-    """
-    x = np.asarray(x, dtype=float)
-    with np.errstate(over="ignore"):
-        m = np.mean(np.where(x == math.inf, 0.0, x), axis=axis)  # finite or -inf
-    out = np.where(np.any(x == math.inf, axis=axis) & (m > -math.inf), math.inf, m)
-    return float(out) if out.ndim == 0 else out
-
-
-def _normalise(x: np.ndarray) -> np.ndarray:
-    """``x / max(x)`` over the finite values (the H2 figure's axes); ``inf`` stays ``inf``.
-
-    Meant for values whose least possible value is 0: for ``gan`` (``f(1) = -log 4``)
-    pass ``x - f(1)`` (as :func:`h2_summary` does); with no positive finite value
-    ``x`` is returned as it is (a maximum of 0 or below is no scale).
-    """
-    fin = np.isfinite(x)
-    top = np.max(x[fin]) if fin.any() else 1.0
-    return x / top if top > 0 else x
+#: The estimators of ``fdiv estimate``, by name.
+ESTIMATOR_REGISTRY: dict[str, Estimator] = {e.name: e for e in (
+    Estimator("tabular", lambda d, p, q, F: tabular_estimate(d, p[None], q), (),
+              "plug-in: the divergence between the empirical distributions"),
+    Estimator("linear", _per_policy(lambda d, p, q, F: linear_estimate(d, p, q, F)), (),
+              "the variational bound maximised over phi linear in state and action features (cvxpy)"),
+    Estimator("bounded", _per_policy(lambda d, p, q, F, bound=5.0: bounded_table_estimate(d, p, q, bound=bound)),
+              ("bound",), "the variational bound over tabular phi boxed to [-bound, bound] (cvxpy)"),
+    Estimator("fgan", _per_policy(lambda d, p, q, F, steps=500: fgan_estimate(d, p, q, steps=steps)), ("steps",),
+              "f-GAN: gradient ascent on a tabular V with phi = g_f(V)"),
+)}
 
 
-def h2_experiment(problem: Problem, *, divergences: str | Sequence[str] | None = "kl,rkl,js",
-                  samples: int = 1000, repeats: int = 20, estimator: str = "tabular", seed: int = 0,
-                  mode: str = "rollouts", max_policies: int = 200, percentile: float = 1.0,
-                  fgan_steps: int = 500, bound: float = 5.0) -> H2Result:
-    """The paper's H2: sample estimates against the true divergence for every policy.
-
-    One expert dataset per repetition is shared by all policies; each policy
-    gets its own learner samples.  Classes larger than ``max_policies`` are
-    subsampled uniformly (seeded).  The truth is the exact state-action divergence.
-    """
-    divs = parse_divergences(divergences)
-    if estimator not in ESTIMATORS:
-        raise FdivError(f"estimator: unknown estimator {estimator!r} (known: {', '.join(ESTIMATORS)})")
-    if not 0 < percentile <= 100:
-        raise FdivError(f"percentile: must lie in (0, 100], got {percentile!r}")
-    samples, repeats = _check_positive("samples", samples), _check_positive("repeats", repeats)
-    max_policies = _check_positive("max_policies", max_policies)
-    rng = np.random.default_rng(int(seed))
-    pc = problem.policy_class
-    n_all = pc.size
-    idx = np.arange(n_all) if n_all <= max_policies else np.sort(rng.choice(n_all, max_policies, replace=False))
-    pols = np.concatenate([pc.chunk(int(i), int(i) + 1)[0] for i in idx])
-    mdp = problem.mdp
-    p_true = state_action_distribution(mdp, problem.expert).ravel()
-    q_true = state_action_distribution(mdp, pols).reshape(len(idx), -1)
-    expert_counts = sample_counts(mdp, problem.expert, samples, repeats, rng, mode=mode)  # (R, X)
-    learner_counts = np.stack([sample_counts(mdp, pi, samples, repeats, rng, mode=mode) for pi in pols])  # (n, R, X)
-    p_hat = expert_counts / samples
-    q_hat = learner_counts / samples
-    F = state_action_features(mdp.n_states, mdp.n_actions)
-    true, est, preferred = {}, {}, {}
-    for d in divs:
-        true[d.key] = d(p_true, q_true, axis=-1)
-        if estimator == "tabular":
-            e = tabular_estimate(d, p_hat[None], q_hat)
-        elif estimator == "fgan":
-            e = np.stack([fgan_estimate(d, p_hat, q_hat[i], steps=fgan_steps)[0] for i in range(len(idx))])
-        elif estimator == "linear":
-            e = np.stack([linear_estimate(d, p_hat, q_hat[i], F)[0] for i in range(len(idx))])
-        else:
-            e = np.stack([bounded_table_estimate(d, p_hat, q_hat[i], bound=bound)[0] for i in range(len(idx))])
-        est[d.key] = e
-        flat = e[np.isfinite(e)]
-        cut = np.percentile(flat, percentile) if flat.size else math.inf
-        preferred[d.key] = np.flatnonzero((e <= cut).any(axis=1))
-    names = tuple(pc.name_of(int(i)) for i in idx)
-    return H2Result(names, tuple(d.key for d in divs), true, est, preferred, samples, repeats, estimator, mode,
-                    int(seed), float(percentile))
+def get_estimator(name: str) -> Estimator:
+    """Look up an estimator by name."""
+    key = str(name).strip().lower()
+    if key not in ESTIMATOR_REGISTRY:
+        raise FdivError(f"estimator: unknown estimator {name!r} (known: {', '.join(ESTIMATOR_REGISTRY)})")
+    return ESTIMATOR_REGISTRY[key]
 
 
-def h2_summary(res: H2Result) -> dict[str, dict[str, float]]:
-    """Per divergence: mean relative bias over policies (all, and the preferred ones), share underestimated."""
-    out = {}
-    for key in res.divergences:
-        rb = res.relative_bias(key)  # defined for every policy (limits), see H2Result.relative_bias
-        pref = np.zeros(rb.size, dtype=bool)
-        pref[res.preferred[key]] = True
-        f1 = _f_at_one(key)
-        est_n, true_n = _normalise(res.mean(key) - f1), _normalise(res.true[key] - f1)
-        same = est_n == true_n  # equal infinities included: no gap
-        gap = np.where(same, 0.0, est_n - np.where(same, 0.0, true_n))
-        out[key] = {
-            "mean_relative_bias": _extended_mean(rb),
-            "preferred_mean_relative_bias": _extended_mean(rb[pref]),
-            "share_underestimated": float(np.mean(rb < 0)),
-            "infinite_estimates": int(np.isinf(res.estimates[key]).sum()),
-            "normalised_gap": _extended_mean(gap),
-        }
-    return out
+#: The estimator names, in order.
+ESTIMATORS = tuple(ESTIMATOR_REGISTRY)

@@ -7,9 +7,10 @@ the minimiser of each divergence is the globally optimal policy of the class.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -168,7 +169,8 @@ def evaluate_class(problem: Problem, *, level: str = "state_action",
                    divergences: str | Sequence[str | Divergence] | None = None,
                    trajectory_limit: int = DEFAULT_TRAJECTORY_LIMIT,
                    chunk: int = DEFAULT_CHUNK, threads: int = 2, top: int = 10,
-                   keep_values: bool | None = None) -> ClassResult:
+                   keep_values: bool | None = None,
+                   progress: Callable[[int, int], None] | None = None) -> ClassResult:
     """Evaluate every policy of ``problem.policy_class`` exactly against the expert.
 
     The class is generated and evaluated in chunks of ``chunk`` policies on
@@ -189,6 +191,7 @@ def evaluate_class(problem: Problem, *, level: str = "state_action",
         top: how many best policies to keep per divergence.
         keep_values: keep every value (default: when the class has at most
             :data:`MAX_KEEP` policies).
+        progress: called as ``progress(policies done, class size)`` after each batch of chunks.
     """
     divs = parse_divergences(divergences)
     if level not in LEVELS:
@@ -220,6 +223,8 @@ def evaluate_class(problem: Problem, *, level: str = "state_action",
         for b in range(0, len(starts), threads):
             batch = starts[b:b + threads]
             results = list(pool.map(work, batch)) if pool else [work(lo) for lo in batch]
+            if progress is not None:
+                progress(min(batch[-1] + chunk, n), n)
             for lo, res in zip(batch, results):
                 if keep:
                     parts.append(res)
@@ -262,6 +267,12 @@ class SweepResult:
     values: dict[str, np.ndarray]
     optimal: dict[str, tuple[str, ...]]
     optimal_values: dict[str, np.ndarray]
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"eps", "optimal", "optimal_values", "values": {key: {policy: [...]}}}`` as plain data."""
+        return {"eps": self.eps.tolist(), "optimal": {k: list(v) for k, v in self.optimal.items()},
+                "optimal_values": {k: v.tolist() for k, v in self.optimal_values.items()},
+                "values": {k: {n: v[:, j].tolist() for j, n in enumerate(self.names)} for k, v in self.values.items()}}
 
 
 #: Classes up to this size list every policy's value in a sweep.

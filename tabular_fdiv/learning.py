@@ -28,9 +28,9 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from .divergences import DIVERGENCES, Divergence, get_divergence, parse_divergences
+from .divergences import Divergence, get_divergence, parse_divergences
 from .errors import FdivError
-from .estimation import conditional_ratio
+from .estimation import conditional_ratio, discriminator_ascent
 from .occupancy import cost_to_go, state_action_distribution, state_distribution, state_per_time
 from .parametric import PolicyFamily, divergence_values, objective, policy_gradient
 from .policy import ProductClass
@@ -71,6 +71,13 @@ class TrainResult:
     mode: str | None
     share: float | None
     extras: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"algo", "seed", "iterations", "final_policy", "collapsed", "mode", "share", "theta", "extras"}``."""
+        return {"algo": self.algo, "seed": self.seed, "iterations": self.history,
+                "final_policy": self.final_policy.tolist(), "collapsed": self.collapsed, "mode": self.mode,
+                "share": self.share, "theta": None if self.theta is None else self.theta.tolist(),
+                "extras": dict(self.extras)}
 
 
 def _record(problem: Problem, pis: list[np.ndarray]) -> list[dict[str, Any]]:
@@ -168,21 +175,11 @@ def f_vim(problem: Problem, div: str | Divergence, *, iterations: int = 200, sam
     for _ in range(int(iterations)):
         ls, la = _pairs(problem, pis[-1], samples, rng)
         q_hat = _sa_counts(problem, ls, la)
-        V = _estimator_steps(d, V, p_hat, q_hat, lr_w, w_steps)
+        V = discriminator_ascent(d, V, p_hat, q_hat, lr=lr_w, steps=w_steps)
         cost = _vim_cost(d, V, problem.mdp.n_states, problem.mdp.n_actions)
         theta = theta - lr * _score_pg(problem, family, theta, ls, la, cost)
         pis.append(family.policy(theta))
     return _finish(problem, f"{d.key}-vim", int(seed), pis, theta)
-
-
-def _estimator_steps(d: Divergence, V: np.ndarray, p_hat: np.ndarray, q_hat: np.ndarray, lr_w: float,
-                     steps: int) -> np.ndarray:
-    """Preconditioned gradient ascent on the tabular estimator (as in ``fgan_estimate``), warm-started."""
-    scale = 1.0 / np.maximum(p_hat + q_hat, 1e-12)
-    for _ in range(int(steps)):
-        t = d.g_f(V)
-        V = np.clip(V + lr_w * scale * d.g_f_prime(V) * (p_hat - q_hat * d.f_star_prime(t)), -30.0, 30.0)
-    return V
 
 
 def _vim_cost(d: Divergence, V: np.ndarray, S: int, A: int) -> np.ndarray:
@@ -220,7 +217,7 @@ def f_vim_exact_batch(problem: Problem, div: str | Divergence, thetas: np.ndarra
         curve.append(d(p_hat[None], q_hat, axis=-1))
         if it == int(iterations):
             break
-        V = _estimator_steps(d, V, p_hat[None], q_hat, lr_w, w_steps)
+        V = discriminator_ascent(d, V, p_hat[None], q_hat, lr=lr_w, steps=w_steps)
         cost = _vim_cost(d, V, S, A)
         Q = cost_to_go(problem.mdp, pi, cost[:, None])
         g = policy_gradient(rho_t, Q, family.policy_jacobian(theta), free) / T
@@ -433,6 +430,12 @@ class LandscapeResult:
     values: dict[str, np.ndarray]
     local_minima: dict[str, list[dict[str, Any]]]
     reference: np.ndarray | None
+    dim: int = 1
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"dim", "theta", "values", "local_minima", "reference"}`` as plain data."""
+        return {"dim": self.dim, "theta": self.theta.tolist(), "values": {k: v.tolist() for k, v in self.values.items()},
+                "local_minima": self.local_minima, "reference": None if self.reference is None else self.reference.tolist()}
 
 
 def landscape(problem: Problem, *, divergences: str | Sequence[str] | None = "rkl,js,kl", points: int = 721,
@@ -482,4 +485,4 @@ def landscape(problem: Problem, *, divergences: str | Sequence[str] | None = "rk
             found.append({"theta": x, "value": float(res.fun), "kind": kind,
                           "mode": mode if c else None, "share": share})
         minima[d.key] = found
-    return LandscapeResult(theta, values, minima, ref)
+    return LandscapeResult(theta, values, minima, ref, family.dim)

@@ -76,6 +76,13 @@ class Optimum:
     nodes: int = 0
     notes: dict[str, Any] = field(default_factory=dict)
 
+    def to_dict(self) -> dict[str, Any]:
+        """The certificate as plain data: ``{"divergence", "class", "time_indexed", "value", "certified",
+        "lower_bound", "time_indexed_value", "nodes"}`` (the policy is shaped by the caller, who knows the labels)."""
+        return {"divergence": self.divergence, "class": self.policy_class, "time_indexed": self.time_indexed,
+                "value": self.value, "certified": self.certified, "lower_bound": self.lower_bound,
+                "time_indexed_value": self.time_indexed_value, "nodes": self.nodes}
+
 
 def _options(problem: Problem) -> ProductClass:
     pc = problem.policy_class

@@ -115,7 +115,8 @@ def choice_actions(problem: Problem, choice: np.ndarray) -> dict[str, Any]:
 def enumerate_report(env: str | None = None, mdp: str | Path | None = None,
                      env_options: Mapping[str, Any] | None = None, *, level: str = "state_action",
                      divergences: str | Sequence[str] | None = None, top: int = 10,
-                     trajectory_limit: int = DEFAULT_TRAJECTORY_LIMIT) -> dict[str, Any]:
+                     trajectory_limit: int = DEFAULT_TRAJECTORY_LIMIT,
+                     progress: Any = None) -> dict[str, Any]:
     """H1: evaluate a whole policy class exactly; each divergence's optimum.
 
     Args:
@@ -126,6 +127,7 @@ def enumerate_report(env: str | None = None, mdp: str | Path | None = None,
             each divergence's ``top`` best policies (ordered by the first
             divergence); smaller classes are listed whole, in class order.
         trajectory_limit: cap for ``level="trajectory"``.
+        progress: ``progress(done, total)`` after each batch of policies.
 
     Returns:
         ``{"env", "problem", "level", "eps", "noise", "n_policies", "policies":
@@ -146,7 +148,8 @@ def enumerate_report(env: str | None = None, mdp: str | Path | None = None,
     if n > MAX_ENUMERATE_CLASS:
         raise FdivError(f"policy class: {n:.3g} policies exceed the enumeration limit {MAX_ENUMERATE_CLASS:,}; "
                         "fdiv optimize finds optima without enumerating the class")
-    result = evaluate_class(problem, level=level, divergences=divs, trajectory_limit=trajectory_limit, top=top)
+    result = evaluate_class(problem, level=level, divergences=divs, trajectory_limit=trajectory_limit, top=top,
+                            progress=progress)
     keys = list(result.optimal)
     if n <= top:
         listed = list(range(n))
@@ -213,11 +216,7 @@ def sweep_report(env: str | None = None, mdp: str | Path | None = None,
         except FdivError as e:
             raise FdivError(f"{name}: {str(e).split(': ', 1)[1]}") from None
     eps = np.round(np.linspace(float(eps_from), float(eps_to), steps), 12)
-    res = sweep_eps(problem, eps, divergences=divergences, level=_check_level(level))
-    values = {k: {name: v[:, j].tolist() for j, name in enumerate(res.names)} for k, v in res.values.items()}
-    return _head(problem) | {"eps": eps.tolist(), "optimal": {k: list(v) for k, v in res.optimal.items()},
-                             "optimal_values": {k: v.tolist() for k, v in res.optimal_values.items()},
-                             "values": values}
+    return _head(problem) | sweep_eps(problem, eps, divergences=divergences, level=_check_level(level)).to_dict()
 
 
 def named_policy(problem: Problem, name: str, field_name: str = "policy") -> np.ndarray:
@@ -319,11 +318,7 @@ def optimize_report(env: str | None = None, mdp: str | Path | None = None,
     max_nodes = _positive("max_nodes", max_nodes)
     problem = problem_report(env, mdp, env_options)
     opt = optimize(problem, divergence, klass=klass, time_indexed=bool(time_indexed), max_nodes=max_nodes)
-    out: dict[str, Any] = _head(problem) | {
-        "divergence": opt.divergence, "class": opt.policy_class, "time_indexed": opt.time_indexed,
-        "value": opt.value, "certified": opt.certified, "lower_bound": opt.lower_bound,
-        "time_indexed_value": opt.time_indexed_value, "nodes": opt.nodes,
-    }
+    out: dict[str, Any] = _head(problem) | opt.to_dict()
     pc = problem.policy_class
     if opt.choices is not None and problem.layout is not None:
         if opt.time_indexed:
@@ -352,28 +347,16 @@ def estimate_report(env: str | None = None, mdp: str | Path | None = None,
         "n_policies", "class_size", "results": [{"policy", "divergence", "true",
         "estimate_mean", "estimate_std", "true_normalised", "estimate_normalised"}],
         "preferred": {key: [policy]}, "summary": {key: {...}}}``; normalised
-        values are divided by the largest finite value over the policies.
+        values are ``(x - f(1))`` divided by its largest finite value over the policies.
     """
-    from .paper.h2 import h2_experiment, h2_summary, normalise
+    from .paper.h2 import h2_experiment
 
     if isinstance(seed, bool) or int(seed) < 0:
         raise FdivError(f"seed: must be >= 0, got {seed!r}")
     problem = problem_report(env, mdp, env_options)
     res = h2_experiment(problem, divergences=divergences, samples=samples, repeats=repeats, estimator=estimator,
                         seed=seed, mode=mode, max_policies=max_policies, percentile=percentile)
-    results = []
-    for key in res.divergences:
-        mean, std = res.mean(key), res.std(key)
-        tn, en = normalise(res.true[key]), normalise(mean)
-        for i, name in enumerate(res.names):
-            results.append({"policy": name, "divergence": key, "true": float(res.true[key][i]),
-                            "estimate_mean": float(mean[i]), "estimate_std": float(std[i]),
-                            "true_normalised": float(tn[i]), "estimate_normalised": float(en[i])})
-    return _head(problem) | {"samples": res.samples, "repeats": res.repeats, "estimator": res.estimator,
-                             "mode": res.mode, "seed": res.seed, "n_policies": len(res.names),
-                             "class_size": problem.policy_class.size, "results": results,
-                             "preferred": {k: [res.names[i] for i in v] for k, v in res.preferred.items()},
-                             "summary": h2_summary(res)}
+    return _head(problem) | res.to_dict() | {"class_size": problem.policy_class.size}
 
 
 def landscape_report(env: str | None = None, mdp: str | Path | None = None,
@@ -395,10 +378,7 @@ def landscape_report(env: str | None = None, mdp: str | Path | None = None,
     problem = problem_report(env, mdp, env_options)
     res = landscape(problem, divergences=divergences, points=points, mapping=mapping, level=level)
     return _head(problem) | {"mapping": mapping if "mapping" in problem.family_options else None,
-                             "level": level, "dim": problem.family(mapping=mapping).dim,
-                             "theta": res.theta.tolist(), "values": {k: v.tolist() for k, v in res.values.items()},
-                             "local_minima": res.local_minima,
-                             "reference": None if res.reference is None else res.reference.tolist()}
+                             "level": level} | res.to_dict()
 
 
 def train_report(env: str | None = None, mdp: str | Path | None = None,
@@ -417,10 +397,7 @@ def train_report(env: str | None = None, mdp: str | Path | None = None,
 
     problem = problem_report(env, mdp, env_options)
     r = train(problem, algo, **options)
-    return _head(problem) | {"algo": r.algo, "seed": r.seed, "iterations": r.history,
-                             "final_policy": r.final_policy.tolist(), "collapsed": r.collapsed, "mode": r.mode,
-                             "share": r.share, "theta": None if r.theta is None else r.theta.tolist(),
-                             "extras": dict(r.extras)}
+    return _head(problem) | r.to_dict()
 
 
 def h3_report(env: str | None = None, mdp: str | Path | None = None,

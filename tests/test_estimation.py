@@ -11,8 +11,6 @@ from tabular_fdiv.estimation import (
     conditional_ratio,
     fgan_estimate,
     fixed_estimator_bound,
-    h2_experiment,
-    h2_summary,
     linear_estimate,
     lsq_ratio_cvx,
     lsq_ratio_kernel,
@@ -24,6 +22,7 @@ from tabular_fdiv.estimation import (
     tabular_witness,
 )
 from tabular_fdiv.occupancy import state_action_distribution
+from tabular_fdiv.paper.h2 import h2_experiment, h2_summary
 
 ALL = list(DIVERGENCES)
 
@@ -221,7 +220,7 @@ from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from tabular_fdiv.divergences import alpha_divergence, js_weighted  # noqa: E402
-from tabular_fdiv.estimation import H2Result  # noqa: E402
+from tabular_fdiv.paper.h2 import H2Result  # noqa: E402
 
 #: every registry row, and the families at a couple of other parameters
 ROWS = list(DIVERGENCES.values()) + [alpha_divergence(-1.0), alpha_divergence(2.0), js_weighted(0.2)]

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from tabular_fdiv import DIVERGENCES, FdivError, bandit, gridworld, load_problem, make_problem, problem_to_json
+from tabular_fdiv import DIVERGENCES, FdivError, gridworld, load_problem, problem_to_json
 from tabular_fdiv.evaluate import evaluate_class
 from tabular_fdiv.occupancy import state_action_distribution, state_per_time
 from tabular_fdiv_cli import app
@@ -161,7 +161,7 @@ def _strip(doc):
 
 ROUND_TRIPS = [
     (("--env", "bandit", "--eps", "0.2"),
-     [("enumerate",), ("sweep", "--steps", "3"), ("landscape", "--points", "24"),
+     [("enumerate",), ("landscape", "--points", "24"),
       ("train", "--algo", "js-vim", "--iterations", "4", "--exact"), ("h3", "--seeds", "2", "--iterations", "4"),
       ("estimate", "--samples", "50", "--repeats", "2"), ("occupancy", "--policy", "M"),
       ("divergence", "--learner", "A"), ("optimize", "--divergence", "rkl")]),
@@ -176,6 +176,10 @@ ROUND_TRIPS = [
 
 @pytest.mark.parametrize("source, commands", ROUND_TRIPS)
 def test_export_round_trips_every_command(tmp_path, source, commands):
+    """Every command on the exported file prints what it prints on the original (descriptors aside).
+
+    ``sweep`` is the exception by design: it rebuilds the problem at each eps, and a
+    file's expert is an executed distribution, frozen at the exported eps."""
     out = tmp_path / "problem.json"
     res = runner.invoke(app, ["export", *source, "--out", str(out)])
     assert res.exit_code == 0, res.stderr

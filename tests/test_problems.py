@@ -288,10 +288,27 @@ def test_gymnasium_problems_through_the_command_line(tmp_path):
     assert runner.invoke(app, ["export", *fl, "--out", str(out)]).exit_code == 0
     assert _strip(run_json("optimize", "--mdp", out, "--divergence", "rkl")) == _strip(opt)
     assert _strip(run_json("divergence", "--mdp", out, "--learner", "uniform")) == _strip(d)
-    for env in ("FrozenLake8x8-v1", "CliffWalking-v1", "Taxi-v4"):
-        o = run_json("occupancy", "--env", env, "--horizon", "5")
-        assert len(o["state_per_time"]) == 6
-        assert run_json("optimize", "--env", env, "--horizon", "5", "--divergence", "kl")["certified"]
+
+
+@pytest.mark.parametrize("source", [
+    ("--env", "FrozenLake-v1", "--horizon", "5"),
+    ("--env", "FrozenLake8x8-v1", "--horizon", "5"),
+    ("--env", "CliffWalking-v1", "--horizon", "5"),
+    ("--env", "Taxi-v4", "--horizon", "4"),
+])
+def test_every_toytext_id_exports_and_runs_the_exact_commands(tmp_path, source):
+    """export, occupancy, divergence and optimize on each id, and the same answers from the exported file."""
+    pytest.importorskip("gymnasium")
+    out = tmp_path / "p.json"
+    assert runner.invoke(app, ["export", *source, "--out", str(out)]).exit_code == 0
+    for cmd in (("occupancy",), ("divergence", "--learner", "uniform", "--divergence", "kl,rkl,hellinger,tv"),
+                ("optimize", "--divergence", "rkl"), ("optimize", "--divergence", "kl")):
+        a = run_json(*cmd, *source)
+        assert _strip(a) == _strip(run_json(*cmd, "--mdp", out)), cmd
+        if cmd[0] == "optimize":
+            assert a["certified"]
+        if cmd[0] == "occupancy":
+            assert np.allclose(np.sum(a["state_per_time"], axis=1), 1.0, atol=1e-12)
 
 
 @pytest.mark.parametrize("args, match", [

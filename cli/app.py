@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+import re
 import sys
 from typing import Annotated, Any, Optional
 
@@ -15,7 +16,7 @@ from rich.console import Console
 import typer
 import typer.core
 
-from tabular_fdiv import reports
+from tabular_fdiv import reports, resources
 from tabular_fdiv.errors import FdivError
 
 from . import render
@@ -28,11 +29,14 @@ class OneLineErrors(typer.core.TyperGroup):
 
     Typer (0.29 and later) carries its own copy of click, whose exceptions all
     derive from :class:`typer.TyperException`; they and the library's
-    :class:`FdivError` are caught here, whatever subcommand raised them.
+    :class:`FdivError` are caught here, whatever subcommand raised them.  A
+    value click could not convert is quoted in the line (click's own message
+    names only the option).
     """
 
     def main(self, args: Any = None, prog_name: Any = None, complete_var: Any = None,
              standalone_mode: bool = True, **extra: Any) -> Any:
+        argv = list(sys.argv[1:] if args is None else args)
         try:
             rv = super().main(args=args, prog_name=prog_name, complete_var=complete_var,
                               standalone_mode=False, **extra)
@@ -40,6 +44,10 @@ class OneLineErrors(typer.core.TyperGroup):
             if type(e).__name__ == "NoArgsIsHelpError":  # typer has printed the help
                 sys.exit(0)
             message = e.format_message() if hasattr(e, "format_message") else str(e)
+            if type(e).__name__ == "BadParameter":
+                given = _raw_value(argv, getattr(getattr(e, "param", None), "opts", None) or [])
+                if given is not None and not re.search(rf"(?<![\w.]){re.escape(given)}(?![\w.])", message):
+                    message = f"{message.rstrip('.')}, got {given!r}"
             _fail(message)
         except FdivError as e:
             _fail(str(e))
@@ -49,14 +57,40 @@ class OneLineErrors(typer.core.TyperGroup):
         sys.exit(rv if isinstance(rv, int) else 0)
 
 
+def _raw_value(argv: list[str], opts: list[str]) -> Optional[str]:
+    """The last value given on the command line to an option spelled as one of ``opts``."""
+    found = None
+    for i, a in enumerate(argv):
+        if a == "--":
+            break
+        for o in opts:
+            if a == o and i + 1 < len(argv):
+                found = argv[i + 1]
+            elif o.startswith("--") and a.startswith(o + "="):
+                found = a[len(o) + 1:]
+    return found
+
+
 def _fail(message: str) -> None:
-    typer.echo("error: " + " ".join(message.split()), err=True)
+    """``error: MESSAGE`` as one line on stderr (whitespace and newlines collapsed), exit status 2."""
+    line = " ".join(str(message).split()) or "invalid input"
+    typer.echo("error: " + line, err=True)
     sys.exit(2)
 
 
 app = typer.Typer(cls=OneLineErrors, no_args_is_help=True, add_completion=False,
                   pretty_exceptions_enable=False,
                   help="Exact analysis of imitation learning as f-divergence minimisation.")
+
+@app.callback()
+def options(
+    max_memory: Annotated[Optional[str], typer.Option(
+        "--max-memory", help="Refuse computations estimated to need more memory than this (e.g. 8GiB, 500MB); "
+                             "default: half the memory available.")] = None,
+) -> None:
+    """Exact analysis of imitation learning as f-divergence minimisation."""
+    resources.set_memory_limit(None if max_memory is None else resources.parse_size(max_memory))
+
 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON document instead of tables.")]
 DivOpt = Annotated[Optional[str], typer.Option(
@@ -239,14 +273,21 @@ def h3_cmd(
 
 @app.command("reproduce")
 def reproduce_cmd(
-    out: Annotated[Optional[Path], typer.Option("--out", help="Directory for the figures (default figures/).")] = None,
-    quick: Annotated[bool, typer.Option("--quick", help="A reduced run (fewer seeds and samples), under a minute.")] = False,
-    seed: Annotated[Optional[int], typer.Option("--seed", help="Seed of every random experiment.")] = None,
-    mujoco_runs: Annotated[Optional[str], typer.Option("--mujoco-runs", help="Logged MuJoCo runs (default results/mujoco).")] = None,
+    out: Annotated[Optional[Path], typer.Option("--out", help="Directory for the figures (default figures/ for the "
+                                                              "full run, figures/quick/ with --quick).")] = None,
+    quick: Annotated[bool, typer.Option("--quick", help="A reduced run (fewer seeds and samples), under a minute; its "
+                                                         "figures go to figures/quick/ (never over the full run's) and "
+                                                         "its claims list commands for the quick numbers.")] = False,
+    seed: Annotated[Optional[int], typer.Option("--seed", help="Seed of every random experiment (>= 0).")] = None,
+    mujoco_runs: Annotated[Optional[str], typer.Option("--mujoco-runs", help="A directory of logged MuJoCo runs "
+                                                                              "(default results/mujoco).")] = None,
     markdown: Annotated[bool, typer.Option("--markdown", help="Print the claims as a markdown table.")] = False,
     as_json: JsonOpt = False,
 ) -> None:
-    """Every table and figure of the paper, and a claim-by-claim report."""
+    """Every table and figure of the paper, and a claim-by-claim report.
+
+    The full run writes figures/ (the README's); --quick writes figures/quick/ unless --out says otherwise.
+    """
     from tabular_fdiv.paper import reproduce
 
     with render.progress_bar("reproducing") as advance:
@@ -339,8 +380,9 @@ def export_cmd(
 def check_cmd(
     claim: Annotated[Optional[list[str]], typer.Option("--claim", help="Claim id (repeatable); default: all.")] = None,
     cases: Annotated[Optional[int], typer.Option("--cases", help="Number of random MDPs (default 200).")] = None,
-    seed: Annotated[Optional[int], typer.Option("--seed", help="Seed of the random MDPs.")] = None,
-    out: Annotated[Optional[Path], typer.Option("--out", help="Directory for counterexample files (default counterexamples/).")] = None,
+    seed: Annotated[Optional[int], typer.Option("--seed", help="Seed of the random MDPs (>= 0).")] = None,
+    out: Annotated[Optional[Path], typer.Option("--out", help="Directory for counterexample files (default counterexamples/; "
+                                                              "not an existing file).")] = None,
     markdown: Annotated[bool, typer.Option("--markdown", help="Print the README's summary table.")] = False,
     as_json: JsonOpt = False,
 ) -> None:

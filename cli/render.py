@@ -19,7 +19,8 @@ from tabular_fdiv.reports import jsonable
 #: Arrows for the usual grid action labels.
 ARROWS = {"up": "\u2191", "right": "\u2192", "down": "\u2193", "left": "\u2190"}
 
-__all__ = ["write_json_file", "progress_bar", "render_check", "emit_json", "fmt", "render_enumerate", "render_sweep", "render_occupancy", "render_divergence"]
+__all__ = ["write_json_file", "progress_bar", "render_check", "emit_json", "fmt", "render_enumerate", "render_sweep",
+           "render_occupancy", "render_divergence", "render_summary"]
 
 
 def emit_json(report: dict[str, Any]) -> None:
@@ -271,8 +272,13 @@ def render_divergence(report: dict[str, Any], console: Console) -> None:
 
 @contextmanager
 def progress_bar(label: str) -> Iterator[Callable[[int, int], None]]:
-    """A progress bar on stderr; yields ``advance(done, total)``."""
-    with Progress(console=Console(stderr=True), transient=True) as bar:
+    """A progress bar on stderr; yields ``advance(done, total)``.
+
+    Only on a terminal: elsewhere (a pipe, a log file, a test runner) rich
+    would print the bar's last frame, a blank line ahead of any error line.
+    """
+    console = Console(stderr=True)
+    with Progress(console=console, transient=True, disable=not console.is_terminal) as bar:
         task = bar.add_task(label, total=None)
 
         def advance(done: int, total: int) -> None:
@@ -322,4 +328,20 @@ def render_reproduce(report: dict[str, Any], console: Console) -> None:
     for c in report["claims"]:
         table.add_row(c["id"], c["where"], c["paper"], c["measured"],
                       f"[{colour.get(c['verdict'], 'white')}]{c['verdict']}[/]", c["command"])
+    console.print(table)
+
+
+def render_summary(doc: dict[str, Any], console: Console, title: str) -> None:
+    """A flat report (``fdiv mujoco``'s) as a two-column table, one row per field."""
+    table = Table(title=title)
+    table.add_column("field")
+    table.add_column("value", overflow="fold")
+    for k, v in doc.items():
+        if isinstance(v, (list, tuple)):
+            cell = "\n".join(fmt(x) if isinstance(x, (int, float)) and not isinstance(x, bool) else str(x) for x in v)
+        elif isinstance(v, float):
+            cell = fmt(v) if not math.isnan(v) else "nan"
+        else:
+            cell = str(v)
+        table.add_row(k.replace("_", " "), cell)
     console.print(table)

@@ -31,7 +31,7 @@ from .occupancy import Trajectories, enumerate_trajectories, state_action_distri
 
 __all__ = ["Case", "Claim", "CLAIMS", "CLAIM_IDS", "random_cases", "paper_cases", "ClaimResult", "run_checks",
            "find_counterexample", "write_counterexample", "evaluate_file", "check_report", "check_markdown",
-           "DEFAULT_OUT"]
+           "DEFAULT_OUT", "MAX_CASES", "check_count", "check_seed", "check_out_dir"]
 
 
 @dataclass
@@ -376,6 +376,48 @@ def evaluate_file(claim_id: str, divergence: str, path: str | Path, seed: int | 
 #: Where ``fdiv check`` writes counterexample files unless told otherwise.
 DEFAULT_OUT = "counterexamples"
 
+#: The most random MDPs one ``fdiv check`` takes (about 10 a second: hours already).
+MAX_CASES = 100_000
+
+
+def check_count(name: str, value: Any, lo: int, hi: int | None = None) -> int:
+    """An integer option in ``[lo, hi]`` (booleans and non-integral numbers refused), naming it."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise FdivError(f"{name}: must be an integer, got {value!r}"[:200])
+    v = int(value)
+    if v < lo:
+        raise FdivError(f"{name}: must be >= {lo}, got {v}")
+    if hi is not None and v > hi:
+        raise FdivError(f"{name}: must be at most {hi}, got {v}")
+    return v
+
+
+def check_seed(seed: Any) -> int:
+    """A seed for ``numpy.random.default_rng``: an integer >= 0."""
+    return check_count("seed", seed, 0)
+
+
+def check_out_dir(name: str, out: str | Path) -> Path:
+    """An output directory: an existing directory, or a path that can be created as one.
+
+    Refused before anything runs: an existing file, or a path under a file.
+    Creates nothing.
+    """
+    path = Path(out)
+    if not str(out):
+        raise FdivError(f"{name}: must name a directory, got {str(out)!r}")
+    if path.exists():
+        if not path.is_dir():
+            raise FdivError(f"{name}: {path} exists and is not a directory; choose a directory")
+        existing = path
+    else:
+        existing = next((a for a in path.parents if a.exists()), Path("."))
+        if not existing.is_dir():
+            raise FdivError(f"{name}: {existing} is not a directory, so {path} cannot be created")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise FdivError(f"{name}: {existing} is not writable")
+    return path
+
 
 def check_report(claims: Iterable[str] | None = None, *, cases: int = 200, seed: int = 0,
                  out: str | Path | None = DEFAULT_OUT,
@@ -388,9 +430,15 @@ def check_report(claims: Iterable[str] | None = None, *, cases: int = 200, seed:
         ``{"seed", "cases", "claims": [{"id", "statement", "where", "divergence",
         "claimed", "cases", "holds", "max_violation", "min_slack", "counterexample"}]}``.
     """
-    if int(cases) < 1:
-        raise FdivError(f"cases: must be >= 1, got {cases!r}")
-    results = run_checks(list(claims) if claims else None, cases=int(cases), seed=int(seed), progress=progress)
+    cases = check_count("cases", cases, 1, MAX_CASES)
+    seed = check_seed(seed)
+    ids = list(claims) if claims else None
+    for cid in ids or ():
+        if cid not in CLAIMS:
+            raise FdivError(f"claim: unknown id {cid!r} (known: {', '.join(CLAIM_IDS)})")
+    if out is not None:
+        check_out_dir("out", out)
+    results = run_checks(ids, cases=cases, seed=seed, progress=progress)
     if out is not None:
         for r in results:
             if r.counterexample is not None:

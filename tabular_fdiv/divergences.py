@@ -780,14 +780,17 @@ def alpha_divergence(alpha: float = 0.5) -> Divergence:
 
 def _check_param(family: str, pname: str, value: float, lo: float | None = None,
                  hi: float | None = None) -> float:
+    shown = value.item() if isinstance(value, np.generic) else value  # 0.9, not np.float64(0.9)
+    if isinstance(value, bool):
+        raise FdivError(f"{family}: parameter {pname} must be a number, got {shown!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise FdivError(f"{family}: parameter {pname} must be a number, got {value!r}") from None
+        raise FdivError(f"{family}: parameter {pname} must be a number, got {shown!r}") from None
     if not math.isfinite(v):
-        raise FdivError(f"{family}: parameter {pname} must be finite, got {value!r}")
+        raise FdivError(f"{family}: parameter {pname} must be finite, got {shown!r}")
     if lo is not None and hi is not None and not lo < v < hi:
-        raise FdivError(f"{family}: parameter {pname} must lie in ({lo:g}, {hi:g}), got {value!r}")
+        raise FdivError(f"{family}: parameter {pname} must lie in ({lo:g}, {hi:g}), got {shown!r}")
     return v
 
 
@@ -810,12 +813,18 @@ def get_divergence(spec: str | Divergence) -> Divergence:
     """Look up a divergence by name, ``name=value`` for a family (``alpha=2``).
 
     Raises:
-        FdivError: unknown name or bad parameter, naming the value.
+        FdivError: unknown or empty name, or a bad parameter; the message
+            starts ``divergence:`` and shows the value as given.
     """
     if isinstance(spec, Divergence):
         return spec
-    text = str(spec).strip().lower()
+    if not isinstance(spec, str):
+        raise FdivError(f"divergence: must be a registry name such as 'kl' or 'alpha=2', got {spec!r}"[:200])
+    text = spec.strip().lower()
+    if not text:
+        raise FdivError(f"divergence: empty name {spec!r} (known: {', '.join(NAMES)})")
     name, sep, value = text.partition("=")
+    name, value = name.strip(), value.strip()
     if sep:
         if name not in _FAMILIES:
             raise FdivError(f"divergence: {name!r} takes no parameter (families: "
@@ -824,7 +833,10 @@ def get_divergence(spec: str | Divergence) -> Divergence:
             number = float(value)
         except ValueError:
             raise FdivError(f"divergence: parameter of {name!r} must be a number, got {spec!r}") from None
-        return _FAMILIES[name](number)
+        try:
+            return _FAMILIES[name](number)
+        except FdivError as e:
+            raise FdivError(f"divergence: {spec!r}: {e}") from None
     if name not in DIVERGENCES:
         raise FdivError(f"divergence: unknown name {spec!r} (known: {', '.join(NAMES)})")
     return DIVERGENCES[name]
@@ -833,15 +845,22 @@ def get_divergence(spec: str | Divergence) -> Divergence:
 def parse_divergences(specs: str | Iterable[str | Divergence] | None) -> list[Divergence]:
     """A list of divergences from a comma-separated string or an iterable.
 
-    ``None``, ``""`` and ``"all"`` give every registry row.  Duplicates are
-    dropped, order kept.
+    ``None`` and ``"all"`` give every registry row.  An empty string, an
+    empty item (``"kl,,rkl"``, a trailing comma) or an empty list is an
+    error.  Duplicates are dropped, order kept.
     """
     if specs is None:
         return list(DIVERGENCES.values())
     if isinstance(specs, str):
-        if specs.strip().lower() in ("", "all"):
+        if specs.strip().lower() == "all":
             return list(DIVERGENCES.values())
-        specs = [s for s in specs.split(",") if s.strip()]
+        items = specs.split(",")
+        if not specs.strip() or any(not s.strip() for s in items):
+            raise FdivError(f"divergence: must be a comma-separated list of names without empty items "
+                            f"(known: {', '.join(NAMES)}), got {specs!r}")
+        specs = items
+    elif isinstance(specs, Divergence):
+        specs = [specs]
     out: list[Divergence] = []
     for s in specs:
         d = get_divergence(s)

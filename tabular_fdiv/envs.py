@@ -24,6 +24,7 @@ from .errors import FdivError
 from .mdp import FiniteMDP, check_distribution
 from .policy import PolicySet, ProductClass, get_noise
 from .problem import ClassSpec, GridLayout, Modes, Problem, Settings, check_eps, deterministic_class
+from .resources import FLOAT, PY_FLOAT, require
 
 __all__ = [
     "Problem",
@@ -227,6 +228,7 @@ class GridworldSettings(Settings):
         (s_r, s_c), (t_r, t_c), (c_r, c_c) = self.start, self.terminal, self.centre
         blocked = set(self.obstacles)
         S, A = rows * cols, 4
+        require("rows, cols", 4.0 * S * A * S * FLOAT, f"a dense {rows}x{cols} gridworld (P[s, a, s'] over {S} states)")
         idx = lambda r, c: r * cols + c  # noqa: E731
         # Deterministic move kernel D[s, m, s'], then slips.
         D = np.zeros((S, A, S))
@@ -676,6 +678,9 @@ def problem_to_json(problem: Problem) -> dict[str, Any]:
     layout and a cosine-softmax family are written where the problem has them.
     """
     mdp, pc = problem.mdp, problem.policy_class
+    n_listed = 2 if isinstance(pc, ProductClass) else 1 + pc.size
+    require("export", float(mdp.n_states) * mdp.n_actions * (mdp.n_states + n_listed) * PY_FLOAT,
+            f"the JSON document of {mdp.n_states} states and {mdp.n_actions} actions")
     spec = problem.class_spec or ClassSpec("listed")
     if isinstance(pc, ProductClass) and spec.kind == "deterministic":
         policies = {"expert": problem.expert,

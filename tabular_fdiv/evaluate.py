@@ -17,6 +17,7 @@ import numpy as np
 from .divergences import Divergence, Ratio, parse_divergences
 from .policy import PolicySet, ProductClass
 from .problem import Problem
+from .resources import FLOAT, require
 from .errors import FdivError
 from .mdp import FiniteMDP
 from .occupancy import (
@@ -206,6 +207,9 @@ def evaluate_class(problem: Problem, *, level: str = "state_action",
     keep = n <= MAX_KEEP if keep_values is None else bool(keep_values)
     # divergences without a recursion enumerate trajectories once for the whole class
     chunk = n if level == "trajectory" and any(not supports_dp(d) for d in divs) else int(chunk)
+    S, A = problem.mdp.n_states, problem.mdp.n_actions
+    require("policy class", float(min(chunk, n)) * threads * (4 * S * A + (problem.mdp.horizon + 1) * S) * FLOAT
+            + (float(n) * len(divs) * FLOAT if keep else 0.0), f"evaluating {n} policies in chunks of {min(chunk, n)}")
     threads = int(threads)
 
     def work(lo: int) -> dict[str, np.ndarray]:

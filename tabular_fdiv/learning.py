@@ -35,6 +35,7 @@ from .occupancy import cost_to_go, state_action_distribution, state_distribution
 from .parametric import PolicyFamily, divergence_values, objective, policy_gradient
 from .policy import ProductClass
 from .problem import Problem
+from .resources import FLOAT, PY_FLOAT, require
 from .trajectory import categorical, dp_divergence, sample_trajectories
 
 __all__ = ["ALGORITHMS", "TrainResult", "train", "f_vim", "f_vim_exact_batch", "i_vim", "interactive_dre", "behaviour_cloning",
@@ -201,9 +202,12 @@ def f_vim_exact_batch(problem: Problem, div: str | Divergence, thetas: np.ndarra
     """
     d = get_divergence(div)
     family = problem.family(mapping=mapping)
-    theta = np.array(thetas, dtype=float, copy=True).reshape(-1, family.dim)
-    n = theta.shape[0]
+    n = int(np.size(thetas)) // max(family.dim, 1)
     S, A, T = problem.mdp.n_states, problem.mdp.n_actions, problem.mdp.horizon
+    require("seeds", float(n) * (int(iterations) + 1) * family.dim * FLOAT
+            + float(n) * (2 * T * S * A + (T + 1) * S + 6 * S * A) * FLOAT,
+            f"exact f-VIM for {n} initial parameters over {T} steps, {S} states and {A} actions")
+    theta = np.array(thetas, dtype=float, copy=True).reshape(-1, family.dim)
     p_hat = _exact_sa(problem, problem.expert)
     V = np.zeros((n, S * A))
     free = family.free
@@ -411,6 +415,10 @@ def train(problem: Problem, algo: str, **options: Any) -> TrainResult:
             raise FdivError(f"{name}: must be >= 1, got {given[name]!r}")
     if "seed" in given and int(given["seed"]) < 0:
         raise FdivError(f"seed: must be >= 0, got {given['seed']!r}")
+    S, A, T = problem.mdp.n_states, problem.mdp.n_actions, problem.mdp.horizon
+    iterations = int(given.get("iterations", 200))
+    require("iterations", (iterations + 1.0) * (2 * S * A * FLOAT + len(CURVE) * PY_FLOAT + T * S * A * FLOAT),
+            f"{iterations} iterations of {a.name} (every iterate and its exact divergences are kept)")
     return a.run(problem, **given)
 
 
@@ -455,6 +463,9 @@ def landscape(problem: Problem, *, divergences: str | Sequence[str] | None = "rk
         raise FdivError(f"points: must be >= 8, got {points!r}")
     divs = parse_divergences(divergences)
     family = problem.family(mapping=mapping)
+    S, A, T = problem.mdp.n_states, problem.mdp.n_actions, problem.mdp.horizon
+    require("points", float(points) * (family.dim + 4 * S * A + (T + 1) * S) * FLOAT,
+            f"the landscape at {int(points)} angles")
     theta = np.linspace(-math.pi, math.pi, int(points), endpoint=False)
     if family.dim == 1:
         ref = None

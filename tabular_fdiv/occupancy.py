@@ -25,6 +25,7 @@ import numpy as np
 from .errors import FdivError
 from .mdp import FiniteMDP
 from .policy import as_policy_batch
+from .resources import FLOAT, require
 
 __all__ = [
     "DEFAULT_TRAJECTORY_LIMIT",
@@ -61,6 +62,8 @@ def state_per_time(mdp: FiniteMDP, pi: object) -> np.ndarray:
     """
     pib, batched = _batch(mdp, pi)
     n, S, A = pib.shape
+    require("horizon" if n == 1 else "policies, horizon", float(n) * ((mdp.horizon + 1) * S + 2 * S * A) * FLOAT,
+            f"the per-time state distributions of {n} policies over {mdp.horizon + 1} steps and {S} states")
     P_flat = mdp.P.reshape(S * A, S)  # P[(s, a), s']
     rho = np.empty((n, mdp.horizon + 1, S))
     rho[:, 0] = mdp.rho0
@@ -104,6 +107,8 @@ def cost_to_go(mdp: FiniteMDP, pi: object, cost: np.ndarray) -> np.ndarray:
     pib, batched = _batch(mdp, pi)
     n, S, A = pib.shape
     T = mdp.horizon
+    require("horizon" if n == 1 else "policies, horizon", float(n) * (T + 2) * S * A * FLOAT,
+            f"the cost-to-go of {n} policies over {T} steps, {S} states and {A} actions")
     cost = np.broadcast_to(np.asarray(cost, dtype=float), (n, T, S, A))
     Q = np.empty((n, T, S, A))
     V = np.zeros((n, S))
@@ -142,13 +147,15 @@ def count_trajectories(mdp: FiniteMDP, pi: object) -> float:
 
     For one policy this is exactly the number of positive-probability
     trajectories; for a batch it bounds the number positive under at least one
-    policy.  Returned as a float so that counts beyond int64 still compare.
+    policy.  Returned as a float so that counts beyond int64 still compare
+    (saturating near 1e300 rather than overflowing).
     """
     pib, _ = _batch(mdp, pi)
     E = _support_edges(mdp, pib).sum(axis=1).astype(float)  # E[s, s'] = number of actions
     count = (mdp.rho0 > 0).astype(float)
+    cap = 1e300 / max(1.0, float(E.sum()))  # beyond any limit: saturate instead of overflowing to inf (and nan)
     for _ in range(mdp.horizon):
-        count = count @ E
+        count = np.minimum(count, cap) @ E
     return float(count.sum())
 
 

@@ -38,6 +38,7 @@ from .problem import Problem
 from .errors import FdivError
 from .occupancy import state_distribution, state_per_time
 from .policy import ProductClass
+from .resources import FLOAT, require
 from .trajectory import dp_divergence, reachable
 
 __all__ = ["Optimum", "CLASSES", "optimize", "stationary_rkl", "kl_cost", "rkl_backward"]
@@ -221,6 +222,9 @@ def rkl_backward(problem: Problem, klass: str = "deterministic",
     pc = _options(problem)
     mdp, expert = problem.mdp, problem.expert
     S, A, T = mdp.n_states, mdp.n_actions, mdp.horizon
+    K = max(pc.sizes)
+    require("horizon", (float(T) * S * (A + 3) + 4.0 * S * K * A) * FLOAT,
+            f"backward induction over {T} steps, {S} states and {A} actions")
     V = np.zeros(S)
     values = np.zeros((T, S))
     policy = np.empty((T, S, A))

@@ -26,6 +26,7 @@ from .evaluate import LEVELS, divergence_table, evaluate_class, level_distributi
 from .occupancy import DEFAULT_TRAJECTORY_LIMIT, state_action_distribution, state_distribution, state_per_time
 from .policy import ProductClass
 from .problem import Problem
+from .resources import PY_FLOAT, require
 from .trajectory import monte_carlo_divergence, supports_dp
 
 __all__ = [
@@ -246,6 +247,8 @@ def occupancy_report(env: str | None = None, mdp: str | Path | None = None,
     problem = problem_report(env, mdp, env_options)
     pi = named_policy(problem, policy)
     m = problem.mdp
+    require("horizon", float(m.horizon + 2) * m.n_states * (m.n_actions + 1) * PY_FLOAT,
+            f"a report of {m.horizon + 1} per-time distributions over {m.n_states} states")
     return _head(problem) | {"policy": policy, "state_per_time": state_per_time(m, pi).tolist(),
                              "state": state_distribution(m, pi).tolist(),
                              "state_action": state_action_distribution(m, pi).tolist(),

@@ -32,6 +32,7 @@ from .errors import FdivError
 from .mdp import FiniteMDP
 from .occupancy import state_distribution
 from .policy import as_policy_batch
+from .resources import FLOAT, require
 
 __all__ = [
     "reachable", "categorical", "DP_DIVERGENCES", "supports_dp", "alpha_of", "dp_divergence", "log_alpha_sum",
@@ -175,6 +176,8 @@ def dp_divergence(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, div: 
 # ------------------------------------------------------------ Monte Carlo
 def sample_trajectories(mdp: FiniteMDP, pi: np.ndarray, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """``n`` trajectories of one policy: ``states[n, T + 1]``, ``actions[n, T]``."""
+    require("samples", float(n) * (2 * mdp.horizon + 1 + 2 * mdp.n_states) * FLOAT,
+            f"{n} trajectories of {mdp.horizon} steps")
     pi = as_policy_batch(pi, mdp.n_states, mdp.n_actions)[0]
     states = np.empty((n, mdp.horizon + 1), dtype=int)
     actions = np.empty((n, mdp.horizon), dtype=int)
@@ -219,7 +222,9 @@ def monte_carlo_divergence(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarr
     """
     d = get_divergence(div)
     if int(samples) < 2:
-        raise FdivError(f"samples: must be >= 2, got {samples!r}")
+        raise FdivError(f"mc_samples: must be >= 2, got {samples!r}")
+    require("mc_samples", float(samples) * (4 * mdp.horizon + 6 + 2 * mdp.n_states) * FLOAT,
+            f"{int(samples)} Monte Carlo trajectories of {mdp.horizon} steps")
     pe = as_policy_batch(expert, mdp.n_states, mdp.n_actions, "expert")[0]
     pl = as_policy_batch(learner, mdp.n_states, mdp.n_actions, "learner")[0]
     n_e = int(rng.binomial(int(samples), 0.5))

@@ -19,6 +19,7 @@ from ..errors import FdivError
 from ..estimation import check_positive, get_estimator, sample_counts, state_action_features
 from ..occupancy import state_action_distribution
 from ..problem import Problem
+from ..resources import FLOAT, require
 
 __all__ = ["H2Result", "h2_experiment", "h2_summary", "normalise", "extended_mean", "f_at_one"]
 
@@ -162,9 +163,14 @@ def h2_experiment(problem: Problem, *, divergences: str | Sequence[str] | None =
     rng = np.random.default_rng(int(seed))
     pc = problem.policy_class
     n_all = pc.size
+    mdp = problem.mdp
+    n_pol = min(n_all, max_policies)
+    X = mdp.n_states * mdp.n_actions
+    per = -(-samples // mdp.horizon) * (mdp.horizon + 1) if mode == "rollouts" else samples * (mdp.horizon + 1)
+    require("samples, repeats", float(repeats) * (3.0 * (n_pol + 1) * X + 3.0 * per + 2.0 * samples) * FLOAT,
+            f"{repeats} repetitions of {samples} samples for {n_pol} policies and the expert")
     idx = np.arange(n_all) if n_all <= max_policies else np.sort(rng.choice(n_all, max_policies, replace=False))
     pols = np.concatenate([pc.chunk(int(i), int(i) + 1)[0] for i in idx])
-    mdp = problem.mdp
     p_true = state_action_distribution(mdp, problem.expert).ravel()
     q_true = state_action_distribution(mdp, pols).reshape(len(idx), -1)
     expert_counts = sample_counts(mdp, problem.expert, samples, repeats, rng, mode=mode)  # (R, X)

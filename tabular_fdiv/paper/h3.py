@@ -16,6 +16,7 @@ import numpy as np
 from ..learning import CURVE, f_vim_exact_batch, get_algorithm, train
 from ..parametric import divergence_values
 from ..problem import Problem
+from ..resources import FLOAT, require
 
 __all__ = ["h3_experiment"]
 
@@ -33,6 +34,10 @@ def h3_experiment(problem: Problem, *, algos: Sequence[str] = ("rkl-vim", "js-vi
         "final": [{"seed", "collapsed", "mode", "share", "divergences"}]}}``.
     """
     out: dict[str, dict[str, Any]] = {}
+    dim = problem.family(mapping=mapping).dim
+    S, A, T = problem.mdp.n_states, problem.mdp.n_actions, problem.mdp.horizon
+    require("seeds", float(seeds) * (dim * (int(iterations) + 2) + 2 * T * S * A + 6 * S * A) * FLOAT
+            + float(seeds) * len(algos) * 1024, f"{seeds} runs per algorithm ({len(algos)} algorithms)")
     for algo in algos:
         runs = []
         if exact and algo in ("kl-vim", "rkl-vim", "js-vim") and vectorise:

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ..check import run_checks
+from ..check import check_out_dir, check_seed, run_checks
 from ..envs import bandit, gridworld
 from ..errors import FdivError
 from ..evaluate import evaluate_class
@@ -30,7 +30,19 @@ from .h1 import sweep_bandit
 from .h2 import h2_experiment, h2_summary
 from .h3 import h3_experiment
 
-__all__ = ["Settings", "run_experiments", "write_figures", "claims", "reproduce_report", "FIGURE_IDS"]
+__all__ = ["Settings", "run_experiments", "write_figures", "claims", "reproduce_report", "FIGURE_IDS", "FULL_OUT",
+           "QUICK_OUT", "default_out"]
+
+#: Where the full run writes its figures (the README's), and where a quick run does: a quick run
+#: never overwrites the full run's figures unless told to with ``out``.
+FULL_OUT = "figures"
+QUICK_OUT = "figures/quick"
+
+
+def default_out(quick: bool) -> str:
+    """The figure directory of a full or a quick run."""
+    return QUICK_OUT if quick else FULL_OUT
+
 
 #: The figures written, in order.
 FIGURE_IDS = ("intro-steering", "cartoon-modes", "bandit-expert", "gridworld", "gridworld-expert",
@@ -169,8 +181,15 @@ def write_figures(data: dict[str, Any], out: str | Path) -> list[dict[str, Any]]
     return written
 
 
-def _runs(opt: list[str]) -> str:
-    return ", ".join(opt)
+#: The defaults of ``fdiv estimate --max-policies`` and ``fdiv h3 --iterations``: a claim's command
+#: spells out every setting of the run that differs from them.
+_ESTIMATE_MAX_POLICIES = 200
+_H3_ITERATIONS = 200
+
+
+def _flag(name: str, value: Any, default: Any) -> str:
+    """`` NAME VALUE`` where the run's value is not the command's default, else nothing."""
+    return "" if value == default else f" {name} {value}"
 
 
 def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
@@ -210,7 +229,7 @@ def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
                 "measured": f"first eps0 where M is optimal: KL {fm['kl']:.2f}, JS {fm['js']:.2f}, RKL {fm['rkl']:.2f}; "
                             f"KL picks M on {kl_m:.0%} of the grid",
                 "verdict": "holds" if order and kl_m > 0.9 else ("partly" if order else "does not hold"),
-                "command": "fdiv sweep --env bandit --eps-from 0.01 --eps-to 0.49 --steps 49"})
+                "command": f"fdiv sweep --env bandit --eps-from 0.01 --eps-to 0.49 --steps {s['sweep_steps']}"})
     h2 = h2_summary(data["h2"])
     b = {k: h2[k]["mean_relative_bias"] for k in ("kl", "rkl", "js")}
     holds = all(not math.isnan(v) for v in b.values()) and b["kl"] < b["rkl"] and b["js"] < b["rkl"]
@@ -220,7 +239,9 @@ def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
                             f"KL {b['kl']:+.3f}, RKL {b['rkl']:+.3f}, JS {b['js']:+.3f}",
                 "verdict": "holds" if holds else "does not hold",
                 "command": f"fdiv estimate --env gridworld --samples {s['h2_samples']} --repeats {s['h2_repeats']} "
-                           f"--estimator {s['h2_estimator']}"})
+                           f"--estimator {s['h2_estimator']}"
+                           + _flag("--max-policies", s["h2_policies"], _ESTIMATE_MAX_POLICIES)
+                           + _flag("--seed", s["seed"], 0)})
     for env, key, seeds in (("bandit", "h3_bandit", s["h3_seeds_bandit"]), ("gridworld", "h3_grid", s["h3_seeds_grid"])):
         r = data[key]
         col = {a: r[a]["collapsed"] for a in r}
@@ -231,7 +252,8 @@ def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
                     "measured": f"share of {seeds} runs that collapse: RKL {col['rkl-vim']:.0%}, JS {col['js-vim']:.0%}, "
                                 f"KL {col['kl-vim']:.0%} (exact updates, random initial angles)",
                     "verdict": "holds" if strict else ("partly" if holds else "does not hold"),
-                    "command": f"fdiv h3 --env {env} --seeds {seeds}"})
+                    "command": f"fdiv h3 --env {env} --seeds {seeds}"
+                               + _flag("--iterations", s["h3_iterations"], _H3_ITERATIONS)})
     checks = data["checks"]
     claimed = [r for r in checks if r.claimed]
     failing = sorted({f"{r.claim.id} ({r.divergence})" for r in claimed if not r.holds})
@@ -239,7 +261,8 @@ def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
                 "paper": "every lemma, theorem and corollary as stated",
                 "measured": f"{sum(r.holds for r in claimed)} of {len(claimed)} claimed (statement, divergence) pairs "
                             f"hold on {s['check_cases']} random MDPs; failing: {', '.join(failing) or 'none'}",
-                "verdict": "holds" if not failing else "partly", "command": f"fdiv check --cases {s['check_cases']}"})
+                "verdict": "holds" if not failing else "partly",
+                "command": f"fdiv check --cases {s['check_cases']}" + _flag("--seed", s["seed"], 0)})
     dx = data["dagger"]
     holds = dx.dagger_tv["leaves"] < dx.dagger_tv["stays"] and dx.rkl["leaves"] > dx.rkl["stays"]
     out.append({"id": "dagger-counterexample", "where": "appendix C, Fig. (problem with DAgger)",
@@ -294,18 +317,63 @@ def _mujoco_claim(runs: list[Path]) -> dict[str, Any]:
             "verdict": verdict}
 
 
-def reproduce_report(out: str | Path | None = "figures", *, quick: bool = False, seed: int = 0,
-                     mujoco_runs: str | None = None,
+def _logged_runs(path: str | None) -> list[Path]:
+    """The MuJoCo run directories under ``path`` (default ``results/mujoco``), read and checked now.
+
+    A directory named with ``--mujoco-runs`` must exist and hold at least one
+    run; the default one may be absent (the claim is then "not run").
+    Malformed logs are refused here, before a minute of experiments.
+    """
+    from ..runlogs import find_runs, group_curves, load_config
+
+    root = Path(Settings.mujoco_runs if path is None else path)
+    if not root.is_dir():
+        if path is None:
+            return []
+        raise FdivError(f"mujoco_runs: {str(path)!r} is not a directory (expected logged runs, "
+                        "each a folder with config.json and progress.csv)")
+    runs = find_runs(root)
+    if path is not None and not runs:
+        raise FdivError(f"mujoco_runs: no logged runs (folders with config.json and progress.csv) under {str(path)!r}")
+    try:
+        group_curves(runs)
+        for r in runs:
+            int(load_config(r)["timesteps"])
+    except FdivError:
+        raise
+    except (UnicodeDecodeError, KeyError, TypeError, ValueError, IndexError) as e:
+        raise FdivError(f"mujoco_runs: malformed run log under {str(root)!r}: {type(e).__name__}: {e}"[:300]) from None
+    return runs
+
+
+def reproduce_report(out: str | Path | None = None, *, quick: bool = False, seed: int = 0,
+                     mujoco_runs: str | None = None, figures: bool = True,
                      progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Run everything, write the figures (when ``out`` is given) and return the claims.
+    """Run everything, write the figures and return the claims.
+
+    Args:
+        out: the figure directory; default :data:`FULL_OUT` (``figures/``) for
+            the full run and :data:`QUICK_OUT` (``figures/quick/``) for a quick
+            one, so that a quick run never overwrites the full run's figures.
+            An existing file is refused.
+        quick: the reduced settings (:meth:`Settings.quick`); the claims'
+            commands then reproduce the quick numbers.
+        seed: seed of every random experiment (an integer >= 0).
+        mujoco_runs: logged MuJoCo runs (default ``results/mujoco``, which may
+            be absent); a directory named here must hold runs.
+        figures: ``False`` computes the claims without drawing or writing anything.
+
+    Every argument is checked before any experiment runs.
 
     Returns:
         ``{"figures": [{"id", "paths"}], "claims": [{"id", "where", "paper",
         "measured", "verdict", "command"}], "settings": {...}}``.
     """
-    if int(seed) < 0:
-        raise FdivError(f"seed: must be >= 0, got {seed!r}")
-    settings = (Settings.quick(int(seed)) if quick else Settings(seed=int(seed))).with_runs(mujoco_runs)
+    seed = check_seed(seed)
+    if figures:
+        out = check_out_dir("out", default_out(quick) if out is None else out)
+    _logged_runs(mujoco_runs)
+    settings = (Settings.quick(seed) if quick else Settings(seed=seed)).with_runs(mujoco_runs)
     data = run_experiments(settings, progress)
-    figs = write_figures(data, out) if out is not None else []
+    figs = write_figures(data, out) if figures else []
     return {"figures": figs, "claims": claims(data), "settings": asdict(settings)}

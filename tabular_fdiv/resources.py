@@ -1,0 +1,108 @@
+"""Resource guards: estimate the memory a computation needs from its inputs and refuse before allocating.
+
+Every command estimates the memory it is about to use (states, actions,
+horizon, class size, points, samples, repetitions, seeds) and calls
+:func:`require` before the first large allocation; an estimate over the limit
+raises :class:`~tabular_fdiv.errors.FdivError` naming the parameter and the
+estimate.  The limit is half of the memory the machine has available
+(``MemAvailable`` on Linux) unless set with :func:`set_memory_limit` (the
+command line's ``fdiv --max-memory SIZE``).
+"""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+from contextvars import ContextVar
+import math
+import os
+import re
+from collections.abc import Iterator
+
+from .errors import FdivError
+
+__all__ = ["available_memory", "memory_limit", "set_memory_limit", "limited_memory", "require", "parse_size",
+           "format_size", "FLOAT", "PY_FLOAT"]
+
+#: Bytes per float64 array entry.
+FLOAT = 8
+#: Bytes per float in a report (a Python float in a list, then its JSON text): what printing an array costs.
+PY_FLOAT = 64
+
+_LIMIT: ContextVar[int | None] = ContextVar("memory_limit", default=None)
+
+
+def available_memory() -> int:
+    """Bytes of memory available now (``MemAvailable``; else physical memory; else 8 GiB)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return 8 << 30
+
+
+def memory_limit() -> int:
+    """The limit in bytes: the one set, else half of :func:`available_memory`."""
+    set_ = _LIMIT.get()
+    return set_ if set_ is not None else available_memory() // 2
+
+
+def set_memory_limit(nbytes: int | None) -> None:
+    """Set the limit for this context (``None``: back to half the available memory)."""
+    if nbytes is not None and (isinstance(nbytes, bool) or int(nbytes) < 1):
+        raise FdivError(f"max-memory: must be a positive size, got {nbytes!r}")
+    _LIMIT.set(None if nbytes is None else int(nbytes))
+
+
+@contextmanager
+def limited_memory(nbytes: int | None) -> Iterator[None]:
+    """A ``with`` block under another limit."""
+    token = _LIMIT.set(None if nbytes is None else int(nbytes))
+    try:
+        yield
+    finally:
+        _LIMIT.reset(token)
+
+
+_UNITS = {"": 1, "b": 1, "k": 1e3, "kb": 1e3, "kib": 2**10, "m": 1e6, "mb": 1e6, "mib": 2**20,
+          "g": 1e9, "gb": 1e9, "gib": 2**30, "t": 1e12, "tb": 1e12, "tib": 2**40}
+
+
+def parse_size(text: str) -> int:
+    """``"8GiB"``, ``"500M"``, ``"2e9"`` (bytes) -> bytes."""
+    m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*([A-Za-z]*)\s*", str(text))
+    if not m or m.group(2).lower() not in _UNITS:
+        raise FdivError(f"max-memory: expected a size such as 8GiB, 500MB or 2e9, got {text!r}")
+    value = float(m.group(1)) * _UNITS[m.group(2).lower()]
+    if not math.isfinite(value) or value < 1:
+        raise FdivError(f"max-memory: must be at least 1 byte, got {text!r}")
+    return int(value)
+
+
+def format_size(nbytes: float) -> str:
+    """Bytes as a short human size (``"241 GiB"``)."""
+    if not math.isfinite(nbytes):
+        return "unbounded"
+    for unit, scale in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+        if nbytes >= scale:
+            return f"{nbytes / scale:.3g} {unit}"
+    return f"{int(nbytes)} B"
+
+
+def require(parameter: str, nbytes: float, what: str) -> None:
+    """Refuse (one line naming ``parameter`` and the estimate) when ``nbytes`` exceed the limit.
+
+    Args:
+        parameter: the input that drives the size (``horizon``, ``points``, ``rows, cols``, ...).
+        nbytes: the estimate, in bytes (a float: products of sizes may exceed any integer type).
+        what: what would be allocated, for the message.
+    """
+    limit = memory_limit()
+    if not nbytes <= limit:  # also refuses nan
+        raise FdivError(f"{parameter}: {what} would need about {format_size(nbytes)}, over the memory limit "
+                        f"{format_size(limit)} (half the available memory by default; fdiv --max-memory SIZE)")

@@ -198,11 +198,12 @@ def estimate_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """H2: sample estimates against the true divergence for every policy; preferred policies."""
-    report = reports.estimate_report(**_problem(
-        env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
-        terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
-        **_given(divergences=divergence, samples=samples, repeats=repeats, estimator=estimator, seed=seed, mode=mode,
-                 max_policies=max_policies))
+    with render.progress_bar("estimation") as advance:
+        report = reports.estimate_report(**_problem(
+            env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
+            terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
+            **_given(divergences=divergence, samples=samples, repeats=repeats, estimator=estimator, seed=seed, mode=mode,
+                     max_policies=max_policies), progress=advance)
     _show(report, as_json, render.render_estimate)
 
 
@@ -242,11 +243,12 @@ def train_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Run one algorithm; exact divergence after every iteration."""
-    report = reports.train_report(**_problem(
-        env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
-        terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
-        algo=algo, **_given(iterations=iterations, samples=samples, seed=seed, init=init, mapping=mapping,
-                            exact=exact or None))
+    with render.progress_bar("iterations") as advance:
+        report = reports.train_report(**_problem(
+            env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
+            terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
+            algo=algo, **_given(iterations=iterations, samples=samples, seed=seed, init=init, mapping=mapping,
+                                exact=exact or None), progress=advance)
     _show(report, as_json, render.render_train)
 
 
@@ -264,10 +266,11 @@ def h3_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """H3: over many seeds and initial angles, the share of runs that collapse onto one mode."""
-    report = reports.h3_report(**_problem(
-        env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
-        terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
-        exact=not sampled, **_given(algos=algos, seeds=seeds, iterations=iterations, mapping=mapping))
+    with render.progress_bar("runs") as advance:
+        report = reports.h3_report(**_problem(
+            env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
+            terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
+            exact=not sampled, **_given(algos=algos, seeds=seeds, iterations=iterations, mapping=mapping), progress=advance)
     _show(report, as_json, render.render_h3)
 
 
@@ -314,10 +317,11 @@ def sweep_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Each divergence's optimum (and, for small classes, every policy's value) against the control noise."""
-    report = reports.sweep_report(**_problem(
-        env, mdp, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
-        terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
-        **_given(eps_from=eps_from, eps_to=eps_to, steps=steps, level=level, divergences=divergence))
+    with render.progress_bar("control noise") as advance:
+        report = reports.sweep_report(**_problem(
+            env, mdp, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
+            terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
+            **_given(eps_from=eps_from, eps_to=eps_to, steps=steps, level=level, divergences=divergence), progress=advance)
     _show(report, as_json, render.render_sweep)
 
 

@@ -285,7 +285,8 @@ SWEEP_LIST = 64
 
 def sweep_eps(problem: Problem, eps: Sequence[float], *,
               divergences: str | Sequence[str | Divergence] | None = None, level: str = "state_action",
-              trajectory_limit: int = DEFAULT_TRAJECTORY_LIMIT) -> SweepResult:
+              trajectory_limit: int = DEFAULT_TRAJECTORY_LIMIT,
+              progress: Callable[[int, int, str | None], None] | None = None) -> SweepResult:
     """Each divergence of every policy of the class, and the optimum, for every control noise in ``eps``.
 
     The problem is rebuilt at each ``eps`` from its settings
@@ -298,8 +299,12 @@ def sweep_eps(problem: Problem, eps: Sequence[float], *,
     if "eps" not in problem.settings.option_names():
         raise FdivError(f"eps: {problem.kind} problems have no control noise to sweep")
     divs = parse_divergences(divergences)
-    results = [evaluate_class(replace(problem.settings, eps=float(e)).build(), level=level, divergences=divs,
-                              trajectory_limit=trajectory_limit) for e in eps]
+    results = []
+    for e in eps:
+        results.append(evaluate_class(replace(problem.settings, eps=float(e)).build(), level=level,
+                                      divergences=divs, trajectory_limit=trajectory_limit))
+        if progress is not None:
+            progress(len(results), eps.size, f"eps {e:g}")
     listed = results[0].size <= SWEEP_LIST
     names = results[0].names if listed else ()
     values = {d.key: np.stack([r.values[d.key] for r in results]) for d in divs} if listed else {}

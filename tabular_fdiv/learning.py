@@ -19,7 +19,7 @@ scipy only.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from functools import partial
 import math
@@ -41,6 +41,19 @@ from .trajectory import categorical, dp_divergence, sample_trajectories
 __all__ = ["ALGORITHMS", "TrainResult", "train", "f_vim", "f_vim_exact_batch", "i_vim", "interactive_dre", "behaviour_cloning",
            "dagger", "landscape", "LandscapeResult",
            "Algorithm", "get_algorithm"]
+
+#: ``progress(done, total, stage)``: called as work finishes (``stage`` names a part, or ``None``).
+Progress = Callable[[int, int, "str | None"], None]
+
+
+def _ticks(iterations: int, progress: Progress | None) -> Iterator[int]:
+    """``range(iterations)``, calling ``progress(i + 1, iterations, None)`` after each step."""
+    n = int(iterations)
+    for i in range(n):
+        yield i
+        if progress is not None:
+            progress(i + 1, n, None)
+
 
 #: The divergences recorded after every iteration (exact, state-action level).
 CURVE = ("rkl", "js", "kl")
@@ -150,7 +163,8 @@ def _exact_sa(problem: Problem, pi: np.ndarray) -> np.ndarray:
 # -------------------------------------------------------------- f-VIM
 def f_vim(problem: Problem, div: str | Divergence, *, iterations: int = 200, samples: int = 500,
           lr: float = 0.5, lr_w: float = 0.5, w_steps: int = 20, seed: int = 0,
-          init: float | Sequence[float] | None = None, exact: bool = False, mapping: str | None = None) -> TrainResult:
+          init: float | Sequence[float] | None = None, exact: bool = False, mapping: str | None = None,
+          progress: Progress | None = None) -> TrainResult:
     """Algorithm 1 (f-VIM) on the paper's parameterised class.
 
     Each iteration: ``w_steps`` preconditioned gradient-ascent steps on the
@@ -165,7 +179,7 @@ def f_vim(problem: Problem, div: str | Divergence, *, iterations: int = 200, sam
     theta = _init_theta(family, rng, init)
     if exact:  # one row of the batched exact run
         _, _, path = f_vim_exact_batch(problem, d, theta[None], iterations=iterations, lr=lr, lr_w=lr_w,
-                                       w_steps=w_steps, mapping=mapping)
+                                       w_steps=w_steps, mapping=mapping, progress=progress)
         pis = [family.policy(th[0]) for th in path]
         return _finish(problem, f"{d.key}-vim", int(seed), pis, path[-1][0])
     X = problem.mdp.n_states * problem.mdp.n_actions
@@ -173,7 +187,7 @@ def f_vim(problem: Problem, div: str | Divergence, *, iterations: int = 200, sam
     p_hat = _sa_counts(problem, es, ea)
     V = np.zeros(X)
     pis = [family.policy(theta)]
-    for _ in range(int(iterations)):
+    for _ in _ticks(iterations, progress):
         ls, la = _pairs(problem, pis[-1], samples, rng)
         q_hat = _sa_counts(problem, ls, la)
         V = discriminator_ascent(d, V, p_hat, q_hat, lr=lr_w, steps=w_steps)
@@ -191,7 +205,8 @@ def _vim_cost(d: Divergence, V: np.ndarray, S: int, A: int) -> np.ndarray:
 
 def f_vim_exact_batch(problem: Problem, div: str | Divergence, thetas: np.ndarray, *,
                       iterations: int = 200, lr: float = 0.5, lr_w: float = 0.5, w_steps: int = 20,
-                      mapping: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+                      mapping: str | None = None,
+                      progress: Progress | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Exact f-VIM for many initial angles at once (the H3 experiment vectorised over seeds).
 
     The same updates as :func:`f_vim` with ``exact=True``, on a leading batch axis.
@@ -213,6 +228,8 @@ def f_vim_exact_batch(problem: Problem, div: str | Divergence, thetas: np.ndarra
     free = family.free
     curve, path = [], []
     for it in range(int(iterations) + 1):
+        if progress is not None and it:
+            progress(it, int(iterations), None)
         path.append(theta.copy())
         pi = family.policy(theta)
         per_time = state_per_time(problem.mdp, pi)
@@ -231,7 +248,7 @@ def f_vim_exact_batch(problem: Problem, div: str | Divergence, thetas: np.ndarra
 
 def i_vim(problem: Problem, *, iterations: int = 200, samples: int = 500, lr: float = 0.5,
           lr_w: float = 0.5, w_steps: int = 20, seed: int = 0, init: float | Sequence[float] | None = None,
-          exact: bool = False, mapping: str | None = None) -> TrainResult:
+          exact: bool = False, mapping: str | None = None, progress: Progress | None = None) -> TrainResult:
     """Algorithm 2 (RKL-iVIM): the estimator learns ``log(pi / pi*)`` from a learner batch and
     expert actions queried at the learner's states; the policy follows ``Q^{V}``."""
     rng = np.random.default_rng(int(seed))
@@ -240,7 +257,7 @@ def i_vim(problem: Problem, *, iterations: int = 200, samples: int = 500, lr: fl
     S, A = problem.mdp.n_states, problem.mdp.n_actions
     V = np.zeros(S * A)
     pis = [family.policy(theta)]
-    for _ in range(int(iterations)):
+    for _ in _ticks(iterations, progress):
         pi = pis[-1]
         if exact:
             rho = state_distribution(problem.mdp, pi)
@@ -277,7 +294,7 @@ def _fit_loglik(family: PolicyFamily, theta: np.ndarray, counts: np.ndarray, ste
 
 def behaviour_cloning(problem: Problem, *, iterations: int = 200, samples: int = 500, lr: float = 0.5,
                       seed: int = 0, init: float | Sequence[float] | None = None, exact: bool = False,
-                      mapping: str | None = None) -> TrainResult:
+                      mapping: str | None = None, progress: Progress | None = None) -> TrainResult:
     """Behaviour cloning: maximum likelihood of the expert's actions (KL, M-projection)."""
     rng = np.random.default_rng(int(seed))
     family = problem.family(mapping=mapping)
@@ -289,7 +306,7 @@ def behaviour_cloning(problem: Problem, *, iterations: int = 200, samples: int =
         es, ea = _pairs(problem, problem.expert, samples, rng)
         counts = _sa_counts(problem, es, ea).reshape(S, A)
     pis = [family.policy(theta)]
-    for _ in range(int(iterations)):
+    for _ in _ticks(iterations, progress):
         theta = _fit_loglik(family, theta, counts, 1, lr)
         pis.append(family.policy(theta))
     return _finish(problem, "bc", int(seed), pis, theta)
@@ -297,7 +314,7 @@ def behaviour_cloning(problem: Problem, *, iterations: int = 200, samples: int =
 
 def dagger(problem: Problem, *, iterations: int = 50, samples: int = 500, lr: float = 0.5,
            fit_steps: int = 20, seed: int = 0, init: float | Sequence[float] | None = None,
-           mapping: str | None = None) -> TrainResult:
+           mapping: str | None = None, progress: Progress | None = None) -> TrainResult:
     """DAgger: roll out, label the visited states with expert actions, aggregate, refit by likelihood."""
     rng = np.random.default_rng(int(seed))
     family = problem.family(mapping=mapping)
@@ -305,7 +322,7 @@ def dagger(problem: Problem, *, iterations: int = 50, samples: int = 500, lr: fl
     S, A = problem.mdp.n_states, problem.mdp.n_actions
     data = np.zeros((S, A))
     pis = [family.policy(theta)]
-    for _ in range(int(iterations)):
+    for _ in _ticks(iterations, progress):
         ls, _ = _pairs(problem, pis[-1], samples, rng)
         s_prev = ls[:, :-1].ravel()
         a_star = categorical(rng, problem.expert[s_prev])
@@ -317,7 +334,7 @@ def dagger(problem: Problem, *, iterations: int = 50, samples: int = 500, lr: fl
 
 # ---------------------------------------------------- interactive DRE
 def interactive_dre(problem: Problem, *, iterations: int = 20, samples: int = 500, ridge: float = 1e-3,
-                    seed: int = 0, init: int | None = None) -> TrainResult:
+                    seed: int = 0, init: int | None = None, progress: Progress | None = None) -> TrainResult:
     """Algorithm 3 over the deterministic class: DRE, data aggregation, cost-sensitive classification.
 
     The cost of option k at a state is ``sum_a option_k(a) (r_hat(s, a) - 1)``
@@ -337,7 +354,7 @@ def interactive_dre(problem: Problem, *, iterations: int = 20, samples: int = 50
     agg = [np.zeros(k) for k in pc.sizes]  # aggregated cost per state and option
     pis, gammas, losses = [pc.policies(choice)[0]], [], []
     c_min = float(problem.expert.min())
-    for _ in range(int(iterations)):
+    for _ in _ticks(iterations, progress):
         pi = pis[-1]
         ls, la = _pairs(problem, pi, samples, rng)
         s_prev = ls[:, :-1].ravel()
@@ -403,8 +420,11 @@ def get_algorithm(name: str) -> Algorithm:
     return ALGORITHMS[key]
 
 
-def train(problem: Problem, algo: str, **options: Any) -> TrainResult:
-    """Run one of :data:`ALGORITHMS`; options it does not accept are refused (``None`` values dropped)."""
+def train(problem: Problem, algo: str, *, progress: Progress | None = None, **options: Any) -> TrainResult:
+    """Run one of :data:`ALGORITHMS`; options it does not accept are refused (``None`` values dropped).
+
+    ``progress(done, total, stage)`` is called after every iteration.
+    """
     a = get_algorithm(algo)
     given = {k: v for k, v in options.items() if v is not None and not (k == "exact" and v is False)}
     for k in given:
@@ -419,7 +439,7 @@ def train(problem: Problem, algo: str, **options: Any) -> TrainResult:
     iterations = int(given.get("iterations", 200))
     require("iterations", (iterations + 1.0) * (2 * S * A * FLOAT + len(CURVE) * PY_FLOAT + T * S * A * FLOAT),
             f"{iterations} iterations of {a.name} (every iterate and its exact divergences are kept)")
-    return a.run(problem, **given)
+    return a.run(problem, progress=progress, **given)
 
 
 # ------------------------------------------------------------ landscape

@@ -189,7 +189,7 @@ def enumerate_report(env: str | None = None, mdp: str | Path | None = None,
 def sweep_report(env: str | None = None, mdp: str | Path | None = None,
                  env_options: Mapping[str, Any] | None = None, *, eps_from: float = 0.01, eps_to: float = 0.49,
                  steps: int = 49, divergences: str | Sequence[str] | None = None,
-                 level: str = "state_action") -> dict[str, Any]:
+                 level: str = "state_action", progress: Any = None) -> dict[str, Any]:
     """A problem's divergences and optimum as a function of its control noise (the control-noise figure).
 
     The grid is ``linspace(eps_from, eps_to, steps)`` rounded to 12 decimals
@@ -217,7 +217,8 @@ def sweep_report(env: str | None = None, mdp: str | Path | None = None,
         except FdivError as e:
             raise FdivError(f"{name}: {str(e).split(': ', 1)[1]}") from None
     eps = np.round(np.linspace(float(eps_from), float(eps_to), steps), 12)
-    return _head(problem) | sweep_eps(problem, eps, divergences=divergences, level=_check_level(level)).to_dict()
+    return _head(problem) | sweep_eps(problem, eps, divergences=divergences, level=_check_level(level),
+                                      progress=progress).to_dict()
 
 
 def named_policy(problem: Problem, name: str, field_name: str = "policy") -> np.ndarray:
@@ -342,7 +343,7 @@ def estimate_report(env: str | None = None, mdp: str | Path | None = None,
                     env_options: Mapping[str, Any] | None = None, *,
                     divergences: str | Sequence[str] | None = "kl,rkl,js", samples: int = 1000,
                     repeats: int = 20, estimator: str = "tabular", seed: int = 0, mode: str = "rollouts",
-                    max_policies: int = 200, percentile: float = 1.0) -> dict[str, Any]:
+                    max_policies: int = 200, percentile: float = 1.0, progress: Any = None) -> dict[str, Any]:
     """H2: sample estimates against the true state-action divergence for every policy of a class.
 
     Returns:
@@ -358,7 +359,7 @@ def estimate_report(env: str | None = None, mdp: str | Path | None = None,
         raise FdivError(f"seed: must be >= 0, got {seed!r}")
     problem = problem_report(env, mdp, env_options)
     res = h2_experiment(problem, divergences=divergences, samples=samples, repeats=repeats, estimator=estimator,
-                        seed=seed, mode=mode, max_policies=max_policies, percentile=percentile)
+                        seed=seed, mode=mode, max_policies=max_policies, percentile=percentile, progress=progress)
     return _head(problem) | res.to_dict() | {"class_size": problem.policy_class.size}
 
 
@@ -385,7 +386,8 @@ def landscape_report(env: str | None = None, mdp: str | Path | None = None,
 
 
 def train_report(env: str | None = None, mdp: str | Path | None = None,
-                 env_options: Mapping[str, Any] | None = None, *, algo: str, **options: Any) -> dict[str, Any]:
+                 env_options: Mapping[str, Any] | None = None, *, algo: str, progress: Any = None,
+                 **options: Any) -> dict[str, Any]:
     """One training run: exact divergences per iteration, the final policy, collapse.
 
     ``options`` are the algorithm's (``iterations``, ``samples``, ``seed``,
@@ -399,14 +401,14 @@ def train_report(env: str | None = None, mdp: str | Path | None = None,
     from .learning import train
 
     problem = problem_report(env, mdp, env_options)
-    r = train(problem, algo, **options)
+    r = train(problem, algo, progress=progress, **options)
     return _head(problem) | r.to_dict()
 
 
 def h3_report(env: str | None = None, mdp: str | Path | None = None,
               env_options: Mapping[str, Any] | None = None, *, algos: str = "rkl-vim,js-vim,kl-vim",
               seeds: int = 20, iterations: int = 200, samples: int = 500, exact: bool = True,
-              mapping: str | None = None) -> dict[str, Any]:
+              mapping: str | None = None, progress: Any = None) -> dict[str, Any]:
     """H3: the share of runs (seeds, random initial angles) whose final policy collapses.
 
     Returns:
@@ -427,7 +429,7 @@ def h3_report(env: str | None = None, mdp: str | Path | None = None,
     if mapping is not None:
         problem.family(mapping=mapping)  # refuses a mapping that does not apply
     res = h3_experiment(problem, algos=names, seeds=seeds, iterations=iterations, samples=int(samples),
-                        exact=bool(exact), mapping=mapping)
+                        exact=bool(exact), mapping=mapping, progress=progress)
     return _head(problem) | {"mapping": mapping, "exact": bool(exact), "seeds": seeds, "iterations": iterations,
                              "results": res}
 

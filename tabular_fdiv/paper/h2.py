@@ -145,7 +145,7 @@ def normalise(x: np.ndarray) -> np.ndarray:
 def h2_experiment(problem: Problem, *, divergences: str | Sequence[str] | None = "kl,rkl,js",
                   samples: int = 1000, repeats: int = 20, estimator: str = "tabular", seed: int = 0,
                   mode: str = "rollouts", max_policies: int = 200, percentile: float = 1.0,
-                  **estimator_options: Any) -> H2Result:
+                  progress: Any = None, **estimator_options: Any) -> H2Result:
     """The paper's H2: sample estimates against the true divergence for every policy.
 
     One expert dataset per repetition is shared by all policies; each policy
@@ -174,7 +174,15 @@ def h2_experiment(problem: Problem, *, divergences: str | Sequence[str] | None =
     p_true = state_action_distribution(mdp, problem.expert).ravel()
     q_true = state_action_distribution(mdp, pols).reshape(len(idx), -1)
     expert_counts = sample_counts(mdp, problem.expert, samples, repeats, rng, mode=mode)  # (R, X)
-    learner_counts = np.stack([sample_counts(mdp, pi, samples, repeats, rng, mode=mode) for pi in pols])  # (n, R, X)
+    total = len(idx) + len(divs)
+
+    def sample(i: int, pi: np.ndarray) -> np.ndarray:
+        counts = sample_counts(mdp, pi, samples, repeats, rng, mode=mode)
+        if progress is not None:
+            progress(i + 1, total, "sampling")
+        return counts
+
+    learner_counts = np.stack([sample(i, pi) for i, pi in enumerate(pols)])  # (n, R, X)
     p_hat = expert_counts / samples
     q_hat = learner_counts / samples
     F = state_action_features(mdp.n_states, mdp.n_actions)
@@ -183,6 +191,8 @@ def h2_experiment(problem: Problem, *, divergences: str | Sequence[str] | None =
         true[d.key] = d(p_true, q_true, axis=-1)
         e = est_fn(d, p_hat, q_hat, F, **estimator_options)
         est[d.key] = e
+        if progress is not None:
+            progress(len(idx) + len(est), total, f"estimating {d.key}")
         flat = e[np.isfinite(e)]
         cut = np.percentile(flat, percentile) if flat.size else math.inf
         preferred[d.key] = np.flatnonzero((e <= cut).any(axis=1))

@@ -2,6 +2,8 @@
 
 import itertools
 
+import math
+
 import numpy as np
 import pytest
 from scipy.optimize import minimize
@@ -136,3 +138,28 @@ def test_large_grid_time_indexed_rkl_runs():
     assert o.certified and np.isfinite(o.value) and o.policy.shape == (40, 144, 4)
     s = optimize(g, "rkl")
     assert s.value >= o.value - 1e-12 and stationary_rkl(g, s.policy) == pytest.approx(s.value)
+
+
+def test_one_rule_decides_infinity_reachability_not_float_mass():
+    """A state reached only through probabilities whose product underflows to 0.0 still counts as visited.
+
+    State 0 moves to state 1 with probability 1e-200 per step (else stays); after two steps the float mass
+    on state 2 is 1e-400 = 0.0, yet the learner's action there, which the expert never takes, makes trajectory
+    rkl infinite.  stationary_rkl (the optimiser's evaluation) and dp_divergence agree on inf.
+    """
+    from tabular_fdiv import FiniteMDP
+
+    tiny = 1e-200
+    P = np.zeros((3, 2, 3))
+    P[0, :, 0], P[0, :, 1] = 1 - tiny, tiny
+    P[1, :, 1], P[1, :, 2] = 1 - tiny, tiny
+    P[2, :, 2] = 1.0
+    mdp = FiniteMDP(P, [1.0, 0.0, 0.0], 3)
+    expert = np.array([[0.5, 0.5], [0.5, 0.5], [1.0, 0.0]])
+    learner = np.array([[0.5, 0.5], [0.5, 0.5], [0.0, 1.0]])
+    from tabular_fdiv.occupancy import state_distribution
+
+    assert state_distribution(mdp, learner)[2] == 0.0  # the float mass underflows
+    pc = ProductClass(tuple(np.array([row]) for row in learner), tuple(("x",) for _ in range(3)))
+    prob = Problem(mdp, expert, pc)
+    assert stationary_rkl(prob, learner) == math.inf == dp_divergence(mdp, expert, learner, "rkl")

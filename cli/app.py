@@ -294,9 +294,8 @@ def reproduce_cmd(
     from tabular_fdiv.paper import reproduce
 
     with render.progress_bar("reproducing") as advance:
-        steps = iter(range(1, 100))
         report = reproduce.reproduce_report(**_given(out=out, seed=seed, mujoco_runs=mujoco_runs), quick=quick,
-                                            progress=lambda name: advance(next(steps), 10))
+                                            progress=advance)
     if markdown:
         print(render.claims_markdown(report))
     else:

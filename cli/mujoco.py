@@ -42,10 +42,15 @@ def _check_env_id(env: str) -> None:
 
 
 def _show(doc: dict[str, Any], as_json: bool, title: str) -> None:
+    """A flat summary as a table, or as JSON; a value that is not a number (``nan``: no episode
+    finished yet) is ``null``, never ``NaN``."""
+    import math
+
     from rich.console import Console
 
     from . import render
 
+    doc = {k: None if isinstance(v, float) and math.isnan(v) else v for k, v in doc.items()}
     if as_json:
         render.emit_json(doc)
     else:

@@ -49,6 +49,8 @@ def write_json_file(doc: dict[str, Any], path: Any) -> None:
     if path.exists():
         raise FdivError(f"out: {path} exists; choose a new file")
     if not path.parent.is_dir():
+        if path.parent.exists():
+            raise FdivError(f"out: {path.parent} is not a folder, so {path} cannot be written")
         raise FdivError(f"out: the folder {path.parent} does not exist")
     text = json.dumps(jsonable(doc), indent=1, allow_nan=False)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".fdiv-", suffix=".json")
@@ -271,20 +273,46 @@ def render_divergence(report: dict[str, Any], console: Console) -> None:
 
 
 @contextmanager
-def progress_bar(label: str) -> Iterator[Callable[[int, int], None]]:
-    """A progress bar on stderr; yields ``advance(done, total)``.
+def progress_bar(label: str) -> Iterator[Callable[..., None]]:
+    """Progress on stderr; yields ``advance(done, total, stage=None)``.
 
-    Only on a terminal: elsewhere (a pipe, a log file, a test runner) rich
-    would print the bar's last frame, a blank line ahead of any error line.
+    On a terminal: a rich bar whose fraction is ``done / total`` (the work the
+    library reports as it finishes), with the current stage and the time left.
+    Elsewhere (a pipe, a log file, a test runner): one line per finished stage
+    and one when the work is done, never a bar frame (rich would print its last
+    frame, a blank line ahead of any error line).  Nothing when the block ends
+    with an error, so an error stays the only line.
     """
+    import sys
+    import time
+
     console = Console(stderr=True)
-    with Progress(console=console, transient=True, disable=not console.is_terminal) as bar:
-        task = bar.add_task(label, total=None)
+    t0 = time.perf_counter()
+    if console.is_terminal:
+        from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-        def advance(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total)
+        with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                      TimeRemainingColumn(), console=console, transient=True) as bar:
+            task = bar.add_task(label, total=None)
 
-        yield advance
+            def advance(done: int, total: int, stage: str | None = None) -> None:
+                bar.update(task, completed=done, total=total, description=f"{label}: {stage}" if stage else label)
+
+            yield advance
+        return
+    state: dict[str, Any] = {"stage": None, "done": 0, "total": 0}
+
+    def line(text: str) -> None:
+        sys.stderr.write(f"{label}: {text} ({time.perf_counter() - t0:.1f} s)\n")
+
+    def advance(done: int, total: int, stage: str | None = None) -> None:
+        if state["stage"] is not None and stage != state["stage"]:
+            line(f"{state['stage']} done, {state['done']} of {state['total']}")
+        state.update(stage=stage, done=done, total=total)
+
+    yield advance
+    if state["total"]:
+        line(f"{state['stage'] + ' ' if state['stage'] else ''}done, {state['done']} of {state['total']}")
 
 
 def render_check(report: dict[str, Any], console: Console) -> None:
@@ -339,8 +367,10 @@ def render_summary(doc: dict[str, Any], console: Console, title: str) -> None:
     for k, v in doc.items():
         if isinstance(v, (list, tuple)):
             cell = "\n".join(fmt(x) if isinstance(x, (int, float)) and not isinstance(x, bool) else str(x) for x in v)
+        elif v is None:
+            cell = "-"
         elif isinstance(v, float):
-            cell = fmt(v) if not math.isnan(v) else "nan"
+            cell = fmt(v) if not math.isnan(v) else "-"
         else:
             cell = str(v)
         table.add_row(k.replace("_", " "), cell)

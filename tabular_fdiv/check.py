@@ -27,11 +27,12 @@ from .divergences import NAMES, get_divergence
 from .envs import bandit, gridworld, mdp_to_json, random_mdp, random_policies
 from .errors import FdivError
 from .mdp import FiniteMDP
+from .problem import check_int
 from .occupancy import Trajectories, enumerate_trajectories, state_action_distribution
 
 __all__ = ["Case", "Claim", "CLAIMS", "CLAIM_IDS", "random_cases", "paper_cases", "ClaimResult", "run_checks",
            "find_counterexample", "write_counterexample", "evaluate_file", "check_report", "check_markdown",
-           "DEFAULT_OUT", "MAX_CASES", "check_count", "check_seed", "check_out_dir"]
+           "DEFAULT_OUT", "MAX_CASES", "check_seed", "check_out_dir"]
 
 
 @dataclass
@@ -380,21 +381,9 @@ DEFAULT_OUT = "counterexamples"
 MAX_CASES = 100_000
 
 
-def check_count(name: str, value: Any, lo: int, hi: int | None = None) -> int:
-    """An integer option in ``[lo, hi]`` (booleans and non-integral numbers refused), naming it."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise FdivError(f"{name}: must be an integer, got {value!r}"[:200])
-    v = int(value)
-    if v < lo:
-        raise FdivError(f"{name}: must be >= {lo}, got {v}")
-    if hi is not None and v > hi:
-        raise FdivError(f"{name}: must be at most {hi}, got {v}")
-    return v
-
-
 def check_seed(seed: Any) -> int:
     """A seed for ``numpy.random.default_rng``: an integer >= 0."""
-    return check_count("seed", seed, 0)
+    return check_int("seed", seed, 0)
 
 
 def check_out_dir(name: str, out: str | Path) -> Path:
@@ -430,7 +419,7 @@ def check_report(claims: Iterable[str] | None = None, *, cases: int = 200, seed:
         ``{"seed", "cases", "claims": [{"id", "statement", "where", "divergence",
         "claimed", "cases", "holds", "max_violation", "min_slack", "counterexample"}]}``.
     """
-    cases = check_count("cases", cases, 1, MAX_CASES)
+    cases = check_int("cases", cases, 1, MAX_CASES)
     seed = check_seed(seed)
     ids = list(claims) if claims else None
     for cid in ids or ():

@@ -38,6 +38,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -237,13 +238,12 @@ def train_expert(env_id: str, *, timesteps: int, out: str | Path, seed: int = 0,
     Writes ``expert.zip`` and ``demos.npz`` (``observations``, ``actions``,
     ``episode_returns``) under ``out``.
     """
-    if int(timesteps) < 1:
-        raise FdivError(f"timesteps: must be >= 1, got {timesteps!r}")
+    _check_run(timesteps, seed)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    env = _make_env(env_id, seed)
+    out.mkdir(parents=True, exist_ok=True)  # only once the inputs are known good: nothing left behind on error
     torch.manual_seed(seed)
     torch.set_num_threads(int(threads))
-    env = _make_env(env_id, seed)
     model = PPO("MlpPolicy", env, n_steps=min(int(n_steps), int(timesteps)), seed=seed, device="cpu", verbose=0)
     model.learn(int(timesteps))
     model.save(out / "expert.zip")
@@ -257,12 +257,23 @@ def train_expert(env_id: str, *, timesteps: int, out: str | Path, seed: int = 0,
     return summary
 
 
+def _check_run(timesteps: Any, seed: Any) -> None:
+    for name, v, lo in (("timesteps", timesteps, 1), ("seed", seed, 0)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or int(v) < lo:
+            raise FdivError(f"{name}: must be an integer >= {lo}, got {v!r}")
+
+
+def _finite_or_none(x: float) -> float | None:
+    """A logged mean return, or ``None`` where no episode has finished yet (the log holds nan)."""
+    return float(x) if math.isfinite(float(x)) else None
+
+
 def _load_demos(path: str | Path) -> dict[str, np.ndarray]:
     try:
         with np.load(path) as z:
             demos = {k: z[k] for k in ("observations", "actions")}
-    except (OSError, KeyError, ValueError) as e:
-        raise FdivError(f"demos: cannot read {path}: {e}") from None
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as e:
+        raise FdivError(f"demos: cannot read {path}: {e or type(e).__name__}") from None
     if demos["observations"].ndim != 2 or demos["actions"].ndim != 2 or len(demos["observations"]) != len(demos["actions"]):
         raise FdivError(f"demos: expected 2-D observations and actions of equal length in {path}")
     return demos
@@ -278,20 +289,21 @@ def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int
     last ten episodes, discriminator objective, divergence estimate) under ``out``.
     """
     d = get_divergence(divergence)
-    if int(timesteps) < 1:
-        raise FdivError(f"timesteps: must be >= 1, got {timesteps!r}")
+    _check_run(timesteps, seed)
+    if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not 0.0 <= float(alpha) <= 1.0:
+        raise FdivError(f"alpha: must be a number in [0, 1], got {alpha!r}")
     if device not in ("cpu", "cuda"):
         raise FdivError(f"device: must be cpu or cuda, got {device!r}")
     demo = _load_demos(demos)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    torch.manual_seed(seed)
-    torch.set_num_threads(int(threads))
     base = Monitor(_make_env(env_id, seed))
     obs_dim, act_dim = base.observation_space.shape[0], base.action_space.shape[0]
     if demo["observations"].shape[1] != obs_dim or demo["actions"].shape[1] != act_dim:
         raise FdivError(f"demos: shapes {demo['observations'].shape[1]}, {demo['actions'].shape[1]} do not match "
                         f"{env_id}'s observation and action sizes {obs_dim}, {act_dim}")
+    out.mkdir(parents=True, exist_ok=True)  # only once the inputs are known good
+    torch.manual_seed(seed)
+    torch.set_num_threads(int(threads))
     disc = Discriminator(obs_dim, act_dim)
     opt = torch.optim.Adam(disc.parameters(), lr=lr)
     env = RewardWrapper(base, disc, d.key, alpha, shift=shift)
@@ -315,5 +327,5 @@ def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int
         model.learn(remaining, callback=cb, reset_num_timesteps=False)
     curve = load_curves(out)
     return {"env": env_id, "divergence": d.key, "steps": int(model.num_timesteps),
-            "final_mean_true_return": float(curve["mean_true_return"][-1]) if len(curve["steps"]) else math.nan,
+            "final_mean_true_return": _finite_or_none(curve["mean_true_return"][-1]) if len(curve["steps"]) else None,
             "resumed_from": done}

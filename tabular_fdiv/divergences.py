@@ -76,6 +76,8 @@ __all__ = [
     "divergence",
     "variational_bound",
     "variational_bound_samples",
+    "perspective_cvx",
+    "CVX_PERSPECTIVES",
 ]
 
 Array = np.ndarray
@@ -707,7 +709,7 @@ def alpha_divergence(alpha: float = 0.5) -> Divergence:
     """
     a = _check_param("alpha", "alpha", alpha)
     if a in (0.0, 1.0):
-        raise FdivError(f"alpha: the order must not be 0 or 1 (use rkl or kl), got {alpha!r}")
+        raise FdivError(f"alpha: the order must not be 0 or 1 (use rkl or kl), got {float(alpha)!r}")
     den = a * (a - 1.0)
 
     def f_star(t: Array) -> Array:
@@ -876,6 +878,100 @@ def divergence(spec: str | Divergence, p: Array, q: Array,
     """``D_f(p, q)`` for a registry name or record; ``p`` expert, ``q`` learner."""
     return get_divergence(spec)(p, q, axis=axis)
 
+
+
+# ------------------------------------------ DCP perspectives q f(p / q), p constant
+# ``D_f(p, q)`` with the expert's ``p`` fixed is a convex function of the learner's
+# ``q`` for every f (the perspective ``q f(p/q)`` is jointly convex).  Each form below
+# writes the terms with ``p > 0`` as a DCP expression of an affine cvxpy expression
+# ``q`` (constants included, so the value is the divergence itself); the terms with
+# ``p = 0`` are ``q f(0+)``: linear, or the constraint ``q = 0`` where ``f(0+) = inf``.
+# Where ``q -> 0 < p`` each form tends to ``p f'(inf)`` (``inf`` through the domain of
+# ``log``, ``inv_pos`` or a negative power).  Tested equal to the numpy formulas.
+def _cvx_power(v: Any, e: float) -> Any:
+    """``v ** e`` as an exact cone (no rational approximation of the exponent)."""
+    cp = _cp()
+    if e == 0.5:
+        return cp.sqrt(v)
+    if e == 2.0:
+        return cp.square(v)
+    if e == -1.0:
+        return cp.inv_pos(v)
+    return cp.power(v, e, approx=False)
+
+
+def _cvx_alpha(v: Any, d: Divergence) -> Any:
+    # v^(1-a) is concave for 0 < a < 1 (divided by a (a - 1) < 0), convex for a < 0 or a > 1
+    a = dict(d.params)["alpha"]
+    den = a * (a - 1.0)
+    return (_cvx_power(v, 1.0 - a) - (1.0 - a) * v - a) / den
+
+
+def _cvx_js_weighted(v: Any, d: Divergence) -> Any:
+    cp = _cp()
+    pi = dict(d.params)["pi"]
+    m = pi + (1.0 - pi) * v
+    return pi * cp.rel_entr(1.0, m) + (1.0 - pi) * cp.rel_entr(v, m)
+
+
+#: ``name -> h(v, record)``: each registry row's term ``q f(p / q) = p h(q / p)`` for ``p > 0``,
+#: with ``h(v) = v f(1 / v)``, as an elementwise DCP expression of ``v = q / p`` (O(1) near the
+#: optimum, which keeps the conic programs well scaled where ``p`` is small).
+CVX_PERSPECTIVES: dict[str, Callable[[Any, Divergence], Any]] = {
+    "kl": lambda v, d: -_cp().log(v),
+    "rkl": lambda v, d: _cp().rel_entr(v, 1.0),
+    "js": lambda v, d: _cp().rel_entr(1.0, (1.0 + v) / 2.0) + _cp().rel_entr(v, (1.0 + v) / 2.0),
+    "tv": lambda v, d: 0.5 * _cp().abs(1.0 - v),
+    "hellinger": lambda v, d: 1.0 + v - 2.0 * _cp().sqrt(v),
+    "pearson": lambda v, d: _cp().inv_pos(v) + v - 2.0,
+    "neyman": lambda v, d: _cp().square(1.0 - v),
+    # (p - q) log(p / q) = p log(p / q) + q log(q / p): kl's form plus rkl's
+    "jeffreys": lambda v, d: -_cp().log(v) + _cp().rel_entr(v, 1.0),
+    "gan": lambda v, d: _cp().rel_entr(1.0, 1.0 + v) + _cp().rel_entr(v, 1.0 + v),
+    "js_weighted": _cvx_js_weighted,
+    "alpha": _cvx_alpha,
+}
+
+
+def perspective_cvx(div: str | Divergence, p: Array, q: Any) -> tuple[Any, list[Any]]:
+    """``D_f(p, q)`` as a DCP expression of the learner's ``q`` for a constant expert ``p``.
+
+    Args:
+        div: a registry name or record (parameterised rows included).
+        p: the expert's distribution (any non-negative masses), 1-D, constant.
+        q: an affine cvxpy expression of the same shape (the learner).
+
+    Returns:
+        ``(expression, constraints)``: the scalar convex expression equal to
+        ``sum q f(p / q)`` (boundary limits included), and the constraints
+        ``q = 0`` on the entries with ``p = 0`` where ``f(0+) = inf`` (``rkl``,
+        ``neyman``, ``jeffreys``, ``alpha`` with ``alpha < 0``): add them to the program.
+
+    Raises:
+        FdivError: a record built outside the registry (no DCP form known), or
+            ``p`` not 1-D, negative or of another shape than ``q``.
+    """
+    d = get_divergence(div)
+    form = CVX_PERSPECTIVES.get(d.name)
+    if form is None:
+        raise FdivError(f"divergence: {d.key!r} has no DCP perspective (known: {', '.join(CVX_PERSPECTIVES)})")
+    p = np.asarray(p, dtype=float)
+    if p.ndim != 1 or tuple(q.shape) != p.shape:
+        raise FdivError(f"perspective: p must be 1-D with the shape of q {tuple(q.shape)}, got {p.shape}")
+    if not np.all(np.isfinite(p)) or np.any(p < 0):
+        raise FdivError("perspective: p must be finite and non-negative")
+    cp = _cp()
+    on, off = np.flatnonzero(p > 0), np.flatnonzero(p == 0)
+    expr: Any = cp.Constant(0.0)
+    constraints: list[Any] = []
+    if on.size:
+        expr = expr + p[on] @ form(cp.multiply(1.0 / p[on], q[on]), d)
+    if off.size:
+        if math.isinf(d.f_at_zero):
+            constraints.append(q[off] == 0)
+        elif d.f_at_zero != 0.0:
+            expr = expr + d.f_at_zero * cp.sum(q[off])
+    return expr, constraints
 
 # ------------------------------------------------------ the variational bound
 def variational_bound(div: str | Divergence, p: Array, q: Array, phi: Array,

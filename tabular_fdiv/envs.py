@@ -23,7 +23,7 @@ import numpy as np
 from .errors import FdivError
 from .mdp import FiniteMDP, check_distribution
 from .policy import PolicySet, ProductClass, get_noise
-from .problem import ClassSpec, GridLayout, Modes, Problem, Settings, check_eps, deterministic_class
+from .problem import ClassSpec, GridLayout, Modes, Problem, Settings, check_eps, check_int, deterministic_class
 from .resources import FLOAT, PY_FLOAT, require
 
 __all__ = [
@@ -51,15 +51,19 @@ MAX_HORIZON = 1_000_000
 
 
 def _check_int(name: str, value: object, lo: int, hi: int | None = None) -> int:
-    """A Python or numpy integer (not a bool, not a float) in ``[lo, hi]``."""
+    """:func:`~tabular_fdiv.problem.check_int`, showing a bad value as the JSON file spells it."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise FdivError(f"{name}: must be an integer >= {lo}, got {value!r}")
-    v = int(value)
-    if v < lo:
-        raise FdivError(f"{name}: must be an integer >= {lo}, got {v}")
-    if hi is not None and v > hi:
-        raise FdivError(f"{name}: must be an integer <= {hi}, got {v}")
-    return v
+        raise FdivError(f"{name}: must be an integer >= {lo}, got {_json(value)}")
+    return check_int(name, value, lo, hi)
+
+
+def _json(x: object, width: int = 80) -> str:
+    """A value as the JSON file spells it (``null``, ``true``, ``"3"``), shortened; Python's repr where JSON has none."""
+    try:
+        text = json.dumps(x, allow_nan=True)
+    except (TypeError, ValueError):
+        text = repr(x)
+    return text if len(text) <= width else text[: width - 3] + "..."
 
 
 # ------------------------------------------------------------------ bandit
@@ -405,7 +409,7 @@ def _numbers(x: Any, field_name: str, depth: int) -> Any:
     """Nested lists of JSON numbers exactly ``depth`` deep (no strings, booleans or nulls)."""
     if depth == 0:
         if isinstance(x, bool) or not isinstance(x, (int, float)):
-            raise FdivError(f"{field_name}: must be a number, got {x!r}"[:200])
+            raise FdivError(f"{field_name}: must be a number, got {_json(x)}")
         return x
     if not isinstance(x, list):
         raise FdivError(f"{field_name}: must be a (non-ragged) array of numbers, got {type(x).__name__}")
@@ -414,7 +418,7 @@ def _numbers(x: Any, field_name: str, depth: int) -> Any:
 
 def _label_list(x: Any, field_name: str) -> tuple[str, ...]:
     if not isinstance(x, list) or not all(isinstance(v, str) for v in x):
-        raise FdivError(f"{field_name}: must be a list of strings, got {x!r}"[:200])
+        raise FdivError(f"{field_name}: must be a list of strings, got {_json(x)}")
     return tuple(x)
 
 
@@ -449,7 +453,7 @@ def _load_doc(source: str | Path | Mapping[str, Any]) -> tuple[FiniteMDP, dict[s
         where = str(source)
         doc = _read_json(source)
     if not isinstance(doc, Mapping):
-        raise FdivError(f"mdp: the top level of {where} must be an object, got {type(doc).__name__}")
+        raise FdivError(f"mdp: the top level of {where} must be an object, got {_json(doc, 40)}")
     missing = [k for k in _REQUIRED if k not in doc]
     if missing:
         raise FdivError(f"mdp: missing key {missing[0]!r} in {where}")
@@ -459,10 +463,10 @@ def _load_doc(source: str | Path | Mapping[str, Any]) -> tuple[FiniteMDP, dict[s
                         f"(allowed: {', '.join(_REQUIRED + _OPTIONAL)})")
     horizon = doc["horizon"]
     if isinstance(horizon, bool) or not isinstance(horizon, int):
-        raise FdivError(f"horizon: must be an integer >= 1, got {horizon!r}"[:200])
+        raise FdivError(f"horizon: must be an integer >= 1, got {_json(horizon)}")
     _check_int("horizon", horizon, 1, MAX_HORIZON)
     if "name" in doc and not isinstance(doc["name"], str):
-        raise FdivError(f"name: must be a string, got {doc['name']!r}"[:200])
+        raise FdivError(f"name: must be a string, got {_json(doc['name'])}")
     states = _label_list(doc["states"], "states") if "states" in doc else ()
     actions = _label_list(doc["actions"], "actions") if "actions" in doc else ()
     mdp = FiniteMDP(_numbers(doc["transitions"], "transitions", 3), _numbers(doc["initial"], "initial", 1), horizon,
@@ -495,18 +499,18 @@ def _state_index(mdp: FiniteMDP, x: Any, field_name: str) -> int:
     if isinstance(x, str) and x in mdp.states:
         return mdp.states.index(x)
     if isinstance(x, bool) or not isinstance(x, int) or not 0 <= x < mdp.n_states:
-        raise FdivError(f"{field_name}: must be a state index in [0, {mdp.n_states - 1}] or a state label, got {x!r}"[:200])
+        raise FdivError(f"{field_name}: must be a state index in [0, {mdp.n_states - 1}] or a state label, got {_json(x)}")
     return x
 
 
 def _pairs_mask(mdp: FiniteMDP, pairs: Any, field_name: str) -> np.ndarray:
     """``mask[s, a]`` from a list of ``[s, a]`` pairs (indices or labels)."""
     if not isinstance(pairs, list) or not pairs:
-        raise FdivError(f"{field_name}: must be a non-empty list of [state, action] pairs, got {pairs!r}"[:200])
+        raise FdivError(f"{field_name}: must be a non-empty list of [state, action] pairs, got {_json(pairs)}")
     mask = np.zeros((mdp.n_states, mdp.n_actions), dtype=bool)
     for pair in pairs:
         if not isinstance(pair, list) or len(pair) != 2:
-            raise FdivError(f"{field_name}: each entry must be a [state, action] pair, got {pair!r}"[:200])
+            raise FdivError(f"{field_name}: each entry must be a [state, action] pair, got {_json(pair)}")
         s = _state_index(mdp, pair[0], field_name)
         a = pair[1]
         if isinstance(a, str) and a in mdp.actions:
@@ -520,7 +524,7 @@ def _pairs_mask(mdp: FiniteMDP, pairs: Any, field_name: str) -> np.ndarray:
 def _object(doc: Mapping[str, Any], key: str, allowed: tuple[str, ...]) -> Mapping[str, Any]:
     x = doc[key]
     if not isinstance(x, Mapping):
-        raise FdivError(f"{key}: must be an object, got {x!r}"[:200])
+        raise FdivError(f"{key}: must be an object, got {_json(x)}")
     for k in x:
         if k not in allowed:
             raise FdivError(f"{key}: unknown key {k!r} (allowed: {', '.join(allowed)})")
@@ -585,32 +589,35 @@ def load_problem(source: str | Path | Mapping[str, Any], *, noise: str | None = 
     settings = settings if settings is not None else FileSettings(str(source) if not isinstance(source, Mapping) else "-")
     expert_name = doc.get("expert", "expert")
     if not isinstance(expert_name, str):
-        raise FdivError(f"expert: must name a policy of the file, got {expert_name!r}"[:200])
+        raise FdivError(f"expert: must name a policy of the file, got {_json(expert_name)}")
     if expert_name not in policies:
         raise FdivError(f"expert: unknown policy {expert_name!r} (in the file: {', '.join(list(policies)[:20])})")
     expert = policies[expert_name]
     spec_doc = _object(doc, "class", ("kind", "noise", "eps", "fixed")) if "class" in doc else {}
     kind = spec_doc.get("kind", "deterministic")
     if not isinstance(kind, str):
-        raise FdivError(f"class.kind: must be a string, got {kind!r}"[:200])
+        raise FdivError(f"class.kind: must be a string, got {_json(kind)}")
     file_noise = spec_doc.get("noise", "uniform")
     if not isinstance(file_noise, str):
-        raise FdivError(f"class.noise: must be a string, got {file_noise!r}"[:200])
+        raise FdivError(f"class.noise: must be a string, got {_json(file_noise)}")
     file_eps = spec_doc.get("eps", 0.0)
     if isinstance(file_eps, bool) or not isinstance(file_eps, (int, float)):
-        raise FdivError(f"class.eps: must be a number in [0, 1], got {file_eps!r}"[:200])
+        raise FdivError(f"class.eps: must be a number in [0, 1], got {_json(file_eps)}")
     spec = ClassSpec(kind, noise if noise is not None else file_noise, eps if eps is not None else file_eps)
     layout = None
     if "layout" in doc:
         ld = _object(doc, "layout", ("rows", "cols", "start", "marks", "centre"))
-        rows = _check_int("layout.rows", ld.get("rows"), 1)
-        cols = _check_int("layout.cols", ld.get("cols"), 1)
+        for k in ("rows", "cols"):
+            if k not in ld:
+                raise FdivError(f"layout.{k}: missing")
+        rows = _check_int("layout.rows", ld["rows"], 1)
+        cols = _check_int("layout.cols", ld["cols"], 1)
         if rows * cols > mdp.n_states:
             raise FdivError(f"layout: {rows}x{cols} cells exceed the MDP's {mdp.n_states} states")
         marks = {}
         for m in ld.get("marks", []):
             if not isinstance(m, list) or len(m) != 2 or not isinstance(m[1], str):
-                raise FdivError(f"layout.marks: each entry must be [state, letter], got {m!r}"[:200])
+                raise FdivError(f"layout.marks: each entry must be [state, letter], got {_json(m)}")
             marks[_state_index(mdp, m[0], "layout.marks")] = m[1]
         start = None if ld.get("start") is None else _state_index(mdp, ld["start"], "layout.start")
         centre = None if ld.get("centre") is None else _state_index(mdp, ld["centre"], "layout.centre")
@@ -628,7 +635,7 @@ def load_problem(source: str | Path | Mapping[str, Any], *, noise: str | None = 
     else:
         fixed_list = spec_doc.get("fixed", [])
         if not isinstance(fixed_list, list):
-            raise FdivError(f"class.fixed: must be a list of states, got {fixed_list!r}"[:200])
+            raise FdivError(f"class.fixed: must be a list of states, got {_json(fixed_list)}")
         fixed = {}
         for s in fixed_list:
             i = _state_index(mdp, s, "class.fixed")
@@ -638,7 +645,7 @@ def load_problem(source: str | Path | Mapping[str, Any], *, noise: str | None = 
     if "modes" in doc:
         md = doc["modes"]
         if not isinstance(md, Mapping) or not md:
-            raise FdivError(f"modes: must be a non-empty object mapping names to [state, action] pairs, got {md!r}"[:200])
+            raise FdivError(f"modes: must be a non-empty object mapping names to [state, action] pairs, got {_json(md)}")
         masks = np.stack([_pairs_mask(mdp, v, f"modes.{k}") for k, v in md.items()])
         scope = _pairs_mask(mdp, doc["mode_scope"], "mode_scope") if "mode_scope" in doc else None
         modes = Modes(tuple(md), masks, scope)
@@ -658,7 +665,7 @@ def load_problem(source: str | Path | Mapping[str, Any], *, noise: str | None = 
                 raise FdivError("family.free: needs at least one state")
             sharp = fd.get("sharpness", 2.5)
             if isinstance(sharp, bool) or not isinstance(sharp, (int, float)) or not math.isfinite(sharp):
-                raise FdivError(f"family.sharpness: must be a number, got {sharp!r}"[:200])
+                raise FdivError(f"family.sharpness: must be a number, got {_json(sharp)}")
             fnoise = get_noise(fd.get("noise", spec.noise)).name
             feps = check_eps("family.eps", fd.get("eps", spec.eps))
             fam = CosineSoftmax(offsets, free, np.array(expert), float(sharp), fnoise, feps)

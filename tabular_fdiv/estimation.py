@@ -42,6 +42,7 @@ from scipy.optimize import minimize
 from .divergences import Divergence, get_divergence, variational_bound
 from .errors import FdivError
 from .mdp import FiniteMDP
+from .problem import check_int
 from .occupancy import state_action_distribution
 from .policy import as_policy_batch
 from .trajectory import sample_trajectories
@@ -60,9 +61,8 @@ SAMPLING_MODES = ("rollouts", "iid")
 
 
 def check_positive(name: str, value: int) -> int:
-    if isinstance(value, bool) or int(value) != value or int(value) < 1:
-        raise FdivError(f"{name}: must be an integer >= 1, got {value!r}")
-    return int(value)
+    """An integer >= 1 (:func:`~tabular_fdiv.problem.check_int`)."""
+    return check_int(name, value, 1)
 
 
 # ----------------------------------------------------------------- samples

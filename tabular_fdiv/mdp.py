@@ -48,7 +48,7 @@ def check_distribution(x: object, field_name: str, shape: tuple[int, ...] | None
         idx = tuple(int(i) for i in np.argwhere(np.atleast_1d(off))[0])
         total = np.atleast_1d(sums)[idx]
         where = f"{list(idx)}" if np.ndim(sums) else ""
-        raise FdivError(f"{field_name}{where}: must sum to 1 (tolerance {PROB_ATOL:g}), got {total!r}")
+        raise FdivError(f"{field_name}{where}: must sum to 1 (tolerance {PROB_ATOL:g}), got {float(total)!r}")
     return arr
 
 

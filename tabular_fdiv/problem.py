@@ -33,6 +33,7 @@ __all__ = [
     "Modes",
     "deterministic_class",
     "check_eps",
+    "check_int",
 ]
 
 #: The kinds of policy class a problem declares.
@@ -47,6 +48,18 @@ def check_eps(name: str, eps: object, lo: float = 0.0, hi: float = 1.0) -> float
     if not (math.isfinite(value) and lo <= value <= hi):
         raise FdivError(f"{name}: must lie in [{lo:g}, {hi:g}], got {value!r}")
     return value
+
+
+def check_int(name: str, value: object, lo: int, hi: int | None = None) -> int:
+    """A Python or numpy integer (not a bool, not a float, not a string) in ``[lo, hi]``, as an int."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise FdivError(f"{name}: must be an integer >= {lo}, got {value!r}"[:200])
+    v = int(value)
+    if v < lo:
+        raise FdivError(f"{name}: must be an integer >= {lo}, got {v}")
+    if hi is not None and v > hi:
+        raise FdivError(f"{name}: must be an integer <= {hi}, got {v}")
+    return v
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ from .errors import FdivError
 from .evaluate import LEVELS, divergence_table, evaluate_class, level_distributions, sweep_eps, trajectory_table
 from .occupancy import DEFAULT_TRAJECTORY_LIMIT, state_action_distribution, state_distribution, state_per_time
 from .policy import ProductClass
-from .problem import Problem
+from .problem import Problem, check_int
 from .resources import PY_FLOAT, require
 from .trajectory import monte_carlo_divergence, supports_dp
 
@@ -95,9 +95,7 @@ def _check_level(level: str) -> str:
 
 
 def _positive(name: str, value: Any) -> int:
-    if isinstance(value, bool) or int(value) < 1:
-        raise FdivError(f"{name}: must be >= 1, got {value!r}")
-    return int(value)
+    return check_int(name, value, 1)
 
 
 def choice_actions(problem: Problem, choice: np.ndarray) -> dict[str, Any]:

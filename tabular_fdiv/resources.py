@@ -79,7 +79,9 @@ def parse_size(text: str) -> int:
     if not m or m.group(2).lower() not in _UNITS:
         raise FdivError(f"max-memory: expected a size such as 8GiB, 500MB or 2e9, got {text!r}")
     value = float(m.group(1)) * _UNITS[m.group(2).lower()]
-    if not math.isfinite(value) or value < 1:
+    if not math.isfinite(value) or value >= 2**63:
+        raise FdivError(f"max-memory: must be a finite size below 8 EiB, got {text!r}")
+    if value < 1:
         raise FdivError(f"max-memory: must be at least 1 byte, got {text!r}")
     return int(value)
 

@@ -20,13 +20,17 @@ def load_curves(run: str | Path) -> dict[str, np.ndarray]:
     """One run's ``progress.csv`` as arrays by column."""
     path = Path(run) / PROGRESS
     try:
-        with open(path, newline="") as fh:
+        with open(path, newline="", encoding="utf-8") as fh:
             rows = list(csv.DictReader(fh))
     except OSError as e:
         raise FdivError(f"runs: cannot read {path}: {e.strerror}") from None
+    except (UnicodeDecodeError, csv.Error) as e:
+        raise FdivError(f"runs: malformed {path}: {type(e).__name__}") from None
+    if not rows:
+        raise FdivError(f"runs: {path} has no logged rows")
     try:
         return {c: np.array([float(r[c]) for r in rows]) for c in COLUMNS}
-    except (KeyError, ValueError) as e:
+    except (KeyError, ValueError, TypeError) as e:
         raise FdivError(f"runs: malformed {path}: {e}") from None
 
 
@@ -34,9 +38,12 @@ def load_config(run: str | Path) -> dict:
     """One run's ``config.json`` (env, divergence, alpha, seed, timesteps)."""
     path = Path(run) / "config.json"
     try:
-        return json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise FdivError(f"runs: cannot read {path}: {e}") from None
+        cfg = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError, RecursionError) as e:
+        raise FdivError(f"runs: cannot read {path}: {type(e).__name__}") from None
+    if not isinstance(cfg, dict) or not isinstance(cfg.get("env"), str) or not isinstance(cfg.get("divergence"), str):
+        raise FdivError(f"runs: {path} must be an object with string keys env and divergence")
+    return cfg
 
 
 def find_runs(root: str | Path) -> list[Path]:

@@ -100,16 +100,16 @@ BAD = [
     (("enumerate", "--env", "bandit", "--eps", "abc"), "Invalid value for '--eps'"),
     (("enumerate", "--env", "bandit", "--divergence", "kl,foo"), "divergence: unknown name 'foo'"),
     (("enumerate", "--env", "bandit", "--level", "path"), "level: unknown level 'path'"),
-    (("enumerate", "--env", "bandit", "--top", "0"), "top: must be >= 1"),
+    (("enumerate", "--env", "bandit", "--top", "0"), "top: must be an integer >= 1"),
     (("enumerate", "--env", "bandit", "--noise", "gauss"), "noise: unknown model 'gauss'"),
     (("enumerate", "--env", "gridworld", "--level", "trajectory"), "trajectory limit:"),
     (("enumerate",), "env: give exactly one of --env NAME and --mdp FILE"),
     (("enumerate", "--env", "gridworld", "--start", "2"), "start: must be a (row, col) pair, got '2'"),
     (("enumerate", "--env", "gridworld", "--terminal", "5,1"), "terminal: cell '5,1' lies outside"),
     (("enumerate", "--env", "bandit", "--start", "2,1"), "start: does not apply to bandit problems"),
-    (("sweep", "--env", "gridworld", "--steps", "0"), "steps: must be >= 1"),
+    (("sweep", "--env", "gridworld", "--steps", "0"), "steps: must be an integer >= 1"),
     (("sweep", "--env", "bandit", "--eps-to", "0.6"), "eps_to: must lie in [0, 0.5]"),
-    (("sweep", "--env", "bandit", "--steps", "0"), "steps: must be >= 1"),
+    (("sweep", "--env", "bandit", "--steps", "0"), "steps: must be an integer >= 1"),
     (("occupancy", "--mdp", EXAMPLE, "--policy", "nobody"), "policy: unknown policy 'nobody'"),
     (("divergence", "--mdp", EXAMPLE, "--expert", "expert", "--learner", "x"), "learner: unknown policy 'x'"),
     (("occupancy", "--mdp", "/nonexistent/m.json", "--policy", "a"), "mdp: cannot read"),
@@ -178,7 +178,7 @@ def test_check_json_and_files(tmp_path):
 
 @pytest.mark.parametrize("args, message", [
     (("check", "--claim", "nope"), "claim: unknown id 'nope'"),
-    (("check", "--cases", "0"), "cases: must be >= 1"),
+    (("check", "--cases", "0"), "cases: must be an integer >= 1"),
 ])
 def test_check_bad_input(tmp_path, args, message):
     res = run(*args, "--out", str(tmp_path / "never"))

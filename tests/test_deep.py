@@ -137,5 +137,5 @@ def test_wrapper_reports_the_true_reward():
 def test_bad_input():
     with pytest.raises(FdivError, match="demos: cannot read"):
         deep.train_vim("InvertedPendulum-v5", divergence="rkl", demos="/nonexistent.npz", timesteps=10, out="/tmp/x")
-    with pytest.raises(FdivError, match="timesteps: must be >= 1"):
+    with pytest.raises(FdivError, match="timesteps: must be an integer >= 1"):
         deep.train_expert("InvertedPendulum-v5", timesteps=0, out="/tmp/x")

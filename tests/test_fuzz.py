@@ -17,7 +17,7 @@ import shlex
 import time
 from typing import Any, Callable
 
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, event, given, settings, strategies as st
 import pytest
 import typer.main
 from typer.testing import CliRunner
@@ -46,8 +46,8 @@ def invoke(args: list[str]) -> tuple[Any, float]:
 
 
 def assert_one_line_error(res: Any, seconds: float, before: dict[str, bytes | None], after: dict[str, bytes | None],
-                          expect: str | None = None, known_ok: bool = False) -> None:
-    """The contract; ``known_ok`` lets the one known cosmetic failure (below) pass instead of xfailing."""
+                          expect: str | None = None) -> None:
+    """The contract: one error line, exit 2, no traceback, nothing written, fast, values shown as values."""
     err = res.stderr
     where = f"exit {res.exit_code}, stderr {err!r}, stdout {res.stdout[:300]!r}, exception {res.exception!r}"
     assert "Traceback" not in res.output and "Traceback" not in err, where
@@ -60,17 +60,8 @@ def assert_one_line_error(res: Any, seconds: float, before: dict[str, bytes | No
         assert expect in err, f"expected {expect!r} in the message; {where}"
     assert after == before, f"files changed: {sorted(set(after) ^ set(before)) or 'contents'}; {where}"
     assert seconds < LIMIT_S, f"took {seconds:.2f} s; {where}"
-    if KNOWN_NUMPY_REPR.search(err):
-        if known_ok:
-            return
-        pytest.xfail(NUMPY_REPR_XFAIL)
     assert "np.float64(" not in err and "np.int64(" not in err and "array(" not in err, where
 
-
-#: tabular_fdiv/mdp.py's check_distribution shows a row's sum as ``np.float64(0.9)``; the fix
-#: (``float(total)``) lies outside this battery's files.  Every other part of the contract is asserted first.
-KNOWN_NUMPY_REPR = re.compile(r"must sum to 1 \(tolerance [^)]*\), got np\.float64\(")
-NUMPY_REPR_XFAIL = "fix in tabular_fdiv/mdp.py check_distribution (not this session's file): got {float(total)!r}"
 
 
 def check_bad(args: list[str], cwd: Path, expect: str | None = None) -> None:
@@ -330,7 +321,6 @@ def test_missing_file_and_directory_every_command(cwd: Path, command: str) -> No
 
 # ----------------------------------------------------------------------- flags
 MDP = str(EXAMPLE)
-DEEP_XFAIL = "fix in tabular_fdiv/deep.py (not this session's file): validate before out.mkdir and before gym"
 
 FLAGS: list[tuple[str, list[str], str | None]] = [
     # (id, args, a substring the message must hold)
@@ -340,6 +330,11 @@ FLAGS: list[tuple[str, list[str], str | None]] = [
     ("flag-given-value", ["enumerate", "--env", "bandit", "--json=3"], "--json"),
     ("env-and-mdp", ["enumerate", "--env", "bandit", "--mdp", MDP], None),
     ("env-unknown", ["enumerate", "--env", "nope"], "nope"),
+    ("max-memory-text", ["--max-memory", "nope", "enumerate", "--env", "bandit"], "max-memory"),
+    ("max-memory-negative", ["--max-memory", "-5", "enumerate", "--env", "bandit"], "max-memory"),
+    ("max-memory-zero", ["--max-memory", "0", "enumerate", "--env", "bandit"], "max-memory"),
+    ("max-memory-nan", ["--max-memory", "nan", "enumerate", "--env", "bandit"], "max-memory"),
+    ("max-memory-after-the-command", ["enumerate", "--env", "bandit", "--max-memory", "1GB"], "--max-memory"),
     ("env-empty", ["enumerate", "--env", ""], "env"),
     # enumerate
     ("enumerate-level-nope", ["enumerate", "--env", "bandit", "--level", "nope"], "level"),
@@ -480,7 +475,7 @@ FLAGS: list[tuple[str, list[str], str | None]] = [
     ("export-out-existing-file", ["export", "--env", "bandit", "--out", "existing.txt"], "existing.txt"),
     ("export-out-directory", ["export", "--env", "bandit", "--out", "somedir"], "somedir"),
     ("export-out-missing-folder", ["export", "--env", "bandit", "--out", "nofolder/x.json"], "nofolder"),
-    ("export-out-under-a-file", ["export", "--env", "bandit", "--out", "existing.txt/x.json"], "existing.txt"),
+    ("export-out-under-a-file", ["export", "--env", "bandit", "--out", "existing.txt/x.json"], "not a folder"),
     ("export-eps-2", ["export", "--env", "bandit", "--eps", "2", "--out", "new.json"], "eps"),
     ("export-env-unknown", ["export", "--env", "nope", "--out", "new.json"], "nope"),
     # reproduce
@@ -631,8 +626,7 @@ DEEP_CASES: list[tuple[str, list[str], str | None, bool]] = [
 
 
 @pytest.mark.parametrize("args, expect", [
-    pytest.param(a, e, id=i, marks=[pytest.mark.xfail(strict=True, reason=DEEP_XFAIL)] if known else [])
-    for i, a, e, known in DEEP_CASES])
+    pytest.param(a, e, id=i) for i, a, e, _ in DEEP_CASES])
 def test_bad_mujoco_input_in_deep(cwd: Path, args: list[str], expect: str | None) -> None:
     pytest.importorskip("gymnasium")
     pytest.importorskip("torch")
@@ -667,9 +661,6 @@ RUN_LOGS: list[tuple[str, bytes, bytes]] = [
     ("progress-binary", GOOD_CONFIG, bytes(range(256))),
     ("progress-header-only", GOOD_CONFIG, GOOD_PROGRESS.split(b"\n")[0] + b"\n"),
 ]
-#: Where runlogs.py lets a non-FdivError out (its fix lies there, not in the battery's files).
-RUNLOGS_XFAIL = "fix in tabular_fdiv/runlogs.py (not this session's file): catch it and raise FdivError"
-_PLOT_XFAIL = {"config-binary", "config-a-list", "config-no-env", "progress-binary", "progress-header-only"}
 
 
 @pytest.mark.parametrize("config, progress", [pytest.param(c, p, id=i) for i, c, p in RUN_LOGS])
@@ -679,8 +670,7 @@ def test_bad_run_logs_reproduce(cwd: Path, config: bytes, progress: bytes) -> No
 
 
 @pytest.mark.parametrize("config, progress", [
-    pytest.param(c, p, id=i, marks=[pytest.mark.xfail(strict=True, reason=RUNLOGS_XFAIL)] if i in _PLOT_XFAIL else [])
-    for i, c, p in RUN_LOGS])
+    pytest.param(c, p, id=i) for i, c, p in RUN_LOGS])
 def test_bad_run_logs_plot(cwd: Path, config: bytes, progress: bytes) -> None:
     _run_dir(cwd / "run", config, progress)
     check_bad(["mujoco", "plot", "--runs", "run", "--out", "fig.png"], cwd, "run")
@@ -752,11 +742,12 @@ def test_mutated_files_are_valid_or_one_line_errors(tmp_path: Path, content: byt
         before = _snapshot(tmp_path)
         res, seconds = invoke(command + ["--mdp", str(path)])
         assert "Traceback" not in res.output, res.output
+        event(f"{command[0]}: exit {res.exit_code}")
         if res.exit_code == 0:
             json.loads(res.stdout)
             assert seconds < 10 * LIMIT_S
         else:
-            assert_one_line_error(res, seconds, before, _snapshot(tmp_path), known_ok=True)
+            assert_one_line_error(res, seconds, before, _snapshot(tmp_path))
 
 
 # ------------------------------------------------- examples/mujoco_runs.sh parses
@@ -808,3 +799,50 @@ def test_plot_accepts_several_runs_after_one_flag_and_repeated(tmp_path: Path) -
         assert out.stat().st_size > 1000
     res = runner.invoke(app, ["mujoco", "plot", "--runs", a, "--out", str(tmp_path / "t.png")])
     assert res.exit_code == 0 and "figure" in res.stdout and not res.stdout.lstrip().startswith("{")
+
+
+def test_mujoco_commands_print_tables_or_json(cwd: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """expert and train print a table by default and the library's summary as JSON with --json
+    (the training itself replaced: this checks the command line, not torch)."""
+    pytest.importorskip("gymnasium")
+    import tabular_fdiv_cli.mujoco as M
+
+    summary = {"env": "Hopper-v5", "timesteps": 10, "seed": 0, "expert_return": 12.5, "random_return": -1.0}
+
+    class FakeDeep:
+        @staticmethod
+        def train_expert(env: str, **kw: Any) -> dict[str, Any]:
+            return summary
+
+        @staticmethod
+        def train_vim(env: str, **kw: Any) -> dict[str, Any]:
+            return {"env": env, "divergence": kw["divergence"], "steps": 10, "final_mean_true_return": math.nan}
+
+    monkeypatch.setattr(M, "_deep", lambda: FakeDeep)
+    (cwd / "d.npz").write_bytes(b"")
+    expert = ["mujoco", "expert", "--env", "Hopper-v5", "--timesteps", "10", "--out", "x"]
+    train = ["mujoco", "train", "--env", "Hopper-v5", "--divergence", "rkl", "--demos", "d.npz", "--timesteps", "10",
+             "--out", "x"]
+    table = runner.invoke(app, expert)
+    assert table.exit_code == 0 and "expert return" in table.stdout and "12.5" in table.stdout
+    assert json.loads(runner.invoke(app, expert + ["--json"]).stdout) == summary
+    table = runner.invoke(app, train)
+    assert table.exit_code == 0 and "final mean true return" in table.stdout
+    doc = json.loads(runner.invoke(app, train + ["--json"]).stdout)
+    assert doc["divergence"] == "rkl" and doc["final_mean_true_return"] is None  # nan (no episode yet): null
+
+
+def test_quick_reproduce_writes_figures_quick_by_default(cwd: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A quick run never lands on the full run's figures/ unless --out says so (experiments replaced)."""
+    from tabular_fdiv.paper import reproduce
+
+    seen: list[tuple[bool, str]] = []
+    monkeypatch.setattr(reproduce, "run_experiments", lambda settings, progress=None: {"quick": settings.check_cases})
+    monkeypatch.setattr(reproduce, "write_figures",
+                        lambda data, out: seen.append((data["quick"] != 200, str(out))) or [])
+    monkeypatch.setattr(reproduce, "claims", lambda data: [])
+    for args in (["--quick"], [], ["--quick", "--out", "mine"]):
+        res = runner.invoke(app, ["reproduce", *args, "--json"])
+        assert res.exit_code == 0, res.output
+    assert seen == [(True, "figures/quick"), (False, "figures"), (True, "mine")]
+    assert not (cwd / "figures").exists()  # write_figures was replaced: nothing else creates it

@@ -80,11 +80,39 @@ class Settings:
         return self if path is None else replace(self, mujoco_runs=str(path))
 
 
-def run_experiments(settings: Settings, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Every experiment, in order; ``progress(name)`` is called before each."""
+#: The stages of :func:`run_experiments` and their weights in the progress fraction (about the share
+#: of the full run's time each takes on two cores; the long ones also report their own progress).
+STAGES = (("steering fits", 1), ("H1 bandit", 1), ("H1 gridworld", 2), ("control noise sweep", 2),
+          ("H2 estimation", 8), ("H3 landscapes", 6), ("H3 policy gradient", 30), ("appendix checks", 40),
+          ("DAgger counterexample", 1))
+
+
+def run_experiments(settings: Settings, progress: Callable[..., None] | None = None) -> dict[str, Any]:
+    """Every experiment, in order.
+
+    ``progress(done, total, stage)`` is called as work finishes, in units of
+    :data:`STAGES`' weights (a stage's own progress, where it reports one,
+    moves the fraction inside its share), so the fraction follows the time.
+    """
+    total = 1000
+    weights = dict(STAGES)
+    scale = total / sum(weights.values())
+    start = {name: round(scale * sum(w for n, w in STAGES[:i])) for i, (name, _) in enumerate(STAGES)}
+    current = {"name": None}
+
     def step(name: str) -> None:
-        if progress:
-            progress(name)
+        """The previous stage is done (reported whole), ``name`` starts (reported at its start)."""
+        if progress and current["name"] is not None:
+            prev = current["name"]
+            progress(start[prev] + round(scale * weights[prev]), total, prev)
+        if progress and name:
+            progress(start[name], total, name)
+        current["name"] = name
+
+    def inner(done: int, of: int, _stage: str | None = None) -> None:
+        name = current["name"]
+        if progress and name is not None and of:
+            progress(start[name] + round(scale * weights[name] * min(done, of) / of), total, name)
 
     out: dict[str, Any] = {"settings": asdict(settings)}
     keys = ("rkl", "js", "kl")
@@ -100,19 +128,21 @@ def run_experiments(settings: Settings, progress: Callable[[str], None] | None =
     out["sweep"] = sweep_bandit(np.linspace(0.01, 0.49, settings.sweep_steps), divergences=keys)
     step("H2 estimation")
     out["h2"] = h2_experiment(g, divergences=keys, samples=settings.h2_samples, repeats=settings.h2_repeats,
-                              estimator=settings.h2_estimator, seed=settings.seed, max_policies=settings.h2_policies)
+                              estimator=settings.h2_estimator, seed=settings.seed, max_policies=settings.h2_policies,
+                              progress=inner)
     step("H3 landscapes")
     out["landscape_bandit"] = landscape(b, divergences=keys)
     out["landscape_grid"] = landscape(g, divergences=keys, points=181)
     step("H3 policy gradient")
     algos = ("rkl-vim", "js-vim", "kl-vim")
     out["h3_bandit"] = h3_experiment(b, algos=algos, seeds=settings.h3_seeds_bandit, iterations=settings.h3_iterations)
-    out["h3_grid"] = h3_experiment(g, algos=algos, seeds=settings.h3_seeds_grid, iterations=settings.h3_iterations)
+    out["h3_grid"] = h3_experiment(g, algos=algos, seeds=settings.h3_seeds_grid, iterations=settings.h3_iterations,
+                                   progress=inner)
     out["h3_examples"] = {env: {a.split("-")[0]: train(pb, a, iterations=settings.h3_iterations, seed=settings.seed,
                                                         exact=True).final_policy for a in algos}
                           for env, pb in (("bandit", b), ("gridworld", g))}
     step("appendix checks")
-    out["checks"] = run_checks(cases=settings.check_cases, seed=settings.seed)
+    out["checks"] = run_checks(cases=settings.check_cases, seed=settings.seed, progress=inner)
     step("DAgger counterexample")
     out["dagger"] = dagger_counterexample()
     states, _ = sample_trajectories(g.mdp, g.expert, settings.rollouts, np.random.default_rng(settings.seed))
@@ -121,6 +151,7 @@ def run_experiments(settings: Settings, progress: Callable[[str], None] | None =
 
     root = Path(settings.mujoco_runs)
     out["mujoco_runs"] = find_runs(root) if root.is_dir() else []
+    step("")  # the last stage is done
     return out
 
 
@@ -348,7 +379,7 @@ def _logged_runs(path: str | None) -> list[Path]:
 
 def reproduce_report(out: str | Path | None = None, *, quick: bool = False, seed: int = 0,
                      mujoco_runs: str | None = None, figures: bool = True,
-                     progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+                     progress: Callable[..., None] | None = None) -> dict[str, Any]:
     """Run everything, write the figures and return the claims.
 
     Args:

@@ -1,0 +1,676 @@
+"""Certified global optima of state-action f-divergences: convex programs over occupancy measures.
+
+**The convex program.**  A time-indexed stochastic policy ``pi_t(a|s)``, t = 0..T-1,
+induces the occupancy measures ``x_t(s, a) = rho_t(s) pi_t(a|s)``.  The sequences
+they form are exactly the polytope
+
+* ``sum_a x_0(s, a) = rho0(s)``,
+* ``sum_a x_{t+1}(s', a) = sum_{s, a} x_t(s, a) P(s'|s, a)``,
+* ``x >= 0``,
+* the class at each state, as linear constraints on ``x_t(s, .)`` against its mass
+  ``n_t(s) = sum_b x_t(s, b)``: ``x_t(s, .) / n_t(s)`` lies in the convex hull of the
+  state's options (the executed distributions the class may pick there).  Under
+  ``uniform`` noise that hull is ``x_t(s, a) >= (eps/A) n_t(s)``; under
+  ``uniform_other`` it is the box ``[eps/(A-1), 1-eps]`` (one side of it binding,
+  see :func:`_hull_kind` for the proof); a state with one fixed option ``m`` has
+  ``x_t(s, a) = m_a n_t(s)``.  Options of any other shape are written as the hull
+  itself, ``x_t(s, .) = sum_k w_t(s, k) o_k`` with ``w >= 0``.
+
+Conversely every point of the polytope is the occupancy of the time-indexed policy
+``pi_t(a|s) = x_t(s, a) / n_t(s)`` (any option where ``n_t(s) = 0``).  The learner's
+average state-action distribution is ``(1/T) sum_t x_t``, linear in ``x``, and the
+objective ``D_f(rho*, (1/T) sum_t x_t)`` with the expert's ``rho*`` constant is
+convex in ``x`` for every f (the perspective ``q f(p/q)`` with ``p`` fixed; the
+forms are :func:`tabular_fdiv.divergences.perspective_cvx`).  So the optimum over
+time-indexed stochastic policies of the class is one convex program
+(:func:`occupancy_program`), solved by Clarabel (SCS as the fallback).
+
+The same program *without* time indexing is not convex: a stationary policy needs
+``x_t(s, a) / n_t(s)`` to be the same for every t, i.e. ``x_t(s, a) n_u(s) =
+x_u(s, a) n_t(s)``, which couples the ``x_t`` across time bilinearly.  Stationary
+policies enter only through that constraint, which branch and bound imposes state by
+state: a *pinned* state takes one option at every time, which is linear again.
+
+**Certified optimum over the deterministic class** (:func:`certified_optimum`):
+best-first branch and bound over the stationary deterministic policies of the class
+(one option per state, control noise included).  A node pins some states; its
+convex program (time-indexed and stochastic at the free states) is a lower bound on
+every policy below it; a completion (the relaxed policy rounded per state to the
+option nearest its time-averaged distribution, then improved by single-state
+changes) evaluated exactly by the engine (:func:`tabular_fdiv.evaluate.level_distributions`
+and :func:`~tabular_fdiv.evaluate.divergence_table`) is an upper bound.  The search
+stops when ``upper - lower <= rtol * max(1, |upper|)``; the value it returns is
+always the exact engine value of a policy of the class, the convex programs give
+only the lower bound.  A search stopped by ``max_nodes`` or ``time_limit`` returns
+its best policy with the proven lower bound and ``certified: False``.
+
+The lower bound of a node is the solver's *dual* objective (Clarabel's and SCS's
+``obj_val_dual`` / ``dobj``): a bound by weak duality, up to the solver's
+feasibility tolerance, which is set far below ``rtol`` (:data:`CLARABEL_SETTINGS`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import heapq
+import math
+import time
+import warnings
+from typing import Any
+
+import numpy as np
+
+from .divergences import Divergence, get_divergence, perspective_cvx
+from .errors import FdivError
+from .evaluate import divergence_table, level_distributions
+from .occupancy import state_action_distribution
+from .policy import ProductClass
+from .problem import Problem
+
+__all__ = [
+    "ProgramResult",
+    "Certificate",
+    "occupancy_program",
+    "certified_optimum",
+    "time_indexed_occupancy",
+    "SOLVERS",
+    "CLARABEL_SETTINGS",
+]
+
+#: Solvers tried in order (a solver that fails or returns an inaccurate status hands over to the next).
+SOLVERS = ("CLARABEL", "SCS")
+
+#: Clarabel's settings: the default gap and feasibility tolerances (1e-8) tightened far below
+#: the certificate's relative tolerance (1e-9), so that the dual objective is a lower bound
+#: to ~1e-12 and the primal solution's value is within ~1e-11 of the optimum.
+CLARABEL_SETTINGS: dict[str, Any] = {
+    "tol_gap_abs": 1e-13,
+    "tol_gap_rel": 1e-13,
+    "tol_feas": 1e-13,
+    "tol_ktratio": 1e-10,
+    "max_iter": 400,
+}
+#: Clarabel's second try, when the tight settings stall (status ``InsufficientProgress``).
+CLARABEL_RELAXED: dict[str, Any] = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 400}
+#: SCS (a first-order method: accurate to about its eps).
+SCS_SETTINGS: dict[str, Any] = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 100_000}
+
+#: Mass below which a state counts as unreached when a policy is read off an occupancy.
+_MASS_TINY = 1e-14
+
+
+# ---------------------------------------------------------------- results
+@dataclass(frozen=True)
+class ProgramResult:
+    """The optimum of the convex program over time-indexed stochastic policies.
+
+    Attributes:
+        divergence: the divergence key.
+        value: the program's optimal value (the solver's primal objective; ``inf``
+            when the program is infeasible: every policy of the class has an
+            infinite divergence).
+        lower_bound: the solver's dual objective (a lower bound on the program's
+            optimum, by weak duality); ``value - |duality_gap|`` where the solver
+            reports no dual objective.
+        exact_value: the engine's exact value of :attr:`policy`, by the forward
+            recursion of :func:`time_indexed_occupancy` and the registry formula.
+        policy: the optimal executed policy ``pi[t, s, a]``, t = 0..T-1; at a
+            state the policy does not reach at time t, the mean of its options
+            (uniform for the noise models).
+        occupancy: the program's ``x[t, s, a]``.
+        status: the solver's status (cvxpy's names: ``optimal``, ``infeasible``, ...).
+        solver: the solver that produced the answer.
+        duality_gap: primal minus dual objective where the solver reports both
+            (``gap_source`` ``solver``), else ``value - exact_value`` (``exact``).
+        gap_source: ``solver`` or ``exact``.
+        seconds: wall time of the solve (compilation included on the first).
+        pinned: the pins ``pinned[s]`` (-1 free) the program was solved with.
+    """
+
+    divergence: str
+    value: float
+    lower_bound: float
+    exact_value: float
+    policy: np.ndarray
+    occupancy: np.ndarray
+    status: str
+    solver: str
+    duality_gap: float
+    gap_source: str
+    seconds: float
+    pinned: tuple[int, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data: every field, arrays as nested lists."""
+        return {"divergence": self.divergence, "value": self.value, "lower_bound": self.lower_bound,
+                "exact_value": self.exact_value, "status": self.status, "solver": self.solver,
+                "duality_gap": self.duality_gap, "gap_source": self.gap_source, "seconds": self.seconds,
+                "pinned": list(self.pinned), "policy": self.policy.tolist(), "occupancy": self.occupancy.tolist()}
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """The optimum of a state-action divergence over the stationary deterministic policies of a class.
+
+    Attributes:
+        divergence: the divergence key.
+        certified: whether ``value - lower_bound <= rtol * max(1, |value|)`` was proved.
+        value: the exact engine value of the best policy found (:attr:`choices`).
+        lower_bound: the proven lower bound on every policy of the class.
+        choices: the option picked at each state.
+        policy: its executed policy ``pi[s, a]``.
+        name: its name in the class.
+        nodes: convex programs solved (the root included).
+        evaluations: policies evaluated exactly (completions and their neighbours).
+        seconds: wall time.
+        ties: other policies evaluated within the tolerance of the best, as choice tuples.
+        relaxed_value: the root program's value (the optimum over time-indexed
+            stochastic policies of the class).
+        rtol: the relative tolerance of the certificate.
+        stopped: ``None``, or why the search stopped early (``max_nodes``, ``time_limit``).
+    """
+
+    divergence: str
+    certified: bool
+    value: float
+    lower_bound: float
+    choices: tuple[int, ...]
+    policy: np.ndarray
+    name: str
+    nodes: int
+    evaluations: int
+    seconds: float
+    ties: tuple[tuple[int, ...], ...]
+    relaxed_value: float
+    rtol: float
+    stopped: str | None = None
+    notes: dict[str, Any] = field(default_factory=dict, compare=False)
+
+    @property
+    def gap(self) -> float:
+        """``value - lower_bound`` (0 where both are infinite)."""
+        if math.isinf(self.value) and self.value == self.lower_bound:
+            return 0.0
+        return self.value - self.lower_bound
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data: every field, the policy as nested lists."""
+        return {"divergence": self.divergence, "certified": self.certified, "value": self.value,
+                "lower_bound": self.lower_bound, "gap": self.gap, "choices": list(self.choices),
+                "policy": self.policy.tolist(), "name": self.name, "nodes": self.nodes,
+                "evaluations": self.evaluations, "seconds": self.seconds,
+                "ties": [list(t) for t in self.ties], "relaxed_value": self.relaxed_value,
+                "rtol": self.rtol, "stopped": self.stopped}
+
+
+# ------------------------------------------------------- the class as a hull
+def _hull_kind(options: np.ndarray, atol: float = 1e-12) -> tuple[str, np.ndarray, np.ndarray]:
+    """How the convex hull of a state's options ``o[k, a]`` is written: ``("low" | "high" | "hull", lo, hi)``.
+
+    ``lo``, ``hi``: the entrywise minimum and maximum of the options.
+
+    * ``low``: every option is ``lo + beta e_k`` with ``beta = 1 - sum(lo) >= 0`` and
+      every action ``k`` among them.  Then ``hull = {m in simplex : m >= lo}``
+      exactly.  Proof: each option satisfies it.  Conversely, for ``m >= lo``
+      summing to one, ``m - lo >= 0`` sums to ``beta``, and
+      ``m = sum_a ((m_a - lo_a) / beta) (lo + beta e_a)`` is a convex combination
+      of the options (``beta = 0``: ``m = lo`` is the single option).  The upper
+      bound ``m_a <= lo_a + beta = hi_a`` follows from the others' lower bounds.
+    * ``high``: every option is ``hi - beta e_k`` with ``beta = sum(hi) - 1 > 0``,
+      every action among them.  Then ``hull = {m in simplex : m <= hi}``: for such
+      ``m``, ``hi - m >= 0`` sums to ``beta`` and
+      ``m = sum_a ((hi_a - m_a) / beta) (hi - beta e_a)``.
+    * ``hull``: anything else; the program writes ``x = sum_k w_k o_k, w >= 0``.
+
+    The noise models: ``uniform`` at level eps gives ``(1 - eps) e_k + eps / A =
+    lo + (1 - eps) e_k`` with ``lo = eps / A``: kind ``low``, i.e.
+    ``x_t(s, a) >= (eps / A) n_t(s)``.  ``uniform_other`` gives
+    ``(1 - eps) e_k + eps (1 - e_k) / (A - 1) = eps / (A - 1) + beta e_k`` with
+    ``beta = 1 - eps A / (A - 1)``: for ``eps <= (A - 1) / A`` kind ``low``, the box
+    ``eps / (A - 1) <= m_a <= 1 - eps`` of which the lower side binds; for larger
+    eps (``beta < 0``) kind ``high``, the box ``1 - eps <= m_a <= eps / (A - 1)`` of
+    which the upper side binds.  ``none`` is ``low`` with ``lo = 0``.  A fixed
+    option ``m`` is ``low`` with ``beta = 0``: ``x_t(s, a) = m_a n_t(s)``.  The
+    program imposes both sides ``lo n <= x <= hi n`` (the implied one is harmless),
+    and a pinned state takes ``lo = hi = `` its option.
+    """
+    o = np.asarray(options, dtype=float)
+    K, A = o.shape
+    lo, hi = o.min(axis=0), o.max(axis=0)
+    if K == 1:
+        return "low", lo, hi
+    beta = 1.0 - lo.sum()
+    if beta >= -atol and np.allclose(o, lo[None] + beta * np.eye(A)[np.argmax(o - lo, axis=1)], atol=atol, rtol=0) \
+            and set(np.argmax(o - lo, axis=1).tolist()) == set(range(A)):
+        return "low", lo, hi
+    beta = hi.sum() - 1.0
+    if beta > atol and np.allclose(o, hi[None] - beta * np.eye(A)[np.argmax(hi - o, axis=1)], atol=atol, rtol=0) \
+            and set(np.argmax(hi - o, axis=1).tolist()) == set(range(A)):
+        return "high", lo, hi
+    return "hull", lo, hi
+
+
+def _product_class(problem: Problem) -> ProductClass:
+    pc = problem.policy_class
+    if not isinstance(pc, ProductClass):
+        raise FdivError("policy class: certified optima need a per-state (product) class, not an explicit list")
+    return pc
+
+
+def time_indexed_occupancy(problem: Problem, policy: np.ndarray) -> np.ndarray:
+    """The occupancy ``x[t, s, a] = rho_t(s) pi_t(a|s)`` of a time-indexed policy ``pi[t, s, a]``.
+
+    The forward recursion ``rho_0 = rho0``, ``rho_{t+1}(s') = sum_{s, a} x_t(s, a) P(s'|s, a)``,
+    one einsum per step.  A stationary ``pi[s, a]`` is broadcast over time.
+    """
+    mdp = problem.mdp
+    S, A, T = mdp.n_states, mdp.n_actions, mdp.horizon
+    pi = np.asarray(policy, dtype=float)
+    if pi.shape == (S, A):
+        pi = np.broadcast_to(pi, (T, S, A))
+    if pi.shape != (T, S, A):
+        raise FdivError(f"policy: expected shape ({T}, {S}, {A}) or ({S}, {A}), got {pi.shape}")
+    x = np.empty((T, S, A))
+    rho = mdp.rho0.astype(float)
+    for t in range(T):
+        x[t] = rho[:, None] * pi[t]
+        rho = np.einsum("sa,sak->k", x[t], mdp.P)
+    return x
+
+
+# ------------------------------------------------------------ the program
+class _Program:
+    """The convex program of one problem and divergence, compiled once; pins are parameters.
+
+    A pinned state takes ``lo = hi = option`` (hull states: the weights of the
+    other options bounded by 0), so every node of the branch and bound re-solves the
+    same compiled program with new parameter values (cvxpy's DPP).
+    """
+
+    def __init__(self, problem: Problem, div: Divergence, solver: str | None = None) -> None:
+        import cvxpy as cp
+
+        self.cp = cp
+        self.problem, self.div = problem, div
+        mdp = problem.mdp
+        S, A, T = mdp.n_states, mdp.n_actions, mdp.horizon
+        self.S, self.A, self.T = S, A, T
+        pc = _product_class(problem)
+        self.pc = pc
+        self.options = pc.options
+        self.sizes = np.array(pc.sizes)
+        kinds = [_hull_kind(o) for o in pc.options]
+        self.kinds = tuple(k for k, _, _ in kinds)
+        self.lo0 = np.stack([lo for _, lo, _ in kinds])
+        self.hi0 = np.stack([hi for _, _, hi in kinds])
+        if solver is not None and str(solver).upper() not in SOLVERS:
+            raise FdivError(f"solver: unknown solver {solver!r} (known: {', '.join(SOLVERS)})")
+        self.solvers = SOLVERS if solver is None else (str(solver).upper(),)
+        self.p = state_action_distribution(mdp, problem.expert).reshape(-1)
+
+        # Every state has its own occupancy variable V[t, s, a] inside its hull (never pinned, so the
+        # program keeps a strict interior); a pinned state's occupancy in the flow and the objective is
+        # the parameter times its mass instead: X = FREE * V + PIN * n (PIN = the option, FREE = 0).
+        V = cp.Variable((T, S * A), nonneg=True)  # V[t, s * A + a]
+        n = cp.Variable((T, S))  # n[t, s] = sum_a x_t(s, a)
+        E = np.kron(np.eye(S), np.ones((A, 1)))  # (S*A, S): sums the actions of a state
+        spread = n @ E.T  # n[t, s] repeated over the actions of s
+        self.FREE = cp.Parameter(S * A, nonneg=True)
+        self.PIN = cp.Parameter(S * A, nonneg=True)
+        X = cp.multiply(self.FREE, V) + cp.multiply(self.PIN, spread)
+        cons = [V @ E == n, n[0] == mdp.rho0]
+        if T > 1:
+            cons.append(n[1:] == X[:-1] @ mdp.P.reshape(S * A, S))
+        low = np.array([k == "low" for k in self.kinds]).repeat(A)
+        high = np.array([k == "high" for k in self.kinds]).repeat(A)
+        if low.any():
+            cons.append(V[:, low] >= cp.multiply(self.lo0.reshape(-1)[low], spread[:, low]))
+        if high.any():
+            cons.append(V[:, high] <= cp.multiply(self.hi0.reshape(-1)[high], spread[:, high]))
+        self.W: dict[int, Any] = {}
+        for s, kind in enumerate(self.kinds):
+            if kind == "hull":
+                W = cp.Variable((T, pc.sizes[s]), nonneg=True)
+                cons.append(V[:, s * A:(s + 1) * A] == W @ pc.options[s])
+                self.W[s] = W
+        y = cp.sum(X, axis=0) / T
+        expr, extra = perspective_cvx(div, self.p, y)
+        self.X = X
+        self.program = cp.Problem(cp.Minimize(expr), cons + extra)
+        if not self.program.is_dcp(dpp=True):  # pragma: no cover - a guard on the construction
+            raise FdivError(f"certify: the program for {div.key} is not DPP")
+
+    # -------------------------------------------------------------- pins
+    def allowed(self, pin: np.ndarray) -> list[np.ndarray]:
+        """Per state, the options a node allows (all of them, or the pinned one)."""
+        return [o[[int(pin[s])]] if pin[s] >= 0 else o for s, o in enumerate(self.options)]
+
+    def _set(self, pin: np.ndarray) -> None:
+        free = np.ones((self.S, self.A))
+        fixed = np.zeros((self.S, self.A))
+        for s in np.flatnonzero(pin >= 0):
+            free[s] = 0.0
+            fixed[s] = self.options[s][int(pin[s])]
+        self.FREE.value = free.reshape(-1)
+        self.PIN.value = fixed.reshape(-1)
+
+    # ------------------------------------------------------------- solve
+    def _run(self, name: str, opts: dict[str, Any]) -> tuple[str, float, float | None]:
+        """One solver call: ``(status, primal value, dual value or None)``; the variables are set."""
+        cp = self.cp
+        prog = self.program
+        with warnings.catch_warnings():  # cvxpy's "solution may be inaccurate": the status says it
+            warnings.simplefilter("ignore")
+            return self._run_quiet(name, opts)
+
+    def _run_quiet(self, name: str, opts: dict[str, Any]) -> tuple[str, float, float | None]:
+        cp = self.cp
+        prog = self.program
+        data, chain, inverse = prog.get_problem_data(name, canon_backend="SCIPY", solver_opts=dict(opts))
+        raw = chain.solve_via_data(prog, data, warm_start=False, verbose=False, solver_opts=dict(opts))
+        prog.unpack_results(raw, chain, inverse)
+        self.last_raw = raw
+        status = prog.status
+        value = prog.value
+        dual = None
+        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+            if name == "CLARABEL":
+                dual = float(value) - (float(raw.obj_val) - float(raw.obj_val_dual))
+            elif name == "SCS":
+                info = raw["info"]
+                dual = float(value) - (float(info["pobj"]) - float(info["dobj"]))
+        return status, (math.inf if value is None else float(value)), dual
+
+    def solve(self, pin: np.ndarray) -> ProgramResult:
+        cp = self.cp
+        start = time.perf_counter()
+        pin = np.asarray(pin, dtype=np.int64)
+        self._set(pin)
+        status, value, dual, used = "solver_error", math.nan, None, ""
+        done = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
+        for name in self.solvers:
+            for opts in ((CLARABEL_SETTINGS, CLARABEL_RELAXED) if name == "CLARABEL" else (SCS_SETTINGS,)):
+                try:
+                    status, value, dual = self._run(name, opts)
+                except cp.error.SolverError:
+                    status = "solver_error"
+                    continue
+                used = name
+                if status in done:
+                    break
+            if status in done:
+                break
+        if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+            # no policy of the node has a finite value (a state-action pair the class must
+            # visit is outside the expert's support, under a divergence with f(0+) = inf)
+            S, A, T = self.S, self.A, self.T
+            policy = self._policy(np.zeros((T, S, A)), pin)
+            x = time_indexed_occupancy(self.problem, policy)
+            exact = self._exact(x)
+            return ProgramResult(self.div.key, math.inf, math.inf, exact, policy, x, str(status), used,
+                                 0.0, "solver", time.perf_counter() - start, tuple(int(k) for k in pin))
+        if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+            raise FdivError(f"certify: the convex program for {self.div.key} failed ({status}) with every solver "
+                            f"({', '.join(self.solvers)})")
+        X = np.maximum(np.asarray(self.X.value, dtype=float), 0.0).reshape(self.T, self.S, self.A)
+        policy = self._policy(X, pin)
+        exact = self._exact(time_indexed_occupancy(self.problem, policy))
+        if dual is None:
+            gap, source = value - exact, "exact"
+            lower = value - 2.0 * abs(gap)
+        else:
+            # the dual objective bounds the optimum by weak duality (its point is dual feasible to the
+            # solver's tolerance); where primal and dual disagree, by their difference as well
+            gap, source = value - dual, "solver"
+            lower = min(dual, value) - abs(gap)
+        return ProgramResult(self.div.key, value, lower, exact, policy, X, str(status), used, gap, source,
+                             time.perf_counter() - start, tuple(int(k) for k in pin))
+
+    def _exact(self, x: np.ndarray) -> float:
+        return float(self.div(self.p, x.mean(axis=0).reshape(-1)))
+
+    def _policy(self, X: np.ndarray, pin: np.ndarray) -> np.ndarray:
+        """``pi_t(a|s) = x_t(s, a) / n_t(s)`` inside the node's hull; the mean option where unreached."""
+        allowed = self.allowed(pin)
+        n = X.sum(axis=-1)
+        pi = np.empty_like(X)
+        for s, opts in enumerate(allowed):
+            mean = opts.mean(axis=0)
+            for t in range(self.T):
+                if n[t, s] <= _MASS_TINY:
+                    pi[t, s] = mean
+                elif opts.shape[0] == 1:
+                    pi[t, s] = opts[0]
+                elif s in self.W:
+                    w = np.maximum(np.asarray(self.W[s].value, dtype=float)[t], 0.0)
+                    pi[t, s] = w @ opts / w.sum() if w.sum() > 0 else mean
+                else:
+                    pi[t, s] = _into_box(X[t, s] / n[t, s], self.lo0[s], self.hi0[s])
+        return pi
+
+
+def _into_box(m: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``m`` moved into ``{lo <= m <= hi, sum m = 1}`` (solver round-off only: a few ulps of change)."""
+    m = np.clip(m, lo, hi)
+    total = m.sum()
+    if total < 1.0:
+        room = hi - m
+        m = m + room * ((1.0 - total) / room.sum()) if room.sum() > 0 else m
+    elif total > 1.0:
+        room = m - lo
+        m = m - room * ((total - 1.0) / room.sum()) if room.sum() > 0 else m
+    return m
+
+
+def occupancy_program(problem: Problem, divergence: str | Divergence, *, pinned: np.ndarray | None = None,
+                      solver: str | None = None) -> ProgramResult:
+    """The optimum of the state-action divergence over the time-indexed stochastic policies of the class.
+
+    Args:
+        problem: MDP, expert and a per-state class (:class:`~tabular_fdiv.policy.ProductClass`).
+        divergence: a registry name or record (every row has a DCP form).
+        pinned: ``pinned[s] = k`` holds state s at option k at every time (-1: free);
+            default every state free.
+        solver: ``CLARABEL`` or ``SCS``; default Clarabel, SCS where Clarabel fails.
+
+    Returns:
+        the :class:`ProgramResult`: value, dual bound, the optimal ``pi[t, s, a]``,
+        its exact value, status, duality gap and seconds.
+    """
+    d = get_divergence(divergence)
+    prog = _Program(problem, d, solver)
+    return prog.solve(_check_pins(prog, pinned))
+
+
+def _check_pins(prog: _Program, pinned: np.ndarray | None) -> np.ndarray:
+    S = prog.S
+    if pinned is None:
+        return np.where(prog.sizes == 1, 0, -1).astype(np.int64)
+    pin = np.asarray(pinned)
+    if pin.shape != (S,) or not np.issubdtype(pin.dtype, np.integer):
+        raise FdivError(f"pinned: expected {S} option indices (-1: free), got {np.asarray(pinned).tolist()!r}"[:200])
+    if np.any(pin < -1) or np.any(pin >= prog.sizes):
+        raise FdivError(f"pinned: option indices must lie in -1 .. sizes - 1 {list(prog.sizes - 1)}, got {pin.tolist()}")
+    return np.where((pin < 0) & (prog.sizes == 1), 0, pin).astype(np.int64)
+
+
+# ------------------------------------------------------- branch and bound
+class _Evaluator:
+    """Exact engine values of stationary deterministic policies, by choice vector, cached."""
+
+    def __init__(self, problem: Problem, div: Divergence, pc: ProductClass) -> None:
+        self.problem, self.div, self.pc = problem, div, pc
+        self.cache: dict[tuple[int, ...], float] = {}
+
+    def __call__(self, choices: np.ndarray) -> np.ndarray:
+        """Values of choice vectors ``k[n, s]`` (evaluated once each)."""
+        k = np.atleast_2d(np.asarray(choices, dtype=np.int64))
+        keys = [tuple(int(c) for c in row) for row in k]
+        todo = sorted({key for key in keys if key not in self.cache})
+        if todo:
+            pis = self.pc.policies(np.array(todo))
+            p, q = level_distributions(self.problem.mdp, self.problem.expert, pis, "state_action")
+            vals = divergence_table(p, q, [self.div])[self.div.key]
+            self.cache.update({key: float(v) for key, v in zip(todo, vals)})
+        return np.array([self.cache[key] for key in keys])
+
+
+def _round(prog: _Program, res: ProgramResult, pin: np.ndarray, expert: np.ndarray) -> np.ndarray:
+    """The completion of a node: each free state's option nearest (L1) its time-averaged relaxed distribution."""
+    X = res.occupancy
+    mass = X.sum(axis=(0, 2))
+    out = pin.copy()
+    for s in np.flatnonzero(pin < 0):
+        target = X[:, s].sum(axis=0) / mass[s] if mass[s] > _MASS_TINY else expert[s]
+        out[s] = int(np.argmin(np.abs(prog.options[s] - target[None]).sum(axis=1)))
+    return out
+
+
+def _improve(ev: _Evaluator, choice: np.ndarray, value: float, sizes: np.ndarray,
+             rounds: int) -> tuple[np.ndarray, float]:
+    """Best-improvement single-state changes from ``choice`` (exact values), at most ``rounds`` moves."""
+    free = np.flatnonzero(sizes > 1)
+    for _ in range(rounds):
+        cands = []
+        for s in free:
+            for k in range(sizes[s]):
+                if k != choice[s]:
+                    c = choice.copy()
+                    c[s] = k
+                    cands.append(c)
+        if not cands:
+            break
+        cands = np.array(cands)
+        vals = ev(cands)
+        j = int(np.argmin(vals))
+        if not vals[j] < value:
+            break
+        choice, value = cands[j], float(vals[j])
+    return choice, value
+
+
+def _branch_state(prog: _Program, res: ProgramResult, pin: np.ndarray) -> int:
+    """The free state whose relaxed occupancy is furthest (mass-weighted L1, over time) from a single option."""
+    X = res.occupancy
+    n = X.sum(axis=-1)  # (T, S)
+    best, best_key = -1, (-math.inf, -math.inf)
+    for s in np.flatnonzero(pin < 0):
+        opts = prog.options[s]  # (K, A)
+        dev = np.abs(X[:, s][:, None, :] - n[:, s][:, None, None] * opts[None]).sum(axis=(0, 2))  # (K,)
+        key = (float(dev.min()), float(n[:, s].sum()))
+        if key > best_key:
+            best, best_key = int(s), key
+    return best
+
+
+def certified_optimum(problem: Problem, divergence: str | Divergence, *, rtol: float = 1e-9,
+                      max_nodes: int = 10_000, time_limit: float = 60.0, solver: str | None = None,
+                      local_search: int = 8) -> Certificate:
+    """The optimum of a state-action divergence over the stationary deterministic policies of the class.
+
+    Best-first branch and bound with the convex program of :func:`occupancy_program`
+    as the bound (see the module docstring).
+
+    Args:
+        problem: MDP, expert and a per-state class (the deterministic class under
+            control noise, or any :class:`~tabular_fdiv.policy.ProductClass`).
+        divergence: a registry name or record.
+        rtol: stop when ``value - lower_bound <= rtol * max(1, |value|)``.
+        max_nodes: most convex programs solved.
+        time_limit: seconds; checked between node expansions.
+        solver: ``CLARABEL`` or ``SCS`` (default: Clarabel, SCS as the fallback).
+        local_search: most single-state improvement moves from each completion (0: none).
+
+    Returns:
+        the :class:`Certificate`; ``certified`` is False (with the best policy and
+        the proven lower bound) when a budget stopped the search first.
+    """
+    start = time.perf_counter()
+    d = get_divergence(divergence)
+    if not (isinstance(rtol, (int, float)) and math.isfinite(rtol) and rtol >= 0):
+        raise FdivError(f"rtol: must be a non-negative number, got {rtol!r}")
+    if isinstance(max_nodes, bool) or not isinstance(max_nodes, (int, np.integer)) or max_nodes < 1:
+        raise FdivError(f"max_nodes: must be a positive integer, got {max_nodes!r}")
+    if not (isinstance(time_limit, (int, float)) and time_limit > 0):
+        raise FdivError(f"time_limit: must be a positive number of seconds, got {time_limit!r}")
+    prog = _Program(problem, d, solver)
+    pc = prog.pc
+    ev = _Evaluator(problem, d, pc)
+    sizes = prog.sizes
+    expert = problem.expert
+
+    def tol(v: float) -> float:
+        return rtol * max(1.0, abs(v)) if math.isfinite(v) else 0.0
+
+    root_pin = _check_pins(prog, None)
+    root = prog.solve(root_pin)
+    nodes = 1
+    best_choice = _round(prog, root, root_pin, expert)
+    best = float(ev(best_choice)[0])
+    best_choice, best = _improve(ev, best_choice, best, sizes, local_search)
+    floor = math.inf  # least bound among the nodes closed or pruned
+    heap: list[tuple[float, int, np.ndarray, ProgramResult]] = []
+    counter = 0
+
+    def consider(pin: np.ndarray, res: ProgramResult) -> None:
+        """Bound a node: close it, prune it, or queue it."""
+        nonlocal best, best_choice, floor, counter
+        bound = res.lower_bound
+        if math.isinf(bound):  # every policy below is infinite
+            floor = min(floor, bound)
+            return
+        cand = _round(prog, res, pin, expert)
+        v = float(ev(cand)[0])
+        if v < best:
+            best, best_choice = v, cand
+        if local_search:
+            c2, v2 = _improve(ev, cand, v, sizes, local_search)
+            if v2 < best:
+                best, best_choice = v2, c2
+        if v <= bound + tol(v) or bound >= best - tol(best):
+            floor = min(floor, bound)  # the completion attains the bound, or nothing below beats best
+            return
+        heapq.heappush(heap, (bound, counter, pin, res))
+        counter += 1
+
+    consider(root_pin, root)
+    stopped = None
+    while heap:
+        bound = heap[0][0]
+        if bound >= best - tol(best):
+            break
+        if nodes >= max_nodes:
+            stopped = "max_nodes"
+            break
+        if time.perf_counter() - start > time_limit:
+            stopped = "time_limit"
+            break
+        _, _, pin, res = heapq.heappop(heap)
+        s = _branch_state(prog, res, pin)
+        for k in range(sizes[s]):
+            child = pin.copy()
+            child[s] = k
+            if np.all(child >= 0):  # a leaf: one policy, its exact value is the node's value
+                v = float(ev(child)[0])
+                if v < best:
+                    best, best_choice = v, child
+                continue
+            cres = prog.solve(child)
+            nodes += 1
+            consider(child, cres)
+    open_bound = heap[0][0] if heap else math.inf
+    lower = min(best, floor, open_bound)
+    if math.isinf(best) and math.isinf(lower):
+        certified = True
+    else:
+        certified = best - lower <= tol(best)
+    if certified:
+        stopped = None
+    t = tol(best)
+    ties = tuple(sorted(key for key, v in ev.cache.items()
+                        if key != tuple(int(c) for c in best_choice) and (v <= best + t or v == best)))
+    choice = tuple(int(c) for c in best_choice)
+    return Certificate(d.key, bool(certified), best, lower, choice, pc.policies(np.array(choice))[0],
+                       pc.name(np.array(choice)), nodes, len(ev.cache), time.perf_counter() - start, ties,
+                       root.value, float(rtol), stopped,
+                       {"root_lower_bound": root.lower_bound, "root_duality_gap": root.duality_gap})

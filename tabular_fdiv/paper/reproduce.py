@@ -80,11 +80,12 @@ class Settings:
         return self if path is None else replace(self, mujoco_runs=str(path))
 
 
-#: The stages of :func:`run_experiments` and their weights in the progress fraction (about the share
-#: of the full run's time each takes on two cores; the long ones also report their own progress).
-STAGES = (("steering fits", 1), ("H1 bandit", 1), ("H1 gridworld", 2), ("control noise sweep", 2),
-          ("H2 estimation", 8), ("H3 landscapes", 6), ("H3 policy gradient", 30), ("appendix checks", 40),
-          ("DAgger counterexample", 1))
+#: The stages of :func:`run_experiments` and their weights in the progress fraction: about the share
+#: of the full run's time each takes on two cores (measured: H2 22 s, checks 25 s, DAgger 4.5 s, H3 2.5 s,
+#: the rest under a second); H2, H3 and the checks also report their own progress inside their share.
+STAGES = (("steering fits", 1), ("H1 bandit", 1), ("H1 gridworld", 1), ("control noise sweep", 1),
+          ("H2 estimation", 40), ("H3 landscapes", 1), ("H3 policy gradient", 5), ("appendix checks", 45),
+          ("DAgger counterexample", 8))
 
 
 def run_experiments(settings: Settings, progress: Callable[..., None] | None = None) -> dict[str, Any]:

@@ -45,8 +45,7 @@ def main() -> None:
                             max_policies=20 if args.quick else 60, **({"steps": 300} if est == "fgan" else {}))
         s = h2_summary(res)
         b = {k: s[k]["mean_relative_bias"] for k in ("kl", "rkl", "js")}
-        holds = "n/a" if any(math.isnan(v) for v in b.values()) else (
-            "holds" if b["kl"] < b["rkl"] and b["js"] < b["rkl"] else "does not hold")
+        holds = "holds" if b["kl"] < b["rkl"] and b["js"] < b["rkl"] else "does not hold"  # never nan: limits
         cell = {k: f"{fmt(s[k]['mean_relative_bias'])} / {fmt(s[k]['preferred_mean_relative_bias'])}"
                 for k in ("kl", "rkl", "js")}
         inf = " / ".join(str(s[k]["infinite_estimates"]) for k in ("kl", "rkl", "js"))

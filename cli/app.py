@@ -175,10 +175,11 @@ def optimize_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Global optimum of trajectory kl or rkl without enumerating the class (certified)."""
-    report = reports.optimize_report(**_problem(
-        env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
-        terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
-        divergence=divergence, time_indexed=time_indexed, **_given(klass=klass, max_nodes=max_nodes))
+    with render.progress_bar("optimum") as advance:
+        report = reports.optimize_report(**_problem(
+            env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
+            terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
+            divergence=divergence, time_indexed=time_indexed, **_given(klass=klass, max_nodes=max_nodes), progress=advance)
     _show(report, as_json, render.render_optimize)
 
 

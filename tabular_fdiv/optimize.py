@@ -270,7 +270,7 @@ def stationary_rkl(problem: Problem, policy: np.ndarray) -> float:
     return float(dp_divergence(problem.mdp, problem.expert, policy, "rkl"))
 
 
-def _stationary_rkl_search(problem: Problem, max_nodes: int) -> Optimum:
+def _stationary_rkl_search(problem: Problem, max_nodes: int, progress: Any = None) -> Optimum:
     pc = _options(problem)
     S = problem.mdp.n_states
     free0 = np.array([-1 if k > 1 else 0 for k in pc.sizes])
@@ -289,6 +289,14 @@ def _stationary_rkl_search(problem: Problem, max_nodes: int) -> Optimum:
     def tol() -> float:
         return 1e-12 * max(1.0, abs(best))
 
+    gap0 = best - ti_value
+
+    def report(lower_now: float) -> None:
+        """Progress as the closed share of the initial gap between the best policy and the bound."""
+        if progress is not None:
+            closed = 1.0 if not gap0 > 0 or not math.isfinite(gap0) else 1.0 - max(best - lower_now, 0.0) / gap0
+            progress(round(1000 * min(max(closed, 0.0), 1.0)), 1000, "search")
+
     while heap:
         bound, _, pin, choices = heapq.heappop(heap)
         lower = bound
@@ -300,6 +308,7 @@ def _stationary_rkl_search(problem: Problem, max_nodes: int) -> Optimum:
             heapq.heappush(heap, (bound, counter, pin, choices))
             break
         nodes += 1
+        report(bound)
         cand = complete(pin, choices)
         v = stationary_rkl(problem, pc.policies(cand)[0])
         if v < best:
@@ -320,12 +329,13 @@ def _stationary_rkl_search(problem: Problem, max_nodes: int) -> Optimum:
                 counter += 1
     certified = not heap
     lower_bound = best if certified else min(lower, best)
+    report(lower_bound)
     return Optimum("rkl", "deterministic", False, best, pc.policies(best_choice)[0], best_choice, certified,
                    lower_bound, ti_value, nodes, {"gap_to_time_indexed": best - ti_value})
 
 
 def optimize(problem: Problem, divergence: str, *, klass: str = "deterministic",
-             time_indexed: bool = False, max_nodes: int = 100_000) -> Optimum:
+             time_indexed: bool = False, max_nodes: int = 100_000, progress: Any = None) -> Optimum:
     """The global optimum of trajectory-level ``kl`` or ``rkl`` over the class.
 
     Args:
@@ -335,6 +345,8 @@ def optimize(problem: Problem, divergence: str, *, klass: str = "deterministic",
         time_indexed: optimise over policies that may depend on time.
         max_nodes: node limit of the stationary rkl search (then ``certified`` is
             False and ``lower_bound`` says how far the optimum can be).
+        progress: ``progress(done, 1000, "search")`` as the search closes the gap
+            between its best policy and its bound.
     """
     if klass not in CLASSES:
         raise FdivError(f"class: unknown class {klass!r} (known: {', '.join(CLASSES)})")
@@ -347,7 +359,7 @@ def optimize(problem: Problem, divergence: str, *, klass: str = "deterministic",
         value, policy, choices, _ = rkl_backward(problem, klass)
         return Optimum("rkl", klass, True, value, policy, choices, True, value, value, 0)
     if klass == "deterministic":
-        return _stationary_rkl_search(problem, int(max_nodes))
+        return _stationary_rkl_search(problem, int(max_nodes), progress)
     # stochastic stationary: no exact method here; report the time-indexed bound and a stationary candidate
     value, policy, _, _ = rkl_backward(problem, "stochastic")
     rho_t = state_per_time(problem.mdp, policy[0])

@@ -304,7 +304,7 @@ def divergence_report(env: str | None = None, mdp: str | Path | None = None,
 def optimize_report(env: str | None = None, mdp: str | Path | None = None,
                     env_options: Mapping[str, Any] | None = None, *, divergence: str,
                     klass: str = "deterministic", time_indexed: bool = False,
-                    max_nodes: int = 100_000) -> dict[str, Any]:
+                    max_nodes: int = 100_000, progress: Any = None) -> dict[str, Any]:
     """Global optimum of trajectory-level kl or rkl over the class, without enumeration.
 
     Returns:
@@ -319,7 +319,8 @@ def optimize_report(env: str | None = None, mdp: str | Path | None = None,
 
     max_nodes = _positive("max_nodes", max_nodes)
     problem = problem_report(env, mdp, env_options)
-    opt = optimize(problem, divergence, klass=klass, time_indexed=bool(time_indexed), max_nodes=max_nodes)
+    opt = optimize(problem, divergence, klass=klass, time_indexed=bool(time_indexed), max_nodes=max_nodes,
+                   progress=progress)
     out: dict[str, Any] = _head(problem) | opt.to_dict()
     pc = problem.policy_class
     if opt.choices is not None and problem.layout is not None:

@@ -1,6 +1,7 @@
 """The fdiv command line: output shapes, JSON, and one-line errors with exit status 2."""
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -271,3 +272,34 @@ def test_landscape_train_h3_json():
 def test_learning_bad_input(args, message):
     res = run(*args)
     assert res.exit_code == 2 and message in res.stderr
+
+
+@pytest.mark.parametrize("estimator", ["tabular", "linear", "bounded", "fgan"])
+def test_estimate_every_divergence_and_estimator_is_finite_or_inf(estimator):
+    """`fdiv estimate --json` with every registry divergence: valid JSON (the writer refuses nan)."""
+    doc = run_json("estimate", "--env", "bandit", "--estimator", estimator, "--divergence", ",".join(DIVS),
+                   "--samples", "60", "--repeats", "2")
+    assert {r["divergence"] for r in doc["results"]} == set(DIVS)
+    for r in doc["results"]:
+        for k in ("true", "estimate_mean", "estimate_std"):
+            assert r[k] == "inf" or isinstance(r[k], float)
+
+
+DIVS = ["kl", "rkl", "js", "tv", "hellinger", "pearson", "neyman", "jeffreys", "gan", "js_weighted", "alpha"]
+
+
+@pytest.mark.parametrize("args, label", [
+    (("enumerate", "--env", "gridworld", "--divergence", "kl"), "policies"),
+    (("h3", "--env", "bandit", "--seeds", "3", "--iterations", "20"), "runs"),
+    (("estimate", "--env", "bandit", "--samples", "50", "--repeats", "2"), "estimation"),
+    (("train", "--env", "bandit", "--algo", "bc", "--iterations", "7"), "iterations"),
+    (("sweep", "--env", "bandit", "--steps", "4"), "control noise"),
+])
+def test_progress_reaches_the_whole_work_and_stays_off_stdout(args, label):
+    res = run(*args, "--json")
+    assert res.exit_code == 0
+    json.loads(res.stdout)  # stdout is the one document
+    last = res.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"{label}: ")
+    done, total = re.search(r"done, (\d+) of (\d+)", last).groups()
+    assert done == total and int(total) > 0

@@ -323,3 +323,12 @@ def test_gymnasium_errors_in_one_line(args, match):
     pytest.importorskip("gymnasium")
     code, lines = fails(*args)
     assert code == 2 and len(lines) == 1 and lines[0].startswith(match), lines
+
+
+def test_every_subpackage_is_installed():
+    """pyproject's package list names every package under tabular_fdiv/ (a missing one installs silently broken)."""
+    import tomllib
+
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "tabular_fdiv").rglob("__init__.py")}
+    assert found <= listed, found - listed

@@ -272,7 +272,6 @@ def stationary_rkl(problem: Problem, policy: np.ndarray) -> float:
 
 def _stationary_rkl_search(problem: Problem, max_nodes: int, progress: Any = None) -> Optimum:
     pc = _options(problem)
-    S = problem.mdp.n_states
     free0 = np.array([-1 if k > 1 else 0 for k in pc.sizes])
     ti_value, ti_policy, ti_choices, _ = rkl_backward(problem, "deterministic", free0)
 

@@ -256,6 +256,7 @@ class GridworldSettings(Settings):
         rho0 = np.zeros(S)
         rho0[idx(s_r, s_c)] = 1.0
         labels = tuple(f"{r},{c}" for r in range(rows) for c in range(cols))
+        P.setflags(write=False)  # handed over: FiniteMDP keeps it without a copy
         mdp = FiniteMDP(P, rho0, self.horizon, states=labels, actions=GRID_ACTIONS, name="gridworld")
 
         model = get_noise(self.noise)

@@ -88,7 +88,9 @@ class FiniteMDP:
             raise FdivError(f"horizon: must be an integer >= 1, got {self.horizon!r}")
         states = _labels(self.states, S, "states")
         actions = _labels(self.actions, A, "actions")
-        P = P.copy()
+        # a read-only float64 input is stored as it is (no second copy of a large P); anything else is copied,
+        # so that no one can change the MDP after it was validated
+        P = P.copy() if P.flags.writeable or P.base is not None and P.base.flags.writeable else P
         rho0 = rho0.copy()
         P.setflags(write=False)
         rho0.setflags(write=False)

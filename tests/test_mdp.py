@@ -53,3 +53,13 @@ def test_policy_validation():
         as_policy_batch(np.full((3, 2), 0.5), 2, 2)
     with pytest.raises(FdivError, match=r"policy\[0, 1\]: must sum to 1"):
         as_policy_batch([[[0.5, 0.5], [0.5, 0.6]]], 2, 2)
+
+
+def test_a_read_only_transition_array_is_kept_without_a_copy():
+    P = np.full((2, 1, 2), 0.5)
+    mine = FiniteMDP(P, [1.0, 0.0], 1)
+    P[0, 0, 0] = 0.9  # the caller's array changes; the validated MDP does not
+    assert mine.P[0, 0, 0] == 0.5 and not mine.P.flags.writeable
+    Q = np.full((2, 1, 2), 0.5)
+    Q.setflags(write=False)
+    assert np.shares_memory(FiniteMDP(Q, [1.0, 0.0], 1).P, Q)  # nothing can change it: no second copy

@@ -38,6 +38,9 @@ class OneLineErrors(typer.core.TyperGroup):
              standalone_mode: bool = True, **extra: Any) -> Any:
         argv = list(sys.argv[1:] if args is None else args)
         try:
+            repeated = _repeated_option(self, argv)
+            if repeated:
+                _fail(f"{repeated}: given more than once (each option takes one value; repeatable ones say so)")
             rv = super().main(args=args, prog_name=prog_name, complete_var=complete_var,
                               standalone_mode=False, **extra)
         except typer.TyperException as e:
@@ -55,6 +58,48 @@ class OneLineErrors(typer.core.TyperGroup):
             typer.echo("error: aborted", err=True)
             sys.exit(1)
         sys.exit(rv if isinstance(rv, int) else 0)
+
+
+def _value_options(command: Any) -> tuple[set[str], set[str]]:
+    """(spellings of the options that take one value, spellings of the single-use flags) of a command."""
+    single, flags = set(), set()
+    for p in getattr(command, "params", []):
+        if type(p).__name__ != "TyperOption" and not hasattr(p, "is_flag"):
+            continue
+        if getattr(p, "multiple", False):
+            continue
+        (flags if getattr(p, "is_flag", False) else single).update(p.opts)
+    return single, flags
+
+
+def _repeated_option(group: Any, argv: list[str]) -> Optional[str]:
+    """The first option given twice where it takes one value (click would silently keep the last)."""
+    command, i = group, 0
+    while hasattr(command, "commands"):  # walk down to the subcommand, skipping group-level options
+        single, _ = _value_options(command)
+        while i < len(argv) and argv[i].startswith("-") and argv[i] != "--":
+            i += 2 if argv[i] in single else 1
+        if i >= len(argv) or argv[i] not in command.commands:
+            return None
+        command, i = command.commands[argv[i]], i + 1
+    single, flags = _value_options(command)
+    seen: set[str] = set()
+    names = {o: o for o in single | flags}
+    for p in getattr(command, "params", []):  # one name per option, whatever the spelling
+        for o in getattr(p, "opts", []):
+            names[o] = p.opts[0]
+    j = i
+    while j < len(argv) and argv[j] != "--":
+        a = argv[j].split("=", 1)[0]
+        if a in single or a in flags:
+            key = names[a]
+            if key in seen:
+                return key
+            seen.add(key)
+            j += 2 if a in single and "=" not in argv[j] else 1
+        else:
+            j += 1
+    return None
 
 
 def _raw_value(argv: list[str], opts: list[str]) -> Optional[str]:

@@ -237,7 +237,7 @@ def _hull_kind(options: np.ndarray, atol: float = 1e-12) -> tuple[str, np.ndarra
     o = np.asarray(options, dtype=float)
     K, A = o.shape
     lo, hi = o.min(axis=0), o.max(axis=0)
-    if K == 1:
+    if K == 1 or np.allclose(o, lo[None], atol=atol, rtol=0):  # one distinct option: beta = 0
         return "low", lo, hi
     beta = 1.0 - lo.sum()
     if beta >= -atol and np.allclose(o, lo[None] + beta * np.eye(A)[np.argmax(o - lo, axis=1)], atol=atol, rtol=0) \
@@ -307,6 +307,9 @@ class _Program:
             raise FdivError(f"solver: unknown solver {solver!r} (known: {', '.join(SOLVERS)})")
         self.solvers = SOLVERS if solver is None else (str(solver).upper(),)
         self.p = state_action_distribution(mdp, problem.expert).reshape(-1)
+        pos = (self.p > 0).reshape(S, A)
+        self.forbid = ~pos if math.isinf(div.f_at_zero) else np.zeros((S, A), dtype=bool)  # q must be 0
+        self.need = pos if math.isinf(div.f_prime_at_inf) else np.zeros((S, A), dtype=bool)  # q must be > 0
 
         # Every state has its own occupancy variable V[t, s, a] inside its hull (never pinned, so the
         # program keeps a strict interior); a pinned state's occupancy in the flow and the objective is
@@ -381,10 +384,50 @@ class _Program:
                 dual = float(value) - (float(info["pobj"]) - float(info["dobj"]))
         return status, (math.inf if value is None else float(value)), dual
 
+    def finite(self, pin: np.ndarray) -> bool:
+        """Whether the node's optimum is finite, decided from supports (exactly, no solver).
+
+        The value is infinite unless some point of the node's polytope has ``q = 0``
+        wherever ``p = 0`` and ``f(0+) = inf`` (forbidden pairs) and ``q > 0`` wherever
+        ``p > 0`` and ``f'(inf) = inf`` (needed pairs).  Backwards in time, a state is
+        *banned* at t when none of its allowed options avoids the pairs forbidden at t
+        (the forbidden ones, and at t < T-1 the actions that may lead to a state banned
+        at t+1); elsewhere the mean of the options that avoid them has the largest
+        support any admissible choice can have.  The policy of those means reaches the
+        union of every admissible policy's supports; the node is finite iff it starts
+        on no banned state and covers every needed pair.
+        """
+        if not self.forbid.any() and not self.need.any():
+            return True
+        S, A, T = self.S, self.A, self.T
+        P, rho0 = self.problem.mdp.P, self.problem.mdp.rho0
+        allowed = self.allowed(pin)
+        m = np.zeros((T, S, A))
+        banned = np.zeros((T, S), dtype=bool)
+        for t in range(T - 1, -1, -1):
+            forb = self.forbid | ((P[:, :, banned[t + 1]] > 0).any(axis=-1) if t < T - 1 else False)
+            for s, opts in enumerate(allowed):
+                ok = ~(opts[:, forb[s]] > 0).any(axis=1)
+                if ok.any():
+                    m[t, s] = opts[ok].mean(axis=0)
+                else:
+                    banned[t, s] = True
+        if np.any((rho0 > 0) & banned[0]):
+            return False
+        reach = rho0 > 0
+        support = np.zeros((S, A), dtype=bool)
+        for t in range(T):
+            used = reach[:, None] & (m[t] > 0)
+            support |= used
+            reach = (P[used] > 0).any(axis=0)
+        return not np.any(self.need & ~support)
+
     def solve(self, pin: np.ndarray) -> ProgramResult:
         cp = self.cp
         start = time.perf_counter()
         pin = np.asarray(pin, dtype=np.int64)
+        if not self.finite(pin):
+            return self._infinite(pin, "infinite", "support", start)
         self._set(pin)
         status, value, dual, used = "solver_error", math.nan, None, ""
         done = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
@@ -400,16 +443,8 @@ class _Program:
                     break
             if status in done:
                 break
-        if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
-            # no policy of the node has a finite value (a state-action pair the class must
-            # visit is outside the expert's support, under a divergence with f(0+) = inf)
-            S, A, T = self.S, self.A, self.T
-            policy = self._policy(np.zeros((T, S, A)), pin)
-            x = time_indexed_occupancy(self.problem, policy)
-            exact = self._exact(x)
-            return ProgramResult(self.div.key, math.inf, math.inf, exact, policy, x, str(status), used,
-                                 0.0, "solver", time.perf_counter() - start, tuple(int(k) for k in pin))
         if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+            # infeasible is impossible here: the support analysis found a point of finite value
             raise FdivError(f"certify: the convex program for {self.div.key} failed ({status}) with every solver "
                             f"({', '.join(self.solvers)})")
         X = np.maximum(np.asarray(self.X.value, dtype=float), 0.0).reshape(self.T, self.S, self.A)
@@ -425,6 +460,13 @@ class _Program:
             lower = min(dual, value) - abs(gap)
         return ProgramResult(self.div.key, value, lower, exact, policy, X, str(status), used, gap, source,
                              time.perf_counter() - start, tuple(int(k) for k in pin))
+
+    def _infinite(self, pin: np.ndarray, status: str, used: str, start: float) -> ProgramResult:
+        """A node on which every policy has an infinite divergence (the mean options as its policy)."""
+        policy = self._policy(np.zeros((self.T, self.S, self.A)), pin)
+        x = time_indexed_occupancy(self.problem, policy)
+        return ProgramResult(self.div.key, math.inf, math.inf, self._exact(x), policy, x, status, used,
+                             0.0, "support", time.perf_counter() - start, tuple(int(k) for k in pin))
 
     def _exact(self, x: np.ndarray) -> float:
         return float(self.div(self.p, x.mean(axis=0).reshape(-1)))
@@ -602,8 +644,22 @@ def certified_optimum(problem: Problem, divergence: str | Divergence, *, rtol: f
     def tol(v: float) -> float:
         return rtol * max(1.0, abs(v)) if math.isfinite(v) else 0.0
 
+    failures = 0
+
+    def solve(pin: np.ndarray, parent: ProgramResult | None) -> ProgramResult:
+        """The node's program; where every solver fails, the parent's bound (still a bound: the node is a subset)."""
+        nonlocal failures
+        try:
+            return prog.solve(pin)
+        except FdivError:
+            failures += 1
+            X = np.zeros((prog.T, prog.S, prog.A)) if parent is None else parent.occupancy
+            bound = -math.inf if parent is None else parent.lower_bound
+            return ProgramResult(d.key, math.nan, bound, math.nan, prog._policy(X, pin), X, "solver_failed", "",
+                                 math.nan, "none", 0.0, tuple(int(k) for k in pin))
+
     root_pin = _check_pins(prog, None)
-    root = prog.solve(root_pin)
+    root = solve(root_pin, None)
     nodes = 1
     best_choice = _round(prog, root, root_pin, expert)
     best = float(ev(best_choice)[0])
@@ -616,7 +672,7 @@ def certified_optimum(problem: Problem, divergence: str | Divergence, *, rtol: f
         """Bound a node: close it, prune it, or queue it."""
         nonlocal best, best_choice, floor, counter
         bound = res.lower_bound
-        if math.isinf(bound):  # every policy below is infinite
+        if bound == math.inf:  # every policy below is infinite
             floor = min(floor, bound)
             return
         cand = _round(prog, res, pin, expert)
@@ -655,7 +711,7 @@ def certified_optimum(problem: Problem, divergence: str | Divergence, *, rtol: f
                 if v < best:
                     best, best_choice = v, child
                 continue
-            cres = prog.solve(child)
+            cres = solve(child, res)
             nodes += 1
             consider(child, cres)
     open_bound = heap[0][0] if heap else math.inf
@@ -673,4 +729,5 @@ def certified_optimum(problem: Problem, divergence: str | Divergence, *, rtol: f
     return Certificate(d.key, bool(certified), best, lower, choice, pc.policies(np.array(choice))[0],
                        pc.name(np.array(choice)), nodes, len(ev.cache), time.perf_counter() - start, ties,
                        root.value, float(rtol), stopped,
-                       {"root_lower_bound": root.lower_bound, "root_duality_gap": root.duality_gap})
+                       {"root_lower_bound": root.lower_bound, "root_duality_gap": root.duality_gap,
+                        "solver_failures": failures})

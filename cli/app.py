@@ -209,22 +209,27 @@ def enumerate_cmd(
 
 @app.command("optimize")
 def optimize_cmd(
-    divergence: Annotated[str, typer.Option("--divergence", help="kl or rkl (trajectory level).")],
+    divergence: Annotated[str, typer.Option("--divergence", help="Comma-separated registry names (state_action: any; "
+                                                                 "trajectory: kl, rkl).")],
     env: EnvOpt = None, mdp: MdpOpt = None, eps: EpsOpt = None, noise: NoiseOpt = None, horizon: HorizonOpt = None,
     eps2: Eps2Opt = None, transition_noise: TNoiseOpt = None, start: StartOpt = None, terminal: TerminalOpt = None,
     rows: RowsOpt = None, cols: ColsOpt = None, obstacle: ObstacleOpt = None, env_arg: EnvArgOpt = None,
     expert: ExpertKindOpt = None, gamma: GammaOpt = None,
+    level: Annotated[Optional[str], typer.Option("--level", help="state_action (the paper's objective, default) or trajectory.")] = None,
     klass: Annotated[Optional[str], typer.Option("--class", help="deterministic (one option per state) or stochastic (mixtures).")] = None,
     time_indexed: Annotated[bool, typer.Option("--time-indexed", help="Allow policies that depend on time.")] = False,
-    max_nodes: Annotated[Optional[int], typer.Option("--max-nodes", help="Node limit of the stationary search.")] = None,
+    max_nodes: Annotated[Optional[int], typer.Option("--max-nodes", help="Node budget of the search (then certified: false).")] = None,
+    time_limit: Annotated[Optional[float], typer.Option("--time-limit", help="Seconds budget of the state-action search.")] = None,
     as_json: JsonOpt = False,
 ) -> None:
-    """Global optimum of trajectory kl or rkl without enumerating the class (certified)."""
+    """Certified global optima over the class without enumerating it, one per divergence."""
     with render.progress_bar("optimum") as advance:
         report = reports.optimize_report(**_problem(
-            env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
-            terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
-            divergence=divergence, time_indexed=time_indexed, **_given(klass=klass, max_nodes=max_nodes), progress=advance)
+            env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise,
+            start=start, terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg,
+            expert=expert, gamma=gamma),
+            divergences=divergence, time_indexed=time_indexed,
+            **_given(level=level, klass=klass, max_nodes=max_nodes, time_limit=time_limit), progress=advance)
     _show(report, as_json, render.render_optimize)
 
 
@@ -359,6 +364,9 @@ def sweep_cmd(
     steps: Annotated[Optional[int], typer.Option("--steps", help="Number of values.")] = None,
     level: Annotated[Optional[str], typer.Option("--level", help="state_action, state or trajectory.")] = None,
     divergence: DivOpt = None,
+    exact: Annotated[bool, typer.Option("--exact", help="Bandit only: the exact switch points of the optimum over "
+                                                        "eps0 in [0, 0.5] by root finding, for the --noise given or "
+                                                        "every noise model (no grid).")] = False,
     as_json: JsonOpt = False,
 ) -> None:
     """Each divergence's optimum (and, for small classes, every policy's value) against the control noise."""
@@ -366,7 +374,8 @@ def sweep_cmd(
         report = reports.sweep_report(**_problem(
             env, mdp, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
             terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
-            **_given(eps_from=eps_from, eps_to=eps_to, steps=steps, level=level, divergences=divergence), progress=advance)
+            **_given(eps_from=eps_from, eps_to=eps_to, steps=steps, level=level, divergences=divergence),
+            exact=exact, progress=advance)
     _show(report, as_json, render.render_sweep)
 
 

@@ -127,18 +127,23 @@ def render_enumerate(report: dict[str, Any], console: Console) -> None:
 
 
 def render_optimize(report: dict[str, Any], console: Console) -> None:
-    """The optimum, its certificate and (gridworld) its arrows."""
+    """Per divergence: the optimum, its certificate, and (grids) its actions."""
+    console.width = max(console.width, 120)
     kind = "time-indexed" if report["time_indexed"] else "stationary"
-    console.print(_describe(report))
-    console.print(f"trajectory {report['divergence']} over {kind} {report['class']} policies: "
-                  f"[bold]{fmt(report['value'])}[/bold] nats "
-                  f"({'certified optimal' if report['certified'] else 'not certified: lower bound ' + fmt(report['lower_bound'])}); "
-                  f"time-indexed optimum {fmt(report['time_indexed_value'])}; {report['nodes']} search nodes")
-    pol = report["policy"]
-    if isinstance(pol, dict) and "per_time" not in pol and "layout" in report:
-        console.print(_grid(pol, report["layout"]))
-    elif isinstance(pol, list) and pol and isinstance(pol[0], str):
-        console.print("policy: " + ", ".join(pol))
+    console.print(f"{_describe(report)}; level {report['level']}; {kind} {report['class']} policies")
+    table = Table(title="global optimum per divergence (value: the engine's exact value of the policy)")
+    for col in ("divergence", "value", "certified", "lower bound", "policy", "nodes", "seconds"):
+        table.add_column(col, justify="right" if col in ("value", "lower bound", "nodes", "seconds") else "left")
+    grid = "layout" in report
+    if grid:
+        table.add_column("actions (start bold)")
+    for key, o in report["optima"].items():
+        row = [key, fmt(o["value"]), "yes" if o["certified"] else "[red]no[/red]", fmt(o["lower_bound"]),
+               o.get("policy_name") or "-", str(o["nodes"]), f"{o['seconds']:.2f}"]
+        if grid:
+            row.append(_grid(o["actions"], report["layout"]) if "actions" in o else "-")
+        table.add_row(*row)
+    console.print(table)
 
 
 def render_estimate(report: dict[str, Any], console: Console) -> None:
@@ -199,6 +204,14 @@ def render_train(report: dict[str, Any], console: Console) -> None:
         ex = report["extras"]
         console.print("interactive DRE: " + ", ".join(f"{k} = {fmt(v)}" for k, v in ex.items()
                                                       if isinstance(v, float)))
+        if "regret_sublinear" in ex:
+            says = {True: "yes", False: "no", None: "too few iterations to tell"}[ex["regret_sublinear"]]
+            console.print(f"epsilon_class is {ex['epsilon_class_sign']}; follow-the-leader's regret sublinear: {says}")
+        if ex.get("bound_holds") is False:
+            console.print(f"[bold red]warning:[/bold red] the bound is violated: best_rkl {fmt(ex['best_rkl'])} > "
+                          f"bound {fmt(ex['bound'])} (the bound omits the theorem's o(N)/N and follow-the-leader's "
+                          f"regret per round is {fmt(ex['regret_per_round'][-1])}; with it: "
+                          f"{fmt(ex['bound_with_regret'])})")
 
 
 def render_h3(report: dict[str, Any], console: Console) -> None:
@@ -214,7 +227,23 @@ def render_h3(report: dict[str, Any], console: Console) -> None:
 
 
 def render_sweep(report: dict[str, Any], console: Console) -> None:
-    """Per divergence: every policy's value (small classes) and the optimum, against eps."""
+    """Per divergence: every policy's value (small classes) and the optimum, against eps; or the exact switch points."""
+    if report.get("exact"):
+        lo, hi = report["domain"]
+        console.print(f"[bold]{report['env']}[/bold]: the optimum of {{{', '.join(report['policies'])}}} against eps0")
+        table = Table(title=f"exact switch points over eps0 in [{lo:g}, {hi:g}] ({report['level']} level, "
+                            "root finding to 1e-12); ties joined by =")
+        for col in ("noise", "divergence", "switch points: eps0 (from -> to)", "optimum per interval"):
+            table.add_column(col)
+        for model, by_key in report["noise"].items():
+            for key, r in by_key.items():
+                sw = "\n".join(f"{s['eps']:.12f} ({s['from']} -> {s['to']})" for s in r["switch_points"]) or "none"
+                parts = ["=".join(r["intervals"][0]["tied"])]
+                for s, i in zip(r["switch_points"], r["intervals"][1:]):
+                    parts += [f"{s['eps']:.6f}", "=".join(i["tied"])]
+                table.add_row(model, key, sw, " | ".join(parts))
+        console.print(table)
+        return
     console.print(_describe(report))
     for k, best in report["optimal"].items():
         values = report["values"].get(k, {})

@@ -44,9 +44,16 @@ always the exact engine value of a policy of the class, the convex programs give
 only the lower bound.  A search stopped by ``max_nodes`` or ``time_limit`` returns
 its best policy with the proven lower bound and ``certified: False``.
 
-The lower bound of a node is the solver's *dual* objective (Clarabel's and SCS's
-``obj_val_dual`` / ``dobj``): a bound by weak duality, up to the solver's
-feasibility tolerance, which is set far below ``rtol`` (:data:`CLARABEL_SETTINGS`).
+The lower bound of a node is the solver's *dual* objective (Clarabel's
+``obj_val_dual``, SCS's ``dobj``), less the duality gap where primal and dual
+disagree: a bound by weak duality, up to the solver's feasibility tolerance, which
+is set below ``rtol`` (:data:`CLARABEL_SETTINGS`).  Nodes whose value is infinite
+are found from supports, without a solver (:meth:`_Program.finite`); a node whose
+program fails with every solver keeps its parent's bound (still a bound: it is a
+subset) and is branched further, down to single policies, which are evaluated
+exactly.  The branching state is the free state whose relaxed occupancy is furthest
+from executing one option at every time (the mass-weighted L1 distance
+``min_k sum_t |x_t(s, .) - n_t(s) o_k|_1``, the most relaxed mass breaking ties).
 """
 
 from __future__ import annotations
@@ -80,17 +87,18 @@ __all__ = [
 #: Solvers tried in order (a solver that fails or returns an inaccurate status hands over to the next).
 SOLVERS = ("CLARABEL", "SCS")
 
-#: Clarabel's settings: the default gap and feasibility tolerances (1e-8) tightened far below
-#: the certificate's relative tolerance (1e-9), so that the dual objective is a lower bound
-#: to ~1e-12 and the primal solution's value is within ~1e-11 of the optimum.
+#: Clarabel's settings: the default gap and feasibility tolerances (1e-8) tightened below the
+#: certificate's relative tolerance (1e-9).  At these settings the duality gap is ~1e-12 (median,
+#: relative) and under 1e-9 on every node we measured; tighter ones (1e-13) gain little accuracy
+#: and end most solves as ``AlmostSolved`` (cvxpy's ``optimal_inaccurate``).
 CLARABEL_SETTINGS: dict[str, Any] = {
-    "tol_gap_abs": 1e-13,
-    "tol_gap_rel": 1e-13,
-    "tol_feas": 1e-13,
-    "tol_ktratio": 1e-10,
+    "tol_gap_abs": 1e-12,
+    "tol_gap_rel": 1e-12,
+    "tol_feas": 1e-10,
+    "tol_ktratio": 1e-8,
     "max_iter": 400,
 }
-#: Clarabel's second try, when the tight settings stall (status ``InsufficientProgress``).
+#: Clarabel's second try, where the first fails (numerical error, iteration limit).
 CLARABEL_RELAXED: dict[str, Any] = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 400}
 #: SCS (a first-order method: accurate to about its eps).
 SCS_SETTINGS: dict[str, Any] = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 100_000}
@@ -231,8 +239,7 @@ def _hull_kind(options: np.ndarray, atol: float = 1e-12) -> tuple[str, np.ndarra
     eps (``beta < 0``) kind ``high``, the box ``1 - eps <= m_a <= eps / (A - 1)`` of
     which the upper side binds.  ``none`` is ``low`` with ``lo = 0``.  A fixed
     option ``m`` is ``low`` with ``beta = 0``: ``x_t(s, a) = m_a n_t(s)``.  The
-    program imposes both sides ``lo n <= x <= hi n`` (the implied one is harmless),
-    and a pinned state takes ``lo = hi = `` its option.
+    program imposes the binding side only (``x >= lo n`` or ``x <= hi n``).
     """
     o = np.asarray(options, dtype=float)
     K, A = o.shape
@@ -282,9 +289,14 @@ def time_indexed_occupancy(problem: Problem, policy: np.ndarray) -> np.ndarray:
 class _Program:
     """The convex program of one problem and divergence, compiled once; pins are parameters.
 
-    A pinned state takes ``lo = hi = option`` (hull states: the weights of the
-    other options bounded by 0), so every node of the branch and bound re-solves the
-    same compiled program with new parameter values (cvxpy's DPP).
+    Every state keeps an occupancy variable ``V[t, s, .]`` inside its hull; the
+    occupancy that enters the flow and the objective is ``X = FREE * V + PIN * n``,
+    so a pinned state executes its option ``m`` (``x_t(s, a) = m_a n_t(s)``) with
+    ``FREE = 0, PIN = m`` and a free one its ``V`` with ``FREE = 1, PIN = 0``.  Every
+    node of the branch and bound re-solves the same compiled program with new
+    parameter values (cvxpy's DPP), and pinning never empties the interior of the
+    inequality constraints (writing a pin as ``lo = hi`` does, and leaves Clarabel
+    far less accurate).
     """
 
     def __init__(self, problem: Problem, div: Divergence, solver: str | None = None) -> None:
@@ -360,8 +372,6 @@ class _Program:
     # ------------------------------------------------------------- solve
     def _run(self, name: str, opts: dict[str, Any]) -> tuple[str, float, float | None]:
         """One solver call: ``(status, primal value, dual value or None)``; the variables are set."""
-        cp = self.cp
-        prog = self.program
         with warnings.catch_warnings():  # cvxpy's "solution may be inaccurate": the status says it
             warnings.simplefilter("ignore")
             return self._run_quiet(name, opts)
@@ -372,7 +382,7 @@ class _Program:
         data, chain, inverse = prog.get_problem_data(name, canon_backend="SCIPY", solver_opts=dict(opts))
         raw = chain.solve_via_data(prog, data, warm_start=False, verbose=False, solver_opts=dict(opts))
         prog.unpack_results(raw, chain, inverse)
-        self.last_raw = raw
+        self._last_raw = raw  # the solver's own record, for diagnostics
         status = prog.status
         value = prog.value
         dual = None
@@ -703,6 +713,8 @@ def certified_optimum(problem: Problem, divergence: str | Divergence, *, rtol: f
             break
         _, _, pin, res = heapq.heappop(heap)
         s = _branch_state(prog, res, pin)
+        if s < 0:  # nothing free: the node is its completion's single policy, evaluated already
+            continue
         for k in range(sizes[s]):
             child = pin.copy()
             child[s] = k

@@ -343,7 +343,33 @@ def interactive_dre(problem: Problem, *, iterations: int = 20, samples: int = 50
     Extras: ``gamma = max_n E_{rho_n} E_{pi*} |r_hat_n - r_n|``, ``epsilon_class``
     (the best per-state option in hindsight, exact), ``c = min pi*``, the best
     exact trajectory rkl among the iterates and the bound
-    ``T ((1 + 1/c) gamma + epsilon_class)`` (the theorem's, without its o(N)/N).
+    ``T ((1 + 1/c) gamma + epsilon_class)`` (the theorem's, without its o(N)/N), and
+    what says whether that bound can be trusted on this run:
+
+    * ``bound_holds``: ``best_rkl <= bound``.  It need not: the bound drops the theorem's
+      ``o(N)/N``, which assumes follow-the-leader has sublinear regret.
+    * ``epsilon_class_sign`` (``"negative"``, ``"zero"``, ``"positive"``) and
+      ``epsilon_class_estimated``.  ``epsilon_class`` is the in-hindsight best of the *exact*
+      losses ``l_n(pi) = E_{rho_n} E_{a ~ pi} [pi_n(a|s) / pi*(a|s) - 1]``, while follow-the-leader
+      chose its iterates with the *estimated* costs ``r_hat_n - 1`` (``epsilon_class_estimated``
+      is that in-hindsight best, with the empirical state frequencies it aggregated).  Both come
+      out negative: each ``l_n`` is linear in ``pi`` with ``l_n(pi*) = 0``, so a policy that puts
+      its mass where the iterate ``pi_n`` under-plays the expert (``pi_n / pi* < 1``, e.g. A
+      against an iterate B on the bandit) has a negative loss, and the minimum over the class
+      is below zero unless every iterate equals the expert.  (The paper's "``epsilon_class = 0``
+      if ``pi*`` is in the class" is then "``<= 0``".)
+    * ``regret_per_round``: follow-the-leader's realised regret per round on the exact losses,
+      ``R_n / n = (1/n) sum_{i<n} l_i(pi_i) - min_pi (1/n) sum_{i<n} l_i(pi)`` for ``n = 1..N``;
+      ``regret_exponent``: the growth exponent of ``R_n`` over the run's second half,
+      ``log(R_N / R_m) / log(N / m)`` with ``m = ceil(N / 2)`` (1 for linear regret, 1/2 for
+      ``sqrt(N)``; ``None`` where ``R_m <= 0`` or ``N < 4``); ``regret_sublinear``: ``R_N <= 0`` or
+      an exponent below 0.75 (``None`` for ``N < 4``).  A finite run cannot prove o(N); on the bandit the
+      iterates alternate A, B, A, ... (each round's leader is the mode the last iterate
+      under-played), every round pays ``l_n(pi_n) > 0`` against a hindsight best near
+      ``epsilon_class``, the regret grows linearly and the bound without ``o(N)/N`` fails.
+    * ``bound_with_regret``: ``T ((1 + 1/c) gamma + epsilon_class + R_N / N)``, the theorem's bound
+      with the realised regret per round in place of ``o(N)/N``; it always holds, since
+      ``best_rkl <= T min_n l_n(pi_n) <= T (epsilon_class + R_N / N)`` (``log x <= x - 1``).
     """
     pc = problem.policy_class
     if not isinstance(pc, ProductClass):
@@ -352,7 +378,7 @@ def interactive_dre(problem: Problem, *, iterations: int = 20, samples: int = 50
     S, A, T = problem.mdp.n_states, problem.mdp.n_actions, problem.mdp.horizon
     choice = pc.choices(int(rng.integers(pc.size)) if init is None else int(init))
     agg = [np.zeros(k) for k in pc.sizes]  # aggregated cost per state and option
-    pis, gammas, losses = [pc.policies(choice)[0]], [], []
+    pis, gammas, losses, estimated = [pc.policies(choice)[0]], [], [], []
     c_min = float(problem.expert.min())
     for _ in _ticks(iterations, progress):
         pi = pis[-1]
@@ -367,17 +393,41 @@ def interactive_dre(problem: Problem, *, iterations: int = 20, samples: int = 50
         gammas.append(float(np.sum(rho[:, None] * problem.expert * np.abs(r_hat - r_true))))
         losses.append((rho, r_true - 1.0))
         visits = np.bincount(s_prev, minlength=S)
+        estimated.append((visits / max(int(visits.sum()), 1), r_hat - 1.0))
         for s in np.flatnonzero(visits):
             agg[s] += visits[s] * (pc.options[s] @ (r_hat[s] - 1.0))
         choice = np.array([int(np.argmin(agg[s])) if visits_any else choice[s]
                            for s, visits_any in enumerate(np.array([a.any() for a in agg]))])
         pis.append(pc.policies(choice)[0])
-    eps_class = float(sum(min(sum(float(rho[s] * (o @ cost[s])) for rho, cost in losses) for o in pc.options[s])
-                          for s in range(S)) / len(losses))
+
+    def lin(p: np.ndarray, cost: np.ndarray) -> float:
+        """``sum_a p(a) cost(a)``, 0 where ``p`` is 0 (the cost may be inf there)."""
+        with np.errstate(invalid="ignore"):
+            return float(np.sum(np.where(p > 0, p * np.where(p > 0, cost, 0.0), 0.0)))
+
+    def hindsight(ls: list[tuple[np.ndarray, np.ndarray]]) -> float:
+        """``min_pi (1/n) sum_i l_i(pi)`` over the class (per state: the class is a product)."""
+        return float(sum(min(sum(lin(o, rho[s] * cost[s]) for rho, cost in ls) for o in pc.options[s])
+                         for s in range(S)) / len(ls))
+
+    eps_class = hindsight(losses)
+    paid = np.cumsum([sum(lin(p[s], rho[s] * cost[s]) for s in range(S)) for p, (rho, cost) in zip(pis, losses)])
+    regret = [float(paid[n - 1] / n - hindsight(losses[:n])) for n in range(1, len(losses) + 1)]
+    N, m = len(regret), -(-len(regret) // 2)
+    R_N, R_m = regret[-1] * N, regret[m - 1] * m
+    exponent = math.log(R_N / R_m) / math.log(N / m) if N >= 4 and R_m > 0 and R_N > 0 else None
+    sublinear = None if N < 4 else bool(R_N <= 0 or (exponent is not None and exponent < 0.75))
     rkls = [float(dp_divergence(problem.mdp, problem.expert, p, "rkl")) for p in pis[:-1]]
     gamma = max(gammas)
-    extras = {"gamma": gamma, "epsilon_class": eps_class, "c": c_min, "best_rkl": min(rkls),
-              "bound": T * ((1 + 1 / c_min) * gamma + eps_class) if c_min > 0 else math.inf,
+    bound = T * ((1 + 1 / c_min) * gamma + eps_class) if c_min > 0 else math.inf
+    extras = {"gamma": gamma, "epsilon_class": eps_class, "c": c_min, "best_rkl": min(rkls), "bound": bound,
+              "bound_holds": bool(min(rkls) <= bound),
+              "epsilon_class_sign": "negative" if eps_class < 0 else ("zero" if eps_class == 0 else "positive"),
+              "epsilon_class_estimated": hindsight(estimated),
+              "regret_per_round": regret,
+              "regret_exponent": exponent,
+              "regret_sublinear": sublinear,
+              "bound_with_regret": T * ((1 + 1 / c_min) * gamma + eps_class + regret[-1]) if c_min > 0 else math.inf,
               "rkl_per_iteration": rkls, "final_policy_name": pc.name(choice)}
     return _finish(problem, "dre", int(seed), pis, None, extras)
 

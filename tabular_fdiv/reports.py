@@ -185,20 +185,44 @@ def enumerate_report(env: str | None = None, mdp: str | Path | None = None,
 
 
 def sweep_report(env: str | None = None, mdp: str | Path | None = None,
-                 env_options: Mapping[str, Any] | None = None, *, eps_from: float = 0.01, eps_to: float = 0.49,
-                 steps: int = 49, divergences: str | Sequence[str] | None = None,
-                 level: str = "state_action", progress: Any = None) -> dict[str, Any]:
+                 env_options: Mapping[str, Any] | None = None, *, eps_from: float | None = None,
+                 eps_to: float | None = None, steps: int | None = None,
+                 divergences: str | Sequence[str] | None = None,
+                 level: str = "state_action", exact: bool = False, progress: Any = None) -> dict[str, Any]:
     """A problem's divergences and optimum as a function of its control noise (the control-noise figure).
 
-    The grid is ``linspace(eps_from, eps_to, steps)`` rounded to 12 decimals
+    The grid is ``linspace(eps_from, eps_to, steps)`` (defaults 0.01, 0.49, 49) rounded to 12 decimals
     (no float noise such as 0.060000000000000005).
+
+    ``exact=True`` (the bandit only): instead of a grid, the exact switch points of the optimum over
+    eps0 in [0, 0.5] by root finding (:func:`~tabular_fdiv.paper.h1.bandit_switch_points`), under the
+    noise model given (``env_options["noise"]``) or every model; the grid options are refused.
 
     Returns:
         ``{"env", "problem", "eps": [...], "optimal": {key: [policy per eps]},
         "optimal_values": {key: [...]}, "values": {key: {policy: [...]}}}``
-        (``values`` for classes up to :data:`~tabular_fdiv.evaluate.SWEEP_LIST` policies).
+        (``values`` for classes up to :data:`~tabular_fdiv.evaluate.SWEEP_LIST` policies); with
+        ``exact``: ``{"env", "problem", "exact": true, "level", "domain", "policies", "step",
+        "noise": {model: {key: {"switch_points": [{"eps", "from", "to"}], "intervals": [{"lo", "hi",
+        "optimum", "tied"}], "ends": [...]}}}}``.
     """
-    steps = _positive("steps", steps)
+    if exact:
+        given = [f"--{n.replace('_', '-')}" for n, v in (("eps_from", eps_from), ("eps_to", eps_to), ("steps", steps))
+                 if v is not None]
+        if given:
+            raise FdivError(f"exact: {', '.join(given)} {'does' if len(given) == 1 else 'do'} not apply with "
+                            "--exact (it finds the switch points over all of [0, 0.5] by root finding)")
+        problem = problem_report(env, mdp, env_options)
+        if problem.kind != "bandit":
+            raise FdivError(f"exact: --exact computes switch points for the bandit only, got {problem.kind}")
+        from .paper.h1 import bandit_switch_points
+
+        noise = (env_options or {}).get("noise")
+        sp = bandit_switch_points(divergences, noises=None if noise is None else [noise], level=_check_level(level))
+        return _head(problem) | {"exact": True} | sp.to_dict()
+    eps_from = 0.01 if eps_from is None else eps_from
+    eps_to = 0.49 if eps_to is None else eps_to
+    steps = _positive("steps", 49 if steps is None else steps)
     if steps > 10_000:
         raise FdivError(f"steps: at most 10000 values, got {steps}")
     for name, v in (("eps_from", eps_from), ("eps_to", eps_to)):
@@ -301,41 +325,125 @@ def divergence_report(env: str | None = None, mdp: str | Path | None = None,
     return out
 
 
+#: What one occupancy entry ``x_t(s, a)`` costs in a cvxpy program (variable, flow and noise constraints,
+#: canonicalisation, the solver): peak traced memory of tabular_fdiv.certify.occupancy_program measured at
+#: 17-30 KB per entry on gridworlds of 1,920-8,640 entries (roughly linear); rounded up.
+CVX_BYTES_PER_ENTRY = 32 * 1024
+
+#: The levels ``fdiv optimize`` answers at: the paper's objective (state-action, by convex programs) and the
+#: trajectory (kl and rkl, by exact recursions).
+OPTIMIZE_LEVELS = ("state_action", "trajectory")
+
+
 def optimize_report(env: str | None = None, mdp: str | Path | None = None,
-                    env_options: Mapping[str, Any] | None = None, *, divergence: str,
-                    klass: str = "deterministic", time_indexed: bool = False,
-                    max_nodes: int = 100_000, progress: Any = None) -> dict[str, Any]:
-    """Global optimum of trajectory-level kl or rkl over the class, without enumeration.
+                    env_options: Mapping[str, Any] | None = None, *, divergences: str | Sequence[str],
+                    level: str = "state_action", klass: str = "deterministic", time_indexed: bool = False,
+                    max_nodes: int | None = None, time_limit: float | None = None,
+                    progress: Any = None) -> dict[str, Any]:
+    """Global optima over the class without enumerating it, certified, for each divergence.
+
+    * ``level="state_action"`` (the paper's objective, the default):
+      ``--class deterministic`` (stationary, one option per state) is a
+      best-first branch and bound with the convex program over occupancy
+      measures as its bound (:func:`~tabular_fdiv.certify.certified_optimum`,
+      every registry divergence); ``--class stochastic --time-indexed`` is the
+      convex program itself, exact (:func:`~tabular_fdiv.certify.occupancy_program`).
+      Stationary stochastic policies are not a convex program at this level,
+      and time-indexed deterministic ones are not searched: both are refused.
+    * ``level="trajectory"``: kl and rkl by exact recursions
+      (:func:`~tabular_fdiv.optimize.optimize`), any class and time indexing.
 
     Returns:
-        ``{"env", "problem", "divergence", "class", "time_indexed", "value",
-        "certified", "lower_bound", "time_indexed_value", "nodes", "policy"}``;
-        ``policy`` is ``{state label: action}`` for deterministic optima on a
-        grid (per time step under ``"per_time"`` when time-indexed), the
-        option labels per state for other deterministic optima, and the
-        action probabilities ``[[...]]`` otherwise.
+        ``{"env", "problem", "level", "class", "time_indexed", "optima": {key:
+        {"divergence", "level", "class", "time_indexed", "value", "lower_bound",
+        "certified", "policy" ([S][A], or [T][S][A] when time-indexed; executed,
+        noise included), "policy_name", "ties", "nodes", "seconds", "solver", ...}}}``;
+        deterministic optima on a grid carry ``actions`` (and ``start_action``), or
+        ``per_time`` actions when time-indexed.
     """
+    from .optimize import CLASSES
+
+    if level not in OPTIMIZE_LEVELS:
+        raise FdivError(f"level: unknown level {level!r} (known: {', '.join(OPTIMIZE_LEVELS)})")
+    if klass not in CLASSES:
+        raise FdivError(f"class: unknown class {klass!r} (known: {', '.join(CLASSES)})")
+    divs = parse_divergences(divergences)
+    if level == "trajectory":
+        bad = [d.key for d in divs if d.name not in ("kl", "rkl")]
+        if bad:
+            raise FdivError(f"divergence: the trajectory level has exact optima for kl and rkl, got {', '.join(bad)} "
+                            "(every divergence: --level state_action)")
+        if time_limit is not None:
+            raise FdivError("time-limit: applies to --level state_action only")
+    elif klass == "stochastic" and not time_indexed:
+        raise FdivError("class: stationary stochastic policies do not form a convex program at the state-action "
+                        "level (stationarity couples the times bilinearly); use --time-indexed (exact) or "
+                        "--class deterministic (certified)")
+    elif klass == "deterministic" and time_indexed:
+        raise FdivError("time-indexed: the state-action search covers stationary deterministic policies; "
+                        "time-indexed ones: --class stochastic --time-indexed (their convex optimum)")
+    max_nodes = None if max_nodes is None else _positive("max_nodes", max_nodes)
+    if time_limit is not None and (isinstance(time_limit, bool) or not 0 < float(time_limit) <= 86_400):
+        raise FdivError(f"time_limit: must be a number of seconds in (0, 86400], got {time_limit!r}")
+    problem = problem_report(env, mdp, env_options)
+    optima = {}
+    for d in divs:
+        if level == "trajectory":
+            entry = _trajectory_optimum(problem, d.key, klass, bool(time_indexed), max_nodes, progress)
+        else:
+            entry = _state_action_optimum(problem, d, klass, max_nodes, time_limit)
+        optima[d.key] = {"divergence": d.key, "level": level, "class": klass, "time_indexed": bool(time_indexed)} | entry
+    return _head(problem) | {"level": level, "class": klass, "time_indexed": bool(time_indexed), "optima": optima}
+
+
+def _trajectory_optimum(problem: Problem, key: str, klass: str, time_indexed: bool, max_nodes: int | None,
+                        progress: Any) -> dict[str, Any]:
+    import time
+
     from .optimize import optimize
 
-    max_nodes = _positive("max_nodes", max_nodes)
-    problem = problem_report(env, mdp, env_options)
-    opt = optimize(problem, divergence, klass=klass, time_indexed=bool(time_indexed), max_nodes=max_nodes,
-                   progress=progress)
-    out: dict[str, Any] = _head(problem) | opt.to_dict()
+    t0 = time.perf_counter()
+    opt = optimize(problem, key, klass=klass, time_indexed=time_indexed,
+                   **({} if max_nodes is None else {"max_nodes": max_nodes}), progress=progress)
+    out: dict[str, Any] = {"value": opt.value, "lower_bound": opt.lower_bound, "certified": opt.certified,
+                           "policy": opt.policy.tolist(), "nodes": opt.nodes, "seconds": time.perf_counter() - t0,
+                           "solver": "backward induction" + (" and branch and bound" if opt.nodes else ""),
+                           "ties": [], "time_indexed_value": opt.time_indexed_value}
     pc = problem.policy_class
-    if opt.choices is not None and problem.layout is not None:
-        if opt.time_indexed:
-            out["policy"] = {"per_time": [choice_actions(problem, c)["actions"] for c in opt.choices]}
-        else:
-            out["policy"] = choice_actions(problem, opt.choices)["actions"]
-            out["policy_name"] = pc.name(opt.choices)
+    if opt.choices is not None and opt.time_indexed:
+        if problem.layout is not None:
+            out["per_time"] = [choice_actions(problem, c)["actions"] for c in opt.choices]
     elif opt.choices is not None:
-        out["policy"] = [pc.labels[s][int(k)] for s, k in enumerate(np.atleast_2d(opt.choices)[0])]
-        if not opt.time_indexed:
-            out["policy_name"] = pc.name(opt.choices)
-    else:
-        out["policy"] = opt.policy.tolist()
+        out["policy_name"] = pc.name(opt.choices)
+        out |= choice_actions(problem, opt.choices)
     return out
+
+
+def _state_action_optimum(problem: Problem, d: Any, klass: str, max_nodes: int | None,
+                          time_limit: float | None) -> dict[str, Any]:
+    from . import certify
+
+    m = problem.mdp
+    require("horizon", float(m.horizon) * m.n_states * m.n_actions * CVX_BYTES_PER_ENTRY,
+            f"a convex program over {m.horizon} x {m.n_states} x {m.n_actions} occupancy entries")
+    if klass == "stochastic":
+        r = certify.occupancy_program(problem, d)
+        return {"value": r.exact_value, "lower_bound": r.lower_bound,
+                "certified": bool(abs(r.exact_value - r.lower_bound) <= 1e-7 * max(1.0, abs(r.exact_value))),
+                "policy": r.policy.tolist(), "nodes": 1, "seconds": r.seconds, "solver": r.solver,
+                "status": r.status, "duality_gap": r.duality_gap, "ties": []}
+    kw: dict[str, Any] = {}
+    if max_nodes is not None:
+        kw["max_nodes"] = max_nodes
+    if time_limit is not None:
+        kw["time_limit"] = float(time_limit)
+    c = certify.certified_optimum(problem, d, **kw)
+    pc = problem.policy_class
+    choice = np.asarray(c.choices)
+    return {"value": c.value, "lower_bound": c.lower_bound, "certified": c.certified, "policy": c.policy.tolist(),
+            "policy_name": c.name, "ties": [pc.name(np.asarray(t)) for t in c.ties[:100]], "nodes": c.nodes,
+            "evaluations": c.evaluations, "seconds": c.seconds, "solver": "convex programs (cvxpy) in branch and bound",
+            "stopped": c.stopped} | choice_actions(problem, choice)
 
 
 def estimate_report(env: str | None = None, mdp: str | Path | None = None,

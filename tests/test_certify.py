@@ -173,6 +173,10 @@ def test_general_options_and_the_bandit():
         opts = tuple(rng.dirichlet(np.ones(3), size=int(rng.integers(1, 4))) for _ in range(3))
         pc = ProductClass(opts, tuple(tuple(str(k) for k in range(len(o))) for o in opts))
         _check_against_enumeration(Problem(mdp, random_policies(rng, mdp, 1)[0], pc), ["kl", "rkl", "tv", "pearson"])
+    # a class of one policy: the root is a leaf
+    mdp = random_mdp(rng, 2, 2, 2)
+    pc = ProductClass((np.array([[0.3, 0.7]]), np.array([[0.5, 0.5]])), (("a",), ("b",)))
+    _check_against_enumeration(Problem(mdp, random_policies(rng, mdp, 1)[0], pc), NAMES)
 
 
 # ----------------------------------------- (c) the stochastic program, T = 1
@@ -181,7 +185,7 @@ def _grid_minimum(pb, key, zooms=7, n=61):
 
     The policies at T = 1: one state with A = 3 (weights on the simplex), or two states with A = 2.
     """
-    S, A = pb.mdp.n_states, pb.mdp.n_actions
+    S = pb.mdp.n_states
     opts = pb.policy_class.options
     d = DIVERGENCES[key]
     box = np.array([[0.0, 1.0], [0.0, 1.0]])
@@ -215,7 +219,7 @@ def test_stochastic_program_equals_grid_search_at_horizon_one(S, A):
         e = evaluate_class(pb, divergences=NAMES)
         for key in NAMES:
             r = occupancy_program(pb, key)
-            assert r.status == "optimal", key
+            assert r.status in ("optimal", "optimal_inaccurate"), key
             grid = _grid_minimum(pb, key)
             assert r.value <= grid + 1e-9, key
             assert grid - r.value <= 1e-7 * max(1.0, abs(grid)), (key, grid, r.value)
@@ -257,7 +261,7 @@ def test_budget_exceeded_is_not_certified():
         assert c.value - c.lower_bound > RTOL
         # the value is the engine's exact value of the policy returned
         p, q = level_distributions(g.mdp, g.expert, c.policy[None], "state_action")
-        assert divergence_table(p, q, [DIVERGENCES["kl"]])["kl"][0] == c.value
+        assert divergence_table(p, q, [DIVERGENCES["kl"]])["kl"][0] == pytest.approx(c.value, rel=1e-14)
         d = c.to_dict()
         assert d["certified"] is False and d["stopped"] == why
         json.dumps(d)

@@ -4,6 +4,7 @@ import json
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -191,21 +192,44 @@ def test_check_bad_input(tmp_path, args, message):
 
 
 def test_optimize_json():
-    doc = run_json("optimize", "--env", "gridworld", "--divergence", "rkl")
-    assert doc["certified"] and doc["class"] == "deterministic" and doc["time_indexed"] is False
-    assert doc["policy_name"] == "RTL/UUU/URU" and doc["policy"]["2,1"] == "right"
+    doc = run_json("optimize", "--env", "gridworld", "--divergence", "rkl", "--level", "trajectory")
+    o = doc["optima"]["rkl"]
+    assert o["certified"] and o["class"] == "deterministic" and o["time_indexed"] is False
+    assert o["policy_name"] == "RTL/UUU/URU" and o["actions"]["2,1"] == "right" and o["start_action"] == "right"
     enum = run_json("enumerate", "--env", "gridworld", "--level", "trajectory", "--divergence", "rkl", "--top", "1")
-    assert doc["value"] == pytest.approx(enum["optimal"]["rkl"]["value"], rel=1e-12)
+    assert o["value"] == pytest.approx(enum["optimal"]["rkl"]["value"], rel=1e-12)
     ti = run_json("optimize", "--env", "gridworld", "--divergence", "rkl", "--time-indexed", "--rows", "4",
-                  "--cols", "5", "--horizon", "12", "--obstacle", "1,2")
-    assert len(ti["policy"]["per_time"]) == 12 and ti["problem"]["settings"]["obstacles"] == [[1, 2]]
-    st = run_json("optimize", "--env", "gridworld", "--divergence", "kl", "--class", "stochastic")
-    assert len(st["policy"]) == 9 and st["value"] == pytest.approx(0.0, abs=1e-12)
+                  "--cols", "5", "--horizon", "12", "--obstacle", "1,2", "--level", "trajectory")
+    assert len(ti["optima"]["rkl"]["per_time"]) == 12 and ti["problem"]["settings"]["obstacles"] == [[1, 2]]
+    assert np.shape(ti["optima"]["rkl"]["policy"]) == (12, 20, 4)
+    st = run_json("optimize", "--env", "gridworld", "--divergence", "kl", "--class", "stochastic", "--level",
+                  "trajectory")
+    assert len(st["optima"]["kl"]["policy"]) == 9 and st["optima"]["kl"]["value"] == pytest.approx(0.0, abs=1e-12)
     assert run("optimize", "--env", "bandit", "--divergence", "rkl").exit_code == 0
 
 
+def test_optimize_state_action_every_divergence_agrees_with_enumeration():
+    """The default level: the certified state-action optimum is enumeration's, for every registry row."""
+    doc = run_json("optimize", "--env", "gridworld", "--horizon", "3", "--divergence", ",".join(DIVS))
+    enum = run_json("enumerate", "--env", "gridworld", "--horizon", "3", "--top", "1")
+    for k in DIVS:
+        o, e = doc["optima"][k], enum["optimal"][k]
+        assert o["certified"] and o["level"] == "state_action"
+        assert o["value"] == pytest.approx(e["value"], rel=1e-9, abs=1e-12)
+        assert o["policy_name"] == e["policy"] or o["policy_name"] in e["ties"]
+    ti = run_json("optimize", "--env", "bandit", "--divergence", "rkl,kl", "--class", "stochastic", "--time-indexed")
+    det = run_json("enumerate", "--env", "bandit", "--divergence", "rkl,kl")
+    for k in ("rkl", "kl"):  # mixtures of A, B and M do at least as well as the best of them
+        assert ti["optima"][k]["value"] <= det["optimal"][k]["value"] + 1e-9
+        assert abs(ti["optima"][k]["duality_gap"]) < 1e-7
+
+
 @pytest.mark.parametrize("args, message", [
-    (("optimize", "--env", "gridworld", "--divergence", "tv"), "optimize handles kl and rkl"),
+    (("optimize", "--env", "gridworld", "--divergence", "tv", "--level", "trajectory"),
+     "the trajectory level has exact optima for kl and rkl"),
+    (("optimize", "--env", "gridworld", "--divergence", "tv", "--class", "stochastic"), "class: stationary stochastic"),
+    (("optimize", "--env", "gridworld", "--divergence", "tv", "--time-indexed"), "time-indexed: the state-action"),
+    (("optimize", "--env", "gridworld", "--divergence", "tv", "--time-limit", "0"), "time_limit: must be"),
     (("optimize", "--env", "gridworld", "--divergence", "kl", "--class", "x"), "class: unknown class 'x'"),
     (("optimize", "--env", "gridworld", "--divergence", "kl", "--rows", "1"), "rows: must be an integer >= 2"),
     (("optimize", "--env", "gridworld", "--divergence", "kl", "--obstacle", "2,1"), "obstacles: must not cover"),

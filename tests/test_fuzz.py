@@ -403,7 +403,11 @@ FLAGS: list[tuple[str, list[str], str | None]] = [
     ("sweep-level-nope", ["sweep", "--env", "bandit", "--level", "nope"], "level"),
     # optimize
     ("optimize-divergence-missing", ["optimize", "--env", "bandit"], "--divergence"),
-    ("optimize-divergence-js", ["optimize", "--env", "bandit", "--divergence", "js"], "divergence"),
+    ("optimize-divergence-js", ["optimize", "--env", "bandit", "--divergence", "js", "--level", "trajectory"],
+     "divergence"),
+    ("optimize-level-nope", ["optimize", "--env", "bandit", "--divergence", "kl", "--level", "nope"], "level"),
+    ("optimize-time-limit-nan", ["optimize", "--env", "bandit", "--divergence", "kl", "--time-limit", "nan"],
+     "time_limit"),
     ("optimize-divergence-empty", ["optimize", "--env", "bandit", "--divergence", ""], "divergence"),
     ("optimize-class-nope", ["optimize", "--env", "bandit", "--divergence", "kl", "--class", "nope"], "class"),
     ("optimize-max-nodes-0", ["optimize", "--env", "bandit", "--divergence", "kl", "--max-nodes", "0"], "max_nodes"),

@@ -139,7 +139,7 @@ def test_every_main_command_runs_on_a_json_file(tmp_path):
     e = run_json("enumerate", "--mdp", f)
     assert e["n_policies"] == 8 and e["env"] == "file"
     assert run_json("sweep", "--mdp", f, "--steps", "3")["optimal"]["kl"]
-    assert run_json("optimize", "--mdp", f, "--divergence", "rkl")["certified"]
+    assert run_json("optimize", "--mdp", f, "--divergence", "rkl")["optima"]["rkl"]["certified"]
     est = run_json("estimate", "--mdp", f, "--samples", "60", "--repeats", "2")
     assert est["n_policies"] == 8
     land = run_json("landscape", "--mdp", f, "--points", "16", "--divergence", "kl")
@@ -156,7 +156,10 @@ def test_every_main_command_runs_on_a_json_file(tmp_path):
 
 # ------------------------------------------------------------- round trip
 def _strip(doc):
-    return {k: v for k, v in doc.items() if k not in ("env", "problem")}
+    """A report without its problem descriptors and its wall-clock times."""
+    if isinstance(doc, dict):
+        return {k: _strip(v) for k, v in doc.items() if k not in ("env", "problem", "seconds")}
+    return doc
 
 
 ROUND_TRIPS = [
@@ -167,7 +170,8 @@ ROUND_TRIPS = [
       ("divergence", "--learner", "A"), ("optimize", "--divergence", "rkl")]),
     (("--env", "gridworld", "--horizon", "4"),
      [("enumerate", "--divergence", "rkl,kl,js"), ("optimize", "--divergence", "rkl"),
-      ("optimize", "--divergence", "kl", "--class", "stochastic"), ("landscape", "--points", "16"),
+      ("optimize", "--divergence", "kl", "--class", "stochastic", "--level", "trajectory"),
+      ("optimize", "--divergence", "rkl", "--level", "trajectory"), ("landscape", "--points", "16"),
       ("train", "--algo", "dagger", "--iterations", "2", "--samples", "40"),
       ("estimate", "--samples", "40", "--repeats", "2", "--max-policies", "5"),
       ("divergence", "--learner", "uniform"), ("occupancy",)]),
@@ -276,8 +280,8 @@ def test_start_up_imports_only_what_the_command_uses():
 def test_gymnasium_problems_through_the_command_line(tmp_path):
     pytest.importorskip("gymnasium")
     fl = ("--env", "FrozenLake-v1", "--horizon", "6", "--env-arg", "is_slippery=false")
-    opt = run_json("optimize", *fl, "--divergence", "rkl")
-    assert opt["certified"] and opt["policy"]["0,0"] in ("down", "right")
+    opt = run_json("optimize", *fl, "--divergence", "rkl", "--level", "trajectory")
+    assert opt["optima"]["rkl"]["certified"] and opt["optima"]["rkl"]["actions"]["0,0"] in ("down", "right")
     d = run_json("divergence", *fl, "--learner", "uniform")
     assert d["trajectory"]["rkl"] > 0 and d["state_action"]["kl"] > 0
     t = run_json("train", *fl, "--algo", "rkl-vim", "--iterations", "3", "--exact")
@@ -286,7 +290,7 @@ def test_gymnasium_problems_through_the_command_line(tmp_path):
     assert est["n_policies"] == 4
     out = tmp_path / "fl.json"
     assert runner.invoke(app, ["export", *fl, "--out", str(out)]).exit_code == 0
-    assert _strip(run_json("optimize", "--mdp", out, "--divergence", "rkl")) == _strip(opt)
+    assert _strip(run_json("optimize", "--mdp", out, "--divergence", "rkl", "--level", "trajectory")) == _strip(opt)
     assert _strip(run_json("divergence", "--mdp", out, "--learner", "uniform")) == _strip(d)
 
 
@@ -302,11 +306,12 @@ def test_every_toytext_id_exports_and_runs_the_exact_commands(tmp_path, source):
     out = tmp_path / "p.json"
     assert runner.invoke(app, ["export", *source, "--out", str(out)]).exit_code == 0
     for cmd in (("occupancy",), ("divergence", "--learner", "uniform", "--divergence", "kl,rkl,hellinger,tv"),
-                ("optimize", "--divergence", "rkl"), ("optimize", "--divergence", "kl")):
+                ("optimize", "--divergence", "rkl", "--level", "trajectory"),
+                ("optimize", "--divergence", "kl", "--level", "trajectory")):
         a = run_json(*cmd, *source)
         assert _strip(a) == _strip(run_json(*cmd, "--mdp", out)), cmd
         if cmd[0] == "optimize":
-            assert a["certified"]
+            assert all(o["certified"] for o in a["optima"].values())
         if cmd[0] == "occupancy":
             assert np.allclose(np.sum(a["state_per_time"], axis=1), 1.0, atol=1e-12)
 

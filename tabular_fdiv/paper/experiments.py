@@ -6,26 +6,32 @@
   width) that minimises each divergence; KL puts it between the modes, on the
   obstacle; RKL on one mode; JS in between depending on the width.
 * :func:`dagger_counterexample`: the appendix's track example as an MDP where
-  DAgger's objective (the TV upper bound ``T E_{s ~ rho_pi} TV(pi*(.|s), pi(.|s))``)
+  DAgger's TV surrogate (the upper bound ``T E_{s ~ rho_pi} TV(pi*(.|s), pi(.|s))``)
   prefers a learner that leaves the track at once and imitates perfectly off
-  it, while trajectory reverse KL prefers the one that stays on the track.
+  it, while trajectory reverse KL prefers the one that stays on the track; every
+  objective per learner: DAgger's log-loss, the surrogate, exact trajectory TV and RKL.
+* :func:`dagger_search`: the wobbles of the staying learner for which DAgger's own
+  log-loss prefers the learner that leaves too (a narrow window), and
+  :func:`dagger_verdict`, the claim's rule.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize_scalar
+from scipy.optimize import brentq, minimize_scalar
+from scipy.special import xlogy
 
 from ..divergences import DIVERGENCES, get_divergence
 from ..mdp import FiniteMDP
 from ..occupancy import state_distribution
 from ..trajectory import dp_divergence
 
-__all__ = ["SteeringFit", "steering_fits", "DaggerExample", "dagger_counterexample", "describe"]
+__all__ = ["SteeringFit", "steering_fits", "DaggerExample", "dagger_counterexample", "DaggerSearch", "dagger_search",
+           "dagger_verdict", "DAGGER_OBJECTIVES", "DAGGER_RULE", "describe"]
 
 
 @dataclass(frozen=True)
@@ -91,10 +97,14 @@ class DaggerExample:
     Attributes:
         mdp: the MDP (states ``track0..``, ``off0..``; actions ``stay``, ``wobble``, ``drift``).
         expert: ``pi*[s, a]``; learners: ``{"leaves": ..., "stays": ...}``.
-        dagger_tv: ``{name: T E_{s ~ rho_pi} TV(pi*(.|s), pi(.|s))}``, the DAgger (TV) objective.
-        dagger_kl: ``{name: E_{s ~ rho_pi} KL(pi*(.|s) || pi(.|s))}``, DAgger's log-loss form.
-        rkl: ``{name: trajectory reverse KL}``; tv: ``{name: trajectory TV}``;
+        dagger_tv: ``{name: T E_{s ~ rho_pi} TV(pi*(.|s), pi(.|s))}``, the TV surrogate of DAgger's objective.
+        dagger_kl: ``{name: E_{s ~ rho_pi} KL(pi*(.|s) || pi(.|s))}``, DAgger's log-loss less the expert's entropy.
+        rkl: ``{name: trajectory reverse KL}``; tv: ``{name: trajectory TV}`` (exact, by enumeration);
         off_track: ``{name: average mass off the track}``.
+        log_loss: ``{name: E_{s ~ rho_pi} E_{a ~ pi*(.|s)} [-log pi(a|s)]}``, the expected negative
+            log-likelihood of the expert's actions under the learner's own state distribution: the
+            quantity DAgger minimises.
+        params: the keyword arguments of :func:`dagger_counterexample` that built it.
     """
 
     mdp: FiniteMDP
@@ -105,22 +115,26 @@ class DaggerExample:
     rkl: dict[str, float]
     tv: dict[str, float]
     off_track: dict[str, float]
+    log_loss: dict[str, float] = field(default_factory=dict)
+    params: dict[str, float] = field(default_factory=dict)
+
+    def objectives(self) -> dict[str, dict[str, float]]:
+        """``{objective: {learner: value}}`` for :data:`DAGGER_OBJECTIVES`."""
+        return {"log_loss": self.log_loss, "surrogate_tv": self.dagger_tv, "trajectory_tv": self.tv,
+                "trajectory_rkl": self.rkl}
+
+    def prefers_leaving(self) -> dict[str, bool]:
+        """``{objective: whether it is smaller for the learner that leaves than for the one that stays}``."""
+        return {k: bool(v["leaves"] < v["stays"]) for k, v in self.objectives().items()}
 
 
-def dagger_counterexample(length: int = 4, horizon: int = 8, expert_drift: float = 1e-3, expert_wobble: float = 0.1,
-                          learner_drift: float = 0.99, sloppy_wobble: float = 0.5) -> DaggerExample:
-    """A track the expert stays on, an off-track lane, and two learners.
+#: The objectives compared in the DAgger counterexample: DAgger's log-loss, its TV surrogate ``T E[TV]``,
+#: the exact trajectory TV and the trajectory reverse KL.
+DAGGER_OBJECTIVES = ("log_loss", "surrogate_tv", "trajectory_tv", "trajectory_rkl")
 
-    Actions: ``stay`` and ``wobble`` move along the current lane, ``drift``
-    switches lanes.  The expert stays (wobbles with probability
-    ``expert_wobble``) and drifts with the tiny probability ``expert_drift``,
-    on the track and off it.  Learner "leaves" drifts off at the first state
-    with probability ``learner_drift`` and then imitates the expert perfectly;
-    learner "stays" never leaves more often than the expert but wobbles with
-    probability ``sloppy_wobble``.  DAgger's TV objective, which pays at most 1
-    per visited state, prefers "leaves"; trajectory reverse KL, which pays
-    ``log(pi / pi*)`` for the rare drift, prefers "stays".
-    """
+
+def _track(length: int, horizon: int, expert_drift: float, expert_wobble: float, learner_drift: float,
+           sloppy_wobble: float) -> tuple[FiniteMDP, np.ndarray, dict[str, np.ndarray]]:
     S, A = 2 * length, 3
     P = np.zeros((S, A, S))
     for i in range(length):
@@ -141,9 +155,37 @@ def dagger_counterexample(length: int = 4, horizon: int = 8, expert_drift: float
     leaves[0] = [rest, rest, learner_drift]
     stays = expert.copy()
     stays[:length] = [1 - sloppy_wobble - expert_drift, sloppy_wobble, expert_drift]
-    learners = {"leaves": leaves, "stays": stays}
+    return mdp, expert, {"leaves": leaves, "stays": stays}
+
+
+def _log_loss(mdp: FiniteMDP, expert: np.ndarray, pi: np.ndarray) -> float:
+    """``E_{s ~ rho_pi} E_{a ~ pi*(.|s)} [-log pi(a|s)]`` (inf where the learner never takes an expert action)."""
+    rho = state_distribution(mdp, pi)
+    nll = -np.sum(xlogy(expert, pi), axis=-1)
+    return float(np.sum(np.where(rho > 0, rho * np.where(rho > 0, nll, 0.0), 0.0)))
+
+
+def dagger_counterexample(length: int = 4, horizon: int = 8, expert_drift: float = 1e-3, expert_wobble: float = 0.1,
+                          learner_drift: float = 0.99, sloppy_wobble: float = 0.5) -> DaggerExample:
+    """A track the expert stays on, an off-track lane, and two learners.
+
+    Actions: ``stay`` and ``wobble`` move along the current lane, ``drift``
+    switches lanes.  The expert stays (wobbles with probability
+    ``expert_wobble``) and drifts with the tiny probability ``expert_drift``,
+    on the track and off it.  Learner "leaves" drifts off at the first state
+    with probability ``learner_drift`` and then imitates the expert perfectly;
+    learner "stays" never leaves more often than the expert but wobbles with
+    probability ``sloppy_wobble`` on the track.  DAgger's TV surrogate, which pays at most 1
+    per visited state, prefers "leaves"; trajectory reverse KL, which pays
+    ``log(pi / pi*)`` for the rare drift, prefers "stays".  At the default wobble
+    DAgger's own log-loss and the exact trajectory TV prefer "stays" too;
+    :func:`dagger_search` finds the wobbles where the log-loss prefers "leaves".
+    """
+    params = {"length": length, "horizon": horizon, "expert_drift": expert_drift, "expert_wobble": expert_wobble,
+              "learner_drift": learner_drift, "sloppy_wobble": sloppy_wobble}
+    mdp, expert, learners = _track(length, horizon, expert_drift, expert_wobble, learner_drift, sloppy_wobble)
     kl, tvd = DIVERGENCES["kl"], DIVERGENCES["tv"]
-    dtv, dkl, rkl, tv, off = {}, {}, {}, {}, {}
+    dtv, dkl, rkl, tv, off, nll = {}, {}, {}, {}, {}, {}
     from ..occupancy import enumerate_trajectories
 
     for name, pi in learners.items():
@@ -154,10 +196,92 @@ def dagger_counterexample(length: int = 4, horizon: int = 8, expert_drift: float
         t = enumerate_trajectories(mdp, np.stack([expert, pi]))
         tv[name] = float(tvd(t.prob[0], t.prob[1]))
         off[name] = float(rho[length:].sum())
-    return DaggerExample(mdp, expert, learners, dtv, dkl, rkl, tv, off)
+        nll[name] = _log_loss(mdp, expert, pi)
+    return DaggerExample(mdp, expert, learners, dtv, dkl, rkl, tv, off, nll, params)
+
+
+@dataclass(frozen=True)
+class DaggerSearch:
+    """Where, over the staying learner's wobble, DAgger's log-loss prefers the learner that leaves.
+
+    Attributes:
+        wobbles: the scanned wobbles (``sloppy_wobble``), shape (K,).
+        log_loss_gap: ``log_loss(leaves) - log_loss(stays)`` on the scan (negative: prefers leaving).
+        rkl_gap: ``rkl(leaves) - rkl(stays)`` on the scan (positive: RKL prefers staying).
+        window: ``(lo, hi)``, the wobbles (edges by root finding) where the log-loss prefers leaving
+            while trajectory RKL prefers staying, or ``None`` when there are none.
+        example: the instance at the window's midpoint (every objective), or ``None``.
+    """
+
+    wobbles: np.ndarray
+    log_loss_gap: np.ndarray
+    rkl_gap: np.ndarray
+    window: tuple[float, float] | None
+    example: DaggerExample | None
+
+    @property
+    def wobble(self) -> float | None:
+        """The found instance's wobble (the window's midpoint)."""
+        return None if self.window is None else 0.5 * (self.window[0] + self.window[1])
+
+
+def dagger_search(step: float = 1e-3, **params: float) -> DaggerSearch:
+    """Scan the staying learner's wobble over (0, 1 - expert_drift) for a log-loss counterexample.
+
+    The learner that leaves does not depend on the wobble; the one that stays pays more log-loss and
+    more reverse KL as it wobbles more.  The log-loss prefers leaving above one wobble, trajectory RKL
+    prefers staying below another; where the first lies below the second, the window between them
+    (edges by ``scipy.optimize.brentq`` between scan points) holds the instances where DAgger's own
+    objective prefers the learner that leaves while reverse KL penalises it.  ``params`` are the other
+    keyword arguments of :func:`dagger_counterexample`.
+    """
+    base = {"length": 4, "horizon": 8, "expert_drift": 1e-3, "expert_wobble": 0.1, "learner_drift": 0.99} | params
+    base.pop("sloppy_wobble", None)
+    d = base["expert_drift"]
+    wobbles = np.round(np.arange(step, 1.0 - d - step / 2, step), 12)
+
+    def gaps(w: float) -> tuple[float, float]:
+        mdp, expert, learners = _track(sloppy_wobble=float(w), **base)
+        ll = {k: _log_loss(mdp, expert, pi) for k, pi in learners.items()}
+        rk = {k: float(dp_divergence(mdp, expert, pi, "rkl")) for k, pi in learners.items()}
+        return ll["leaves"] - ll["stays"], rk["leaves"] - rk["stays"]
+
+    g = np.array([gaps(w) for w in wobbles])
+    good = (g[:, 0] < 0) & (g[:, 1] > 0)
+    window = example = None
+    if good.any():
+        idx = np.flatnonzero(good)
+        i, j = int(idx[0]), int(idx[-1])
+
+        def edge(k: int, col: int, a: int, b: int) -> float:
+            if a < 0 or b >= wobbles.size:
+                return float(wobbles[k])
+            return float(brentq(lambda w: gaps(w)[col], wobbles[a], wobbles[b], xtol=1e-14))
+
+        lo = edge(i, 0 if g[i - 1, 0] >= 0 else 1, i - 1, i) if i > 0 else float(wobbles[i])
+        hi = edge(j, 1 if g[j + 1, 1] <= 0 else 0, j, j + 1) if j + 1 < wobbles.size else float(wobbles[j])
+        window = (lo, hi)
+        example = dagger_counterexample(**base, sloppy_wobble=0.5 * (lo + hi))
+    return DaggerSearch(wobbles, g[:, 0], g[:, 1], window, example)
+
+
+#: How the DAgger claim's verdict is decided (see :func:`dagger_verdict`).
+DAGGER_RULE = ("holds iff some instance of the track has DAgger's own objective, the log-loss, prefer the "
+               "learner that leaves while trajectory RKL prefers the one that stays; partly iff only the TV "
+               "surrogate T E[TV] does (at the default instance); otherwise does not hold")
+
+
+def dagger_verdict(default: DaggerExample, search: DaggerSearch) -> str:
+    """The claim's verdict by :data:`DAGGER_RULE`."""
+    if search.example is not None:
+        p = search.example.prefers_leaving()
+        if p["log_loss"] and not p["trajectory_rkl"]:
+            return "holds"
+    p = default.prefers_leaving()
+    return "partly" if p["surrogate_tv"] and not p["trajectory_rkl"] else "does not hold"
 
 
 def describe(ex: DaggerExample) -> dict[str, Any]:
-    """Plain numbers for reports."""
-    return {"dagger_tv": ex.dagger_tv, "dagger_kl": ex.dagger_kl, "rkl": ex.rkl, "tv": ex.tv,
-            "off_track": ex.off_track}
+    """Plain numbers for reports: every objective per learner, and which ones prefer leaving."""
+    return {"dagger_tv": ex.dagger_tv, "dagger_kl": ex.dagger_kl, "log_loss": ex.log_loss, "rkl": ex.rkl,
+            "tv": ex.tv, "off_track": ex.off_track, "prefers_leaving": ex.prefers_leaving(), "params": ex.params}

@@ -25,13 +25,13 @@ from ..errors import FdivError
 from ..evaluate import evaluate_class
 from ..learning import landscape, train
 from ..trajectory import sample_trajectories
-from .experiments import dagger_counterexample, steering_fits
-from .h1 import sweep_bandit
+from .experiments import dagger_counterexample, dagger_search, dagger_verdict, steering_fits
+from .h1 import SWITCH_NOISES, SwitchPoints, bandit_switch_points, gridworld_reading, sweep_bandit
 from .h2 import h2_experiment, h2_summary
 from .h3 import h3_experiment
 
-__all__ = ["Settings", "run_experiments", "write_figures", "claims", "reproduce_report", "FIGURE_IDS", "FULL_OUT",
-           "QUICK_OUT", "default_out"]
+__all__ = ["Settings", "run_experiments", "write_figures", "claims", "control_noise_switch_points", "reproduce_report",
+           "FIGURE_IDS", "FULL_OUT", "QUICK_OUT", "default_out"]
 
 #: Where the full run writes its figures (the README's), and where a quick run does: a quick run
 #: never overwrites the full run's figures unless told to with ``out``.
@@ -224,6 +224,15 @@ def _flag(name: str, value: Any, default: Any) -> str:
     return "" if value == default else f" {name} {value}"
 
 
+def control_noise_switch_points(settings: Settings | dict[str, Any] | None = None) -> SwitchPoints:
+    """The control-noise claim's exact switch points: rkl, js, kl under every noise model, state-action level.
+
+    No setting changes them (``settings`` is accepted so that the claim's code reads the same as the
+    others'): the quick and the full run quote the same numbers.
+    """
+    return bandit_switch_points("rkl,js,kl", noises=SWITCH_NOISES, level="state_action")
+
+
 def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
     """Each of the paper's claims against what was measured."""
     out = []
@@ -235,33 +244,39 @@ def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
                 "paper": "RKL's optimum collapses (A); JS and KL pick M (eps0 = 0.28)",
                 "measured": f"RKL {bo['rkl']} (tied with its mirror), JS {bo['js']}, KL {bo['kl']}",
                 "verdict": "holds" if ok else "does not hold", "command": "fdiv enumerate --env bandit --eps 0.28"})
-    g = data["grid_problem"]
-    start, mid = g.layout.start, g.layout.centre
-    starts = {k: g.mdp.actions[g.policy_class.choices(v)[start]] for k, v in h1g.optimal.items()}
-    from ..occupancy import state_distribution
-
-    centre = {k: float(state_distribution(g.mdp, g.policies.pi[v])[mid]) for k, v in h1g.optimal.items()}
-    e_centre = float(state_distribution(g.mdp, g.expert)[mid])
+    # h1-gridworld: the verdict by h1.GRIDWORLD_RULE over the measured start actions: holds iff RKL's optimum
+    # starts with a side move and JS's and KL's start "up" into the centre; partly iff only the labels match.
+    gr = gridworld_reading(data["grid_problem"], h1g)
+    st, cm = gr["start_actions"], gr["centre_mass"]
+    through = ("JS's and KL's 'up' enters the centre" if gr["through_centre"] else
+               "'up' does not enter the centre" if gr["labels_match"] else "no optimum starts into the centre")
     out.append({"id": "h1-gridworld", "where": "Table 1 (b), section 6.1",
                 "paper": "RKL's optimum goes Right (one mode); JS and KL go Up (interpolate through the centre)",
-                "measured": f"start actions RKL {starts['rkl']}, JS {starts['js']}, KL {starts['kl']} (each tied with "
-                            f"its mirror); mass on the centre {centre['rkl']:.3f} / {centre['js']:.3f} / "
-                            f"{centre['kl']:.3f} vs the expert's {e_centre:.3f}: all optima go round one side",
-                "verdict": "does not hold", "command": "fdiv enumerate --env gridworld --divergence rkl,js,kl"})
-    sw = data["sweep"]
-
-    def first_m(key: str) -> float:
-        return next((float(e) for e, p in zip(sw.eps, sw.optimal[key]) if p == "M"), math.inf)
-
-    fm = {k: first_m(k) for k in ("rkl", "js", "kl")}
-    kl_m = float(np.mean([p == "M" for p in sw.optimal["kl"]]))
+                "measured": f"start actions RKL {st['rkl']}, JS {st['js']}, KL {st['kl']} (each tied with "
+                            f"its mirror); mass on the centre {cm['rkl']:.3f} / {cm['js']:.3f} / "
+                            f"{cm['kl']:.3f} vs the expert's {gr['expert_centre_mass']:.3f}: labels "
+                            f"{'match' if gr['labels_match'] else 'differ'}, {through}",
+                "verdict": gr["verdict"], "command": "fdiv enumerate --env gridworld --divergence rkl,js,kl"})
+    # control-noise: exact switch points (root finding, the same in quick and full runs); the rule as before:
+    # holds iff M becomes optimal first for KL, then JS, then RKL and KL picks M on more than 90% of [0, 0.5];
+    # partly iff only the ordering holds; at the default noise model, the other models counted beside it.
+    sp = control_noise_switch_points(s)
+    fm = {k: sp.first("uniform", k) for k in ("rkl", "js", "kl")}
+    kl_m = sp.share("uniform", "kl")
     order = fm["kl"] <= fm["js"] <= fm["rkl"]
+    orders = [m for m in SWITCH_NOISES if sp.first(m, "kl") <= sp.first(m, "js") <= sp.first(m, "rkl")]
+
+    def _e(x: float) -> str:
+        return "never" if math.isinf(x) else f"{x:.6f}"
+
     out.append({"id": "control-noise", "where": "Fig. (control noise), section 6.1",
                 "paper": "RKL strongly prefers A (except at high control noise), KL strongly prefers M, JS between",
-                "measured": f"first eps0 where M is optimal: KL {fm['kl']:.2f}, JS {fm['js']:.2f}, RKL {fm['rkl']:.2f}; "
-                            f"KL picks M on {kl_m:.0%} of the grid",
+                "measured": f"exact switch points (uniform noise): first eps0 where M is optimal: KL {_e(fm['kl'])}, "
+                            f"JS {_e(fm['js'])}, RKL {_e(fm['rkl'])}; KL picks M on {kl_m:.0%} of [0, 0.5]; the order "
+                            f"KL <= JS <= RKL holds under {len(orders)} of {len(SWITCH_NOISES)} noise models "
+                            f"({', '.join(orders) or 'none'})",
                 "verdict": "holds" if order and kl_m > 0.9 else ("partly" if order else "does not hold"),
-                "command": f"fdiv sweep --env bandit --eps-from 0.01 --eps-to 0.49 --steps {s['sweep_steps']}"})
+                "command": "fdiv sweep --env bandit --exact --divergence rkl,js,kl"})
     h2 = h2_summary(data["h2"])
     b = {k: h2[k]["mean_relative_bias"] for k in ("kl", "rkl", "js")}
     holds = all(not math.isnan(v) for v in b.values()) and b["kl"] < b["rkl"] and b["js"] < b["rkl"]
@@ -295,15 +310,34 @@ def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
                             f"hold on {s['check_cases']} random MDPs; failing: {', '.join(failing) or 'none'}",
                 "verdict": "holds" if not failing else "partly",
                 "command": f"fdiv check --cases {s['check_cases']}" + _flag("--seed", s["seed"], 0)})
-    dx = data["dagger"]
-    holds = dx.dagger_tv["leaves"] < dx.dagger_tv["stays"] and dx.rkl["leaves"] > dx.rkl["stays"]
+    # dagger-counterexample: the verdict by experiments.DAGGER_RULE: holds iff some instance has DAgger's own
+    # log-loss prefer the learner that leaves while trajectory RKL prefers the one that stays; partly iff only
+    # the TV surrogate T E[TV] does.
+    dx, ds = data["dagger"], dagger_search()
+
+    def _prefs(ex: Any) -> str:
+        p = ex.prefers_leaving()
+        return ", ".join(f"{label} {'yes' if p[k] else 'no'}" for k, label in
+                         (("surrogate_tv", "T E[TV]"), ("log_loss", "log-loss"), ("trajectory_tv", "trajectory TV"),
+                          ("trajectory_rkl", "trajectory RKL")))
+
+    def _nums(ex: Any) -> str:
+        return "; ".join(f"{label} {v['leaves']:.3f} vs {v['stays']:.3f}" for label, v in
+                         (("T E[TV]", ex.dagger_tv), ("log-loss", ex.log_loss), ("trajectory TV", ex.tv),
+                          ("trajectory RKL", ex.rkl)))
+
+    found = (f"search over the staying learner's wobble: the log-loss prefers leaving while RKL prefers staying "
+             f"for wobble in [{ds.window[0]:.4f}, {ds.window[1]:.4f}]; at {ds.wobble:.4f} prefers leaving under: "
+             f"{_prefs(ds.example)} ({_nums(ds.example)})" if ds.example is not None else
+             "search over the staying learner's wobble: no wobble has the log-loss prefer leaving while RKL "
+             "prefers staying")
     out.append({"id": "dagger-counterexample", "where": "appendix C, Fig. (problem with DAgger)",
                 "paper": "DAgger's objective can prefer a learner that leaves the track and imitates off it; RKL penalises it",
-                "measured": f"DAgger objective (T E TV): leaves {dx.dagger_tv['leaves']:.3f} < stays "
-                            f"{dx.dagger_tv['stays']:.3f}; trajectory RKL: leaves {dx.rkl['leaves']:.3f} > stays "
-                            f"{dx.rkl['stays']:.3f}",
-                "verdict": "holds" if holds else "does not hold",
-                "command": "python -c 'from tabular_fdiv.paper.experiments import *; print(describe(dagger_counterexample()))'"})
+                "measured": f"wobble {dx.params['sloppy_wobble']:g}: prefers leaving under: {_prefs(dx)} (leaves vs "
+                            f"stays: {_nums(dx)}); {found}",
+                "verdict": dagger_verdict(dx, ds),
+                "command": "python -c 'from tabular_fdiv.paper.experiments import *; print(describe(dagger_counterexample())); "
+                           "print(describe(dagger_search().example))'"})
     st = data["steering"]
     holds = st.crash["kl"] > 0.3 and st.crash["rkl"] < st.crash["kl"]
     out.append({"id": "intro-bc-crashes", "where": "Fig. 1, section 1",

@@ -16,6 +16,12 @@ Prints a table of times, ratios and peak memory (tracemalloc, one extra run):
 * ``check``: ``fdiv check`` throughput (random MDPs per second, all claims);
 * ``estimate``: the H2 estimation on the bandit (N = 10,000, R = 100) against a per-repetition loop;
 * ``h3``: exact rkl/js/kl-VIM on the gridworld over 100 seeds, vectorised against a per-seed loop;
+* ``certify_vs_enumeration``: certified state-action optima (branch and bound over convex occupancy
+  programs) for kl, rkl, js, tv and hellinger on the 3x3 gridworld against enumerating its 65,536 policies;
+* ``certify_large`` (``--large``): the same alone on FrozenLake8x8-v1 (slippery, T = 50) and a 10x10
+  gridworld with obstacles (T = 30), 60 s budget each: certified or not, nodes, seconds, gap;
+* ``optimize_command_30x30``: the whole ``fdiv optimize --level trajectory --time-indexed`` command on a
+  30x30 grid at T = 100 (the report used to recompute the class sizes 90,001 times);
 * ``startup``: whole-process time of ``fdiv --help`` and ``fdiv enumerate --env bandit --eps 0.28``
   against ``python -c "import numpy"`` in the same run (best of 5), and which heavy packages each loads.
 
@@ -182,6 +188,58 @@ def bench_h3(quick: bool) -> dict[str, Any]:
             "baseline_s": t_l, "ratio": t_l / t_v, "agree": same}
 
 
+CERTIFY_DIVS = ("kl", "rkl", "js", "tv", "hellinger")
+
+
+def bench_certify(quick: bool) -> dict[str, Any]:
+    from tabular_fdiv.certify import certified_optimum
+
+    g = gridworld(horizon=3 if quick else 6)
+    divs = CERTIFY_DIVS[:2] if quick else CERTIFY_DIVS
+    t_e, _, enum = measure(lambda: evaluate_class(g, divergences=",".join(divs)), 1, memory=False)
+    rows, agree = {}, True
+    t_all = 0.0
+    for d in divs:
+        t, _, c = measure(lambda: certified_optimum(g, d), 1, memory=False)
+        t_all += t
+        ok = c.certified and abs(c.value - float(enum.values[d][enum.optimal[d]])) <= 1e-9 * max(1.0, abs(c.value))
+        agree &= ok
+        rows[d] = {"seconds": t, "nodes": c.nodes, "gap": c.value - c.lower_bound, "certified": c.certified}
+    return {"horizon": g.mdp.horizon, "divergences": rows, "seconds": t_all, "baseline": "enumeration",
+            "baseline_s": t_e, "ratio": t_e / t_all, "agree": agree}
+
+
+def bench_certify_large() -> dict[str, Any]:
+    from tabular_fdiv import make_problem
+    from tabular_fdiv.certify import certified_optimum
+
+    problems = {"FrozenLake8x8-v1 slippery, T = 50": lambda: make_problem("FrozenLake8x8-v1", horizon=50),
+                "gridworld 10x10 with obstacles, T = 30": lambda: gridworld(
+                    rows=10, cols=10, horizon=30, obstacles=[(3, 3), (3, 6), (6, 3), (6, 6), (4, 4)])}
+    out: dict[str, Any] = {}
+    for name, make in problems.items():
+        p = make()
+        out[name] = {}
+        for d in CERTIFY_DIVS:
+            t0 = time.perf_counter()
+            c = certified_optimum(p, d, time_limit=60.0)
+            out[name][d] = {"seconds": time.perf_counter() - t0, "nodes": c.nodes, "certified": c.certified,
+                            "value": c.value, "lower_bound": c.lower_bound, "stopped": c.stopped}
+    return out
+
+
+def bench_optimize_command() -> dict[str, Any]:
+    import subprocess
+    import sys
+
+    args = ["optimize", "--env", "gridworld", "--divergence", "rkl", "--level", "trajectory", "--rows", "30",
+            "--cols", "30", "--horizon", "100", "--time-indexed", "--json"]
+    code = f"import sys; sys.argv = ['fdiv'] + {args!r}\nfrom tabular_fdiv_cli.app import main\nmain()"
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", code], capture_output=True, check=True)
+    return {"seconds": time.perf_counter() - t0}
+
+
 def bench_startup(quick: bool) -> dict[str, Any]:
     import subprocess
     import sys
@@ -221,6 +279,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smaller loops (for the tests)")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--large", action="store_true", help="also certify on FrozenLake8x8 and a 10x10 grid (minutes)")
     args = ap.parse_args()
     report = {
         "machine": machine(),
@@ -232,8 +291,12 @@ def main() -> None:
         "check": bench_check(args.quick),
         "estimate": bench_estimate(args.quick),
         "h3": bench_h3(args.quick),
+        "certify_vs_enumeration": bench_certify(args.quick),
+        "optimize_command_30x30": bench_optimize_command(),
         "startup": bench_startup(args.quick),
     }
+    if args.large:
+        report["certify_large"] = bench_certify_large()
     if args.json:
         print(json.dumps(report, indent=2))
         return
@@ -265,6 +328,16 @@ def main() -> None:
     h = report["h3"]
     print(f"H3, gridworld, exact rkl/js/kl-VIM, {h['seeds']} seeds x {h['iterations']} iterations: {h['seconds']:.2f} s "
           f"vs per-seed loop {h['baseline_s']:.1f} s: {h['ratio']:.0f}x (same verdicts: {h['agree']})")
+    c = report["certify_vs_enumeration"]
+    print(f"certified state-action optima, 3x3 gridworld T = {c['horizon']}, {', '.join(c['divergences'])}: "
+          f"{c['seconds']:.2f} s vs enumeration {c['baseline_s']:.2f} s: {c['ratio']:.2f}x (agree: {c['agree']}); "
+          + ", ".join(f"{k} {v['nodes']} nodes {v['seconds']:.2f} s" for k, v in c["divergences"].items()))
+    print(f"fdiv optimize --level trajectory --time-indexed, 30x30 grid, T = 100, whole command: "
+          f"{report['optimize_command_30x30']['seconds']:.2f} s")
+    for name, rows in report.get("certify_large", {}).items():
+        for k, v in rows.items():
+            print(f"certify {name}, {k}: certified {v['certified']}, {v['nodes']} nodes, {v['seconds']:.1f} s, "
+                  f"gap {v['value'] - v['lower_bound']:.3g}" + (f" (stopped: {v['stopped']})" if v["stopped"] else ""))
     u = report["startup"]
     for key, label in (("help", "fdiv --help"), ("enumerate_bandit", "fdiv enumerate --env bandit --eps 0.28")):
         print(f"start-up, {label}: {u[key]['seconds']:.2f} s = {u[key]['over_numpy']:.1f}x python -c 'import numpy' "

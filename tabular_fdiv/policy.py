@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 import math
 
 import numpy as np
@@ -186,9 +187,9 @@ class ProductClass:
         object.__setattr__(self, "options", opts)
         object.__setattr__(self, "labels", tuple(tuple(str(x) for x in lb) for lb in self.labels))
 
-    @property
+    @cached_property
     def sizes(self) -> tuple[int, ...]:
-        """Number of options per state."""
+        """Number of options per state (computed once: callers index it per state)."""
         return tuple(o.shape[0] for o in self.options)
 
     @property

@@ -720,8 +720,12 @@ def alpha_divergence(alpha: float = 0.5) -> Divergence:
 
     expo = a / (a - 1.0)
 
-    def far(p: Array, q: Array, L: Array) -> Array:  # (p^a q^(1-a) - a p - (1-a) q) / den, p^a q^(1-a) from logs
-        return (np.exp(np.log(q) + a * L) - a * p - (1.0 - a) * q) / den
+    def far(p: Array, q: Array, L: Array) -> Array:
+        # (p^a q^(1-a) - a p - (1-a) q) / den with p^a q^(1-a) / |den| from logs: divided before the exp, so
+        # a term that fits a float (e.g. a = 2, p = 0.75, q = 2.2e-309: 1.26e308) does not overflow on the way
+        with np.errstate(over="ignore"):
+            big = np.exp(np.log(q) + a * L - math.log(abs(den)))
+        return math.copysign(1.0, den) * big - (a * p + (1.0 - a) * q) / den
 
     def terms(r: Ratio) -> Array:
         # q f(u) = (q (u^a - 1) - a (p - q)) / den with q (u^a - 1) = q expm1(a L): one order less

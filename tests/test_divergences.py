@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
 from scipy.spatial.distance import jensenshannon
@@ -326,6 +326,7 @@ def test_exact_at_extreme_ratios(d, pq):
 @pytest.mark.parametrize("d", EXTREME, ids=EXTREME_IDS)
 @settings(max_examples=150, deadline=None)
 @given(p=st.floats(5e-324, 1.0), q=st.floats(5e-324, 1.0))
+@example(p=0.75, q=2.225073858507203e-309)  # alpha=2: 1.26e308 fits a float, p^2/q does not (found by CI)
 def test_every_term_matches_high_precision(d, p, q):
     """Each term ``q f(p/q)`` of two positive floats, subnormals included: relative 1e-12, up to the
     rounding that the inputs themselves carry near ``p = q`` (a few ulps of ``p + q``)."""

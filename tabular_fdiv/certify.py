@@ -629,7 +629,8 @@ def certified_optimum(problem: Problem, divergence: str | Divergence, *, rtol: f
         divergence: a registry name or record.
         rtol: stop when ``value - lower_bound <= rtol * max(1, |value|)``.
         max_nodes: most convex programs solved.
-        time_limit: seconds; checked between node expansions.
+        time_limit: seconds; checked before each node's program (a search can overrun it by one
+            program's solve time).
         solver: ``CLARABEL`` or ``SCS`` (default: Clarabel, SCS as the fallback).
         local_search: most single-state improvement moves from each completion (0: none).
 
@@ -716,6 +717,13 @@ def certified_optimum(problem: Problem, divergence: str | Divergence, *, rtol: f
         if s < 0:  # nothing free: the node is its completion's single policy, evaluated already
             continue
         for k in range(sizes[s]):
+            if k and time.perf_counter() - start > time_limit:
+                # out of time inside an expansion: the parent goes back on the heap, its bound standing for
+                # the children not yet solved (so the proven lower bound stays valid)
+                heapq.heappush(heap, (bound, counter, pin, res))
+                counter += 1
+                stopped = "time_limit"
+                break
             child = pin.copy()
             child[s] = k
             if np.all(child >= 0):  # a leaf: one policy, its exact value is the node's value
@@ -726,6 +734,8 @@ def certified_optimum(problem: Problem, divergence: str | Divergence, *, rtol: f
             cres = solve(child, res)
             nodes += 1
             consider(child, cres)
+        if stopped:
+            break
     open_bound = heap[0][0] if heap else math.inf
     lower = min(best, floor, open_bound)
     if math.isinf(best) and math.isinf(lower):

@@ -49,6 +49,28 @@ __all__ = [
     "dre_constant_shift",
     "dre_finite_sample",
     "sa_tally",
+    "PRINTED_VIM",
+    "vim_objective",
+    "vim_objective_derived",
+    "vim_objective_printed",
+    "gail_objective",
+    "vim_derived",
+    "vim_as_printed",
+    "vim_printed_lower_bound",
+    "js_vim_is_gail",
+    "gail_as_printed",
+    "ivim_objective",
+    "ivim_optimal_estimator",
+    "ivim_optimum",
+    "ivim_optimal_value",
+    "dagger_no_regret_bound",
+    "dre_guarantee",
+    "NO_REGRET_EXPONENT",
+    "no_regret",
+    "dre_uniform_convergence",
+    "dre_v_range",
+    "support_mismatch_infinite",
+    "support_mismatch_estimator_gap",
 ]
 
 #: Relative tolerance of every comparison: float64 sums over a few thousand terms.
@@ -355,3 +377,345 @@ def dre_finite_sample(rng: np.random.Generator, *, outcomes: int = 5, c: float =
     g_hat = G[np.argmin(loss, axis=1)]
     risk = np.abs(g_hat - r) @ q
     return Sides(float(np.mean(risk > bound)), delta, "<=")
+
+
+# ----------------------------------------- section 4.1: the f-VIM objectives
+#: The objectives of section 4.1 and appendix C as the paper prints them (its ``D_w = sigmoid(V_w)``).
+PRINTED_VIM = ("klvim", "rklvim", "jsvim", "gail")
+
+
+def _sigmoid_logs(V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(log D, log(1 - D))`` for ``D = 1 / (1 + exp(-V))``, without overflow."""
+    V = np.asarray(V, dtype=float)
+    return -np.logaddexp(0.0, -V), -np.logaddexp(0.0, V)
+
+
+def vim_objective(p: np.ndarray, q: np.ndarray, V: np.ndarray, div: str | Divergence) -> float:
+    """f-VIM's objective, eq. (fil): ``E_p[g_f(V)] - E_q[f*(g_f(V))]`` from the registry's ``g_f`` and ``f*``.
+
+    Args:
+        p, q: expert and learner distributions, shape (n,).
+        V: the unconstrained discriminator's values, shape (n,).
+    """
+    d = _div(div)
+    return float(variational_bound(d, p, q, d.g_f(np.asarray(V, dtype=float)), axis=None))
+
+
+def vim_objective_derived(p: np.ndarray, q: np.ndarray, V: np.ndarray, div: str | Divergence) -> float:
+    """Eq. (fil) worked out by hand from table (fdiv) for ``kl``, ``rkl``, ``js`` and ``gan`` (shapes (n,)):
+
+    * kl: ``g_f(v) = v``, ``f*(t) = exp(t - 1)``: ``E_p[V] - E_q[exp(V - 1)]``;
+    * rkl: ``g_f(v) = -exp(v)``, ``f*(t) = -1 - log(-t)``: ``-E_p[exp(V)] + E_q[1 + V]``;
+    * js: ``g_f(v) = log 2 + log D``, ``f*(g_f(v)) = -log 2 - log(1 - D)``:
+      ``E_p[log D] + E_q[log(1 - D)] + 2 log 2``;
+    * gan: ``g_f(v) = log D``, ``f*(g_f(v)) = -log(1 - D)``: ``E_p[log D] + E_q[log(1 - D)]``, GAIL's.
+    """
+    key = _div(div).key
+    p, q, V = (np.asarray(x, dtype=float) for x in (p, q, V))
+    log_d, log_1md = _sigmoid_logs(V)
+    if key == "kl":
+        return float(p @ V - q @ np.exp(V - 1.0))
+    if key == "rkl":
+        return float(-p @ np.exp(V) + q @ (1.0 + V))
+    if key == "js":
+        return float(p @ log_d + q @ log_1md + 2.0 * math.log(2.0))
+    if key == "gan":
+        return float(p @ log_d + q @ log_1md)
+    raise FdivError(f"divergence: the derived f-VIM objective covers kl, rkl, js and gan, got {key!r}")
+
+
+def vim_objective_printed(p: np.ndarray, q: np.ndarray, V: np.ndarray, name: str) -> float:
+    """The objective as printed: ``klvim``, ``rklvim``, ``jsvim`` (section 4.1) or ``gail`` (appendix C).
+
+    * (klvim): ``E_p[V] - E_q[exp(V - 1)]``;
+    * (rklvim): ``E_p[-exp(-V)] + E_q[-V]`` ("removing constant factors");
+    * (jsvim) and (gail), the same display: ``E_p[log D] - E_q[log(1 - D)]``, ``D = sigmoid(V)``.
+
+    Shapes (n,).
+    """
+    if name not in PRINTED_VIM:
+        raise FdivError(f"objective: unknown printed objective {name!r} (known: {', '.join(PRINTED_VIM)})")
+    p, q, V = (np.asarray(x, dtype=float) for x in (p, q, V))
+    if name == "klvim":
+        return float(p @ V - q @ np.exp(V - 1.0))
+    if name == "rklvim":
+        return float(-p @ np.exp(-V) - q @ V)
+    log_d, log_1md = _sigmoid_logs(V)
+    return float(p @ log_d - q @ log_1md)
+
+
+def gail_objective(p: np.ndarray, q: np.ndarray, V: np.ndarray) -> float:
+    """GAIL's discriminator objective (Ho and Ermon, entropy term dropped), ``D = sigmoid(V)`` the
+    probability of "expert": ``E_p[log D] + E_q[log(1 - D)]``.  Shapes (n,)."""
+    log_d, log_1md = _sigmoid_logs(V)
+    return float(np.asarray(p, dtype=float) @ log_d + np.asarray(q, dtype=float) @ log_1md)
+
+
+_PRINTED_FOR = {"kl": "klvim", "rkl": "rklvim", "js": "jsvim"}
+
+
+def vim_derived(p: np.ndarray, q: np.ndarray, V: np.ndarray, div: str | Divergence) -> Sides:
+    """The hand derivation against the registry: ``vim_objective_derived == vim_objective`` (shapes (n,))."""
+    return Sides(vim_objective_derived(p, q, V, div), vim_objective(p, q, V, div), "==")
+
+
+def vim_as_printed(p: np.ndarray, q: np.ndarray, V1: np.ndarray, V2: np.ndarray, div: str | Divergence, *,
+                   printed: str | None = None, negate: bool = False) -> Sides:
+    """The printed objective equals eq. (fil) up to an additive constant: the difference
+    ``printed(V) - fil(s V)`` is the same at two discriminators ``V1``, ``V2`` (shapes (n,)).
+
+    ``printed`` defaults to the divergence's display (kl: klvim, rkl: rklvim, js: jsvim);
+    ``negate=True`` compares with ``fil(-V)`` (``s = -1``), the reading under which
+    (rklvim)'s ``V`` is the registry's ``-V``.  ``gan``'s general objective is GAIL's.
+    """
+    d = _div(div)
+    name = printed if printed is not None else _PRINTED_FOR.get(d.key)
+    if name is None:
+        raise FdivError(f"divergence: no printed f-VIM objective for {d.key!r} (known: kl, rkl, js)")
+    s = -1.0 if negate else 1.0
+    diff = [vim_objective_printed(p, q, V, name) - vim_objective(p, q, s * np.asarray(V, dtype=float), d)
+            for V in (V1, V2)]
+    return Sides(diff[0], diff[1], "==")
+
+
+def vim_printed_lower_bound(p: np.ndarray, q: np.ndarray, Vs: np.ndarray, div: str | Divergence, *,
+                            printed: str | None = None) -> Sides:
+    """The printed objective is a lower bound of ``D_f(p, q)`` (as eq. (fdiv_lb) is) at every ``V``.
+
+    Args:
+        Vs: discriminators ``Vs[k, n]`` (random ones and rays ``V = t * 1`` with growing t).
+
+    Returns:
+        ``Sides(D_f(p, q), [printed(V_k)], ">=")`` (a printed objective that grows without bound
+        along a ray breaks it, however large the tolerance).
+    """
+    d = _div(div)
+    name = printed if printed is not None else _PRINTED_FOR.get(d.key)
+    if name is None:
+        raise FdivError(f"divergence: no printed f-VIM objective for {d.key!r} (known: kl, rkl, js)")
+    vals = np.array([vim_objective_printed(p, q, V, name) for V in np.atleast_2d(Vs)])
+    return Sides(float(d(p, q, axis=None)), vals, ">=")
+
+
+def js_vim_is_gail(p: np.ndarray, q: np.ndarray, V: np.ndarray) -> Sides:
+    """"JS-VIM is exactly GAIL": ``fil_js(V) = gail(V) + 2 log 2`` at every ``V`` (shapes (n,))."""
+    return Sides(vim_objective(p, q, V, "js"), gail_objective(p, q, V) + 2.0 * math.log(2.0), "==")
+
+
+def gail_as_printed(p: np.ndarray, q: np.ndarray, V1: np.ndarray, V2: np.ndarray) -> Sides:
+    """(gail) as printed equals GAIL's objective up to a constant: ``printed(V) - gail(V)`` equal at ``V1``, ``V2``."""
+    diff = [vim_objective_printed(p, q, V, "gail") - gail_objective(p, q, V) for V in (V1, V2)]
+    return Sides(diff[0], diff[1], "==")
+
+
+# ------------------------------------------------ appendix D: i-VIM's optimum
+def ivim_objective(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, V: np.ndarray) -> float:
+    """Eq. (rkl:action): ``J(V) = E_{s ~ rho_pi}[E_{a ~ pi*}[-exp V(s, a)] + E_{a ~ pi}[V(s, a)]]``.
+
+    Args:
+        V: the estimator ``V[s, a]``, shape (S, A); ``-inf`` allowed where ``pi(a|s) = 0``
+            (a term with zero weight contributes 0).
+    """
+    rho = state_distribution(mdp, learner)
+    on = rho > 0  # unvisited states contribute nothing, whatever V is there
+    V = np.asarray(V, dtype=float)[on]
+    pe, pl = expert[on], learner[on]
+    with np.errstate(over="ignore"):
+        e = np.exp(np.where(pe > 0, V, 0.0))
+    a = np.where(pe > 0, pe * e, 0.0)
+    b = np.where(pl > 0, pl * np.where(pl > 0, V, 0.0), 0.0)
+    return float(rho[on] @ (b - a).sum(axis=1))
+
+
+def ivim_optimal_estimator(expert: np.ndarray, learner: np.ndarray) -> np.ndarray:
+    """The paper's optimum ``V*(s, a) = log(pi(a|s) / pi*(a|s))``, shape (S, A): ``-inf`` where ``pi = 0``,
+    ``+inf`` where ``pi > 0 = pi*``."""
+    with np.errstate(divide="ignore"):
+        log_pi, log_star = np.log(learner), np.log(expert)
+    return np.where(learner > 0, log_pi - np.where(learner > 0, log_star, 0.0), -np.inf)
+
+
+def _ivim_applicable(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray) -> bool:
+    """Whether ``sup_V J`` is finite: no visited state where ``pi > 0 = pi*``."""
+    rho = state_distribution(mdp, learner)
+    return not np.any((rho[:, None] > 0) & (learner > 0) & (expert == 0))
+
+
+def ivim_optimum(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, deltas: np.ndarray) -> Sides:
+    """i-VIM's estimator optimum: ``J(V*) >= J(V)`` for ``V* = log(pi/pi*)`` and every ``V``.
+
+    Args:
+        deltas: perturbations ``deltas[k, s, a]``; ``V_k = V* + deltas[k]`` where ``V*`` is finite,
+            ``deltas[k]`` itself where it is ``-inf`` (for odd k; even k leave those at ``-inf``).
+
+    Not applicable where ``sup_V J = inf`` (a visited state with ``pi > 0 = pi*``).
+    """
+    if not _ivim_applicable(mdp, expert, learner):
+        return Sides(0.0, 0.0, ">=", applicable=False)
+    v_star = ivim_optimal_estimator(expert, learner)
+    finite = np.isfinite(v_star)
+    others = []
+    for k, dlt in enumerate(np.asarray(deltas, dtype=float)):
+        others.append(ivim_objective(mdp, expert, learner,
+                                     np.where(finite, np.where(finite, v_star, 0.0) + dlt, dlt if k % 2 else -np.inf)))
+    return Sides(ivim_objective(mdp, expert, learner, v_star), np.array(others), ">=")
+
+
+def ivim_optimal_value(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, *,
+                       traj: Trajectories | None = None, limit: int = DEFAULT_TRAJECTORY_LIMIT) -> Sides:
+    """At ``V* = log(pi/pi*)``: ``T (J(V*) + 1) = D_RKL(rho*(tau), rho(tau))`` (the estimator is exact)."""
+    if not _ivim_applicable(mdp, expert, learner):
+        return Sides(0.0, 0.0, "==", applicable=False)
+    t = _pair(mdp, expert, learner, traj, limit)
+    j = ivim_objective(mdp, expert, learner, ivim_optimal_estimator(expert, learner))
+    return Sides(mdp.horizon * (j + 1.0), DIVERGENCES["rkl"](t.prob[0], t.prob[1]), "==")
+
+
+# ------------------------------------------------------ appendix C: DAgger
+def dagger_no_regret_bound(mdp: FiniteMDP, expert: np.ndarray, iterates: np.ndarray, *,
+                           limit: int = DEFAULT_TRAJECTORY_LIMIT) -> Sides:
+    """Theorem (DAgger) with the realised average regret: some iterate ``pi`` has
+    ``E_{rho_pi} KL(pi*, pi) <= eps_N + gamma_N`` and so ``TV(tau) <= T sqrt(eps_N + gamma_N)``.
+
+    ``eps_N + gamma_N = (1/N) sum_i l_i(pi_i)`` with ``l_i(pi) = E_{s ~ rho_{pi_i}} KL(pi*(.|s), pi(.|s))``
+    (``gamma_N`` is by definition the realised average regret against the in-hindsight best
+    ``eps_N``); the ``O(log T / N)`` term is dropped (it is >= 0).  The iterate taken is the one
+    with the least ``l_i(pi_i)``.
+
+    Args:
+        iterates: the policies DAgger rolled out, ``pi[N, s, a]``.
+
+    Returns:
+        ``Sides([TV(rho*(tau), rho_hat(tau)), l(pi_hat)], [T sqrt(mean l), mean l], "<=")``.
+    """
+    kl, tv = DIVERGENCES["kl"], DIVERGENCES["tv"]
+    its = np.asarray(iterates, dtype=float)
+    rho = state_distribution(mdp, its)  # (N, S)
+    losses = np.array([_per_state(kl, expert, its[i], rho[i]) for i in range(its.shape[0])])
+    best = int(np.argmin(losses))
+    mean = float(np.mean(losses))
+    t = enumerate_trajectories(mdp, np.stack([expert, its[best]]), limit=limit)
+    return Sides(np.array([tv(t.prob[0], t.prob[1]), losses[best]]),
+                 np.array([mdp.horizon * math.sqrt(mean) if math.isfinite(mean) else math.inf, mean]), "<=")
+
+
+# -------------------------------------------- appendix E: Algorithm 3 (DRE)
+def dre_guarantee(best_rkl: float, horizon: int, c: float, gamma: float, epsilon_class: float,
+                  regret_per_round: float | None) -> Sides:
+    """Theorem (Algorithm 3): ``min_n D_RKL(pi_n) <= T ((1 + 1/c) gamma + eps_class + o(N)/N)``.
+
+    ``regret_per_round`` stands for ``o(N)/N``: the realised regret ``R_N / N`` of the run's
+    follow-the-leader; ``None`` drops the term (the theorem's limit ``N -> inf``, where a
+    no-regret learner's ``o(N)/N`` vanishes).  Not applicable where ``c = 0`` (the theorem
+    assumes ``min pi* >= c > 0``).
+    """
+    if not c > 0:
+        return Sides(0.0, 0.0, "<=", applicable=False)
+    extra = 0.0 if regret_per_round is None else float(regret_per_round)
+    return Sides(float(best_rkl), horizon * ((1.0 + 1.0 / c) * gamma + epsilon_class + extra), "<=")
+
+
+#: The growth exponent of the regret the no-regret check allows over a run's second half
+#: (the toolkit's ``regret_sublinear`` rule, :func:`tabular_fdiv.learning.interactive_dre`).
+NO_REGRET_EXPONENT = 0.75
+
+
+def no_regret(regret_per_round: np.ndarray, exponent: float = NO_REGRET_EXPONENT) -> Sides:
+    """The premise "follow-the-leader is no-regret" (``R_n = o(n)``) on one finite run.
+
+    With ``m = ceil(N / 2)``: ``R_N^+ / N <= (R_m^+ / m) (m / N)^(1 - exponent)``, i.e. the
+    regret grows no faster than ``n^exponent`` over the second half (``R^+ = max(R, 0)``:
+    negative regret is no regret).  Linear regret (a cycling leader) breaks it.
+
+    Args:
+        regret_per_round: ``R_n / n`` for ``n = 1..N``, shape (N,); not applicable for ``N < 4``.
+    """
+    r = np.asarray(regret_per_round, dtype=float)
+    N = r.size
+    if N < 4:
+        return Sides(0.0, 0.0, "<=", applicable=False)
+    m = -(-N // 2)
+    return Sides(max(r[-1], 0.0), max(r[m - 1], 0.0) * (m / N) ** (1.0 - exponent), "<=")
+
+
+def dre_uniform_convergence(rng: np.random.Generator, *, outcomes: int = 5, c: float = 0.1, samples: int = 200,
+                            class_size: int = 50, delta: float = 0.1, repeats: int = 200) -> Sides:
+    """Lemma (uniform convergence), by simulation: with probability ``>= 1 - delta``,
+    ``sup_g |(1/N) sum_i v_i(g) - l(g)| <= (2/c^2) sqrt(log(2|G|/delta) / N)``.
+
+    ``v_i(g) = g(x_i)^2 - 2 g(y_i)``, ``x_i ~ q``, ``y_i ~ p``; ``l(g) = E_q g^2 - 2 E_p g`` exact.
+    ``p, q`` have every mass at least ``c``; ``G`` holds the ratio ``p/q`` and ``class_size - 1``
+    functions with values uniform in ``[-1/c, 1/c]`` (the lemma's class).
+
+    Returns:
+        ``Sides(the (1 - delta)-quantile of the realised sup deviation over the repetitions,
+        the bound, "<=")``.
+    """
+    if not 0 < c * outcomes <= 1:
+        raise FdivError(f"c: need 0 < c * outcomes <= 1, got c={c!r}, outcomes={outcomes!r}")
+    if not 0 < delta < 1:
+        raise FdivError(f"delta: must lie in (0, 1), got {delta!r}")
+    p = c + (1 - c * outcomes) * rng.dirichlet(np.ones(outcomes))
+    q = c + (1 - c * outcomes) * rng.dirichlet(np.ones(outcomes))
+    G = np.vstack([p / q, rng.uniform(-1 / c, 1 / c, size=(class_size - 1, outcomes))])  # (|G|, Z)
+    exact = (G**2) @ q - 2 * G @ p  # (|G|,)
+    x = rng.choice(outcomes, size=(repeats, samples), p=q)
+    y = rng.choice(outcomes, size=(repeats, samples), p=p)
+    cx = np.stack([np.bincount(row, minlength=outcomes) for row in x]) / samples
+    cy = np.stack([np.bincount(row, minlength=outcomes) for row in y]) / samples
+    dev = np.abs(cx @ (G**2).T - 2 * cy @ G.T - exact).max(axis=1)  # (repeats,)
+    bound = (2 / c**2) * math.sqrt(math.log(2 * class_size / delta) / samples)
+    return Sides(float(np.quantile(dev, 1 - delta)), bound, "<=")
+
+
+def dre_v_range(c: np.ndarray, grid: int = 201) -> Sides:
+    """The step behind the lemma's constant: ``|v(g)| = |g(x)^2 - 2 g(y)| <= 1/c^2`` for ``g`` with
+    values in ``[-1/c, 1/c]``; brute force over ``grid`` values of ``g(x)`` and ``g(y)`` each.
+
+    Args:
+        c: the constants, shape (k,), each in (0, 1].
+
+    Returns:
+        ``Sides(max |v| per c, 1/c^2, "<=")``; the maximum is ``1/c^2 + 2/c`` (``g(x) = +-1/c``, ``g(y) = -1/c``).
+    """
+    c = np.atleast_1d(np.asarray(c, dtype=float))
+    if np.any(~(c > 0) | (c > 1)):
+        raise FdivError(f"c: each constant must lie in (0, 1], got {c.tolist()!r}")
+    worst = []
+    for ci in c:
+        g = np.linspace(-1 / ci, 1 / ci, int(grid))
+        worst.append(float(np.max(np.abs(g[:, None] ** 2 - 2 * g[None, :]))))
+    return Sides(np.array(worst), 1 / c**2, "<=")
+
+
+# ------------------------------------------- appendix F: support mismatch
+def _mismatch(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    return (np.asarray(p) > 0) & (np.asarray(q) == 0)
+
+
+def support_mismatch_infinite(p: np.ndarray, q: np.ndarray, div: str | Divergence) -> Sides:
+    """Appendix F: where ``p(x) > 0 = q(x)`` for some x, "this divergence may be infinite"
+    (claimed as the issue of KL and JS): ``D_f(p, q) = inf``.
+
+    Applicable only where the supports mismatch that way.  Shapes (n,).
+    """
+    if not np.any(_mismatch(p, q)):
+        return Sides(0.0, 0.0, "==", applicable=False)
+    return Sides(float(_div(div)(p, q, axis=None)), math.inf, "==")
+
+
+def support_mismatch_estimator_gap(p: np.ndarray, q: np.ndarray, div: str | Divergence) -> Sides:
+    """Appendix F's estimator ``E_{x ~ q} f(p(x)/q(x))`` never sees ``q = 0``: it misses exactly
+    ``p(q = 0) f'(inf)``, i.e. ``D_f(p, q) = E_{x ~ q} f(p/q) + p(q = 0) f'(inf)``.
+
+    Applicable only where ``p > 0 = q`` somewhere.  Shapes (n,).
+    """
+    d = _div(div)
+    p, q = np.asarray(p, dtype=float), np.asarray(q, dtype=float)
+    miss = _mismatch(p, q)
+    if not np.any(miss):
+        return Sides(0.0, 0.0, "==", applicable=False)
+    on = q > 0
+    naive = float(np.sum(d.terms(p[on], q[on])))
+    missed = float(p[miss].sum()) * d.f_prime_at_inf
+    return Sides(float(d(p, q, axis=None)), naive + missed, "==")

@@ -10,12 +10,13 @@ counterexample, which it can write as a loadable JSON MDP file.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 import json
 import math
 import os
 from pathlib import Path
+import re
 import tempfile
 from typing import Any
 
@@ -24,13 +25,16 @@ import numpy as np
 from . import bounds
 from .bounds import Sides
 from .divergences import NAMES, get_divergence
-from .envs import bandit, gridworld, mdp_to_json, random_mdp, random_policies
+from .envs import bandit, gridworld, load_problem, mdp_to_json, problem_to_json, random_mdp, random_policies
 from .errors import FdivError
+from .learning import TrainResult, train
 from .mdp import FiniteMDP
-from .problem import check_int
+from .policy import ProductClass
+from .problem import Problem, check_int
 from .occupancy import Trajectories, enumerate_trajectories, state_action_distribution
 
-__all__ = ["Case", "Claim", "CLAIMS", "CLAIM_IDS", "random_cases", "paper_cases", "ClaimResult", "run_checks",
+__all__ = ["Case", "Claim", "CLAIMS", "CLAIM_IDS", "random_cases", "paper_cases", "mismatch_cases", "problem_cases",
+           "RUN_ITERATIONS", "RUN_SAMPLES", "RAY", "C_GRID", "ClaimResult", "run_checks",
            "find_counterexample", "write_counterexample", "evaluate_file", "check_report", "check_markdown",
            "DEFAULT_OUT", "MAX_CASES", "check_seed", "check_out_dir"]
 
@@ -44,6 +48,9 @@ class Case:
         expert, learner: policies ``pi[s, a]``.
         rng: a generator for the claim's own random inputs (features, estimators).
         label: where it came from (``random 17``, ``bandit expert vs M``, ...).
+        problem: the whole problem (policy class included) for claims about an algorithm's run
+            (``cases_from="problem"``); the learner is then the run's initial policy ``pi_0``.
+        run: the run's settings ``{"iterations", "samples"}`` (the seed is ``rng_seed``).
     """
 
     mdp: FiniteMDP
@@ -52,7 +59,10 @@ class Case:
     rng_seed: int
     label: str
     repeats: int = 200
+    problem: Problem | None = None
+    run: Mapping[str, int] | None = None
     _traj: Trajectories | None = field(default=None, repr=False)
+    _runs: dict[str, Any] = field(default_factory=dict, repr=False)
 
     @property
     def traj(self) -> Trajectories:
@@ -64,6 +74,16 @@ class Case:
     def rng(self, salt: int) -> np.random.Generator:
         """A generator for one claim's random inputs: the same for the same case and claim."""
         return np.random.default_rng([self.rng_seed, salt])
+
+    def trained(self, algo: str) -> TrainResult:
+        """The algorithm's run on :attr:`problem` from the learner (cached per algorithm)."""
+        if self.problem is None or self.run is None:
+            raise FdivError(f"case: {self.label} has no problem to train {algo!r} on")
+        if algo not in self._runs:  # DRE starts from the learner; DAgger's start is an angle drawn from the seed
+            self._runs[algo] = train(self.problem, algo, seed=self.rng_seed,
+                                     init=_init_of(self) if algo == "dre" else None,
+                                     iterations=int(self.run["iterations"]), samples=int(self.run["samples"]))
+        return self._runs[algo]
 
     def sa(self) -> tuple[np.ndarray, np.ndarray]:
         """Flattened state-action distributions (expert, learner)."""
@@ -86,8 +106,10 @@ class Claim:
             ``()``: no divergence involved).
         tested: divergences tested (claimed ones and others, to record which fail).
         evaluate: ``evaluate(case, divergence_key) -> Sides``.
-        cases_from: ``"mdp"`` (random MDPs and the paper's environments) or
-            ``"simulation"`` (the claim runs its own experiment once).
+        cases_from: ``"mdp"`` (random MDPs and the paper's environments),
+            ``"mismatch"`` (those and the paper's environments without control noise,
+            where supports differ), ``"simulation"`` (the claim runs its own experiment
+            once) or ``"problem"`` (a run of an algorithm on each of :func:`problem_cases`).
     """
 
     id: str
@@ -128,8 +150,67 @@ def _dre_shift(case: Case, d: str) -> Sides:
     return bounds.dre_constant_shift(p, q, case.rng(13).uniform(0, 5, size=p.shape))
 
 
+def _init_of(case: Case) -> int:
+    """The index in the problem's per-state class of the case's learner (the run's ``pi_0``)."""
+    pc = case.problem.policy_class if case.problem is not None else None
+    if not isinstance(pc, ProductClass):
+        raise FdivError("policy class: the run needs a per-state class")
+    choice = []
+    for s, opts in enumerate(pc.options):
+        hit = np.flatnonzero(np.all(np.abs(opts - case.learner[s]) <= 1e-12, axis=1))
+        if hit.size == 0:
+            raise FdivError(f"learner: its row at state {s} is none of the class's options there")
+        choice.append(int(hit[0]))
+    return int(pc.index(np.array(choice))[0])
+
+
+def _V(case: Case, salt: int, k: int = 1) -> np.ndarray:
+    """``k`` random discriminators ``V[k, S * A]`` (normal, scale 2)."""
+    return case.rng(salt).normal(scale=2.0, size=(k, case.mdp.n_states * case.mdp.n_actions))
+
+
+#: Where the printed-objective lower bound is probed along the ray ``V = t * 1``.
+RAY = (1.0, 2.0, 5.0, 10.0, 20.0, 40.0)
+
+
+def _vim_lower_bound(case: Case, d: str) -> Sides:
+    p, q = case.sa()
+    Vs = np.vstack([_V(case, 23, 4), np.outer(RAY, np.ones(p.size)), -np.outer(RAY, np.ones(p.size))])
+    return bounds.vim_printed_lower_bound(p, q, Vs, d)
+
+
+def _vim_printed(case: Case, d: str, negate: bool = False) -> Sides:
+    p, q = case.sa()
+    V = _V(case, 29, 2)
+    return bounds.vim_as_printed(p, q, V[0], V[1], d, negate=negate)
+
+
+def _dagger_bound(case: Case, d: str) -> Sides:
+    run = case.trained("dagger")
+    return bounds.dagger_no_regret_bound(case.mdp, case.expert, run.policies[:-1])
+
+
+def _dre(case: Case, d: str, regret: str) -> Sides:
+    e = case.trained("dre").extras
+    if regret == "premise":
+        return bounds.no_regret(np.asarray(e["regret_per_round"]))
+    return bounds.dre_guarantee(e["best_rkl"], case.mdp.horizon, e["c"], e["gamma"], e["epsilon_class"],
+                                e["regret_per_round"][-1] if regret == "realised" else None)
+
+
+def _mismatch_sa(case: Case, d: str, which: str) -> Sides:
+    p, q = case.sa()
+    f = bounds.support_mismatch_infinite if which == "infinite" else bounds.support_mismatch_estimator_gap
+    return f(p, q, d)
+
+
+#: The constants ``c`` at which the uniform-convergence lemma's range step is checked.
+C_GRID = (0.05, 0.1, 0.2, 0.5, 1.0)
+
+
 ALL = NAMES
 _MDP = "mdp"
+_VIM = ("kl", "rkl", "js")
 
 CLAIMS: dict[str, Claim] = {c.id: c for c in [
     Claim("log-sum", "sum_i q_i f(p_i/q_i) >= (sum q_i) f(sum p_i / sum q_i) for non-negative p_i, q_i and convex f",
@@ -156,7 +237,7 @@ CLAIMS: dict[str, Claim] = {c.id: c for c in [
           "Theorem (average state tally), appendix B", (), ("-",),
           lambda c, d: bounds.state_tally(c.mdp, c.learner)),
     Claim("rkl-equality", "D_RKL(rho*(tau), rho(tau)) = T E_{s ~ rho_pi} D_RKL(pi*(.|s), pi(.|s))",
-          "Theorem, section 4.2 and appendix C", ("rkl",), ALL,
+          "Theorem, section 4.2 and appendix D", ("rkl",), ALL,
           lambda c, d: bounds.rkl_equality(c.mdp, c.expert, c.learner, d, traj=c.traj)),
     Claim("triangle-upper-bound", "for f-divergences with the triangle inequality (TV, squared Hellinger): "
           "D_f(rho*(tau), rho(tau)) <= T E_{s ~ rho_pi} D_f(pi*(.|s), pi(.|s))",
@@ -176,13 +257,76 @@ CLAIMS: dict[str, Claim] = {c.id: c for c in [
     Claim("variational-tightness", "equality in eq. (fdiv_lb) at phi*(x) = f'(p(x)/q(x)) (p, q > 0)",
           "Section 4.1", None, ALL, lambda c, d: bounds.variational_tightness(*c.sa(), d)),
     Claim("rkl-ratio-upper-bound", "D_RKL(rho*(tau), rho(tau)) / T <= E_{s ~ rho_pi} E_{a ~ pi}[pi(a|s)/pi*(a|s) - 1]",
-          "Eq. (dre_opt), section 4.2 and appendix D", ("rkl",), ("rkl",),
+          "Eq. (dre_opt), section 4.2 and appendix E", ("rkl",), ("rkl",),
           lambda c, d: bounds.rkl_ratio_upper_bound(c.mdp, c.expert, c.learner, traj=c.traj)),
     Claim("dre-constant-shift", "E_q (g - r)^2 = E_q g^2 - 2 E_p g + E_p r with r = p/q",
-          "Lemma (constant shift), appendix D", (), ("-",), _dre_shift),
+          "Lemma (constant shift), appendix E", (), ("-",), _dre_shift),
     Claim("dre-finite-sample", "with probability >= 1 - delta, E_q |g_hat - r| <= (2/c) sqrt(log(2|G|/delta)) N^(-1/4)",
-          "Theorem (finite-sample DRE), appendix D", (), ("-",),
+          "Theorem (finite-sample DRE), appendix E", (), ("-",),
           lambda c, d: bounds.dre_finite_sample(c.rng(17), repeats=c.repeats), cases_from="simulation"),
+    Claim("vim-objective-derived", "E_p[g_f(V)] - E_q[f*(g_f(V))] = kl: E_p V - E_q exp(V - 1); rkl: -E_p exp(V) + "
+          "E_q (1 + V); js: E_p log D + E_q log(1 - D) + 2 log 2; gan: E_p log D + E_q log(1 - D) (D = sigmoid V)",
+          "Eq. (fil) with table (fdiv), section 4.1, derived (ours)", ("kl", "rkl", "js", "gan"),
+          ("kl", "rkl", "js", "gan"), lambda c, d: bounds.vim_derived(*c.sa(), _V(c, 19)[0], d)),
+    Claim("vim-objective-as-printed", "(klvim) E_p V - E_q exp(V - 1); (rklvim) E_p[-exp(-V)] + E_q[-V]; (jsvim) "
+          "E_p log D - E_q log(1 - D): each equals E_p[g_f(V)] - E_q[f*(g_f(V))] up to an additive constant",
+          "Eqs. (klvim), (rklvim), (jsvim), section 4.1, as printed", _VIM, _VIM, _vim_printed),
+    Claim("vim-rkl-as-printed-negated", "(ours) (rklvim) is rkl's f-VIM objective in -V: "
+          "E_p[-exp(-V)] + E_q[-V] = E_p[g_f(-V)] - E_q[f*(g_f(-V))] - 1",
+          "Eq. (rklvim), section 4.1, with V read as -V", ("rkl",), ("rkl",),
+          lambda c, d: _vim_printed(c, d, negate=True)),
+    Claim("vim-printed-lower-bound", "D_f(p, q) >= the printed objective at every V (as eq. fdiv_lb), "
+          "V random and along V = +-t for t up to 40",
+          "Eqs. (klvim), (rklvim), (jsvim) = (gail), section 4.1 and appendix C, as printed", _VIM, _VIM,
+          _vim_lower_bound),
+    Claim("js-vim-is-gail", "JS-VIM is exactly GAIL: E_p[g_js(V)] - E_q[f_js*(g_js(V))] = "
+          "E_p log D + E_q log(1 - D) + 2 log 2 (GAIL's objective, the gan row, plus a constant)",
+          "Section 4.1 (recovering GAIL) and appendix C, derived", ("js",), ("js",),
+          lambda c, d: bounds.js_vim_is_gail(*c.sa(), _V(c, 31)[0])),
+    Claim("gail-as-printed", "(gail) as printed, E_p log D - E_q log(1 - D), equals GAIL's objective "
+          "E_p log D + E_q log(1 - D) up to a constant",
+          "Eq. (gail), appendix C, as printed", ("js",), ("js",),
+          lambda c, d: bounds.gail_as_printed(*c.sa(), *_V(c, 37, 2))),
+    Claim("ivim-optimum", "the i-VIM objective E_{s ~ rho_pi}[E_{pi*}[-exp V] + E_pi[V]] is maximised by "
+          "V* = log(pi/pi*) (here: J(V*) >= J(V* + delta) for random delta)",
+          "Eq. (rkl:action), appendix D", (), ("-",),
+          lambda c, d: bounds.ivim_optimum(c.mdp, c.expert, c.learner,
+                                           c.rng(41).normal(size=(6, c.mdp.n_states, c.mdp.n_actions)))),
+    Claim("ivim-optimal-value", "at V* = log(pi/pi*): T (J(V*) + 1) = D_RKL(rho*(tau), rho(tau))",
+          "Eq. (rkl:action) and the RKL theorem, appendix D", (), ("-",),
+          lambda c, d: bounds.ivim_optimal_value(c.mdp, c.expert, c.learner, traj=c.traj)),
+    Claim("dagger-no-regret-bound", "some DAgger iterate pi has E_{rho_pi} KL(pi*, pi) <= eps_N + gamma_N "
+          "(+ O(log T / N), dropped) and TV(rho*(tau), rho_pi(tau)) <= T sqrt(eps_N + gamma_N), "
+          "gamma_N the realised average regret",
+          "Theorem (DAgger) and the bound after it, appendix C; the toolkit's tabular DAgger", ("tv",), ("tv",),
+          _dagger_bound, cases_from="problem"),
+    Claim("dre-guarantee", "Algorithm 3: min_n D_RKL(rho*(tau), rho_{pi_n}(tau)) <= "
+          "T ((1 + 1/c) gamma + eps_class + o(N)/N), o(N)/N the realised follow-the-leader regret R_N / N",
+          "Theorem (interactive DRE), appendix E", ("rkl",), ("rkl",),
+          lambda c, d: _dre(c, d, "realised"), cases_from="problem"),
+    Claim("dre-guarantee-limit", "Algorithm 3 as N -> inf (o(N)/N -> 0): "
+          "min_n D_RKL(rho*(tau), rho_{pi_n}(tau)) <= T ((1 + 1/c) gamma + eps_class)",
+          "Theorem (interactive DRE) and the sentence after it, appendix E", ("rkl",), ("rkl",),
+          lambda c, d: _dre(c, d, "limit"), cases_from="problem"),
+    Claim("dre-ftl-no-regret", "the theorem's premise: follow-the-leader over the class is no-regret, R_N = o(N) "
+          f"(here: R grows no faster than n^{bounds.NO_REGRET_EXPONENT} over the run's second half)",
+          "Proof of the theorem (interactive DRE), appendix E", (), ("-",),
+          lambda c, d: _dre(c, d, "premise"), cases_from="problem"),
+    Claim("dre-uniform-convergence", "with probability >= 1 - delta, for all g in G: "
+          "|(1/N) sum v_i(g) - l(g)| <= (2/c^2) sqrt(log(2|G|/delta)/N)",
+          "Lemma (uniform convergence), appendix E", (), ("-",),
+          lambda c, d: bounds.dre_uniform_convergence(c.rng(43), repeats=c.repeats), cases_from="simulation"),
+    Claim("dre-uniform-convergence-range", "|v_i(g)| = |g(x_i)^2 - 2 g(y_i)| <= 1/c^2 for g: Z -> [-1/c, 1/c]",
+          "Lemma (uniform convergence), the step before it, appendix E", (), ("-",),
+          lambda c, d: bounds.dre_v_range(np.array(C_GRID)), cases_from="simulation"),
+    Claim("support-mismatch-infinite", "if p(x) > 0 = q(x) for some x the divergence is infinite "
+          "(the issue of KL and JS; p, q the state-action distributions)",
+          "Appendix F (divide-by-zero issues with KL and JS)", ("kl", "js"), ALL,
+          lambda c, d: _mismatch_sa(c, d, "infinite"), cases_from="mismatch"),
+    Claim("support-mismatch-estimator-gap", "(ours, what appendix F's argument shows) E_{x ~ q} f(p/q) misses "
+          "exactly the mass where q = 0: D_f(p, q) = E_{x ~ q} f(p(x)/q(x)) + p(q = 0) f'(inf)",
+          "Appendix F (divide-by-zero issues with KL and JS), exact", None, ALL,
+          lambda c, d: _mismatch_sa(c, d, "gap"), cases_from="mismatch"),
 ]}
 
 #: The claim ids, in report order.
@@ -218,6 +362,40 @@ def paper_cases(seed: int = 0) -> list[Case]:
     for name in ("RTL/UUU/URU", "UTU/UUU/UUU"):
         out.append(Case(g.mdp, g.expert, g.policies.pi[g.policies.index(name)], seed, f"gridworld T=4: expert vs {name}"))
     return out
+
+
+def mismatch_cases(seed: int = 0) -> list[Case]:
+    """The paper's environments without control noise (``noise="none"``): deterministic expert
+    and learners, so the expert has mass where the learner has none."""
+    b = bandit(noise="none")
+    g = gridworld(horizon=4, noise="none")
+    out = [Case(b.mdp, b.expert, b.policies.pi[0], seed, "bandit, noise none: expert vs A"),
+           Case(b.mdp, b.expert, b.policies.pi[2], seed, "bandit, noise none: expert vs M")]
+    for name in ("RTL/UUU/URU", "UTU/UUU/UUU"):
+        out.append(Case(g.mdp, g.expert, g.policies.pi[g.policies.index(name)], seed,
+                        f"gridworld T=4, noise none: expert vs {name}"))
+    return out
+
+
+#: The runs behind ``cases_from="problem"``: iterations, and the sample sizes per iteration.
+RUN_ITERATIONS = 20
+RUN_SAMPLES = (1_000, 100_000)
+
+
+def _problem_case(problem: Problem, name: str, seed: int, samples: int, iterations: int = RUN_ITERATIONS) -> Case:
+    pc = problem.policy_class
+    init = int(np.random.default_rng(seed).integers(pc.size))  # what `fdiv train --algo dre --seed` starts from
+    learner = pc.policies(pc.choices(init))[0]
+    return Case(problem.mdp, problem.expert, learner, seed,
+                f"{name}: algorithm run (iterations {iterations}, samples {samples}, seed {seed})",
+                problem=problem, run={"iterations": iterations, "samples": samples})
+
+
+def problem_cases(seed: int = 0) -> list[Case]:
+    """Runs on the paper's bandit and gridworld (T = 4): seeds ``seed`` and ``seed + 1``, each sample size of
+    :data:`RUN_SAMPLES`, :data:`RUN_ITERATIONS` iterations; the learner is DRE's initial policy."""
+    problems = [(bandit(), "bandit"), (gridworld(horizon=4), "gridworld T=4")]
+    return [_problem_case(p, name, s, n) for p, name in problems for s in (seed, seed + 1) for n in RUN_SAMPLES]
 
 
 # ------------------------------------------------------------- checking
@@ -309,13 +487,22 @@ def run_checks(claims: Sequence[str] | None = None, *, cases: int = 200, seed: i
         if cid not in CLAIMS:
             raise FdivError(f"claim: unknown id {cid!r} (known: {', '.join(CLAIM_IDS)})")
     pool = random_cases(cases, seed) + paper_cases(seed)
-    sim = [Case(pool[0].mdp, pool[0].expert, pool[0].learner, seed, "simulation", repeats=max(cases, 1))]
+    sources: dict[str, Callable[[], list[Case]]] = {
+        "mdp": lambda: pool,
+        "mismatch": lambda: pool + mismatch_cases(seed),
+        "simulation": lambda: [Case(pool[0].mdp, pool[0].expert, pool[0].learner, seed, "simulation",
+                                    repeats=max(cases, 1))],
+        "problem": lambda: problem_cases(seed),
+    }
+    built: dict[str, list[Case]] = {}
     results = []
     for k, cid in enumerate(ids):
         claim = CLAIMS[cid]
+        if claim.cases_from not in built:
+            built[claim.cases_from] = sources[claim.cases_from]()
         for d in claim.tested:
             res = ClaimResult(claim, d)
-            for case in (sim if claim.cases_from == "simulation" else pool):
+            for case in built[claim.cases_from]:
                 s = _evaluate(claim, case, d)
                 if not s.applicable:
                     continue
@@ -324,8 +511,9 @@ def run_checks(claims: Sequence[str] | None = None, *, cases: int = 200, seed: i
                 if v > res.max_violation:
                     res.max_violation, res.worst = v, case
                 res.min_slack = min(res.min_slack, s.slack())
-            if not res.holds and res.cases and claim.cases_from == "mdp":
-                res.counterexample = find_counterexample(claim, d, seed) or res.worst
+            if not res.holds and res.cases:  # a run or a simulation: the failing case itself
+                searchable = claim.cases_from in ("mdp", "mismatch")
+                res.counterexample = (find_counterexample(claim, d, seed) if searchable else None) or res.worst
             results.append(res)
         if progress:
             progress(k + 1, len(ids))
@@ -340,13 +528,36 @@ def _atomic_write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def _problem_doc(case: Case) -> dict[str, Any]:
+    """The problem's JSON document with the case's learner named ``learner``.
+
+    A listed class (the bandit's) names the learner's member ``learner`` in place, so the
+    class read back is the same list in the same order.
+    """
+    doc = problem_to_json(case.problem)
+    pols = doc["policies"]
+    if doc["class"]["kind"] == "listed":
+        same = [k for k, v in pols.items() if k != "expert" and np.allclose(v, case.learner, rtol=0, atol=1e-12)]
+        if not same:
+            raise FdivError("learner: not a member of the listed class")
+        doc["policies"] = {("learner" if k == same[0] else k): v for k, v in pols.items()}
+    else:
+        doc["policies"] = pols | {"learner": np.asarray(case.learner, dtype=float).tolist()}
+    return doc
+
+
 def write_counterexample(result: ClaimResult, out_dir: str | Path) -> str:
     """Write a failing case as a JSON MDP file with policies ``expert`` and ``learner``; return the path."""
     case = result.counterexample
     if case is None:
         raise FdivError(f"counterexample: none for {result.claim.id}")
-    doc = mdp_to_json(case.mdp, {"expert": case.expert, "learner": case.learner})
-    doc["name"] = f"counterexample: {result.claim.id} for {result.divergence} (rng seed {case.rng_seed})"
+    run = ""
+    if case.problem is not None and case.run is not None:
+        doc = _problem_doc(case)
+        run = f"iterations {int(case.run['iterations'])}, samples {int(case.run['samples'])}, "
+    else:
+        doc = mdp_to_json(case.mdp, {"expert": case.expert, "learner": case.learner})
+    doc["name"] = f"counterexample: {result.claim.id} for {result.divergence} ({run}rng seed {case.rng_seed})"
     name = f"{result.claim.id}--{result.divergence}.json"
     path = Path(out_dir) / name
     body = ",\n".join(f"  {json.dumps(k)}: {json.dumps(v)}" for k, v in doc.items())
@@ -371,7 +582,16 @@ def evaluate_file(claim_id: str, divergence: str, path: str | Path, seed: int | 
             raise FdivError(f"policies: the file needs a policy named {need!r}")
     if seed is None:
         seed = int(mdp.name.rsplit("seed ", 1)[-1].rstrip(")")) if "seed " in mdp.name else 0
-    return _evaluate(CLAIMS[claim_id], Case(mdp, pols["expert"], pols["learner"], seed, str(path)), divergence)
+    claim = CLAIMS[claim_id]
+    if claim.cases_from != "problem":
+        return _evaluate(claim, Case(mdp, pols["expert"], pols["learner"], seed, str(path)), divergence)
+    run = {k: int(m.group(1)) for k in ("iterations", "samples")
+           if (m := re.search(rf"\b{k} (\d+)", mdp.name))}
+    if len(run) < 2:
+        raise FdivError(f"name: {path} must record the run as '(iterations N, samples M, rng seed K)'")
+    problem = load_problem(path)
+    return _evaluate(claim, Case(mdp, problem.expert, pols["learner"], seed, str(path), problem=problem, run=run),
+                     divergence)
 
 
 #: Where ``fdiv check`` writes counterexample files unless told otherwise.

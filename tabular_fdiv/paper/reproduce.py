@@ -304,7 +304,7 @@ def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
     checks = data["checks"]
     claimed = [r for r in checks if r.claimed]
     failing = sorted({f"{r.claim.id} ({r.divergence})" for r in claimed if not r.holds})
-    out.append({"id": "appendix", "where": "appendix A-D",
+    out.append({"id": "appendix", "where": "appendix A-F",
                 "paper": "every lemma, theorem and corollary as stated",
                 "measured": f"{sum(r.holds for r in claimed)} of {len(claimed)} claimed (statement, divergence) pairs "
                             f"hold on {s['check_cases']} random MDPs; failing: {', '.join(failing) or 'none'}",

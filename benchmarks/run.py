@@ -22,6 +22,11 @@ Prints a table of times, ratios and peak memory (tracemalloc, one extra run):
   gridworld with obstacles (T = 30), 60 s budget each: certified or not, nodes, seconds, gap;
 * ``optimize_command_30x30``: the whole ``fdiv optimize --level trajectory --time-indexed`` command on a
   30x30 grid at T = 100 (the report used to recompute the class sizes 90,001 times);
+* ``engine``: per-time state distributions (T = 100) against the strongest simple baselines, a numpy loop
+  that forms ``P_pi`` once and a ``scipy.sparse`` one: one policy on dense S = 100 and 1,000, 1,000 policies on
+  S = 100, one policy on sparse S = 1,000 and 100,000 (10 successors); trajectory kl at T = 100; backward
+  induction against mdptoolbox's ``FiniteHorizon`` where it is installed (optional); goal: ratio >= 1 on
+  every row;
 * ``startup``: whole-process time of ``fdiv --help`` and ``fdiv enumerate --env bandit --eps 0.28``
   against ``python -c "import numpy"`` in the same run (best of 5), and which heavy packages each loads.
 
@@ -228,6 +233,133 @@ def bench_certify_large() -> dict[str, Any]:
     return out
 
 
+# ------------------------------------------------------------------ the exact engine against simple baselines
+def _numpy_ppi_loop(P: np.ndarray, rho0: np.ndarray, pi: np.ndarray, T: int) -> np.ndarray:
+    """The strongest simple dense baseline: form ``P_pi`` once, then ``T`` vector-matrix products."""
+    P_pi = np.einsum("sa,sat->st", pi, P)
+    out = np.empty((T + 1, rho0.size))
+    out[0] = rho0
+    for t in range(T):
+        out[t + 1] = out[t] @ P_pi
+    return out
+
+
+def _scipy_ppi_loop(flat: Any, rho0: np.ndarray, pi: np.ndarray, T: int) -> np.ndarray:
+    """The strongest simple sparse baseline: ``P_pi = D_pi P`` in scipy.sparse once, then ``T`` products."""
+    import scipy.sparse as sparse
+
+    S, A = pi.shape
+    D = sparse.csr_array((pi.ravel(), (np.repeat(np.arange(S), A), np.arange(S * A))), shape=(S, S * A))
+    P_piT = (D @ sparse.csr_array(flat)).T.tocsr()
+    out = np.empty((T + 1, S))
+    out[0] = rho0
+    for t in range(T):
+        out[t + 1] = P_piT @ out[t]
+    return out
+
+
+def bench_engine(quick: bool) -> dict[str, Any]:
+    """Per-time state distributions (and trajectory KL) against the numpy and scipy.sparse P_pi loops."""
+    from tabular_fdiv import random_mdp, random_sparse_mdp
+    from tabular_fdiv.occupancy import choose_product, state_per_time
+    from tabular_fdiv.trajectory import dp_divergence
+
+    rng = np.random.default_rng(0)
+    T = 100
+    rows: dict[str, Any] = {}
+
+    def row(name: str, mdp: Any, pis: np.ndarray, baselines: dict[str, Callable[[], Any]], repeat: int = 3) -> None:
+        single = pis.shape[0] == 1
+        arg = pis[0] if single else pis
+        t_e, m_e, ours = measure(lambda: state_per_time(mdp, arg), repeat)
+        entry: dict[str, Any] = {"engine_s": t_e, "engine_peak_mib": m_e,
+                                 "product": choose_product(mdp, pis.shape[0], mdp.horizon), "baselines": {}}
+        for bname, fn in baselines.items():
+            t_b, m_b, theirs = measure(fn, repeat)
+            diff = float(np.max(np.abs(np.asarray(theirs) - np.asarray(ours))))
+            entry["baselines"][bname] = {"seconds": t_b, "peak_mib": m_b, "ratio": t_b / t_e, "max_abs_diff": diff}
+        entry["best_baseline"] = min(entry["baselines"], key=lambda k: entry["baselines"][k]["seconds"])
+        entry["ratio_vs_best"] = entry["baselines"][entry["best_baseline"]]["ratio"]
+        rows[name] = entry
+
+    for S in (100, 1000):
+        m = random_mdp(rng, S, 4, T)
+        pi = rng.dirichlet(np.ones(4), (1, S))
+        row(f"one policy, dense S = {S}", m, pi,
+            {"numpy P_pi loop": lambda m=m, pi=pi: _numpy_ppi_loop(m.P, m.rho0, pi[0], T),
+             "scipy.sparse P_pi loop": lambda m=m, pi=pi: _scipy_ppi_loop(m.transitions, m.rho0, pi[0], T)})
+    m = random_mdp(rng, 100, 4, T)
+    n = 100 if quick else 1000
+    pis = rng.dirichlet(np.ones(4), (n, 100))
+    row(f"{n} policies, dense S = 100", m, pis,
+        {"numpy P_pi loop": lambda: np.stack([_numpy_ppi_loop(m.P, m.rho0, p, T) for p in pis])}, repeat=1)
+    for S in ((1000,) if quick else (1000, 100_000)):
+        m = random_sparse_mdp(rng, S, 4, T, successors=10)
+        pi = rng.dirichlet(np.ones(4), (1, S))
+        base = {"scipy.sparse P_pi loop": lambda m=m, pi=pi: _scipy_ppi_loop(m.transitions, m.rho0, pi[0], T)}
+        if S <= 1000:
+            base["numpy P_pi loop"] = lambda m=m, pi=pi: _numpy_ppi_loop(m.P, m.rho0, pi[0], T)
+        row(f"one policy, sparse S = {S}, 10 successors", m, pi, base, repeat=1 if S > 1000 else 3)
+    # trajectory KL, T = 100: the chain rule over the numpy / scipy loops' state distributions
+    from scipy.special import rel_entr
+
+    m = random_sparse_mdp(rng, 1000, 4, T, successors=10)
+    pe, pl = rng.dirichlet(np.ones(4), (2, 1000))
+    t_e, m_e, ours = measure(lambda: dp_divergence(m, pe, pl, "kl"))
+
+    def chain(loop: Callable[[], np.ndarray]) -> float:
+        rho = loop()[:-1].mean(axis=0)
+        return float(T * rho @ rel_entr(pe, pl).sum(axis=1))
+
+    entry = {"engine_s": t_e, "engine_peak_mib": m_e, "baselines": {}}
+    for bname, loop in (("numpy P_pi loop", lambda: _numpy_ppi_loop(m.P, m.rho0, pe, T)),
+                        ("scipy.sparse P_pi loop", lambda: _scipy_ppi_loop(m.transitions, m.rho0, pe, T))):
+        t_b, m_b, theirs = measure(lambda loop=loop: chain(loop))
+        entry["baselines"][bname] = {"seconds": t_b, "peak_mib": m_b, "ratio": t_b / t_e,
+                                     "max_abs_diff": abs(theirs - ours)}
+    entry["best_baseline"] = min(entry["baselines"], key=lambda k: entry["baselines"][k]["seconds"])
+    entry["ratio_vs_best"] = entry["baselines"][entry["best_baseline"]]["ratio"]
+    rows["trajectory kl, sparse S = 1000, T = 100 (with the support check)"] = entry
+    rows |= _mdptoolbox_row(rng, T)
+    return rows
+
+
+def _mdptoolbox_row(rng: np.random.Generator, T: int) -> dict[str, Any]:
+    """Backward induction (optimal values, T = 100) against mdptoolbox's FiniteHorizon, where installed."""
+    try:
+        import mdptoolbox.mdp as mtb  # optional, not a dependency (pip install pymdptoolbox)
+    except Exception:
+        return {"backward induction vs mdptoolbox FiniteHorizon": {"skipped": "pymdptoolbox not installed"}}
+    import scipy.sparse as sparse
+
+    from tabular_fdiv import random_sparse_mdp
+    from tabular_fdiv.envs import load_problem, mdp_to_json
+    from tabular_fdiv.optimize import rkl_backward
+
+    S, A = 1000, 4
+    m = random_sparse_mdp(rng, S, A, T, successors=10)
+    expert = rng.dirichlet(np.ones(A), S)
+    doc = mdp_to_json(m, {"expert": expert}) | {"expert": "expert", "class": {"kind": "deterministic",
+                                                                            "noise": "none", "eps": 0.0}}
+    problem = load_problem(doc)
+    t_e, m_e, ours = measure(lambda: rkl_backward(problem))
+    # the same induction: V_t(s) = max_a [log pi*(a|s) + sum_s' P V_{t+1}(s')] = -(the rkl cost-to-go)
+    flat = sparse.csr_array(m.transitions)
+    Ps = [sparse.csr_matrix(flat[np.arange(S) * A + a]) for a in range(A)]
+    R = np.log(expert)
+
+    def toolbox() -> float:
+        fh = mtb.FiniteHorizon(Ps, R, 1.0, T)
+        fh.run()
+        return float(-(m.rho0 @ fh.V[:, 0]))
+
+    t_b, m_b, theirs = measure(toolbox)
+    return {"backward induction, sparse S = 1000, T = 100, vs mdptoolbox FiniteHorizon": {
+        "engine_s": t_e, "engine_peak_mib": m_e, "baselines": {"mdptoolbox FiniteHorizon": {
+            "seconds": t_b, "peak_mib": m_b, "ratio": t_b / t_e, "max_abs_diff": abs(theirs - ours[0])}},
+        "best_baseline": "mdptoolbox FiniteHorizon", "ratio_vs_best": t_b / t_e}}
+
+
 def bench_optimize_command() -> dict[str, Any]:
     import subprocess
     import sys
@@ -294,6 +426,7 @@ def main() -> None:
         "certify_vs_enumeration": bench_certify(args.quick),
         "optimize_command_30x30": bench_optimize_command(),
         "startup": bench_startup(args.quick),
+        "engine": bench_engine(args.quick),
     }
     if args.large:
         report["certify_large"] = bench_certify_large()
@@ -338,6 +471,15 @@ def main() -> None:
         for k, v in rows.items():
             print(f"certify {name}, {k}: certified {v['certified']}, {v['nodes']} nodes, {v['seconds']:.1f} s, "
                   f"gap {v['value'] - v['lower_bound']:.3g}" + (f" (stopped: {v['stopped']})" if v["stopped"] else ""))
+    for name, e in report["engine"].items():
+        if "skipped" in e:
+            print(f"engine, {name}: skipped ({e['skipped']})")
+            continue
+        base = "; ".join(f"{b} {v['seconds'] * 1e3:.2f} ms ({v['ratio']:.2f}x, diff {v['max_abs_diff']:.0e})"
+                         for b, v in e["baselines"].items())
+        prod = f", {e['product']} product" if "product" in e else ""
+        print(f"engine, {name}: {e['engine_s'] * 1e3:.2f} ms{prod}, peak {e['engine_peak_mib']:.1f} MiB; {base}; "
+              f"vs best: {e['ratio_vs_best']:.2f}x")
     u = report["startup"]
     for key, label in (("help", "fdiv --help"), ("enumerate_bandit", "fdiv enumerate --env bandit --eps 0.28")):
         print(f"start-up, {label}: {u[key]['seconds']:.2f} s = {u[key]['over_numpy']:.1f}x python -c 'import numpy' "

@@ -138,6 +138,7 @@ def options(
 
 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON document instead of tables.")]
+NpzOpt = Annotated[Optional[Path], typer.Option("--npz", help="Also write every array, exactly, to this .npz file.")]
 DivOpt = Annotated[Optional[str], typer.Option(
     "--divergence", help=f"Comma-separated registry names ({', '.join(reports.DIVERGENCE_NAMES)}), "
                          "families as name=value (alpha=2); default: all.")]
@@ -220,6 +221,7 @@ def optimize_cmd(
     time_indexed: Annotated[bool, typer.Option("--time-indexed", help="Allow policies that depend on time.")] = False,
     max_nodes: Annotated[Optional[int], typer.Option("--max-nodes", help="Node budget of the search (then certified: false).")] = None,
     time_limit: Annotated[Optional[float], typer.Option("--time-limit", help="Seconds budget of the state-action search.")] = None,
+    npz: NpzOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Certified global optima over the class without enumerating it, one per divergence."""
@@ -229,7 +231,7 @@ def optimize_cmd(
             start=start, terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg,
             expert=expert, gamma=gamma),
             divergences=divergence, time_indexed=time_indexed,
-            **_given(level=level, klass=klass, max_nodes=max_nodes, time_limit=time_limit), progress=advance)
+            **_given(level=level, klass=klass, max_nodes=max_nodes, time_limit=time_limit), progress=advance, npz=npz)
     _show(report, as_json, render.render_optimize)
 
 
@@ -386,13 +388,15 @@ def occupancy_cmd(
     rows: RowsOpt = None, cols: ColsOpt = None, obstacle: ObstacleOpt = None, env_arg: EnvArgOpt = None,
     expert: ExpertKindOpt = None, gamma: GammaOpt = None,
     policy: Annotated[str, typer.Option("--policy", help="Policy name: expert, uniform, a file's, or one of the class.")] = "expert",
+    per_time: Annotated[bool, typer.Option("--per-time", help="Print the per-time table however large it is.")] = False,
+    npz: NpzOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Exact per-time state, average state and state-action distributions of a policy."""
     report = reports.occupancy_report(**_problem(
         env, mdp, eps=eps, noise=noise, horizon=horizon, eps2=eps2, transition_noise=transition_noise, start=start,
         terminal=terminal, rows=rows, cols=cols, obstacles=obstacle, env_args=env_arg, expert=expert, gamma=gamma),
-        policy=policy)
+        policy=policy, per_time=per_time, npz=npz)
     _show(report, as_json, render.render_occupancy)
 
 

@@ -139,11 +139,17 @@ def render_optimize(report: dict[str, Any], console: Console) -> None:
         table.add_column("actions (start bold)")
     for key, o in report["optima"].items():
         row = [key, fmt(o["value"]), "yes" if o["certified"] else "[red]no[/red]", fmt(o["lower_bound"]),
-               o.get("policy_name") or "-", str(o["nodes"]), f"{o['seconds']:.2f}"]
+               _short(o.get("policy_name")), str(o["nodes"]), f"{o['seconds']:.2f}"]
         if grid:
-            row.append(_grid(o["actions"], report["layout"]) if "actions" in o else "-")
+            small = report["layout"]["cols"] <= MAX_TABLE_STATES
+            row.append(_grid(o["actions"], report["layout"]) if "actions" in o and small else "-")
         table.add_row(*row)
     console.print(table)
+    for key, o in report["optima"].items():
+        for field, why in o.get("omitted", {}).items():
+            console.print(f"{key} {field}: not printed ({why})")
+    if "npz" in report:
+        console.print(f"arrays written to {report['npz']['path']}")
 
 
 def render_estimate(report: dict[str, Any], console: Console) -> None:
@@ -259,24 +265,40 @@ def render_sweep(report: dict[str, Any], console: Console) -> None:
         console.print(table)
 
 
+#: States shown in a per-state table (the busiest ones beyond it).
+MAX_TABLE_STATES = 40
+
+
 def render_occupancy(report: dict[str, Any], console: Console) -> None:
     """Per-time, average state and state-action distributions."""
     states, actions = report["states"], report["actions"]
-    t1 = Table(title="state distribution per time rho_t(s)")
-    t1.add_column("t", justify="right")
-    for s in states:
-        t1.add_column(s, justify="right")
-    for t, row in enumerate(report["state_per_time"]):
-        t1.add_row(str(t), *(fmt(v) for v in row))
-    console.print(t1)
+    rho = report["state"]
+    if len(states) > MAX_TABLE_STATES:  # a table per state is unreadable: the busiest states
+        order = sorted(range(len(states)), key=lambda s: -rho[s])[:MAX_TABLE_STATES]
+        console.print(f"{len(states)} states: the {MAX_TABLE_STATES} with the most mass under rho(s) are shown "
+                      "(--json prints every state; --npz FILE writes every array)")
+    else:
+        order = list(range(len(states)))
+    if report.get("state_per_time") is not None:
+        t1 = Table(title="state distribution per time rho_t(s)")
+        t1.add_column("t", justify="right")
+        for s in order:
+            t1.add_column(states[s], justify="right")
+        for t, row in enumerate(report["state_per_time"]):
+            t1.add_row(str(t), *(fmt(row[s]) for s in order))
+        console.print(t1)
+    for key, why in report.get("omitted", {}).items():
+        console.print(f"{key}: not printed ({why})")
     t2 = Table(title="average state rho(s) and state-action rho(s, a)")
     t2.add_column("state")
     t2.add_column("rho(s)", justify="right")
     for a in actions:
         t2.add_column(f"rho(s, {a})", justify="right")
-    for s, rs, row in zip(states, report["state"], report["state_action"]):
-        t2.add_row(s, fmt(rs), *(fmt(v) for v in row))
+    for s in order:
+        t2.add_row(states[s], fmt(rho[s]), *(fmt(v) for v in report["state_action"][s]))
     console.print(t2)
+    if "npz" in report:
+        console.print(f"arrays written to {report['npz']['path']}")
 
 
 def render_divergence(report: dict[str, Any], console: Console) -> None:
@@ -404,3 +426,10 @@ def render_summary(doc: dict[str, Any], console: Console, title: str) -> None:
             cell = str(v)
         table.add_row(k.replace("_", " "), cell)
     console.print(table)
+
+
+def _short(name: str | None, width: int = 60) -> str:
+    """A policy name for a table cell: ``-`` when there is none, cut to ``width`` characters."""
+    if not name:
+        return "-"
+    return name if len(name) <= width else name[: width - 1] + "…"

@@ -5,7 +5,8 @@ of this import path.
 """
 
 from .divergences import DIVERGENCES, NAMES, Divergence, divergence, get_divergence, parse_divergences
-from .envs import bandit, gridworld, load_mdp_json, load_problem, make_problem, problem_to_json, random_mdp, random_policies
+from .envs import (bandit, gridworld, load_mdp_json, load_problem, make_problem, problem_to_json, random_mdp,
+                   random_policies, random_sparse_mdp)
 from .errors import FdivError
 from .mdp import FiniteMDP
 from .occupancy import (
@@ -22,7 +23,7 @@ from .problem import Problem
 __all__ = [
     "DIVERGENCES", "NAMES", "Divergence", "divergence", "get_divergence", "parse_divergences",
     "Problem", "bandit", "gridworld", "load_mdp_json", "load_problem", "make_problem", "problem_to_json", "random_mdp",
-    "random_policies", "FdivError", "FiniteMDP", "average_state", "cost_to_go", "enumerate_trajectories",
+    "random_policies", "random_sparse_mdp", "FdivError", "FiniteMDP", "average_state", "cost_to_go", "enumerate_trajectories",
     "state_action_distribution", "state_distribution", "state_per_time", "PolicySet",
 ]
 __version__ = "0.1.0"

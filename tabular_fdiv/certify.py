@@ -66,6 +66,7 @@ import warnings
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
 from .divergences import Divergence, get_divergence, perspective_cvx
 from .errors import FdivError
@@ -281,7 +282,7 @@ def time_indexed_occupancy(problem: Problem, policy: np.ndarray) -> np.ndarray:
     rho = mdp.rho0.astype(float)
     for t in range(T):
         x[t] = rho[:, None] * pi[t]
-        rho = np.einsum("sa,sak->k", x[t], mdp.P)
+        rho = mdp.step(x[t].reshape(S * A))  # rho_{t+1}[s'] = sum_{s, a} x_t[s, a] P[s, a, s']
     return x
 
 
@@ -328,14 +329,15 @@ class _Program:
         # the parameter times its mass instead: X = FREE * V + PIN * n (PIN = the option, FREE = 0).
         V = cp.Variable((T, S * A), nonneg=True)  # V[t, s * A + a]
         n = cp.Variable((T, S))  # n[t, s] = sum_a x_t(s, a)
-        E = np.kron(np.eye(S), np.ones((A, 1)))  # (S*A, S): sums the actions of a state
+        E = sp.csr_matrix(sp.kron(sp.eye(S), np.ones((A, 1))))  # (S*A, S): sums the actions of a state
         spread = n @ E.T  # n[t, s] repeated over the actions of s
         self.FREE = cp.Parameter(S * A, nonneg=True)
         self.PIN = cp.Parameter(S * A, nonneg=True)
         X = cp.multiply(self.FREE, V) + cp.multiply(self.PIN, spread)
         cons = [V @ E == n, n[0] == mdp.rho0]
         if T > 1:
-            cons.append(n[1:] == X[:-1] @ mdp.P.reshape(S * A, S))
+            flow = sp.csr_matrix(mdp.transitions) if mdp.sparse else np.asarray(mdp.transitions)
+            cons.append(n[1:] == X[:-1] @ flow)  # P[(s, a), s'], sparse or dense as stored
         low = np.array([k == "low" for k in self.kinds]).repeat(A)
         high = np.array([k == "high" for k in self.kinds]).repeat(A)
         if low.any():
@@ -410,12 +412,15 @@ class _Program:
         if not self.forbid.any() and not self.need.any():
             return True
         S, A, T = self.S, self.A, self.T
-        P, rho0 = self.problem.mdp.P, self.problem.mdp.rho0
+        mdp = self.problem.mdp
+        rho0 = mdp.rho0
         allowed = self.allowed(pin)
         m = np.zeros((T, S, A))
         banned = np.zeros((T, S), dtype=bool)
         for t in range(T - 1, -1, -1):
-            forb = self.forbid | ((P[:, :, banned[t + 1]] > 0).any(axis=-1) if t < T - 1 else False)
+            # actions that may lead to a banned state: a sum of positive P(s'|s, a) over banned s' is > 0
+            forb = self.forbid | ((mdp.expect(banned[t + 1].astype(float)) > 0).reshape(S, A) if t < T - 1
+                                  else False)
             for s, opts in enumerate(allowed):
                 ok = ~(opts[:, forb[s]] > 0).any(axis=1)
                 if ok.any():
@@ -429,7 +434,7 @@ class _Program:
         for t in range(T):
             used = reach[:, None] & (m[t] > 0)
             support |= used
-            reach = (P[used] > 0).any(axis=0)
+            reach = mdp.step(used.reshape(S * A).astype(float)) > 0
         return not np.any(self.need & ~support)
 
     def solve(self, pin: np.ndarray) -> ProgramResult:

@@ -19,9 +19,10 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
+import scipy.sparse as sp
 
 from .errors import FdivError
-from .mdp import FiniteMDP, check_distribution
+from .mdp import SPARSE_MIN_ENTRIES, FiniteMDP, check_distribution
 from .policy import PolicySet, ProductClass, get_noise
 from .problem import ClassSpec, GridLayout, Modes, Problem, Settings, check_eps, check_int, deterministic_class
 from .resources import FLOAT, PY_FLOAT, require
@@ -38,6 +39,7 @@ __all__ = [
     "GRID_ACTIONS",
     "TRANSITION_NOISE",
     "random_mdp",
+    "random_sparse_mdp",
     "random_policies",
     "load_mdp_json",
     "load_problem",
@@ -232,31 +234,12 @@ class GridworldSettings(Settings):
         (s_r, s_c), (t_r, t_c), (c_r, c_c) = self.start, self.terminal, self.centre
         blocked = set(self.obstacles)
         S, A = rows * cols, 4
-        require("rows, cols", 4.0 * S * A * S * FLOAT, f"a dense {rows}x{cols} gridworld (P[s, a, s'] over {S} states)")
         idx = lambda r, c: r * cols + c  # noqa: E731
-        # Deterministic move kernel D[s, m, s'], then slips.
-        D = np.zeros((S, A, S))
-        for r in range(rows):
-            for c in range(cols):
-                for m, (dr, dc) in enumerate(_MOVES):
-                    nr, nc = r + dr, c + dc
-                    if not (0 <= nr < rows and 0 <= nc < cols) or (nr, nc) in blocked:
-                        nr, nc = r, c
-                    D[idx(r, c), m, idx(nr, nc)] = 1.0
-        if self.transition_noise == "random":
-            P = (1.0 - eps2) * D + eps2 * np.einsum("mk,skt->smt", np.full((A, A), 1.0 / A), D)
-        elif self.transition_noise == "perpendicular":
-            slip = np.array([[0, .5, 0, .5], [.5, 0, .5, 0], [0, .5, 0, .5], [.5, 0, .5, 0]])
-            P = (1.0 - eps2) * D + eps2 * np.einsum("mk,skt->smt", slip, D)
-        else:
-            P = (1.0 - eps2) * D + eps2 * np.broadcast_to(np.eye(S)[:, None, :], (S, A, S))
+        P = _grid_transitions(rows, cols, blocked, idx(t_r, t_c), self.transition_noise, eps2)
         T = idx(t_r, t_c)
-        P[T] = 0.0
-        P[T, :, T] = 1.0
         rho0 = np.zeros(S)
         rho0[idx(s_r, s_c)] = 1.0
         labels = tuple(f"{r},{c}" for r in range(rows) for c in range(cols))
-        P.setflags(write=False)  # handed over: FiniteMDP keeps it without a copy
         mdp = FiniteMDP(P, rho0, self.horizon, states=labels, actions=GRID_ACTIONS, name="gridworld")
 
         model = get_noise(self.noise)
@@ -278,6 +261,55 @@ class GridworldSettings(Settings):
         return Problem(mdp, expert, policies, self, spec, family_factory=partial(gridworld_family, mdp, policies,
                                                                                 model.name, self.eps),
                        modes=modes, layout=layout)
+
+
+#: How each move slips with probability eps2 (rows: intended move, columns: the move taken), per model.
+_SLIPS = {"random": np.full((4, 4), 0.25),
+          "perpendicular": np.array([[0, .5, 0, .5], [.5, 0, .5, 0], [0, .5, 0, .5], [.5, 0, .5, 0]])}
+
+
+def _grid_transitions(rows: int, cols: int, blocked: set, terminal: int, slip: str, eps2: float) -> Any:
+    """The gridworld's ``P``: dense ``(S, A, S)`` while small, else a sparse ``(S·A, S)`` CSR (at most 5 successors).
+
+    A move into a wall or an obstacle stays; with probability ``eps2`` the move
+    slips (``random``: a uniform move, ``perpendicular``: a perpendicular one,
+    ``stay``: no move); the terminal absorbs.  Built from the (S, A) table of
+    deterministic successors, without a Python loop over cells.
+    """
+    S, A = rows * cols, 4
+    require("rows, cols", 10.0 * S * A * A * (FLOAT + 8), f"the transitions of a {rows}x{cols} gridworld")
+    r, c = np.divmod(np.arange(S), cols)
+    free = np.ones((rows, cols), dtype=bool)
+    for br, bc in blocked:
+        free[br, bc] = False
+    nxt = np.empty((S, A), dtype=np.int64)  # the deterministic successor of each (cell, move)
+    for m, (dr, dc) in enumerate(_MOVES):
+        nr, nc = r + dr, c + dc
+        ok = (nr >= 0) & (nr < rows) & (nc >= 0) & (nc < cols)
+        ok[ok] = free[nr[ok], nc[ok]]
+        nxt[:, m] = np.where(ok, nr * cols + nc, np.arange(S))
+    row = np.arange(S * A).reshape(S, A)
+    live = np.arange(S) != terminal  # the terminal's rows are replaced by a self-loop
+    r_live = row[live].ravel()
+
+    def csr(data: np.ndarray, i: np.ndarray, j: np.ndarray) -> sp.csr_array:
+        return sp.csr_array((data, (i, j)), shape=(S * A, S))
+
+    D = csr(np.ones(r_live.size), r_live, nxt[live].ravel())  # the intended move
+    if slip == "stay":
+        W = csr(np.ones(r_live.size), r_live, np.repeat(np.arange(S)[live], A))
+    else:  # W[(s, a), s'] = sum_k slip[a, k] 1[nxt(s, k) = s'] (sums of quarters and halves: exact in any order)
+        n_live = int(live.sum())
+        W = csr(np.broadcast_to(_SLIPS[slip][None], (n_live, A, A)).ravel(), np.repeat(r_live, A),
+                np.repeat(nxt[live][:, None, :], A, axis=1).ravel())
+    # the same arithmetic as the dense (1 - eps2) D + eps2 W, entry by entry
+    P = (1.0 - eps2) * D + eps2 * W + csr(np.ones(A), row[terminal], np.full(A, terminal))
+    if float(S) * A * S <= SPARSE_MIN_ENTRIES:
+        dense = P.toarray().reshape(S, A, S)
+        dense.setflags(write=False)  # handed over: FiniteMDP keeps it without a copy
+        return dense
+    P.eliminate_zeros()
+    return P
 
 
 def gridworld(**settings: Any) -> Problem:
@@ -349,6 +381,25 @@ def random_mdp(rng: np.random.Generator, n_states: int, n_actions: int, horizon:
     P = _random_simplex(rng, (n_states, n_actions), n_states, sparsity)
     rho0 = _random_simplex(rng, (1,), n_states, sparsity)[0]
     return FiniteMDP(P, rho0, horizon, name="random")
+
+
+def random_sparse_mdp(rng: np.random.Generator, n_states: int, n_actions: int, horizon: int, *,
+                      successors: int = 10) -> FiniteMDP:
+    """A random sparse MDP: each ``(s, a)`` moves to ``successors`` uniform random states (Dirichlet(1) weights).
+
+    Transitions are CSR ``(S·A, S)`` (draws of the same successor are summed),
+    built without a dense array; the start is uniform over the states.
+    """
+    for nm, v in (("n_states", n_states), ("n_actions", n_actions), ("horizon", horizon),
+                  ("successors", successors)):
+        _check_int(nm, v, 1)
+    S, A, k = int(n_states), int(n_actions), int(successors)
+    require("n_states", 3.0 * S * A * k * (FLOAT + 8), f"a sparse MDP of {S} x {A} x {k} transitions")
+    rows = np.repeat(np.arange(S * A), k)
+    cols = rng.integers(0, S, size=S * A * k)
+    p = rng.dirichlet(np.ones(k), size=S * A).ravel()
+    P = sp.csr_array((p, (rows, cols)), shape=(S * A, S))
+    return FiniteMDP(P, np.full(S, 1.0 / S), horizon, name="random-sparse")
 
 
 def random_policies(rng: np.random.Generator, mdp: FiniteMDP, n: int, *, sparsity: float = 0.0) -> np.ndarray:
@@ -428,6 +479,8 @@ def load_mdp_json(source: str | Path | Mapping[str, Any]) -> tuple[FiniteMDP, di
 
     ``{"horizon": int, "initial": [S], "transitions": [S][A][S],
     "policies": {"name": [S][A], ...}}`` with optional ``"states"``,
+    (``transitions`` also in the sparse form ``{"shape": [S, A, S], "entries":
+    [[s, a, s_next, p], ...]}``: duplicates summed, every ``(s, a)`` row present),
     ``"actions"`` (label lists) and ``"name"``, and the problem keys that
     :func:`load_problem` reads (``expert``, ``class``, ``modes``,
     ``mode_scope``, ``layout``, ``family``).  Probabilities are JSON numbers
@@ -470,7 +523,9 @@ def _load_doc(source: str | Path | Mapping[str, Any]) -> tuple[FiniteMDP, dict[s
         raise FdivError(f"name: must be a string, got {_json(doc['name'])}")
     states = _label_list(doc["states"], "states") if "states" in doc else ()
     actions = _label_list(doc["actions"], "actions") if "actions" in doc else ()
-    mdp = FiniteMDP(_numbers(doc["transitions"], "transitions", 3), _numbers(doc["initial"], "initial", 1), horizon,
+    trans = doc["transitions"]
+    P = _sparse_json(trans) if isinstance(trans, Mapping) else _numbers(trans, "transitions", 3)
+    mdp = FiniteMDP(P, _numbers(doc["initial"], "initial", 1), horizon,
                     states=states, actions=actions, name=doc.get("name", "mdp"))
     pols = doc["policies"]
     if not isinstance(pols, Mapping) or not pols:
@@ -482,15 +537,72 @@ def _load_doc(source: str | Path | Mapping[str, Any]) -> tuple[FiniteMDP, dict[s
     return mdp, policies, doc
 
 
+#: Entries a sparse ``transitions`` object may list (each costs about 200 bytes parsed).
+MAX_SPARSE_ENTRIES = 50_000_000
+
+
+def _sparse_json(x: Mapping[str, Any]) -> sp.csr_array:
+    """The sparse JSON form ``{"shape": [S, A, S], "entries": [[s, a, s_next, p], ...]}`` as CSR ``(S·A, S)``.
+
+    Duplicate ``(s, a, s_next)`` entries are summed; every ``(s, a)`` row must be
+    present (and sum to one, as in the dense form: :class:`FiniteMDP` checks).
+    """
+    keys = sorted(x)
+    if keys != ["entries", "shape"]:
+        raise FdivError(f"transitions: a sparse form has exactly the keys 'shape' and 'entries', got {_json(keys)}")
+    shape = x["shape"]
+    if (not isinstance(shape, list) or len(shape) != 3
+            or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in shape)):
+        raise FdivError(f"transitions.shape: must be [S, A, S] with positive integers, got {_json(shape)}")
+    S, A, S2 = shape
+    if S2 != S:
+        raise FdivError(f"transitions.shape: the next-state size must equal the state count, got {_json(shape)}")
+    entries = x["entries"]
+    if not isinstance(entries, list) or not entries:
+        raise FdivError(f"transitions.entries: must be a non-empty list of [s, a, s_next, p], got {_json(entries)}")
+    if len(entries) > MAX_SPARSE_ENTRIES:
+        raise FdivError(f"transitions.entries: {len(entries)} entries exceed the limit {MAX_SPARSE_ENTRIES}")
+    require("transitions", 64.0 * len(entries) + 16.0 * S * A, f"{len(entries)} sparse transition entries")
+    limits = (S, A, S)
+    for k, e in enumerate(entries):
+        if not isinstance(e, list) or len(e) != 4:
+            raise FdivError(f"transitions.entries[{k}]: must be [s, a, s_next, p], got {_json(e)}")
+        for j in range(3):
+            v = e[j]
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < limits[j]:
+                name = ("s", "a", "s_next")[j]
+                raise FdivError(f"transitions.entries[{k}]: {name} must be an integer in [0, {limits[j] - 1}], "
+                                f"got {_json(v)}")
+        p = e[3]
+        if isinstance(p, bool) or not isinstance(p, (int, float)) or not math.isfinite(p) or p < 0:
+            raise FdivError(f"transitions.entries[{k}]: p must be a finite number >= 0, got {_json(p)}")
+    arr = np.array(entries, dtype=float)
+    idx = arr[:, :3].astype(np.int64)
+    return sp.csr_array((arr[:, 3], (idx[:, 0] * A + idx[:, 1], idx[:, 2])), shape=(S * A, S))
+
+
+def _transitions_json(mdp: FiniteMDP) -> Any:
+    """Dense ``[S][A][S]`` for a dense MDP; the sparse form (entries sorted by s, a, s_next) for a sparse one."""
+    if not mdp.sparse:
+        return mdp.P.tolist()
+    s, a, t, p = mdp.edges()
+    return {"shape": [mdp.n_states, mdp.n_actions, mdp.n_states],
+            "entries": [[int(i), int(j), int(k), float(v)] for i, j, k, v in zip(s, a, t, p)]}
+
+
 def mdp_to_json(mdp: FiniteMDP, policies: Mapping[str, np.ndarray]) -> dict[str, Any]:
-    """The JSON MDP document for ``mdp`` and named policies (inverse of :func:`load_mdp_json`)."""
+    """The JSON MDP document for ``mdp`` and named policies (inverse of :func:`load_mdp_json`).
+
+    Transitions are written in the form the MDP stores them: dense ``[S][A][S]``
+    or the sparse ``{"shape", "entries"}`` form.
+    """
     return {
         "name": mdp.name,
         "horizon": mdp.horizon,
         "states": list(mdp.states),
         "actions": list(mdp.actions),
         "initial": mdp.rho0.tolist(),
-        "transitions": mdp.P.tolist(),
+        "transitions": _transitions_json(mdp),
         "policies": {k: np.asarray(v, dtype=float).tolist() for k, v in policies.items()},
     }
 
@@ -687,7 +799,8 @@ def problem_to_json(problem: Problem) -> dict[str, Any]:
     """
     mdp, pc = problem.mdp, problem.policy_class
     n_listed = 2 if isinstance(pc, ProductClass) else 1 + pc.size
-    require("export", float(mdp.n_states) * mdp.n_actions * (mdp.n_states + n_listed) * PY_FLOAT,
+    entries = 4.0 * mdp.nnz if mdp.sparse else float(mdp.n_states) * mdp.n_actions * mdp.n_states
+    require("export", (entries + float(mdp.n_states) * mdp.n_actions * n_listed) * PY_FLOAT,
             f"the JSON document of {mdp.n_states} states and {mdp.n_actions} actions")
     spec = problem.class_spec or ClassSpec("listed")
     if isinstance(pc, ProductClass) and spec.kind == "deterministic":

@@ -16,7 +16,7 @@ import numpy as np
 
 from .divergences import Divergence, Ratio, parse_divergences
 from .policy import PolicySet, ProductClass
-from .problem import Problem
+from .problem import Problem, json_count
 from .resources import FLOAT, require
 from .errors import FdivError
 from .mdp import FiniteMDP
@@ -202,7 +202,7 @@ def evaluate_class(problem: Problem, *, level: str = "state_action",
     pc = problem.policy_class
     n = pc.size
     if n > MAX_ENUMERATE:
-        raise FdivError(f"policy class: {n:.3g} policies are too many to enumerate (limit {MAX_ENUMERATE:.3g}); "
+        raise FdivError(f"policy class: {json_count(n)} policies are too many to enumerate (limit {MAX_ENUMERATE:.3g}); "
                         "fdiv optimize finds kl and rkl optima without enumeration")
     keep = n <= MAX_KEEP if keep_values is None else bool(keep_values)
     # divergences without a recursion enumerate trajectories once for the whole class

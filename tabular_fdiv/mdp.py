@@ -1,16 +1,36 @@
-"""Finite-horizon MDPs without reward: ``<S, A, P, rho0, T>`` (paper, section 3)."""
+"""Finite-horizon MDPs without reward: ``<S, A, P, rho0, T>`` (paper, section 3).
+
+Transitions are stored either dense, ``P[s, a, s']`` of shape (S, A, S), or
+sparse, a :class:`scipy.sparse.csr_array` ``P[(s, a), s']`` of shape (S·A, S)
+(row ``s * A + a``).  Both present the same operator
+:attr:`FiniteMDP.transitions` ``P[(s, a), s']``; the exact kernels
+(:mod:`~tabular_fdiv.occupancy`, :mod:`~tabular_fdiv.trajectory`,
+:mod:`~tabular_fdiv.optimize`, :mod:`~tabular_fdiv.certify`) only ever multiply
+by it (:meth:`FiniteMDP.step`, :meth:`FiniteMDP.expect`,
+:meth:`FiniteMDP.policy_matrix`) and never densify a sparse MDP.  The dense
+view :attr:`FiniteMDP.P` exists for small problems and refuses (one line) when
+it would not fit.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
+
 import numpy as np
+import scipy.sparse as sp
 
 from .errors import FdivError
+from .resources import FLOAT, require
 
-__all__ = ["FiniteMDP", "PROB_ATOL", "check_distribution"]
+__all__ = ["FiniteMDP", "PROB_ATOL", "check_distribution", "SPARSE_DENSITY"]
 
 #: Absolute tolerance for "sums to one" on every probability vector.
 PROB_ATOL = 1e-9
+#: Factories build sparse transitions when at most this share of the (S·A) x S entries is non-zero and the
+#: dense array would hold more than :data:`SPARSE_MIN_ENTRIES` entries (below that dense BLAS is faster).
+SPARSE_DENSITY = 0.1
+SPARSE_MIN_ENTRIES = 1 << 18
 
 
 def check_distribution(x: object, field_name: str, shape: tuple[int, ...] | None = None,
@@ -52,12 +72,20 @@ def check_distribution(x: object, field_name: str, shape: tuple[int, ...] | None
     return arr
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False, eq=False)
 class FiniteMDP:
     """A finite MDP with horizon ``T``, validated on construction.
 
+    ``FiniteMDP(P, rho0, horizon, states=(), actions=(), name="mdp")`` with ``P``
+    either dense ``P[s, a, s'] = P(s' | s, a)`` (array-like, shape (S, A, S)) or
+    a ``scipy.sparse`` matrix ``P[(s, a), s']`` of shape (S·A, S), row
+    ``s * A + a`` (then ``actions`` or the shape fixes A: S = number of columns).
+    A sparse input stays sparse (duplicates summed, explicit zeros dropped), a
+    dense one stays dense; a read-only float64 input is stored without a copy.
+
     Attributes:
-        P: transition probabilities ``P[s, a, s'] = P(s' | s, a)``, shape (S, A, S).
+        transitions: ``P[(s, a), s']``, shape (S·A, S): a read-only view of the
+            dense array, or a read-only CSR array.
         rho0: initial state distribution ``rho0[s]``, shape (S,).
         horizon: ``T >= 1``, the number of actions in a trajectory
             ``tau = (s_0, a_1, s_1, ..., a_T, s_T)``.
@@ -66,54 +94,178 @@ class FiniteMDP:
         name: a short name for tables.
     """
 
-    P: np.ndarray
+    transitions: Any
     rho0: np.ndarray
     horizon: int
     states: tuple[str, ...] = field(default=())
     actions: tuple[str, ...] = field(default=())
     name: str = "mdp"
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
-    def __post_init__(self) -> None:
-        P = _as_array(self.P, "transitions")
-        if P.ndim != 3 or P.shape[0] != P.shape[2] or P.shape[0] == 0 or P.shape[1] == 0:
-            raise FdivError(f"transitions: expected shape (S, A, S) with S, A >= 1, got {P.shape}")
-        S, A, _ = P.shape
-        P = check_distribution(P, "transitions", axis=-1)
-        rho0 = check_distribution(self.rho0, "initial", shape=(S,))
-        if isinstance(self.horizon, bool) or not isinstance(self.horizon, (int, np.integer)):
-            if not (isinstance(self.horizon, float) and self.horizon.is_integer()):
-                raise FdivError(f"horizon: must be an integer >= 1, got {self.horizon!r}")
-        horizon = int(self.horizon)
-        if horizon < 1:
-            raise FdivError(f"horizon: must be an integer >= 1, got {self.horizon!r}")
-        states = _labels(self.states, S, "states")
-        actions = _labels(self.actions, A, "actions")
-        # a read-only float64 input is stored as it is (no second copy of a large P); anything else is copied,
-        # so that no one can change the MDP after it was validated
-        P = P.copy() if P.flags.writeable or P.base is not None and P.base.flags.writeable else P
-        rho0 = rho0.copy()
-        P.setflags(write=False)
+    def __init__(self, P: object, rho0: object, horizon: int, states: object = (), actions: object = (),
+                 name: str = "mdp") -> None:
+        if sp.issparse(P):
+            flat, S, A = _sparse_transitions(P, actions)
+        else:
+            flat, S, A = _dense_transitions(P)
+        rho0 = check_distribution(rho0, "initial", shape=(S,)).copy()
+        if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
+            if not (isinstance(horizon, float) and horizon.is_integer()):
+                raise FdivError(f"horizon: must be an integer >= 1, got {horizon!r}")
+        if int(horizon) < 1:
+            raise FdivError(f"horizon: must be an integer >= 1, got {horizon!r}")
         rho0.setflags(write=False)
-        object.__setattr__(self, "P", P)
+        object.__setattr__(self, "transitions", flat)
         object.__setattr__(self, "rho0", rho0)
-        object.__setattr__(self, "horizon", horizon)
-        object.__setattr__(self, "states", states)
-        object.__setattr__(self, "actions", actions)
-        object.__setattr__(self, "name", str(self.name))
+        object.__setattr__(self, "horizon", int(horizon))
+        object.__setattr__(self, "states", _labels(states, S, "states"))
+        object.__setattr__(self, "actions", _labels(actions, A, "actions"))
+        object.__setattr__(self, "name", str(name))
+        object.__setattr__(self, "_cache", {})
+        object.__setattr__(self, "_sizes", (S, A))
 
+    # ------------------------------------------------------------------ sizes
     @property
     def n_states(self) -> int:
         """S, the number of states."""
-        return self.P.shape[0]
+        return self._sizes[0]  # type: ignore[attr-defined]
 
     @property
     def n_actions(self) -> int:
         """A, the number of actions."""
-        return self.P.shape[1]
+        return self._sizes[1]  # type: ignore[attr-defined]
+
+    @property
+    def sparse(self) -> bool:
+        """Whether the transitions are stored sparse (CSR)."""
+        return sp.issparse(self.transitions)
+
+    @property
+    def nnz(self) -> int:
+        """Stored non-zero transition entries (dense: the positive entries, counted once)."""
+        if "nnz" not in self._cache:
+            t = self.transitions
+            self._cache["nnz"] = int(t.nnz) if self.sparse else int(np.count_nonzero(t))
+        return self._cache["nnz"]
+
+    # ------------------------------------------------------------------ views
+    @property
+    def P(self) -> np.ndarray:
+        """Dense ``P[s, a, s']``, shape (S, A, S), read-only.
+
+        A view for a dense MDP; for a sparse one a dense copy (cached), refused
+        when it would not fit (the kernels never ask for it).
+        """
+        S, A = self._sizes  # type: ignore[attr-defined]
+        if not self.sparse:
+            return self.transitions.reshape(S, A, S)
+        if "dense" not in self._cache:
+            require("transitions", float(S) * A * S * FLOAT, f"a dense copy of the {S} x {A} x {S} transitions")
+            dense = self.transitions.toarray().reshape(S, A, S)
+            dense.setflags(write=False)
+            self._cache["dense"] = dense
+        return self._cache["dense"]
+
+    @property
+    def support(self) -> Any:
+        """``1[P(s'|s, a) > 0]`` as float64 ``[(s, a), s']``, in the storage format of :attr:`transitions`."""
+        if "support" not in self._cache:
+            t = self.transitions
+            if self.sparse:
+                sup = sp.csr_array((np.ones_like(t.data), t.indices, t.indptr), shape=t.shape)
+            else:
+                sup = (t > 0).astype(float)
+            self._cache["support"] = sup
+        return self._cache["support"]
+
+    def _transposed(self, support: bool = False) -> Any:
+        """``P[(s, a), s']`` transposed as CSR (sparse MDPs: ``x @ P`` runs as ``P^T @ x``, faster)."""
+        key = "support_T" if support else "T"
+        if key not in self._cache:
+            self._cache[key] = (self.support if support else self.transitions).T.tocsr()
+        return self._cache[key]
+
+    # ------------------------------------------------------------------ products
+    def step(self, x: np.ndarray, *, support: bool = False) -> np.ndarray:
+        """``y[n, s'] = sum_{(s, a)} x[n, (s, a)] P[(s, a), s']`` for ``x[n, S·A]`` (or ``x[S·A]``).
+
+        With ``support=True`` the 0/1 support of ``P`` replaces it (path counts).
+        """
+        x = np.asarray(x, dtype=float)
+        if self.sparse:
+            return (self._transposed(support) @ x.T).T
+        return x @ (self.support if support else self.transitions)
+
+    def expect(self, v: np.ndarray) -> np.ndarray:
+        """``q[n, (s, a)] = sum_s' P[(s, a), s'] v[n, s']`` for ``v[n, S]`` (or ``v[S]``)."""
+        v = np.asarray(v, dtype=float)
+        return (self.transitions @ v.T).T
+
+    def policy_matrix(self, weights: np.ndarray, *, support: bool = False) -> Any:
+        """``M[s, s'] = sum_a w[s, a] P[s, a, s']`` for one ``w[s, a]`` (a policy: ``P_pi``).
+
+        Dense ``(S, S)`` for a dense MDP, CSR for a sparse one (with ``support``:
+        the 0/1 support of ``P``).
+        """
+        S, A = self._sizes  # type: ignore[attr-defined]
+        w = np.asarray(weights, dtype=float).reshape(S * A)
+        if self.sparse:
+            t = self.support if support else self.transitions
+            rows = np.repeat(np.arange(S * A) // A, np.diff(t.indptr))
+            data = t.data * np.repeat(w, np.diff(t.indptr))
+            return sp.csr_array((data, (rows, t.indices)), shape=(S, S))
+        t = (self.support if support else self.transitions).reshape(S, A, S)
+        return np.einsum("sa,sat->st", w.reshape(S, A), t)
+
+    def edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Positive transitions ``(s, a, s', p)``, sorted by ``(s, a, s')``."""
+        S, A = self._sizes  # type: ignore[attr-defined]
+        t = self.transitions
+        if self.sparse:
+            rows = np.repeat(np.arange(S * A), np.diff(t.indptr))
+            cols, p = t.indices.astype(np.int64), t.data
+            keep = p > 0
+            rows, cols, p = rows[keep], cols[keep], p[keep]
+        else:
+            rows, cols = np.nonzero(t > 0)
+            p = t[rows, cols]
+        return rows // A, rows % A, cols, p
+
+    def sample_next(self, rng: np.random.Generator, s: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """One next state per pair: ``s'[i] ~ P(. | s[i], a[i])`` (inverse CDF; rows of the CSR when sparse)."""
+        S, A = self._sizes  # type: ignore[attr-defined]
+        r = np.asarray(s) * A + np.asarray(a)
+        t = self.transitions
+        if not self.sparse:
+            from .trajectory import categorical
+
+            return categorical(rng, t[r])
+        if "cdf" not in self._cache:
+            self._cache["cdf"] = np.cumsum(t.data)
+        cdf = self._cache["cdf"]
+        lo, hi = t.indptr[r], t.indptr[r + 1]
+        base = np.where(lo > 0, cdf[np.maximum(lo - 1, 0)], 0.0)
+        top = cdf[hi - 1]
+        u = base + rng.random(r.shape) * (top - base)
+        k = np.clip(np.searchsorted(cdf, u, side="right"), lo, hi - 1)
+        return t.indices[k].astype(np.int64)
+
+    def to_sparse(self) -> "FiniteMDP":
+        """The same MDP with CSR transitions (itself when already sparse)."""
+        if self.sparse:
+            return self
+        return FiniteMDP(sp.csr_array(self.transitions), self.rho0, self.horizon, self.states, self.actions, self.name)
+
+    def to_dense(self) -> "FiniteMDP":
+        """The same MDP with dense transitions (itself when already dense; refused when it would not fit)."""
+        if not self.sparse:
+            return self
+        return FiniteMDP(self.P, self.rho0, self.horizon, self.states, self.actions, self.name)
 
     def with_horizon(self, horizon: int) -> "FiniteMDP":
-        """The same MDP with another horizon."""
-        return FiniteMDP(self.P, self.rho0, horizon, self.states, self.actions, self.name)
+        """The same MDP with another horizon (the transitions are shared, not copied)."""
+        return FiniteMDP(self.transitions if self.sparse else self.P, self.rho0, horizon, self.states,
+                         self.actions, self.name)
 
     def __hash__(self) -> int:  # arrays are not hashable; identity is enough
         return id(self)
@@ -121,9 +273,78 @@ class FiniteMDP:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, FiniteMDP):
             return NotImplemented
-        return (self.horizon == other.horizon and self.states == other.states
-                and self.actions == other.actions and np.array_equal(self.P, other.P)
-                and np.array_equal(self.rho0, other.rho0))
+        if (self.horizon, self.states, self.actions) != (other.horizon, other.states, other.actions):
+            return False
+        if not np.array_equal(self.rho0, other.rho0) or self.transitions.shape != other.transitions.shape:
+            return False
+        if self.sparse or other.sparse:
+            a, b = sp.csr_array(self.transitions), sp.csr_array(other.transitions)
+            return (a != b).nnz == 0
+        return bool(np.array_equal(self.transitions, other.transitions))
+
+    def __repr__(self) -> str:
+        kind = f"sparse, {self.nnz} non-zeros" if self.sparse else "dense"
+        return (f"FiniteMDP(name={self.name!r}, states={self.n_states}, actions={self.n_actions}, "
+                f"horizon={self.horizon}, {kind})")
+
+
+def _dense_transitions(P: object) -> tuple[np.ndarray, int, int]:
+    """Validate dense ``P[s, a, s']``; a read-only float64 array is kept as it is, anything else copied."""
+    P = _as_array(P, "transitions")
+    if P.ndim != 3 or P.shape[0] != P.shape[2] or P.shape[0] == 0 or P.shape[1] == 0:
+        raise FdivError(f"transitions: expected shape (S, A, S) with S, A >= 1, got {P.shape}")
+    S, A, _ = P.shape
+    P = check_distribution(P, "transitions", axis=-1)
+    # a read-only float64 input is stored as it is (no second copy of a large P); anything else is copied,
+    # so that no one can change the MDP after it was validated
+    if P.flags.writeable or (P.base is not None and getattr(P.base, "flags", None) is not None
+                             and P.base.flags.writeable):
+        P = P.copy()
+    P = np.ascontiguousarray(P)
+    P.setflags(write=False)
+    flat = P.reshape(S * A, S)
+    flat.setflags(write=False)
+    return flat, S, A
+
+
+def _sparse_transitions(P: Any, actions: object) -> tuple[sp.csr_array, int, int]:
+    """Validate sparse ``P[(s, a), s']`` of shape (S·A, S); return a read-only canonical CSR array."""
+    rows, S = P.shape
+    if S == 0 or rows == 0 or rows % S:
+        raise FdivError(f"transitions: a sparse matrix must have shape (S*A, S) with S, A >= 1, got {P.shape}")
+    A = rows // S
+    if actions and hasattr(actions, "__len__") and not isinstance(actions, str) and len(actions) != A:
+        raise FdivError(f"actions: expected {A} labels for a ({rows}, {S}) sparse matrix, got {len(actions)}")
+    shared = (isinstance(P, (sp.csr_array, sp.csr_matrix)) and P.dtype == np.float64
+              and P.has_canonical_format and not P.data.flags.writeable and not P.indices.flags.writeable
+              and not P.indptr.flags.writeable)
+    if shared:
+        csr = sp.csr_array((P.data, P.indices, P.indptr), shape=P.shape, copy=False)
+    else:
+        try:
+            csr = sp.csr_array(P, dtype=float, copy=True)
+        except (TypeError, ValueError):
+            raise FdivError("transitions: must be a sparse matrix of numbers") from None
+        csr.sum_duplicates()
+    data = csr.data
+    bad = ~np.isfinite(data)
+    if bad.any() or (data < 0).any():
+        k = int(np.flatnonzero(bad | (data < 0))[0])
+        r = int(np.searchsorted(csr.indptr, k, side="right") - 1)
+        what = "must be finite" if bad[k] else "must be non-negative"
+        raise FdivError(f"transitions[{r // A}, {r % A}, {int(csr.indices[k])}]: {what}, got {data[k]}")
+    if not shared:
+        csr.eliminate_zeros()
+    sums = np.bincount(np.repeat(np.arange(rows), np.diff(csr.indptr)), weights=csr.data, minlength=rows)
+    off = np.abs(sums - 1.0) > PROB_ATOL
+    if off.any():
+        r = int(np.flatnonzero(off)[0])
+        raise FdivError(f"transitions[{r // A}, {r % A}]: must sum to 1 (tolerance {PROB_ATOL:g}), "
+                        f"got {float(sums[r])!r}")
+    for arr in (csr.data, csr.indices, csr.indptr):
+        if arr.flags.writeable:
+            arr.setflags(write=False)
+    return csr, S, A
 
 
 def _as_array(x: object, field_name: str) -> np.ndarray:
@@ -144,4 +365,3 @@ def _labels(labels: object, n: int, field_name: str) -> tuple[str, ...]:
     if len(set(out)) != n:
         raise FdivError(f"{field_name}: labels must be distinct, got {list(out)}")
     return out
-

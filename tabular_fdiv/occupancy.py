@@ -18,17 +18,23 @@ Definitions (paper, section 3), with trajectories
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
 from .errors import FdivError
 from .mdp import FiniteMDP
 from .policy import as_policy_batch
-from .resources import FLOAT, require
+from .resources import FLOAT, memory_limit, require
 
 __all__ = [
     "DEFAULT_TRAJECTORY_LIMIT",
+    "PRODUCTS",
+    "product_costs",
+    "choose_product",
+    "propagate",
     "state_per_time",
     "average_state",
     "state_distribution",
@@ -54,22 +60,155 @@ def _out(x: np.ndarray, batched: bool) -> np.ndarray:
     return x if batched else x[0]
 
 
-def state_per_time(mdp: FiniteMDP, pi: object) -> np.ndarray:
+# ------------------------------------------------------------------ the product
+#: How a batch of n policies is pushed through the dynamics: ``shared`` multiplies the joint
+#: ``x[n, s] pi[n, s, a]`` by the shared ``P[(s, a), s']`` every step; ``per_policy`` forms
+#: ``P_pi[s, s'] = sum_a pi(a|s) P[s, a, s']`` once per policy (dense: stacked, sparse: one block-diagonal
+#: matrix) and multiplies by it.  ``auto`` chooses by :func:`choose_product`.
+PRODUCTS = ("auto", "shared", "per_policy")
+
+#: Cost-model constants, seconds per unit of work, fitted to timings of both paths on a 2-core x86 machine
+#: with OpenBLAS (``python benchmarks/run.py`` prints both paths and the choice): forming the joint
+#: ``x[n, s] w[n, s, a]`` (per entry); a dense matrix-vector product (per matrix entry); a dense
+#: matrix-matrix product (per multiply-add); the dense per-policy path (per entry of ``P_pi`` formed or
+#: multiplied); a sparse matrix-vector product (per stored entry); a sparse matrix times several vectors (per
+#: stored entry and vector); forming the sparse per-policy matrices (per stored entry and policy); one call.
+_JOINT, _GEMV, _GEMM, _PP = 1.0e-9, 0.3e-9, 0.1e-9, 0.4e-9
+_SPMV, _SPMM, _BUILD, _CALL = 1.5e-9, 0.6e-9, 4e-9, 5e-6
+#: The per-policy path's matrices are built only while they take at most this share of the memory limit.
+_PER_POLICY_SHARE = 0.25
+
+
+def product_costs(mdp: FiniteMDP, n: int, steps: int) -> dict[str, float]:
+    """Estimated seconds of ``steps`` propagation steps for ``n`` policies along each path of :data:`PRODUCTS`.
+
+    Dense: ``shared`` costs ``steps (n S A + S A S max(1, n))`` (one matrix-vector
+    or matrix-matrix product per step), ``per_policy`` ``n S A S`` to form the
+    ``P_pi`` and ``steps n S^2``.  Sparse (``nnz`` stored entries): ``shared``
+    costs ``steps n (S A + nnz)`` (a sparse matrix times n vectors),
+    ``per_policy`` ``n nnz`` to form one block-diagonal matrix and ``steps n nnz``
+    matrix-vector work (at most: actions that share successors merge).
+    ``per_policy`` is ``inf`` where its matrices would not fit in a quarter of
+    the memory limit.
+    """
+    S, A = float(mdp.n_states), float(mdp.n_actions)
+    n, steps = float(n), float(steps)
+    if mdp.sparse:
+        nnz = float(mdp.nnz)
+        shared = steps * (n * S * A * _JOINT + n * nnz * (_SPMV if n == 1 else _SPMM) + 2 * _CALL)
+        per = n * nnz * _BUILD + steps * (n * nnz * _SPMV + _CALL)
+        per_bytes = n * nnz * 40.0
+    else:
+        gemm = S * A * S * _GEMV if n == 1 else n * S * A * S * _GEMM
+        shared = steps * (n * S * A * _JOINT + gemm + 2 * _CALL)
+        per = (n * S * A * S + steps * n * S * S) * _PP + steps * _CALL
+        per_bytes = n * S * S * FLOAT
+    if per_bytes > _PER_POLICY_SHARE * memory_limit():
+        per = math.inf
+    return {"shared": shared, "per_policy": per}
+
+
+def choose_product(mdp: FiniteMDP, n: int, steps: int, product: str = "auto") -> str:
+    """The path of :data:`PRODUCTS` to use (``auto``: the cheaper by :func:`product_costs`)."""
+    if product not in PRODUCTS:
+        raise FdivError(f"product: unknown product {product!r} (known: {', '.join(PRODUCTS)})")
+    if product != "auto":
+        return product
+    costs = product_costs(mdp, n, steps)
+    return "per_policy" if costs["per_policy"] < costs["shared"] else "shared"
+
+
+#: The dense per-policy path runs policies in chunks whose ``P_pi`` fit in this many bytes (a core's cache),
+#: all steps of a chunk before the next: a matrix read from cache every step, not from memory.
+_CACHE_BYTES = 1 << 20
+
+Visit = Callable[[slice, int, np.ndarray], "np.ndarray | None"]
+
+
+def propagate(mdp: FiniteMDP, weights: np.ndarray, x0: np.ndarray, steps: int, visit: Visit, *,
+              product: str = "auto", support: bool = False) -> None:
+    """Run ``x_t[n, s'] = sum_{s, a} x_{t-1}[n, s] w[n, s, a] P[s, a, s']`` for ``t = 1..steps``.
+
+    After each step ``visit(policies, t, x_t)`` sees the rows of a slice of the
+    policies (it may record, rescale or clip them) and returns the rows to go on
+    with, or ``None`` to end those policies' sweep early.  With ``w = pi`` the rows are state distributions; the trajectory
+    recursions use other weights (``support=True``: the 0/1 support of ``P``).
+    The product is chosen by the cost model (:func:`choose_product`): the shared
+    ``P[(s, a), s']`` for the whole batch at once, or per policy ``P_pi[s, s']``
+    formed once (dense: policies in cache-sized chunks, every step of a chunk
+    before the next; sparse: one policy at a time, ``P_pi = D_pi P`` by a sparse
+    product).  Both give the same numbers up to float rounding.
+
+    Args:
+        weights: ``w[n, s, a]``.
+        x0: ``x_0[n, s]``.
+        steps: how many steps.
+        visit: called after every step with ``(slice of policies, t, x_t[rows, s])``.
+    """
+    w = np.asarray(weights, dtype=float)
+    n, S, A = w.shape
+    if steps < 1:
+        return
+    path = choose_product(mdp, n, steps, product)
+    if path == "shared":
+        x = np.array(x0, dtype=float)
+        every = slice(0, n)
+        for t in range(1, steps + 1):
+            x = visit(every, t, mdp.step((x[:, :, None] * w).reshape(n, S * A), support=support))
+            if x is None:
+                break
+        return
+    if mdp.sparse:
+        require("policies", float(mdp.nnz) * 40.0, "one policy's sparse transition matrix")
+        for i in range(n):
+            MT = mdp.policy_matrix(w[i], support=support).T.tocsr()  # P_pi^T, for P_pi^T x
+            x = np.array(x0[i], dtype=float)
+            rows = slice(i, i + 1)
+            for t in range(1, steps + 1):
+                y = visit(rows, t, (MT @ x)[None])
+                if y is None:
+                    break
+                x = y[0]
+        return
+    Pd = (mdp.support if support else mdp.transitions).reshape(S, A, S)
+    chunk = max(1, min(n, _CACHE_BYTES // (S * S * FLOAT)))
+    require("policies", float(chunk) * S * S * FLOAT, f"the per-policy transition matrices of {chunk} policies")
+    for lo in range(0, n, chunk):
+        rows = slice(lo, min(n, lo + chunk))
+        M = np.einsum("nsa,sat->nst", w[rows], Pd)  # P_pi[n, s, s']
+        x = np.array(x0[rows], dtype=float)
+        if M.shape[0] == 1:
+            M0 = M[0]
+            for t in range(1, steps + 1):
+                x = visit(rows, t, x @ M0)
+                if x is None:
+                    break
+        else:
+            for t in range(1, steps + 1):
+                x = visit(rows, t, np.matmul(x[:, None, :], M)[:, 0])
+                if x is None:
+                    break
+
+
+def state_per_time(mdp: FiniteMDP, pi: object, *, product: str = "auto") -> np.ndarray:
     """Per-time state distributions ``rho_t[n, t, s]``, shape (n, T + 1, S) (or (T + 1, S)).
 
-    ``rho_t(s') = sum_{s, a} rho_{t-1}(s) pi(a | s) P(s' | s, a)``, one GEMM per step
-    over the shared ``P[(s, a), s']``.
+    ``rho_t(s') = sum_{s, a} rho_{t-1}(s) pi(a | s) P(s' | s, a)``: either one
+    product per step with the shared ``P[(s, a), s']`` or with each policy's
+    ``P_pi[s, s']`` formed once (``product``, see :data:`PRODUCTS`).
     """
     pib, batched = _batch(mdp, pi)
     n, S, A = pib.shape
     require("horizon" if n == 1 else "policies, horizon", float(n) * ((mdp.horizon + 1) * S + 2 * S * A) * FLOAT,
             f"the per-time state distributions of {n} policies over {mdp.horizon + 1} steps and {S} states")
-    P_flat = mdp.P.reshape(S * A, S)  # P[(s, a), s']
     rho = np.empty((n, mdp.horizon + 1, S))
     rho[:, 0] = mdp.rho0
-    for t in range(1, mdp.horizon + 1):
-        joint = (rho[:, t - 1, :, None] * pib).reshape(n, S * A)  # rho_{t-1}[n, s] pi[n, s, a]
-        rho[:, t] = joint @ P_flat
+
+    def record(rows: slice, t: int, x: np.ndarray) -> np.ndarray:
+        rho[rows, t] = x
+        return x
+
+    propagate(mdp, pib, rho[:, 0], mdp.horizon, record, product=product)
     return _out(rho, batched)
 
 
@@ -78,15 +217,29 @@ def average_state(per_time: np.ndarray) -> np.ndarray:
     return per_time[..., :-1, :].mean(axis=-2)
 
 
-def state_distribution(mdp: FiniteMDP, pi: object) -> np.ndarray:
-    """Average state distribution ``rho[n, s] = (1/T) sum_{t<T} rho_t[n, s]``, shape (n, S) (or (S,))."""
-    return average_state(state_per_time(mdp, pi))
+def state_distribution(mdp: FiniteMDP, pi: object, *, product: str = "auto") -> np.ndarray:
+    """Average state distribution ``rho[n, s] = (1/T) sum_{t<T} rho_t[n, s]``, shape (n, S) (or (S,)).
+
+    Accumulated step by step: memory ``O(n S)``, not ``O(n T S)``.
+    """
+    pib, batched = _batch(mdp, pi)
+    n, S, _ = pib.shape
+    T = mdp.horizon
+    require("policies", float(n) * 4 * S * FLOAT, f"the state distributions of {n} policies over {S} states")
+    total = np.broadcast_to(mdp.rho0, (n, S)).copy()
+
+    def accumulate(rows: slice, t: int, x: np.ndarray) -> np.ndarray:
+        total[rows] += x
+        return x
+
+    propagate(mdp, pib, total.copy(), T - 1, accumulate, product=product)
+    return _out(total / T, batched)
 
 
-def state_action_distribution(mdp: FiniteMDP, pi: object) -> np.ndarray:
+def state_action_distribution(mdp: FiniteMDP, pi: object, *, product: str = "auto") -> np.ndarray:
     """Average state-action distribution ``rho[n, s, a] = rho[n, s] pi[n, s, a]``, shape (n, S, A) (or (S, A))."""
     pib, batched = _batch(mdp, pi)
-    rho = average_state(state_per_time(mdp, pib))
+    rho = state_distribution(mdp, pib, product=product)
     return _out(np.einsum("ns,nsa->nsa", rho, pib), batched)
 
 
@@ -112,9 +265,8 @@ def cost_to_go(mdp: FiniteMDP, pi: object, cost: np.ndarray) -> np.ndarray:
     cost = np.broadcast_to(np.asarray(cost, dtype=float), (n, T, S, A))
     Q = np.empty((n, T, S, A))
     V = np.zeros((n, S))
-    P_flat = mdp.P.reshape(S * A, S)
     for t in range(T - 1, -1, -1):
-        Q[:, t] = cost[:, t] + (V @ P_flat.T).reshape(n, S, A)  # sum_s' P[s, a, s'] V[n, s']
+        Q[:, t] = cost[:, t] + mdp.expect(V).reshape(n, S, A)  # sum_s' P[s, a, s'] V[n, s']
         V = np.sum(pib * Q[:, t], axis=-1)
     return _out(Q, batched)
 
@@ -137,9 +289,11 @@ class Trajectories:
         return self.states.shape[0]
 
 
-def _support_edges(mdp: FiniteMDP, pib: np.ndarray) -> np.ndarray:
-    """``edge[s, a, s']``: positive probability under at least one policy of the batch."""
-    return (pib.max(axis=0) > 0)[:, :, None] & (mdp.P > 0)
+def _support_edges(mdp: FiniteMDP, pib: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Edges ``(s, a, s', p)`` with positive probability under at least one policy of the batch, sorted by s."""
+    s, a, t, p = mdp.edges()
+    keep = pib.max(axis=0)[s, a] > 0
+    return s[keep], a[keep], t[keep], p[keep]
 
 
 def count_trajectories(mdp: FiniteMDP, pi: object) -> float:
@@ -151,12 +305,13 @@ def count_trajectories(mdp: FiniteMDP, pi: object) -> float:
     (saturating near 1e300 rather than overflowing).
     """
     pib, _ = _batch(mdp, pi)
-    E = _support_edges(mdp, pib).sum(axis=1).astype(float)  # E[s, s'] = number of actions
+    E = mdp.policy_matrix((pib.max(axis=0) > 0).astype(float), support=True)  # E[s, s'] = number of actions
     count = (mdp.rho0 > 0).astype(float)
     cap = 1e300 / max(1.0, float(E.sum()))  # beyond any limit: saturate instead of overflowing to inf (and nan)
+    ET = E.T  # count @ E as E^T @ count (dense or sparse alike)
     for _ in range(mdp.horizon):
-        count = np.minimum(count, cap) @ E
-    return float(count.sum())
+        count = ET @ np.minimum(count, cap)
+    return float(np.sum(count))
 
 
 def enumerate_trajectories(mdp: FiniteMDP, pi: object, *,
@@ -185,10 +340,10 @@ def enumerate_trajectories(mdp: FiniteMDP, pi: object, *,
     if count * n > MAX_PROBABILITY_ENTRIES:
         raise FdivError(f"trajectory limit: {count:.0f} trajectories x {n} policies exceed "
                         f"{MAX_PROBABILITY_ENTRIES} probability entries")
-    edge_s, edge_a, edge_t = np.nonzero(_support_edges(mdp, pib))  # sorted by s
+    edge_s, edge_a, edge_t, edge_p = _support_edges(mdp, pib)  # sorted by s
     n_edges = np.bincount(edge_s, minlength=mdp.n_states)
     first_edge = np.concatenate(([0], np.cumsum(n_edges)[:-1]))
-    edge_w = pib[:, edge_s, edge_a] * mdp.P[edge_s, edge_a, edge_t]  # (n, edges)
+    edge_w = pib[:, edge_s, edge_a] * edge_p  # (n, edges)
 
     states = np.flatnonzero(mdp.rho0 > 0)[:, None]
     actions = np.zeros((states.shape[0], 0), dtype=int)

@@ -246,7 +246,7 @@ def rkl_backward(problem: Problem, klass: str = "deterministic",
     else:
         lo, hi = _box(pc)
     for t in range(T - 1, -1, -1):
-        Q = mdp.P @ V  # (S, A)
+        Q = mdp.expect(V).reshape(S, A)  # sum_s' P[s, a, s'] V[s']
         if klass == "deterministic":
             cost = own + np.einsum("ska,sa->sk", opts, Q)
             cost = np.where(valid, cost, np.inf)

@@ -178,10 +178,13 @@ class ProductClass:
         if not opts:
             raise FdivError("policy class: needs at least one state")
         A = opts[0].shape[1]
+        seen: set[int] = set()  # states usually share one options array: validate each array once
         for s, o in enumerate(opts):
             if o.ndim != 2 or o.shape[1] != A or o.shape[0] == 0:
                 raise FdivError(f"policy class: options of state {s} must have shape (k, {A}), got {o.shape}")
-            check_distribution(o, f"policy class options[{s}]", axis=-1)
+            if id(o) not in seen:
+                check_distribution(o, f"policy class options[{s}]", axis=-1)
+                seen.add(id(o))
         if len(self.labels) != len(opts) or any(len(lb) != o.shape[0] for lb, o in zip(self.labels, opts)):
             raise FdivError("policy class: one label per option and state")
         object.__setattr__(self, "options", opts)

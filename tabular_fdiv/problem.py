@@ -330,4 +330,22 @@ class Problem:
         return {"kind": self.kind, "name": self.mdp.name, "states": self.mdp.n_states,
                 "actions": self.mdp.n_actions, "horizon": self.mdp.horizon,
                 "class": None if self.class_spec is None else self.class_spec.to_dict(),
-                "class_size": self.policy_class.size, "settings": self.settings.to_dict()}
+                "class_size": json_count(self.policy_class.size), "settings": self.settings.to_dict()}
+
+
+def json_count(n: int) -> int | str:
+    """A count for JSON: the integer up to 10^18, beyond it its decimal exponent form ``"1.23e+54185"``.
+
+    (Class sizes such as ``4^90000`` have tens of thousands of digits, more than
+    Python prints as one integer.)
+    """
+    n = int(n)
+    if n < 10**18:
+        return n
+    digits = len(str(n)) if n.bit_length() < 10_000 else None
+    if digits is None:  # log10 from the bit length: exact enough for the exponent and 3 digits of mantissa
+        log = math.log10(n >> (n.bit_length() - 64)) + (n.bit_length() - 64) * math.log10(2)
+    else:
+        log = math.log10(int(str(n)[:17])) + digits - 17
+    exp = math.floor(log)
+    return f"{10 ** (log - exp):.2f}e+{exp}"

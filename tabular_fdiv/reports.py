@@ -23,9 +23,9 @@ from .divergences import NAMES, parse_divergences
 from .envs import make_problem, problem_to_json
 from .errors import FdivError
 from .evaluate import LEVELS, divergence_table, evaluate_class, level_distributions, sweep_eps, trajectory_table
-from .occupancy import DEFAULT_TRAJECTORY_LIMIT, state_action_distribution, state_distribution, state_per_time
+from .occupancy import DEFAULT_TRAJECTORY_LIMIT, average_state, state_per_time
 from .policy import ProductClass
-from .problem import Problem, check_int
+from .problem import Problem, check_int, json_count
 from .resources import PY_FLOAT, require
 from .trajectory import monte_carlo_divergence, supports_dp
 
@@ -47,6 +47,64 @@ __all__ = [
 
 #: Largest class ``fdiv enumerate`` evaluates (beyond it: ``fdiv optimize``).
 MAX_ENUMERATE_CLASS = 1 << 24
+#: Largest array a report prints as nested lists; beyond it the field is ``null``, ``omitted`` says why, and
+#: ``--npz FILE`` (``npz=``) writes every array exactly in binary.
+REPORT_ENTRIES = 1_000_000
+
+
+class Arrays:
+    """The arrays of one report: printed where small, all of them written to an ``.npz`` file if asked.
+
+    ``put(out, key, arr)`` sets ``out[key]`` to ``arr.tolist()`` when ``arr`` has at
+    most :data:`REPORT_ENTRIES` entries (or ``full``), else to ``None`` with a line
+    in ``out["omitted"]``; :meth:`write` then saves every array under its
+    ``name`` (atomically: a temporary file renamed into place).
+    """
+
+    def __init__(self, npz: str | Path | None, *, full: bool = False) -> None:
+        self.path = None if npz is None else _npz_path(npz)
+        self.full = bool(full)
+        self.arrays: dict[str, np.ndarray] = {}
+
+    def put(self, out: dict[str, Any], key: str, arr: np.ndarray, name: str | None = None) -> None:
+        arr = np.asarray(arr)
+        if self.path is not None:
+            self.arrays[name or key] = arr
+        if self.full or arr.size <= REPORT_ENTRIES:
+            require("per-time" if self.full else key, float(arr.size) * PY_FLOAT,
+                    f"printing {arr.size} entries of {key}")
+            out[key] = arr.tolist()
+        else:
+            out[key] = None
+            out.setdefault("omitted", {})[key] = (f"{' x '.join(map(str, arr.shape))} = {arr.size} entries, over "
+                                                  f"{REPORT_ENTRIES}; --npz FILE writes every array")
+
+    def write(self, out: dict[str, Any]) -> None:
+        if self.path is None:
+            return
+        import os
+        import tempfile
+
+        fd, tmp = tempfile.mkstemp(prefix=".fdiv-", suffix=".npz", dir=self.path.parent)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                np.savez(f, **self.arrays)
+            os.replace(tmp, self.path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        out["npz"] = {"path": str(self.path), "arrays": sorted(self.arrays)}
+
+
+def _npz_path(npz: str | Path) -> Path:
+    path = Path(npz)
+    if path.suffix != ".npz":
+        raise FdivError(f"npz: the file name must end in .npz, got {str(npz)!r}")
+    if not path.parent.is_dir():
+        raise FdivError(f"npz: directory {str(path.parent)!r} does not exist")
+    if path.is_dir():
+        raise FdivError(f"npz: {str(npz)!r} is a directory")
+    return path
 
 
 def jsonable(x: Any) -> Any:
@@ -145,7 +203,7 @@ def enumerate_report(env: str | None = None, mdp: str | Path | None = None,
     problem = problem_report(env, mdp, env_options)
     n = problem.policy_class.size
     if n > MAX_ENUMERATE_CLASS:
-        raise FdivError(f"policy class: {n:.3g} policies exceed the enumeration limit {MAX_ENUMERATE_CLASS:,}; "
+        raise FdivError(f"policy class: {json_count(n)} policies exceed the enumeration limit {MAX_ENUMERATE_CLASS:,}; "
                         "fdiv optimize finds optima without enumerating the class")
     result = evaluate_class(problem, level=level, divergences=divs, trajectory_limit=trajectory_limit, top=top,
                             progress=progress)
@@ -250,7 +308,7 @@ def named_policy(problem: Problem, name: str, field_name: str = "policy") -> np.
     pc = problem.policy_class
     if isinstance(pc, ProductClass) and pc.size > (1 << 20):
         raise FdivError(f"{field_name}: unknown policy {name!r} (named: {', '.join(problem.named_policies)}; "
-                        f"the class's {pc.size:.3g} policies are too many to search by name)")
+                        f"the class's {json_count(pc.size)} policies are too many to search by name)")
     policies = problem.policies
     if name in policies.names:
         return policies.pi[policies.names.index(name)]
@@ -260,22 +318,31 @@ def named_policy(problem: Problem, name: str, field_name: str = "policy") -> np.
 
 
 def occupancy_report(env: str | None = None, mdp: str | Path | None = None,
-                     env_options: Mapping[str, Any] | None = None, *, policy: str = "expert") -> dict[str, Any]:
+                     env_options: Mapping[str, Any] | None = None, *, policy: str = "expert",
+                     per_time: bool = False, npz: str | Path | None = None) -> dict[str, Any]:
     """Exact distributions of one policy of a problem (see :func:`named_policy`).
+
+    Arrays over :data:`REPORT_ENTRIES` entries are not printed (``null``, with the
+    reason under ``omitted``) unless ``per_time``; ``npz`` writes all three to an
+    ``.npz`` file (``state_per_time[t, s]``, ``state[s]``, ``state_action[s, a]``).
 
     Returns:
         ``{"env", "problem", "policy", "state_per_time": [[...]] (T + 1 rows),
-        "state": [...], "state_action": [[...]], "states", "actions"}``.
+        "state": [...], "state_action": [[...]], "states", "actions"}`` (and
+        ``omitted``, ``npz`` where they apply).
     """
+    arrays = Arrays(npz, full=per_time)
     problem = problem_report(env, mdp, env_options)
     pi = named_policy(problem, policy)
     m = problem.mdp
-    require("horizon", float(m.horizon + 2) * m.n_states * (m.n_actions + 1) * PY_FLOAT,
-            f"a report of {m.horizon + 1} per-time distributions over {m.n_states} states")
-    return _head(problem) | {"policy": policy, "state_per_time": state_per_time(m, pi).tolist(),
-                             "state": state_distribution(m, pi).tolist(),
-                             "state_action": state_action_distribution(m, pi).tolist(),
-                             "states": list(m.states), "actions": list(m.actions)}
+    rho_t = state_per_time(m, pi)
+    out = _head(problem) | {"policy": policy}
+    arrays.put(out, "state_per_time", rho_t)
+    rho = average_state(rho_t)
+    arrays.put(out, "state", rho)
+    arrays.put(out, "state_action", rho[:, None] * pi)
+    arrays.write(out)
+    return out | {"states": list(m.states), "actions": list(m.actions)}
 
 
 def divergence_report(env: str | None = None, mdp: str | Path | None = None,
@@ -339,7 +406,7 @@ def optimize_report(env: str | None = None, mdp: str | Path | None = None,
                     env_options: Mapping[str, Any] | None = None, *, divergences: str | Sequence[str],
                     level: str = "state_action", klass: str = "deterministic", time_indexed: bool = False,
                     max_nodes: int | None = None, time_limit: float | None = None,
-                    progress: Any = None) -> dict[str, Any]:
+                    progress: Any = None, npz: str | Path | None = None) -> dict[str, Any]:
     """Global optima over the class without enumerating it, certified, for each divergence.
 
     * ``level="state_action"`` (the paper's objective, the default):
@@ -359,7 +426,9 @@ def optimize_report(env: str | None = None, mdp: str | Path | None = None,
         "certified", "policy" ([S][A], or [T][S][A] when time-indexed; executed,
         noise included), "policy_name", "ties", "nodes", "seconds", "solver", ...}}}``;
         deterministic optima on a grid carry ``actions`` (and ``start_action``), or
-        ``per_time`` actions when time-indexed.
+        ``per_time`` actions when time-indexed.  Arrays over :data:`REPORT_ENTRIES`
+        entries are ``null`` (``omitted`` says why); ``npz`` writes every optimum's
+        ``<key>.policy`` (and ``<key>.choices[t, s]``) to an ``.npz`` file.
     """
     from .optimize import CLASSES
 
@@ -385,19 +454,22 @@ def optimize_report(env: str | None = None, mdp: str | Path | None = None,
     max_nodes = None if max_nodes is None else _positive("max_nodes", max_nodes)
     if time_limit is not None and (isinstance(time_limit, bool) or not 0 < float(time_limit) <= 86_400):
         raise FdivError(f"time_limit: must be a number of seconds in (0, 86400], got {time_limit!r}")
+    arrays = Arrays(npz)
     problem = problem_report(env, mdp, env_options)
     optima = {}
     for d in divs:
         if level == "trajectory":
-            entry = _trajectory_optimum(problem, d.key, klass, bool(time_indexed), max_nodes, progress)
+            entry = _trajectory_optimum(problem, d.key, klass, bool(time_indexed), max_nodes, progress, arrays)
         else:
-            entry = _state_action_optimum(problem, d, klass, max_nodes, time_limit)
+            entry = _state_action_optimum(problem, d, klass, max_nodes, time_limit, arrays)
         optima[d.key] = {"divergence": d.key, "level": level, "class": klass, "time_indexed": bool(time_indexed)} | entry
-    return _head(problem) | {"level": level, "class": klass, "time_indexed": bool(time_indexed), "optima": optima}
+    out = _head(problem) | {"level": level, "class": klass, "time_indexed": bool(time_indexed), "optima": optima}
+    arrays.write(out)
+    return out
 
 
 def _trajectory_optimum(problem: Problem, key: str, klass: str, time_indexed: bool, max_nodes: int | None,
-                        progress: Any) -> dict[str, Any]:
+                        progress: Any, arrays: Arrays) -> dict[str, Any]:
     import time
 
     from .optimize import optimize
@@ -405,14 +477,20 @@ def _trajectory_optimum(problem: Problem, key: str, klass: str, time_indexed: bo
     t0 = time.perf_counter()
     opt = optimize(problem, key, klass=klass, time_indexed=time_indexed,
                    **({} if max_nodes is None else {"max_nodes": max_nodes}), progress=progress)
-    out: dict[str, Any] = {"value": opt.value, "lower_bound": opt.lower_bound, "certified": opt.certified,
-                           "policy": opt.policy.tolist(), "nodes": opt.nodes, "seconds": time.perf_counter() - t0,
-                           "solver": "backward induction" + (" and branch and bound" if opt.nodes else ""),
-                           "ties": [], "time_indexed_value": opt.time_indexed_value}
+    out: dict[str, Any] = {"value": opt.value, "lower_bound": opt.lower_bound, "certified": opt.certified}
+    arrays.put(out, "policy", opt.policy, f"{key}.policy")
+    out |= {"nodes": opt.nodes, "seconds": time.perf_counter() - t0,
+            "solver": "backward induction" + (" and branch and bound" if opt.nodes else ""),
+            "ties": [], "time_indexed_value": opt.time_indexed_value}
     pc = problem.policy_class
     if opt.choices is not None and opt.time_indexed:
-        if problem.layout is not None:
+        if arrays.path is not None:
+            arrays.arrays[f"{key}.choices"] = np.asarray(opt.choices)
+        if problem.layout is not None and np.size(opt.choices) <= REPORT_ENTRIES:
             out["per_time"] = [choice_actions(problem, c)["actions"] for c in opt.choices]
+        elif problem.layout is not None:
+            out.setdefault("omitted", {})["per_time"] = (f"{np.size(opt.choices)} actions, over {REPORT_ENTRIES}; "
+                                                         "--npz FILE writes the choices")
     elif opt.choices is not None:
         out["policy_name"] = pc.name(opt.choices)
         out |= choice_actions(problem, opt.choices)
@@ -420,7 +498,7 @@ def _trajectory_optimum(problem: Problem, key: str, klass: str, time_indexed: bo
 
 
 def _state_action_optimum(problem: Problem, d: Any, klass: str, max_nodes: int | None,
-                          time_limit: float | None) -> dict[str, Any]:
+                          time_limit: float | None, arrays: Arrays) -> dict[str, Any]:
     from . import certify
 
     m = problem.mdp
@@ -428,10 +506,11 @@ def _state_action_optimum(problem: Problem, d: Any, klass: str, max_nodes: int |
             f"a convex program over {m.horizon} x {m.n_states} x {m.n_actions} occupancy entries")
     if klass == "stochastic":
         r = certify.occupancy_program(problem, d)
-        return {"value": r.exact_value, "lower_bound": r.lower_bound,
-                "certified": bool(abs(r.exact_value - r.lower_bound) <= 1e-7 * max(1.0, abs(r.exact_value))),
-                "policy": r.policy.tolist(), "nodes": 1, "seconds": r.seconds, "solver": r.solver,
-                "status": r.status, "duality_gap": r.duality_gap, "ties": []}
+        out: dict[str, Any] = {"value": r.exact_value, "lower_bound": r.lower_bound, "certified": bool(
+            abs(r.exact_value - r.lower_bound) <= 1e-7 * max(1.0, abs(r.exact_value)))}
+        arrays.put(out, "policy", r.policy, f"{d.key}.policy")
+        return out | {"nodes": 1, "seconds": r.seconds, "solver": r.solver, "status": r.status,
+                      "duality_gap": r.duality_gap, "ties": []}
     kw: dict[str, Any] = {}
     if max_nodes is not None:
         kw["max_nodes"] = max_nodes
@@ -440,10 +519,12 @@ def _state_action_optimum(problem: Problem, d: Any, klass: str, max_nodes: int |
     c = certify.certified_optimum(problem, d, **kw)
     pc = problem.policy_class
     choice = np.asarray(c.choices)
-    return {"value": c.value, "lower_bound": c.lower_bound, "certified": c.certified, "policy": c.policy.tolist(),
-            "policy_name": c.name, "ties": [pc.name(np.asarray(t)) for t in c.ties[:100]], "nodes": c.nodes,
-            "evaluations": c.evaluations, "seconds": c.seconds, "solver": "convex programs (cvxpy) in branch and bound",
-            "stopped": c.stopped} | choice_actions(problem, choice)
+    out = {"value": c.value, "lower_bound": c.lower_bound, "certified": c.certified}
+    arrays.put(out, "policy", c.policy, f"{d.key}.policy")
+    return out | {"policy_name": c.name, "ties": [pc.name(np.asarray(t)) for t in c.ties[:100]],
+                  "nodes": c.nodes, "evaluations": c.evaluations, "seconds": c.seconds,
+                  "solver": "convex programs (cvxpy) in branch and bound", "stopped": c.stopped
+                  } | choice_actions(problem, choice)
 
 
 def estimate_report(env: str | None = None, mdp: str | Path | None = None,

@@ -16,6 +16,7 @@ from contextvars import ContextVar
 import math
 import os
 import re
+import time
 from collections.abc import Iterator
 
 from .errors import FdivError
@@ -31,8 +32,25 @@ PY_FLOAT = 64
 _LIMIT: ContextVar[int | None] = ContextVar("memory_limit", default=None)
 
 
+_SEEN: list[float] = [-1.0, 0.0]  # (monotonic time, bytes) of the last reading
+#: Seconds a reading of the available memory is reused (guards run in every kernel call; a read costs ~10 us).
+MEMINFO_TTL = 0.5
+
+
 def available_memory() -> int:
-    """Bytes of memory available now (``MemAvailable``; else physical memory; else 8 GiB)."""
+    """Bytes of memory available now (``MemAvailable``; else physical memory; else 8 GiB).
+
+    A reading is reused for :data:`MEMINFO_TTL` seconds.
+    """
+    now = time.monotonic()
+    if 0 <= now - _SEEN[0] < MEMINFO_TTL:
+        return int(_SEEN[1])
+    out = _read_available()
+    _SEEN[0], _SEEN[1] = now, float(out)
+    return out
+
+
+def _read_available() -> int:
     try:
         with open("/proc/meminfo") as f:
             for line in f:

@@ -65,11 +65,13 @@ from typing import Any, ClassVar
 import warnings
 
 import numpy as np
+from scipy import sparse
 
 from .errors import FdivError
-from .mdp import FiniteMDP
+from .mdp import SPARSE_MIN_ENTRIES, FiniteMDP
 from .policy import get_noise
 from .problem import ClassSpec, GridLayout, Problem, Settings, check_eps, deterministic_class
+from .resources import FLOAT, require
 
 __all__ = [
     "GymSettings",
@@ -79,7 +81,6 @@ __all__ = [
     "EXPERTS",
     "TOYTEXT_IDS",
     "MAX_HORIZON",
-    "MAX_DENSE_BYTES",
     "TIE_TOL",
     "VI_TOL",
     "VI_MAX_ITER",
@@ -91,8 +92,6 @@ EXPERTS = ("optimal", "uniform")
 TOYTEXT_IDS = ("FrozenLake-v1", "FrozenLake8x8-v1", "CliffWalking-v1", "CliffWalkingSlippery-v1", "Taxi-v4")
 #: Largest horizon accepted.
 MAX_HORIZON = 1_000_000
-#: Largest dense transition array ``P[s, a, s']`` built (8 bytes an entry).
-MAX_DENSE_BYTES = 2 * 1024**3
 #: Actions within this of the best ``Q*`` are ties (the expert mixes them uniformly).
 TIE_TOL = 1e-9
 #: Value iteration stops when the sup-norm change is below this (times ``max(1, max |V|)``).
@@ -180,7 +179,7 @@ class GymSettings(Settings):
         S, A = mdp.n_states, mdp.n_actions
         uniform = np.full(A, 1.0 / A)
         if self.expert == "optimal":
-            Q = optimal_q(mdp.P, R, self.gamma)
+            Q = optimal_q(mdp.transitions if mdp.sparse else mdp.P, R, self.gamma)
             ties = Q >= Q.max(axis=1, keepdims=True) - TIE_TOL
             chosen = ties / ties.sum(axis=1, keepdims=True)
             expert = get_noise(self.noise)(chosen, self.eps)
@@ -486,21 +485,14 @@ def toytext_mdp(env: Any, horizon: int) -> tuple[FiniteMDP, np.ndarray, np.ndarr
     target[copied] = S + np.arange(copied.size)
 
     dest = np.where(done_a, target[nxt_a], nxt_a)
-    P = np.zeros((S_total * A, S_total))
-    np.add.at(P, (src_a, dest), prob_a)
-    P = P.reshape(S_total, A, S_total)
     R = np.zeros(S_total * A)
     np.add.at(R, src_a, prob_a * rew_a)
     R = R.reshape(S_total, A)
     absorbing = np.zeros(S_total, dtype=bool)
     absorbing[:S] = made
     absorbing[S:] = True
-    for x in np.flatnonzero(absorbing):
-        P[x] = 0.0
-        P[x, :, x] = 1.0
     R[absorbing] = 0.0
-    # rows of the table sum to one within 1e-9; renormalise so the MDP's check never trips on rounding
-    P /= P.sum(axis=2, keepdims=True)
+    P = _table_transitions(src_a, dest, prob_a, absorbing, S_total, A)
     rho0 = np.zeros(S_total)
     rho0[:S] = rho / rho.sum()
 
@@ -522,10 +514,35 @@ def _bad_table(name: str, where: str, why: str) -> _TableError:
 
 
 def _size_guard(name: str, S: int, A: int) -> None:
-    need = S * A * S * 8
-    if need > MAX_DENSE_BYTES:
-        raise FdivError(f"env: {name} is too large for a dense model: {S} states x {A} actions x {S} states "
-                        f"take about {need / 1024**3:.1f} GiB (limit {MAX_DENSE_BYTES / 1024**3:.0f} GiB)")
+    """Refuse tables whose per-state work alone would not fit (the transitions themselves are sparse when large)."""
+    require("env", 16.0 * S * A * FLOAT, f"the model of {name} ({S} states x {A} actions)")
+
+
+def _table_transitions(src: np.ndarray, dest: np.ndarray, prob: np.ndarray, absorbing: np.ndarray, S: int,
+                       A: int) -> Any:
+    """``P[(s, a), s']`` from the table's entries: dense ``(S, A, S)`` while small, else CSR.
+
+    Absorbing states loop on themselves; every row is renormalised (the table's
+    rows sum to one within 1e-9; the MDP's check must never trip on rounding).
+    """
+    if float(S) * A * S <= SPARSE_MIN_ENTRIES:
+        P = np.zeros((S * A, S))
+        np.add.at(P, (src, dest), prob)
+        P = P.reshape(S, A, S)
+        for x in np.flatnonzero(absorbing):
+            P[x] = 0.0
+            P[x, :, x] = 1.0
+        P /= P.sum(axis=2, keepdims=True)
+        return P
+    keep = ~absorbing[src // A] & (prob > 0)
+    loops = np.flatnonzero(absorbing)
+    rows = np.concatenate([src[keep], (loops[:, None] * A + np.arange(A)).ravel()])
+    cols = np.concatenate([dest[keep], np.repeat(loops, A)])
+    vals = np.concatenate([prob[keep], np.ones(loops.size * A)])
+    P = sparse.csr_array((vals, (rows, cols)), shape=(S * A, S))
+    sums = np.asarray(P.sum(axis=1)).ravel()
+    P.data /= np.repeat(sums, np.diff(P.indptr))
+    return P
 
 
 def _grid_shape(base: Any, S: int) -> tuple[int, int] | None:
@@ -593,7 +610,7 @@ def optimal_q(P: np.ndarray, R: np.ndarray, gamma: float) -> np.ndarray:
     distance from ``Q*`` at most ``gamma / (1 - gamma)`` times it.
 
     Args:
-        P: transitions ``P[s, a, s']``, shape (S, A, S).
+        P: transitions ``P[s, a, s']``, shape (S, A, S), or sparse ``P[(s, a), s']``, shape (S·A, S).
         R: expected rewards ``R[s, a]``, shape (S, A), finite.
         gamma: the discount, in (0, 1).
 
@@ -601,19 +618,25 @@ def optimal_q(P: np.ndarray, R: np.ndarray, gamma: float) -> np.ndarray:
         FdivError: shapes that do not match, non-finite rewards, a gamma
             outside (0, 1), or no convergence within ``VI_MAX_ITER`` sweeps.
     """
-    from scipy import sparse
 
     gamma = _check_gamma(gamma)
-    P = np.asarray(P, dtype=float)
     R = np.asarray(R, dtype=float)
-    if P.ndim != 3 or P.shape[0] != P.shape[2]:
-        raise FdivError(f"transitions: expected shape (S, A, S), got {P.shape}")
-    S, A, _ = P.shape
+    if sparse.issparse(P):  # P[(s, a), s'], shape (S*A, S)
+        S = P.shape[1]
+        A = P.shape[0] // max(S, 1)
+        if S == 0 or P.shape[0] != S * A:
+            raise FdivError(f"transitions: expected a sparse (S*A, S) matrix, got {P.shape}")
+        M = sparse.csr_matrix(P)
+    else:
+        P = np.asarray(P, dtype=float)
+        if P.ndim != 3 or P.shape[0] != P.shape[2]:
+            raise FdivError(f"transitions: expected shape (S, A, S), got {P.shape}")
+        S, A, _ = P.shape
+        M = sparse.csr_matrix(P.reshape(S * A, S))
     if R.shape != (S, A):
         raise FdivError(f"reward: expected shape {(S, A)}, got {R.shape}")
     if not np.all(np.isfinite(R)):
         raise FdivError("reward: must be finite")
-    M = sparse.csr_matrix(P.reshape(S * A, S))
     r = R.reshape(S * A)
     V = np.zeros(S)
     change = math.inf

@@ -30,12 +30,12 @@ import numpy as np
 from .divergences import DIVERGENCES, Divergence, get_divergence
 from .errors import FdivError
 from .mdp import FiniteMDP
-from .occupancy import state_distribution
+from .occupancy import propagate, state_distribution
 from .policy import as_policy_batch
 from .resources import FLOAT, require
 
 __all__ = [
-    "reachable", "categorical", "DP_DIVERGENCES", "supports_dp", "alpha_of", "dp_divergence", "log_alpha_sum",
+    "reachable", "ever_reachable", "categorical", "DP_DIVERGENCES", "supports_dp", "alpha_of", "dp_divergence", "log_alpha_sum",
            "TrajectoryEstimate", "monte_carlo_divergence", "sample_trajectories"]
 
 #: Rows whose trajectory-level value has an exact recursion.
@@ -58,15 +58,45 @@ def reachable(mdp: FiniteMDP, pi: np.ndarray) -> np.ndarray:
     This is the one rule that decides where a divergence is infinite (here, in
     :mod:`tabular_fdiv.optimize` and in the recursions): a state counts as
     visited when a positive-probability path reaches it, never by testing a
-    float occupancy against zero (which underflows on long horizons).
+    float occupancy against zero (which underflows on long horizons).  Each
+    step is one product of 0/1 floats with the support of ``P`` (exact: the
+    counts are small integers, clipped back to 0/1 every step).
     """
+    pi = np.asarray(pi)
     n, S, _ = pi.shape
-    step = ((pi > 0)[:, :, :, None] & (mdp.P > 0)[None]).any(axis=2).astype(float)  # (n, S, S')
+    require("horizon", float(n) * mdp.horizon * S, f"the reachable sets of {n} policies over {mdp.horizon} steps")
     R = np.zeros((n, mdp.horizon, S), dtype=bool)
     R[:, 0] = mdp.rho0 > 0
-    for t in range(1, mdp.horizon):
-        R[:, t] = np.einsum("ns,nst->nt", R[:, t - 1].astype(float), step) > 0
+
+    def clip(rows: slice, t: int, x: np.ndarray) -> np.ndarray:
+        R[rows, t] = x > 0
+        return R[rows, t].astype(float)
+
+    propagate(mdp, (pi > 0).astype(float), R[:, 0].astype(float), mdp.horizon - 1, clip, support=True)
     return R
+
+
+def ever_reachable(mdp: FiniteMDP, pi: np.ndarray) -> np.ndarray:
+    """``E[n, s]``: s reachable at some time t < T under ``pi[n, s, a]`` (:func:`reachable`, any over t).
+
+    Memory ``O(n S)``; stops early once the reachable set of a step repeats the
+    previous one (it then stays fixed).
+    """
+    pi = np.asarray(pi)
+    n, S, _ = pi.shape
+    ever = np.broadcast_to(mdp.rho0 > 0, (n, S)).copy()
+    last = ever.copy()
+
+    def clip(rows: slice, t: int, x: np.ndarray) -> np.ndarray | None:
+        now = x > 0
+        if np.array_equal(now, last[rows]):
+            return None  # the same set as the step before: it stays fixed
+        ever[rows] |= now
+        last[rows] = now
+        return now.astype(float)
+
+    propagate(mdp, (pi > 0).astype(float), ever.astype(float), mdp.horizon - 1, clip, support=True)
+    return ever
 
 
 def _missing(expert: np.ndarray, learner: np.ndarray) -> np.ndarray:
@@ -74,16 +104,38 @@ def _missing(expert: np.ndarray, learner: np.ndarray) -> np.ndarray:
     return ((expert > 0) & (learner == 0)).any(axis=-1)
 
 
-def _infinite_kl(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray) -> np.ndarray:
-    """``KL(rho*(tau) || rho(tau)) = inf``: the expert reaches a state where the learner lacks an action."""
-    reach = reachable(mdp, expert[None])[0].any(axis=0)  # (S,)
-    return (_missing(expert[None], learner) & reach[None]).any(axis=-1)
+def _infinite_kl(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray,
+                 mass: np.ndarray | None = None) -> np.ndarray:
+    """``KL(rho*(tau) || rho(tau)) = inf``: the expert reaches a state where the learner lacks an action.
+
+    ``mass[s]``, the expert's average state distribution where the caller has it,
+    settles every state it gives positive mass (positive float mass proves a
+    positive path); the support recursion runs only for learners whose missing
+    actions all sit at zero mass (which may be underflow).
+    """
+    return _reaches(mdp, expert[None], _missing(expert[None], learner), None if mass is None else mass[None])
 
 
-def _infinite_rkl(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray) -> np.ndarray:
-    """``KL(rho(tau) || rho*(tau)) = inf``: the learner reaches a state where it does what the expert never does."""
-    reach = reachable(mdp, learner).any(axis=1)  # (n, S)
-    return (_missing(learner, expert[None]) & reach).any(axis=-1)
+def _infinite_rkl(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray,
+                  mass: np.ndarray | None = None) -> np.ndarray:
+    """``KL(rho(tau) || rho*(tau)) = inf``: the learner reaches a state where it does what the expert never does.
+
+    ``mass[n, s]``: the learners' average state distributions, as in :func:`_infinite_kl`.
+    """
+    return _reaches(mdp, learner, _missing(learner, expert[None]), mass)
+
+
+def _reaches(mdp: FiniteMDP, walkers: np.ndarray, missing: np.ndarray, mass: np.ndarray | None) -> np.ndarray:
+    """``out[n]``: policy ``walkers[n]`` (or the one walker) reaches, at some t < T, a state where ``missing[n]``."""
+    out = np.zeros(missing.shape[0], dtype=bool)
+    todo = missing.any(axis=-1)
+    if mass is not None:
+        out = (missing & (np.broadcast_to(mass, missing.shape) > 0)).any(axis=-1)
+        todo &= ~out
+    if todo.any():
+        reach = ever_reachable(mdp, walkers if walkers.shape[0] == 1 else walkers[todo])
+        out[todo] = (missing[todo] & reach).any(axis=-1)
+    return out
 
 
 def log_alpha_sum(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, alpha: float) -> np.ndarray:
@@ -100,20 +152,20 @@ def log_alpha_sum(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, alpha
         log_k = np.where(both, alpha * np.log(np.where(both, expert[None], 1.0))
                          + (1 - alpha) * np.log(np.where(both, learner, 1.0)), -np.inf)
     n, S, A = learner.shape
-    P_flat = mdp.P.reshape(S * A, S)
     shift = np.where(np.isfinite(log_k), log_k, -np.inf).max(axis=(1, 2), keepdims=True)  # per policy
     shift = np.where(np.isfinite(shift), shift, 0.0)
     K = np.exp(log_k - shift)  # (n, S, A), entries <= 1
-    W = np.broadcast_to(mdp.rho0, (n, S)).copy()
     log_scale = np.zeros(n)
     alive = np.ones(n, dtype=bool)
-    for _ in range(mdp.horizon):
-        W = (W[:, :, None] * K).reshape(n, S * A) @ P_flat
+
+    def rescale(rows: slice, t: int, W: np.ndarray) -> np.ndarray:
         c = W.sum(axis=1)
-        alive &= c > 0
+        alive[rows] &= c > 0
         c = np.where(c > 0, c, 1.0)
-        W /= c[:, None]
-        log_scale += np.log(c)
+        log_scale[rows] += np.log(c)
+        return W / c[:, None]
+
+    propagate(mdp, K, np.broadcast_to(mdp.rho0, (n, S)), mdp.horizon, rescale)
     out = log_scale + mdp.horizon * shift[:, 0, 0]
     return np.where(alive, out, -np.inf)
 
@@ -148,12 +200,12 @@ def dp_divergence(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, div: 
             rho_star = state_distribution(mdp, pe[None])[0]
             per = kl(pe[None], pl, axis=-1)  # (n, S): KL(pi*(.|s) || pi(.|s))
             finite = np.where(rho_star[None] > 0, np.where(np.isfinite(per), per, 0.0), 0.0)
-            out += np.where(_infinite_kl(mdp, pe, pl), np.inf, T * np.einsum("ns,s->n", finite, rho_star))
+            out += np.where(_infinite_kl(mdp, pe, pl, rho_star), np.inf, T * np.einsum("ns,s->n", finite, rho_star))
         if d.name in ("rkl", "jeffreys"):
             rho = state_distribution(mdp, pl)  # (n, S)
             per = kl(pl, pe[None], axis=-1)  # KL(pi(.|s) || pi*(.|s))
             finite = np.where(rho > 0, np.where(np.isfinite(per), per, 0.0), 0.0)
-            out += np.where(_infinite_rkl(mdp, pe, pl), np.inf, T * np.einsum("ns,ns->n", finite, rho))
+            out += np.where(_infinite_rkl(mdp, pe, pl, rho), np.inf, T * np.einsum("ns,ns->n", finite, rho))
     else:
         a = alpha_of(d)
         log_s = log_alpha_sum(mdp, pe, pl, a)
@@ -176,15 +228,17 @@ def dp_divergence(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, div: 
 # ------------------------------------------------------------ Monte Carlo
 def sample_trajectories(mdp: FiniteMDP, pi: np.ndarray, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """``n`` trajectories of one policy: ``states[n, T + 1]``, ``actions[n, T]``."""
-    require("samples", float(n) * (2 * mdp.horizon + 1 + 2 * mdp.n_states) * FLOAT,
+    require("samples", float(n) * (2 * mdp.horizon + 4 + 2 * mdp.n_actions) * FLOAT,
             f"{n} trajectories of {mdp.horizon} steps")
     pi = as_policy_batch(pi, mdp.n_states, mdp.n_actions)[0]
     states = np.empty((n, mdp.horizon + 1), dtype=int)
     actions = np.empty((n, mdp.horizon), dtype=int)
-    states[:, 0] = categorical(rng, np.broadcast_to(mdp.rho0, (n, mdp.n_states)))
+    # s_0 by the inverse CDF of rho0 (the draw categorical() makes for n equal rows, without building them)
+    cdf0 = np.cumsum(mdp.rho0)
+    states[:, 0] = np.minimum(np.searchsorted(cdf0, rng.random(n) * cdf0[-1], side="left"), mdp.n_states - 1)
     for t in range(mdp.horizon):
         actions[:, t] = categorical(rng, pi[states[:, t]])
-        states[:, t + 1] = categorical(rng, mdp.P[states[:, t], actions[:, t]])
+        states[:, t + 1] = mdp.sample_next(rng, states[:, t], actions[:, t])
     return states, actions
 
 
@@ -223,7 +277,7 @@ def monte_carlo_divergence(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarr
     d = get_divergence(div)
     if int(samples) < 2:
         raise FdivError(f"mc_samples: must be >= 2, got {samples!r}")
-    require("mc_samples", float(samples) * (4 * mdp.horizon + 6 + 2 * mdp.n_states) * FLOAT,
+    require("mc_samples", float(samples) * (4 * mdp.horizon + 8 + 2 * mdp.n_actions) * FLOAT,
             f"{int(samples)} Monte Carlo trajectories of {mdp.horizon} steps")
     pe = as_policy_batch(expert, mdp.n_states, mdp.n_actions, "expert")[0]
     pl = as_policy_batch(learner, mdp.n_states, mdp.n_actions, "learner")[0]

@@ -14,9 +14,9 @@ runner = CliRunner()
 
 #: One input per command that would need far more than 100 GiB.
 HUGE = [
-    ("enumerate", "--env", "gridworld", "--rows", "300", "--cols", "300"),
-    ("sweep", "--env", "gridworld", "--rows", "300", "--cols", "300"),
-    ("optimize", "--env", "gridworld", "--rows", "300", "--cols", "300", "--horizon", "200", "--divergence", "rkl",
+    ("enumerate", "--env", "gridworld", "--rows", "4096", "--cols", "4096"),  # the sparse grid itself
+    ("sweep", "--env", "gridworld", "--rows", "4096", "--cols", "4096"),
+    ("optimize", "--env", "gridworld", "--rows", "300", "--cols", "300", "--horizon", "100000", "--divergence", "rkl",
      "--time-indexed", "--level", "trajectory"),
     ("optimize", "--env", "gridworld", "--rows", "30", "--cols", "30", "--horizon", "100000", "--divergence", "tv"),
     ("occupancy", "--env", "gridworld", "--rows", "40", "--cols", "40", "--horizon", "1000000"),
@@ -28,7 +28,7 @@ HUGE = [
     ("h3", "--env", "gridworld", "--seeds", "1000000000"),
     ("estimate", "--env", "gridworld", "--samples", "1000000000000"),
     ("estimate", "--env", "bandit", "--samples", "1000000", "--repeats", "100000000"),
-    ("export", "--env", "gridworld", "--rows", "300", "--cols", "300", "--out", "never.json"),
+    ("export", "--env", "gridworld", "--rows", "4096", "--cols", "4096", "--out", "never.json"),
 ]
 
 

@@ -17,6 +17,7 @@ from tabular_fdiv import FdivError  # noqa: E402
 from tabular_fdiv.occupancy import state_per_time  # noqa: E402
 from tabular_fdiv.policy import get_noise  # noqa: E402
 from tabular_fdiv.problem import Problem  # noqa: E402
+from tabular_fdiv.resources import limited_memory  # noqa: E402
 from tabular_fdiv.toytext import GymSettings, optimal_q, parse_env_args, toytext_mdp  # noqa: E402
 
 NOT_SLIPPERY = (("is_slippery", False),)
@@ -278,9 +279,14 @@ def test_parse_env_args():
 
 
 def test_size_guard_and_bad_tables():
-    big = {s: {a: [(1.0, s, 0.0, False)] for a in range(4)} for s in range(9000)}
-    msg = _error("env: ", toytext_mdp, SimpleNamespace(P=big, initial_state_distrib=np.full(9000, 1 / 9000)), 2)
-    assert "2.4 GiB" in msg and "SimpleNamespace" in msg
+    big = {s: {a: [(1.0, (s + a) % 9000, 0.0, False)] for a in range(4)} for s in range(9000)}
+    table = SimpleNamespace(P=big, initial_state_distrib=np.full(9000, 1 / 9000))
+    mdp, _, _ = toytext_mdp(table, 2)  # 9,000 states: sparse (a dense P would take 2.4 GiB)
+    assert mdp.sparse and mdp.nnz == 36_000
+    assert mdp.transitions[4 * 8999 + 3, 2] == 1.0  # (s + a) mod S
+    with limited_memory(1 << 20):
+        msg = _error("env: ", toytext_mdp, table, 2)
+    assert "SimpleNamespace" in msg and "memory limit" in msg
     _error("env: SimpleNamespace is not a tabular", toytext_mdp, SimpleNamespace(), 2)
     bad = {0: {0: [(0.5, 0, 0.0, False)]}}
     _error("env: SimpleNamespace has a malformed model table at P[0][0]", toytext_mdp,

@@ -388,10 +388,12 @@ def render_check(report: dict[str, Any], console: Console) -> None:
 
 def claims_markdown(report: dict[str, Any]) -> str:
     """The claims as a markdown table (the README's)."""
-    rows = ["| claim | where | the paper says | we measured | verdict | command |", "|---|---|---|---|---|---|"]
+    rows = ["| claim | where | the paper says | we measured | readings | where it holds | verdict | command |",
+            "|---|---|---|---|---|---|---|---|"]
     for c in report["claims"]:
-        rows.append(f"| `{c['id']}` | {c['where']} | {c['paper']} | {c['measured']} | **{c['verdict']}** | "
-                    f"`{c['command']}` |")
+        r = c["readings"]
+        rows.append(f"| `{c['id']}` | {c['where']} | {c['paper']} | {c['measured']} | {r['holds']} of {r['total']} "
+                    f"| {c['where_holds']} | **{c['verdict']}** | `{c['command']}` |")
     return "\n".join(rows)
 
 
@@ -401,11 +403,14 @@ def render_reproduce(report: dict[str, Any], console: Console) -> None:
     for f in report["figures"]:
         console.print(f"wrote {', '.join(f['paths'])}")
     table = Table(title="the paper's claims, measured")
-    for col in ("claim", "where", "paper", "measured", "verdict", "command"):
+    for col in ("claim", "where", "paper", "measured", "readings", "verdict", "command"):
         table.add_column(col, overflow="fold")
-    colour = {"holds": "green", "partly": "yellow", "does not hold": "red", "not run": "dim"}
+    colour = {"holds": "green", "holds under the default reading": "green", "partly": "yellow",
+              "does not hold": "red", "not run": "dim", "undecided (quick)": "dim"}
     for c in report["claims"]:
+        r = c["readings"]
         table.add_row(c["id"], c["where"], c["paper"], c["measured"],
+                      f"{r['holds']} of {r['total']}: {c['where_holds']}",
                       f"[{colour.get(c['verdict'], 'white')}]{c['verdict']}[/]", c["command"])
     console.print(table)
 

@@ -1,11 +1,14 @@
-"""H3 across readings: the share of policy-gradient runs that collapse onto one expert mode.
+"""H3 across readings: exact basins of attraction, and the share of policy-gradient runs that collapse.
 
-For the bandit under both readings of the action mapping and for the gridworld,
-every algorithm from random initial angles (one per seed), exact and sampled
-updates; plus the landscape's local minima (how many, and the kind of the global
-one).  Prints markdown tables (the README's).
+First the exact basins (:func:`~tabular_fdiv.paper.h3.h3_basin_study`): for the bandit and the
+gridworld's one-dimensional slice, under every reading of :data:`~tabular_fdiv.paper.h3.H3_READINGS`,
+the share of initial angles whose exact gradient flow ends collapsed / interpolating / balanced, per
+divergence, and the verdict of each H3 statement computed from them.  Then the landscape's local
+minima, and every algorithm from random initial angles (one per seed), exact and sampled updates (the
+toolkit's family: the softmax executed under control noise), with Wilson 95% intervals on the
+collapsed share and the mean share on the busier mode.  Prints markdown tables (the README's).
 
-Run: ``python examples/h3_table.py [--quick]``.
+Run: ``python examples/h3_table.py [--quick]`` (the basin tables are the same in both).
 """
 
 from __future__ import annotations
@@ -14,17 +17,31 @@ import argparse
 
 from tabular_fdiv import bandit, gridworld
 from tabular_fdiv.learning import landscape
-from tabular_fdiv.paper.h3 import h3_experiment
+from tabular_fdiv.paper.h3 import OUTCOME_RULE, basins_markdown, h3_basin_study, h3_experiment
 
 ALGOS = ("rkl-vim", "js-vim", "kl-vim", "rkl-ivim", "bc", "dagger", "dre")
+
+
+def _cell(r: dict) -> str:
+    lo, hi = r["collapsed_ci"]
+    return f"{r['collapsed']:.0%} [{lo:.0%}, {hi:.0%}] · {r['mean_share']:.2f}"
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--basins", action="store_true", help="only the exact basin tables (the README's; about 1 s)")
     args = ap.parse_args()
     seeds = 4 if args.quick else 50
     iters = 40 if args.quick else 300
+    for env in ("bandit", "gridworld"):
+        print(f"#### {env}: exact basins of the gradient flow\n")
+        print(basins_markdown(h3_basin_study(env)))
+        print()
+    print(f"Outcome rule: {OUTCOME_RULE}.")
+    if args.basins:
+        return
+    print()
     settings = [("bandit", "abc", bandit()), ("bandit", "acb", bandit()), ("gridworld", "-", gridworld())]
     print("| env | mapping | landscape minima rkl / js / kl (global kind) |")
     print("|---|---|---|")
@@ -36,6 +53,7 @@ def main() -> None:
             cells.append(f"{len(mins)} ({mins[0]['kind']})")
         print(f"| {env} | {mapping} | {' / '.join(cells)} |")
     print()
+    print("Runs: collapsed share [Wilson 95%] · mean share on the busier mode.\n")
     print("| env | mapping | updates | " + " | ".join(ALGOS) + " |")
     print("|---|---|---|" + "---|" * len(ALGOS))
     for env, mapping, pb in settings:
@@ -44,7 +62,7 @@ def main() -> None:
                 continue
             res = h3_experiment(pb, algos=ALGOS, seeds=seeds if env == "bandit" else max(2, seeds // 2),
                                 iterations=iters, exact=exact, mapping=mapping if env == "bandit" else None)
-            cells = [f"{res[a]['collapsed']:.0%}" for a in ALGOS]
+            cells = [_cell(res[a]) for a in ALGOS]
             print(f"| {env} | {mapping} | {'exact' if exact else 'sampled'} | " + " | ".join(cells) + " |")
 
 

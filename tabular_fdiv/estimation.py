@@ -52,6 +52,7 @@ __all__ = [
     "sample_state_actions", "sample_counts",
     "tabular_estimate", "tabular_witness", "fixed_estimator_bound",
     "linear_estimate", "bounded_table_estimate", "fgan_estimate", "state_action_features",
+    "BOX_LOCATIONS", "box_interval", "clipped_table_estimate",
     "lsq_ratio_tabular", "lsq_ratio_kernel", "lsq_ratio_cvx", "conditional_ratio",
     "Estimator", "ESTIMATOR_REGISTRY", "get_estimator", "check_positive", "discriminator_ascent", "V_CLIP",
 ]
@@ -281,17 +282,85 @@ def linear_estimate(div: str | Divergence, p_hat: np.ndarray, q_hat: np.ndarray,
 
 
 def bounded_table_estimate(div: str | Divergence, p_hat: np.ndarray, q_hat: np.ndarray, *, bound: float = 5.0,
-                           solver: str = "CLARABEL") -> tuple[np.ndarray, np.ndarray]:
+                           solver: str = "CLARABEL", box: str = "phi") -> tuple[np.ndarray, np.ndarray]:
     """Norm-bounded tabular class ``|phi(x)| <= bound``: a bounded discriminator.
 
     Finite even where the tabular estimate is infinite (an outcome only the
     expert produced contributes at most ``p_hat * bound``).
+
+    ``box`` says where the bound applies (:data:`BOX_LOCATIONS`): ``"phi"`` (the
+    default, the cvxpy program above) or ``"V"``: ``|V(x)| <= bound`` with
+    ``phi = g_f(V)``, the paper's construction, solved in closed form by
+    :func:`clipped_table_estimate` (returns ``(values, phi)``).
     """
     if not (math.isfinite(bound) and bound > 0):
         raise FdivError(f"bound: must be a positive number, got {bound!r}")
+    if box != "phi":
+        return clipped_table_estimate(div, p_hat, q_hat, bound=bound, box=box)
     d = get_divergence(div)
     X = np.atleast_2d(p_hat).shape[1]
     return _solve_restricted(d, p_hat, q_hat, np.eye(X), float(bound), solver)
+
+
+#: Where a bounded tabular estimator is boxed: on ``phi`` itself, or on ``V`` with ``phi = g_f(V)``.
+BOX_LOCATIONS = ("phi", "V")
+
+
+def box_interval(div: str | Divergence, bound: float, box: str = "phi") -> tuple[float, float]:
+    """The interval ``[lo, hi]`` of values ``phi`` a boxed tabular estimator may take.
+
+    * ``box="phi"``: ``|phi| <= bound`` within ``dom f*``; an open finite end of
+      the domain (kl has none; rkl's 0, js's ``log 2``) is pulled in to the
+      activation's value at ``+-V_CLIP`` (``g_f(+-30)``), so that every value
+      is finite and inside ``dom f*`` (the in-sample supremum moves by less
+      than ``1e-12`` per unit mass; held-out evaluation stays finite).
+    * ``box="V"``: ``|V| <= bound`` and ``phi = g_f(V)``: ``[g_f(-bound), g_f(bound)]``
+      (sorted: rkl's ``g_f = -exp`` decreases), the paper's construction (section 4).
+    """
+    if not (isinstance(bound, (int, float)) and math.isfinite(bound) and bound > 0):
+        raise FdivError(f"bound: must be a positive number, got {bound!r}")
+    d = get_divergence(div)
+    if box == "V":
+        a, b = (float(v) for v in d.g_f(np.array([-float(bound), float(bound)])))
+        return min(a, b), max(a, b)
+    if box != "phi":
+        raise FdivError(f"box: unknown box location {box!r} (known: {', '.join(BOX_LOCATIONS)})")
+    dom = d.f_star_domain
+    ends = sorted(float(v) for v in d.g_f(np.array([-V_CLIP, V_CLIP])))
+    lo = -float(bound) if dom.lo == -math.inf else max(-float(bound), dom.lo if dom.lo_closed else ends[0])
+    hi = float(bound) if dom.hi == math.inf else min(float(bound), dom.hi if dom.hi_closed else ends[1])
+    if not lo <= hi:
+        raise FdivError(f"bound: the box [-{bound}, {bound}] misses the domain of {d.name}'s conjugate")
+    return lo, hi
+
+
+def clipped_table_estimate(div: str | Divergence, p_hat: np.ndarray, q_hat: np.ndarray, *, bound: float = 5.0,
+                           box: str = "phi", p_eval: np.ndarray | None = None,
+                           q_eval: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The boxed tabular estimator in closed form, vectorised over any leading axes.
+
+    The tabular objective separates by outcome, and each term
+    ``p phi - q f*(phi)`` is concave in ``phi``: its maximum over the interval
+    :func:`box_interval` is the unconstrained maximiser ``f'(p / q)`` (limits at
+    the boundary) clipped to the interval.  Exact, no solver; with
+    ``box="phi"`` it is :func:`bounded_table_estimate`'s program solved exactly.
+
+    Args:
+        p_hat, q_hat: empirical distributions ``[..., X]`` the estimator is fitted on.
+        p_eval, q_eval: where to evaluate the fitted ``phi`` (default: in-sample,
+            ``p_hat`` and ``q_hat``); an independent sample gives the held-out
+            estimate, unbiased for a lower bound on the divergence.
+
+    Returns:
+        ``(values[...], phi[..., X])``.
+    """
+    d = get_divergence(div)
+    lo, hi = box_interval(d, bound, box)
+    p, q = np.asarray(p_hat, dtype=float), np.asarray(q_hat, dtype=float)
+    phi = np.clip(d.optimal_estimator(p, q), lo, hi)
+    pe = p if p_eval is None else np.asarray(p_eval, dtype=float)
+    qe = q if q_eval is None else np.asarray(q_eval, dtype=float)
+    return variational_bound(d, pe, qe, phi, axis=-1), phi
 
 
 def fgan_estimate(div: str | Divergence, p_hat: np.ndarray, q_hat: np.ndarray, *, steps: int = 2000,
@@ -485,8 +554,10 @@ ESTIMATOR_REGISTRY: dict[str, Estimator] = {e.name: e for e in (
               "plug-in: the divergence between the empirical distributions"),
     Estimator("linear", _per_policy(lambda d, p, q, F: linear_estimate(d, p, q, F)), (),
               "the variational bound maximised over phi linear in state and action features (cvxpy)"),
-    Estimator("bounded", _per_policy(lambda d, p, q, F, bound=5.0: bounded_table_estimate(d, p, q, bound=bound)),
-              ("bound",), "the variational bound over tabular phi boxed to [-bound, bound] (cvxpy)"),
+    Estimator("bounded", _per_policy(lambda d, p, q, F, bound=5.0, box="phi":
+                                     bounded_table_estimate(d, p, q, bound=bound, box=box)),
+              ("bound", "box"), "the variational bound over tabular phi boxed to [-bound, bound] (cvxpy; "
+              "box='V': |V| <= bound with phi = g_f(V), closed form)"),
     Estimator("fgan", _per_policy(lambda d, p, q, F, steps=500: fgan_estimate(d, p, q, steps=steps)), ("steps",),
               "f-GAN: gradient ascent on a tabular V with phi = g_f(V)"),
 )}

@@ -12,6 +12,7 @@ from tabular_fdiv.learning import landscape
 from tabular_fdiv.paper import figures as F
 from tabular_fdiv.paper.experiments import dagger_counterexample, steering_fits
 from tabular_fdiv.paper.h1 import sweep_bandit
+from tabular_fdiv.paper.readings import VERDICTS
 from tabular_fdiv.paper.h2 import h2_experiment
 from tabular_fdiv.paper.reproduce import FIGURE_IDS
 from tabular_fdiv_cli import app
@@ -95,9 +96,10 @@ def test_reproduce_quick_writes_every_figure_and_claim(tmp_path):
     for f in doc["figures"]:
         assert len(f["paths"]) == 2 and all(Path(p).stat().st_size > 1000 for p in f["paths"])
     ids = {c["id"] for c in doc["claims"]}
-    assert ids == {"h1-bandit", "h1-gridworld", "control-noise", "h2", "h3-bandit", "h3-gridworld", "appendix",
+    assert ids == {"h1-bandit", "h1-gridworld", "control-noise", "h2", "h3-bandit", "h3-gridworld", "h3-local-minima", "appendix",
                    "dagger-counterexample", "intro-bc-crashes", "mujoco"}
     for c in doc["claims"]:
-        assert set(c) >= {"id", "paper", "measured", "verdict", "command"}
-        assert c["verdict"] in ("holds", "partly", "does not hold", "not run")
+        assert set(c) >= {"id", "paper", "measured", "verdict", "command", "readings", "where_holds"}
+        assert c["verdict"] in VERDICTS + ("not run",)
+        assert 0 <= c["readings"]["holds"] <= c["readings"]["total"]
     assert not list(out.glob(".tmp-*"))  # nothing half-written

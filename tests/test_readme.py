@@ -5,6 +5,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+from tabular_fdiv.paper.readme import SECTIONS, check_readme
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -54,10 +58,31 @@ def test_benchmark_runner_runs():
 def test_h2_table_example_runs():
     out = subprocess.run([sys.executable, str(ROOT / "examples" / "h2_table.py"), "--quick"],
                          capture_output=True, text=True, check=True).stdout
-    assert out.startswith("| env | estimator |") and "| bandit | tabular | 100 |" in out
+    assert out.startswith("Seeds 0, 1, 2; N = 1000") and "| gridworld | V | 5 | in-sample | preferred | normalised |" in out
+    assert "Verdict: **" in out
 
 
 def test_h3_table_example_runs():
     out = subprocess.run([sys.executable, str(ROOT / "examples" / "h3_table.py"), "--quick"],
                          capture_output=True, text=True, check=True).stdout
     assert "| bandit | abc | exact |" in out and "| gridworld | - | exact |" in out
+
+
+@pytest.mark.parametrize("name", [n for n, sec in SECTIONS.items() if not sec.slow])
+def test_generated_readme_block_is_what_its_command_prints(name):
+    """Every generated table in the README equals what its command prints now (python -m
+    tabular_fdiv.paper.readme --write NAME regenerates it)."""
+    assert check_readme([name]) == {}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", [n for n, sec in SECTIONS.items() if sec.slow])
+def test_generated_readme_block_slow(name):
+    assert check_readme([name]) == {}
+
+
+def test_readme_check_sees_a_stale_block():
+    text = (ROOT / "README.md").read_text()
+    stale = text.replace("| kl | A · 0.208806 · M", "| kl | A · 0.208807 · M", 1)
+    assert stale != text
+    assert "switch-points" in check_readme(["switch-points"], text=stale)

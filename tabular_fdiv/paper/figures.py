@@ -19,13 +19,16 @@ from matplotlib.figure import Figure
 
 __all__ = ["COLOURS", "steering_figure", "cartoon_figure", "bandit_expert_figure", "gridworld_figure",
            "grid_policy_figure", "rollouts_figure", "table1_figure", "control_noise_figure", "h2_figure",
-           "dagger_figure", "mujoco_figure", "landscape_figure"]
+           "dagger_figure", "mujoco_figure", "landscape_figure", "h3_basins_figure", "OUTCOME_COLOURS",
+           "switch_points_figure", "readings_grid_figure"]
 
 #: Okabe-Ito colours, one per divergence (and for the expert).
 COLOURS = {"expert": "#000000", "rkl": "#0072B2", "js": "#E69F00", "kl": "#009E73", "tv": "#CC79A7",
            "hellinger": "#56B4E9", "pearson": "#D55E00", "neyman": "#F0E442", "jeffreys": "#999999",
            "gan": "#882255", "js_weighted": "#44AA99", "alpha": "#332288", "preferred": "#D55E00"}
 LABELS = {"rkl": "RKL", "js": "JS", "kl": "KL", "tv": "TV", "expert": "expert"}
+#: Okabe-Ito colours of the H3 outcomes (none of them a divergence's colour in the same figure).
+OUTCOME_COLOURS = {"collapsed": "#56B4E9", "interpolating": "#D55E00", "balanced": "#CC79A7"}
 ARROW = {"up": (0, 0.32), "right": (0.32, 0), "down": (0, -0.32), "left": (-0.32, 0)}
 GRID_ACTIONS = ("up", "right", "down", "left")
 
@@ -288,6 +291,123 @@ def landscape_figure(theta: np.ndarray, values: Mapping[str, np.ndarray], minima
     ax.legend(fontsize=7, frameon=False)
     _style(ax)
     return fig
+
+
+#: Short tick labels of reading values.
+_SHORT = {"uniform": "unif", "uniform_other": "other", "softmax": "soft"}
+
+
+def h3_basins_figure(studies: Sequence[Mapping[str, Any]], keys: Sequence[str] = ("rkl", "js", "kl"),
+                     axes: Any = None) -> Figure:
+    """H3 basins per reading: the share of initial angles whose exact gradient flow ends collapsed,
+    interpolating or balanced, stacked, one panel per problem (row) and divergence (column).
+
+    Args:
+        studies: :func:`~tabular_fdiv.paper.h3.h3_basin_study` results (one row of panels each).
+        keys: the divergences, one column each.
+        axes: ``axes[row][col]`` to draw into, else a new Figure.
+    """
+    outcomes = tuple(OUTCOME_COLOURS)
+    n_rows, n_cols = len(studies), len(keys)
+    if axes is None:
+        width = max(3.0, 0.22 * max(len(st["rows"]) for st in studies) + 1.0)
+        fig = Figure(figsize=(width * n_cols, 3.2 * n_rows), dpi=150, layout="constrained")
+        axes = fig.subplots(n_rows, n_cols, squeeze=False, sharey=True)
+    else:
+        axes = np.asarray(axes, dtype=object).reshape(n_rows, n_cols)
+        fig = axes[0, 0].figure
+    for i, st in enumerate(studies):
+        rows = st["rows"]
+        x = np.arange(len(rows))
+        space = list(st["space"])
+        labels = ["/".join(_SHORT.get(str(r["reading"][c]), str(r["reading"][c])) for c in space)
+                  + (" *" if r["default"] else "") for r in rows]
+        env = st["env"] + (" (1-D slice)" if st.get("slice") else "")
+        for j, key in enumerate(keys):
+            ax = axes[i, j]
+            bottom = np.zeros(len(rows))
+            for o in outcomes:
+                h = np.array([r["divergences"][key][o] for r in rows], dtype=float)
+                ax.bar(x, h, 0.8, bottom=bottom, color=OUTCOME_COLOURS[o], label=o)
+                bottom += h
+            ax.set_xticks(x, labels, rotation=90, fontsize=5)
+            ax.set_ylim(0, 1)
+            ax.set_title(f"{env}, {LABELS.get(key, key)}", fontsize=9, color=COLOURS.get(key, "#000000"))
+            _style(ax)
+        axes[i, 0].set_ylabel("share of initial angles", fontsize=8)
+        axes[i, 0].set_xlabel(" / ".join(space) + "  (*: default)", fontsize=7)
+    handles, names = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, names, fontsize=7, frameon=False, loc="outside upper center", ncols=len(outcomes))
+    return fig
+
+
+def switch_points_figure(sp: Any, keys: Sequence[str] = ("rkl", "js", "kl"), ax: Axes | None = None) -> Figure:
+    """The control-noise claim per noise model: the bandit's optimum along eps0 in [0, 0.5], one bar per
+    (noise model, divergence), cut at the exact switch points (:class:`~tabular_fdiv.paper.h1.SwitchPoints`)."""
+    noises = list(sp.result)
+    fig, ax = _fig_ax(ax, (6.0, 0.45 * len(noises) * len(keys) + 1.2))
+    colours = {"A": "#0072B2", "B": "#0072B2", "M": "#D55E00"}
+    y, ticks, labels = 0, [], []
+    for noise in noises:
+        for key in keys:
+            for iv in sp.intervals(noise, key):
+                best = iv["optimum"]
+                ax.barh(y, iv["hi"] - iv["lo"], left=iv["lo"], height=0.7, color=colours.get(best, "#999999"),
+                        edgecolor="white", linewidth=0.5)
+                if iv["hi"] - iv["lo"] > 0.04:
+                    ax.text(0.5 * (iv["lo"] + iv["hi"]), y, best, ha="center", va="center", fontsize=6, color="white")
+            for pt in sp.switch_points(noise, key):
+                ax.text(pt["eps"], y + 0.42, f"{pt['eps']:.3f}", ha="center", va="bottom", fontsize=5)
+            ticks.append(y)
+            labels.append(f"{noise}: {LABELS.get(key, key)}")
+            y += 1
+        y += 0.6
+    ax.set_yticks(ticks, labels, fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xlim(0, 0.5)
+    ax.set_xlabel("control noise eps0", fontsize=9)
+    ax.set_title("bandit optimum against eps0 at the exact switch points\n(A: a mode, tied with B; M: the middle)", fontsize=8)
+    _style(ax)
+    return fig
+
+
+def readings_grid_figure(outcomes: Sequence[Any], rows: Sequence[str], cols: str, ax: Axes | None = None,
+                         title: str = "") -> Figure:
+    """A claim's readings as a grid: one cell per reading, coloured by whether the claim holds there.
+
+    Args:
+        outcomes: :class:`~tabular_fdiv.paper.readings.Outcome` records.
+        rows: the reading's choices that index the grid's rows (joined), e.g. ``("layout", "slip", "noise")``.
+        cols: the choice that indexes its columns, e.g. ``"horizon"``.
+    """
+    def row_key(o: Any) -> str:
+        return " / ".join(str(o.reading[k]) for k in rows)
+
+    row_keys = list(dict.fromkeys(row_key(o) for o in outcomes))
+    col_keys = list(dict.fromkeys(o.reading[cols] for o in outcomes))
+    fig, ax = _fig_ax(ax, (1.0 + 0.6 * len(col_keys), 0.8 + 0.28 * len(row_keys)))
+    colour = {True: "#009E73", False: "#D55E00", None: "#BBBBBB"}
+    for o in outcomes:
+        i, j = row_keys.index(row_key(o)), col_keys.index(o.reading[cols])
+        ax.add_patch(_cell(j, i, colour[o.holds], o.default))
+    ax.set_xlim(-0.5, len(col_keys) - 0.5)
+    ax.set_ylim(len(row_keys) - 0.5, -0.5)
+    ax.set_xticks(range(len(col_keys)), [str(c) for c in col_keys], fontsize=7)
+    ax.set_yticks(range(len(row_keys)), row_keys, fontsize=6)
+    ax.set_xlabel(cols, fontsize=8)
+    held = sum(bool(o.holds) for o in outcomes)
+    ax.set_title(f"{title}: holds under {held} of {len(outcomes)} readings\n(green: holds; bold edge: the default)",
+                 fontsize=8)
+    for side in ("top", "right", "left", "bottom"):
+        ax.spines[side].set_visible(False)
+    return fig
+
+
+def _cell(x: float, y: float, colour: str, bold: bool) -> Any:
+    from matplotlib.patches import Rectangle
+
+    return Rectangle((x - 0.45, y - 0.4), 0.9, 0.8, facecolor=colour, edgecolor="#000000" if bold else "white",
+                     linewidth=1.5 if bold else 0.5)
 
 
 def mujoco_figure(curves: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]]]) -> Figure:

@@ -25,10 +25,12 @@ from ..errors import FdivError
 from ..evaluate import evaluate_class
 from ..learning import landscape, train
 from ..trajectory import sample_trajectories
-from .experiments import dagger_counterexample, dagger_search, dagger_verdict, steering_fits
+from .experiments import dagger_counterexample, dagger_search, steering_fits
 from .h1 import SWITCH_NOISES, SwitchPoints, bandit_switch_points, gridworld_reading, sweep_bandit
-from .h2 import h2_experiment, h2_summary
-from .h3 import h3_experiment
+from .h2 import h2_experiment, h2_matrix_figure, h2_study, h2_study_quick, h2_summary
+from .h3 import basins_markdown, h3_basin_study, h3_experiment
+from . import studies
+from .readings import Outcome, reading_label, verdict
 
 __all__ = ["Settings", "run_experiments", "write_figures", "claims", "control_noise_switch_points", "reproduce_report",
            "FIGURE_IDS", "FULL_OUT", "QUICK_OUT", "default_out"]
@@ -46,8 +48,9 @@ def default_out(quick: bool) -> str:
 
 #: The figures written, in order.
 FIGURE_IDS = ("intro-steering", "cartoon-modes", "bandit-expert", "gridworld", "gridworld-expert",
-              "gridworld-rollouts", "table1", "control-noise", "h2-true-vs-estimated", "h3-landscape-bandit",
-              "dagger-counterexample", "mujoco")
+              "gridworld-rollouts", "table1", "control-noise", "control-noise-switch-points", "h1-gridworld-readings",
+              "h2-true-vs-estimated", "h2-matrix", "h3-landscape-bandit", "h3-basins", "dagger-counterexample",
+              "mujoco")
 
 
 @dataclass(frozen=True)
@@ -85,7 +88,7 @@ class Settings:
 #: the rest under a second); H2, H3 and the checks also report their own progress inside their share.
 STAGES = (("steering fits", 1), ("H1 bandit", 1), ("H1 gridworld", 1), ("control noise sweep", 1),
           ("H2 estimation", 40), ("H3 landscapes", 1), ("H3 policy gradient", 5), ("appendix checks", 45),
-          ("DAgger counterexample", 8))
+          ("DAgger counterexample", 8), ("H1 gridworld readings", 30), ("H2 readings", 90), ("other readings", 3))
 
 
 def run_experiments(settings: Settings, progress: Callable[..., None] | None = None) -> dict[str, Any]:
@@ -148,10 +151,23 @@ def run_experiments(settings: Settings, progress: Callable[..., None] | None = N
     out["dagger"] = dagger_counterexample()
     states, _ = sample_trajectories(g.mdp, g.expert, settings.rollouts, np.random.default_rng(settings.seed))
     out["rollouts"] = list(states)
+    out["dagger_search"] = dagger_search()
     from ..runlogs import find_runs
 
     root = Path(settings.mujoco_runs)
     out["mujoco_runs"] = find_runs(root) if root.is_dir() else []
+    step("H1 gridworld readings")
+    quick = settings.check_cases < Settings.check_cases  # the quick settings evaluate a declared sample
+    out["readings"] = {"h1-gridworld": studies.h1_gridworld_study(quick, progress=inner)}
+    step("H2 readings")
+    out["h2_study"] = (h2_study_quick if quick else h2_study)(progress=inner)
+    step("other readings")
+    out["switch_points"] = control_noise_switch_points(settings)
+    out["readings"] |= {"h1-bandit": studies.h1_bandit_study(),
+                        "control-noise": studies.control_noise_study(out["switch_points"]),
+                        "dagger-counterexample": studies.dagger_study(out["dagger"], out["dagger_search"]),
+                        "intro-bc-crashes": studies.steering_study()}
+    out["h3_basins"] = {env: h3_basin_study(env) for env in ("bandit", "gridworld")}
     step("")  # the last stage is done
     return out
 
@@ -180,8 +196,14 @@ def _figures(data: dict[str, Any]) -> dict[str, Any]:
         "gridworld-rollouts": F.rollouts_figure(data["rollouts"], g.settings.to_dict()),
         "table1": F.table1_figure(h1, h3, g.settings.to_dict()),
         "control-noise": F.control_noise_figure(sw.eps, values, sw.optimal),
+        "control-noise-switch-points": F.switch_points_figure(data["switch_points"]),
+        "h1-gridworld-readings": F.readings_grid_figure(
+            [o for o in data["readings"]["h1-gridworld"] if o.reading["centre_action"] == "up"],
+            ("layout", "slip", "noise"), "horizon", title="Table 1 (b)"),
         "h2-true-vs-estimated": F.h2_figure(h2.true, {k: h2.mean(k) for k in h2.divergences}, h2.preferred),
+        "h2-matrix": h2_matrix_figure(data["h2_study"]),
         "h3-landscape-bandit": F.landscape_figure(lb.theta, lb.values, lb.local_minima),
+        "h3-basins": F.h3_basins_figure([data["h3_basins"]["bandit"], data["h3_basins"]["gridworld"]]),
         "dagger-counterexample": F.dagger_figure(data["dagger"]),
         **({"mujoco": F.mujoco_figure(_curves(data["mujoco_runs"]))} if data.get("mujoco_runs") else {}),
     }
@@ -233,119 +255,156 @@ def control_noise_switch_points(settings: Settings | dict[str, Any] | None = Non
     return bandit_switch_points("rkl,js,kl", noises=SWITCH_NOISES, level="state_action")
 
 
+def _with_readings(row: dict[str, Any], outcomes: list[Outcome]) -> dict[str, Any]:
+    """A claims row with its verdict computed over the readings (``readings``, ``where_holds``, ``default``)."""
+    v = verdict(outcomes)
+    where = v["where"]
+    if len(where) == v["readings"]["total"]:
+        shown = "every reading"
+    elif not where:
+        shown = "none"
+    elif len(where) > 6:
+        shown = "; ".join(where[:6]) + f"; and {len(where) - 6} more"
+    else:
+        shown = "; ".join(where)
+    return row | {"verdict": v["verdict"], "readings": v["readings"], "where_holds": shown,
+                  "default_reading": v["default"], "outcomes": v["outcomes"]}
+
+
+def _one_reading(row: dict[str, Any], holds: bool | None, reading: dict[str, Any]) -> dict[str, Any]:
+    """A claim measured under one reading only (its default)."""
+    return _with_readings(row, [Outcome(reading, True, holds)])
+
+
+def _tally(row: dict[str, Any], outcomes: list[tuple[str, bool]]) -> dict[str, Any]:
+    """A claim made of many statements, each measured once: holds / partly / does not hold by count."""
+    held = [k for k, ok in outcomes if ok]
+    n = len(outcomes)
+    v = "holds" if len(held) == n else ("partly" if held else "does not hold")
+    failing = [k for k, ok in outcomes if not ok]
+    return row | {"verdict": v, "readings": {"total": n, "holds": len(held), "decided": n},
+                  "where_holds": "every statement" if not failing else f"all but {len(failing)}",
+                  "default_reading": "as stated", "outcomes": []}
+
+
 def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
-    """Each of the paper's claims against what was measured."""
+    """Each of the paper's claims against what was measured, its verdict computed over its readings."""
     out = []
     s = data["settings"]
+    rd = data["readings"]
     h1b, h1g = data["h1_bandit"], data["h1_grid"]
     bo = {k: h1b.names[v] for k, v in h1b.optimal.items()}
-    ok = bo["rkl"] in ("A", "B") and bo["js"] == "M" and bo["kl"] == "M"
-    out.append({"id": "h1-bandit", "where": "Table 1 (a), section 6.1",
-                "paper": "RKL's optimum collapses (A); JS and KL pick M (eps0 = 0.28)",
-                "measured": f"RKL {bo['rkl']} (tied with its mirror), JS {bo['js']}, KL {bo['kl']}",
-                "verdict": "holds" if ok else "does not hold", "command": "fdiv enumerate --env bandit --eps 0.28"})
-    # h1-gridworld: the verdict by h1.GRIDWORLD_RULE over the measured start actions: holds iff RKL's optimum
-    # starts with a side move and JS's and KL's start "up" into the centre; partly iff only the labels match.
+    out.append(_with_readings({
+        "id": "h1-bandit", "where": "Table 1 (a), section 6.1",
+        "paper": "RKL's optimum collapses (A); JS and KL pick M (eps0 = 0.28)",
+        "measured": f"RKL {bo['rkl']} (tied with its mirror), JS {bo['js']}, KL {bo['kl']} (uniform noise, "
+                    "state-action level)", "command": "fdiv enumerate --env bandit --eps 0.28"}, rd["h1-bandit"]))
+    # h1-gridworld: per reading by h1.GRIDWORLD_RULE over the measured start actions: holds iff RKL's optimum
+    # starts with a side move and JS's and KL's start "up" into the centre
     gr = gridworld_reading(data["grid_problem"], h1g)
     st, cm = gr["start_actions"], gr["centre_mass"]
     through = ("JS's and KL's 'up' enters the centre" if gr["through_centre"] else
                "'up' does not enter the centre" if gr["labels_match"] else "no optimum starts into the centre")
-    out.append({"id": "h1-gridworld", "where": "Table 1 (b), section 6.1",
-                "paper": "RKL's optimum goes Right (one mode); JS and KL go Up (interpolate through the centre)",
-                "measured": f"start actions RKL {st['rkl']}, JS {st['js']}, KL {st['kl']} (each tied with "
-                            f"its mirror); mass on the centre {cm['rkl']:.3f} / {cm['js']:.3f} / "
-                            f"{cm['kl']:.3f} vs the expert's {gr['expert_centre_mass']:.3f}: labels "
-                            f"{'match' if gr['labels_match'] else 'differ'}, {through}",
-                "verdict": gr["verdict"], "command": "fdiv enumerate --env gridworld --divergence rkl,js,kl"})
-    # control-noise: exact switch points (root finding, the same in quick and full runs); the rule as before:
-    # holds iff M becomes optimal first for KL, then JS, then RKL and KL picks M on more than 90% of [0, 0.5];
-    # partly iff only the ordering holds; at the default noise model, the other models counted beside it.
-    sp = control_noise_switch_points(s)
+    labels = sum(bool(o.measured["labels_match"]) for o in rd["h1-gridworld"])
+    out.append(_with_readings({
+        "id": "h1-gridworld", "where": "Table 1 (b), section 6.1",
+        "paper": "RKL's optimum goes Right (one mode); JS and KL go Up (interpolate through the centre)",
+        "measured": f"start actions RKL {st['rkl']}, JS {st['js']}, KL {st['kl']} (each tied with its mirror); "
+                    f"mass on the centre {cm['rkl']:.3f} / {cm['js']:.3f} / {cm['kl']:.3f} vs the expert's "
+                    f"{gr['expert_centre_mass']:.3f}: labels {'match' if gr['labels_match'] else 'differ'}, "
+                    f"{through}; the labels match under {labels} of {len(rd['h1-gridworld'])} readings",
+        "command": "fdiv enumerate --env gridworld --divergence rkl,js,kl"}, rd["h1-gridworld"]))
+    sp = data["switch_points"]
     fm = {k: sp.first("uniform", k) for k in ("rkl", "js", "kl")}
-    kl_m = sp.share("uniform", "kl")
-    order = fm["kl"] <= fm["js"] <= fm["rkl"]
-    orders = [m for m in SWITCH_NOISES if sp.first(m, "kl") <= sp.first(m, "js") <= sp.first(m, "rkl")]
 
     def _e(x: float) -> str:
         return "never" if math.isinf(x) else f"{x:.6f}"
 
-    out.append({"id": "control-noise", "where": "Fig. (control noise), section 6.1",
-                "paper": "RKL strongly prefers A (except at high control noise), KL strongly prefers M, JS between",
-                "measured": f"exact switch points (uniform noise): first eps0 where M is optimal: KL {_e(fm['kl'])}, "
-                            f"JS {_e(fm['js'])}, RKL {_e(fm['rkl'])}; KL picks M on {kl_m:.0%} of [0, 0.5]; the order "
-                            f"KL <= JS <= RKL holds under {len(orders)} of {len(SWITCH_NOISES)} noise models "
-                            f"({', '.join(orders) or 'none'})",
-                "verdict": "holds" if order and kl_m > 0.9 else ("partly" if order else "does not hold"),
-                "command": "fdiv sweep --env bandit --exact --divergence rkl,js,kl"})
+    out.append(_with_readings({
+        "id": "control-noise", "where": "Fig. (control noise), section 6.1",
+        "paper": "RKL strongly prefers A (except at high control noise), KL strongly prefers M, JS between",
+        "measured": f"exact switch points (uniform noise): first eps0 where M is optimal: KL {_e(fm['kl'])}, "
+                    f"JS {_e(fm['js'])}, RKL {_e(fm['rkl'])}; KL picks M on {sp.share('uniform', 'kl'):.0%} of "
+                    "[0, 0.5] (the rule: the order KL <= JS <= RKL and KL on M over 90% of it)",
+        "command": "fdiv sweep --env bandit --exact --divergence rkl,js,kl"}, rd["control-noise"]))
     h2 = h2_summary(data["h2"])
     b = {k: h2[k]["mean_relative_bias"] for k in ("kl", "rkl", "js")}
-    holds = all(not math.isnan(v) for v in b.values()) and b["kl"] < b["rkl"] and b["js"] < b["rkl"]
-    out.append({"id": "h2", "where": "Fig. (true vs estimated), section 6.1",
-                "paper": "sample estimates of KL and JS underestimate the divergence more than RKL's",
-                "measured": f"{s['h2_estimator']} estimator, N = {s['h2_samples']}, gridworld: mean relative bias "
-                            f"KL {b['kl']:+.3f}, RKL {b['rkl']:+.3f}, JS {b['js']:+.3f}",
-                "verdict": "holds" if holds else "does not hold",
-                "command": f"fdiv estimate --env gridworld --samples {s['h2_samples']} --repeats {s['h2_repeats']} "
-                           f"--estimator {s['h2_estimator']}"
-                           + _flag("--max-policies", s["h2_policies"], _ESTIMATE_MAX_POLICIES)
-                           + _flag("--seed", s["seed"], 0)})
+    study = data["h2_study"]
+    dflt = next(o for o in study.verdict["outcomes"] if o["default"])
+    cells = "; ".join(f"{k} - rkl {v['value']:+.3f} [{v['ci'][0]:+.3f}, {v['ci'][1]:+.3f}]"
+                      for k, v in dflt["measured"]["diff"].items())
+    seeds = study.settings["seeds"]
+    quick = s["check_cases"] < Settings.check_cases  # the quick settings ran the quick study
+    out.append(_with_readings({
+        "id": "h2", "where": "Fig. (true vs estimated), section 6.1",
+        "paper": "sample estimates of KL and JS underestimate the divergence more than RKL's",
+        "measured": f"default reading ({study.verdict['default']}): {cells or 'see the H2 table'} (95% bootstrap "
+                    f"over repetitions, seeds {', '.join(map(str, seeds))}); the estimate run of the figure: "
+                    f"{s['h2_estimator']} estimator, N = {s['h2_samples']}, mean relative bias KL {b['kl']:+.3f}, "
+                    f"RKL {b['rkl']:+.3f}, JS {b['js']:+.3f}",
+        "command": "python examples/h2_table.py" + (" --quick" if quick else "")},
+        study.verdict["outcomes"]))
     for env, key, seeds in (("bandit", "h3_bandit", s["h3_seeds_bandit"]), ("gridworld", "h3_grid", s["h3_seeds_grid"])):
         r = data[key]
-        col = {a: r[a]["collapsed"] for a in r}
-        holds = col["rkl-vim"] > col["js-vim"] and col["rkl-vim"] > col["kl-vim"]
-        strict = col["rkl-vim"] >= 0.9 and col["js-vim"] <= 0.1 and col["kl-vim"] <= 0.1
-        out.append({"id": f"h3-{env}", "where": f"Table 1 ({'c' if env == 'bandit' else 'd'}), section 6.1",
-                    "paper": "RKL-VIM's policy-gradient optimum collapses to one mode; JS-VIM's and KL-VIM's do not",
-                    "measured": f"share of {seeds} runs that collapse: RKL {col['rkl-vim']:.0%}, JS {col['js-vim']:.0%}, "
-                                f"KL {col['kl-vim']:.0%} (exact updates, random initial angles)",
-                    "verdict": "holds" if strict else ("partly" if holds else "does not hold"),
-                    "command": f"fdiv h3 --env {env} --seeds {seeds}"
-                               + _flag("--iterations", s["h3_iterations"], _H3_ITERATIONS)})
+        study = data["h3_basins"][env]
+        dflt = next(row for row in study["rows"] if row["default"])
+        basin = {k: dflt["divergences"][k]["collapsed"] for k in ("rkl", "js", "kl")}
+        runs = "; ".join(f"{a.split('-')[0].upper()} {r[a]['collapsed']:.0%} [{r[a]['collapsed_ci'][0]:.0%}, "
+                         f"{r[a]['collapsed_ci'][1]:.0%}]" for a in ("rkl-vim", "js-vim", "kl-vim"))
+        label = "" if study["slice"] is None else " (a one-dimensional slice of the family)"
+        out.append(_with_readings({
+            "id": f"h3-{env}", "where": f"Table 1 ({'c' if env == 'bandit' else 'd'}), section 6.1",
+            "paper": "RKL-VIM's policy-gradient optimum collapses to one mode; JS-VIM's and KL-VIM's do not",
+            "measured": f"exact basins of the gradient flow{label}, default reading ({study['default']}): share of "
+                        f"initial angles ending collapsed RKL {basin['rkl']:.3f}, JS {basin['js']:.3f}, KL "
+                        f"{basin['kl']:.3f}; {seeds} exact f-VIM runs (noisy learner), collapsed with Wilson 95%: "
+                        f"{runs}",
+            "command": f"python examples/h3_table.py; fdiv h3 --env {env} --seeds {seeds}"
+                       + _flag("--iterations", s["h3_iterations"], _H3_ITERATIONS)},
+            study["claims"]["h3-collapse"]["outcomes"]))
+    lm = data["h3_basins"]["bandit"]
+    dflt = next(row for row in lm["rows"] if row["default"])
+    local = {k: dflt["divergences"][k]["local"] for k in ("rkl", "js", "kl")}
+    out.append(_with_readings({
+        "id": "h3-local-minima", "where": "hypothesis H3, section 6",
+        "paper": "the landscape for KL and JS is more susceptible to local minima than RKL's",
+        "measured": f"bandit, exact basins, default reading: share of initial angles ending in a minimum that is not "
+                    f"global: KL {local['kl']:.3f}, JS {local['js']:.3f}, RKL {local['rkl']:.3f}",
+        "command": "python examples/h3_table.py"}, lm["claims"]["h3-local-minima"]["outcomes"]))
     checks = data["checks"]
     claimed = [r for r in checks if r.claimed]
     failing = sorted({f"{r.claim.id} ({r.divergence})" for r in claimed if not r.holds})
-    out.append({"id": "appendix", "where": "appendix A-F",
-                "paper": "every lemma, theorem and corollary as stated",
-                "measured": f"{sum(r.holds for r in claimed)} of {len(claimed)} claimed (statement, divergence) pairs "
-                            f"hold on {s['check_cases']} random MDPs; failing: {', '.join(failing) or 'none'}",
-                "verdict": "holds" if not failing else "partly",
-                "command": f"fdiv check --cases {s['check_cases']}" + _flag("--seed", s["seed"], 0)})
-    # dagger-counterexample: the verdict by experiments.DAGGER_RULE: holds iff some instance has DAgger's own
-    # log-loss prefer the learner that leaves while trajectory RKL prefers the one that stays; partly iff only
-    # the TV surrogate T E[TV] does.
-    dx, ds = data["dagger"], dagger_search()
-
-    def _prefs(ex: Any) -> str:
-        p = ex.prefers_leaving()
-        return ", ".join(f"{label} {'yes' if p[k] else 'no'}" for k, label in
-                         (("surrogate_tv", "T E[TV]"), ("log_loss", "log-loss"), ("trajectory_tv", "trajectory TV"),
-                          ("trajectory_rkl", "trajectory RKL")))
+    out.append(_tally({
+        "id": "appendix", "where": "appendix A-F", "paper": "every lemma, theorem and corollary as stated",
+        "measured": f"{sum(r.holds for r in claimed)} of {len(claimed)} claimed (statement, divergence) pairs "
+                    f"hold on {s['check_cases']} random MDPs; failing: {', '.join(failing) or 'none'}",
+        "command": f"fdiv check --cases {s['check_cases']}" + _flag("--seed", s["seed"], 0)},
+        [(f"{r.claim.id} ({r.divergence})", bool(r.holds)) for r in claimed]))
+    dx, ds = data["dagger"], data["dagger_search"]
 
     def _nums(ex: Any) -> str:
         return "; ".join(f"{label} {v['leaves']:.3f} vs {v['stays']:.3f}" for label, v in
                          (("T E[TV]", ex.dagger_tv), ("log-loss", ex.log_loss), ("trajectory TV", ex.tv),
                           ("trajectory RKL", ex.rkl)))
 
-    found = (f"search over the staying learner's wobble: the log-loss prefers leaving while RKL prefers staying "
-             f"for wobble in [{ds.window[0]:.4f}, {ds.window[1]:.4f}]; at {ds.wobble:.4f} prefers leaving under: "
-             f"{_prefs(ds.example)} ({_nums(ds.example)})" if ds.example is not None else
-             "search over the staying learner's wobble: no wobble has the log-loss prefer leaving while RKL "
-             "prefers staying")
-    out.append({"id": "dagger-counterexample", "where": "appendix C, Fig. (problem with DAgger)",
-                "paper": "DAgger's objective can prefer a learner that leaves the track and imitates off it; RKL penalises it",
-                "measured": f"wobble {dx.params['sloppy_wobble']:g}: prefers leaving under: {_prefs(dx)} (leaves vs "
-                            f"stays: {_nums(dx)}); {found}",
-                "verdict": dagger_verdict(dx, ds),
-                "command": "python -c 'from tabular_fdiv.paper.experiments import *; print(describe(dagger_counterexample())); "
-                           "print(describe(dagger_search().example))'"})
+    found = (f"the log-loss prefers leaving while RKL prefers staying for wobble in [{ds.window[0]:.4f}, "
+             f"{ds.window[1]:.4f}] (at {ds.wobble:.4f}: {_nums(ds.example)})" if ds.example is not None else
+             "no wobble has the log-loss prefer leaving while RKL prefers staying")
+    out.append(_with_readings({
+        "id": "dagger-counterexample", "where": "appendix C, Fig. (problem with DAgger)",
+        "paper": "DAgger's objective can prefer a learner that leaves the track and imitates off it; RKL penalises it",
+        "measured": f"wobble {dx.params['sloppy_wobble']:g}, leaves vs stays: {_nums(dx)}; search over the wobble: "
+                    f"{found}",
+        "command": "python -c 'from tabular_fdiv.paper.experiments import *; print(describe(dagger_counterexample())); "
+                   "print(describe(dagger_search().example))'"}, rd["dagger-counterexample"]))
     st = data["steering"]
-    holds = st.crash["kl"] > 0.3 and st.crash["rkl"] < st.crash["kl"]
-    out.append({"id": "intro-bc-crashes", "where": "Fig. 1, section 1",
-                "paper": "behaviour cloning (KL) interpolates between the modes and crashes into the obstacle",
-                "measured": f"P(steer into the obstacle): KL fit {st.crash['kl']:.2f}, JS {st.crash['js']:.2f}, "
-                            f"RKL {st.crash['rkl']:.2f} (learner width {st.width})",
-                "verdict": "holds" if holds else "does not hold",
-                "command": "python -c 'from tabular_fdiv.paper.experiments import *; print(steering_fits().crash)'"})
+    out.append(_with_readings({
+        "id": "intro-bc-crashes", "where": "Fig. 1, section 1",
+        "paper": "behaviour cloning (KL) interpolates between the modes and crashes into the obstacle",
+        "measured": f"P(steer into the obstacle): KL fit {st.crash['kl']:.2f}, JS {st.crash['js']:.2f}, "
+                    f"RKL {st.crash['rkl']:.2f} (learner width {st.width}; rule: KL over 0.3, RKL below KL)",
+        "command": "python -c 'from tabular_fdiv.paper.experiments import *; print(steering_fits().crash)'"},
+        rd["intro-bc-crashes"]))
     out.append(_mujoco_claim(data.get("mujoco_runs") or []))
     return out
 
@@ -358,8 +417,10 @@ def _mujoco_claim(runs: list[Path]) -> dict[str, Any]:
     claim = {"id": "mujoco", "where": "Fig. (MuJoCo), section 6.2",
              "paper": "RKL-VIM higher than GAIL on Ant, Hopper, HalfCheetah; similar on Humanoid, Reacher, Walker2d",
              "command": "examples/mujoco_runs.sh (needs the extra 'mujoco')"}
+    none = {"readings": {"total": 0, "holds": 0, "decided": 0}, "where_holds": "-", "default_reading": "-",
+            "outcomes": []}
     if not runs:
-        return {**claim, "measured": "not run: no logged runs found", "verdict": "not run"}
+        return {**claim, **none, "measured": "not run: no logged runs found", "verdict": "not run"}
     from ..runlogs import group_curves, load_config
 
     curves = group_curves(runs)
@@ -377,10 +438,9 @@ def _mujoco_claim(runs: list[Path]) -> dict[str, Any]:
         parts.append(f"{task} ({steps[task]} steps, 1 seed): RKL {final['rkl']:.1f}, JS {final['js']:.1f} "
                      f"({'matches' if ok else 'differs from'} the paper)")
     if not verdicts:
-        return {**claim, "measured": "not run: no task with both rkl and js runs", "verdict": "not run"}
-    verdict = "holds" if all(verdicts) else ("partly" if any(verdicts) else "does not hold")
-    return {**claim, "measured": "; ".join(parts) + " — final mean true return, far below the paper's budget",
-            "verdict": verdict}
+        return {**claim, **none, "measured": "not run: no task with both rkl and js runs", "verdict": "not run"}
+    row = {**claim, "measured": "; ".join(parts) + " — final mean true return, far below the paper's budget"}
+    return _one_reading(row, all(verdicts), {"seeds": 1})
 
 
 def _logged_runs(path: str | None) -> list[Path]:

@@ -1,7 +1,8 @@
-"""``fdiv mujoco``: experts, RKL-VIM / JS-VIM training and the learning-curve figure (optional extra).
+"""``fdiv mujoco``: experts, RKL-VIM / JS-VIM training, sweeps on Ray, the learning-curve figure and the
+verdict from the logs (optional extra).
 
 Like every other command, each prints a rich table by default and one JSON
-document on stdout with ``--json``.
+document on stdout with ``--json``; progress goes to stderr.
 """
 
 from __future__ import annotations
@@ -16,6 +17,11 @@ from tabular_fdiv.errors import FdivError
 mujoco_app = typer.Typer(no_args_is_help=True, help="The MuJoCo comparison (needs the extra 'mujoco').")
 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON document instead of a table.")]
+ScaleOpt = Annotated[Optional[str], typer.Option(
+    "--imitation-scale", help="raw (the paper's formula) or running (the imitation term over its running std, "
+                              "so one alpha weighs the true reward alike for every divergence; the default).")]
+TimingOpt = Annotated[Optional[str], typer.Option(
+    "--reward-timing", help="rollout (one discriminator call per rollout, the default) or step (one per step).")]
 
 #: The figure formats ``fdiv mujoco plot --out`` writes.
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
@@ -84,10 +90,14 @@ def train_cmd(
     seed: Annotated[Optional[int], typer.Option("--seed", min=0, help="Seed (>= 0).")] = None,
     device: Annotated[Optional[str], typer.Option("--device", help="cpu or cuda.")] = None,
     no_shift: Annotated[bool, typer.Option("--no-shift", help="Do not shift the imitation reward to be nonnegative.")] = False,
+    imitation_scale: ScaleOpt = None,
+    n_envs: Annotated[Optional[int], typer.Option("--n-envs", min=1, help="Environments stepped together.")] = None,
+    reward_timing: TimingOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """f-VIM with PPO; logs a CSV learning curve; resumes from the run directory's checkpoint."""
-    kw = {k: v for k, v in {"alpha": alpha, "seed": seed, "device": device}.items() if v is not None}
+    kw = {k: v for k, v in {"alpha": alpha, "seed": seed, "device": device, "imitation_scale": imitation_scale,
+                            "n_envs": n_envs, "reward_timing": reward_timing}.items() if v is not None}
     kw["shift"] = not no_shift
     # what can be checked without torch is checked first: importing it takes seconds
     from tabular_fdiv.divergences import get_divergence
@@ -95,11 +105,220 @@ def train_cmd(
     get_divergence(divergence)
     if device is not None and device not in ("cpu", "cuda"):
         raise FdivError(f"device: must be cpu or cuda, got {device!r}")
+    _check_choices(imitation_scale, reward_timing)
     if not demos.is_file():
         raise FdivError(f"demos: no file {str(demos)!r} (write one with 'fdiv mujoco expert')")
     _check_env_id(env)
-    doc = _deep().train_vim(env, divergence=divergence, demos=demos, timesteps=timesteps, out=out, **kw)
+    from rich.console import Console
+    from rich.progress import Progress
+
+    console = Console(stderr=True)
+    bar = Progress(console=console, transient=True) if console.is_terminal else None
+    task: list[Any] = []
+
+    def chunk(row: dict[str, Any]) -> None:  # the bar starts with the first rollout: an error before shows alone
+        if bar is None:
+            return
+        if not task:
+            bar.start()
+            task.append(bar.add_task(f"{divergence}-VIM on {env}", total=timesteps))
+        bar.update(task[0], completed=row["steps"])
+
+    try:
+        doc = _deep().train_vim(env, divergence=divergence, demos=demos, timesteps=timesteps, out=out,
+                                on_chunk=chunk, **kw)
+    finally:
+        if bar is not None and task:
+            bar.stop()
     _show(doc, as_json, f"{divergence}-VIM on {env}")
+
+
+def _check_choices(imitation_scale: str | None, reward_timing: str | None) -> None:
+    from tabular_fdiv.runlogs import IMITATION_SCALES, REWARD_TIMINGS
+
+    if imitation_scale is not None and imitation_scale not in IMITATION_SCALES:
+        raise FdivError(f"imitation_scale: must be one of {', '.join(IMITATION_SCALES)}, got {imitation_scale!r}")
+    if reward_timing is not None and reward_timing not in REWARD_TIMINGS:
+        raise FdivError(f"reward_timing: must be one of {', '.join(REWARD_TIMINGS)}, got {reward_timing!r}")
+
+
+def _split(name: str, text: str) -> list[str]:
+    parts = [p.strip() for p in text.split(",")]
+    if not text.strip() or any(not p for p in parts):
+        raise FdivError(f"{name}: a comma-separated list without empty items, got {text!r}")
+    return parts
+
+
+def _seeds(text: str) -> list[int]:
+    out = []
+    for p in _split("seeds", text):
+        if not p.isdigit():
+            raise FdivError(f"seeds: integers >= 0, got {p!r}")
+        out.append(int(p))
+    return out
+
+
+class _SweepView:
+    """Progress of a sweep on stderr: one line per finished chunk (and per finished run); on a terminal,
+    a live table of every run and its state below them."""
+
+    def __init__(self, names: list[str]) -> None:
+        from rich.console import Console
+
+        self.console = Console(stderr=True, highlight=False, soft_wrap=True)
+        self.rows: dict[str, dict[str, Any]] = {n: {"state": "pending", "steps": None, "timesteps": None,
+                                                     "ret": None, "rate": None} for n in names}
+        self.live: Any = None
+        if self.console.is_terminal:
+            from rich.live import Live
+
+            self.live = Live(self.table(), console=self.console, refresh_per_second=2, transient=True)
+
+    def table(self) -> Any:
+        from rich.table import Table
+
+        t = Table(title="sweep", title_justify="left")
+        for c in ("run", "state", "steps", "mean true return", "steps/s"):
+            t.add_column(c, justify="left" if c in ("run", "state") else "right")
+        for name, r in self.rows.items():
+            steps = "-" if r["steps"] is None else (f"{r['steps']:,}" + (f"/{r['timesteps']:,}" if r["timesteps"]
+                                                                          else ""))
+            t.add_row(name, r["state"], steps, _num(r["ret"]), _num(r["rate"], "{:.0f}"))
+        return t
+
+    def __enter__(self) -> "_SweepView":
+        if self.live is not None:
+            self.live.__enter__()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.live is not None:
+            self.live.__exit__(*exc)
+
+    def __call__(self, ev: dict[str, Any]) -> None:
+        row = self.rows.setdefault(ev["run"], {"state": "pending", "steps": None, "timesteps": None, "ret": None,
+                                               "rate": None})
+        if ev["event"] == "chunk":
+            row.update(steps=int(ev["steps"]), timesteps=int(ev["timesteps"]), ret=ev.get("mean_true_return"))
+            elapsed = ev.get("elapsed_s")
+            row["rate"] = ev["steps"] / elapsed if elapsed and elapsed > 0 else None
+            self.console.print(f"{ev['run']}: {int(ev['steps']):,}/{int(ev['timesteps']):,} steps, "
+                               f"mean true return {_num(row['ret'])}, {_num(row['rate'], '{:.0f}')} steps/s")
+        elif ev["event"] == "state":
+            if row["state"] in ("done", "failed") and ev["state"] == "running":
+                return  # a late worker event after the driver's verdict
+            row["state"] = ev["state"]
+            if ev["state"] in ("done", "failed"):
+                self.console.print(f"{ev['run']}: {ev['state']}" + (f" ({ev['error']})" if ev.get("error") else ""))
+        if self.live is not None:
+            self.live.update(self.table())
+
+
+def _num(x: Any, spec: str = "{:.6g}") -> str:
+    import math
+
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "-"
+    return spec.format(x)
+
+
+def _nan_to_none(x: Any) -> Any:
+    import math
+
+    if isinstance(x, dict):
+        return {k: _nan_to_none(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_nan_to_none(v) for v in x]
+    if isinstance(x, float) and math.isnan(x):
+        return None
+    return x
+
+
+@mujoco_app.command("sweep")
+def sweep_cmd(
+    tasks: Annotated[str, typer.Option("--tasks", help="Comma-separated gymnasium ids, e.g. Hopper-v5,Ant-v5.")],
+    timesteps: Annotated[int, typer.Option("--timesteps", min=1, help="Environment steps per VIM run.")],
+    out: Annotated[Path, typer.Option("--out", help="Sweep directory: OUT/<task>/<divergence>-seed<k>/.")],
+    divergences: Annotated[str, typer.Option("--divergences", help="Comma-separated registry names.")] = "rkl,js",
+    seeds: Annotated[str, typer.Option("--seeds", help="Comma-separated seeds.")] = "0,1,2",
+    expert_timesteps: Annotated[Optional[int], typer.Option(
+        "--expert-timesteps", min=1, help="PPO steps per expert (default: --timesteps).")] = None,
+    expert_episodes: Annotated[int, typer.Option("--expert-episodes", min=1,
+                                                 help="Demonstration episodes per expert.")] = 20,
+    alpha: Annotated[float, typer.Option("--alpha", min=0.0, max=1.0,
+                                         help="Share of the true reward (paper: 0.2; 0 for the ablation).")] = 0.2,
+    imitation_scale: ScaleOpt = None,
+    n_envs: Annotated[int, typer.Option("--n-envs", min=1, help="Environments per run.")] = 1,
+    reward_timing: TimingOpt = None,
+    address: Annotated[Optional[str], typer.Option(
+        "--address", help="An existing Ray cluster (default: a local Ray on this machine's cores).")] = None,
+    num_cpus: Annotated[Optional[int], typer.Option(
+        "--num-cpus", min=1, help="CPUs of the local Ray (default: this machine's cores).")] = None,
+    cpus_per_run: Annotated[int, typer.Option("--cpus-per-run", min=1,
+                                              help="CPUs (and torch threads) per run.")] = 1,
+    as_json: JsonOpt = False,
+) -> None:
+    """Every (task, divergence, seed) as a Ray task, each task's expert first; finished runs are skipped,
+    interrupted ones resume from their checkpoints."""
+    from tabular_fdiv.runlogs import DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING
+    from tabular_fdiv.sweep import plan_sweep, run_sweep
+
+    _check_choices(imitation_scale, reward_timing)
+    if address is not None and num_cpus is not None:
+        raise FdivError("num_cpus: sets the local Ray's size; with --address the cluster's own CPUs are used")
+    plan = plan_sweep(_split("tasks", tasks), _split("divergences", divergences), _seeds(seeds), timesteps, out,
+                      expert_timesteps=expert_timesteps, expert_episodes=expert_episodes, alpha=alpha,
+                      imitation_scale=imitation_scale or DEFAULT_IMITATION_SCALE, n_envs=n_envs,
+                      reward_timing=reward_timing or DEFAULT_REWARD_TIMING)
+    if out.exists() and not out.is_dir():
+        raise FdivError(f"out: {str(out)!r} exists and is not a directory")
+    for t in dict.fromkeys(r.task for r in plan.runs):
+        _check_env_id(t)
+    with _SweepView([e.name for e in plan.experts] + [r.name for r in plan.runs]) as view:
+        summary = run_sweep(plan, address=address, num_cpus=num_cpus, cpus_per_run=cpus_per_run, on_event=view)
+    summary = _nan_to_none(summary)
+    if as_json:
+        from . import render
+
+        render.emit_json(summary)
+    else:
+        from rich.console import Console
+        from rich.table import Table
+
+        t = Table(title=f"sweep under {summary['out']}", title_justify="left")
+        for c in ("run", "state", "steps", "mean true return", "note"):
+            t.add_column(c, justify="right" if c in ("steps", "mean true return") else "left")
+        for e in summary["experts"]:
+            note = (f"expert {_num(e.get('expert_return'))}, random {_num(e.get('random_return'))}"
+                    if e.get("expert_return") is not None else "")
+            t.add_row(e["run"], e["state"], _num(e.get("trained_timesteps"), "{:,}"), "-", e.get("error") or note)
+        for r in summary["runs"]:
+            note = r["error"] or (f"resumed from {r['resumed_from']:,}" if r["resumed_from"] else "")
+            t.add_row(r["run"], r["state"], f"{r['steps']:,}", _num(r["mean_true_return"]), note)
+        Console().print(t)
+    failed = [r["run"] for r in summary["experts"] + summary["runs"] if r["state"] == "failed"]
+    if failed:
+        import sys
+
+        print(f"error: {len(failed)} failed: {', '.join(failed)}", file=sys.stderr)
+        raise typer.Exit(1)
+
+
+def _runs_from(runs: Optional[list[Path]], more_runs: Optional[list[Path]], results: Optional[Path]) -> list[Path]:
+    from tabular_fdiv.runlogs import find_runs
+
+    if results is not None:
+        if not results.is_dir():
+            raise FdivError(f"results: {str(results)!r} is not a directory")
+        found = find_runs(results)
+        if not found:
+            raise FdivError(f"results: no logged runs (folders with config.json and progress.csv) under {str(results)!r}")
+        return found + list(runs or []) + list(more_runs or [])
+    if not runs:
+        raise FdivError("runs: name the run directories after --runs, e.g. --runs runs/hopper-rkl runs/hopper-js, "
+                        "or a sweep's directory with --results"
+                        + (f" (got {' '.join(map(str, more_runs))} without --runs)" if more_runs else ""))
+    return list(runs) + list(more_runs or [])
 
 
 @mujoco_app.command("plot")
@@ -109,14 +328,13 @@ def plot_cmd(
     more_runs: Annotated[Optional[list[Path]], typer.Argument(
         metavar="RUN", help="More run directories (those after the first one following --runs).",
         show_default=False)] = None,
+    results: Annotated[Optional[Path], typer.Option(
+        "--results", help="A results directory (a sweep's --out): every run below it.")] = None,
     out: Annotated[Path, typer.Option("--out", help="Figure file (png, pdf or svg).")] = Path("figures/mujoco.png"),
     as_json: JsonOpt = False,
 ) -> None:
-    """The paper's MuJoCo figure: mean true return against steps, spread over seeds."""
-    if not runs:
-        raise FdivError("runs: name the run directories after --runs, e.g. --runs runs/hopper-rkl runs/hopper-js"
-                        + (f" (got {' '.join(map(str, more_runs))} without --runs)" if more_runs else ""))
-    every = list(runs) + list(more_runs or [])
+    """The paper's MuJoCo figure: mean true return over seeds against steps, with a 95% interval band."""
+    every = _runs_from(runs, more_runs, results)
     if out.suffix.lower() not in FIGURE_SUFFIXES:
         raise FdivError(f"out: the figure must end in {', '.join(FIGURE_SUFFIXES)}, got {str(out)!r}")
     if out.exists() and not out.is_file():
@@ -126,9 +344,44 @@ def plot_cmd(
             if not parent.is_dir():
                 raise FdivError(f"out: {str(parent)!r} is not a directory, so {str(out)!r} cannot be written")
             break
-    from tabular_fdiv.paper.figures import plot_runs
+    from tabular_fdiv.paper.figures import mujoco_figure
+    from tabular_fdiv.runlogs import interval_curves
 
-    fig = plot_runs(every)
+    fig = mujoco_figure(interval_curves(every, level=0.95))
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out)
     _show({"figure": str(out), "runs": [str(r) for r in every]}, as_json, "MuJoCo learning curves")
+
+
+@mujoco_app.command("compare")
+def compare_cmd(
+    results: Annotated[Path, typer.Option("--results", help="A results directory (a sweep's --out).")],
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the bootstrap.")] = 0,
+    as_json: JsonOpt = False,
+) -> None:
+    """Final returns (mean of the last 10% of logged points per seed), a bootstrap 95% interval of RKL - JS per
+    task, better / similar / worse / undecided, against the paper's statement."""
+    from tabular_fdiv.runlogs import mujoco_verdict
+
+    if not results.is_dir():
+        raise FdivError(f"results: {str(results)!r} is not a directory")
+    doc = _nan_to_none(mujoco_verdict(results, seed=seed))
+    if as_json:
+        from . import render
+
+        render.emit_json(doc)
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title=f"RKL-VIM against JS-VIM (GAIL): verdict {doc['verdict']}", title_justify="left")
+    for c in ("task", "steps", "seeds", "RKL", "JS", "RKL - JS", "95% interval", "reading", "paper"):
+        t.add_column(c, justify="left" if c in ("task", "reading", "paper") else "right")
+    for r in doc["tasks"]:
+        lo, hi = r["interval"]
+        t.add_row(r["task"], f"{r['steps']:,}", f"{len(r['seeds']['rkl'])}/{len(r['seeds']['js'])}",
+                  _num(r["mean"]["rkl"], "{:.4g}"), _num(r["mean"]["js"], "{:.4g}"), _num(r["difference"], "{:+.4g}"),
+                  "-" if lo is None else f"[{lo:.4g}, {hi:.4g}]", r["reading"], r["paper"] or "-")
+    Console().print(t)
+    Console().print(f"budget {doc['budget']:,} steps = {doc['budget_fraction']:.0%} of the "
+                    f"{doc['reference_budget']:,}-step reference (the paper states none)")

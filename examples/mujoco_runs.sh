@@ -1,17 +1,29 @@
 #!/usr/bin/env bash
-# The MuJoCo comparison reported in the README: PPO experts, then RKL-VIM and JS-VIM (GAIL),
-# two at a time on two cores.  Needs the extra: pip install torch==2.13.0 '.[mujoco]'.
-# Budgets (environment steps) are arguments: ./examples/mujoco_runs.sh OUT HOPPER_EXPERT REACHER_EXPERT HOPPER_VIM REACHER_VIM
+# The MuJoCo comparison of section 6.2 at the paper's breadth, as Ray sweeps (fdiv mujoco sweep):
+# six tasks x {rkl, js} x three seeds, each task's PPO expert first; then the raw imitation scale (the
+# paper's formula) on Hopper and HalfCheetah, and the alpha = 0 ablation on the same two tasks.
+# Every sweep is resumable: run this script again after an interruption and finished runs are skipped,
+# interrupted ones resume from their checkpoints.  Needs the extra: pip install torch==2.13.0 '.[mujoco]'.
+#
+#   ./examples/mujoco_runs.sh OUT VIM_STEPS EXPERT_STEPS [ray options...]
+#   ./examples/mujoco_runs.sh runs 500000 1000000                    # local Ray on this machine's cores
+#   ./examples/mujoco_runs.sh runs 1000000 1000000 --address HOST:6379   # an existing cluster (shared OUT)
 set -euo pipefail
-out=${1:-runs}; he=${2:-500000}; re=${3:-200000}; hv=${4:-200000}; rv=${5:-100000}
-fdiv mujoco expert --env Hopper-v5 --timesteps "$he" --out "$out/hopper-expert" > "$out.hopper-expert.log" 2>&1 &
-fdiv mujoco expert --env Reacher-v5 --timesteps "$re" --out "$out/reacher-expert" > "$out.reacher-expert.log" 2>&1 &
-wait
-for div in rkl js; do
-  fdiv mujoco train --env Hopper-v5 --divergence "$div" --demos "$out/hopper-expert/demos.npz" \
-    --timesteps "$hv" --alpha 0.2 --seed 0 --out "$out/hopper-$div" > "$out.hopper-$div.log" 2>&1 &
-  fdiv mujoco train --env Reacher-v5 --divergence "$div" --demos "$out/reacher-expert/demos.npz" \
-    --timesteps "$rv" --alpha 0.2 --seed 0 --out "$out/reacher-$div" > "$out.reacher-$div.log" 2>&1 &
-  wait
+out=${1:-runs}; steps=${2:-500000}; expert=${3:-1000000}; shift $(( $# < 3 ? $# : 3 ))
+tasks=Hopper-v5,HalfCheetah-v5,Walker2d-v5,Ant-v5,Humanoid-v5,Reacher-v5
+two=Hopper-v5,HalfCheetah-v5
+common=(--divergences rkl,js --seeds 0,1,2 --timesteps "$steps" --expert-timesteps "$expert" "$@")
+# the main comparison: alpha = 0.2 as in the paper, the imitation term on a running scale (the default)
+fdiv mujoco sweep --tasks "$tasks" --out "$out/main" --imitation-scale running --alpha 0.2 "${common[@]}"
+# the paper's formula as printed (raw imitation term); the experts are reused from the main sweep
+for t in ${two//,/ }; do mkdir -p "$out/raw/$t" "$out/alpha0/$t"
+  [ -e "$out/raw/$t/expert" ] || ln -s "$(cd "$out/main/$t" && pwd)/expert" "$out/raw/$t/expert"
+  [ -e "$out/alpha0/$t/expert" ] || ln -s "$(cd "$out/main/$t" && pwd)/expert" "$out/alpha0/$t/expert"
 done
-fdiv mujoco plot --runs "$out"/hopper-rkl "$out"/hopper-js "$out"/reacher-rkl "$out"/reacher-js --out figures/mujoco.png
+fdiv mujoco sweep --tasks "$two" --out "$out/raw" --imitation-scale raw --alpha 0.2 "${common[@]}"
+# the ablation: no true reward at all (the paper: alpha = 0 gets stuck at saddle points)
+fdiv mujoco sweep --tasks "$two" --out "$out/alpha0" --imitation-scale running --alpha 0 "${common[@]}"
+for s in main raw alpha0; do
+  fdiv mujoco plot --results "$out/$s" --out "figures/mujoco-$s.png"
+  fdiv mujoco compare --results "$out/$s"
+done

@@ -28,9 +28,27 @@ discriminator's clipped range (:func:`reward_offset`), so it is never negative; 
 JS this is exactly GAIL's ``-log(1 - D)``.  The shift is a constant: it changes
 nothing but the incentive to survive.
 
-The generator is stable-baselines3's PPO; the learned reward reaches it through
-a gymnasium reward wrapper, the discriminator is updated by a callback after
-every rollout on the rollout's state-action pairs and a batch of expert pairs.
+A second choice the paper leaves open: the scale of the imitation term.  The
+divergences' rewards have different ranges (RKL's shifted ``-1 - V`` spans
+``[0, 2 clip]``, GAIL's ``-log(1 - D)`` about ``[0, clip]``), so one ``alpha``
+weighs the true reward differently for each.  ``imitation_scale="running"``
+(the default) divides the imitation term by its running standard deviation
+(stable-baselines3's :class:`RunningMeanStd`, updated after every
+discriminator update with the new discriminator's rewards on the rollout just
+collected): every divergence's
+term then has unit scale and ``alpha`` means the same for all.  Dividing
+keeps the sign, so the shift's nonnegativity stays.  ``"raw"`` is the
+paper's formula as printed.
+
+The generator is stable-baselines3's PPO on a ``DummyVecEnv`` of ``n_envs``
+environments (each inside a :class:`Monitor`, so the logged returns are the
+true ones).  The discriminator is updated by a callback after every rollout
+(between the rollout and PPO's update, never inside an environment step) on
+the rollout's state-action pairs, as the environments saw them, and a batch
+of expert pairs.  :class:`VIMRewardVecEnv` then rewards the whole rollout in
+one batched call of the updated discriminator, every environment and step at
+once (``reward_timing="rollout"``, the default), or each step in one call over
+the environments (``"step"``, by the discriminator of the rollout before).
 """
 
 from __future__ import annotations
@@ -38,28 +56,37 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
+import time
 import zipfile
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from .divergences import Divergence, get_divergence, variational_bound_samples
 from .errors import FdivError
-from .runlogs import COLUMNS, PROGRESS, load_curves
+from .runlogs import (COLUMNS, DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING, EXTRA_COLUMNS, IMITATION_SCALES,
+                      PROGRESS, REWARD_TIMINGS, config_mismatch, load_curves)
 
 try:  # the optional extra
     import gymnasium as gym
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
     import torch
 except ImportError as exc:  # pragma: no cover - exercised only without the extra
     raise ImportError("tabular_fdiv.deep needs the optional extra: pip install 'tabular-fdiv[mujoco]'") from exc
 
 __all__ = ["Discriminator", "variational_objective", "imitation_reward", "reward_offset", "mixed_reward",
-           "RewardWrapper",
+           "VIMRewardVecEnv", "make_vec_env", "IMITATION_SCALES", "DEFAULT_IMITATION_SCALE", "REWARD_TIMINGS",
+           "DEFAULT_REWARD_TIMING",
            "train_expert", "train_vim", "load_curves"]
+
+#: Added to the running variance before the square root (as stable-baselines3's VecNormalize does).
+SCALE_EPS = 1e-8
 
 
 class Discriminator(torch.nn.Module):
@@ -79,6 +106,31 @@ class Discriminator(torch.nn.Module):
     def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
         return torch.clamp(self.net(torch.cat([obs, act], dim=-1)).squeeze(-1), -self.clip, self.clip)
 
+    def snapshot(self) -> Callable[[np.ndarray], np.ndarray]:
+        """The network as a numpy function of concatenated ``(n, obs + act)`` float32 pairs, weights frozen now.
+
+        A tiny MLP on a handful of rows costs microseconds in numpy and tens of
+        microseconds through torch's dispatcher: the reward of every step uses this.
+        """
+        layers = [(m.weight.detach().cpu().numpy().T.copy(), m.bias.detach().cpu().numpy().copy())
+                  for m in self.net if isinstance(m, torch.nn.Linear)]
+        (w1, b1), (w2, b2), (w3, b3) = layers
+        lo, hi = -self.clip, self.clip
+
+        def v(x: np.ndarray) -> np.ndarray:
+            h = x @ w1
+            h += b1
+            np.tanh(h, out=h)
+            h = h @ w2
+            h += b2
+            np.tanh(h, out=h)
+            out = (h @ w3)[:, 0]
+            out += b3
+            np.maximum(out, lo, out=out)
+            return np.minimum(out, hi, out=out)
+
+        return v
+
 
 def variational_objective(div: str | Divergence, v_expert: torch.Tensor, v_learner: torch.Tensor) -> torch.Tensor:
     """``mean g_f(V_expert) - mean f*(g_f(V_learner))``: a lower bound on ``D_f(expert, learner)``.
@@ -90,8 +142,11 @@ def variational_objective(div: str | Divergence, v_expert: torch.Tensor, v_learn
     return variational_bound_samples(d, d.g_f(v_expert), d.g_f(v_learner))
 
 
-def imitation_reward(div: str | Divergence, v: torch.Tensor, *, offset: float = 0.0) -> torch.Tensor:
-    """The generator's reward from the discriminator: ``f*(g_f(V)) - offset`` (Algorithm 1's negated cost)."""
+def imitation_reward(div: str | Divergence, v: Any, *, offset: float = 0.0) -> Any:
+    """The generator's reward from the discriminator: ``f*(g_f(V)) - offset`` (Algorithm 1's negated cost).
+
+    On torch tensors or numpy arrays alike (the registry's formulas are array-API).
+    """
     d = get_divergence(div)
     return d.f_star(d.g_f(v)) - offset
 
@@ -107,79 +162,157 @@ def reward_offset(div: str | Divergence, clip: float) -> float:
     return float(np.min(ends))
 
 
-def mixed_reward(div: str | Divergence, v: torch.Tensor, true_reward: torch.Tensor | float,
-                 alpha: float, *, offset: float = 0.0) -> torch.Tensor:
-    """``(1 - alpha) (f*(g_f(V)) - offset) + alpha r``: the mixed generator reward (see the module note)."""
+def mixed_reward(div: str | Divergence, v: Any, true_reward: Any, alpha: float, *, offset: float = 0.0,
+                 scale: float = 1.0) -> Any:
+    """``(1 - alpha) (f*(g_f(V)) - offset) / scale + alpha r``: the mixed generator reward (see the module note)."""
     if not 0.0 <= float(alpha) <= 1.0:
         raise FdivError(f"alpha: must lie in [0, 1], got {alpha!r}")
-    return (1.0 - alpha) * imitation_reward(div, v, offset=offset) + alpha * true_reward
+    if not float(scale) > 0.0:
+        raise FdivError(f"scale: must be positive, got {scale!r}")
+    return (1.0 - alpha) * imitation_reward(div, v, offset=offset) / scale + alpha * true_reward
 
 
-class RewardWrapper(gym.Wrapper):
-    """Replaces the environment's reward by the mixed reward; the true one goes to ``info["true_reward"]``.
+def _check_scale(imitation_scale: Any) -> str:
+    if imitation_scale not in IMITATION_SCALES:
+        raise FdivError(f"imitation_scale: must be one of {', '.join(IMITATION_SCALES)}, got {imitation_scale!r}")
+    return str(imitation_scale)
 
-    Wrap it around a :class:`~stable_baselines3.common.monitor.Monitor` so that
-    the logged episode returns are the true ones.
+
+class VIMRewardVecEnv(VecEnvWrapper):
+    """The mixed reward for every environment of a VecEnv, computed in one batched call.
+
+    ``timing="rollout"`` (the default): a step returns ``alpha r`` only, and
+    :meth:`relabel` adds ``(1 - alpha) (f*(g_f(V)) - offset) / scale`` to a whole
+    rollout at its end, every environment and step in one call of the
+    discriminator just updated on that rollout; the rollout's advantages are
+    then recomputed.  ``timing="step"``: each step scores the environments'
+    pairs in one call of a numpy snapshot of the discriminator
+    (:meth:`Discriminator.snapshot`, refreshed by :meth:`sync` after each
+    update), so a rollout is rewarded by the discriminator of the rollout before.
+    Measured on Hopper-v5 with one environment (``benchmarks/vim_overhead.py``,
+    10,240 steps): about +17% of plain PPO's CPU time with the per-step call,
+    about +2.5% with the rollout-end call (the update included).
+
+    The true rewards go to ``info["true_reward"]``; wrap environments that each
+    sit in a :class:`Monitor` so that the logged episode returns are the true
+    ones.  ``imitation_scale="running"`` divides the imitation term by
+    ``scale``, the running standard deviation kept in ``rms`` and updated by
+    :meth:`update_scale`; the discriminator's update and the statistics happen
+    between rollouts, never inside a step.
     """
 
-    def __init__(self, env: gym.Env, disc: Discriminator, div: str, alpha: float, *, shift: bool = False) -> None:
-        super().__init__(env)
-        self.disc, self.div, self.alpha = disc, get_divergence(div), float(alpha)
+    def __init__(self, venv: VecEnv, disc: Discriminator, div: str | Divergence, alpha: float, *,
+                 shift: bool = True, imitation_scale: str = "raw", timing: str = DEFAULT_REWARD_TIMING) -> None:
+        super().__init__(venv)
+        if not 0.0 <= float(alpha) <= 1.0:
+            raise FdivError(f"alpha: must lie in [0, 1], got {alpha!r}")
+        if timing not in REWARD_TIMINGS:
+            raise FdivError(f"timing: must be one of {', '.join(REWARD_TIMINGS)}, got {timing!r}")
+        self.disc, self.div, self.alpha, self.timing = disc, get_divergence(div), float(alpha), str(timing)
+        self.imitation_scale = _check_scale(imitation_scale)
         self.offset = reward_offset(self.div, disc.clip) if shift else 0.0
-        self._obs: np.ndarray | None = None
+        self.rms = RunningMeanStd(shape=())
+        self.scale = 1.0
+        self._coef = 1.0 - self.alpha  # (1 - alpha) / scale
+        self._v = disc.snapshot()
+        self._obs_dim = int(np.prod(venv.observation_space.shape))
+        self._x = np.zeros((self.num_envs, self._obs_dim + int(np.prod(venv.action_space.shape))), np.float32)
 
-    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
-        obs, info = self.env.reset(**kwargs)
-        self._obs = obs
-        return obs, info
+    def sync(self) -> None:
+        """Take the discriminator's current weights (call after each update)."""
+        self._v = self.disc.snapshot()
 
-    def step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        with torch.no_grad():
-            o = torch.as_tensor(self._obs, dtype=torch.float32)[None]
-            a = torch.as_tensor(np.asarray(action, dtype=np.float32))[None]
-            v = self.disc(o, a)
-            mixed = float(mixed_reward(self.div, v, float(reward), self.alpha, offset=self.offset)[0])
-        info["true_reward"] = float(reward)
-        self._obs = obs
-        return obs, mixed, terminated, truncated, info
+    def imitation(self, pairs: np.ndarray) -> np.ndarray:
+        """The unscaled, shifted imitation reward ``f*(g_f(V)) - offset`` of concatenated pairs, now."""
+        return imitation_reward(self.div, self._v(np.asarray(pairs, dtype=np.float32)).astype(np.float64),
+                                offset=self.offset)
+
+    def update_scale(self, imitation: np.ndarray) -> None:
+        """Feed imitation rewards to the running statistics; ``scale`` becomes their running std."""
+        if self.imitation_scale == "running" and len(imitation):
+            self.rms.update(np.asarray(imitation, dtype=np.float64).reshape(-1))
+            self.set_scale(float(np.sqrt(self.rms.var + SCALE_EPS)))
+
+    def set_scale(self, scale: float) -> None:
+        self.scale = float(scale)
+        self._coef = (1.0 - self.alpha) / self.scale
+
+    def relabel(self, rewards: np.ndarray, imitation: np.ndarray) -> None:
+        """Add the scaled imitation term to a rollout's ``(n_steps, n_envs)`` rewards, in place."""
+        rewards += (self._coef * np.asarray(imitation, dtype=np.float64).reshape(rewards.shape)).astype(rewards.dtype)
+
+    def reset(self) -> np.ndarray:
+        obs = self.venv.reset()
+        self._x[:, :self._obs_dim] = obs.reshape(self.num_envs, -1)
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        if self.timing == "step":
+            self._x[:, self._obs_dim:] = actions.reshape(self.num_envs, -1)
+        self.venv.step_async(actions)
+
+    def step_wait(self) -> Any:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        for info, r in zip(infos, rewards.tolist()):
+            info["true_reward"] = r
+        if self.timing == "rollout":
+            return obs, (self.alpha * rewards).astype(np.float32), dones, infos
+        # one call for every environment: the pairs (obs before the step, action) are in self._x
+        mixed = self._coef * imitation_reward(self.div, self._v(self._x), offset=self.offset) + self.alpha * rewards
+        self._x[:, :self._obs_dim] = obs.reshape(self.num_envs, -1)  # after a done: the next episode's first
+        return obs, mixed.astype(np.float32), dones, infos
+
+
+def make_vec_env(env_id: str, n_envs: int = 1) -> DummyVecEnv:
+    """``n_envs`` copies of ``env_id``, each inside a :class:`Monitor`, in one ``DummyVecEnv``.
+
+    Seeded by the algorithm (stable-baselines3 seeds environment ``i`` with ``seed + i``).
+    """
+    if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or int(n_envs) < 1:
+        raise FdivError(f"n_envs: must be an integer >= 1, got {n_envs!r}")
+    _make_env(env_id, 0).close()  # an unknown id fails here, in one line
+    return DummyVecEnv([lambda: Monitor(gym.make(env_id)) for _ in range(int(n_envs))])
 
 
 class _VIMCallback(BaseCallback):
-    """Updates the discriminator after each rollout, logs the curve, checkpoints."""
+    """Updates the discriminator after each rollout, logs the curve, checkpoints now and then."""
 
-    def __init__(self, disc: Discriminator, opt: torch.optim.Optimizer, div: Divergence, demos: dict[str, np.ndarray],
-                 out: Path, disc_steps: int, batch: int, seed: int, total: int) -> None:
+    def __init__(self, wrapper: VIMRewardVecEnv, opt: torch.optim.Optimizer, demos: dict[str, np.ndarray],
+                 out: Path, disc_steps: int, batch: int, rng: np.random.Generator, total: int,
+                 elapsed0: float, checkpoint_every_s: float,
+                 on_chunk: Callable[[dict[str, Any]], None] | None) -> None:
         super().__init__()
-        self.disc, self.opt, self.div, self.out = disc, opt, div, out
+        self.wrapper, self.disc, self.div, self.opt, self.out = wrapper, wrapper.disc, wrapper.div, opt, out
         self.exp_obs = torch.as_tensor(demos["observations"], dtype=torch.float32)
         self.exp_act = torch.as_tensor(demos["actions"], dtype=torch.float32)
         self.disc_steps, self.batch, self.total = disc_steps, batch, total
-        self.rng = np.random.default_rng(seed)
-        self.returns: list[float] = []
+        self.rng = rng
+        self.elapsed0, self.every, self.on_chunk = elapsed0, checkpoint_every_s, on_chunk
+        self.t0 = time.perf_counter()
+        self.saved_at = time.perf_counter()
+        self.saved_steps = 0
         self.last = (math.nan, math.nan)
-        self.bar: Any = None
 
     def _on_training_start(self) -> None:
-        from rich.console import Console
-        from rich.progress import Progress
-
-        self.bar = Progress(console=Console(stderr=True), transient=True)
-        self.task = self.bar.add_task(f"{self.div.key}-VIM", total=self.total)
-        self.bar.start()
+        self.t0 = self.saved_at = time.perf_counter()
+        self.saved_steps = int(self.model.num_timesteps)
 
     def _on_step(self) -> bool:
-        for info in self.locals.get("infos", []):
-            if "episode" in info:
-                self.returns.append(float(info["episode"]["r"]))
-        if self.bar is not None:
-            self.bar.update(self.task, completed=self.num_timesteps)
         return True
 
+    def _on_rollout_start(self) -> None:
+        # PPO has trained on every rollout so far: a checkpoint here loses nothing on resume
+        steps = int(self.model.num_timesteps)
+        if steps > self.saved_steps and time.perf_counter() - self.saved_at >= self.every:
+            save_checkpoint(self.model, self.wrapper, self.opt, self.rng, self.out)
+            self.saved_at, self.saved_steps = time.perf_counter(), steps
+
     def _on_rollout_end(self) -> None:
-        buf = self.model.rollout_buffer
+        buf = self.model.rollout_buffer  # (n_steps, n_envs, .): the observations the actions were taken in
+        space = self.model.action_space
         obs = torch.as_tensor(buf.observations.reshape(-1, buf.observations.shape[-1]), dtype=torch.float32)
-        act = torch.as_tensor(buf.actions.reshape(-1, buf.actions.shape[-1]), dtype=torch.float32)
+        act = torch.as_tensor(np.clip(buf.actions.reshape(-1, buf.actions.shape[-1]), space.low, space.high),
+                              dtype=torch.float32)  # clipped as PPO clips them before stepping
         objective = torch.tensor(math.nan)
         for _ in range(self.disc_steps):
             i = torch.as_tensor(self.rng.integers(len(self.exp_obs), size=self.batch))
@@ -191,18 +324,37 @@ class _VIMCallback(BaseCallback):
             self.opt.step()
         with torch.no_grad():  # the bound on the whole rollout against as many expert pairs
             i = torch.as_tensor(self.rng.integers(len(self.exp_obs), size=len(obs)))
-            estimate = float(variational_objective(self.div, self.disc(self.exp_obs[i], self.exp_act[i]),
-                                                   self.disc(obs, act)))
-        mean_return = float(np.mean(self.returns[-10:])) if self.returns else math.nan
+            v_learner = self.disc(obs, act)
+            estimate = float(variational_objective(self.div, self.disc(self.exp_obs[i], self.exp_act[i]), v_learner))
+            imitation = imitation_reward(self.div, v_learner.double(), offset=self.wrapper.offset).numpy()
+        self.wrapper.sync()
+        self.wrapper.update_scale(imitation)  # the new discriminator's rewards on the learner's latest pairs
+        if self.wrapper.timing == "rollout":  # reward this rollout now, then redo its advantages
+            self.wrapper.relabel(buf.rewards, imitation)
+            buf.compute_returns_and_advantage(last_values=self.locals["values"], dones=self.locals["dones"])
+        episodes = list(self.model.ep_info_buffer)[-10:]  # Monitor's episodes: true returns
+        mean_return = float(np.mean([e["r"] for e in episodes])) if episodes else math.nan
         self.last = (float(objective.detach()), estimate)
+        elapsed = self.elapsed0 + time.perf_counter() - self.t0
+        row = [self.num_timesteps, mean_return, float(objective.detach()), estimate, self.wrapper.scale, elapsed]
         with open(self.out / PROGRESS, "a", newline="") as fh:
-            csv.writer(fh).writerow([self.num_timesteps, mean_return, float(objective.detach()), estimate])
-        self.model.save(self.out / "checkpoint.zip")
-        torch.save({"disc": self.disc.state_dict(), "opt": self.opt.state_dict()}, self.out / "discriminator.pt")
+            csv.writer(fh).writerow(row)
+        if self.on_chunk is not None:
+            self.on_chunk(dict(zip(COLUMNS + EXTRA_COLUMNS, row), timesteps=self.total))
 
-    def _on_training_end(self) -> None:
-        if self.bar is not None:
-            self.bar.stop()
+
+def save_checkpoint(model: Any, wrapper: VIMRewardVecEnv, opt: torch.optim.Optimizer, rng: np.random.Generator,
+                    out: Path) -> None:
+    """``checkpoint.zip`` (PPO) and ``discriminator.pt`` (network, optimiser, running scale, sampler), each
+    written whole and then renamed, the discriminator's last: a run is resumable at the step both name."""
+    out = Path(out)
+    model.save(out / "checkpoint.tmp.zip")
+    state = {"disc": wrapper.disc.state_dict(), "opt": opt.state_dict(), "steps": int(model.num_timesteps),
+             "rms": [float(wrapper.rms.mean), float(wrapper.rms.var), float(wrapper.rms.count)],
+             "scale": float(wrapper.scale), "rng": rng.bit_generator.state}
+    torch.save(state, out / "discriminator.tmp.pt")
+    os.replace(out / "checkpoint.tmp.zip", out / "checkpoint.zip")
+    os.replace(out / "discriminator.tmp.pt", out / "discriminator.pt")
 
 
 def _make_env(env_id: str, seed: int) -> gym.Env:
@@ -235,25 +387,32 @@ def train_expert(env_id: str, *, timesteps: int, out: str | Path, seed: int = 0,
                  n_steps: int = 2048, threads: int = 1) -> dict[str, Any]:
     """Train a PPO expert, save it and a demonstration file; report expert and random returns.
 
-    Writes ``expert.zip`` and ``demos.npz`` (``observations``, ``actions``,
-    ``episode_returns``) under ``out``.
+    Writes ``expert.zip``, ``demos.npz`` (``observations``, ``actions``,
+    ``episode_returns``) and ``expert.json`` (the summary, written last: its
+    presence marks a finished expert) under ``out``.
     """
     _check_run(timesteps, seed)
+    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or int(episodes) < 1:
+        raise FdivError(f"episodes: must be an integer >= 1, got {episodes!r}")
     out = Path(out)
     env = _make_env(env_id, seed)
     out.mkdir(parents=True, exist_ok=True)  # only once the inputs are known good: nothing left behind on error
     torch.manual_seed(seed)
     torch.set_num_threads(int(threads))
+    t0 = time.perf_counter()
     model = PPO("MlpPolicy", env, n_steps=min(int(n_steps), int(timesteps)), seed=seed, device="cpu", verbose=0)
     model.learn(int(timesteps))
+    learn_s = time.perf_counter() - t0
     model.save(out / "expert.zip")
-    obs, act, rets = _episodes(env, lambda o: model.predict(o, deterministic=True)[0], episodes, seed + 1000)
+    obs, act, rets = _episodes(env, lambda o: model.predict(o, deterministic=True)[0], int(episodes), seed + 1000)
     np.savez(out / "demos.npz", observations=obs, actions=act, episode_returns=rets)
     _, _, random_rets = _episodes(env, lambda o: env.action_space.sample(), 10, seed + 2000)
     summary = {"env": env_id, "timesteps": int(timesteps), "seed": seed, "expert_return": float(rets.mean()),
                "expert_return_std": float(rets.std()), "random_return": float(random_rets.mean()),
-               "demo_pairs": int(len(obs))}
-    (out / "expert.json").write_text(json.dumps(summary, indent=2))
+               "demo_pairs": int(len(obs)), "learn_s": learn_s}
+    tmp = out / "expert.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=2))
+    os.replace(tmp, out / "expert.json")
     return summary
 
 
@@ -279,14 +438,43 @@ def _load_demos(path: str | Path) -> dict[str, np.ndarray]:
     return demos
 
 
+def _truncate_progress(out: Path, steps: int) -> float:
+    """Keep the logged rows up to the checkpoint's step (later ones are redone); the elapsed time there."""
+    path = out / PROGRESS
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    header, kept = rows[0], [r for r in rows[1:] if r and float(r[0]) <= steps]
+    if header[:len(COLUMNS)] != list(COLUMNS):
+        raise FdivError(f"out: {path} is not a progress log")
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(COLUMNS + EXTRA_COLUMNS)
+        for r in kept:
+            w.writerow((r + ["nan"] * len(EXTRA_COLUMNS))[:len(COLUMNS) + len(EXTRA_COLUMNS)])
+    if kept and "elapsed_s" in header:
+        last = float(kept[-1][header.index("elapsed_s")])
+        return last if math.isfinite(last) else 0.0
+    return 0.0
+
+
 def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int, out: str | Path,
               alpha: float = 0.2, seed: int = 0, device: str = "cpu", n_steps: int = 2048,
               disc_steps: int = 10, batch: int = 256, lr: float = 3e-4, threads: int = 1,
-              shift: bool = True) -> dict[str, Any]:
+              shift: bool = True, imitation_scale: str = DEFAULT_IMITATION_SCALE, n_envs: int = 1,
+              reward_timing: str = DEFAULT_REWARD_TIMING, checkpoint_every_s: float = 60.0,
+              on_chunk: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
     """f-VIM with PPO as the generator; resumes from ``out`` if a checkpoint is there.
 
-    Logs ``progress.csv`` (environment steps, mean true episodic return of the
-    last ten episodes, discriminator objective, divergence estimate) under ``out``.
+    Logs ``progress.csv`` under ``out``, one row per rollout (``n_steps * n_envs``
+    environment steps): steps, mean true episodic return of the last ten
+    episodes, discriminator objective, divergence estimate, the imitation
+    term's divisor, wall seconds of training so far.  ``on_chunk`` gets each row
+    as a dict (with ``timesteps``, the target).  Checkpoints (``checkpoint.zip``,
+    ``discriminator.pt``) are written at the first rollout boundary after every
+    ``checkpoint_every_s`` seconds (0: every rollout) and at the end; a resumed
+    run drops the logged rows past its checkpoint and redoes them.  A run
+    directory is resumed only with the settings it was started with
+    (:data:`~tabular_fdiv.runlogs.RESUME_KEYS`); ``timesteps`` may grow.
     """
     d = get_divergence(divergence)
     _check_run(timesteps, seed)
@@ -294,38 +482,83 @@ def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int
         raise FdivError(f"alpha: must be a number in [0, 1], got {alpha!r}")
     if device not in ("cpu", "cuda"):
         raise FdivError(f"device: must be cpu or cuda, got {device!r}")
+    imitation_scale = _check_scale(imitation_scale)
+    if reward_timing not in REWARD_TIMINGS:
+        raise FdivError(f"reward_timing: must be one of {', '.join(REWARD_TIMINGS)}, got {reward_timing!r}")
+    for name, v in (("n_steps", n_steps), ("disc_steps", disc_steps), ("batch", batch), ("threads", threads)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or int(v) < 1:
+            raise FdivError(f"{name}: must be an integer >= 1, got {v!r}")
     demo = _load_demos(demos)
     out = Path(out)
-    base = Monitor(_make_env(env_id, seed))
-    obs_dim, act_dim = base.observation_space.shape[0], base.action_space.shape[0]
+    venv = make_vec_env(env_id, n_envs)
+    obs_dim, act_dim = venv.observation_space.shape[0], venv.action_space.shape[0]
     if demo["observations"].shape[1] != obs_dim or demo["actions"].shape[1] != act_dim:
         raise FdivError(f"demos: shapes {demo['observations'].shape[1]}, {demo['actions'].shape[1]} do not match "
                         f"{env_id}'s observation and action sizes {obs_dim}, {act_dim}")
+    n_steps = min(int(n_steps), max(1, int(timesteps) // int(n_envs)))
+    config = {"env": env_id, "divergence": d.key, "alpha": float(alpha), "seed": int(seed),
+              "timesteps": int(timesteps), "shift": bool(shift), "imitation_scale": imitation_scale,
+              "n_envs": int(n_envs), "reward_timing": reward_timing, "n_steps": n_steps, "disc_steps": int(disc_steps), "batch": int(batch),
+              "lr": float(lr)}
+    ckpt, dpt = out / "checkpoint.zip", out / "discriminator.pt"
+    resuming = ckpt.exists() and dpt.exists() and (out / PROGRESS).exists() and (out / "config.json").exists()
+    if resuming:
+        try:
+            old = json.loads((out / "config.json").read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise FdivError(f"out: cannot read {out / 'config.json'}: {type(e).__name__}") from None
+        bad = config_mismatch(old, config)
+        if bad is not None:
+            raise FdivError(f"out: {str(out)!r} holds a run started with {bad[0]}={bad[1]!r}, not {bad[2]!r}; "
+                            "use another directory or delete this one")
+        config["n_steps"] = int(old.get("n_steps", n_steps))  # the checkpoint's (PPO.load restores it)
     out.mkdir(parents=True, exist_ok=True)  # only once the inputs are known good
     torch.manual_seed(seed)
     torch.set_num_threads(int(threads))
     disc = Discriminator(obs_dim, act_dim)
     opt = torch.optim.Adam(disc.parameters(), lr=lr)
-    env = RewardWrapper(base, disc, d.key, alpha, shift=shift)
-    ckpt, done = out / "checkpoint.zip", 0
-    if ckpt.exists() and (out / "discriminator.pt").exists():
-        model = PPO.load(ckpt, env=env, device=device)
-        state = torch.load(out / "discriminator.pt")
+    rng = np.random.default_rng(seed)
+    wrapper = VIMRewardVecEnv(venv, disc, d.key, float(alpha), shift=shift, imitation_scale=imitation_scale,
+                              timing=reward_timing)
+    done, elapsed0 = 0, 0.0
+    if resuming:
+        model = PPO.load(ckpt, env=wrapper, device=device)
+        state = torch.load(dpt)
+        if int(state.get("steps", model.num_timesteps)) != int(model.num_timesteps):
+            raise FdivError(f"out: {str(out)!r}: the checkpoints disagree on the step "
+                            f"({state.get('steps')} and {model.num_timesteps}); delete the run to redo it")
         disc.load_state_dict(state["disc"])
         opt.load_state_dict(state["opt"])
+        wrapper.sync()
+        if "rms" in state:
+            wrapper.rms.mean, wrapper.rms.var, wrapper.rms.count = (np.float64(x) for x in state["rms"])
+            wrapper.set_scale(float(state["scale"]))
+        if "rng" in state:
+            rng.bit_generator.state = state["rng"]
         done = int(model.num_timesteps)
+        elapsed0 = _truncate_progress(out, done)
     else:
-        model = PPO("MlpPolicy", env, n_steps=min(int(n_steps), int(timesteps)), seed=seed, device=device, verbose=0)
+        model = PPO("MlpPolicy", wrapper, n_steps=n_steps, seed=seed, device=device, verbose=0)
         with open(out / PROGRESS, "w", newline="") as fh:
-            csv.writer(fh).writerow(COLUMNS)
-        (out / "config.json").write_text(json.dumps({"env": env_id, "divergence": d.key, "alpha": alpha,
-                                                     "seed": seed, "timesteps": int(timesteps), "shift": shift,
-                                                     "clip": disc.clip}, indent=2))
+            csv.writer(fh).writerow(COLUMNS + EXTRA_COLUMNS)
+        if imitation_scale == "running" and reward_timing == "step":
+            # the first rollout's scale: the untrained discriminator on expert pairs
+            k = rng.integers(len(demo["observations"]), size=min(len(demo["observations"]), n_steps * int(n_envs)))
+            wrapper.update_scale(wrapper.imitation(np.concatenate([demo["observations"][k], demo["actions"][k]], 1)))
+    tmp = out / "config.json.tmp"
+    tmp.write_text(json.dumps({**config, "clip": disc.clip}, indent=2))
+    os.replace(tmp, out / "config.json")
     remaining = int(timesteps) - done
-    cb = _VIMCallback(disc, opt, d, demo, out, int(disc_steps), int(batch), seed, int(timesteps))
+    cb = _VIMCallback(wrapper, opt, demo, out, int(disc_steps), int(batch), rng, int(timesteps), elapsed0,
+                      float(checkpoint_every_s), on_chunk)
+    t0, c0 = time.perf_counter(), time.process_time()
     if remaining > 0:
         model.learn(remaining, callback=cb, reset_num_timesteps=False)
+        save_checkpoint(model, wrapper, opt, rng, out)
+    learn_s, learn_cpu_s = time.perf_counter() - t0, time.process_time() - c0
+    venv.close()
     curve = load_curves(out)
     return {"env": env_id, "divergence": d.key, "steps": int(model.num_timesteps),
             "final_mean_true_return": _finite_or_none(curve["mean_true_return"][-1]) if len(curve["steps"]) else None,
-            "resumed_from": done}
+            "resumed_from": done, "imitation_scale": imitation_scale, "alpha": float(alpha),
+            "learn_s": learn_s, "learn_cpu_s": learn_cpu_s}

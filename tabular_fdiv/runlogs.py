@@ -1,19 +1,57 @@
-"""Logged MuJoCo runs (``progress.csv`` + ``config.json`` per run): reading and grouping, no torch needed."""
+"""Logged MuJoCo runs (``progress.csv`` + ``config.json`` per run): reading, grouping and the verdict, no torch needed.
+
+:func:`interval_curves` gives the learning curves as a mean over seeds with a
+95% Student-t interval; :func:`compare_final_returns` and :func:`mujoco_verdict`
+turn a results directory into per-task readings (``better`` / ``similar`` /
+``worse`` / ``undecided``) of RKL-VIM against JS-VIM (GAIL) from a bootstrap
+interval of the difference of final returns, checked against the paper's
+statement (section 6.2).
+"""
 
 from __future__ import annotations
 
 import csv
 import json
+import math
 from pathlib import Path
+from typing import Any, Iterable
 
 import numpy as np
 
 from .errors import FdivError
 
-__all__ = ["PROGRESS", "COLUMNS", "load_curves", "load_config", "find_runs", "group_curves"]
+__all__ = ["PROGRESS", "COLUMNS", "EXTRA_COLUMNS", "load_curves", "load_config", "find_runs", "group_curves",
+           "interval_curves", "final_return", "compare_final_returns", "mujoco_verdict", "PAPER_MUJOCO",
+           "PAPER_BUDGET", "REFERENCE_BUDGET", "IMITATION_SCALES", "DEFAULT_IMITATION_SCALE", "REWARD_TIMINGS",
+           "DEFAULT_REWARD_TIMING", "RESUME_KEYS", "config_mismatch"]
 
 PROGRESS = "progress.csv"
 COLUMNS = ("steps", "mean_true_return", "discriminator_objective", "divergence_estimate")
+#: Logged since the sweep (older logs lack them): the imitation term's divisor and the wall seconds so far.
+EXTRA_COLUMNS = ("imitation_scale", "elapsed_s")
+
+#: How the imitation term is scaled before mixing (see :mod:`tabular_fdiv.deep`): ``raw`` is the paper's
+#: formula; ``running`` divides it by its running standard deviation, so one alpha means the same for every
+#: divergence.
+IMITATION_SCALES = ("raw", "running")
+DEFAULT_IMITATION_SCALE = "running"
+#: When the imitation term is computed: once per rollout over every environment and step (by the
+#: discriminator just updated on it), or at each step over the environments (by the one before).
+REWARD_TIMINGS = ("rollout", "step")
+DEFAULT_REWARD_TIMING = "rollout"
+#: The settings a run is started with and must be resumed with (config.json); missing keys in older
+#: logs read as these values (those runs predate the options).
+RESUME_KEYS = {"env": None, "divergence": None, "alpha": None, "seed": None, "shift": True,
+               "imitation_scale": "raw", "n_envs": 1, "reward_timing": "step"}
+
+#: Section 6.2: RKL-VIM "converges to a higher value" on Ant, Hopper, HalfCheetah; "similar" on the others.
+PAPER_MUJOCO = {"Ant": "better", "Hopper": "better", "HalfCheetah": "better",
+                "Humanoid": "similar", "Reacher": "similar", "Walker2d": "similar"}
+#: The paper states no training budget (its figure's axis is "training iterations", without numbers).
+PAPER_BUDGET: int | None = None
+#: The budget the project measures against in its place: 1,000,000 environment steps per run
+#: (the common MuJoCo benchmark length, and the issue's target).
+REFERENCE_BUDGET = 1_000_000
 
 
 def load_curves(run: str | Path) -> dict[str, np.ndarray]:
@@ -29,7 +67,8 @@ def load_curves(run: str | Path) -> dict[str, np.ndarray]:
     if not rows:
         raise FdivError(f"runs: {path} has no logged rows")
     try:
-        return {c: np.array([float(r[c]) for r in rows]) for c in COLUMNS}
+        cols = COLUMNS + tuple(c for c in EXTRA_COLUMNS if c in rows[0])
+        return {c: np.array([float(r[c]) for r in rows]) for c in cols}
     except (KeyError, ValueError, TypeError) as e:
         raise FdivError(f"runs: malformed {path}: {e}") from None
 
@@ -44,6 +83,15 @@ def load_config(run: str | Path) -> dict:
     if not isinstance(cfg, dict) or not isinstance(cfg.get("env"), str) or not isinstance(cfg.get("divergence"), str):
         raise FdivError(f"runs: {path} must be an object with string keys env and divergence")
     return cfg
+
+
+def config_mismatch(old: dict, new: dict) -> tuple[str, Any, Any] | None:
+    """The first setting of :data:`RESUME_KEYS` on which a logged run's config and a requested one differ."""
+    for key, missing in RESUME_KEYS.items():
+        was = old.get(key, missing)
+        if was is not None and key in new and was != new[key]:
+            return key, was, new[key]
+    return None
 
 
 def find_runs(root: str | Path) -> list[Path]:
@@ -66,3 +114,191 @@ def group_curves(runs: list[str | Path]) -> dict[str, dict[str, tuple[np.ndarray
             ys = np.stack([np.interp(grid, c["steps"], c["mean_true_return"]) for c in cs])
             out[task][key] = (grid, np.nanmean(ys, axis=0), np.nanstd(ys, axis=0))
     return out
+
+
+def _task_key(task: str) -> str:
+    """``Hopper-v5`` -> ``Hopper``: the paper names tasks without versions."""
+    return task.split("-")[0]
+
+
+def _t_quantile(level: float, dof: int) -> float:
+    from scipy.stats import t
+
+    return float(t.ppf(0.5 + level / 2.0, dof))
+
+
+def interval_curves(runs: Iterable[str | Path], level: float = 0.95
+                    ) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]]:
+    """``{task: {divergence: (steps, mean over seeds, half-width of the interval)}}``.
+
+    Each seed's curve is interpolated (over its finite points: a row before the
+    first finished episode is nan) onto the first seed's steps up to the
+    shortest seed's last step.  The half-width is Student's ``t`` for ``level``
+    times the standard error; where fewer than two seeds have a value it is nan
+    (no band), and the mean is nan where none has.
+    """
+    if not 0.0 < float(level) < 1.0:
+        raise FdivError(f"level: must lie in (0, 1), got {level!r}")
+    groups: dict[str, dict[str, list[dict[str, np.ndarray]]]] = {}
+    for run in runs:
+        cfg = load_config(run)
+        groups.setdefault(cfg["env"], {}).setdefault(cfg["divergence"], []).append(load_curves(run))
+    out: dict[str, dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+    for task, by_div in groups.items():
+        out[task] = {}
+        for key, cs in by_div.items():
+            last = min(float(c["steps"][-1]) for c in cs)
+            grid = cs[0]["steps"][cs[0]["steps"] <= last]
+            ys = np.full((len(cs), len(grid)), np.nan)
+            for i, c in enumerate(cs):
+                ok = np.isfinite(c["mean_true_return"])
+                if ok.any():
+                    x, y = c["steps"][ok], c["mean_true_return"][ok]
+                    ys[i] = np.where(grid >= x[0], np.interp(grid, x, y), np.nan)
+            fin = np.isfinite(ys)
+            n = fin.sum(axis=0)
+            total = np.where(fin, ys, 0.0).sum(axis=0)
+            mean = np.divide(total, n, out=np.full(len(grid), np.nan), where=n > 0)
+            dev = np.where(fin, ys - np.where(n > 0, mean, 0.0), 0.0)
+            var = np.divide((dev ** 2).sum(axis=0), n - 1, out=np.full(len(grid), np.nan), where=n > 1)
+            tq = np.array([_t_quantile(level, int(k) - 1) if k > 1 else np.nan for k in n])
+            half = np.full(len(grid), np.nan)
+            np.multiply(tq, np.sqrt(np.where(n > 1, var, 0.0) / np.maximum(n, 1)), out=half, where=n > 1)
+            out[task][key] = (grid, mean, half)
+    return out
+
+
+def final_return(run: str | Path, fraction: float = 0.1) -> float:
+    """A run's final return: the mean of its last ``fraction`` of logged points (at least one), over the
+    finite ones; nan where none of them has a finished episode."""
+    if not 0.0 < float(fraction) <= 1.0:
+        raise FdivError(f"fraction: must lie in (0, 1], got {fraction!r}")
+    y = load_curves(run)["mean_true_return"]
+    tail = y[-max(1, math.ceil(float(fraction) * len(y))):]
+    tail = tail[np.isfinite(tail)]
+    return float(tail.mean()) if len(tail) else math.nan
+
+
+def _bootstrap_difference(a: np.ndarray, b: np.ndarray, level: float, n_boot: int,
+                          rng: np.random.Generator) -> tuple[float, float]:
+    """Percentile bootstrap interval of ``mean(a) - mean(b)``, seeds resampled within each group."""
+    ia = rng.integers(len(a), size=(n_boot, len(a)))
+    ib = rng.integers(len(b), size=(n_boot, len(b)))
+    diffs = a[ia].mean(axis=1) - b[ib].mean(axis=1)
+    lo, hi = np.quantile(diffs, [0.5 - level / 2.0, 0.5 + level / 2.0])
+    return float(lo), float(hi)
+
+
+#: Settings that must agree between the runs compared on one task.
+_SAME = ("alpha", "imitation_scale", "shift")
+
+
+def compare_final_returns(runs: str | Path | Iterable[str | Path], *, a: str = "rkl", b: str = "js",
+                          fraction: float = 0.1, level: float = 0.95, n_boot: int = 10_000,
+                          seed: int = 0) -> list[dict[str, Any]]:
+    """Per task: the final returns of ``a`` and ``b`` per seed and a bootstrap interval of ``mean a - mean b``.
+
+    ``runs`` is a results directory (every run below it) or a list of run
+    directories.  ``reading`` is ``better`` (interval above 0), ``worse``
+    (below), ``similar`` (contains 0), or ``undecided`` where either side has
+    fewer than two seeds with a finite final return: no verdict from one seed.
+    ``paper`` is section 6.2's statement for the task (``None`` for tasks it
+    did not run), ``agrees`` whether the reading matches it (``None`` when
+    either is missing).  ``steps`` is the least last logged step over the
+    task's runs, ``budget_fraction`` that over :data:`REFERENCE_BUDGET`
+    (the paper states no budget: :data:`PAPER_BUDGET` is ``None``).
+    The same ``seed`` gives the same intervals.
+    """
+    if isinstance(runs, (str, Path)):
+        root = Path(runs)
+        if not root.is_dir():
+            raise FdivError(f"runs: {str(root)!r} is not a directory")
+        runs = find_runs(root)
+    runs = [Path(r) for r in runs]
+    if not 0.0 < float(level) < 1.0:
+        raise FdivError(f"level: must lie in (0, 1), got {level!r}")
+    if isinstance(n_boot, bool) or not isinstance(n_boot, int) or n_boot < 100:
+        raise FdivError(f"n_boot: must be an integer >= 100, got {n_boot!r}")
+    tasks: dict[str, dict[str, list[tuple[int, float, float, dict]]]] = {}
+    for run in runs:
+        cfg = load_config(run)
+        steps = float(load_curves(run)["steps"][-1])
+        tasks.setdefault(cfg["env"], {}).setdefault(cfg["divergence"], []).append(
+            (int(cfg.get("seed", 0)), final_return(run, fraction), steps, cfg))
+    rng = np.random.default_rng(seed)
+    out = []
+    for task in sorted(tasks):
+        by_div = tasks[task]
+        cfgs = [c for rows in by_div.values() for *_, c in rows]
+        for key in _SAME:
+            values = {json.dumps(c.get(key)) for c in cfgs}
+            if len(values) > 1:
+                raise FdivError(f"runs: the runs of {task} mix {key} = {', '.join(sorted(values))}; "
+                                "compare runs of one setting (one results directory per setting)")
+        finals = {k: sorted((s, f) for s, f, *_ in by_div.get(k, [])) for k in (a, b)}
+        xa = np.array([f for _, f in finals[a] if math.isfinite(f)])
+        xb = np.array([f for _, f in finals[b] if math.isfinite(f)])
+        paper = PAPER_MUJOCO.get(_task_key(task))
+        entry: dict[str, Any] = {
+            "task": task, "paper": paper,
+            "seeds": {k: [s for s, _ in finals[k]] for k in (a, b)},
+            "final": {k: [f for _, f in finals[k]] for k in (a, b)},
+            "mean": {k: (float(x.mean()) if len(x) else math.nan) for k, x in ((a, xa), (b, xb))},
+            "difference": float(xa.mean() - xb.mean()) if len(xa) and len(xb) else math.nan,
+            "interval": [math.nan, math.nan], "level": float(level),
+            "steps": int(min(st for rows in by_div.values() for _, _, st, _ in rows)),
+            "alpha": cfgs[0].get("alpha"), "imitation_scale": cfgs[0].get("imitation_scale", "raw"),
+        }
+        entry["budget_fraction"] = entry["steps"] / REFERENCE_BUDGET
+        if len(xa) >= 2 and len(xb) >= 2:
+            lo, hi = _bootstrap_difference(xa, xb, float(level), int(n_boot), rng)
+            entry["interval"] = [lo, hi]
+            entry["reading"] = "better" if lo > 0 else ("worse" if hi < 0 else "similar")
+        else:
+            entry["reading"] = "undecided"
+        entry["agrees"] = None if paper is None or entry["reading"] == "undecided" else entry["reading"] == paper
+        out.append(entry)
+    return out
+
+
+def mujoco_verdict(runs: str | Path | Iterable[str | Path], **kw: Any) -> dict[str, Any]:
+    """The paper's MuJoCo statement checked task by task (:func:`compare_final_returns`), one verdict.
+
+    ``holds``: every one of the paper's six tasks decided and agreeing;
+    ``partly``: some decided tasks agree (the others differ or are missing);
+    ``does not hold``: every decided task differs; ``undecided``: no task of
+    the paper's decided (one seed, or one divergence only); ``not run``: no runs.
+    ``measured`` is one line per task; ``budget_fraction`` the least over tasks.
+    """
+    rows = [r for r in compare_final_returns(runs, **kw) if r["paper"] is not None]
+    decided = [r for r in rows if r["agrees"] is not None]
+    agree = [r["task"] for r in decided if r["agrees"]]
+    differ = [r["task"] for r in decided if not r["agrees"]]
+    if not rows:
+        verdict = "not run"
+    elif not decided:
+        verdict = "undecided"
+    elif not agree:
+        verdict = "does not hold"
+    elif len(agree) == len(PAPER_MUJOCO):
+        verdict = "holds"
+    else:
+        verdict = "partly"
+
+    def fmt(x: float) -> str:
+        return "nan" if not math.isfinite(x) else f"{x:+.1f}"
+
+    parts = []
+    for r in rows:
+        n = min(len(r["seeds"][k]) for k in r["seeds"])
+        lo, hi = r["interval"]
+        ci = f" [{fmt(lo)}, {fmt(hi)}]" if r["reading"] != "undecided" else ""
+        parts.append(f"{r['task']} ({r['steps']:,} steps, {n} seed{'s' * (n != 1)}): RKL - JS {fmt(r['difference'])}"
+                     f"{ci} {r['reading']} (paper: {r['paper']})")
+    return {"verdict": verdict, "tasks": rows, "holds_on": agree, "differs_on": differ,
+            "undecided_on": [r["task"] for r in rows if r["agrees"] is None],
+            "missing": sorted(set(PAPER_MUJOCO) - {_task_key(r["task"]) for r in rows}),
+            "budget": min((r["steps"] for r in rows), default=0),
+            "budget_fraction": min((r["budget_fraction"] for r in rows), default=0.0),
+            "reference_budget": REFERENCE_BUDGET, "paper_budget": PAPER_BUDGET,
+            "measured": "; ".join(parts) if parts else "no logged runs of the paper's tasks"}

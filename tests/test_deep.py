@@ -4,6 +4,7 @@ Skipped where the extra is not installed (the tabular suite needs none of it); C
 """
 
 import csv
+import json
 import math
 
 import numpy as np
@@ -122,16 +123,137 @@ def test_loop_runs_logs_and_resumes(tmp_path):
     assert fig.axes and fig.axes[0].get_lines()
 
 
-def test_wrapper_reports_the_true_reward():
-    import gymnasium as gym
-    disc = deep.Discriminator(4, 1)
-    env = deep.RewardWrapper(gym.make("InvertedPendulum-v5"), disc, "rkl", 0.2)
-    obs, _ = env.reset(seed=0)
-    a = np.zeros(1, dtype=np.float32)
-    _, mixed, _, _, info = env.step(a)
+def test_snapshot_is_the_network_in_numpy():
+    torch.manual_seed(3)
+    disc = deep.Discriminator(4, 1, clip=0.5)
+    x = torch.randn(50, 5) * 3
     with torch.no_grad():
-        v = disc(torch.as_tensor(obs, dtype=torch.float32)[None], torch.as_tensor(a)[None])
-    assert mixed == pytest.approx(float(deep.mixed_reward("rkl", v, info["true_reward"], 0.2)[0]), rel=1e-6)
+        want = disc(x[:, :4], x[:, 4:]).numpy()
+    got = disc.snapshot()(x.numpy())
+    assert np.allclose(got, want, atol=1e-6) and np.abs(got).max() <= 0.5  # the clip too
+
+
+def _pairs(obs, act):
+    return torch.as_tensor(np.concatenate([obs, act], axis=1), dtype=torch.float32)
+
+
+@pytest.mark.parametrize("div", ["rkl", "js"])
+def test_vec_wrapper_scores_every_environment_per_step(div):
+    disc = deep.Discriminator(4, 1)
+    env = deep.VIMRewardVecEnv(deep.make_vec_env("InvertedPendulum-v5", 3), disc, div, 0.2, timing="step")
+    env.seed(0)
+    obs = env.reset()
+    env.set_scale(2.0)
+    a = np.array([[0.5], [-1.0], [0.0]], dtype=np.float32)
+    _, mixed, _, infos = env.step(a)
+    true = np.array([i["true_reward"] for i in infos])
+    with torch.no_grad():
+        v = disc(*torch.split(_pairs(obs, a), [4, 1], dim=1))
+    want = deep.mixed_reward(div, v.double(), torch.as_tensor(true), 0.2, offset=env.offset, scale=2.0).numpy()
+    assert mixed.shape == (3,) and np.allclose(mixed, want, rtol=1e-5)
+
+
+def test_vec_wrapper_rollout_timing_relabels_a_rollout():
+    disc = deep.Discriminator(4, 1)
+    env = deep.VIMRewardVecEnv(deep.make_vec_env("InvertedPendulum-v5", 2), disc, "rkl", 0.2)
+    assert env.timing == "rollout"
+    env.reset()
+    _, r, _, infos = env.step(np.zeros((2, 1), np.float32))
+    assert np.allclose(r, 0.2 * np.array([i["true_reward"] for i in infos]))  # the true share only, at the step
+    rewards = np.ones((3, 2), np.float32)
+    imitation = np.arange(6.0)
+    env.set_scale(4.0)
+    env.relabel(rewards, imitation)
+    assert np.allclose(rewards, 1 + 0.8 * imitation.reshape(3, 2) / 4.0)
+
+
+def test_rollout_rewards_reach_ppo_with_their_advantages(tmp_path):
+    """reward_timing='rollout': after the callback the buffer holds alpha r + (1 - alpha) imitation / scale
+    (with the updated discriminator) and GAE computed from those rewards."""
+    from stable_baselines3 import PPO
+
+    ex = deep.train_expert("InvertedPendulum-v5", timesteps=256, out=tmp_path / "e", episodes=1, n_steps=128)
+    assert ex["demo_pairs"] > 0
+    demos = deep._load_demos(tmp_path / "e" / "demos.npz")
+    disc = deep.Discriminator(4, 1)
+    wrapper = deep.VIMRewardVecEnv(deep.make_vec_env("InvertedPendulum-v5", 2), disc, "js", 0.2,
+                                   imitation_scale="running")
+    seen = {}
+
+    class Spy(deep._VIMCallback):
+        def _on_step(self):
+            seen.setdefault("true", []).append([i["true_reward"] for i in self.locals["infos"]])
+            return True
+
+        def _on_rollout_end(self):
+            super()._on_rollout_end()
+            buf = self.model.rollout_buffer
+            seen.update(rewards=buf.rewards.copy(), adv=buf.advantages.copy(), values=buf.values.copy(),
+                        starts=buf.episode_starts.copy(), obs=buf.observations.copy(), act=buf.actions.copy(),
+                        last=self.locals["values"].numpy().ravel(), dones=self.locals["dones"].copy(),
+                        gamma=buf.gamma, lam=buf.gae_lambda, scale=self.wrapper.scale,
+                        trunc=[[i.get("TimeLimit.truncated", False) for i in self.locals["infos"]]])
+
+    opt = torch.optim.Adam(disc.parameters(), lr=1e-3)
+    tmp_path.joinpath("run").mkdir()
+    cb = Spy(wrapper, opt, demos, tmp_path / "run", 2, 32, np.random.default_rng(0), 64, 0.0, 1e9, None)
+    model = PPO("MlpPolicy", wrapper, n_steps=32, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(64, callback=cb)
+    true = np.array(seen["true"])
+    with torch.no_grad():
+        flat = _pairs(seen["obs"].reshape(-1, 4), np.clip(seen["act"].reshape(-1, 1), -3, 3))
+        v = disc(flat[:, :4], flat[:, 4:]).double()
+    imitation = deep.imitation_reward("js", v, offset=wrapper.offset).numpy().reshape(32, 2)
+    assert seen["scale"] != 1.0
+    # no truncation in 32 steps of InvertedPendulum (1,000-step limit): no bootstrapped value was added
+    assert np.allclose(seen["rewards"], 0.2 * true + 0.8 * imitation / seen["scale"], rtol=1e-4, atol=1e-5)
+    adv, last = np.zeros(2), seen["last"]
+    for t in reversed(range(32)):  # GAE from the relabelled rewards
+        nonterm = 1.0 - (seen["dones"] if t == 31 else seen["starts"][t + 1])
+        nxt = last if t == 31 else seen["values"][t + 1]
+        delta = seen["rewards"][t] + seen["gamma"] * nxt * nonterm - seen["values"][t]
+        adv = delta + seen["gamma"] * seen["lam"] * nonterm * adv
+        assert np.allclose(seen["adv"][t], adv, rtol=1e-4, atol=1e-5)
+
+
+def test_running_scale_logged_and_resume_refuses_other_settings(tmp_path):
+    ex = deep.train_expert("InvertedPendulum-v5", timesteps=256, out=tmp_path / "e", episodes=1, n_steps=128)
+    assert ex["demo_pairs"] > 0
+    demos = tmp_path / "e" / "demos.npz"
+    for scale in ("raw", "running"):
+        for timing in ("rollout", "step"):
+            run = tmp_path / f"{scale}-{timing}"
+            r = deep.train_vim("InvertedPendulum-v5", divergence="js", demos=demos, timesteps=256, out=run,
+                               n_steps=64, n_envs=2, disc_steps=2, batch=32, imitation_scale=scale,
+                               reward_timing=timing)
+            rows = list(csv.DictReader(open(run / "progress.csv")))
+            assert [int(x["steps"]) for x in rows] == [128, 256] and r["imitation_scale"] == scale  # 64 x 2 envs
+            scales = [float(x["imitation_scale"]) for x in rows]
+            assert all(s == 1.0 for s in scales) if scale == "raw" else all(0 < s != 1.0 for s in scales)
+            cfg = json.loads((run / "config.json").read_text())
+            assert (cfg["imitation_scale"], cfg["reward_timing"], cfg["n_envs"]) == (scale, timing, 2)
+    with pytest.raises(FdivError, match="started with alpha=0.2, not 0.0"):
+        deep.train_vim("InvertedPendulum-v5", divergence="js", demos=demos, timesteps=512, out=tmp_path / "raw-step",
+                       n_steps=64, n_envs=2, alpha=0.0, imitation_scale="raw", reward_timing="step")
+    with pytest.raises(FdivError, match="started with imitation_scale='raw', not 'running'"):
+        deep.train_vim("InvertedPendulum-v5", divergence="js", demos=demos, timesteps=512, out=tmp_path / "raw-step",
+                       n_steps=64, n_envs=2, reward_timing="step")
+
+
+def test_resume_drops_rows_past_the_checkpoint(tmp_path):
+    ex = deep.train_expert("InvertedPendulum-v5", timesteps=256, out=tmp_path / "e", episodes=1, n_steps=128)
+    assert ex["demo_pairs"] > 0
+    kw = dict(divergence="rkl", demos=tmp_path / "e" / "demos.npz", out=tmp_path / "run", n_steps=128,
+              disc_steps=2, batch=32, checkpoint_every_s=1e9)
+    deep.train_vim("InvertedPendulum-v5", timesteps=256, **kw)
+    with open(tmp_path / "run" / "progress.csv", "a", newline="") as fh:  # logged, then killed before a checkpoint
+        csv.writer(fh).writerow([384, -999.0, 0.0, 0.0, 1.0, 99.0])
+    r = deep.train_vim("InvertedPendulum-v5", timesteps=384, **kw)
+    rows = list(csv.DictReader(open(tmp_path / "run" / "progress.csv")))
+    assert r["resumed_from"] == 256 and [int(x["steps"]) for x in rows] == [128, 256, 384]
+    assert float(rows[-1]["mean_true_return"]) != -999.0
+    elapsed = [float(x["elapsed_s"]) for x in rows]
+    assert elapsed == sorted(elapsed) and elapsed[-1] < 99.0  # the wall time goes on from the checkpoint's row
 
 
 def test_bad_input():
@@ -139,3 +261,11 @@ def test_bad_input():
         deep.train_vim("InvertedPendulum-v5", divergence="rkl", demos="/nonexistent.npz", timesteps=10, out="/tmp/x")
     with pytest.raises(FdivError, match="timesteps: must be an integer >= 1"):
         deep.train_expert("InvertedPendulum-v5", timesteps=0, out="/tmp/x")
+    with pytest.raises(FdivError, match="imitation_scale: must be one of raw, running"):
+        deep.train_vim("InvertedPendulum-v5", divergence="rkl", demos="/nonexistent.npz", timesteps=10, out="/tmp/x",
+                       imitation_scale="std")
+    with pytest.raises(FdivError, match="reward_timing"):
+        deep.train_vim("InvertedPendulum-v5", divergence="rkl", demos="/nonexistent.npz", timesteps=10, out="/tmp/x",
+                       reward_timing="later")
+    with pytest.raises(FdivError, match="n_envs"):
+        deep.make_vec_env("InvertedPendulum-v5", 0)

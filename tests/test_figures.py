@@ -100,6 +100,6 @@ def test_reproduce_quick_writes_every_figure_and_claim(tmp_path):
                    "dagger-counterexample", "intro-bc-crashes", "mujoco"}
     for c in doc["claims"]:
         assert set(c) >= {"id", "paper", "measured", "verdict", "command", "readings", "where_holds"}
-        assert c["verdict"] in VERDICTS + ("not run",)
+        assert c["verdict"] in VERDICTS + ("not run", "undecided")
         assert 0 <= c["readings"]["holds"] <= c["readings"]["total"]
     assert not list(out.glob(".tmp-*"))  # nothing half-written

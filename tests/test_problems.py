@@ -218,7 +218,7 @@ def test_problem_to_json_reads_back_to_the_same_problem():
 # ---------------------------------------------------------------- structure
 GENERAL = ("mdp", "policy", "occupancy", "divergences", "trajectory", "evaluate", "optimize", "bounds",
            "estimation", "learning", "envs", "deep", "problem", "parametric", "toytext", "runlogs", "errors",
-           "testing", "check")
+           "testing", "check", "sweep")
 
 
 def _imports(path):

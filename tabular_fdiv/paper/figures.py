@@ -411,7 +411,8 @@ def _cell(x: float, y: float, colour: str, bold: bool) -> Any:
 
 
 def mujoco_figure(curves: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]]]) -> Figure:
-    """Fig. 7: mean true episodic return (band: spread over seeds) against environment steps, per task."""
+    """Fig. 7: mean true episodic return over seeds against environment steps, per task (band: the 95% interval of
+    the mean over seeds, :func:`~tabular_fdiv.runlogs.interval_curves`; none with one seed)."""
     tasks = list(curves)
     fig = Figure(figsize=(3.0 * max(1, len(tasks)), 2.8), dpi=150, layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, max(1, len(tasks))))

@@ -210,9 +210,10 @@ def _figures(data: dict[str, Any]) -> dict[str, Any]:
 
 
 def _curves(runs: list[Path]) -> Any:
-    from ..runlogs import group_curves
+    """Mean over seeds with a 95% band, per task and divergence (:func:`~tabular_fdiv.runlogs.interval_curves`)."""
+    from ..runlogs import interval_curves
 
-    return group_curves(runs)
+    return interval_curves(runs)
 
 
 def write_figures(data: dict[str, Any], out: str | Path) -> list[dict[str, Any]]:
@@ -409,38 +410,28 @@ def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
-#: The paper's MuJoCo statements: RKL-VIM higher on these tasks, similar on the others.
-_RKL_HIGHER = ("Ant", "Hopper", "HalfCheetah")
-
-
 def _mujoco_claim(runs: list[Path]) -> dict[str, Any]:
+    """The MuJoCo row from the logged runs (:func:`~tabular_fdiv.runlogs.mujoco_verdict`): per task a bootstrap
+    interval of the final-return difference RKL - JS over seeds, better / similar / worse against the paper's
+    statement; a task with one seed is undecided (no verdict from one seed)."""
     claim = {"id": "mujoco", "where": "Fig. (MuJoCo), section 6.2",
              "paper": "RKL-VIM higher than GAIL on Ant, Hopper, HalfCheetah; similar on Humanoid, Reacher, Walker2d",
-             "command": "examples/mujoco_runs.sh (needs the extra 'mujoco')"}
-    none = {"readings": {"total": 0, "holds": 0, "decided": 0}, "where_holds": "-", "default_reading": "-",
-            "outcomes": []}
+             "command": "fdiv mujoco compare --results results/mujoco"}
     if not runs:
-        return {**claim, **none, "measured": "not run: no logged runs found", "verdict": "not run"}
-    from ..runlogs import group_curves, load_config
+        return {**claim, "measured": "not run: no logged runs found", "verdict": "not run",
+                "readings": {"total": 0, "holds": 0, "decided": 0}, "where_holds": "-", "default_reading": "-",
+                "outcomes": []}
+    from ..runlogs import mujoco_verdict
 
-    curves = group_curves(runs)
-    steps = {load_config(r)["env"]: int(load_config(r)["timesteps"]) for r in runs}
-    parts, verdicts = [], []
-    for task, by_div in curves.items():
-        if not {"rkl", "js"} <= set(by_div):
-            continue
-        final = {k: float(np.nanmean(v[1][-3:])) for k, v in by_div.items()}
-        spread = abs(final["rkl"]) + abs(final["js"]) + 1e-9
-        similar = abs(final["rkl"] - final["js"]) <= 0.1 * spread
-        expect_higher = task.split("-")[0] in _RKL_HIGHER
-        ok = final["rkl"] > final["js"] and not similar if expect_higher else similar
-        verdicts.append(ok)
-        parts.append(f"{task} ({steps[task]} steps, 1 seed): RKL {final['rkl']:.1f}, JS {final['js']:.1f} "
-                     f"({'matches' if ok else 'differs from'} the paper)")
-    if not verdicts:
-        return {**claim, **none, "measured": "not run: no task with both rkl and js runs", "verdict": "not run"}
-    row = {**claim, "measured": "; ".join(parts) + " — final mean true return, far below the paper's budget"}
-    return _one_reading(row, all(verdicts), {"seeds": 1})
+    v = mujoco_verdict(runs)
+    frac = v.get("budget_fraction")
+    budget = "" if frac is None else f"; budget {v['budget']:,} steps = {frac:.0%} of a 1M-step reference"
+    tasks = v.get("tasks", [])
+    decided = len(tasks) - len(v.get("undecided_on", []))
+    return {**claim, "measured": v["measured"] + budget, "verdict": v["verdict"],
+            "readings": {"total": 6, "holds": len(v.get("holds_on", [])), "decided": decided},
+            "where_holds": ", ".join(v.get("holds_on", [])) or "none", "default_reading": "imitation scale as run",
+            "outcomes": []}
 
 
 def _logged_runs(path: str | None) -> list[Path]:

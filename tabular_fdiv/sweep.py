@@ -1,0 +1,380 @@
+"""MuJoCo sweeps (tasks x divergences x seeds) as Ray Core tasks: the plan, each run's state, the execution.
+
+Importing this module needs neither torch, gymnasium nor ray: ray is imported
+when a sweep has work to do, torch and gymnasium only inside the Ray workers.
+
+Layout under the sweep's directory ``out``::
+
+    out/<task>/expert/                 expert.zip, demos.npz, expert.json (written last)
+    out/<task>/<divergence>-seed<k>/   config.json, progress.csv, checkpoint.zip, discriminator.pt
+
+Each task's expert runs first (one Ray task); its runs are Ray tasks that take
+the expert's result as an argument, so Ray starts them once it is there, and
+they share its ``demos.npz``.  Resumable at two levels: a run whose
+``progress.csv`` reached the budget is skipped (so is an expert whose
+``expert.json`` is there), and an interrupted run resumes from its
+checkpoint (:func:`tabular_fdiv.deep.train_vim`).  On a cluster
+(``address``), ``out`` must be a path every node sees (a shared filesystem)
+and the package must be installed on every node.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+from .divergences import get_divergence
+from .errors import FdivError
+from .runlogs import (DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING, IMITATION_SCALES, PROGRESS, REWARD_TIMINGS,
+                      config_mismatch, load_curves)
+
+__all__ = ["ExpertSpec", "RunSpec", "SweepPlan", "plan_sweep", "expert_state", "run_state", "run_sweep",
+           "STATES"]
+
+#: A run's states as a sweep reports them.
+STATES = ("pending", "running", "done", "skipped", "failed")
+
+
+@dataclass(frozen=True)
+class ExpertSpec:
+    """One task's PPO expert: trained once, its demonstrations shared by the task's runs."""
+
+    task: str
+    timesteps: int
+    out: str
+    seed: int = 0
+    episodes: int = 20
+    threads: int = 1
+
+    @property
+    def name(self) -> str:
+        return f"{self.task}/expert"
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One (task, divergence, seed) f-VIM run and the settings it is started (and resumed) with."""
+
+    task: str
+    divergence: str
+    seed: int
+    timesteps: int
+    out: str
+    demos: str
+    alpha: float = 0.2
+    imitation_scale: str = DEFAULT_IMITATION_SCALE
+    shift: bool = True
+    n_envs: int = 1
+    reward_timing: str = DEFAULT_REWARD_TIMING
+    threads: int = 1
+
+    @property
+    def name(self) -> str:
+        return f"{self.task}/{self.divergence}-seed{self.seed}"
+
+    def config(self) -> dict[str, Any]:
+        """The keys of ``config.json`` that a resumed run must match."""
+        return {"env": self.task, "divergence": self.divergence, "seed": self.seed, "alpha": self.alpha,
+                "imitation_scale": self.imitation_scale, "shift": self.shift, "n_envs": self.n_envs,
+                "reward_timing": self.reward_timing}
+
+
+@dataclass(frozen=True)
+class SweepPlan:
+    out: str
+    experts: tuple[ExpertSpec, ...]
+    runs: tuple[RunSpec, ...] = field(default_factory=tuple)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"out": self.out, "experts": [asdict(e) for e in self.experts], "runs": [asdict(r) for r in self.runs]}
+
+
+def _int(name: str, v: Any, lo: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+        raise FdivError(f"{name}: must be an integer >= {lo}, got {v!r}")
+    return int(v)
+
+
+def _unique(name: str, xs: Iterable[Any]) -> list[Any]:
+    xs = list(xs)
+    if not xs:
+        raise FdivError(f"{name}: name at least one")
+    dup = sorted({str(x) for x in xs if xs.count(x) > 1})
+    if dup:
+        raise FdivError(f"{name}: given twice: {', '.join(dup)}")
+    return xs
+
+
+def plan_sweep(tasks: Iterable[str], divergences: Iterable[str], seeds: Iterable[int], timesteps: int,
+               out: str | Path, *, expert_timesteps: int | None = None, expert_episodes: int = 20,
+               expert_seed: int = 0, alpha: float = 0.2, imitation_scale: str = DEFAULT_IMITATION_SCALE,
+               shift: bool = True, n_envs: int = 1, reward_timing: str = DEFAULT_REWARD_TIMING,
+               threads: int = 1) -> SweepPlan:
+    """Every (task, divergence, seed) run and each task's expert, validated (no file is touched).
+
+    ``expert_timesteps`` defaults to ``timesteps``.  Task ids are not checked
+    here (that needs gymnasium); a run with an unknown id fails in its worker.
+    """
+    tasks = _unique("tasks", tasks)
+    for t in tasks:
+        if not isinstance(t, str) or not t or "/" in t or t.startswith("."):
+            raise FdivError(f"tasks: not a task id: {t!r}")
+    divs = [get_divergence(d).key for d in _unique("divergences", divergences)]
+    seeds = [_int("seeds", s, 0) for s in _unique("seeds", seeds)]
+    timesteps = _int("timesteps", timesteps, 1)
+    expert_timesteps = timesteps if expert_timesteps is None else _int("expert_timesteps", expert_timesteps, 1)
+    _int("expert_episodes", expert_episodes, 1)
+    _int("expert_seed", expert_seed, 0)
+    _int("n_envs", n_envs, 1)
+    _int("threads", threads, 1)
+    if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not 0.0 <= float(alpha) <= 1.0:
+        raise FdivError(f"alpha: must be a number in [0, 1], got {alpha!r}")
+    if imitation_scale not in IMITATION_SCALES:
+        raise FdivError(f"imitation_scale: must be one of {', '.join(IMITATION_SCALES)}, got {imitation_scale!r}")
+    if reward_timing not in REWARD_TIMINGS:
+        raise FdivError(f"reward_timing: must be one of {', '.join(REWARD_TIMINGS)}, got {reward_timing!r}")
+    root = Path(out)
+    experts = tuple(ExpertSpec(t, expert_timesteps, str(root / t / "expert"), expert_seed, expert_episodes, threads)
+                    for t in tasks)
+    runs = tuple(RunSpec(t, d, s, timesteps, str(root / t / f"{d}-seed{s}"), str(root / t / "expert" / "demos.npz"),
+                         float(alpha), imitation_scale, bool(shift), n_envs, reward_timing, threads)
+                 for t in tasks for d in divs for s in seeds)
+    return SweepPlan(str(root), experts, runs)
+
+
+def expert_state(spec: ExpertSpec) -> str:
+    """``done`` where ``expert.json`` and ``demos.npz`` are there (whatever budget trained it), else ``new``."""
+    out = Path(spec.out)
+    return "done" if (out / "expert.json").is_file() and (out / "demos.npz").is_file() else "new"
+
+
+def run_state(spec: RunSpec) -> tuple[str, int]:
+    """``(state, logged steps)``: ``done`` (the log reached the budget), ``resume`` (a checkpoint is there)
+    or ``new``.  A run directory started with other settings is refused (:class:`FdivError`)."""
+    import json
+
+    out = Path(spec.out)
+    cfg_path = out / "config.json"
+    if not cfg_path.is_file():
+        return "new", 0
+    try:
+        old = json.loads(cfg_path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError) as e:
+        raise FdivError(f"out: cannot read {cfg_path}: {type(e).__name__}") from None
+    if not isinstance(old, dict):
+        raise FdivError(f"out: {cfg_path} is not a run's config")
+    bad = config_mismatch(old, spec.config())
+    if bad is not None:
+        raise FdivError(f"out: {str(out)!r} holds a run started with {bad[0]}={bad[1]!r}, not {bad[2]!r}; "
+                        "use another --out or delete that run")
+    steps = 0
+    if (out / PROGRESS).is_file():
+        try:
+            logged = load_curves(out)["steps"]
+            steps = int(logged[-1]) if len(logged) else 0
+        except FdivError:  # a log with a header only: nothing finished yet
+            steps = 0
+    if steps >= spec.timesteps:
+        return "done", steps
+    if (out / "checkpoint.zip").is_file() and (out / "discriminator.pt").is_file():
+        return "resume", steps
+    return "new", 0
+
+
+# ------------------------------------------------------------------ what runs inside the Ray workers
+class _EventBox:
+    """A Ray actor: the workers put progress events, the driver drains them."""
+
+    def __init__(self) -> None:
+        self.events: list[dict[str, Any]] = []
+
+    def put(self, event: dict[str, Any]) -> None:
+        self.events.append(event)
+
+    def drain(self) -> list[dict[str, Any]]:
+        out, self.events = self.events, []
+        return out
+
+
+def _expert_job(spec: dict[str, Any], box: Any) -> dict[str, Any]:
+    import ray
+
+    name = f"{spec['task']}/expert"
+    ray.get(box.put.remote({"event": "state", "run": name, "state": "running", "time": time.time()}))
+    from .deep import train_expert
+
+    return train_expert(spec["task"], timesteps=spec["timesteps"], out=spec["out"], seed=spec["seed"],
+                        episodes=spec["episodes"], threads=spec["threads"])
+
+
+def _vim_job(spec: dict[str, Any], expert: Any, box: Any) -> dict[str, Any]:
+    del expert  # an argument only so that Ray starts this run once its task's expert is there
+    import ray
+
+    name = f"{spec['task']}/{spec['divergence']}-seed{spec['seed']}"
+    ray.get(box.put.remote({"event": "state", "run": name, "state": "running", "time": time.time()}))
+    from .deep import train_vim
+
+    def chunk(row: dict[str, Any]) -> None:  # waited for (a millisecond a rollout): every event is in before the end
+        ray.get(box.put.remote({"event": "chunk", "run": name, "time": time.time(), **row}))
+
+    return train_vim(spec["task"], divergence=spec["divergence"], demos=spec["demos"], timesteps=spec["timesteps"],
+                     out=spec["out"], alpha=spec["alpha"], seed=spec["seed"], threads=spec["threads"],
+                     shift=spec["shift"], imitation_scale=spec["imitation_scale"], n_envs=spec["n_envs"],
+                     reward_timing=spec["reward_timing"], on_chunk=chunk)
+
+
+def _error_line(e: BaseException) -> str:
+    """The innermost cause of a Ray task's failure, in one line."""
+    cause = getattr(e, "cause", None) or e
+    while getattr(cause, "cause", None) is not None and cause.cause is not cause:  # an expert's error under a run's
+        cause = cause.cause
+    text = str(cause).strip().splitlines()
+    last = text[-1] if text else ""
+    return f"{type(cause).__name__}: {last}"[:300]
+
+
+def run_sweep(plan: SweepPlan, *, address: str | None = None, num_cpus: int | None = None, cpus_per_run: int = 1,
+              on_event: Callable[[dict[str, Any]], None] | None = None, poll_s: float = 0.5) -> dict[str, Any]:
+    """Run every unfinished expert and run of ``plan`` as Ray tasks; the summary of every run.
+
+    ``address`` names an existing Ray cluster; without it a local Ray is
+    started with ``num_cpus`` CPUs (default: this machine's cores) and shut
+    down at the end.  If Ray is already initialised in this process it is
+    used as it is (and left running).  Each task asks Ray for
+    ``cpus_per_run`` CPUs and trains with as many torch threads.
+    ``on_event`` gets, in the driver, dicts with ``event`` = ``state``
+    (``run``, ``state`` in :data:`STATES`) or ``chunk`` (``run`` and one
+    logged row: ``steps``, ``timesteps``, ``mean_true_return``, ...).  A
+    failed run does not stop the others; it is ``failed`` in the summary
+    with its error.  Nothing starts (not even Ray) when every run is done.
+    """
+    cpus_per_run = _int("cpus_per_run", cpus_per_run, 1)
+    if num_cpus is not None:
+        num_cpus = _int("num_cpus", num_cpus, 1)
+    if address is not None and (not isinstance(address, str) or not address):
+        raise FdivError(f"address: must be a Ray address such as ray://host:10001 or host:6379, got {address!r}")
+    emit = on_event or (lambda ev: None)
+    plan = SweepPlan(plan.out, tuple(_with_threads(e, cpus_per_run) for e in plan.experts),
+                     tuple(_with_threads(r, cpus_per_run) for r in plan.runs))
+    rows: dict[str, dict[str, Any]] = {}
+    todo_runs, steps0 = [], {}
+    for r in plan.runs:  # every state first: a directory started with other settings is refused before any work
+        state, steps = run_state(r)
+        steps0[r.name] = steps
+        rows[r.name] = {"run": r.name, "task": r.task, "divergence": r.divergence, "seed": r.seed,
+                        "out": r.out, "state": "skipped" if state == "done" else "pending",
+                        "resumed_from": steps if state == "resume" else 0, "steps": steps,
+                        "timesteps": r.timesteps, "mean_true_return": None, "error": None}
+        if state != "done":
+            todo_runs.append(r)
+    need = {r.task for r in todo_runs}
+    todo_experts = [e for e in plan.experts if e.task in need and expert_state(e) != "done"]
+    experts = {e.task: {"run": e.name, "task": e.task, "out": e.out, "timesteps": e.timesteps,
+                        "state": "pending" if e in todo_experts else "skipped", "error": None}
+               for e in plan.experts}
+    for row in list(experts.values()) + list(rows.values()):
+        emit({"event": "state", "run": row["run"], "state": row["state"], "time": time.time()})
+    if todo_runs or todo_experts:
+        _execute(plan, todo_experts, todo_runs, experts, rows, address, num_cpus, cpus_per_run, emit, poll_s)
+    for e in experts.values():
+        summary = Path(e["out"]) / "expert.json"
+        if summary.is_file():
+            import json
+
+            try:
+                doc = json.loads(summary.read_text(encoding="utf-8"))
+                e.update({k: doc.get(k) for k in ("expert_return", "random_return", "demo_pairs")},
+                         trained_timesteps=doc.get("timesteps"))
+            except (OSError, ValueError):
+                pass
+    for r in plan.runs:
+        row = rows[r.name]
+        if (Path(r.out) / PROGRESS).is_file():
+            try:
+                c = load_curves(r.out)
+                row["steps"] = int(c["steps"][-1])
+                y = float(c["mean_true_return"][-1])
+                row["mean_true_return"] = y if math.isfinite(y) else None
+            except FdivError:
+                pass
+    counts = {s: sum(row["state"] == s for row in rows.values()) for s in STATES}
+    return {"out": plan.out, "experts": list(experts.values()), "runs": [rows[r.name] for r in plan.runs],
+            "counts": counts}
+
+
+def _with_threads(spec: Any, threads: int) -> Any:
+    from dataclasses import replace
+
+    return replace(spec, threads=threads)
+
+
+def _execute(plan: SweepPlan, todo_experts: list[ExpertSpec], todo_runs: list[RunSpec],
+             experts: dict[str, dict[str, Any]], rows: dict[str, dict[str, Any]], address: str | None,
+             num_cpus: int | None, cpus_per_run: int, emit: Callable[[dict[str, Any]], None],
+             poll_s: float) -> None:
+    try:
+        import ray
+    except ImportError as e:
+        raise FdivError(f"sweep: {e} (install the extra: pip install '.[mujoco]')") from None
+    own = not ray.is_initialized()
+    if own:
+        kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": True,
+                              "logging_level": "warning"}
+        if address is None:
+            kw.update(address="local", num_cpus=num_cpus or os.cpu_count() or 1)
+        else:
+            kw.update(address=address)
+        try:
+            ray.init(**kw)
+        except (ConnectionError, ValueError, RuntimeError) as e:
+            raise FdivError(f"address: cannot start or reach Ray at {address or 'local'}: {e}"[:300]) from None
+    try:
+        total = float(ray.cluster_resources().get("CPU", 0.0))
+        if cpus_per_run > total:
+            raise FdivError(f"cpus_per_run: {cpus_per_run} CPUs per run, but the Ray cluster has {total:g}")
+        expert_fn = ray.remote(_expert_job)
+        vim_fn = ray.remote(_vim_job)
+        box = ray.remote(_EventBox).options(num_cpus=0).remote()
+        pending: dict[Any, tuple[str, dict[str, Any]]] = {}
+        expert_refs: dict[str, Any] = {}
+        for e in todo_experts:
+            ref = expert_fn.options(num_cpus=cpus_per_run, max_retries=0).remote(asdict(e), box)
+            expert_refs[e.task] = ref
+            pending[ref] = ("expert", experts[e.task])
+        for r in todo_runs:
+            ref = vim_fn.options(num_cpus=cpus_per_run, max_retries=0).remote(asdict(r), expert_refs.get(r.task), box)
+            pending[ref] = ("run", rows[r.name])
+
+        def drain() -> None:
+            for ev in ray.get(box.drain.remote()):
+                row = rows.get(ev["run"]) or next((x for x in experts.values() if x["run"] == ev["run"]), None)
+                if row is not None:
+                    if ev["event"] == "state":
+                        row["state"] = ev["state"]
+                    elif ev["event"] == "chunk":
+                        row["steps"] = int(ev["steps"])
+                emit(ev)
+
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=poll_s)
+            drain()
+            for ref in ready:
+                kind, row = pending.pop(ref)
+                try:
+                    result = ray.get(ref)
+                    row["state"] = "done"
+                    if kind == "run":
+                        row["resumed_from"] = int(result.get("resumed_from", row["resumed_from"]))
+                except Exception as exc:  # a worker's error, re-raised by Ray; the sweep goes on
+                    row["state"], row["error"] = "failed", _error_line(exc)
+                emit({"event": "state", "run": row["run"], "state": row["state"], "error": row["error"],
+                      "time": time.time()})
+        drain()
+    finally:
+        if own:
+            ray.shutdown()

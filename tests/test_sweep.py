@@ -1,0 +1,261 @@
+"""Sweeps on Ray (tabular_fdiv.sweep) and the verdict from logged runs (tabular_fdiv.runlogs).
+
+The statistics and the plan need neither torch nor ray; the sweep itself runs
+on a local Ray of 2 CPUs with InvertedPendulum-v5 and tiny budgets (about 40 s
+with Ray's start-up).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import shutil
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from tabular_fdiv import FdivError
+from tabular_fdiv.runlogs import (COLUMNS, PAPER_MUJOCO, REFERENCE_BUDGET, compare_final_returns, final_return,
+                                  interval_curves, mujoco_verdict)
+from tabular_fdiv.sweep import plan_sweep, run_state, run_sweep
+from tabular_fdiv_cli.app import app
+
+runner = CliRunner()
+
+
+# ------------------------------------------------------------------ synthetic logs with a known answer
+def write_run(path: Path, task: str, div: str, seed: int, returns: list[float], *, every: int = 1000,
+              **cfg: object) -> Path:
+    path.mkdir(parents=True)
+    config = {"env": task, "divergence": div, "seed": seed, "alpha": 0.2, "timesteps": every * len(returns),
+              "imitation_scale": "running", "shift": True, "n_envs": 1, "reward_timing": "rollout", **cfg}
+    (path / "config.json").write_text(json.dumps(config))
+    with open(path / "progress.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(COLUMNS)
+        for k, r in enumerate(returns, 1):
+            w.writerow([k * every, r, 0.0, 0.0])
+    return path
+
+
+def curve(final: float, n: int = 20, start: float = 0.0) -> list[float]:
+    """A curve rising to ``final``, flat over its last 10% (so the final return is exactly ``final``)."""
+    rise = list(np.linspace(start, final, n - 2))
+    return rise + [final, final]
+
+
+@pytest.fixture
+def results(tmp_path: Path) -> Path:
+    root = tmp_path / "results"
+    finals = {  # task: (rkl seeds, js seeds)
+        "Hopper-v5": ([3000, 3100, 3050], [2000, 2100, 2050]),     # better, as the paper says
+        "Walker2d-v5": ([1000, 3000, 2000], [1500, 2500, 2100]),   # similar, as the paper says
+        "Reacher-v5": ([-40, -42, -41], [-10, -11, -12]),          # worse: the paper says similar
+        "Ant-v5": ([900], [500]),                                  # one seed: undecided
+        "InvertedPendulum-v5": ([10, 11], [10, 11]),               # not in the paper
+    }
+    for task, (rkl, js) in finals.items():
+        for div, xs in (("rkl", rkl), ("js", js)):
+            for s, f in enumerate(xs):
+                write_run(root / task / f"{div}-seed{s}", task, div, s, curve(float(f)))
+    return root
+
+
+def test_final_return_is_the_mean_of_the_last_tenth(tmp_path: Path) -> None:
+    run = write_run(tmp_path / "r", "Hopper-v5", "rkl", 0, list(range(1, 21)))  # last 2 of 20: 19, 20
+    assert final_return(run) == pytest.approx(19.5)
+    run = write_run(tmp_path / "s", "Hopper-v5", "rkl", 0, [1.0, 2.0, 3.0])  # ceil(0.3) = 1 point
+    assert final_return(run) == 3.0
+    run = write_run(tmp_path / "t", "Hopper-v5", "rkl", 0, [math.nan] * 5)  # no episode finished
+    assert math.isnan(final_return(run))
+
+
+def test_verdict_on_synthetic_logs(results: Path) -> None:
+    rows = {r["task"]: r for r in compare_final_returns(results)}
+    assert rows["Hopper-v5"]["reading"] == "better" and rows["Hopper-v5"]["agrees"] is True
+    assert rows["Hopper-v5"]["difference"] == pytest.approx(1000.0)
+    lo, hi = rows["Hopper-v5"]["interval"]
+    assert 900 <= lo < 1000 < hi <= 1100  # the bootstrap of 3 seeds each stays within the seeds' spread
+    assert rows["Walker2d-v5"]["reading"] == "similar" and rows["Walker2d-v5"]["agrees"] is True
+    assert rows["Walker2d-v5"]["interval"][0] < 0 < rows["Walker2d-v5"]["interval"][1]
+    assert rows["Reacher-v5"]["reading"] == "worse" and rows["Reacher-v5"]["agrees"] is False
+    assert rows["Ant-v5"]["reading"] == "undecided" and rows["Ant-v5"]["agrees"] is None  # no verdict from one seed
+    assert rows["InvertedPendulum-v5"]["paper"] is None and rows["InvertedPendulum-v5"]["agrees"] is None
+    assert rows["Hopper-v5"]["steps"] == 20_000 and rows["Hopper-v5"]["budget_fraction"] == 20_000 / REFERENCE_BUDGET
+    assert rows["Hopper-v5"]["seeds"] == {"rkl": [0, 1, 2], "js": [0, 1, 2]}
+    v = mujoco_verdict(results)
+    assert v["verdict"] == "partly"
+    assert v["holds_on"] == ["Hopper-v5", "Walker2d-v5"] and v["differs_on"] == ["Reacher-v5"]
+    assert v["undecided_on"] == ["Ant-v5"] and v["missing"] == ["HalfCheetah", "Humanoid"]
+    assert v["paper_budget"] is None and v["budget"] == 20_000
+    assert "Reacher-v5 (20,000 steps, 3 seeds): RKL - JS -30.0" in v["measured"] and "worse (paper: similar)" in v["measured"]
+    assert compare_final_returns(results) == compare_final_returns(results)  # seeded bootstrap: same intervals
+    assert set(PAPER_MUJOCO) == {"Ant", "Hopper", "HalfCheetah", "Humanoid", "Reacher", "Walker2d"}
+
+
+def test_verdict_holds_only_on_all_six_and_undecided_from_one_seed(tmp_path: Path) -> None:
+    root = tmp_path / "six"
+    for task, paper in PAPER_MUJOCO.items():
+        rkl, js = ([10, 11, 12], [0, 1, 2]) if paper == "better" else ([5, 7, 6], [6, 5, 7])
+        for div, xs in (("rkl", rkl), ("js", js)):
+            for s, f in enumerate(xs):
+                write_run(root / task / f"{div}-seed{s}", f"{task}-v5", div, s, curve(float(f)))
+    assert mujoco_verdict(root)["verdict"] == "holds"
+    one = tmp_path / "one"
+    for div in ("rkl", "js"):
+        write_run(one / f"Hopper-{div}", "Hopper-v5", div, 0, curve(1.0))
+    assert mujoco_verdict(one)["verdict"] == "undecided"
+    assert mujoco_verdict(tmp_path / "six" / "Hopper")["verdict"] == "partly"  # one task of six, agreeing
+
+
+def test_verdict_refuses_mixed_settings(results: Path) -> None:
+    write_run(results / "Hopper-v5" / "rkl-seed9", "Hopper-v5", "rkl", 9, curve(1.0), alpha=0.0)
+    with pytest.raises(FdivError, match="mix alpha"):
+        compare_final_returns(results)
+    with pytest.raises(FdivError, match="not a directory"):
+        compare_final_returns(results / "nope")
+
+
+def test_interval_curves_mean_and_t_band(tmp_path: Path) -> None:
+    runs = [write_run(tmp_path / f"r{s}", "Hopper-v5", "rkl", s, [math.nan, 1.0 + s, 2.0 + s]) for s in range(3)]
+    runs.append(write_run(tmp_path / "one", "Hopper-v5", "js", 0, [math.nan, 5.0, 6.0]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no numpy warning on the all-nan first point
+        c = interval_curves(runs)
+    steps, mean, half = c["Hopper-v5"]["rkl"]
+    assert list(steps) == [1000, 2000, 3000]
+    assert math.isnan(mean[0]) and mean[1:] == pytest.approx([2.0, 3.0])
+    from scipy.stats import t
+
+    assert half[1:] == pytest.approx([t.ppf(0.975, 2) * 1.0 / math.sqrt(3)] * 2)  # sd 1 over 3 seeds
+    _, mean1, half1 = c["Hopper-v5"]["js"]
+    assert mean1[1:] == pytest.approx([5.0, 6.0]) and np.isnan(half1).all()  # one seed: no band
+
+
+def test_compare_and_plot_commands(results: Path, tmp_path: Path) -> None:
+    res = runner.invoke(app, ["mujoco", "compare", "--results", str(results), "--json"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["verdict"] == "partly" and {r["task"]: r["reading"] for r in doc["tasks"]}["Ant-v5"] == "undecided"
+    assert next(r for r in doc["tasks"] if r["task"] == "Ant-v5")["interval"] == [None, None]
+    table = runner.invoke(app, ["mujoco", "compare", "--results", str(results)])
+    assert table.exit_code == 0 and "partly" in table.stdout
+    fig = tmp_path / "fig.png"
+    res = runner.invoke(app, ["mujoco", "plot", "--results", str(results), "--out", str(fig), "--json"])
+    assert res.exit_code == 0, res.output
+    assert len(json.loads(res.stdout)["runs"]) == 24 and fig.stat().st_size > 1000
+    res = runner.invoke(app, ["mujoco", "plot", "--results", str(tmp_path / "empty"), "--out", str(fig)])
+    assert res.exit_code == 2 and "not a directory" in res.stderr
+
+
+# ------------------------------------------------------------------ the plan and run states (no Ray)
+def test_plan_layout_and_bad_input(tmp_path: Path) -> None:
+    plan = plan_sweep(["Hopper-v5", "Ant-v5"], ["rkl", "js"], [0, 1, 2], 1000, tmp_path)
+    assert len(plan.runs) == 12 and [e.task for e in plan.experts] == ["Hopper-v5", "Ant-v5"]
+    r = plan.runs[0]
+    assert Path(r.out) == tmp_path / "Hopper-v5" / "rkl-seed0" and Path(r.demos).parent == tmp_path / "Hopper-v5" / "expert"
+    assert plan.experts[0].timesteps == 1000 and r.imitation_scale == "running" and r.alpha == 0.2
+    for args, match in ((([], ["rkl"], [0], 10), "tasks: name at least one"),
+                        ((["A-v1"], ["rkl", "rkl"], [0], 10), "divergences: given twice"),
+                        ((["A-v1"], ["nope"], [0], 10), "nope"),
+                        ((["A-v1"], ["rkl"], [-1], 10), "seeds: must be an integer >= 0"),
+                        ((["A-v1"], ["rkl"], [0], 0), "timesteps: must be an integer >= 1"),
+                        ((["../x"], ["rkl"], [0], 10), "tasks: not a task id")):
+        with pytest.raises(FdivError, match=match):
+            plan_sweep(*args, tmp_path)
+    with pytest.raises(FdivError, match="imitation_scale"):
+        plan_sweep(["A-v1"], ["rkl"], [0], 10, tmp_path, imitation_scale="std")
+    with pytest.raises(FdivError, match="alpha"):
+        plan_sweep(["A-v1"], ["rkl"], [0], 10, tmp_path, alpha=1.5)
+
+
+def test_run_states(tmp_path: Path) -> None:
+    plan = plan_sweep(["Hopper-v5"], ["rkl"], [0], 3000, tmp_path)
+    spec = plan.runs[0]
+    assert run_state(spec) == ("new", 0)
+    write_run(Path(spec.out), "Hopper-v5", "rkl", 0, [1.0, 2.0])  # 2,000 of 3,000 steps, no checkpoint
+    assert run_state(spec) == ("new", 0)
+    (Path(spec.out) / "checkpoint.zip").write_bytes(b"x")
+    (Path(spec.out) / "discriminator.pt").write_bytes(b"x")
+    assert run_state(spec) == ("resume", 2000)
+    done = plan_sweep(["Hopper-v5"], ["rkl"], [0], 2000, tmp_path).runs[0]
+    assert run_state(done) == ("done", 2000)
+    other = plan_sweep(["Hopper-v5"], ["rkl"], [0], 2000, tmp_path, alpha=0.0).runs[0]
+    with pytest.raises(FdivError, match="started with alpha=0.2, not 0.0"):
+        run_state(other)
+    with pytest.raises(FdivError, match="started with alpha=0.2"):
+        run_sweep(plan_sweep(["Hopper-v5"], ["rkl"], [0], 2000, tmp_path, alpha=0.0))
+
+
+def test_sweep_command_bad_input(tmp_path: Path) -> None:
+    pytest.importorskip("gymnasium")
+    base = ["mujoco", "sweep", "--timesteps", "10", "--out", str(tmp_path / "s")]
+    for extra, match in ((["--tasks", "Nope-v0"], "Nope-v0"), (["--tasks", "Hopper-v5,"], "tasks: a comma"),
+                         (["--tasks", "Hopper-v5", "--seeds", "0,x"], "seeds: integers"),
+                         (["--tasks", "Hopper-v5", "--imitation-scale", "std"], "imitation_scale"),
+                         (["--tasks", "Hopper-v5", "--address", "h:1", "--num-cpus", "2"], "num_cpus")):
+        res = runner.invoke(app, base + extra)
+        assert res.exit_code == 2 and match in res.stderr, (extra, res.output)
+    assert not (tmp_path / "s").exists()
+
+
+# ------------------------------------------------------------------ the sweep on a local Ray
+@pytest.fixture(scope="module")
+def local_ray():
+    ray = pytest.importorskip("ray")
+    pytest.importorskip("torch")
+    pytest.importorskip("gymnasium")
+    pytest.importorskip("stable_baselines3")
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False,
+             configure_logging=True, logging_level="warning")
+    yield ray
+    ray.shutdown()
+
+
+def test_sweep_runs_skips_and_resumes_on_local_ray(local_ray, tmp_path: Path) -> None:
+    out = tmp_path / "sweep"
+    plan = plan_sweep(["InvertedPendulum-v5"], ["rkl", "js"], [0, 1], 2048, out, expert_timesteps=2048,
+                      expert_episodes=2)
+    assert local_ray.cluster_resources()["CPU"] == 2
+    events: list[dict] = []
+    s1 = run_sweep(plan, on_event=events.append)
+    assert s1["counts"]["done"] == 4 and s1["counts"]["failed"] == 0, s1
+    assert s1["experts"][0]["state"] == "done" and s1["experts"][0]["expert_return"] is not None
+    chunks = [e for e in events if e["event"] == "chunk"]
+    assert sorted(e["run"] for e in chunks) == sorted(r.name for r in plan.runs)  # one 2,048-step chunk each
+    assert all(e["steps"] == 2048 and e["timesteps"] == 2048 for e in chunks)
+    # the expert ran before any run started
+    order = [(e["run"], e["state"]) for e in events if e["event"] == "state"]
+    assert order.index(("InvertedPendulum-v5/expert", "done")) < min(
+        i for i, (run, st) in enumerate(order) if st == "running" and not run.endswith("expert"))
+    for r in plan.runs:
+        d = Path(r.out)
+        assert {"config.json", "progress.csv", "checkpoint.zip", "discriminator.pt"} <= {p.name for p in d.iterdir()}
+        assert json.loads((d / "config.json").read_text())["imitation_scale"] == "running"
+    stamps = {r.name: (Path(r.out) / "progress.csv").stat().st_mtime_ns for r in plan.runs}
+
+    # the same sweep again: everything skipped, nothing written (the command line, as JSON)
+    res = runner.invoke(app, ["mujoco", "sweep", "--tasks", "InvertedPendulum-v5", "--divergences", "rkl,js",
+                              "--seeds", "0,1", "--timesteps", "2048", "--expert-timesteps", "2048",
+                              "--expert-episodes", "2", "--out", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["counts"]["skipped"] == 4 and doc["experts"][0]["state"] == "skipped"
+    assert {r["run"]: (Path(r["out"]) / "progress.csv").stat().st_mtime_ns for r in doc["runs"]} == stamps
+
+    # one run deleted: only that one is redone
+    gone = plan.runs[3]
+    shutil.rmtree(gone.out)
+    s3 = run_sweep(plan)
+    states = {r["run"]: r["state"] for r in s3["runs"]}
+    assert states == {r.name: ("done" if r is gone else "skipped") for r in plan.runs}
+    assert s3["experts"][0]["state"] == "skipped"
+    assert all((Path(r.out) / "progress.csv").stat().st_mtime_ns == stamps[r.name] for r in plan.runs if r is not gone)
+    assert [int(row["steps"]) for row in csv.DictReader(open(Path(gone.out) / "progress.csv"))] == [2048]
+    v = mujoco_verdict(out)
+    assert v["verdict"] == "not run"  # InvertedPendulum is none of the paper's tasks
+    assert compare_final_returns(out)[0]["reading"] in ("better", "similar", "worse")  # 2 seeds each: decided

@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import partial
+import itertools
 import json
 import math
 from pathlib import Path
@@ -415,7 +416,19 @@ MAX_JSON_DEPTH = 8
 
 
 def _depth_ok(text: str) -> bool:
-    """Whether brackets never nest deeper than :data:`MAX_JSON_DEPTH` (outside strings)."""
+    """Whether brackets never nest deeper than :data:`MAX_JSON_DEPTH` (outside strings).
+
+    Vectorised over the characters when the text has no backslash (then every quote opens or closes a
+    string); the character loop otherwise.
+    """
+    if "\\" not in text:
+        b = np.frombuffer(text.encode("utf-8", "surrogatepass"), dtype=np.uint8)
+        marks = b[(b == ord('"')) | (b == ord("[")) | (b == ord("{")) | (b == ord("]")) | (b == ord("}"))]
+        quote = marks == ord('"')
+        outside = (np.cumsum(quote) % 2 == 0) & ~quote
+        step = np.where(outside & ((marks == ord("[")) | (marks == ord("{"))), 1,
+                        np.where(outside & ((marks == ord("]")) | (marks == ord("}"))), -1, 0))
+        return marks.size == 0 or int(np.cumsum(step).max(initial=0)) <= MAX_JSON_DEPTH
     depth, in_str, esc = 0, False, False
     for ch in text:
         if in_str:
@@ -563,7 +576,11 @@ def _sparse_json(x: Mapping[str, Any]) -> sp.csr_array:
     if len(entries) > MAX_SPARSE_ENTRIES:
         raise FdivError(f"transitions.entries: {len(entries)} entries exceed the limit {MAX_SPARSE_ENTRIES}")
     require("transitions", 64.0 * len(entries) + 16.0 * S * A, f"{len(entries)} sparse transition entries")
-    limits = (S, A, S)
+    arr = _entries_fast(entries, (S, A, S))
+    if arr is not None:
+        idx = arr[:, :3].astype(np.int64)
+        return sp.csr_array((arr[:, 3], (idx[:, 0] * A + idx[:, 1], idx[:, 2])), shape=(S * A, S))
+    limits = (S, A, S)  # something is wrong: find the first bad entry, entry by entry, for the message
     for k, e in enumerate(entries):
         if not isinstance(e, list) or len(e) != 4:
             raise FdivError(f"transitions.entries[{k}]: must be [s, a, s_next, p], got {_json(e)}")
@@ -579,6 +596,21 @@ def _sparse_json(x: Mapping[str, Any]) -> sp.csr_array:
     arr = np.array(entries, dtype=float)
     idx = arr[:, :3].astype(np.int64)
     return sp.csr_array((arr[:, 3], (idx[:, 0] * A + idx[:, 1], idx[:, 2])), shape=(S * A, S))
+
+
+def _entries_fast(entries: list, limits: tuple[int, int, int]) -> np.ndarray | None:
+    """``entries`` as an (n, 4) float array when every entry is valid (checked without a Python loop per
+    entry); ``None`` when any is not (the caller then finds it, entry by entry)."""
+    if set(map(type, entries)) != {list} or set(map(len, entries)) != {4}:
+        return None
+    cols = list(zip(*entries))
+    if any(set(map(type, cols[j])) != {int} for j in range(3)) or not set(map(type, cols[3])) <= {int, float}:
+        return None
+    arr = np.fromiter(itertools.chain.from_iterable(entries), dtype=float, count=4 * len(entries)).reshape(-1, 4)
+    idx, p = arr[:, :3], arr[:, 3]
+    if np.any(idx < 0) or np.any(idx >= np.array(limits)) or not np.all(np.isfinite(p)) or np.any(p < 0):
+        return None
+    return arr
 
 
 def _transitions_json(mdp: FiniteMDP) -> Any:

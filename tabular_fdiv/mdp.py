@@ -242,12 +242,18 @@ class FiniteMDP:
             return categorical(rng, t[r])
         if "cdf" not in self._cache:
             self._cache["cdf"] = np.cumsum(t.data)
-        cdf = self._cache["cdf"]
+            self._cache["widest"] = int(np.diff(t.indptr).max())
+        cdf, widest = self._cache["cdf"], self._cache["widest"]
         lo, hi = t.indptr[r], t.indptr[r + 1]
         base = np.where(lo > 0, cdf[np.maximum(lo - 1, 0)], 0.0)
         top = cdf[hi - 1]
         u = base + rng.random(r.shape) * (top - base)
-        k = np.clip(np.searchsorted(cdf, u, side="right"), lo, hi - 1)
+        if widest <= 64:  # a handful of successors: compare within each row (no search over every entry)
+            pos = np.minimum(lo[:, None] + np.arange(widest), hi[:, None] - 1)
+            k = lo + (cdf[pos] <= u[:, None]).sum(axis=1)
+            k = np.minimum(k, hi - 1)
+        else:
+            k = np.clip(np.searchsorted(cdf, u, side="right"), lo, hi - 1)
         return t.indices[k].astype(np.int64)
 
     def to_sparse(self) -> "FiniteMDP":

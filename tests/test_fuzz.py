@@ -758,13 +758,17 @@ def test_mutated_files_are_valid_or_one_line_errors(tmp_path: Path, content: byt
 def _script_commands() -> list[list[str]]:
     """Every ``fdiv ...`` command of the script, continuation lines joined, variables given sample values."""
     script = (ROOT / "examples" / "mujoco_runs.sh").read_text().replace("\\\n", " ")
-    values = {"out": "runs", "he": "500000", "re": "200000", "hv": "200000", "rv": "100000", "div": "rkl"}
+    values = {"out": "runs", "steps": "500000", "expert": "1000000", "s": "main",
+              "tasks": "Hopper-v5,HalfCheetah-v5,Walker2d-v5,Ant-v5,Humanoid-v5,Reacher-v5",
+              "two": "Hopper-v5,HalfCheetah-v5"}
+    common = "--divergences rkl,js --seeds 0,1,2 --timesteps $steps --expert-timesteps $expert"
     commands = []
     for line in script.splitlines():
         line = line.strip()
         if not line.startswith("fdiv "):
             continue
         line = re.split(r"\s(?:\d?>|&)", line)[0]  # the command, without redirections and '&'
+        line = line.replace('"${common[@]}"', common)
         line = re.sub(r"\$\{?(\w+)\}?", lambda m: values[m.group(1)], line)
         commands.append(shlex.split(line)[1:])
     return commands
@@ -774,7 +778,7 @@ def test_mujoco_runs_script_command_lines_parse() -> None:
     """Each command line of examples/mujoco_runs.sh parses with the app (types, required options, extra
     arguments) without running: click's make_context does all of the parsing and none of the work."""
     commands = _script_commands()
-    assert [c[:2] for c in commands] == [["mujoco", "expert"]] * 2 + [["mujoco", "train"]] * 2 + [["mujoco", "plot"]]
+    assert [c[:2] for c in commands] == [["mujoco", "sweep"]] * 3 + [["mujoco", "plot"], ["mujoco", "compare"]]
     group = typer.main.get_command(app)
     for args in commands:
         ctx = group.make_context("fdiv", list(args), resilient_parsing=False)
@@ -782,12 +786,10 @@ def test_mujoco_runs_script_command_lines_parse() -> None:
         mctx = sub.make_context(name, rest, parent=ctx)
         sname, leaf, leaf_args = sub.resolve_command(mctx, rest)
         params = leaf.make_context(sname, leaf_args, parent=mctx).params
-        if sname == "plot":
-            runs = list(params["runs"]) + list(params["more_runs"] or [])
-            assert [str(r) for r in runs] == ["runs/hopper-rkl", "runs/hopper-js", "runs/reacher-rkl",
-                                             "runs/reacher-js"]
+        if sname == "sweep":
+            assert params["timesteps"] == 500000 and str(params["out"]).startswith("runs/")
         else:
-            assert params["timesteps"] > 0 and str(params["out"]).startswith("runs/")
+            assert str(params["results"]) == "runs/main"
 
 
 def test_plot_accepts_several_runs_after_one_flag_and_repeated(tmp_path: Path) -> None:

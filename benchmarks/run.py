@@ -299,7 +299,7 @@ def bench_engine(quick: bool) -> dict[str, Any]:
         base = {"scipy.sparse P_pi loop": lambda m=m, pi=pi: _scipy_ppi_loop(m.transitions, m.rho0, pi[0], T)}
         if S <= 1000:
             base["numpy P_pi loop"] = lambda m=m, pi=pi: _numpy_ppi_loop(m.P, m.rho0, pi[0], T)
-        row(f"one policy, sparse S = {S}, 10 successors", m, pi, base, repeat=1 if S > 1000 else 3)
+        row(f"one policy, sparse S = {S}, 10 successors", m, pi, base, repeat=3)
     # trajectory KL, T = 100: the chain rule over the numpy / scipy loops' state distributions
     from scipy.special import rel_entr
 
@@ -349,8 +349,14 @@ def _mdptoolbox_row(rng: np.random.Generator, T: int) -> dict[str, Any]:
     R = np.log(expert)
 
     def toolbox() -> float:
-        fh = mtb.FiniteHorizon(Ps, R, 1.0, T)
-        fh.run()
+        import contextlib
+        import io
+        import warnings
+
+        with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():  # it prints and warns
+            warnings.simplefilter("ignore")
+            fh = mtb.FiniteHorizon(Ps, R, 1.0, T)
+            fh.run()
         return float(-(m.rho0 @ fh.V[:, 0]))
 
     t_b, m_b, theirs = measure(toolbox)

@@ -201,19 +201,25 @@ class FiniteMDP:
         v = np.asarray(v, dtype=float)
         return (self.transitions @ v.T).T
 
-    def policy_matrix(self, weights: np.ndarray, *, support: bool = False) -> Any:
+    def policy_matrix(self, weights: np.ndarray, *, support: bool = False, transposed: bool = False) -> Any:
         """``M[s, s'] = sum_a w[s, a] P[s, a, s']`` for one ``w[s, a]`` (a policy: ``P_pi``).
 
         Dense ``(S, S)`` for a dense MDP, CSR for a sparse one (with ``support``:
-        the 0/1 support of ``P``).
+        the 0/1 support of ``P``); ``transposed`` gives ``M^T`` (for ``M^T x``), for
+        a sparse MDP as ``P^T D^T`` from the cached ``P^T`` (no transposition per policy).
         """
         S, A = self._sizes  # type: ignore[attr-defined]
         w = np.asarray(weights, dtype=float).reshape(S * A)
         if self.sparse:
+            if transposed:  # D^T[(s, a), s] = w[s, a], as CSR directly (no sort)
+                DT = sp.csr_array((w, np.repeat(np.arange(S), A), np.arange(S * A + 1)), shape=(S * A, S))
+                return (self._transposed(support) @ DT).tocsr()
             t = self.support if support else self.transitions
-            rows = np.repeat(np.arange(S * A) // A, np.diff(t.indptr))
-            data = t.data * np.repeat(w, np.diff(t.indptr))
-            return sp.csr_array((data, (rows, t.indices)), shape=(S, S))
+            # D[s, (s, a)] = w[s, a], built as CSR directly (no sort), then one sparse product D P
+            D = sp.csr_array((w, np.arange(S * A), np.arange(0, S * A + 1, A)), shape=(S, S * A))
+            return (D @ t).tocsr()
+        if transposed:
+            return self.policy_matrix(weights, support=support).T
         t = (self.support if support else self.transitions).reshape(S, A, S)
         return np.einsum("sa,sat->st", w.reshape(S, A), t)
 

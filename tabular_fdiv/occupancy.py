@@ -161,7 +161,7 @@ def propagate(mdp: FiniteMDP, weights: np.ndarray, x0: np.ndarray, steps: int, v
     if mdp.sparse:
         require("policies", float(mdp.nnz) * 40.0, "one policy's sparse transition matrix")
         for i in range(n):
-            MT = mdp.policy_matrix(w[i], support=support).T.tocsr()  # P_pi^T, for P_pi^T x
+            MT = mdp.policy_matrix(w[i], support=support, transposed=True)  # P_pi^T, for P_pi^T x
             x = np.array(x0[i], dtype=float)
             rows = slice(i, i + 1)
             for t in range(1, steps + 1):
@@ -203,6 +203,18 @@ def state_per_time(mdp: FiniteMDP, pi: object, *, product: str = "auto") -> np.n
             f"the per-time state distributions of {n} policies over {mdp.horizon + 1} steps and {S} states")
     rho = np.empty((n, mdp.horizon + 1, S))
     rho[:, 0] = mdp.rho0
+    if n == 1 and choose_product(mdp, 1, mdp.horizon, product) == "per_policy":
+        # one policy: the loop of propagate without its per-step call, writing each row in place
+        r = rho[0]
+        if mdp.sparse:
+            MT = mdp.policy_matrix(pib[0], transposed=True)
+            for t in range(1, mdp.horizon + 1):
+                r[t] = MT @ r[t - 1]
+        else:
+            M = mdp.policy_matrix(pib[0])
+            for t in range(1, mdp.horizon + 1):
+                np.matmul(r[t - 1], M, out=r[t])
+        return _out(rho, batched)
 
     def record(rows: slice, t: int, x: np.ndarray) -> np.ndarray:
         rho[rows, t] = x

@@ -211,3 +211,47 @@ def test_dre_bound_is_flagged_on_the_readme_example():
     doc = json.loads(runner.invoke(app, ["train", "--env", "bandit", "--algo", "dre", "--samples", "100000",
                                          "--seed", "0", "--json"]).stdout)
     assert doc["extras"]["bound_holds"] is False and doc["extras"]["epsilon_class_sign"] == "negative"
+
+
+# ------------------------------------------------------------------ readings as data
+def test_verdict_over_readings_is_computed_from_the_outcomes():
+    from tabular_fdiv.paper.readings import Outcome, verdict
+
+    def v(*holds, default=0):
+        return verdict([Outcome({"r": i}, i == default, h) for i, h in enumerate(holds)])
+
+    assert v(True, True)["verdict"] == "holds"
+    assert v(True, False)["verdict"] == "holds under the default reading"
+    assert v(False, True)["verdict"] == "partly"
+    assert v(False, False)["verdict"] == "does not hold"
+    assert v(None, None)["verdict"] == "undecided (quick)"
+    assert v(None, False)["verdict"] == "undecided (quick)"
+    r = v(False, True, True)
+    assert r["readings"] == {"total": 3, "holds": 2, "decided": 3} and r["where"] == ["r=1", "r=2"]
+    with pytest.raises(ValueError):
+        verdict([Outcome({"r": 0}, False, True)])
+
+
+def test_a_changed_reading_changes_the_verdict():
+    """The control-noise claim per noise model: the default (uniform) fails its rule, 'none' holds; dropping
+    the one reading where it holds turns 'partly' into 'does not hold', making it the default 'holds under
+    the default reading'."""
+    from tabular_fdiv.paper.readings import Outcome, verdict
+    from tabular_fdiv.paper.studies import control_noise_study
+
+    out = control_noise_study(control_noise_switch_points())
+    assert verdict(out)["verdict"] == "partly" and verdict(out)["where"] == ["noise=none"]
+    assert verdict([o for o in out if o.reading["noise"] != "none"])["verdict"] == "does not hold"
+    flipped = [Outcome(o.reading, o.reading["noise"] == "none", o.holds, o.measured) for o in out]
+    assert verdict(flipped)["verdict"] == "holds under the default reading"
+
+
+def test_h1_bandit_study_holds_under_every_reading_and_reads_the_optimum():
+    from tabular_fdiv.paper.readings import verdict
+    from tabular_fdiv.paper.studies import h1_bandit_study
+
+    out = h1_bandit_study()
+    assert verdict(out)["verdict"] == "holds" and len(out) == 4
+    assert all(o.measured["optimum"]["js"] == "M" for o in out)
+    low = h1_bandit_study(eps0=0.1)  # below every switch point: M is nobody's optimum
+    assert verdict(low)["verdict"] == "does not hold"

@@ -88,7 +88,7 @@ def test_dagger_and_landscape_figures():
 
 def test_reproduce_quick_writes_every_figure_and_claim(tmp_path):
     out = tmp_path / "figs"
-    runs = Path(__file__).resolve().parents[1] / "results" / "mujoco"
+    runs = Path(__file__).resolve().parents[1] / "results" / "mujoco" / "main"
     res = CliRunner().invoke(app, ["reproduce", "--quick", "--out", str(out), "--json", "--mujoco-runs", str(runs)])
     assert res.exit_code == 0, res.stderr
     doc = json.loads(res.stdout)

@@ -68,7 +68,7 @@ class Settings:
     h3_iterations: int = 300
     sweep_steps: int = 49
     rollouts: int = 30
-    mujoco_runs: str = "results/mujoco"
+    mujoco_runs: str = "results/mujoco/main"
 
     @classmethod
     def quick(cls, seed: int = 0) -> "Settings":
@@ -416,7 +416,7 @@ def _mujoco_claim(runs: list[Path]) -> dict[str, Any]:
     statement; a task with one seed is undecided (no verdict from one seed)."""
     claim = {"id": "mujoco", "where": "Fig. (MuJoCo), section 6.2",
              "paper": "RKL-VIM higher than GAIL on Ant, Hopper, HalfCheetah; similar on Humanoid, Reacher, Walker2d",
-             "command": "fdiv mujoco compare --results results/mujoco"}
+             "command": "fdiv mujoco compare --results results/mujoco/main"}
     if not runs:
         return {**claim, "measured": "not run: no logged runs found", "verdict": "not run",
                 "readings": {"total": 0, "holds": 0, "decided": 0}, "where_holds": "-", "default_reading": "-",
@@ -426,6 +426,13 @@ def _mujoco_claim(runs: list[Path]) -> dict[str, Any]:
     v = mujoco_verdict(runs)
     frac = v.get("budget_fraction")
     budget = "" if frac is None else f"; budget {v['budget']:,} steps = {frac:.0%} of a 1M-step reference"
+    raw_root = Path(runs[0]).parents[1].parent / "raw" if runs else None
+    if raw_root is not None and raw_root.is_dir():
+        from ..runlogs import find_runs
+
+        raw = find_runs(raw_root)
+        if raw:
+            budget += f"; the raw imitation scale (the paper's formula): {mujoco_verdict(raw)['measured']}"
     tasks = v.get("tasks", [])
     decided = len(tasks) - len(v.get("undecided_on", []))
     return {**claim, "measured": v["measured"] + budget, "verdict": v["verdict"],
@@ -435,7 +442,7 @@ def _mujoco_claim(runs: list[Path]) -> dict[str, Any]:
 
 
 def _logged_runs(path: str | None) -> list[Path]:
-    """The MuJoCo run directories under ``path`` (default ``results/mujoco``), read and checked now.
+    """The MuJoCo run directories under ``path`` (default ``results/mujoco/main``, the sweep), read and checked now.
 
     A directory named with ``--mujoco-runs`` must exist and hold at least one
     run; the default one may be absent (the claim is then "not run").
@@ -476,7 +483,7 @@ def reproduce_report(out: str | Path | None = None, *, quick: bool = False, seed
         quick: the reduced settings (:meth:`Settings.quick`); the claims'
             commands then reproduce the quick numbers.
         seed: seed of every random experiment (an integer >= 0).
-        mujoco_runs: logged MuJoCo runs (default ``results/mujoco``, which may
+        mujoco_runs: logged MuJoCo runs (default ``results/mujoco/main``, the sweep, which may
             be absent); a directory named here must hold runs.
         figures: ``False`` computes the claims without drawing or writing anything.
 

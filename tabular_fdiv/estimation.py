@@ -209,7 +209,8 @@ def _solve_restricted(d: Divergence, p_hat: np.ndarray, q_hat: np.ndarray, F: np
         status = None
         for name in dict.fromkeys((solver, "SCS")):  # the requested solver, then SCS
             try:
-                with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
+                with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                    # (cvxpy evaluates exp at the iterates of an unbounded program: overflow is expected)
                     # "optimal_inaccurate" is accepted: the exact objective is re-evaluated at
                     # the solver's point below (and rejected if that point is infeasible)
                     warnings.simplefilter("ignore", UserWarning)

@@ -290,6 +290,8 @@ EDGE_COUNTS = {
     "single_outcome": (np.array([[5]]), np.array([[2]])),
     "disjoint": (np.array([[4, 1, 0, 0]]), np.array([[0, 0, 2, 3]])),
     "one_sample_each": (np.array([[0, 1, 0]]), np.array([[1, 0, 0]])),
+    # found by hypothesis in a fresh-clone run: the linear program is unbounded and cvxpy's exp overflowed
+    "disjoint_two_cells": (np.array([[0, 1]]), np.array([[1, 0]])),
 }
 
 

@@ -226,14 +226,33 @@ def _solve_restricted(d: Divergence, p_hat: np.ndarray, q_hat: np.ndarray, F: np
         if status not in ("optimal", "optimal_inaccurate") or theta.value is None:
             values[r], thetas[r] = _lbfgs(d, p_hat[r], q_hat[r], F, box)  # last resort, same objective
             continue
-        # the exact objective at the solver's point (not the solver's own rounding of it)
-        th = theta.value
+        # the exact objective at the solver's point (not the solver's own rounding of it), pulled back into
+        # the closure of dom f* along the segment to phi = 0 where the solver overshot it (an inaccurate point
+        # beyond the boundary at an outcome only the expert has would score above the divergence)
+        th = _into_domain(d, F, theta.value)
         value = _objective(d, p_hat[r], q_hat[r], F @ th)
         if not np.isfinite(value):  # an inaccurate point outside dom f*: solve again by L-BFGS-B
             values[r], thetas[r] = _lbfgs(d, p_hat[r], q_hat[r], F, box)
             continue
         values[r], thetas[r] = value, th
     return values, thetas
+
+
+def _into_domain(d: Divergence, F: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """``lam theta`` with the largest ``lam`` in (0, 1] keeping ``F lam theta`` in the closure of dom f*.
+
+    Only where phi = 0 lies in the domain (then the segment from it stays in the class and the domain).
+    """
+    dom = d.f_star_domain
+    phi = F @ theta
+    if not dom.contains(np.zeros(1))[0] or phi.size == 0:
+        return theta
+    lam = 1.0
+    if math.isfinite(dom.hi) and phi.max() > dom.hi:
+        lam = min(lam, dom.hi / phi.max())
+    if math.isfinite(dom.lo) and phi.min() < dom.lo:
+        lam = min(lam, dom.lo / phi.min())
+    return theta * lam
 
 
 def _objective(d: Divergence, p: np.ndarray, q: np.ndarray, phi: np.ndarray) -> float:

@@ -292,6 +292,9 @@ EDGE_COUNTS = {
     "one_sample_each": (np.array([[0, 1, 0]]), np.array([[1, 0, 0]])),
     # found by hypothesis in a fresh-clone run: the linear program is unbounded and cvxpy's exp overflowed
     "disjoint_two_cells": (np.array([[0, 1]]), np.array([[1, 0]])),
+    # found the same way: the solver's point overshot hellinger's domain boundary phi < 1 at the outcome only
+    # the expert has, and the linear estimate exceeded the divergence (2.0004 > 2)
+    "hellinger_overshoot": (np.array([[1, 0, 0], [1, 0, 0]]), np.array([[0, 0, 1], [0, 6, 1]])),
 }
 
 

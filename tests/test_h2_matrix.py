@@ -47,7 +47,7 @@ def test_closed_form_matches_the_cvxpy_program_and_the_v_box():
 
 def test_table_lookup_estimates_equal_the_closed_form():
     rng = np.random.default_rng(5)
-    n, R, m, X = 30, 4, 3, 5
+    n, R, m = 30, 4, 3
     cp = rng.multinomial(n, [0.4, 0.3, 0.2, 0.1, 0.0], size=R)
     cq = rng.multinomial(n, [0.2, 0.2, 0.2, 0.2, 0.2], size=(m, R))
     cqx = np.ascontiguousarray(np.moveaxis(cq, -1, 0))

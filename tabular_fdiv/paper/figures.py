@@ -429,7 +429,8 @@ def mujoco_figure(curves: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray
 
 
 def plot_runs(runs: Sequence[Any]) -> Figure:
-    """The paper's MuJoCo figure from logged run directories (CSV logs only: no torch needed)."""
-    from ..runlogs import group_curves
+    """The paper's MuJoCo figure from logged run directories (CSV logs only: no torch needed), with the same
+    95% band over seeds as Fig. 7 in ``fdiv reproduce`` (:func:`~tabular_fdiv.runlogs.interval_curves`)."""
+    from ..runlogs import interval_curves
 
-    return mujoco_figure(group_curves(list(runs)))
+    return mujoco_figure(interval_curves(list(runs)))

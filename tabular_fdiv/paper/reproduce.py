@@ -28,9 +28,9 @@ from ..trajectory import sample_trajectories
 from .experiments import dagger_counterexample, dagger_search, steering_fits
 from .h1 import SWITCH_NOISES, SwitchPoints, bandit_switch_points, gridworld_reading, sweep_bandit
 from .h2 import h2_experiment, h2_matrix_figure, h2_study, h2_study_quick, h2_summary
-from .h3 import basins_markdown, h3_basin_study, h3_experiment
+from .h3 import h3_basin_study, h3_experiment
 from . import studies
-from .readings import Outcome, reading_label, verdict
+from .readings import Outcome, verdict
 
 __all__ = ["Settings", "run_experiments", "write_figures", "claims", "control_noise_switch_points", "reproduce_report",
            "FIGURE_IDS", "FULL_OUT", "QUICK_OUT", "default_out"]

@@ -187,7 +187,13 @@ def run_state(spec: RunSpec) -> tuple[str, int]:
 
 # ------------------------------------------------------------------ what runs inside the Ray workers
 class _EventBox:
-    """A Ray actor: the workers put progress events, the driver drains them."""
+    """A Ray actor: the workers put progress events, the driver drains them.
+
+    Workers put without waiting (calls from one worker run in order) and wait
+    once, at their end: Ray lends a task's CPUs to another task while the task
+    blocks in ``ray.get``, so a wait per chunk let more runs than CPUs run at
+    once (six on two CPUs).
+    """
 
     def __init__(self) -> None:
         self.events: list[dict[str, Any]] = []
@@ -204,11 +210,13 @@ def _expert_job(spec: dict[str, Any], box: Any) -> dict[str, Any]:
     import ray
 
     name = f"{spec['task']}/expert"
-    ray.get(box.put.remote({"event": "state", "run": name, "state": "running", "time": time.time()}))
+    box.put.remote({"event": "state", "run": name, "state": "running", "time": time.time()})
     from .deep import train_expert
 
-    return train_expert(spec["task"], timesteps=spec["timesteps"], out=spec["out"], seed=spec["seed"],
-                        episodes=spec["episodes"], threads=spec["threads"])
+    result = train_expert(spec["task"], timesteps=spec["timesteps"], out=spec["out"], seed=spec["seed"],
+                          episodes=spec["episodes"], threads=spec["threads"])
+    ray.get(box.put.remote({"event": "end", "run": name, "time": time.time()}))  # the events are in before the end
+    return result
 
 
 def _vim_job(spec: dict[str, Any], expert: Any, box: Any) -> dict[str, Any]:
@@ -216,16 +224,18 @@ def _vim_job(spec: dict[str, Any], expert: Any, box: Any) -> dict[str, Any]:
     import ray
 
     name = f"{spec['task']}/{spec['divergence']}-seed{spec['seed']}"
-    ray.get(box.put.remote({"event": "state", "run": name, "state": "running", "time": time.time()}))
+    box.put.remote({"event": "state", "run": name, "state": "running", "time": time.time()})
     from .deep import train_vim
 
-    def chunk(row: dict[str, Any]) -> None:  # waited for (a millisecond a rollout): every event is in before the end
-        ray.get(box.put.remote({"event": "chunk", "run": name, "time": time.time(), **row}))
+    def chunk(row: dict[str, Any]) -> None:
+        box.put.remote({"event": "chunk", "run": name, "time": time.time(), **row})
 
-    return train_vim(spec["task"], divergence=spec["divergence"], demos=spec["demos"], timesteps=spec["timesteps"],
+    result = train_vim(spec["task"], divergence=spec["divergence"], demos=spec["demos"], timesteps=spec["timesteps"],
                      out=spec["out"], alpha=spec["alpha"], seed=spec["seed"], threads=spec["threads"],
                      shift=spec["shift"], imitation_scale=spec["imitation_scale"], n_envs=spec["n_envs"],
                      reward_timing=spec["reward_timing"], on_chunk=chunk)
+    ray.get(box.put.remote({"event": "end", "run": name, "time": time.time()}))  # the events are in before the end
+    return result
 
 
 def _error_line(e: BaseException) -> str:
@@ -248,8 +258,10 @@ def run_sweep(plan: SweepPlan, *, address: str | None = None, num_cpus: int | No
     used as it is (and left running).  Each task asks Ray for
     ``cpus_per_run`` CPUs and trains with as many torch threads.
     ``on_event`` gets, in the driver, dicts with ``event`` = ``state``
-    (``run``, ``state`` in :data:`STATES`) or ``chunk`` (``run`` and one
-    logged row: ``steps``, ``timesteps``, ``mean_true_return``, ...).  A
+    (``run``, ``state`` in :data:`STATES`), ``chunk`` (``run`` and one
+    logged row: ``steps``, ``timesteps``, ``mean_true_return``, ...) or
+    ``end`` (``run``, the worker's ``time`` as its job ends).  Each carries
+    ``time``; a worker's ``running`` and ``end`` are its own clock.  A
     failed run does not stop the others; it is ``failed`` in the summary
     with its error.  Nothing starts (not even Ray) when every run is done.
     """

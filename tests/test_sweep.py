@@ -232,6 +232,11 @@ def test_sweep_runs_skips_and_resumes_on_local_ray(local_ray, tmp_path: Path) ->
     order = [(e["run"], e["state"]) for e in events if e["event"] == "state"]
     assert order.index(("InvertedPendulum-v5/expert", "done")) < min(
         i for i, (run, st) in enumerate(order) if st == "running" and not run.endswith("expert"))
+    # never more runs at once than CPUs (a worker blocked in ray.get lends its CPU to another task)
+    start = {e["run"]: e["time"] for e in events if e["event"] == "state" and e["state"] == "running"}
+    end = {e["run"]: e["time"] for e in events if e["event"] == "end"}
+    assert set(start) == set(end) == {r.name for r in plan.runs} | {"InvertedPendulum-v5/expert"}
+    assert max(sum(start[r] <= start[q] < end[r] for r in start) for q in start) <= 2
     for r in plan.runs:
         d = Path(r.out)
         assert {"config.json", "progress.csv", "checkpoint.zip", "discriminator.pt"} <= {p.name for p in d.iterdir()}

@@ -385,3 +385,42 @@ def compare_cmd(
     Console().print(t)
     Console().print(f"budget {doc['budget']:,} steps = {doc['budget_fraction']:.0%} of the "
                     f"{doc['reference_budget']:,}-step reference (the paper states none)")
+
+
+@mujoco_app.command("ablation")
+def ablation_cmd(
+    results: Annotated[Path, typer.Option("--results", help="The ablation's results directory (alpha = 0).")],
+    baseline: Annotated[Path, typer.Option("--baseline", help="The runs with the true reward (alpha = 0.2).")],
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the bootstrap.")] = 0,
+    as_json: JsonOpt = False,
+) -> None:
+    """Section 6.2's ablation: final returns without the true reward against with it, per task and divergence,
+    a bootstrap 95% interval of baseline - ablation: stuck / similar / higher / undecided."""
+    from tabular_fdiv.runlogs import alpha_ablation
+
+    for name, path in (("results", results), ("baseline", baseline)):
+        if not path.is_dir():
+            raise FdivError(f"{name}: {str(path)!r} is not a directory")
+    doc = _nan_to_none(alpha_ablation(results, baseline, seed=seed))
+    if as_json:
+        from . import render
+
+        render.emit_json(doc)
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title=f"alpha ablation: verdict {doc['verdict']}", title_justify="left")
+    for c in ("task", "divergence", "steps", "seeds", "ablation", "baseline", "difference", "95% interval",
+              "score (ablation / baseline)", "reading"):
+        t.add_column(c, justify="left" if c in ("task", "divergence", "reading") else "right")
+    for r in doc["rows"]:
+        lo, hi = r["interval"]
+        sc = r["score"]
+        t.add_row(r["task"], r["divergence"], f"{r['steps']:,}",
+                  f"{len(r['seeds']['ablation'])}/{len(r['seeds']['baseline'])}",
+                  _num(r["mean"]["ablation"], "{:.4g}"), _num(r["mean"]["baseline"], "{:.4g}"),
+                  _num(r["difference"], "{:+.4g}"), "-" if lo is None else f"[{lo:.4g}, {hi:.4g}]",
+                  "-" if sc is None else f"{_num(sc['ablation'], '{:.2f}')} / {_num(sc['baseline'], '{:.2f}')}",
+                  r["reading"])
+    Console().print(t)

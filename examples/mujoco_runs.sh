@@ -27,3 +27,5 @@ for s in main raw alpha0; do
   fdiv mujoco plot --results "$out/$s" --out "figures/mujoco-$s.png"
   fdiv mujoco compare --results "$out/$s"
 done
+# the ablation read against the main sweep: alpha = 0.2 - alpha = 0 per task and divergence
+fdiv mujoco ablation --results "$out/alpha0" --baseline "$out/main"

@@ -5,7 +5,8 @@
 turn a results directory into per-task readings (``better`` / ``similar`` /
 ``worse`` / ``undecided``) of RKL-VIM against JS-VIM (GAIL) from a bootstrap
 interval of the difference of final returns, checked against the paper's
-statement (section 6.2).
+statement (section 6.2); :func:`alpha_ablation` reads the alpha = 0 ablation
+the same way (runs without the true reward against runs with it).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from .errors import FdivError
 __all__ = ["PROGRESS", "COLUMNS", "EXTRA_COLUMNS", "load_curves", "load_config", "find_runs", "group_curves",
            "interval_curves", "final_return", "compare_final_returns", "mujoco_verdict", "PAPER_MUJOCO",
            "PAPER_BUDGET", "REFERENCE_BUDGET", "IMITATION_SCALES", "DEFAULT_IMITATION_SCALE", "REWARD_TIMINGS",
-           "DEFAULT_REWARD_TIMING", "RESUME_KEYS", "config_mismatch"]
+           "DEFAULT_REWARD_TIMING", "RESUME_KEYS", "config_mismatch", "alpha_ablation"]
 
 PROGRESS = "progress.csv"
 COLUMNS = ("steps", "mean_true_return", "discriminator_objective", "divergence_estimate")
@@ -193,6 +194,43 @@ def _bootstrap_difference(a: np.ndarray, b: np.ndarray, level: float, n_boot: in
 _SAME = ("alpha", "imitation_scale", "shift")
 
 
+def _run_dirs(runs: str | Path | Iterable[str | Path], name: str = "runs") -> list[Path]:
+    """A results directory (every run below it) or a list of run directories, as run directories."""
+    if isinstance(runs, (str, Path)):
+        root = Path(runs)
+        if not root.is_dir():
+            raise FdivError(f"{name}: {str(root)!r} is not a directory")
+        return find_runs(root)
+    return [Path(r) for r in runs]
+
+
+def _check_stats(level: float, n_boot: int) -> None:
+    if not 0.0 < float(level) < 1.0:
+        raise FdivError(f"level: must lie in (0, 1), got {level!r}")
+    if isinstance(n_boot, bool) or not isinstance(n_boot, int) or n_boot < 100:
+        raise FdivError(f"n_boot: must be an integer >= 100, got {n_boot!r}")
+
+
+def _finals(runs: str | Path | Iterable[str | Path], fraction: float,
+            name: str = "runs") -> dict[str, dict[str, list[tuple[int, float, float, dict]]]]:
+    """``{task: {divergence: [(seed, final return, last logged step, config), ...]}}``; the runs of one task
+    must share :data:`_SAME` (one results directory per setting)."""
+    tasks: dict[str, dict[str, list[tuple[int, float, float, dict]]]] = {}
+    for run in _run_dirs(runs, name):
+        cfg = load_config(run)
+        steps = float(load_curves(run)["steps"][-1])
+        tasks.setdefault(cfg["env"], {}).setdefault(cfg["divergence"], []).append(
+            (int(cfg.get("seed", 0)), final_return(run, fraction), steps, cfg))
+    for task, by_div in tasks.items():
+        cfgs = [c for rows in by_div.values() for *_, c in rows]
+        for key in _SAME:
+            values = {json.dumps(c.get(key)) for c in cfgs}
+            if len(values) > 1:
+                raise FdivError(f"{name}: the runs of {task} mix {key} = {', '.join(sorted(values))}; "
+                                "compare runs of one setting (one results directory per setting)")
+    return tasks
+
+
 def compare_final_returns(runs: str | Path | Iterable[str | Path], *, a: str = "rkl", b: str = "js",
                           fraction: float = 0.1, level: float = 0.95, n_boot: int = 10_000,
                           seed: int = 0) -> list[dict[str, Any]]:
@@ -209,32 +247,13 @@ def compare_final_returns(runs: str | Path | Iterable[str | Path], *, a: str = "
     (the paper states no budget: :data:`PAPER_BUDGET` is ``None``).
     The same ``seed`` gives the same intervals.
     """
-    if isinstance(runs, (str, Path)):
-        root = Path(runs)
-        if not root.is_dir():
-            raise FdivError(f"runs: {str(root)!r} is not a directory")
-        runs = find_runs(root)
-    runs = [Path(r) for r in runs]
-    if not 0.0 < float(level) < 1.0:
-        raise FdivError(f"level: must lie in (0, 1), got {level!r}")
-    if isinstance(n_boot, bool) or not isinstance(n_boot, int) or n_boot < 100:
-        raise FdivError(f"n_boot: must be an integer >= 100, got {n_boot!r}")
-    tasks: dict[str, dict[str, list[tuple[int, float, float, dict]]]] = {}
-    for run in runs:
-        cfg = load_config(run)
-        steps = float(load_curves(run)["steps"][-1])
-        tasks.setdefault(cfg["env"], {}).setdefault(cfg["divergence"], []).append(
-            (int(cfg.get("seed", 0)), final_return(run, fraction), steps, cfg))
+    _check_stats(level, n_boot)
+    tasks = _finals(runs, fraction)
     rng = np.random.default_rng(seed)
     out = []
     for task in sorted(tasks):
         by_div = tasks[task]
         cfgs = [c for rows in by_div.values() for *_, c in rows]
-        for key in _SAME:
-            values = {json.dumps(c.get(key)) for c in cfgs}
-            if len(values) > 1:
-                raise FdivError(f"runs: the runs of {task} mix {key} = {', '.join(sorted(values))}; "
-                                "compare runs of one setting (one results directory per setting)")
         finals = {k: sorted((s, f) for s, f, *_ in by_div.get(k, [])) for k in (a, b)}
         xa = np.array([f for _, f in finals[a] if math.isfinite(f)])
         xb = np.array([f for _, f in finals[b] if math.isfinite(f)])
@@ -302,3 +321,111 @@ def mujoco_verdict(runs: str | Path | Iterable[str | Path], **kw: Any) -> dict[s
             "budget_fraction": min((r["budget_fraction"] for r in rows), default=0.0),
             "reference_budget": REFERENCE_BUDGET, "paper_budget": PAPER_BUDGET,
             "measured": "; ".join(parts) if parts else "no logged runs of the paper's tasks"}
+
+
+def _expert_summary(roots: Iterable[str | Path | Iterable[str | Path]], task: str) -> dict[str, Any] | None:
+    """``<root>/<task>/expert/expert.json`` of the first results directory that has one."""
+    for root in roots:
+        if isinstance(root, (str, Path)):
+            p = Path(root) / task / "expert" / "expert.json"
+            if p.is_file():
+                try:
+                    doc = json.loads(p.read_text())
+                except (OSError, ValueError) as e:
+                    raise FdivError(f"expert: cannot read {str(p)!r}: {e}"[:300]) from None
+                if isinstance(doc, dict):
+                    return doc
+    return None
+
+
+def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | Path | Iterable[str | Path], *,
+                   fraction: float = 0.1, level: float = 0.95, n_boot: int = 10_000, seed: int = 0) -> dict[str, Any]:
+    """Section 6.2's ablation: without the true reward the learner "gets stuck" at saddle points, with
+    ``alpha = 0.2`` it converges.
+
+    Per task and divergence present in both, the final returns (:func:`final_return`) of the ``ablation``
+    runs (the smaller alpha, 0 for the paper's) and the ``baseline`` runs (the larger, 0.2), and a
+    percentile bootstrap interval (seeds resampled within each side) of mean baseline - mean ablation.
+    ``reading``: ``stuck`` where the interval lies above 0 (the ablation ends lower, as the paper says),
+    ``higher`` below 0, ``similar`` where it contains 0, ``undecided`` with fewer than two seeds on
+    either side.  ``score`` is a mean final return as (R - random) / (expert - random), from the task's
+    ``<results>/<task>/expert/expert.json`` where either directory has one (else ``None``).
+
+    Returns ``{"verdict", "rows", "measured", "budget"}``: ``holds`` where every decided pair reads
+    ``stuck``, ``partly`` where some do, ``does not hold`` where none does, ``undecided`` where no pair
+    is decided, ``not run`` where the two share no (task, divergence).
+
+    Raises:
+        FdivError: the ablation's alpha is not below the baseline's, or the two differ in another
+            setting (imitation scale, shift), or either mixes settings on one task.
+    """
+    _check_stats(level, n_boot)
+    low, high = _finals(ablation, fraction, "ablation"), _finals(baseline, fraction, "baseline")
+    rng = np.random.default_rng(seed)
+    rows: list[dict[str, Any]] = []
+    for task in sorted(set(low) & set(high)):
+        cl = next(c for r in low[task].values() for *_, c in r)
+        ch = next(c for r in high[task].values() for *_, c in r)
+        a_lo, a_hi = float(cl.get("alpha", math.nan)), float(ch.get("alpha", math.nan))
+        if not a_lo < a_hi:
+            raise FdivError(f"ablation: the ablation's alpha ({a_lo:g}) must be below the baseline's ({a_hi:g}) "
+                            f"on {task}")
+        for key in ("imitation_scale", "shift"):
+            if cl.get(key, RESUME_KEYS[key]) != ch.get(key, RESUME_KEYS[key]):
+                raise FdivError(f"ablation: {task}'s runs differ in {key} ({cl.get(key)!r} vs {ch.get(key)!r}) "
+                                "as well as alpha; an ablation changes alpha only")
+        expert = _expert_summary([ablation, baseline], task)
+        for div in sorted(set(low[task]) & set(high[task])):
+            side = {}
+            for name, tab in (("ablation", low), ("baseline", high)):
+                got = sorted((s, f) for s, f, *_ in tab[task][div])
+                side[name] = (got, np.array([f for _, f in got if math.isfinite(f)]))
+            xl, xh = side["ablation"][1], side["baseline"][1]
+            mean = {k: (float(x.mean()) if len(x) else math.nan) for k, x in (("ablation", xl), ("baseline", xh))}
+            row: dict[str, Any] = {
+                "task": task, "divergence": div, "alpha": {"ablation": a_lo, "baseline": a_hi},
+                "seeds": {k: [s for s, _ in v[0]] for k, v in side.items()},
+                "final": {k: [f for _, f in v[0]] for k, v in side.items()}, "mean": mean,
+                "difference": mean["baseline"] - mean["ablation"], "interval": [math.nan, math.nan],
+                "level": float(level),
+                "steps": int(min(st for tab in (low, high) for _, _, st, _ in tab[task][div])),
+                "score": None, "expert_return": None, "random_return": None,
+            }
+            if expert is not None and all(isinstance(expert.get(k), (int, float)) for k in
+                                          ("expert_return", "random_return")):
+                e, r = float(expert["expert_return"]), float(expert["random_return"])
+                row["expert_return"], row["random_return"] = e, r
+                if e != r:
+                    row["score"] = {k: (m - r) / (e - r) for k, m in mean.items()}
+            if len(xl) >= 2 and len(xh) >= 2:
+                lo, hi = _bootstrap_difference(xh, xl, float(level), int(n_boot), rng)
+                row["interval"] = [lo, hi]
+                row["reading"] = "stuck" if lo > 0 else ("higher" if hi < 0 else "similar")
+            else:
+                row["reading"] = "undecided"
+            rows.append(row)
+    decided = [r for r in rows if r["reading"] != "undecided"]
+    stuck = [r for r in decided if r["reading"] == "stuck"]
+    if not rows:
+        verdict = "not run"
+    elif not decided:
+        verdict = "undecided"
+    elif len(stuck) == len(decided):
+        verdict = "holds"
+    else:
+        verdict = "partly" if stuck else "does not hold"
+
+    def fmt(x: float) -> str:
+        return "nan" if not math.isfinite(x) else f"{x:+.3g}"
+
+    parts = []
+    for r in rows:
+        n = min(len(v) for v in r["seeds"].values())
+        lo, hi = r["interval"]
+        ci = f" [{fmt(lo)}, {fmt(hi)}]" if r["reading"] != "undecided" else ""
+        parts.append(f"{r['task']} {r['divergence']} ({r['steps']:,} steps, {n} seed{'s' * (n != 1)}): "
+                     f"alpha {r['alpha']['baseline']:g} - alpha {r['alpha']['ablation']:g} "
+                     f"{fmt(r['difference'])}{ci} {r['reading']}")
+    return {"verdict": verdict, "rows": rows, "stuck_on": [f"{r['task']} {r['divergence']}" for r in stuck],
+            "budget": min((r["steps"] for r in rows), default=0),
+            "measured": "; ".join(parts) if parts else "no (task, divergence) logged in both"}

@@ -97,7 +97,7 @@ def test_reproduce_quick_writes_every_figure_and_claim(tmp_path):
         assert len(f["paths"]) == 2 and all(Path(p).stat().st_size > 1000 for p in f["paths"])
     ids = {c["id"] for c in doc["claims"]}
     assert ids == {"h1-bandit", "h1-gridworld", "control-noise", "h2", "h3-bandit", "h3-gridworld", "h3-local-minima", "appendix",
-                   "dagger-counterexample", "intro-bc-crashes", "mujoco"}
+                   "dagger-counterexample", "intro-bc-crashes", "mujoco", "mujoco-alpha"}
     for c in doc["claims"]:
         assert set(c) >= {"id", "paper", "measured", "verdict", "command", "readings", "where_holds"}
         assert c["verdict"] in VERDICTS + ("not run", "undecided")

@@ -546,6 +546,13 @@ FLAGS: list[tuple[str, list[str], str | None]] = [
                                       "existing.txt/fig.png"], "existing.txt"),
     ("mujoco-plot-out-a-directory", ["mujoco", "plot", "--runs", str(RUNS / "hopper-rkl"), "--out", "somedir.png"],
      None),
+    ("mujoco-ablation-baseline-missing", ["mujoco", "ablation", "--results", "somedir"], "--baseline"),
+    ("mujoco-ablation-results-nowhere", ["mujoco", "ablation", "--results", "no/such/dir", "--baseline", "somedir"],
+     "results"),
+    ("mujoco-ablation-baseline-a-file", ["mujoco", "ablation", "--results", "somedir", "--baseline",
+                                         "existing.txt"], "baseline"),
+    ("mujoco-ablation-seed-negative", ["mujoco", "ablation", "--results", "somedir", "--baseline", "somedir",
+                                       "--seed", "-1"], "seed"),
 ]
 
 
@@ -778,7 +785,8 @@ def test_mujoco_runs_script_command_lines_parse() -> None:
     """Each command line of examples/mujoco_runs.sh parses with the app (types, required options, extra
     arguments) without running: click's make_context does all of the parsing and none of the work."""
     commands = _script_commands()
-    assert [c[:2] for c in commands] == [["mujoco", "sweep"]] * 3 + [["mujoco", "plot"], ["mujoco", "compare"]]
+    assert [c[:2] for c in commands] == [["mujoco", "sweep"]] * 3 + [["mujoco", "plot"], ["mujoco", "compare"],
+                                                                     ["mujoco", "ablation"]]
     group = typer.main.get_command(app)
     for args in commands:
         ctx = group.make_context("fdiv", list(args), resilient_parsing=False)
@@ -788,6 +796,8 @@ def test_mujoco_runs_script_command_lines_parse() -> None:
         params = leaf.make_context(sname, leaf_args, parent=mctx).params
         if sname == "sweep":
             assert params["timesteps"] == 500000 and str(params["out"]).startswith("runs/")
+        elif sname == "ablation":
+            assert (str(params["results"]), str(params["baseline"])) == ("runs/alpha0", "runs/main")
         else:
             assert str(params["results"]) == "runs/main"
 

@@ -19,8 +19,8 @@ import pytest
 from typer.testing import CliRunner
 
 from tabular_fdiv import FdivError
-from tabular_fdiv.runlogs import (COLUMNS, PAPER_MUJOCO, REFERENCE_BUDGET, compare_final_returns, final_return,
-                                  interval_curves, mujoco_verdict)
+from tabular_fdiv.runlogs import (COLUMNS, PAPER_MUJOCO, REFERENCE_BUDGET, alpha_ablation, compare_final_returns,
+                                  final_return, interval_curves, mujoco_verdict)
 from tabular_fdiv.sweep import plan_sweep, run_state, run_sweep
 from tabular_fdiv_cli.app import app
 
@@ -118,6 +118,89 @@ def test_verdict_refuses_mixed_settings(results: Path) -> None:
         compare_final_returns(results)
     with pytest.raises(FdivError, match="not a directory"):
         compare_final_returns(results / "nope")
+
+
+def test_alpha_ablation_on_synthetic_logs(tmp_path: Path) -> None:
+    base, abl = tmp_path / "main", tmp_path / "alpha0"
+    finals = {  # (task, divergence): (alpha = 0.2 seeds, alpha = 0 seeds)
+        ("Hopper-v5", "rkl"): ([3000, 3100, 3050], [500, 600, 550]),   # stuck without the true reward
+        ("Hopper-v5", "js"): ([2000, 2100], [2050, 1950]),             # similar
+        ("Reacher-v5", "rkl"): ([-20, -21], [-8, -9]),                 # higher without it
+        ("Reacher-v5", "js"): ([-9, -10], [-9]),                       # one seed: undecided
+    }
+    for (task, div), (hi, lo) in finals.items():
+        for root, xs, alpha in ((base, hi, 0.2), (abl, lo, 0.0)):
+            for s, f in enumerate(xs):
+                write_run(root / task / f"{div}-seed{s}", task, div, s, curve(float(f)), alpha=alpha)
+    write_run(base / "Ant-v5" / "rkl-seed0", "Ant-v5", "rkl", 0, curve(1.0))  # not in the ablation: left out
+    (abl / "Hopper-v5" / "expert").mkdir()
+    (abl / "Hopper-v5" / "expert" / "expert.json").write_text(json.dumps({"expert_return": 3200.0,
+                                                                         "random_return": 200.0}))
+    v = alpha_ablation(abl, base)
+    rows = {(r["task"], r["divergence"]): r for r in v["rows"]}
+    assert list(rows) == [("Hopper-v5", "js"), ("Hopper-v5", "rkl"), ("Reacher-v5", "js"), ("Reacher-v5", "rkl")]
+    r = rows[("Hopper-v5", "rkl")]
+    assert r["reading"] == "stuck" and r["difference"] == pytest.approx(2500.0)
+    assert 2400 <= r["interval"][0] < 2500 < r["interval"][1] <= 2600
+    assert r["score"] == pytest.approx({"ablation": 350.0 / 3000.0, "baseline": 2850.0 / 3000.0})
+    assert r["alpha"] == {"ablation": 0.0, "baseline": 0.2} and r["seeds"]["baseline"] == [0, 1, 2]
+    assert rows[("Hopper-v5", "js")]["reading"] == "similar"
+    assert rows[("Reacher-v5", "rkl")]["reading"] == "higher" and rows[("Reacher-v5", "rkl")]["score"] is None
+    assert rows[("Reacher-v5", "js")]["reading"] == "undecided"  # no verdict from one seed
+    assert v["verdict"] == "partly" and v["stuck_on"] == ["Hopper-v5 rkl"]
+    assert "Hopper-v5 rkl (20,000 steps, 3 seeds): alpha 0.2 - alpha 0 +2.5e+03" in v["measured"]
+    assert alpha_ablation(abl / "Hopper-v5" / "rkl-seed0", base)["verdict"] == "undecided"  # one run: one seed
+    walker = write_run(tmp_path / "w" / "js-seed0", "Walker2d-v5", "js", 0, curve(1.0), alpha=0.0)
+    assert alpha_ablation([walker], base) == {"verdict": "not run", "rows": [], "stuck_on": [], "budget": 0,
+                                              "measured": "no (task, divergence) logged in both"}
+    assert alpha_ablation([abl / "Hopper-v5" / f"rkl-seed{s}" for s in range(3)], base)["verdict"] == "holds"
+    with pytest.raises(FdivError, match="must be below the baseline"):
+        alpha_ablation(base, abl)
+    write_run(abl / "Hopper-v5" / "rkl-seed7", "Hopper-v5", "rkl", 7, curve(1.0), alpha=0.0, imitation_scale="raw")
+    with pytest.raises(FdivError, match="ablation: the runs of Hopper-v5 mix imitation_scale"):
+        alpha_ablation(abl, base)
+    shutil.rmtree(abl / "Hopper-v5" / "rkl-seed7")
+    other = tmp_path / "raw"
+    write_run(other / "Hopper-v5" / "rkl-seed0", "Hopper-v5", "rkl", 0, curve(1.0), alpha=0.0, imitation_scale="raw")
+    with pytest.raises(FdivError, match="differ in imitation_scale"):
+        alpha_ablation(other, base)
+    res = runner.invoke(app, ["mujoco", "ablation", "--results", str(abl), "--baseline", str(base), "--json"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["verdict"] == "partly" and doc["rows"][2]["interval"] == [None, None]
+    table = runner.invoke(app, ["mujoco", "ablation", "--results", str(abl), "--baseline", str(base)],
+                          env={"COLUMNS": "200"})
+    assert table.exit_code == 0 and "verdict partly" in table.stdout and "0.12 / 0.95" in table.stdout
+    assert "| stuck" in table.stdout.replace("│", "|")
+    res = runner.invoke(app, ["mujoco", "ablation", "--results", str(abl), "--baseline", str(tmp_path / "nope")])
+    assert res.exit_code == 2 and res.stderr.startswith("error: baseline:") and not res.stdout
+
+
+def test_mujoco_tables_and_ablation_claim_from_logs(tmp_path: Path) -> None:
+    from tabular_fdiv.paper.mujoco import mujoco_markdown, run_speeds
+    from tabular_fdiv.paper.reproduce import _mujoco_ablation_claim
+
+    root = tmp_path / "mujoco"
+    assert _mujoco_ablation_claim(root / "main")["verdict"] == "not run"
+    for div, (hi, lo) in {"rkl": ([100, 110], [10, 12]), "js": ([90, 95], [85, 99])}.items():
+        for s in range(2):
+            write_run(root / "main" / "Hopper-v5" / f"{div}-seed{s}", "Hopper-v5", div, s, curve(float(hi[s])))
+            write_run(root / "alpha0" / "Hopper-v5" / f"{div}-seed{s}", "Hopper-v5", div, s, curve(float(lo[s])),
+                      alpha=0.0)
+    (root / "main" / "Hopper-v5" / "expert").mkdir()
+    (root / "main" / "Hopper-v5" / "expert" / "expert.json").write_text(json.dumps(
+        {"env": "Hopper-v5", "timesteps": 1000, "expert_return": 110.0, "expert_return_std": 1.0,
+         "random_return": 10.0, "demo_pairs": 5}))
+    c = _mujoco_ablation_claim(root / "main")
+    assert c["verdict"] == "partly" and c["where_holds"] == "Hopper-v5 rkl"
+    assert c["readings"] == {"total": 2, "holds": 1, "decided": 2}
+    md = mujoco_markdown(root)
+    assert "| Hopper-v5 | 1,000 | 110.00 ± 1.00 | 10.00 | 5 |" in md  # the expert against random
+    assert "**raw** (raw imitation scale, the paper's formula as printed, alpha = 0.2): not run." in md
+    assert "| Hopper-v5 | rkl | 20,000 | 2/2 | 11 | 105 | +94" in md and "0.01 / 0.95 | stuck |" in md
+    assert "| Hopper-v5 | 20,000 | 2/2 | 105 (100 / 110) | 92.5 (90 / 95) |" in md
+    assert md == mujoco_markdown(root)  # seeded bootstraps
+    assert run_speeds(root / "main")[0]["steps_per_s"] is None  # these logs have no elapsed_s
 
 
 def test_interval_curves_mean_and_t_band(tmp_path: Path) -> None:

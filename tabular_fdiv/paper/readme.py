@@ -81,6 +81,7 @@ SECTIONS: dict[str, Section] = {s.name: s for s in (
     Section("gridworld-readings", "python examples/gridworld_readings.py", _script("examples/gridworld_readings.py")),
     Section("h2", "python examples/h2_table.py", _script("examples/h2_table.py"), slow=True),
     Section("h3-basins", "python examples/h3_table.py --basins", _script("examples/h3_table.py", "--basins")),
+    Section("mujoco", "python examples/mujoco_table.py", _script("examples/mujoco_table.py")),
 )}
 
 _BLOCK = "<!-- generated: {name} -->\n{body}\n<!-- end generated: {name} -->"

@@ -156,6 +156,7 @@ def run_experiments(settings: Settings, progress: Callable[..., None] | None = N
 
     root = Path(settings.mujoco_runs)
     out["mujoco_runs"] = find_runs(root) if root.is_dir() else []
+    out["mujoco_root"] = root
     step("H1 gridworld readings")
     quick = settings.check_cases < Settings.check_cases  # the quick settings evaluate a declared sample
     out["readings"] = {"h1-gridworld": studies.h1_gridworld_study(quick, progress=inner)}
@@ -407,7 +408,30 @@ def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
         "command": "python -c 'from tabular_fdiv.paper.experiments import *; print(steering_fits().crash)'"},
         rd["intro-bc-crashes"]))
     out.append(_mujoco_claim(data.get("mujoco_runs") or []))
+    out.append(_mujoco_ablation_claim(data.get("mujoco_root")))
     return out
+
+
+def _mujoco_ablation_claim(root: Path | None) -> dict[str, Any]:
+    """Section 6.2's ablation row: the runs of ``<root>/../alpha0`` (alpha = 0) against ``root``'s (alpha = 0.2),
+    per task and divergence (:func:`~tabular_fdiv.runlogs.alpha_ablation`); ``not run`` without them."""
+    claim = {"id": "mujoco-alpha", "where": "section 6.2",
+             "paper": "without the true reward (alpha = 0) the learner gets stuck at saddle points; "
+                      "alpha = 0.2 converges",
+             "command": "fdiv mujoco ablation --results results/mujoco/alpha0 --baseline results/mujoco/main"}
+    from ..runlogs import alpha_ablation, find_runs
+
+    abl = None if root is None else Path(root).parent / "alpha0"
+    if abl is None or not abl.is_dir() or not find_runs(abl) or not Path(root).is_dir():
+        return {**claim, "measured": "not run: no logged alpha = 0 runs beside the main sweep",
+                "verdict": "not run", "readings": {"total": 0, "holds": 0, "decided": 0}, "where_holds": "-",
+                "default_reading": "-", "outcomes": []}
+    v = alpha_ablation(abl, root)
+    decided = sum(r["reading"] != "undecided" for r in v["rows"])
+    return {**claim, "measured": v["measured"] + f"; budget {v['budget']:,} steps", "verdict": v["verdict"],
+            "readings": {"total": len(v["rows"]), "holds": len(v["stuck_on"]), "decided": decided},
+            "where_holds": ", ".join(v["stuck_on"]) or "none", "default_reading": "imitation scale as run",
+            "outcomes": []}
 
 
 def _mujoco_claim(runs: list[Path]) -> dict[str, Any]:

@@ -13,10 +13,12 @@ from typer.testing import CliRunner
 from tabular_fdiv import bandit, gridworld
 from tabular_fdiv.divergences import DIVERGENCES
 from tabular_fdiv.learning import train
-from tabular_fdiv.paper.experiments import (DaggerSearch, dagger_counterexample, dagger_search, dagger_verdict)
+from tabular_fdiv.paper.experiments import DaggerSearch, dagger_counterexample, dagger_search
 from tabular_fdiv.paper.h1 import (SWITCH_NOISES, SWITCH_TIE, bandit_switch_points, gridworld_reading,
                                    switch_points_markdown)
+from tabular_fdiv.paper.readings import verdict
 from tabular_fdiv.paper.reproduce import Settings, control_noise_switch_points
+from tabular_fdiv.paper.studies import dagger_markdown, dagger_study
 from tabular_fdiv.policy import get_noise
 from tabular_fdiv_cli import app
 
@@ -193,9 +195,15 @@ def test_dagger_per_objective_preferences_and_verdict(search):
     for w in (lo - 1e-6, hi + 1e-6):  # just outside the window one of the two preferences is lost
         p = dagger_counterexample(sloppy_wobble=w).prefers_leaving()
         assert not (p["log_loss"] and not p["trajectory_rkl"])
-    assert dagger_verdict(default, search) == "holds"
+    v = verdict(dagger_study(default, search))
+    assert v["verdict"] == "holds under the default reading" and v["readings"]["holds"] == 3
+    assert v["default"] == "objective=surrogate_tv, instance=appendix (wobble 0.5)"
     none = DaggerSearch(search.wobbles, search.log_loss_gap, search.rkl_gap, None, None)
-    assert dagger_verdict(default, none) == "partly"
+    assert verdict(dagger_study(default, none))["readings"] == {"total": 3, "holds": 1, "decided": 3}
+    md = dagger_markdown(default, search)  # the README's block: bold marks the preferred learner
+    assert "| trajectory RKL | 6.788 vs **4.074** | 6.788 vs **6.733** |" in md
+    assert f"w in [{search.window[0]:.4f}, {search.window[1]:.4f}]" in md and v["verdict"] in md
+    assert "found no wobble" in dagger_markdown(default, none)
 
 
 # ------------------------------------------------------------------ Algorithm 3's bound

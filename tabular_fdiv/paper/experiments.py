@@ -11,8 +11,8 @@
   it, while trajectory reverse KL prefers the one that stays on the track; every
   objective per learner: DAgger's log-loss, the surrogate, exact trajectory TV and RKL.
 * :func:`dagger_search`: the wobbles of the staying learner for which DAgger's own
-  log-loss prefers the learner that leaves too (a narrow window), and
-  :func:`dagger_verdict`, the claim's rule.
+  log-loss prefers the learner that leaves too (a narrow window); the claim's verdict over its readings is
+  :func:`~tabular_fdiv.paper.studies.dagger_study`.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from ..occupancy import state_distribution
 from ..trajectory import dp_divergence
 
 __all__ = ["SteeringFit", "steering_fits", "DaggerExample", "dagger_counterexample", "DaggerSearch", "dagger_search",
-           "dagger_verdict", "DAGGER_OBJECTIVES", "DAGGER_RULE", "describe"]
+           "DAGGER_OBJECTIVES", "describe"]
 
 
 @dataclass(frozen=True)
@@ -263,22 +263,6 @@ def dagger_search(step: float = 1e-3, **params: float) -> DaggerSearch:
         window = (lo, hi)
         example = dagger_counterexample(**base, sloppy_wobble=0.5 * (lo + hi))
     return DaggerSearch(wobbles, g[:, 0], g[:, 1], window, example)
-
-
-#: How the DAgger claim's verdict is decided (see :func:`dagger_verdict`).
-DAGGER_RULE = ("holds iff some instance of the track has DAgger's own objective, the log-loss, prefer the "
-               "learner that leaves while trajectory RKL prefers the one that stays; partly iff only the TV "
-               "surrogate T E[TV] does (at the default instance); otherwise does not hold")
-
-
-def dagger_verdict(default: DaggerExample, search: DaggerSearch) -> str:
-    """The claim's verdict by :data:`DAGGER_RULE`."""
-    if search.example is not None:
-        p = search.example.prefers_leaving()
-        if p["log_loss"] and not p["trajectory_rkl"]:
-            return "holds"
-    p = default.prefers_leaving()
-    return "partly" if p["surrogate_tv"] and not p["trajectory_rkl"] else "does not hold"
 
 
 def describe(ex: DaggerExample) -> dict[str, Any]:

@@ -65,6 +65,12 @@ def _check() -> str:
     return check_markdown(check_report(cases=200, seed=0))
 
 
+def _dagger() -> str:
+    from .studies import dagger_markdown
+
+    return dagger_markdown()
+
+
 def _script(path: str, *args: str) -> Callable[[], str]:
     def run() -> str:
         root = README.parent
@@ -82,6 +88,7 @@ SECTIONS: dict[str, Section] = {s.name: s for s in (
     Section("h2", "python examples/h2_table.py", _script("examples/h2_table.py"), slow=True),
     Section("h3-basins", "python examples/h3_table.py --basins", _script("examples/h3_table.py", "--basins")),
     Section("mujoco", "python examples/mujoco_table.py", _script("examples/mujoco_table.py")),
+    Section("dagger", "python -m tabular_fdiv.paper.studies dagger", _dagger),
 )}
 
 _BLOCK = "<!-- generated: {name} -->\n{body}\n<!-- end generated: {name} -->"

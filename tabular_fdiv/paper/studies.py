@@ -13,8 +13,8 @@ spaces:
   a declared sample of 4).
 * ``control-noise``: control-noise model (uniform, uniform_other, none), exact switch points.
 * ``dagger-counterexample``: DAgger's objective (the TV surrogate ``T E[TV]`` of the appendix's
-  argument, DAgger's log-loss, the true trajectory TV) x instance (the appendix's wobble 0.1, and the
-  wobble found by the search where the log-loss prefers leaving).
+  argument, DAgger's log-loss, the true trajectory TV) x instance (the track with the staying learner's
+  wobble 0.5, and the wobble found by the search where the log-loss prefers leaving).
 * ``intro-bc-crashes``: the cartoon's expert spread (0.15, 0.1, 0.25) x learner width (0.35, 0.25, 0.5).
 """
 
@@ -28,7 +28,8 @@ from ..envs import bandit, gridworld
 from ..evaluate import evaluate_class
 from .readings import Outcome, grid
 
-__all__ = ["h1_bandit_study", "h1_gridworld_study", "control_noise_study", "dagger_study", "steering_study",
+__all__ = ["h1_bandit_study", "h1_gridworld_study", "control_noise_study", "dagger_study", "dagger_markdown",
+           "steering_study",
            "GRIDWORLD_LAYOUTS", "GRIDWORLD_QUICK_SAMPLE"]
 
 #: The gridworld layouts read: S and T in the middle column (the paper's cartoon), or in opposite corners.
@@ -97,7 +98,7 @@ def dagger_study(default: Any, search: Any) -> list[Outcome]:
         default: the appendix's instance (:func:`~tabular_fdiv.paper.experiments.dagger_counterexample`).
         search: :func:`~tabular_fdiv.paper.experiments.dagger_search` (its instance, where one was found).
     """
-    instances = {"appendix (wobble 0.1)": default}
+    instances = {f"appendix (wobble {default.params['sloppy_wobble']:g})": default}
     if search.example is not None:
         instances[f"searched (wobble {search.wobble:.4f})"] = search.example
     out = []
@@ -108,6 +109,44 @@ def dagger_study(default: Any, search: Any) -> list[Outcome]:
         out.append(Outcome({"objective": objective, "instance": name},
                            objective == "surrogate_tv" and ex is default, holds, {"prefers_leaving": p}))
     return out
+
+
+def dagger_markdown(default: Any = None, search: Any = None) -> str:
+    """The README's DAgger table: every objective for the learner that leaves and the one that stays, at the
+    default wobble and at the searched one, the search's window, and the verdict over :func:`dagger_study`."""
+    from .experiments import DAGGER_OBJECTIVES, dagger_counterexample, dagger_search
+    from .readings import verdict
+
+    default = dagger_counterexample() if default is None else default
+    search = dagger_search() if search is None else search
+    names = {"log_loss": "DAgger's log-loss `E_{s~rho_pi} E_{a~pi*}[−log pi(a\\|s)]`, what DAgger minimises",
+             "surrogate_tv": "its TV surrogate `T E_{s~rho_pi}[TV(pi*, pi)]`",
+             "trajectory_tv": "trajectory TV (exact, by enumeration)", "trajectory_rkl": "trajectory RKL"}
+    cols = [(f"w = {default.params['sloppy_wobble']:g}", default)]
+    if search.example is not None:
+        cols.append((f"w = {search.wobble:.4f} (found)", search.example))
+
+    def cell(v: dict[str, float]) -> str:
+        a, b = f"{v['leaves']:.3f}", f"{v['stays']:.3f}"
+        return f"**{a}** vs {b}" if v["leaves"] < v["stays"] else f"{a} vs **{b}**"
+
+    lines = ["| objective | " + " | ".join(c for c, _ in cols) + " |", "|---|" + "---|" * len(cols)]
+    for k in DAGGER_OBJECTIVES:
+        lines.append(f"| {names[k]} | " + " | ".join(cell(ex.objectives()[k]) for _, ex in cols) + " |")
+    lines.append("")
+    lines.append("Leaves vs stays; bold: the learner the objective prefers (the smaller value).")
+    if search.window is not None:
+        lo, hi = search.window
+        lines.append(f"The search: the log-loss prefers leaving while trajectory RKL prefers staying exactly for "
+                     f"w in [{lo:.4f}, {hi:.4f}].")
+    else:
+        lines.append("The search found no wobble where the log-loss prefers leaving while trajectory RKL prefers "
+                     "staying.")
+    v = verdict(dagger_study(default, search))
+    where = "; ".join(v["where"]) or "none"
+    lines += ["", f"Verdict: **{v['verdict']}** ({v['readings']['holds']} of {v['readings']['total']} readings: "
+                  f"{where}; default: {v['default']})."]
+    return "\n".join(lines) + "\n"
 
 
 def steering_study() -> list[Outcome]:
@@ -126,3 +165,11 @@ def steering_study() -> list[Outcome]:
 def finite(x: float) -> bool:
     """Whether ``x`` is a finite number."""
     return isinstance(x, (int, float)) and math.isfinite(x)
+
+
+if __name__ == "__main__":  # python -m tabular_fdiv.paper.studies dagger: the README's DAgger block
+    import sys
+
+    if sys.argv[1:] != ["dagger"]:
+        raise SystemExit("usage: python -m tabular_fdiv.paper.studies dagger")
+    print(dagger_markdown(), end="")

@@ -31,19 +31,38 @@ def main() -> None:
     print("| layout | T | slip | control noise | expert centre mass | rkl: start, centre mass | "
           "js: start, centre mass | kl: start, centre mass |")
     print("|---|---|---|---|---|---|---|---|")
+    gap, labels, alike = 0.0, {name: [] for name in LAYOUTS}, {name: [0, 0] for name in LAYOUTS}
     for (layout, (s, t)), T, slip, noise in itertools.product(LAYOUTS.items(), horizons, slips, noises):
         g = gridworld(horizon=T, transition_noise=slip, noise=noise, start=s, terminal=t)
         r = evaluate_class(g, divergences="rkl,js,kl")
-        centre = 4
-        cells = []
+        centre = g.layout.centre
+        expert_mass = state_distribution(g.mdp, g.expert)[centre]
+        cells, starts = [], {}
         for key in ("rkl", "js", "kl"):
             i = r.optimal[key]
             mass = state_distribution(g.mdp, g.policies.pi[i])[centre]
+            gap = max(gap, abs(mass - expert_mass))
+            starts[key] = {GRID_ACTIONS[g.policies.choices[j, g.layout.start]] for j in r.ties[key]}
             start = GRID_ACTIONS[g.policies.choices[i, g.layout.start]]
             tie = f" (tied x{len(r.ties[key])})" if len(r.ties[key]) > 1 else ""
             cells.append(f"{start}{tie}, {mass:.3f}")
-        expert_mass = state_distribution(g.mdp, g.expert)[centre]
+        if starts["rkl"] == {"right"} and starts["js"] == starts["kl"] == {"up"}:
+            labels[layout].append(f"T = {T} {slip} {noise}")
+        if T == 4:
+            alike[layout][0] += len({frozenset(v) for v in starts.values()}) == 1
+            alike[layout][1] += 1
         print(f"| {layout} | {T} | {slip} | {noise} | {expert_mass:.3f} | " + " | ".join(cells) + " |")
+    n = len(horizons) * len(slips) * len(noises)
+    print()
+    print(f"Largest |optimum's centre mass - expert's| over the {n * len(LAYOUTS)} readings and the three "
+          f"divergences: {gap:.4f}.")
+    for layout, hits in labels.items():
+        print(f"The paper's labels (rkl starts right, js and kl start up, counting ties) in {len(hits)} of the "
+              f"{n} {layout.split()[0]} readings" + (f": {'; '.join(hits)}." if hits else "."))
+    for layout, (k, m) in alike.items():
+        if m:
+            print(f"At T = 4 the three optima start alike (the same start actions, ties included) in {k} of the "
+                  f"{m} {layout.split()[0]} readings.")
 
 
 if __name__ == "__main__":

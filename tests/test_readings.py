@@ -219,6 +219,18 @@ def test_dre_bound_is_flagged_on_the_readme_example():
     doc = json.loads(runner.invoke(app, ["train", "--env", "bandit", "--algo", "dre", "--samples", "100000",
                                          "--seed", "0", "--json"]).stdout)
     assert doc["extras"]["bound_holds"] is False and doc["extras"]["epsilon_class_sign"] == "negative"
+    # the README quotes this run: every number it gives, formatted from the run itself
+    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    long = train(bandit(), "dre", samples=100000, seed=0, iterations=100).extras
+    for quote in (f"`best_rkl` {ex['best_rkl']:.3f} above `bound` {ex['bound']:.3f}",
+                  f"`epsilon_class` is negative (−{-ex['epsilon_class']:.3f};",
+                  f"`epsilon_class_estimated` −{-ex['epsilon_class_estimated']:.3f} for",
+                  f"exponent {ex['regret_exponent']:.2f} over the run's second half (`regret_exponent`; "
+                  f"{long['regret_exponent']:.2f} over 100 iterations)",
+                  f"(`bound_with_regret` {ex['bound_with_regret']:.3f})",
+                  f"`min_n RKL = {ex['best_rkl']:.3f}` against `T((1 + 1/c) gamma + eps_class) = {ex['bound']:.3f}`"):
+        assert quote in readme, quote
+    assert 0.55 < min(ex["regret_per_round"][-6:]) and max(ex["regret_per_round"][-6:]) < 0.7  # "stays near 0.6"
 
 
 # ------------------------------------------------------------------ readings as data

@@ -86,3 +86,28 @@ def test_readme_check_sees_a_stale_block():
     stale = text.replace("| kl | A · 0.208806 · M", "| kl | A · 0.208807 · M", 1)
     assert stale != text
     assert "switch-points" in check_readme(["switch-points"], text=stale)
+
+
+#: Numbers of three or more decimals that README prose may carry outside a generated block: each is a
+#: setting, or a result a named test recomputes and compares with the README's own words.
+QUOTED = {
+    "0.999": "a setting: dagger_search scans the wobble over (0, 0.999)",
+    "0.328": "test_readings.py::test_dre_bound_is_flagged_on_the_readme_example",
+    "0.180": "test_readings.py::test_dre_bound_is_flagged_on_the_readme_example",
+    "0.823": "test_readings.py::test_dre_bound_is_flagged_on_the_readme_example",
+}
+
+
+def test_prose_numbers_come_from_generated_blocks():
+    """A result in the README's prose is a copy of a generated block's (so it is stale when the block is),
+    or a quote a test checks; timings (the Benchmarks section, code blocks) are exempt."""
+    text = (ROOT / "README.md").read_text()
+    blocks = "\n".join(m.group(2) for m in re.finditer(r"<!-- generated: (\S+) -->\n(.*?)\n<!-- end generated: \1 -->",
+                                                      text, re.S))
+    prose = re.sub(r"<!-- generated: (\S+) -->\n.*?\n<!-- end generated: \1 -->", "", text, flags=re.S)
+    prose = re.sub(r"```.*?```", "", prose, flags=re.S)
+    prose = re.sub(r"\n## Benchmarks\n.*?(?=\n## )", "\n", prose, flags=re.S)
+    stray = sorted({m.group(0) for m in re.finditer(r"(?<![\w.])\d+\.\d{3,}", prose)} - set(QUOTED)
+                   - {x for x in re.findall(r"\d+\.\d{3,}", blocks)})
+    assert not stray, f"numbers in README prose that no generated block prints: {stray}"
+    assert not [x for x in QUOTED if x not in prose]  # no stale exemption

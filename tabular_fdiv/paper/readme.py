@@ -82,6 +82,11 @@ def _script(path: str, *args: str) -> Callable[[], str]:
 
 SECTIONS: dict[str, Section] = {s.name: s for s in (
     Section("claims", "fdiv reproduce --markdown", _claims, slow=True),
+    Section("h1-bandit", "python examples/h1_tables.py bandit", _script("examples/h1_tables.py", "bandit")),
+    Section("h1-gridworld-optima", "python examples/h1_tables.py gridworld",
+            _script("examples/h1_tables.py", "gridworld")),
+    Section("h1-large", "python examples/h1_large.py --from-jsonl results/h1_large/run-60s.jsonl",
+            _script("examples/h1_large.py", "--from-jsonl", "results/h1_large/run-60s.jsonl")),
     Section("switch-points", "fdiv sweep --env bandit --exact --divergence rkl,js,kl --noise NOISE", _switch_points),
     Section("check", "fdiv check --cases 200 --seed 0 --markdown", _check),
     Section("gridworld-readings", "python examples/gridworld_readings.py", _script("examples/gridworld_readings.py")),

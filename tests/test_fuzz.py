@@ -767,7 +767,7 @@ def _script_commands() -> list[list[str]]:
     script = (ROOT / "examples" / "mujoco_runs.sh").read_text().replace("\\\n", " ")
     values = {"out": "runs", "steps": "500000", "expert": "1000000", "s": "main",
               "tasks": "Hopper-v5,HalfCheetah-v5,Walker2d-v5,Ant-v5,Humanoid-v5,Reacher-v5",
-              "two": "Hopper-v5,HalfCheetah-v5"}
+              "two": "Hopper-v5,HalfCheetah-v5", "ablation": "Reacher-v5,Hopper-v5,HalfCheetah-v5"}
     common = "--divergences rkl,js --seeds 0,1,2 --timesteps $steps --expert-timesteps $expert"
     commands = []
     for line in script.splitlines():

@@ -69,7 +69,7 @@ def _compare(root: Path) -> list[str]:
     for r in v["tasks"]:
         lo, hi = r["interval"]
         ci = f" [{_fmt(lo, '{:+.3g}')}, {_fmt(hi, '{:+.3g}')}]" if r["reading"] != "undecided" else ""
-        per = {k: " / ".join(_fmt(x, "{:.4g}") for x in r["final"][k]) for k in ("rkl", "js")}
+        per = {k: " / ".join(_fmt(x, "{:.4g}") for x in r["final"][k]) or "no run" for k in ("rkl", "js")}
         lines.append(f"| {r['task']} | {r['steps']:,} | {len(r['seeds']['rkl'])}/{len(r['seeds']['js'])} | "
                      f"{_fmt(r['mean']['rkl'])} ({per['rkl']}) | {_fmt(r['mean']['js'])} ({per['js']}) | "
                      f"{_fmt(r['difference'], '{:+.3g}')}{ci} | {r['reading']} | {r['paper'] or '-'} |")

@@ -375,14 +375,17 @@ def compare_cmd(
     from rich.table import Table
 
     t = Table(title=f"RKL-VIM against JS-VIM (GAIL): verdict {doc['verdict']}", title_justify="left")
-    for c in ("task", "steps", "seeds", "RKL", "JS", "RKL - JS", "95% interval", "reading", "paper"):
-        t.add_column(c, justify="left" if c in ("task", "reading", "paper") else "right")
+    for c in ("task", "steps", "seeds", "RKL", "JS", "RKL - JS", "95% interval", "reading", "Welch t 95%", "paper"):
+        t.add_column(c, justify="left" if c in ("task", "reading", "Welch t 95%", "paper") else "right")
     for r in doc["tasks"]:
         lo, hi = r["interval"]
+        wl, wh = r["welch_interval"]
         t.add_row(r["task"], f"{r['steps']:,}", f"{len(r['seeds']['rkl'])}/{len(r['seeds']['js'])}",
                   _num(r["mean"]["rkl"], "{:.4g}"), _num(r["mean"]["js"], "{:.4g}"), _num(r["difference"], "{:+.4g}"),
-                  "-" if lo is None else f"[{lo:.4g}, {hi:.4g}]", r["reading"], r["paper"] or "-")
+                  "-" if lo is None else f"[{lo:.4g}, {hi:.4g}]", r["reading"],
+                  "-" if wl is None else f"[{wl:.4g}, {wh:.4g}] {r['welch_reading']}", r["paper"] or "-")
     Console().print(t)
+    Console().print(f"from Welch's intervals: {doc['welch']['verdict']}")
     Console().print(f"budget {doc['budget']:,} steps = {doc['budget_fraction']:.0%} of the "
                     f"{doc['reference_budget']:,}-step reference (the paper states none)")
 
@@ -412,15 +415,17 @@ def ablation_cmd(
 
     t = Table(title=f"alpha ablation: verdict {doc['verdict']}", title_justify="left")
     for c in ("task", "divergence", "steps", "seeds", "ablation", "baseline", "difference", "95% interval",
-              "score (ablation / baseline)", "reading"):
-        t.add_column(c, justify="left" if c in ("task", "divergence", "reading") else "right")
+              "score (ablation / baseline)", "reading", "Welch t 95%"):
+        t.add_column(c, justify="left" if c in ("task", "divergence", "reading", "Welch t 95%") else "right")
     for r in doc["rows"]:
         lo, hi = r["interval"]
+        wl, wh = r["welch_interval"]
         sc = r["score"]
         t.add_row(r["task"], r["divergence"], f"{r['steps']:,}",
                   f"{len(r['seeds']['ablation'])}/{len(r['seeds']['baseline'])}",
                   _num(r["mean"]["ablation"], "{:.4g}"), _num(r["mean"]["baseline"], "{:.4g}"),
                   _num(r["difference"], "{:+.4g}"), "-" if lo is None else f"[{lo:.4g}, {hi:.4g}]",
                   "-" if sc is None else f"{_num(sc['ablation'], '{:.2f}')} / {_num(sc['baseline'], '{:.2f}')}",
-                  r["reading"])
+                  r["reading"], "-" if wl is None else f"[{wl:.4g}, {wh:.4g}] {r['welch_reading']}")
     Console().print(t)
+    Console().print(f"from Welch's intervals: {doc['welch']['verdict']}")

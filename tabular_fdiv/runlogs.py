@@ -24,7 +24,7 @@ from .errors import FdivError
 __all__ = ["PROGRESS", "COLUMNS", "EXTRA_COLUMNS", "load_curves", "load_config", "find_runs", "group_curves",
            "interval_curves", "final_return", "compare_final_returns", "mujoco_verdict", "PAPER_MUJOCO",
            "PAPER_BUDGET", "REFERENCE_BUDGET", "IMITATION_SCALES", "DEFAULT_IMITATION_SCALE", "REWARD_TIMINGS",
-           "DEFAULT_REWARD_TIMING", "RESUME_KEYS", "config_mismatch", "alpha_ablation"]
+           "DEFAULT_REWARD_TIMING", "RESUME_KEYS", "config_mismatch", "alpha_ablation", "welch_interval"]
 
 PROGRESS = "progress.csv"
 COLUMNS = ("steps", "mean_true_return", "discriminator_objective", "divergence_estimate")
@@ -190,6 +190,25 @@ def _bootstrap_difference(a: np.ndarray, b: np.ndarray, level: float, n_boot: in
     return float(lo), float(hi)
 
 
+def welch_interval(a: np.ndarray, b: np.ndarray, level: float) -> tuple[float, float]:
+    """Welch's t interval of ``mean(a) - mean(b)`` (Welch-Satterthwaite degrees of freedom; two or more
+    values per side).  With three seeds a side the percentile bootstrap resamples only ten distinct means
+    per side and its interval is too narrow; this is the classical interval beside it."""
+    from scipy.stats import t
+
+    va, vb = np.var(a, ddof=1) / len(a), np.var(b, ddof=1) / len(b)
+    d, se = float(a.mean() - b.mean()), math.sqrt(va + vb)
+    if se == 0.0:
+        return d, d
+    dof = (va + vb) ** 2 / (va ** 2 / (len(a) - 1) + vb ** 2 / (len(b) - 1))
+    half = float(t.ppf(0.5 + level / 2.0, dof)) * se
+    return d - half, d + half
+
+
+def _reading(lo: float, hi: float, above: str, below: str, inside: str) -> str:
+    return above if lo > 0 else (below if hi < 0 else inside)
+
+
 #: Settings that must agree between the runs compared on one task.
 _SAME = ("alpha", "imitation_scale", "shift")
 
@@ -269,13 +288,19 @@ def compare_final_returns(runs: str | Path | Iterable[str | Path], *, a: str = "
             "alpha": cfgs[0].get("alpha"), "imitation_scale": cfgs[0].get("imitation_scale", "raw"),
         }
         entry["budget_fraction"] = entry["steps"] / REFERENCE_BUDGET
+        entry["welch_interval"] = [math.nan, math.nan]
         if len(xa) >= 2 and len(xb) >= 2:
             lo, hi = _bootstrap_difference(xa, xb, float(level), int(n_boot), rng)
             entry["interval"] = [lo, hi]
-            entry["reading"] = "better" if lo > 0 else ("worse" if hi < 0 else "similar")
+            entry["reading"] = _reading(lo, hi, "better", "worse", "similar")
+            wl, wh = welch_interval(xa, xb, float(level))
+            entry["welch_interval"] = [wl, wh]
+            entry["welch_reading"] = _reading(wl, wh, "better", "worse", "similar")
         else:
-            entry["reading"] = "undecided"
+            entry["reading"] = entry["welch_reading"] = "undecided"
         entry["agrees"] = None if paper is None or entry["reading"] == "undecided" else entry["reading"] == paper
+        entry["welch_agrees"] = (None if paper is None or entry["welch_reading"] == "undecided"
+                                 else entry["welch_reading"] == paper)
         out.append(entry)
     return out
 
@@ -288,21 +313,26 @@ def mujoco_verdict(runs: str | Path | Iterable[str | Path], **kw: Any) -> dict[s
     ``does not hold``: every decided task differs; ``undecided``: no task of
     the paper's decided (one seed, or one divergence only); ``not run``: no runs.
     ``measured`` is one line per task; ``budget_fraction`` the least over tasks.
+    The verdict is the bootstrap's (the issue's rule); ``welch`` holds the same verdict from Welch's t
+    intervals (:func:`welch_interval`), which are wider with three seeds a side: where the two differ,
+    the reading depends on the interval.
     """
     rows = [r for r in compare_final_returns(runs, **kw) if r["paper"] is not None]
-    decided = [r for r in rows if r["agrees"] is not None]
-    agree = [r["task"] for r in decided if r["agrees"]]
-    differ = [r["task"] for r in decided if not r["agrees"]]
-    if not rows:
-        verdict = "not run"
-    elif not decided:
-        verdict = "undecided"
-    elif not agree:
-        verdict = "does not hold"
-    elif len(agree) == len(PAPER_MUJOCO):
-        verdict = "holds"
-    else:
-        verdict = "partly"
+
+    def judge(key: str) -> tuple[str, list[str], list[str]]:
+        decided = [r for r in rows if r[key] is not None]
+        agree = [r["task"] for r in decided if r[key]]
+        differ = [r["task"] for r in decided if not r[key]]
+        if not rows:
+            return "not run", agree, differ
+        if not decided:
+            return "undecided", agree, differ
+        if not agree:
+            return "does not hold", agree, differ
+        return ("holds" if len(agree) == len(PAPER_MUJOCO) else "partly"), agree, differ
+
+    verdict, agree, differ = judge("agrees")
+    welch_verdict, welch_agree, welch_differ = judge("welch_agrees")
 
     def fmt(x: float) -> str:
         return "nan" if not math.isfinite(x) else f"{x:+.1f}"
@@ -312,9 +342,13 @@ def mujoco_verdict(runs: str | Path | Iterable[str | Path], **kw: Any) -> dict[s
         n = min(len(r["seeds"][k]) for k in r["seeds"])
         lo, hi = r["interval"]
         ci = f" [{fmt(lo)}, {fmt(hi)}]" if r["reading"] != "undecided" else ""
+        wl, wh = r["welch_interval"]
+        welch = (f"; Welch t [{fmt(wl)}, {fmt(wh)}] {r['welch_reading']}" if r["welch_reading"] != "undecided"
+                 else "")
         parts.append(f"{r['task']} ({r['steps']:,} steps, {n} seed{'s' * (n != 1)}): RKL - JS {fmt(r['difference'])}"
-                     f"{ci} {r['reading']} (paper: {r['paper']})")
+                     f"{ci} {r['reading']}{welch} (paper: {r['paper']})")
     return {"verdict": verdict, "tasks": rows, "holds_on": agree, "differs_on": differ,
+            "welch": {"verdict": welch_verdict, "holds_on": welch_agree, "differs_on": welch_differ},
             "undecided_on": [r["task"] for r in rows if r["agrees"] is None],
             "missing": sorted(set(PAPER_MUJOCO) - {_task_key(r["task"]) for r in rows}),
             "budget": min((r["steps"] for r in rows), default=0),
@@ -350,6 +384,9 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
     ``higher`` below 0, ``similar`` where it contains 0, ``undecided`` with fewer than two seeds on
     either side.  ``score`` is a mean final return as (R - random) / (expert - random), from the task's
     ``<results>/<task>/expert/expert.json`` where either directory has one (else ``None``).
+
+    Each row also carries ``welch_interval`` / ``welch_reading`` (:func:`welch_interval`), and ``welch``
+    the verdict from them.
 
     Returns ``{"verdict", "rows", "measured", "budget"}``: ``holds`` where every decided pair reads
     ``stuck``, ``partly`` where some do, ``does not hold`` where none does, ``undecided`` where no pair
@@ -397,23 +434,30 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
                 row["expert_return"], row["random_return"] = e, r
                 if e != r:
                     row["score"] = {k: (m - r) / (e - r) for k, m in mean.items()}
+            row["welch_interval"] = [math.nan, math.nan]
             if len(xl) >= 2 and len(xh) >= 2:
                 lo, hi = _bootstrap_difference(xh, xl, float(level), int(n_boot), rng)
                 row["interval"] = [lo, hi]
-                row["reading"] = "stuck" if lo > 0 else ("higher" if hi < 0 else "similar")
+                row["reading"] = _reading(lo, hi, "stuck", "higher", "similar")
+                wl, wh = welch_interval(xh, xl, float(level))
+                row["welch_interval"] = [wl, wh]
+                row["welch_reading"] = _reading(wl, wh, "stuck", "higher", "similar")
             else:
-                row["reading"] = "undecided"
+                row["reading"] = row["welch_reading"] = "undecided"
             rows.append(row)
-    decided = [r for r in rows if r["reading"] != "undecided"]
-    stuck = [r for r in decided if r["reading"] == "stuck"]
-    if not rows:
-        verdict = "not run"
-    elif not decided:
-        verdict = "undecided"
-    elif len(stuck) == len(decided):
-        verdict = "holds"
-    else:
-        verdict = "partly" if stuck else "does not hold"
+    def judge(key: str) -> tuple[str, list[dict[str, Any]]]:
+        decided = [r for r in rows if r[key] != "undecided"]
+        stuck = [r for r in decided if r[key] == "stuck"]
+        if not rows:
+            return "not run", stuck
+        if not decided:
+            return "undecided", stuck
+        if len(stuck) == len(decided):
+            return "holds", stuck
+        return ("partly" if stuck else "does not hold"), stuck
+
+    verdict, stuck = judge("reading")
+    welch_verdict, welch_stuck = judge("welch_reading")
 
     def fmt(x: float) -> str:
         return "nan" if not math.isfinite(x) else f"{x:+.3g}"
@@ -427,5 +471,6 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
                      f"alpha {r['alpha']['baseline']:g} - alpha {r['alpha']['ablation']:g} "
                      f"{fmt(r['difference'])}{ci} {r['reading']}")
     return {"verdict": verdict, "rows": rows, "stuck_on": [f"{r['task']} {r['divergence']}" for r in stuck],
+            "welch": {"verdict": welch_verdict, "stuck_on": [f"{r['task']} {r['divergence']}" for r in welch_stuck]},
             "budget": min((r["steps"] for r in rows), default=0),
             "measured": "; ".join(parts) if parts else "no (task, divergence) logged in both"}

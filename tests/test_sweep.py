@@ -104,7 +104,7 @@ def test_verdict_holds_only_on_all_six_and_undecided_from_one_seed(tmp_path: Pat
         for div, xs in (("rkl", rkl), ("js", js)):
             for s, f in enumerate(xs):
                 write_run(root / task / f"{div}-seed{s}", f"{task}-v5", div, s, curve(float(f)))
-    assert mujoco_verdict(root)["verdict"] == "holds"
+    assert mujoco_verdict(root)["verdict"] == "holds" and mujoco_verdict(root)["welch"]["verdict"] == "holds"
     one = tmp_path / "one"
     for div in ("rkl", "js"):
         write_run(one / f"Hopper-{div}", "Hopper-v5", div, 0, curve(1.0))
@@ -152,6 +152,7 @@ def test_alpha_ablation_on_synthetic_logs(tmp_path: Path) -> None:
     assert alpha_ablation(abl / "Hopper-v5" / "rkl-seed0", base)["verdict"] == "undecided"  # one run: one seed
     walker = write_run(tmp_path / "w" / "js-seed0", "Walker2d-v5", "js", 0, curve(1.0), alpha=0.0)
     assert alpha_ablation([walker], base) == {"verdict": "not run", "rows": [], "stuck_on": [], "budget": 0,
+                                              "welch": {"verdict": "not run", "stuck_on": []},
                                               "measured": "no (task, divergence) logged in both"}
     assert alpha_ablation([abl / "Hopper-v5" / f"rkl-seed{s}" for s in range(3)], base)["verdict"] == "holds"
     with pytest.raises(FdivError, match="must be below the baseline"):
@@ -197,10 +198,37 @@ def test_mujoco_tables_and_ablation_claim_from_logs(tmp_path: Path) -> None:
     md = mujoco_markdown(root)
     assert "| Hopper-v5 | 1,000 | 110.00 ± 1.00 | 10.00 | 5 |" in md  # the expert against random
     assert "**raw** (raw imitation scale, the paper's formula as printed, alpha = 0.2): not run." in md
-    assert "| Hopper-v5 | rkl | 20,000 | 2/2 | 11 | 105 | +94" in md and "0.01 / 0.95 | stuck |" in md
+    row = next(line for line in md.splitlines() if line.startswith("| Hopper-v5 | rkl | 20,000 | 2/2 | 11 | 105 | +94 |"))
+    assert row.endswith("| 0.01 / 0.95 |") and row.count("]: stuck") == 2  # bootstrap and Welch both
     assert "| Hopper-v5 | 20,000 | 2/2 | 105 (100 / 110) | 92.5 (90 / 95) |" in md
     assert md == mujoco_markdown(root)  # seeded bootstraps
     assert run_speeds(root / "main")[0]["steps_per_s"] is None  # these logs have no elapsed_s
+
+
+def test_welch_interval_against_a_hand_computation_and_the_bootstrap(tmp_path: Path) -> None:
+    from scipy.stats import t
+
+    from tabular_fdiv.runlogs import welch_interval
+
+    a, b = np.array([1442.0, 1348.0, 1618.0]), np.array([1530.0, 1620.0, 1688.0])
+    va, vb = a.var(ddof=1) / 3, b.var(ddof=1) / 3
+    dof = (va + vb) ** 2 / (va ** 2 / 2 + vb ** 2 / 2)
+    half = t.ppf(0.975, dof) * math.sqrt(va + vb)
+    lo, hi = welch_interval(a, b, 0.95)
+    assert lo == pytest.approx(a.mean() - b.mean() - half, rel=1e-12) and hi == pytest.approx(a.mean() - b.mean() + half)
+    assert welch_interval(np.array([2.0, 2.0]), np.array([1.0, 1.0]), 0.95) == (1.0, 1.0)  # no spread: the point
+    # three seeds a side: the bootstrap excludes 0 where Welch's interval does not (these are Hopper's finals)
+    root = tmp_path / "r"
+    for div, xs in (("rkl", a), ("js", b)):
+        for s, f in enumerate(xs):
+            write_run(root / "Hopper-v5" / f"{div}-seed{s}", "Hopper-v5", div, s, curve(float(f)))
+    row = compare_final_returns(root)[0]
+    assert row["reading"] == "worse" and row["welch_reading"] == "similar"
+    assert row["welch_interval"][0] < row["interval"][0] < row["interval"][1] < 0 < row["welch_interval"][1]
+    v = mujoco_verdict(root)
+    assert v["verdict"] == "does not hold" and v["differs_on"] == ["Hopper-v5"]  # worse, the paper says better
+    assert v["welch"] == {"verdict": "does not hold", "holds_on": [], "differs_on": ["Hopper-v5"]}  # similar
+    assert "Welch t [" in v["measured"] and "similar (paper: better)" in v["measured"]
 
 
 def test_interval_curves_mean_and_t_band(tmp_path: Path) -> None:

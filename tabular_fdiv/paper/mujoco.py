@@ -64,37 +64,47 @@ def _experts(root: Path) -> list[str]:
 
 def _compare(root: Path) -> list[str]:
     v = mujoco_verdict(root)
-    lines = ["| task | steps | seeds RKL/JS | RKL final (per seed) | JS final (per seed) | RKL − JS [95% CI] | "
-             "reading | paper |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| task | steps | seeds RKL/JS | RKL final (per seed) | JS final (per seed) | RKL − JS | "
+             "bootstrap 95% CI: reading | Welch t 95% CI: reading | paper |", "|---|---|---|---|---|---|---|---|---|"]
     for r in v["tasks"]:
-        lo, hi = r["interval"]
-        ci = f" [{_fmt(lo, '{:+.3g}')}, {_fmt(hi, '{:+.3g}')}]" if r["reading"] != "undecided" else ""
         per = {k: " / ".join(_fmt(x, "{:.4g}") for x in r["final"][k]) or "no run" for k in ("rkl", "js")}
         lines.append(f"| {r['task']} | {r['steps']:,} | {len(r['seeds']['rkl'])}/{len(r['seeds']['js'])} | "
                      f"{_fmt(r['mean']['rkl'])} ({per['rkl']}) | {_fmt(r['mean']['js'])} ({per['js']}) | "
-                     f"{_fmt(r['difference'], '{:+.3g}')}{ci} | {r['reading']} | {r['paper'] or '-'} |")
+                     f"{_fmt(r['difference'], '{:+.3g}')} | {_ci(r['interval'], r['reading'])} | "
+                     f"{_ci(r['welch_interval'], r['welch_reading'])} | {r['paper'] or '-'} |")
     missing = ", ".join(v["missing"]) or "none"
-    lines += ["", f"Verdict against the paper: **{v['verdict']}** (agrees on {', '.join(v['holds_on']) or 'none'}; "
-                  f"differs on {', '.join(v['differs_on']) or 'none'}; not run: {missing}); budget "
-                  f"{v['budget']:,} steps = {v['budget_fraction']:.0%} of a {v['reference_budget']:,}-step "
-                  "reference (the paper states none)."]
+    w = v["welch"]
+    lines += ["", f"Verdict against the paper (bootstrap, the claims row): **{v['verdict']}** (agrees on "
+                  f"{', '.join(v['holds_on']) or 'none'}; differs on {', '.join(v['differs_on']) or 'none'}; not run: "
+                  f"{missing}); from Welch's intervals: **{w['verdict']}** (agrees on {', '.join(w['holds_on']) or 'none'}; "
+                  f"differs on {', '.join(w['differs_on']) or 'none'}); budget {v['budget']:,} steps = "
+                  f"{v['budget_fraction']:.0%} of a {v['reference_budget']:,}-step reference (the paper states none)."]
     return lines
+
+
+def _ci(interval: list[float], reading: str) -> str:
+    if reading == "undecided":
+        return "undecided"
+    lo, hi = interval
+    return f"[{_fmt(lo, '{:+.3g}')}, {_fmt(hi, '{:+.3g}')}]: {reading}"
 
 
 def _ablation(root: Path, baseline: Path) -> list[str]:
     v = alpha_ablation(root, baseline)
-    lines = ["| task | divergence | steps | seeds α=0/α=0.2 | α = 0 final | α = 0.2 final | α=0.2 − α=0 [95% CI] | "
-             "score α=0 / α=0.2 | reading |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| task | divergence | steps | seeds α=0/α=0.2 | α = 0 final | α = 0.2 final | α=0.2 − α=0 | "
+             "bootstrap 95% CI: reading | Welch t 95% CI: reading | score α=0 / α=0.2 |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in v["rows"]:
-        lo, hi = r["interval"]
-        ci = f" [{_fmt(lo, '{:+.3g}')}, {_fmt(hi, '{:+.3g}')}]" if r["reading"] != "undecided" else ""
         sc = r["score"]
         score = "-" if sc is None else f"{_fmt(sc['ablation'], '{:.2f}')} / {_fmt(sc['baseline'], '{:.2f}')}"
         lines.append(f"| {r['task']} | {r['divergence']} | {r['steps']:,} | {len(r['seeds']['ablation'])}/"
                      f"{len(r['seeds']['baseline'])} | {_fmt(r['mean']['ablation'])} | {_fmt(r['mean']['baseline'])} | "
-                     f"{_fmt(r['difference'], '{:+.3g}')}{ci} | {score} | {r['reading']} |")
-    lines += ["", f"Verdict on \"alpha = 0 gets stuck, alpha = 0.2 converges\": **{v['verdict']}** "
-                  f"(stuck on {', '.join(v['stuck_on']) or 'none'}). Score: (R − random) / (expert − random)."]
+                     f"{_fmt(r['difference'], '{:+.3g}')} | {_ci(r['interval'], r['reading'])} | "
+                     f"{_ci(r['welch_interval'], r['welch_reading'])} | {score} |")
+    w = v["welch"]
+    lines += ["", f"Verdict on \"alpha = 0 gets stuck, alpha = 0.2 converges\": **{v['verdict']}** (bootstrap; stuck on "
+                  f"{', '.join(v['stuck_on']) or 'none'}); from Welch's intervals: **{w['verdict']}** (stuck on "
+                  f"{', '.join(w['stuck_on']) or 'none'}). Score: (R − random) / (expert − random)."]
     return lines
 
 

@@ -336,7 +336,10 @@ def reproduce_cmd(
                                                          "its claims list commands for the quick numbers.")] = False,
     seed: Annotated[Optional[int], typer.Option("--seed", help="Seed of every random experiment (>= 0).")] = None,
     mujoco_runs: Annotated[Optional[str], typer.Option("--mujoco-runs", help="A directory of logged MuJoCo runs "
-                                                                              "(default results/mujoco/main, the sweep).")] = None,
+                                                                              "(default results/mujoco/main, the sweep); "
+                                                                              "its siblings raw/ and alpha0/, where "
+                                                                              "present, give the raw-scale reading and "
+                                                                              "the alpha = 0 ablation.")] = None,
     markdown: Annotated[bool, typer.Option("--markdown", help="Print the claims as a markdown table.")] = False,
     as_json: JsonOpt = False,
 ) -> None:

@@ -360,7 +360,7 @@ def compare_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Final returns (mean of the last 10% of logged points per seed), a bootstrap 95% interval of RKL - JS per
-    task, better / similar / worse / undecided, against the paper's statement."""
+    task, better / similar / worse / undecided, against the paper's statement; Welch's t interval beside it."""
     from tabular_fdiv.runlogs import mujoco_verdict
 
     if not results.is_dir():
@@ -398,7 +398,8 @@ def ablation_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Section 6.2's ablation: final returns without the true reward against with it, per task and divergence,
-    a bootstrap 95% interval of baseline - ablation: stuck / similar / higher / undecided."""
+    a bootstrap 95% interval of baseline - ablation: stuck / similar / higher / undecided; Welch's t interval
+    beside it."""
     from tabular_fdiv.runlogs import alpha_ablation
 
     for name, path in (("results", results), ("baseline", baseline)):
@@ -414,7 +415,7 @@ def ablation_cmd(
     from rich.table import Table
 
     t = Table(title=f"alpha ablation: verdict {doc['verdict']}", title_justify="left")
-    for c in ("task", "divergence", "steps", "seeds", "ablation", "baseline", "difference", "95% interval",
+    for c in ("task", "divergence", "steps", "seeds", "ablation", "baseline", "baseline - ablation", "95% interval",
               "score (ablation / baseline)", "reading", "Welch t 95%"):
         t.add_column(c, justify="left" if c in ("task", "divergence", "reading", "Welch t 95%") else "right")
     for r in doc["rows"]:

@@ -196,6 +196,12 @@ def welch_interval(a: np.ndarray, b: np.ndarray, level: float) -> tuple[float, f
     per side and its interval is too narrow; this is the classical interval beside it."""
     from scipy.stats import t
 
+    if not 0.0 < float(level) < 1.0:
+        raise FdivError(f"level: must lie in (0, 1), got {level!r}")
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    for name, x in (("a", a), ("b", b)):
+        if x.ndim != 1 or len(x) < 2 or not np.isfinite(x).all():
+            raise FdivError(f"{name}: needs two or more finite values, got {x.tolist()!r}"[:300])
     va, vb = np.var(a, ddof=1) / len(a), np.var(b, ddof=1) / len(b)
     d, se = float(a.mean() - b.mean()), math.sqrt(va + vb)
     if se == 0.0:
@@ -243,7 +249,7 @@ def _finals(runs: str | Path | Iterable[str | Path], fraction: float,
     for task, by_div in tasks.items():
         cfgs = [c for rows in by_div.values() for *_, c in rows]
         for key in _SAME:
-            values = {json.dumps(c.get(key)) for c in cfgs}
+            values = {json.dumps(c.get(key, RESUME_KEYS.get(key))) for c in cfgs}
             if len(values) > 1:
                 raise FdivError(f"{name}: the runs of {task} mix {key} = {', '.join(sorted(values))}; "
                                 "compare runs of one setting (one results directory per setting)")
@@ -264,6 +270,8 @@ def compare_final_returns(runs: str | Path | Iterable[str | Path], *, a: str = "
     either is missing).  ``steps`` is the least last logged step over the
     task's runs, ``budget_fraction`` that over :data:`REFERENCE_BUDGET`
     (the paper states no budget: :data:`PAPER_BUDGET` is ``None``).
+    ``welch_interval``, ``welch_reading`` and ``welch_agrees`` are the same
+    from Welch's t interval (:func:`welch_interval`).
     The same ``seed`` gives the same intervals.
     """
     _check_stats(level, n_boot)
@@ -388,7 +396,7 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
     Each row also carries ``welch_interval`` / ``welch_reading`` (:func:`welch_interval`), and ``welch``
     the verdict from them.
 
-    Returns ``{"verdict", "rows", "measured", "budget"}``: ``holds`` where every decided pair reads
+    Returns ``{"verdict", "rows", "stuck_on", "welch", "measured", "budget"}``: ``holds`` where every decided pair reads
     ``stuck``, ``partly`` where some do, ``does not hold`` where none does, ``undecided`` where no pair
     is decided, ``not run`` where the two share no (task, divergence).
 
@@ -403,7 +411,11 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
     for task in sorted(set(low) & set(high)):
         cl = next(c for r in low[task].values() for *_, c in r)
         ch = next(c for r in high[task].values() for *_, c in r)
-        a_lo, a_hi = float(cl.get("alpha", math.nan)), float(ch.get("alpha", math.nan))
+        for name, c in (("ablation", cl), ("baseline", ch)):
+            x = c.get("alpha")
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise FdivError(f"{name}: alpha: {task}'s runs must log a number, got {x!r}")
+        a_lo, a_hi = float(cl["alpha"]), float(ch["alpha"])
         if not a_lo < a_hi:
             raise FdivError(f"ablation: the ablation's alpha ({a_lo:g}) must be below the baseline's ({a_hi:g}) "
                             f"on {task}")
@@ -467,9 +479,12 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
         n = min(len(v) for v in r["seeds"].values())
         lo, hi = r["interval"]
         ci = f" [{fmt(lo)}, {fmt(hi)}]" if r["reading"] != "undecided" else ""
+        wl, wh = r["welch_interval"]
+        welch = (f"; Welch t [{fmt(wl)}, {fmt(wh)}] {r['welch_reading']}" if r["welch_reading"] != "undecided"
+                 else "")
         parts.append(f"{r['task']} {r['divergence']} ({r['steps']:,} steps, {n} seed{'s' * (n != 1)}): "
                      f"alpha {r['alpha']['baseline']:g} - alpha {r['alpha']['ablation']:g} "
-                     f"{fmt(r['difference'])}{ci} {r['reading']}")
+                     f"{fmt(r['difference'])}{ci} {r['reading']}{welch}")
     return {"verdict": verdict, "rows": rows, "stuck_on": [f"{r['task']} {r['divergence']}" for r in stuck],
             "welch": {"verdict": welch_verdict, "stuck_on": [f"{r['task']} {r['divergence']}" for r in welch_stuck]},
             "budget": min((r["steps"] for r in rows), default=0),

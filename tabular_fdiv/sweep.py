@@ -213,10 +213,11 @@ def _expert_job(spec: dict[str, Any], box: Any) -> dict[str, Any]:
     box.put.remote({"event": "state", "run": name, "state": "running", "time": time.time()})
     from .deep import train_expert
 
-    result = train_expert(spec["task"], timesteps=spec["timesteps"], out=spec["out"], seed=spec["seed"],
-                          episodes=spec["episodes"], threads=spec["threads"])
-    ray.get(box.put.remote({"event": "end", "run": name, "time": time.time()}))  # the events are in before the end
-    return result
+    try:
+        return train_expert(spec["task"], timesteps=spec["timesteps"], out=spec["out"], seed=spec["seed"],
+                            episodes=spec["episodes"], threads=spec["threads"])
+    finally:  # waited for, failed or not: every event of the job is in before the driver sees its end
+        ray.get(box.put.remote({"event": "end", "run": name, "time": time.time()}))
 
 
 def _vim_job(spec: dict[str, Any], expert: Any, box: Any) -> dict[str, Any]:
@@ -230,12 +231,13 @@ def _vim_job(spec: dict[str, Any], expert: Any, box: Any) -> dict[str, Any]:
     def chunk(row: dict[str, Any]) -> None:
         box.put.remote({"event": "chunk", "run": name, "time": time.time(), **row})
 
-    result = train_vim(spec["task"], divergence=spec["divergence"], demos=spec["demos"], timesteps=spec["timesteps"],
-                     out=spec["out"], alpha=spec["alpha"], seed=spec["seed"], threads=spec["threads"],
-                     shift=spec["shift"], imitation_scale=spec["imitation_scale"], n_envs=spec["n_envs"],
-                     reward_timing=spec["reward_timing"], on_chunk=chunk)
-    ray.get(box.put.remote({"event": "end", "run": name, "time": time.time()}))  # the events are in before the end
-    return result
+    try:
+        return train_vim(spec["task"], divergence=spec["divergence"], demos=spec["demos"],
+                         timesteps=spec["timesteps"], out=spec["out"], alpha=spec["alpha"], seed=spec["seed"],
+                         threads=spec["threads"], shift=spec["shift"], imitation_scale=spec["imitation_scale"],
+                         n_envs=spec["n_envs"], reward_timing=spec["reward_timing"], on_chunk=chunk)
+    finally:  # waited for, failed or not: every event of the job is in before the driver sees its end
+        ray.get(box.put.remote({"event": "end", "run": name, "time": time.time()}))
 
 
 def _error_line(e: BaseException) -> str:
@@ -260,8 +262,10 @@ def run_sweep(plan: SweepPlan, *, address: str | None = None, num_cpus: int | No
     ``on_event`` gets, in the driver, dicts with ``event`` = ``state``
     (``run``, ``state`` in :data:`STATES`), ``chunk`` (``run`` and one
     logged row: ``steps``, ``timesteps``, ``mean_true_return``, ...) or
-    ``end`` (``run``, the worker's ``time`` as its job ends).  Each carries
-    ``time``; a worker's ``running`` and ``end`` are its own clock.  A
+    ``end`` (``run``, the worker's ``time`` as its job ends, failed or not).
+    Each carries ``time``; a worker's ``running`` and ``end`` are its own
+    clock.  A state the driver has set (``done``, ``failed``) is never
+    overwritten by a worker's late event.  A
     failed run does not stop the others; it is ``failed`` in the summary
     with its error.  Nothing starts (not even Ray) when every run is done.
     """
@@ -366,7 +370,7 @@ def _execute(plan: SweepPlan, todo_experts: list[ExpertSpec], todo_runs: list[Ru
             for ev in ray.get(box.drain.remote()):
                 row = rows.get(ev["run"]) or next((x for x in experts.values() if x["run"] == ev["run"]), None)
                 if row is not None:
-                    if ev["event"] == "state":
+                    if ev["event"] == "state" and row["state"] not in ("done", "failed"):  # the driver's word is last
                         row["state"] = ev["state"]
                     elif ev["event"] == "chunk":
                         row["steps"] = int(ev["steps"])

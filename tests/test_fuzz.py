@@ -680,6 +680,22 @@ def test_bad_run_logs_reproduce(cwd: Path, config: bytes, progress: bytes) -> No
     check_bad(["reproduce", "--quick", "--mujoco-runs", "runs"], cwd, "runs")
 
 
+@pytest.mark.parametrize("sibling, config", [
+    ("alpha0", GOOD_CONFIG),  # an ablation at the baseline's own alpha
+    ("alpha0", json.dumps({"env": "Hopper-v5", "divergence": "rkl", "alpha": None, "seed": 0, "timesteps": 10}).encode()),
+    ("raw", json.dumps({"env": "Hopper-v5", "divergence": "rkl", "alpha": 0.2, "seed": 0, "timesteps": 10,
+                        "imitation_scale": "raw"}).encode()),  # one good run, then a malformed one
+])
+def test_bad_sibling_logs_reproduce(cwd: Path, sibling: str, config: bytes) -> None:
+    """The raw/ and alpha0/ siblings the claims read are checked before the experiments too."""
+    (cwd / "sweep").mkdir()
+    _run_dir(cwd / "sweep" / "main", GOOD_CONFIG, GOOD_PROGRESS)
+    _run_dir(cwd / "sweep" / sibling, config, GOOD_PROGRESS)
+    if sibling == "raw":
+        _run_dir(cwd / "sweep" / sibling / "second", config, b"a,b\n1,2\n")
+    check_bad(["reproduce", "--quick", "--mujoco-runs", "sweep/main"], cwd, "mujoco_runs")
+
+
 @pytest.mark.parametrize("config, progress", [
     pytest.param(c, p, id=i) for i, c, p in RUN_LOGS])
 def test_bad_run_logs_plot(cwd: Path, config: bytes, progress: bytes) -> None:

@@ -161,6 +161,10 @@ def test_alpha_ablation_on_synthetic_logs(tmp_path: Path) -> None:
     with pytest.raises(FdivError, match="ablation: the runs of Hopper-v5 mix imitation_scale"):
         alpha_ablation(abl, base)
     shutil.rmtree(abl / "Hopper-v5" / "rkl-seed7")
+    nul = tmp_path / "nul"
+    write_run(nul / "Hopper-v5" / "rkl-seed0", "Hopper-v5", "rkl", 0, curve(1.0), alpha=None)
+    with pytest.raises(FdivError, match="ablation: alpha: Hopper-v5's runs must log a number, got None"):
+        alpha_ablation(nul, base)
     other = tmp_path / "raw"
     write_run(other / "Hopper-v5" / "rkl-seed0", "Hopper-v5", "rkl", 0, curve(1.0), alpha=0.0, imitation_scale="raw")
     with pytest.raises(FdivError, match="differ in imitation_scale"):
@@ -206,17 +210,21 @@ def test_mujoco_tables_and_ablation_claim_from_logs(tmp_path: Path) -> None:
 
 
 def test_welch_interval_against_a_hand_computation_and_the_bootstrap(tmp_path: Path) -> None:
-    from scipy.stats import t
+    from scipy.stats import ttest_ind
 
     from tabular_fdiv.runlogs import welch_interval
 
     a, b = np.array([1442.0, 1348.0, 1618.0]), np.array([1530.0, 1620.0, 1688.0])
-    va, vb = a.var(ddof=1) / 3, b.var(ddof=1) / 3
-    dof = (va + vb) ** 2 / (va ** 2 / 2 + vb ** 2 / 2)
-    half = t.ppf(0.975, dof) * math.sqrt(va + vb)
-    lo, hi = welch_interval(a, b, 0.95)
-    assert lo == pytest.approx(a.mean() - b.mean() - half, rel=1e-12) and hi == pytest.approx(a.mean() - b.mean() + half)
+    for x, y, level in ((a, b, 0.95), (a, b[:2], 0.9), (np.array([-8.3, -8.5]), np.array([-7.9, -7.7, -9.1]), 0.99)):
+        ref = ttest_ind(x, y, equal_var=False).confidence_interval(level)  # scipy's Welch test
+        assert welch_interval(x, y, level) == pytest.approx((ref.low, ref.high), rel=1e-12)
     assert welch_interval(np.array([2.0, 2.0]), np.array([1.0, 1.0]), 0.95) == (1.0, 1.0)  # no spread: the point
+    assert welch_interval([1, 2], [3, 4], 0.95) == pytest.approx(tuple(ttest_ind([1, 2], [3, 4], equal_var=False)
+                                                                       .confidence_interval(0.95)))
+    for args, match in ((([1.0], [1.0, 2.0], 0.95), "a: needs two"), (([1.0, 2.0], [1.0, math.nan], 0.95), "b: needs"),
+                        (([1.0, 2.0], [1.0, 2.0], 1.0), "level")):
+        with pytest.raises(FdivError, match=match):
+            welch_interval(*args)
     # three seeds a side: the bootstrap excludes 0 where Welch's interval does not (these are Hopper's finals)
     root = tmp_path / "r"
     for div, xs in (("rkl", a), ("js", b)):
@@ -372,6 +380,16 @@ def test_sweep_runs_skips_and_resumes_on_local_ray(local_ray, tmp_path: Path) ->
     assert s3["experts"][0]["state"] == "skipped"
     assert all((Path(r.out) / "progress.csv").stat().st_mtime_ns == stamps[r.name] for r in plan.runs if r is not gone)
     assert [int(row["steps"]) for row in csv.DictReader(open(Path(gone.out) / "progress.csv"))] == [2048]
+    # a run that fails in its worker: failed in the summary (never overwritten by its late events), with its end
+    bad = tmp_path / "bad"
+    (bad / "InvertedPendulum-v5" / "expert").mkdir(parents=True)
+    (bad / "InvertedPendulum-v5" / "expert" / "expert.json").write_text("{}")
+    (bad / "InvertedPendulum-v5" / "expert" / "demos.npz").write_bytes(b"not a zip file")
+    events = []
+    s4 = run_sweep(plan_sweep(["InvertedPendulum-v5"], ["rkl"], [0], 2048, bad, expert_timesteps=2048,
+                              expert_episodes=2), on_event=events.append)
+    assert s4["counts"]["failed"] == 1 and s4["runs"][0]["state"] == "failed" and s4["runs"][0]["error"]
+    assert [e["event"] for e in events if e["run"] == "InvertedPendulum-v5/rkl-seed0"].count("end") == 1
     v = mujoco_verdict(out)
     assert v["verdict"] == "not run"  # InvertedPendulum is none of the paper's tasks
     assert compare_final_returns(out)[0]["reading"] in ("better", "similar", "worse")  # 2 seeds each: decided

@@ -115,7 +115,8 @@ def mujoco_markdown(root: str | Path = "results/mujoco") -> str:
     out: list[str] = []
     main = root / "main"
     if main.is_dir():
-        out += ["**Experts** (`OUT/<task>/expert/expert.json`; 20 deterministic demonstration episodes each):", ""]
+        out += ["**Experts** (`OUT/<task>/expert/expert.json`; demonstrations: deterministic episodes of the expert):",
+                ""]
         out += _experts(main) + [""]
     for name, what in SETTINGS.items():
         d = root / name

@@ -470,9 +470,11 @@ def _logged_runs(path: str | None) -> list[Path]:
 
     A directory named with ``--mujoco-runs`` must exist and hold at least one
     run; the default one may be absent (the claim is then "not run").
-    Malformed logs are refused here, before a minute of experiments.
+    Malformed logs are refused here, before a minute of experiments, and so
+    are the siblings the claims read: ``../raw`` (the raw imitation scale)
+    and ``../alpha0`` (the ablation, against these runs).
     """
-    from ..runlogs import find_runs, group_curves, load_config
+    from ..runlogs import alpha_ablation, find_runs, group_curves, load_config, mujoco_verdict
 
     root = Path(Settings.mujoco_runs if path is None else path)
     if not root.is_dir():
@@ -487,8 +489,16 @@ def _logged_runs(path: str | None) -> list[Path]:
         group_curves(runs)
         for r in runs:
             int(load_config(r)["timesteps"])
-    except FdivError:
-        raise
+        if runs:
+            mujoco_verdict(runs, n_boot=100)
+            for sib in ("raw", "alpha0"):
+                d = root.parent / sib
+                if d.is_dir() and find_runs(d):
+                    mujoco_verdict(d, n_boot=100)
+                    if sib == "alpha0":
+                        alpha_ablation(d, root, n_boot=100)
+    except FdivError as e:
+        raise FdivError(f"mujoco_runs: {e}"[:300]) from None
     except (UnicodeDecodeError, KeyError, TypeError, ValueError, IndexError) as e:
         raise FdivError(f"mujoco_runs: malformed run log under {str(root)!r}: {type(e).__name__}: {e}"[:300]) from None
     return runs

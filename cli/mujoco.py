@@ -345,9 +345,9 @@ def plot_cmd(
                 raise FdivError(f"out: {str(parent)!r} is not a directory, so {str(out)!r} cannot be written")
             break
     from tabular_fdiv.paper.figures import mujoco_figure
-    from tabular_fdiv.runlogs import interval_curves
+    from tabular_fdiv.runlogs import expert_references, interval_curves
 
-    fig = mujoco_figure(interval_curves(every, level=0.95))
+    fig = mujoco_figure(interval_curves(every, level=0.95), expert_references(every))
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out)
     _show({"figure": str(out), "runs": [str(r) for r in every]}, as_json, "MuJoCo learning curves")

@@ -24,7 +24,8 @@ from .errors import FdivError
 __all__ = ["PROGRESS", "COLUMNS", "EXTRA_COLUMNS", "load_curves", "load_config", "find_runs", "group_curves",
            "interval_curves", "final_return", "compare_final_returns", "mujoco_verdict", "PAPER_MUJOCO",
            "PAPER_BUDGET", "REFERENCE_BUDGET", "IMITATION_SCALES", "DEFAULT_IMITATION_SCALE", "REWARD_TIMINGS",
-           "DEFAULT_REWARD_TIMING", "RESUME_KEYS", "config_mismatch", "alpha_ablation", "welch_interval"]
+           "DEFAULT_REWARD_TIMING", "RESUME_KEYS", "config_mismatch", "alpha_ablation", "welch_interval",
+           "expert_references"]
 
 PROGRESS = "progress.csv"
 COLUMNS = ("steps", "mean_true_return", "discriminator_objective", "divergence_estimate")
@@ -363,6 +364,20 @@ def mujoco_verdict(runs: str | Path | Iterable[str | Path], **kw: Any) -> dict[s
             "budget_fraction": min((r["budget_fraction"] for r in rows), default=0.0),
             "reference_budget": REFERENCE_BUDGET, "paper_budget": PAPER_BUDGET,
             "measured": "; ".join(parts) if parts else "no logged runs of the paper's tasks"}
+
+
+def expert_references(runs: Iterable[str | Path]) -> dict[str, tuple[float, float]]:
+    """``{task: (expert return, random return)}`` from the ``expert/expert.json`` beside each run (a sweep's
+    layout, ``OUT/<task>/expert/``); tasks without one are left out."""
+    out: dict[str, tuple[float, float]] = {}
+    for run in runs:
+        task = load_config(run)["env"]
+        doc = _expert_summary([Path(run).parent.parent], Path(run).parent.name)
+        if task not in out and doc is not None and all(
+                isinstance(doc.get(k), (int, float)) and not isinstance(doc.get(k), bool)
+                for k in ("expert_return", "random_return")):
+            out[task] = (float(doc["expert_return"]), float(doc["random_return"]))
+    return out
 
 
 def _expert_summary(roots: Iterable[str | Path | Iterable[str | Path]], task: str) -> dict[str, Any] | None:

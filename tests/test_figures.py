@@ -82,8 +82,16 @@ def test_dagger_and_landscape_figures():
     L = landscape(bandit(), points=90)
     fig = F.landscape_figure(L.theta, L.values, L.local_minima)
     assert np.array_equal(fig.axes[0].get_lines()[0].get_ydata(), L.values["rkl"])
-    curves = {"Hopper": {"rkl": (np.arange(3), np.ones(3), np.zeros(3))}}
-    assert F.mujoco_figure(curves).axes
+    curves = {"Hopper-v5": {"rkl": (np.arange(3), np.ones(3), np.zeros(3))}}
+    fig = F.mujoco_figure(curves, {"Hopper-v5": (3.0, 0.5)})
+    titles = [ax.get_title() for ax in fig.axes]
+    assert titles == ["Ant", "Hopper-v5", "HalfCheetah", "Humanoid", "Reacher", "Walker2d"]  # the paper's six
+    hopper = fig.axes[1]
+    assert [ln.get_label() for ln in hopper.get_lines()] == ["RKL-VIM", "expert", "random"]
+    assert hopper.get_lines()[1].get_ydata()[0] == 3.0
+    assert fig.axes[0].texts[0].get_text() == "not run"
+    other = F.mujoco_figure({"InvertedPendulum-v5": curves["Hopper-v5"]})  # none of the paper's: one panel
+    assert [ax.get_title() for ax in other.axes] == ["InvertedPendulum-v5"]
 
 
 def test_reproduce_quick_writes_every_figure_and_claim(tmp_path):

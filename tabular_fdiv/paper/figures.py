@@ -410,27 +410,58 @@ def _cell(x: float, y: float, colour: str, bold: bool) -> Any:
                      linewidth=1.5 if bold else 0.5)
 
 
-def mujoco_figure(curves: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]]]) -> Figure:
+def mujoco_figure(curves: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]]],
+                  references: Mapping[str, tuple[float, float]] | None = None) -> Figure:
     """Fig. 7: mean true episodic return over seeds against environment steps, per task (band: the 95% interval of
-    the mean over seeds, :func:`~tabular_fdiv.runlogs.interval_curves`; none with one seed)."""
-    tasks = list(curves)
-    fig = Figure(figsize=(3.0 * max(1, len(tasks)), 2.8), dpi=150, layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, max(1, len(tasks))))
-    for ax, task in zip(axes, tasks):
-        for key, (steps, mean, spread) in curves[task].items():
-            ax.plot(steps, mean, color=COLOURS.get(key, "grey"), label=f"{LABELS.get(key, key)}-VIM")
-            ax.fill_between(steps, mean - spread, mean + spread, color=COLOURS.get(key, "grey"), alpha=0.2)
-        ax.set_title(task, fontsize=10)
+    the mean over seeds, :func:`~tabular_fdiv.runlogs.interval_curves`; none with one seed).
+
+    Where any task is one of the paper's six, every one of the six gets a panel (``not run`` where there
+    are no curves), in a grid of three columns, then any other task.  ``references`` maps a task to its
+    expert's and a random policy's returns, drawn as dashed and dotted lines.
+    """
+    from matplotlib.ticker import FuncFormatter
+
+    from ..runlogs import PAPER_MUJOCO
+
+    def key(task: str) -> str:
+        return task.split("-v")[0]
+
+    given = list(curves)
+    tasks: list[tuple[str, str | None]] = [(t, t) for t in given]
+    if any(key(t) in PAPER_MUJOCO for t in given):
+        by_key = {key(t): t for t in given}
+        tasks = [(by_key.get(k, k), by_key.get(k)) for k in PAPER_MUJOCO]
+        tasks += [(t, t) for t in given if key(t) not in PAPER_MUJOCO]
+    cols = min(3, max(1, len(tasks)))
+    rows = -(-max(1, len(tasks)) // cols)
+    fig = Figure(figsize=(3.0 * cols, 2.6 * rows), dpi=150, layout="constrained")
+    axes = np.atleast_1d(fig.subplots(rows, cols)).ravel()
+    for ax in axes[len(tasks):]:
+        ax.set_axis_off()
+    for ax, (title, task) in zip(axes, tasks):
+        ax.set_title(title, fontsize=10)
+        _style(ax)
+        if task is None:
+            ax.set_axis_off()
+            ax.text(0.5, 0.5, "not run", ha="center", va="center", transform=ax.transAxes, fontsize=9, color="grey")
+            continue
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x / 1e3:g}k" if x else "0"))
+        for k, (steps, mean, spread) in curves[task].items():
+            ax.plot(steps, mean, color=COLOURS.get(k, "grey"), label=f"{LABELS.get(k, k)}-VIM")
+            ax.fill_between(steps, mean - spread, mean + spread, color=COLOURS.get(k, "grey"), alpha=0.2)
+        ref = (references or {}).get(task)
+        if ref is not None:
+            ax.axhline(ref[0], color="black", linestyle="--", linewidth=0.8, label="expert")
+            ax.axhline(ref[1], color="black", linestyle=":", linewidth=0.8, label="random")
         ax.set_xlabel("environment steps", fontsize=9)
         ax.set_ylabel("episodic return", fontsize=9)
         ax.legend(fontsize=7, frameon=False)
-        _style(ax)
     return fig
 
 
 def plot_runs(runs: Sequence[Any]) -> Figure:
     """The paper's MuJoCo figure from logged run directories (CSV logs only: no torch needed), with the same
     95% band over seeds as Fig. 7 in ``fdiv reproduce`` (:func:`~tabular_fdiv.runlogs.interval_curves`)."""
-    from ..runlogs import interval_curves
+    from ..runlogs import expert_references, interval_curves
 
-    return mujoco_figure(interval_curves(list(runs)))
+    return mujoco_figure(interval_curves(list(runs)), expert_references(list(runs)))

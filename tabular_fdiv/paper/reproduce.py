@@ -206,7 +206,8 @@ def _figures(data: dict[str, Any]) -> dict[str, Any]:
         "h3-landscape-bandit": F.landscape_figure(lb.theta, lb.values, lb.local_minima),
         "h3-basins": F.h3_basins_figure([data["h3_basins"]["bandit"], data["h3_basins"]["gridworld"]]),
         "dagger-counterexample": F.dagger_figure(data["dagger"]),
-        **({"mujoco": F.mujoco_figure(_curves(data["mujoco_runs"]))} if data.get("mujoco_runs") else {}),
+        **({"mujoco": F.mujoco_figure(_curves(data["mujoco_runs"]), _references(data["mujoco_runs"]))}
+           if data.get("mujoco_runs") else {}),
     }
 
 
@@ -215,6 +216,13 @@ def _curves(runs: list[Path]) -> Any:
     from ..runlogs import interval_curves
 
     return interval_curves(runs)
+
+
+def _references(runs: list[Path]) -> Any:
+    """Each task's expert and random returns, where the sweep saved them (:func:`~tabular_fdiv.runlogs.expert_references`)."""
+    from ..runlogs import expert_references
+
+    return expert_references(runs)
 
 
 def write_figures(data: dict[str, Any], out: str | Path) -> list[dict[str, Any]]:

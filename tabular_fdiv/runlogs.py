@@ -181,6 +181,14 @@ def final_return(run: str | Path, fraction: float = 0.1) -> float:
     return float(tail.mean()) if len(tail) else math.nan
 
 
+def _rng(seed: int, *keys: str) -> np.random.Generator:
+    """A generator per row, from the seed and the row's names: a row's interval does not depend on which
+    other rows are there."""
+    import zlib
+
+    return np.random.default_rng([int(seed), *(zlib.crc32(k.encode()) for k in keys)])
+
+
 def _bootstrap_difference(a: np.ndarray, b: np.ndarray, level: float, n_boot: int,
                           rng: np.random.Generator) -> tuple[float, float]:
     """Percentile bootstrap interval of ``mean(a) - mean(b)``, seeds resampled within each group."""
@@ -277,7 +285,6 @@ def compare_final_returns(runs: str | Path | Iterable[str | Path], *, a: str = "
     """
     _check_stats(level, n_boot)
     tasks = _finals(runs, fraction)
-    rng = np.random.default_rng(seed)
     out = []
     for task in sorted(tasks):
         by_div = tasks[task]
@@ -299,7 +306,7 @@ def compare_final_returns(runs: str | Path | Iterable[str | Path], *, a: str = "
         entry["budget_fraction"] = entry["steps"] / REFERENCE_BUDGET
         entry["welch_interval"] = [math.nan, math.nan]
         if len(xa) >= 2 and len(xb) >= 2:
-            lo, hi = _bootstrap_difference(xa, xb, float(level), int(n_boot), rng)
+            lo, hi = _bootstrap_difference(xa, xb, float(level), int(n_boot), _rng(seed, task))
             entry["interval"] = [lo, hi]
             entry["reading"] = _reading(lo, hi, "better", "worse", "similar")
             wl, wh = welch_interval(xa, xb, float(level))
@@ -421,7 +428,6 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
     """
     _check_stats(level, n_boot)
     low, high = _finals(ablation, fraction, "ablation"), _finals(baseline, fraction, "baseline")
-    rng = np.random.default_rng(seed)
     rows: list[dict[str, Any]] = []
     for task in sorted(set(low) & set(high)):
         cl = next(c for r in low[task].values() for *_, c in r)
@@ -463,7 +469,7 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
                     row["score"] = {k: (m - r) / (e - r) for k, m in mean.items()}
             row["welch_interval"] = [math.nan, math.nan]
             if len(xl) >= 2 and len(xh) >= 2:
-                lo, hi = _bootstrap_difference(xh, xl, float(level), int(n_boot), rng)
+                lo, hi = _bootstrap_difference(xh, xl, float(level), int(n_boot), _rng(seed, task, div))
                 row["interval"] = [lo, hi]
                 row["reading"] = _reading(lo, hi, "stuck", "higher", "similar")
                 wl, wh = welch_interval(xh, xl, float(level))

@@ -225,18 +225,22 @@ def test_welch_interval_against_a_hand_computation_and_the_bootstrap(tmp_path: P
                         (([1.0, 2.0], [1.0, 2.0], 1.0), "level")):
         with pytest.raises(FdivError, match=match):
             welch_interval(*args)
-    # three seeds a side: the bootstrap excludes 0 where Welch's interval does not (these are Hopper's finals)
+    # three seeds a side: the bootstrap excludes 0 where Welch's interval does not (its resampled means of
+    # {10, 11, 30} never go below 10)
     root = tmp_path / "r"
-    for div, xs in (("rkl", a), ("js", b)):
+    for div, xs in (("rkl", np.array([10.0, 11.0, 30.0])), ("js", np.array([0.0, 1.0, 2.0]))):
         for s, f in enumerate(xs):
             write_run(root / "Hopper-v5" / f"{div}-seed{s}", "Hopper-v5", div, s, curve(float(f)))
     row = compare_final_returns(root)[0]
-    assert row["reading"] == "worse" and row["welch_reading"] == "similar"
-    assert row["welch_interval"][0] < row["interval"][0] < row["interval"][1] < 0 < row["welch_interval"][1]
+    assert row["reading"] == "better" and row["welch_reading"] == "similar"
+    assert row["welch_interval"][0] < 0 < row["interval"][0] < row["interval"][1] < row["welch_interval"][1]
     v = mujoco_verdict(root)
-    assert v["verdict"] == "does not hold" and v["differs_on"] == ["Hopper-v5"]  # worse, the paper says better
+    assert v["verdict"] == "partly" and v["holds_on"] == ["Hopper-v5"]  # better, as the paper says
     assert v["welch"] == {"verdict": "does not hold", "holds_on": [], "differs_on": ["Hopper-v5"]}  # similar
     assert "Welch t [" in v["measured"] and "similar (paper: better)" in v["measured"]
+    # a row's interval does not depend on the other rows (one generator per row)
+    write_run(root / "Ant-v5" / "rkl-seed0", "Ant-v5", "rkl", 0, curve(1.0))
+    assert compare_final_returns(root)[1]["interval"] == row["interval"]
 
 
 def test_interval_curves_mean_and_t_band(tmp_path: Path) -> None:

@@ -224,6 +224,19 @@ def _reading(lo: float, hi: float, above: str, below: str, inside: str) -> str:
     return above if lo > 0 else (below if hi < 0 else inside)
 
 
+def _intervals(a: np.ndarray, b: np.ndarray, level: float, n_boot: int, rng: np.random.Generator,
+               words: tuple[str, str, str]) -> dict[str, Any]:
+    """The bootstrap and Welch intervals of ``mean(a) - mean(b)`` and their readings (``words``: above 0,
+    below 0, containing 0); ``undecided`` with fewer than two values on either side."""
+    if len(a) < 2 or len(b) < 2:
+        return {"interval": [math.nan, math.nan], "reading": "undecided",
+                "welch_interval": [math.nan, math.nan], "welch_reading": "undecided"}
+    lo, hi = _bootstrap_difference(a, b, float(level), int(n_boot), rng)
+    wl, wh = welch_interval(a, b, float(level))
+    return {"interval": [lo, hi], "reading": _reading(lo, hi, *words),
+            "welch_interval": [wl, wh], "welch_reading": _reading(wl, wh, *words)}
+
+
 #: Settings that must agree between the runs compared on one task.
 _SAME = ("alpha", "imitation_scale", "shift")
 
@@ -304,16 +317,7 @@ def compare_final_returns(runs: str | Path | Iterable[str | Path], *, a: str = "
             "alpha": cfgs[0].get("alpha"), "imitation_scale": cfgs[0].get("imitation_scale", "raw"),
         }
         entry["budget_fraction"] = entry["steps"] / REFERENCE_BUDGET
-        entry["welch_interval"] = [math.nan, math.nan]
-        if len(xa) >= 2 and len(xb) >= 2:
-            lo, hi = _bootstrap_difference(xa, xb, float(level), int(n_boot), _rng(seed, task))
-            entry["interval"] = [lo, hi]
-            entry["reading"] = _reading(lo, hi, "better", "worse", "similar")
-            wl, wh = welch_interval(xa, xb, float(level))
-            entry["welch_interval"] = [wl, wh]
-            entry["welch_reading"] = _reading(wl, wh, "better", "worse", "similar")
-        else:
-            entry["reading"] = entry["welch_reading"] = "undecided"
+        entry.update(_intervals(xa, xb, level, n_boot, _rng(seed, task), ("better", "worse", "similar")))
         entry["agrees"] = None if paper is None or entry["reading"] == "undecided" else entry["reading"] == paper
         entry["welch_agrees"] = (None if paper is None or entry["welch_reading"] == "undecided"
                                  else entry["welch_reading"] == paper)
@@ -467,16 +471,7 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
                 row["expert_return"], row["random_return"] = e, r
                 if e != r:
                     row["score"] = {k: (m - r) / (e - r) for k, m in mean.items()}
-            row["welch_interval"] = [math.nan, math.nan]
-            if len(xl) >= 2 and len(xh) >= 2:
-                lo, hi = _bootstrap_difference(xh, xl, float(level), int(n_boot), _rng(seed, task, div))
-                row["interval"] = [lo, hi]
-                row["reading"] = _reading(lo, hi, "stuck", "higher", "similar")
-                wl, wh = welch_interval(xh, xl, float(level))
-                row["welch_interval"] = [wl, wh]
-                row["welch_reading"] = _reading(wl, wh, "stuck", "higher", "similar")
-            else:
-                row["reading"] = row["welch_reading"] = "undecided"
+            row.update(_intervals(xh, xl, level, n_boot, _rng(seed, task, div), ("stuck", "higher", "similar")))
             rows.append(row)
     def judge(key: str) -> tuple[str, list[dict[str, Any]]]:
         decided = [r for r in rows if r[key] != "undecided"]

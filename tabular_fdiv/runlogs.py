@@ -237,6 +237,15 @@ def _intervals(a: np.ndarray, b: np.ndarray, level: float, n_boot: int, rng: np.
             "welch_interval": [wl, wh], "welch_reading": _reading(wl, wh, *words)}
 
 
+def _readings_text(r: dict[str, Any], fmt: Any) -> str:
+    """`` [lo, hi] reading; Welch t [lo, hi] reading`` of a row (:func:`_intervals`), for ``measured`` lines."""
+    lo, hi = r["interval"]
+    ci = f" [{fmt(lo)}, {fmt(hi)}]" if r["reading"] != "undecided" else ""
+    wl, wh = r["welch_interval"]
+    welch = f"; Welch t [{fmt(wl)}, {fmt(wh)}] {r['welch_reading']}" if r["welch_reading"] != "undecided" else ""
+    return f"{ci} {r['reading']}{welch}"
+
+
 #: Settings that must agree between the runs compared on one task.
 _SAME = ("alpha", "imitation_scale", "shift")
 
@@ -360,13 +369,8 @@ def mujoco_verdict(runs: str | Path | Iterable[str | Path], **kw: Any) -> dict[s
     parts = []
     for r in rows:
         n = min(len(r["seeds"][k]) for k in r["seeds"])
-        lo, hi = r["interval"]
-        ci = f" [{fmt(lo)}, {fmt(hi)}]" if r["reading"] != "undecided" else ""
-        wl, wh = r["welch_interval"]
-        welch = (f"; Welch t [{fmt(wl)}, {fmt(wh)}] {r['welch_reading']}" if r["welch_reading"] != "undecided"
-                 else "")
         parts.append(f"{r['task']} ({r['steps']:,} steps, {n} seed{'s' * (n != 1)}): RKL - JS {fmt(r['difference'])}"
-                     f"{ci} {r['reading']}{welch} (paper: {r['paper']})")
+                     f"{_readings_text(r, fmt)} (paper: {r['paper']})")
     return {"verdict": verdict, "tasks": rows, "holds_on": agree, "differs_on": differ,
             "welch": {"verdict": welch_verdict, "holds_on": welch_agree, "differs_on": welch_differ},
             "undecided_on": [r["task"] for r in rows if r["agrees"] is None],
@@ -493,14 +497,9 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
     parts = []
     for r in rows:
         n = min(len(v) for v in r["seeds"].values())
-        lo, hi = r["interval"]
-        ci = f" [{fmt(lo)}, {fmt(hi)}]" if r["reading"] != "undecided" else ""
-        wl, wh = r["welch_interval"]
-        welch = (f"; Welch t [{fmt(wl)}, {fmt(wh)}] {r['welch_reading']}" if r["welch_reading"] != "undecided"
-                 else "")
         parts.append(f"{r['task']} {r['divergence']} ({r['steps']:,} steps, {n} seed{'s' * (n != 1)}): "
                      f"alpha {r['alpha']['baseline']:g} - alpha {r['alpha']['ablation']:g} "
-                     f"{fmt(r['difference'])}{ci} {r['reading']}{welch}")
+                     f"{fmt(r['difference'])}{_readings_text(r, fmt)}")
     return {"verdict": verdict, "rows": rows, "stuck_on": [f"{r['task']} {r['divergence']}" for r in stuck],
             "welch": {"verdict": welch_verdict, "stuck_on": [f"{r['task']} {r['divergence']}" for r in welch_stuck]},
             "budget": min((r["steps"] for r in rows), default=0),

@@ -71,10 +71,12 @@ def expert_cmd(
     seed: Annotated[Optional[int], typer.Option("--seed", min=0, help="Seed (>= 0).")] = None,
     as_json: JsonOpt = False,
 ) -> None:
-    """Train a PPO expert and save it with a demonstration file; print its return and a random policy's."""
+    """Train a PPO expert and save it with a demonstration file; print its return and a random policy's.
+    Resumes an interrupted expert from its checkpoint in OUT."""
     kw = {} if seed is None else {"seed": seed}
     _check_env_id(env)
-    doc = _deep().train_expert(env, timesteps=timesteps, out=out, **kw)
+    with _Bar(f"PPO expert on {env}", timesteps) as bar:
+        doc = _deep().train_expert(env, timesteps=timesteps, out=out, on_chunk=bar, **kw)
     _show(doc, as_json, f"PPO expert on {env}")
 
 
@@ -109,28 +111,42 @@ def train_cmd(
     if not demos.is_file():
         raise FdivError(f"demos: no file {str(demos)!r} (write one with 'fdiv mujoco expert')")
     _check_env_id(env)
-    from rich.console import Console
-    from rich.progress import Progress
-
-    console = Console(stderr=True)
-    bar = Progress(console=console, transient=True) if console.is_terminal else None
-    task: list[Any] = []
-
-    def chunk(row: dict[str, Any]) -> None:  # the bar starts with the first rollout: an error before shows alone
-        if bar is None:
-            return
-        if not task:
-            bar.start()
-            task.append(bar.add_task(f"{divergence}-VIM on {env}", total=timesteps))
-        bar.update(task[0], completed=row["steps"])
-
-    try:
+    with _Bar(f"{divergence}-VIM on {env}", timesteps) as bar:
         doc = _deep().train_vim(env, divergence=divergence, demos=demos, timesteps=timesteps, out=out,
-                                on_chunk=chunk, **kw)
-    finally:
-        if bar is not None and task:
-            bar.stop()
+                                on_chunk=bar, **kw)
     _show(doc, as_json, f"{divergence}-VIM on {env}")
+
+
+class _Bar:
+    """A progress bar on a terminal's stderr, fed one logged row (``steps``) per rollout; nothing elsewhere.
+    The bar starts with the first rollout, so an error before it shows alone."""
+
+    def __init__(self, title: str, total: int) -> None:
+        from rich.console import Console
+
+        self.title, self.total = title, total
+        console = Console(stderr=True)
+        self.bar: Any = None
+        if console.is_terminal:
+            from rich.progress import Progress
+
+            self.bar = Progress(console=console, transient=True)
+        self.task: Any = None
+
+    def __enter__(self) -> "_Bar":
+        return self
+
+    def __call__(self, row: dict[str, Any]) -> None:
+        if self.bar is None:
+            return
+        if self.task is None:
+            self.bar.start()
+            self.task = self.bar.add_task(self.title, total=self.total)
+        self.bar.update(self.task, completed=row["steps"])
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.bar is not None and self.task is not None:
+            self.bar.stop()
 
 
 def _check_choices(imitation_scale: str | None, reward_timing: str | None) -> None:

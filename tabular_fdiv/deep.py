@@ -66,8 +66,9 @@ import numpy as np
 
 from .divergences import Divergence, get_divergence, variational_bound_samples
 from .errors import FdivError
-from .runlogs import (COLUMNS, DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING, EXTRA_COLUMNS, IMITATION_SCALES,
-                      PROGRESS, REWARD_TIMINGS, config_mismatch, load_curves)
+from .runlogs import (COLUMNS, DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING, EXPERT_CHECKPOINT, EXPERT_COLUMNS,
+                      EXPERT_CONFIG, EXPERT_PROGRESS, EXTRA_COLUMNS, IMITATION_SCALES, PROGRESS, REWARD_TIMINGS,
+                      config_mismatch, load_curves)
 
 try:  # the optional extra
     import gymnasium as gym
@@ -384,36 +385,115 @@ def _episodes(env: gym.Env, act: Any, n: int, seed: int) -> tuple[np.ndarray, np
 
 
 def train_expert(env_id: str, *, timesteps: int, out: str | Path, seed: int = 0, episodes: int = 20,
-                 n_steps: int = 2048, threads: int = 1) -> dict[str, Any]:
+                 n_steps: int = 2048, threads: int = 1, checkpoint_every_s: float = 60.0,
+                 on_chunk: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
     """Train a PPO expert, save it and a demonstration file; report expert and random returns.
 
     Writes ``expert.zip``, ``demos.npz`` (``observations``, ``actions``,
     ``episode_returns``) and ``expert.json`` (the summary, written last: its
-    presence marks a finished expert) under ``out``.
+    presence marks a finished expert) under ``out``.  While it trains it logs
+    ``expert-progress.csv`` (:data:`EXPERT_COLUMNS`, one row per rollout of
+    ``n_steps`` steps; ``on_chunk`` gets each row as a dict with ``timesteps``,
+    the target) and checkpoints ``expert-checkpoint.zip`` at the first rollout
+    boundary after every ``checkpoint_every_s`` seconds (0: every rollout).  An
+    interrupted expert resumes from its checkpoint (rows logged past it are
+    dropped and redone) if it was started with the same settings
+    (``expert-config.json``: env, seed, n_steps); ``timesteps`` may grow.  The
+    checkpoint is removed once ``expert.json`` is written.
     """
     _check_run(timesteps, seed)
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or int(episodes) < 1:
         raise FdivError(f"episodes: must be an integer >= 1, got {episodes!r}")
+    for name, v in (("n_steps", n_steps), ("threads", threads)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or int(v) < 1:
+            raise FdivError(f"{name}: must be an integer >= 1, got {v!r}")
+    if isinstance(checkpoint_every_s, bool) or not isinstance(checkpoint_every_s, (int, float)) \
+            or not checkpoint_every_s >= 0:
+        raise FdivError(f"checkpoint_every_s: must be a number >= 0, got {checkpoint_every_s!r}")
     out = Path(out)
     env = _make_env(env_id, seed)
+    config = {"env": env_id, "seed": int(seed), "n_steps": min(int(n_steps), int(timesteps))}
+    ckpt, log, cfg = out / EXPERT_CHECKPOINT, out / EXPERT_PROGRESS, out / EXPERT_CONFIG
+    resuming = ckpt.exists() and log.exists() and cfg.exists()
+    if resuming:
+        try:
+            old = json.loads(cfg.read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise FdivError(f"out: cannot read {cfg}: {type(e).__name__}") from None
+        for key, new in config.items():
+            if key in old and old[key] != new:
+                raise FdivError(f"out: {str(out)!r} holds an expert started with {key}={old[key]!r}, not "
+                                f"{new!r}; use another directory or delete this one")
     out.mkdir(parents=True, exist_ok=True)  # only once the inputs are known good: nothing left behind on error
     torch.manual_seed(seed)
     torch.set_num_threads(int(threads))
+    done, elapsed0 = 0, 0.0
+    if resuming:
+        model = PPO.load(ckpt, env=env, device="cpu")
+        done = int(model.num_timesteps)
+        elapsed0 = _truncate_progress(log, done, EXPERT_COLUMNS, EXPERT_COLUMNS)
+    else:
+        model = PPO("MlpPolicy", env, n_steps=config["n_steps"], seed=seed, device="cpu", verbose=0)
+        with open(log, "w", newline="") as fh:
+            csv.writer(fh).writerow(EXPERT_COLUMNS)
+    tmp = out / "expert-config.json.tmp"
+    tmp.write_text(json.dumps({**config, "timesteps": int(timesteps)}, indent=2))
+    os.replace(tmp, cfg)
     t0 = time.perf_counter()
-    model = PPO("MlpPolicy", env, n_steps=min(int(n_steps), int(timesteps)), seed=seed, device="cpu", verbose=0)
-    model.learn(int(timesteps))
-    learn_s = time.perf_counter() - t0
+    if int(timesteps) > done:
+        cb = _ExpertCallback(log, ckpt, int(timesteps), elapsed0, float(checkpoint_every_s), on_chunk)
+        model.learn(int(timesteps) - done, callback=cb, reset_num_timesteps=False)
+    learn_s = elapsed0 + time.perf_counter() - t0
     model.save(out / "expert.zip")
     obs, act, rets = _episodes(env, lambda o: model.predict(o, deterministic=True)[0], int(episodes), seed + 1000)
     np.savez(out / "demos.npz", observations=obs, actions=act, episode_returns=rets)
     _, _, random_rets = _episodes(env, lambda o: env.action_space.sample(), 10, seed + 2000)
-    summary = {"env": env_id, "timesteps": int(timesteps), "seed": seed, "expert_return": float(rets.mean()),
-               "expert_return_std": float(rets.std()), "random_return": float(random_rets.mean()),
-               "demo_pairs": int(len(obs)), "learn_s": learn_s}
+    summary = {"env": env_id, "timesteps": int(model.num_timesteps), "seed": seed,
+               "expert_return": float(rets.mean()), "expert_return_std": float(rets.std()),
+               "random_return": float(random_rets.mean()), "demo_pairs": int(len(obs)), "learn_s": learn_s,
+               "resumed_from": done}
     tmp = out / "expert.json.tmp"
     tmp.write_text(json.dumps(summary, indent=2))
     os.replace(tmp, out / "expert.json")
+    ckpt.unlink(missing_ok=True)  # expert.zip is the finished model
     return summary
+
+
+class _ExpertCallback(BaseCallback):
+    """Logs the expert's learning curve after each rollout and checkpoints it now and then."""
+
+    def __init__(self, log: Path, ckpt: Path, total: int, elapsed0: float, checkpoint_every_s: float,
+                 on_chunk: Callable[[dict[str, Any]], None] | None) -> None:
+        super().__init__()
+        self.log, self.ckpt, self.total, self.elapsed0 = log, ckpt, total, elapsed0
+        self.every, self.on_chunk = checkpoint_every_s, on_chunk
+        self.t0 = self.saved_at = time.perf_counter()
+        self.saved_steps = 0
+
+    def _on_training_start(self) -> None:
+        self.t0 = self.saved_at = time.perf_counter()
+        self.saved_steps = int(self.model.num_timesteps)
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_start(self) -> None:
+        # PPO has trained on every rollout so far: a checkpoint here loses nothing on resume
+        steps = int(self.model.num_timesteps)
+        if steps > self.saved_steps and time.perf_counter() - self.saved_at >= self.every:
+            tmp = self.ckpt.with_name(self.ckpt.stem + ".tmp.zip")
+            self.model.save(tmp)
+            os.replace(tmp, self.ckpt)
+            self.saved_at, self.saved_steps = time.perf_counter(), steps
+
+    def _on_rollout_end(self) -> None:
+        episodes = list(self.model.ep_info_buffer)[-10:]  # Monitor's episodes
+        mean_return = float(np.mean([e["r"] for e in episodes])) if episodes else math.nan
+        row = [int(self.model.num_timesteps), mean_return, self.elapsed0 + time.perf_counter() - self.t0]
+        with open(self.log, "a", newline="") as fh:
+            csv.writer(fh).writerow(row)
+        if self.on_chunk is not None:
+            self.on_chunk(dict(zip(EXPERT_COLUMNS, row), timesteps=self.total))
 
 
 def _check_run(timesteps: Any, seed: Any) -> None:
@@ -438,19 +518,22 @@ def _load_demos(path: str | Path) -> dict[str, np.ndarray]:
     return demos
 
 
-def _truncate_progress(out: Path, steps: int) -> float:
-    """Keep the logged rows up to the checkpoint's step (later ones are redone); the elapsed time there."""
-    path = out / PROGRESS
+def _truncate_progress(path: Path, steps: int, required: tuple[str, ...] = COLUMNS,
+                       columns: tuple[str, ...] = COLUMNS + EXTRA_COLUMNS) -> float:
+    """Keep the rows of the log ``path`` up to the checkpoint's step (later ones are redone), rewritten with
+    ``columns`` (a column an older log lacks reads nan); the elapsed time there.  The log's header must
+    start with ``required``."""
     with open(path, newline="") as fh:
         rows = list(csv.reader(fh))
-    header, kept = rows[0], [r for r in rows[1:] if r and float(r[0]) <= steps]
-    if header[:len(COLUMNS)] != list(COLUMNS):
+    header = rows[0] if rows else []
+    if header[:len(required)] != list(required):
         raise FdivError(f"out: {path} is not a progress log")
+    kept = [r for r in rows[1:] if r and float(r[0]) <= steps]
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(COLUMNS + EXTRA_COLUMNS)
+        w.writerow(columns)
         for r in kept:
-            w.writerow((r + ["nan"] * len(EXTRA_COLUMNS))[:len(COLUMNS) + len(EXTRA_COLUMNS)])
+            w.writerow((r + ["nan"] * len(columns))[:len(columns)])
     if kept and "elapsed_s" in header:
         last = float(kept[-1][header.index("elapsed_s")])
         return last if math.isfinite(last) else 0.0
@@ -536,7 +619,7 @@ def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int
         if "rng" in state:
             rng.bit_generator.state = state["rng"]
         done = int(model.num_timesteps)
-        elapsed0 = _truncate_progress(out, done)
+        elapsed0 = _truncate_progress(out / PROGRESS, done)
     else:
         model = PPO("MlpPolicy", wrapper, n_steps=n_steps, seed=seed, device=device, verbose=0)
         with open(out / PROGRESS, "w", newline="") as fh:

@@ -25,12 +25,18 @@ __all__ = ["PROGRESS", "COLUMNS", "EXTRA_COLUMNS", "load_curves", "load_config",
            "interval_curves", "final_return", "compare_final_returns", "mujoco_verdict", "PAPER_MUJOCO",
            "PAPER_BUDGET", "REFERENCE_BUDGET", "IMITATION_SCALES", "DEFAULT_IMITATION_SCALE", "REWARD_TIMINGS",
            "DEFAULT_REWARD_TIMING", "RESUME_KEYS", "config_mismatch", "alpha_ablation", "welch_interval",
-           "expert_references"]
+           "expert_references", "EXPERT_PROGRESS", "EXPERT_COLUMNS", "EXPERT_CHECKPOINT", "EXPERT_CONFIG"]
 
 PROGRESS = "progress.csv"
 COLUMNS = ("steps", "mean_true_return", "discriminator_objective", "divergence_estimate")
 #: Logged since the sweep (older logs lack them): the imitation term's divisor and the wall seconds so far.
 EXTRA_COLUMNS = ("imitation_scale", "elapsed_s")
+#: A PPO expert's learning curve, resumable state and settings under ``OUT/<task>/expert/``: names that
+#: :func:`find_runs` (a ``config.json`` beside a ``progress.csv``) does not take for a VIM run.
+EXPERT_PROGRESS = "expert-progress.csv"
+EXPERT_COLUMNS = ("steps", "mean_true_return", "elapsed_s")
+EXPERT_CHECKPOINT = "expert-checkpoint.zip"
+EXPERT_CONFIG = "expert-config.json"
 
 #: How the imitation term is scaled before mixing (see :mod:`tabular_fdiv.deep`): ``raw`` is the paper's
 #: formula; ``running`` divides it by its running standard deviation, so one alpha means the same for every

@@ -5,15 +5,19 @@ when a sweep has work to do, torch and gymnasium only inside the Ray workers.
 
 Layout under the sweep's directory ``out``::
 
-    out/<task>/expert/                 expert.zip, demos.npz, expert.json (written last)
+    out/<task>/expert/                 expert.zip, demos.npz, expert.json (written last),
+                                       expert-progress.csv, expert-config.json, expert-checkpoint.zip (while
+                                       it trains)
     out/<task>/<divergence>-seed<k>/   config.json, progress.csv, checkpoint.zip, discriminator.pt
 
 Each task's expert runs first (one Ray task); its runs are Ray tasks that take
 the expert's result as an argument, so Ray starts them once it is there, and
 they share its ``demos.npz``.  Resumable at two levels: a run whose
 ``progress.csv`` reached the budget is skipped (so is an expert whose
-``expert.json`` is there), and an interrupted run resumes from its
-checkpoint (:func:`tabular_fdiv.deep.train_vim`).  On a cluster
+``expert.json`` is there), and an interrupted run or expert resumes from
+its checkpoint (:func:`tabular_fdiv.deep.train_vim`,
+:func:`tabular_fdiv.deep.train_expert`).  Experts and runs alike send one
+progress event per rollout.  On a cluster
 (``address``), ``out`` must be a path every node sees (a shared filesystem)
 and the package must be installed on every node.
 """
@@ -213,9 +217,12 @@ def _expert_job(spec: dict[str, Any], box: Any) -> dict[str, Any]:
     box.put.remote({"event": "state", "run": name, "state": "running", "time": time.time()})
     from .deep import train_expert
 
+    def chunk(row: dict[str, Any]) -> None:
+        box.put.remote({"event": "chunk", "run": name, "time": time.time(), **row})
+
     try:
         return train_expert(spec["task"], timesteps=spec["timesteps"], out=spec["out"], seed=spec["seed"],
-                            episodes=spec["episodes"], threads=spec["threads"])
+                            episodes=spec["episodes"], threads=spec["threads"], on_chunk=chunk)
     finally:  # waited for, failed or not: every event of the job is in before the driver sees its end
         ray.get(box.put.remote({"event": "end", "run": name, "time": time.time()}))
 

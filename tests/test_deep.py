@@ -256,6 +256,44 @@ def test_resume_drops_rows_past_the_checkpoint(tmp_path):
     assert elapsed == sorted(elapsed) and elapsed[-1] < 99.0  # the wall time goes on from the checkpoint's row
 
 
+class _Stop(Exception):
+    pass
+
+
+def test_expert_logs_its_curve_and_resumes_from_its_checkpoint(tmp_path):
+    out = tmp_path / "expert"
+    seen: list[dict] = []
+
+    def stop_after_three(row: dict) -> None:
+        seen.append(row)
+        if len(seen) == 3:
+            raise _Stop  # an interruption inside the third rollout's callback: its row is logged, not trained on
+
+    with pytest.raises(_Stop):
+        deep.train_expert("InvertedPendulum-v5", timesteps=768, out=out, episodes=1, n_steps=128,
+                          checkpoint_every_s=0, on_chunk=stop_after_three)
+    assert [r["steps"] for r in seen] == [128, 256, 384] and all(r["timesteps"] == 768 for r in seen)
+    assert (out / "expert-checkpoint.zip").exists() and not (out / "expert.json").exists()
+    rows = list(csv.DictReader(open(out / "expert-progress.csv")))
+    assert [int(r["steps"]) for r in rows] == [128, 256, 384]
+    with pytest.raises(FdivError, match="started with seed=0, not 1"):
+        deep.train_expert("InvertedPendulum-v5", timesteps=768, out=out, episodes=1, n_steps=128, seed=1)
+    again: list[dict] = []
+    ex = deep.train_expert("InvertedPendulum-v5", timesteps=768, out=out, episodes=1, n_steps=128,
+                           on_chunk=again.append)
+    assert ex["resumed_from"] == 256  # the last checkpoint: PPO had trained on two rollouts
+    assert ex["timesteps"] == 768 and [r["steps"] for r in again] == [384, 512, 640, 768]
+    rows = list(csv.DictReader(open(out / "expert-progress.csv")))
+    assert [int(r["steps"]) for r in rows] == [128, 256, 384, 512, 640, 768]  # the third row dropped, redone
+    elapsed = [float(r["elapsed_s"]) for r in rows]
+    assert elapsed == sorted(elapsed) and ex["learn_s"] >= elapsed[-1]
+    assert not (out / "expert-checkpoint.zip").exists()  # expert.zip is the finished model
+    assert json.loads((out / "expert.json").read_text())["resumed_from"] == 256
+    from tabular_fdiv.runlogs import find_runs
+
+    assert find_runs(tmp_path) == []  # the expert's files are not taken for a VIM run
+
+
 def test_bad_input():
     with pytest.raises(FdivError, match="demos: cannot read"):
         deep.train_vim("InvertedPendulum-v5", divergence="rkl", demos="/nonexistent.npz", timesteps=10, out="/tmp/x")

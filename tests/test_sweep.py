@@ -349,7 +349,10 @@ def test_sweep_runs_skips_and_resumes_on_local_ray(local_ray, tmp_path: Path) ->
     assert s1["counts"]["done"] == 4 and s1["counts"]["failed"] == 0, s1
     assert s1["experts"][0]["state"] == "done" and s1["experts"][0]["expert_return"] is not None
     chunks = [e for e in events if e["event"] == "chunk"]
-    assert sorted(e["run"] for e in chunks) == sorted(r.name for r in plan.runs)  # one 2,048-step chunk each
+    # one 2,048-step chunk each, the expert's too
+    assert sorted(e["run"] for e in chunks) == sorted([r.name for r in plan.runs] + ["InvertedPendulum-v5/expert"])
+    assert [int(row["steps"]) for row in csv.DictReader(open(out / "InvertedPendulum-v5" / "expert"
+                                                             / "expert-progress.csv"))] == [2048]
     assert all(e["steps"] == 2048 and e["timesteps"] == 2048 for e in chunks)
     # the expert ran before any run started
     order = [(e["run"], e["state"]) for e in events if e["event"] == "state"]

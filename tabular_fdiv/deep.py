@@ -275,24 +275,21 @@ def make_vec_env(env_id: str, n_envs: int = 1) -> DummyVecEnv:
     return DummyVecEnv([lambda: Monitor(gym.make(env_id)) for _ in range(int(n_envs))])
 
 
-class _VIMCallback(BaseCallback):
-    """Updates the discriminator after each rollout, logs the curve, checkpoints now and then."""
+class _RolloutCallback(BaseCallback):
+    """A checkpoint at the first rollout boundary after every ``checkpoint_every_s`` seconds (:meth:`save`),
+    and the wall seconds of training so far, from ``elapsed0`` (a resumed run's)."""
 
-    def __init__(self, wrapper: VIMRewardVecEnv, opt: torch.optim.Optimizer, demos: dict[str, np.ndarray],
-                 out: Path, disc_steps: int, batch: int, rng: np.random.Generator, total: int,
-                 elapsed0: float, checkpoint_every_s: float,
-                 on_chunk: Callable[[dict[str, Any]], None] | None) -> None:
+    def __init__(self, elapsed0: float, checkpoint_every_s: float) -> None:
         super().__init__()
-        self.wrapper, self.disc, self.div, self.opt, self.out = wrapper, wrapper.disc, wrapper.div, opt, out
-        self.exp_obs = torch.as_tensor(demos["observations"], dtype=torch.float32)
-        self.exp_act = torch.as_tensor(demos["actions"], dtype=torch.float32)
-        self.disc_steps, self.batch, self.total = disc_steps, batch, total
-        self.rng = rng
-        self.elapsed0, self.every, self.on_chunk = elapsed0, checkpoint_every_s, on_chunk
-        self.t0 = time.perf_counter()
-        self.saved_at = time.perf_counter()
+        self.elapsed0, self.every = elapsed0, checkpoint_every_s
+        self.t0 = self.saved_at = time.perf_counter()
         self.saved_steps = 0
-        self.last = (math.nan, math.nan)
+
+    def save(self) -> None:
+        raise NotImplementedError
+
+    def elapsed(self) -> float:
+        return self.elapsed0 + time.perf_counter() - self.t0
 
     def _on_training_start(self) -> None:
         self.t0 = self.saved_at = time.perf_counter()
@@ -305,8 +302,27 @@ class _VIMCallback(BaseCallback):
         # PPO has trained on every rollout so far: a checkpoint here loses nothing on resume
         steps = int(self.model.num_timesteps)
         if steps > self.saved_steps and time.perf_counter() - self.saved_at >= self.every:
-            save_checkpoint(self.model, self.wrapper, self.opt, self.rng, self.out)
+            self.save()
             self.saved_at, self.saved_steps = time.perf_counter(), steps
+
+
+class _VIMCallback(_RolloutCallback):
+    """Updates the discriminator after each rollout, logs the curve, checkpoints now and then."""
+
+    def __init__(self, wrapper: VIMRewardVecEnv, opt: torch.optim.Optimizer, demos: dict[str, np.ndarray],
+                 out: Path, disc_steps: int, batch: int, rng: np.random.Generator, total: int,
+                 elapsed0: float, checkpoint_every_s: float,
+                 on_chunk: Callable[[dict[str, Any]], None] | None) -> None:
+        super().__init__(elapsed0, checkpoint_every_s)
+        self.wrapper, self.disc, self.div, self.opt, self.out = wrapper, wrapper.disc, wrapper.div, opt, out
+        self.exp_obs = torch.as_tensor(demos["observations"], dtype=torch.float32)
+        self.exp_act = torch.as_tensor(demos["actions"], dtype=torch.float32)
+        self.disc_steps, self.batch, self.total = disc_steps, batch, total
+        self.rng, self.on_chunk = rng, on_chunk
+        self.last = (math.nan, math.nan)
+
+    def save(self) -> None:
+        save_checkpoint(self.model, self.wrapper, self.opt, self.rng, self.out)
 
     def _on_rollout_end(self) -> None:
         buf = self.model.rollout_buffer  # (n_steps, n_envs, .): the observations the actions were taken in
@@ -336,8 +352,8 @@ class _VIMCallback(BaseCallback):
         episodes = list(self.model.ep_info_buffer)[-10:]  # Monitor's episodes: true returns
         mean_return = float(np.mean([e["r"] for e in episodes])) if episodes else math.nan
         self.last = (float(objective.detach()), estimate)
-        elapsed = self.elapsed0 + time.perf_counter() - self.t0
-        row = [self.num_timesteps, mean_return, float(objective.detach()), estimate, self.wrapper.scale, elapsed]
+        row = [self.num_timesteps, mean_return, float(objective.detach()), estimate, self.wrapper.scale,
+               self.elapsed()]
         with open(self.out / PROGRESS, "a", newline="") as fh:
             csv.writer(fh).writerow(row)
         if self.on_chunk is not None:
@@ -459,37 +475,23 @@ def train_expert(env_id: str, *, timesteps: int, out: str | Path, seed: int = 0,
     return summary
 
 
-class _ExpertCallback(BaseCallback):
+class _ExpertCallback(_RolloutCallback):
     """Logs the expert's learning curve after each rollout and checkpoints it now and then."""
 
     def __init__(self, log: Path, ckpt: Path, total: int, elapsed0: float, checkpoint_every_s: float,
                  on_chunk: Callable[[dict[str, Any]], None] | None) -> None:
-        super().__init__()
-        self.log, self.ckpt, self.total, self.elapsed0 = log, ckpt, total, elapsed0
-        self.every, self.on_chunk = checkpoint_every_s, on_chunk
-        self.t0 = self.saved_at = time.perf_counter()
-        self.saved_steps = 0
+        super().__init__(elapsed0, checkpoint_every_s)
+        self.log, self.ckpt, self.total, self.on_chunk = log, ckpt, total, on_chunk
 
-    def _on_training_start(self) -> None:
-        self.t0 = self.saved_at = time.perf_counter()
-        self.saved_steps = int(self.model.num_timesteps)
-
-    def _on_step(self) -> bool:
-        return True
-
-    def _on_rollout_start(self) -> None:
-        # PPO has trained on every rollout so far: a checkpoint here loses nothing on resume
-        steps = int(self.model.num_timesteps)
-        if steps > self.saved_steps and time.perf_counter() - self.saved_at >= self.every:
-            tmp = self.ckpt.with_name(self.ckpt.stem + ".tmp.zip")
-            self.model.save(tmp)
-            os.replace(tmp, self.ckpt)
-            self.saved_at, self.saved_steps = time.perf_counter(), steps
+    def save(self) -> None:
+        tmp = self.ckpt.with_name(self.ckpt.stem + ".tmp.zip")
+        self.model.save(tmp)
+        os.replace(tmp, self.ckpt)
 
     def _on_rollout_end(self) -> None:
         episodes = list(self.model.ep_info_buffer)[-10:]  # Monitor's episodes
         mean_return = float(np.mean([e["r"] for e in episodes])) if episodes else math.nan
-        row = [int(self.model.num_timesteps), mean_return, self.elapsed0 + time.perf_counter() - self.t0]
+        row = [int(self.model.num_timesteps), mean_return, self.elapsed()]
         with open(self.log, "a", newline="") as fh:
             csv.writer(fh).writerow(row)
         if self.on_chunk is not None:

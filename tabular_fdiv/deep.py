@@ -406,7 +406,7 @@ def train_expert(env_id: str, *, timesteps: int, out: str | Path, seed: int = 0,
     """Train a PPO expert, save it and a demonstration file; report expert and random returns.
 
     Writes ``expert.zip``, ``demos.npz`` (``observations``, ``actions``,
-    ``episode_returns``) and ``expert.json`` (the summary, written last: its
+    ``episode_returns``; compressed: Ant's contact forces are mostly zeros) and ``expert.json`` (the summary, written last: its
     presence marks a finished expert) under ``out``.  While it trains it logs
     ``expert-progress.csv`` (:data:`EXPERT_COLUMNS`, one row per rollout of
     ``n_steps`` steps; ``on_chunk`` gets each row as a dict with ``timesteps``,
@@ -462,7 +462,7 @@ def train_expert(env_id: str, *, timesteps: int, out: str | Path, seed: int = 0,
     learn_s = elapsed0 + time.perf_counter() - t0
     model.save(out / "expert.zip")
     obs, act, rets = _episodes(env, lambda o: model.predict(o, deterministic=True)[0], int(episodes), seed + 1000)
-    np.savez(out / "demos.npz", observations=obs, actions=act, episode_returns=rets)
+    np.savez_compressed(out / "demos.npz", observations=obs, actions=act, episode_returns=rets)
     _, _, random_rets = _episodes(env, lambda o: env.action_space.sample(), 10, seed + 2000)
     summary = {"env": env_id, "timesteps": int(model.num_timesteps), "seed": seed,
                "expert_return": float(rets.mean()), "expert_return_std": float(rets.std()),

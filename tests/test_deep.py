@@ -289,6 +289,10 @@ def test_expert_logs_its_curve_and_resumes_from_its_checkpoint(tmp_path):
     assert elapsed == sorted(elapsed) and ex["learn_s"] >= elapsed[-1]
     assert not (out / "expert-checkpoint.zip").exists()  # expert.zip is the finished model
     assert json.loads((out / "expert.json").read_text())["resumed_from"] == 256
+    import zipfile
+
+    with zipfile.ZipFile(out / "demos.npz") as z:
+        assert {i.compress_type for i in z.infolist()} == {zipfile.ZIP_DEFLATED}
     from tabular_fdiv.runlogs import find_runs
 
     assert find_runs(tmp_path) == []  # the expert's files are not taken for a VIM run

@@ -33,8 +33,8 @@ from typing import Any, Callable, Iterable
 
 from .divergences import get_divergence
 from .errors import FdivError
-from .runlogs import (DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING, IMITATION_SCALES, PROGRESS, REWARD_TIMINGS,
-                      config_mismatch, load_curves)
+from .runlogs import (DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING, EXPERT_CHECKPOINT, EXPERT_CONFIG,
+                      EXPERT_PROGRESS, IMITATION_SCALES, PROGRESS, REWARD_TIMINGS, config_mismatch, load_curves)
 
 __all__ = ["ExpertSpec", "RunSpec", "SweepPlan", "plan_sweep", "expert_state", "run_state", "run_sweep",
            "STATES"]
@@ -150,10 +150,33 @@ def plan_sweep(tasks: Iterable[str], divergences: Iterable[str], seeds: Iterable
     return SweepPlan(str(root), experts, runs)
 
 
-def expert_state(spec: ExpertSpec) -> str:
-    """``done`` where ``expert.json`` and ``demos.npz`` are there (whatever budget trained it), else ``new``."""
+def expert_state(spec: ExpertSpec) -> tuple[str, int]:
+    """``(state, logged steps)``: ``done`` where ``expert.json`` and ``demos.npz`` are there (whatever budget
+    trained it), ``resume`` where an interrupted expert left its checkpoint, else ``new``.  An expert
+    directory started with another env or seed (``expert-config.json``) is refused (:class:`FdivError`)."""
+    import csv
+    import json
+
     out = Path(spec.out)
-    return "done" if (out / "expert.json").is_file() and (out / "demos.npz").is_file() else "new"
+    if (out / "expert.json").is_file() and (out / "demos.npz").is_file():
+        return "done", spec.timesteps
+    cfg, log = out / EXPERT_CONFIG, out / EXPERT_PROGRESS
+    if not ((out / EXPERT_CHECKPOINT).is_file() and cfg.is_file() and log.is_file()):
+        return "new", 0
+    try:
+        old = json.loads(cfg.read_text(encoding="utf-8"))
+        with open(log, newline="") as fh:
+            rows = [r for r in csv.reader(fh)][1:]
+        steps = int(float(rows[-1][0])) if rows and rows[-1] else 0
+    except (OSError, ValueError, UnicodeDecodeError, IndexError) as e:
+        raise FdivError(f"out: cannot read the expert in {str(out)!r}: {type(e).__name__}") from None
+    if not isinstance(old, dict):
+        raise FdivError(f"out: {cfg} is not an expert's config")
+    for key, new in (("env", spec.task), ("seed", spec.seed)):
+        if key in old and old[key] != new:
+            raise FdivError(f"out: {str(out)!r} holds an expert started with {key}={old[key]!r}, not {new!r}; "
+                            "use another --out or delete that expert")
+    return "resume", steps
 
 
 def run_state(spec: RunSpec) -> tuple[str, int]:
@@ -296,9 +319,12 @@ def run_sweep(plan: SweepPlan, *, address: str | None = None, num_cpus: int | No
         if state != "done":
             todo_runs.append(r)
     need = {r.task for r in todo_runs}
-    todo_experts = [e for e in plan.experts if e.task in need and expert_state(e) != "done"]
+    # an expert no unfinished run needs is not looked at; a directory of other settings is refused here
+    expert_states = {e.task: expert_state(e) if e.task in need else ("done", e.timesteps) for e in plan.experts}
+    todo_experts = [e for e in plan.experts if expert_states[e.task][0] != "done"]
     experts = {e.task: {"run": e.name, "task": e.task, "out": e.out, "timesteps": e.timesteps,
-                        "state": "pending" if e in todo_experts else "skipped", "error": None}
+                        "state": "pending" if e in todo_experts else "skipped", "error": None,
+                        "resumed_from": expert_states[e.task][1] if expert_states[e.task][0] == "resume" else 0}
                for e in plan.experts}
     for row in list(experts.values()) + list(rows.values()):
         emit({"event": "state", "run": row["run"], "state": row["state"], "time": time.time()})

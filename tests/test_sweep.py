@@ -21,7 +21,7 @@ from typer.testing import CliRunner
 from tabular_fdiv import FdivError
 from tabular_fdiv.runlogs import (COLUMNS, PAPER_MUJOCO, REFERENCE_BUDGET, alpha_ablation, compare_final_returns,
                                   final_return, interval_curves, mujoco_verdict)
-from tabular_fdiv.sweep import plan_sweep, run_state, run_sweep
+from tabular_fdiv.sweep import expert_state, plan_sweep, run_state, run_sweep
 from tabular_fdiv_cli.app import app
 
 runner = CliRunner()
@@ -312,6 +312,26 @@ def test_run_states(tmp_path: Path) -> None:
         run_state(other)
     with pytest.raises(FdivError, match="started with alpha=0.2"):
         run_sweep(plan_sweep(["Hopper-v5"], ["rkl"], [0], 2000, tmp_path, alpha=0.0))
+
+
+def test_expert_states(tmp_path: Path) -> None:
+    expert = plan_sweep(["Hopper-v5"], ["rkl"], [0], 3000, tmp_path, expert_timesteps=4096).experts[0]
+    out = Path(expert.out)
+    assert expert_state(expert) == ("new", 0)
+    out.mkdir(parents=True)
+    (out / "expert-config.json").write_text(json.dumps({"env": "Hopper-v5", "seed": 0, "n_steps": 2048}))
+    (out / "expert-progress.csv").write_text("steps,mean_true_return,elapsed_s\n2048,10.0,3.0\n")
+    assert expert_state(expert) == ("new", 0)  # no checkpoint yet
+    (out / "expert-checkpoint.zip").write_bytes(b"x")
+    assert expert_state(expert) == ("resume", 2048)
+    (out / "expert-config.json").write_text(json.dumps({"env": "Hopper-v5", "seed": 3, "n_steps": 2048}))
+    with pytest.raises(FdivError, match="started with seed=3, not 0"):
+        expert_state(expert)
+    with pytest.raises(FdivError, match="started with seed=3"):  # before any work: no Ray is started
+        run_sweep(plan_sweep(["Hopper-v5"], ["rkl"], [0], 3000, tmp_path))
+    (out / "expert.json").write_text("{}")
+    (out / "demos.npz").write_bytes(b"x")
+    assert expert_state(expert) == ("done", 4096)
 
 
 def test_sweep_command_bad_input(tmp_path: Path) -> None:

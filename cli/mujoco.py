@@ -305,8 +305,9 @@ def sweep_cmd(
         for c in ("run", "state", "steps", "mean true return", "note"):
             t.add_column(c, justify="right" if c in ("steps", "mean true return") else "left")
         for e in summary["experts"]:
-            note = (f"expert {_num(e.get('expert_return'))}, random {_num(e.get('random_return'))}"
-                    if e.get("expert_return") is not None else "")
+            note = ", ".join(([f"expert {_num(e.get('expert_return'))}, random {_num(e.get('random_return'))}"]
+                              if e.get("expert_return") is not None else [])
+                             + ([f"resumed from {e['resumed_from']:,}"] if e.get("resumed_from") else []))
             t.add_row(e["run"], e["state"], _num(e.get("trained_timesteps"), "{:,}"), "-", e.get("error") or note)
         for r in summary["runs"]:
             note = r["error"] or (f"resumed from {r['resumed_from']:,}" if r["resumed_from"] else "")

@@ -406,15 +406,17 @@ def train_expert(env_id: str, *, timesteps: int, out: str | Path, seed: int = 0,
     """Train a PPO expert, save it and a demonstration file; report expert and random returns.
 
     Writes ``expert.zip``, ``demos.npz`` (``observations``, ``actions``,
-    ``episode_returns``; compressed: Ant's contact forces are mostly zeros) and ``expert.json`` (the summary, written last: its
-    presence marks a finished expert) under ``out``.  While it trains it logs
+    ``episode_returns``; compressed: Ant's contact forces are mostly zeros) and
+    ``expert.json`` (the summary, written last: its presence marks a finished
+    expert) under ``out``.  While it trains it logs
     ``expert-progress.csv`` (:data:`EXPERT_COLUMNS`, one row per rollout of
     ``n_steps`` steps; ``on_chunk`` gets each row as a dict with ``timesteps``,
     the target) and checkpoints ``expert-checkpoint.zip`` at the first rollout
     boundary after every ``checkpoint_every_s`` seconds (0: every rollout).  An
     interrupted expert resumes from its checkpoint (rows logged past it are
-    dropped and redone) if it was started with the same settings
-    (``expert-config.json``: env, seed, n_steps); ``timesteps`` may grow.  The
+    dropped and redone) if it was started with the same env and seed
+    (``expert-config.json``; the rollout length is the checkpoint's);
+    ``timesteps`` may grow.  The
     checkpoint is removed once ``expert.json`` is written.
     """
     _check_run(timesteps, seed)
@@ -436,10 +438,13 @@ def train_expert(env_id: str, *, timesteps: int, out: str | Path, seed: int = 0,
             old = json.loads(cfg.read_text())
         except (OSError, json.JSONDecodeError) as e:
             raise FdivError(f"out: cannot read {cfg}: {type(e).__name__}") from None
-        for key, new in config.items():
-            if key in old and old[key] != new:
+        if not isinstance(old, dict):
+            raise FdivError(f"out: {cfg} is not an expert's config")
+        for key in ("env", "seed"):
+            if key in old and old[key] != config[key]:
                 raise FdivError(f"out: {str(out)!r} holds an expert started with {key}={old[key]!r}, not "
-                                f"{new!r}; use another directory or delete this one")
+                                f"{config[key]!r}; use another directory or delete this one")
+        config["n_steps"] = int(old.get("n_steps", config["n_steps"]))  # the checkpoint's (PPO.load restores it)
     out.mkdir(parents=True, exist_ok=True)  # only once the inputs are known good: nothing left behind on error
     torch.manual_seed(seed)
     torch.set_num_threads(int(threads))

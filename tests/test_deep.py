@@ -279,8 +279,8 @@ def test_expert_logs_its_curve_and_resumes_from_its_checkpoint(tmp_path):
     with pytest.raises(FdivError, match="started with seed=0, not 1"):
         deep.train_expert("InvertedPendulum-v5", timesteps=768, out=out, episodes=1, n_steps=128, seed=1)
     again: list[dict] = []
-    ex = deep.train_expert("InvertedPendulum-v5", timesteps=768, out=out, episodes=1, n_steps=128,
-                           on_chunk=again.append)
+    ex = deep.train_expert("InvertedPendulum-v5", timesteps=768, out=out, episodes=1, on_chunk=again.append)
+    # (n_steps left at its default: the checkpoint's 128 are kept)
     assert ex["resumed_from"] == 256  # the last checkpoint: PPO had trained on two rollouts
     assert ex["timesteps"] == 768 and [r["steps"] for r in again] == [384, 512, 640, 768]
     rows = list(csv.DictReader(open(out / "expert-progress.csv")))

@@ -417,7 +417,10 @@ def train_expert(env_id: str, *, timesteps: int, out: str | Path, seed: int = 0,
     dropped and redone) if it was started with the same env and seed
     (``expert-config.json``; the rollout length is the checkpoint's);
     ``timesteps`` may grow.  The
-    checkpoint is removed once ``expert.json`` is written.
+    checkpoint is removed once ``expert.json`` is written; the log and the
+    settings stay.  In the summary ``learn_s`` is this call's training time,
+    ``elapsed_s`` all calls' (the log's clock; a resume loses the one PPO
+    update between the checkpoint's row and the checkpoint).
     """
     _check_run(timesteps, seed)
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or int(episodes) < 1:
@@ -464,7 +467,7 @@ def train_expert(env_id: str, *, timesteps: int, out: str | Path, seed: int = 0,
     if int(timesteps) > done:
         cb = _ExpertCallback(log, ckpt, int(timesteps), elapsed0, float(checkpoint_every_s), on_chunk)
         model.learn(int(timesteps) - done, callback=cb, reset_num_timesteps=False)
-    learn_s = elapsed0 + time.perf_counter() - t0
+    learn_s = time.perf_counter() - t0
     model.save(out / "expert.zip")
     obs, act, rets = _episodes(env, lambda o: model.predict(o, deterministic=True)[0], int(episodes), seed + 1000)
     np.savez_compressed(out / "demos.npz", observations=obs, actions=act, episode_returns=rets)
@@ -472,7 +475,7 @@ def train_expert(env_id: str, *, timesteps: int, out: str | Path, seed: int = 0,
     summary = {"env": env_id, "timesteps": int(model.num_timesteps), "seed": seed,
                "expert_return": float(rets.mean()), "expert_return_std": float(rets.std()),
                "random_return": float(random_rets.mean()), "demo_pairs": int(len(obs)), "learn_s": learn_s,
-               "resumed_from": done}
+               "elapsed_s": elapsed0 + learn_s, "resumed_from": done}
     tmp = out / "expert.json.tmp"
     tmp.write_text(json.dumps(summary, indent=2))
     os.replace(tmp, out / "expert.json")
@@ -536,11 +539,13 @@ def _truncate_progress(path: Path, steps: int, required: tuple[str, ...] = COLUM
     if header[:len(required)] != list(required):
         raise FdivError(f"out: {path} is not a progress log")
     kept = [r for r in rows[1:] if r and float(r[0]) <= steps]
-    with open(path, "w", newline="") as fh:
+    tmp = path.with_name(path.name + ".tmp")  # whole, then renamed: a kill here leaves the old log
+    with open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(columns)
         for r in kept:
             w.writerow((r + ["nan"] * len(columns))[:len(columns)])
+    os.replace(tmp, path)
     if kept and "elapsed_s" in header:
         last = float(kept[-1][header.index("elapsed_s")])
         return last if math.isfinite(last) else 0.0
@@ -564,7 +569,9 @@ def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int
     ``checkpoint_every_s`` seconds (0: every rollout) and at the end; a resumed
     run drops the logged rows past its checkpoint and redoes them.  A run
     directory is resumed only with the settings it was started with
-    (:data:`~tabular_fdiv.runlogs.RESUME_KEYS`); ``timesteps`` may grow.
+    (:data:`~tabular_fdiv.runlogs.RESUME_KEYS`); ``timesteps`` may grow.  In
+    the summary ``learn_s`` and ``learn_cpu_s`` are this call's, ``elapsed_s``
+    all calls' (the log's clock).
     """
     d = get_divergence(divergence)
     _check_run(timesteps, seed)
@@ -651,4 +658,4 @@ def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int
     return {"env": env_id, "divergence": d.key, "steps": int(model.num_timesteps),
             "final_mean_true_return": _finite_or_none(curve["mean_true_return"][-1]) if len(curve["steps"]) else None,
             "resumed_from": done, "imitation_scale": imitation_scale, "alpha": float(alpha),
-            "learn_s": learn_s, "learn_cpu_s": learn_cpu_s}
+            "learn_s": learn_s, "learn_cpu_s": learn_cpu_s, "elapsed_s": elapsed0 + learn_s}

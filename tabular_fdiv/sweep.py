@@ -6,8 +6,8 @@ when a sweep has work to do, torch and gymnasium only inside the Ray workers.
 Layout under the sweep's directory ``out``::
 
     out/<task>/expert/                 expert.zip, demos.npz, expert.json (written last),
-                                       expert-progress.csv, expert-config.json, expert-checkpoint.zip (while
-                                       it trains)
+                                       expert-progress.csv, expert-config.json, expert-checkpoint.zip
+                                       (removed once expert.json is written)
     out/<task>/<divergence>-seed<k>/   config.json, progress.csv, checkpoint.zip, discriminator.pt
 
 Each task's expert runs first (one Ray task); its runs are Ray tasks that take
@@ -416,9 +416,8 @@ def _execute(plan: SweepPlan, todo_experts: list[ExpertSpec], todo_runs: list[Ru
                 kind, row = pending.pop(ref)
                 try:
                     result = ray.get(ref)
-                    row["state"] = "done"
-                    if kind == "run":
-                        row["resumed_from"] = int(result.get("resumed_from", row["resumed_from"]))
+                    row["state"] = "done"  # where it resumed, as the worker found it (the log can run ahead)
+                    row["resumed_from"] = int(result.get("resumed_from", row["resumed_from"]))
                 except Exception as exc:  # a worker's error, re-raised by Ray; the sweep goes on
                     row["state"], row["error"] = "failed", _error_line(exc)
                 emit({"event": "state", "run": row["run"], "state": row["state"], "error": row["error"],

@@ -286,7 +286,7 @@ def test_expert_logs_its_curve_and_resumes_from_its_checkpoint(tmp_path):
     rows = list(csv.DictReader(open(out / "expert-progress.csv")))
     assert [int(r["steps"]) for r in rows] == [128, 256, 384, 512, 640, 768]  # the third row dropped, redone
     elapsed = [float(r["elapsed_s"]) for r in rows]
-    assert elapsed == sorted(elapsed) and ex["learn_s"] >= elapsed[-1]
+    assert elapsed == sorted(elapsed) and ex["elapsed_s"] >= elapsed[-1] > ex["learn_s"] > 0
     assert not (out / "expert-checkpoint.zip").exists()  # expert.zip is the finished model
     assert json.loads((out / "expert.json").read_text())["resumed_from"] == 256
     import zipfile

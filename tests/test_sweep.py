@@ -327,7 +327,7 @@ def test_expert_states(tmp_path: Path) -> None:
     (out / "expert-config.json").write_text(json.dumps({"env": "Hopper-v5", "seed": 3, "n_steps": 2048}))
     with pytest.raises(FdivError, match="started with seed=3, not 0"):
         expert_state(expert)
-    with pytest.raises(FdivError, match="started with seed=3"):  # before any work: no Ray is started
+    with pytest.raises(FdivError, match="started with seed=3"):  # refused before any work
         run_sweep(plan_sweep(["Hopper-v5"], ["rkl"], [0], 3000, tmp_path))
     (out / "expert.json").write_text("{}")
     (out / "demos.npz").write_bytes(b"x")
@@ -420,3 +420,25 @@ def test_sweep_runs_skips_and_resumes_on_local_ray(local_ray, tmp_path: Path) ->
     v = mujoco_verdict(out)
     assert v["verdict"] == "not run"  # InvertedPendulum is none of the paper's tasks
     assert compare_final_returns(out)[0]["reading"] in ("better", "similar", "worse")  # 2 seeds each: decided
+
+
+def test_sweep_resumes_an_interrupted_expert(local_ray, tmp_path: Path) -> None:
+    from tabular_fdiv import deep
+
+    class Stop(Exception):
+        pass
+
+    def stop_at_second(row: dict) -> None:
+        if row["steps"] == 4096:
+            raise Stop  # the second rollout is logged, not trained on: the checkpoint is at 2,048
+
+    plan = plan_sweep(["InvertedPendulum-v5"], ["rkl"], [0], 2048, tmp_path, expert_timesteps=4096,
+                      expert_episodes=1)
+    with pytest.raises(Stop):
+        deep.train_expert("InvertedPendulum-v5", timesteps=4096, out=plan.experts[0].out, episodes=1,
+                          checkpoint_every_s=0, on_chunk=stop_at_second)
+    assert expert_state(plan.experts[0]) == ("resume", 4096)  # the log runs ahead of the checkpoint
+    s = run_sweep(plan)
+    assert s["experts"][0]["state"] == "done" and s["counts"]["done"] == 1, s
+    assert s["experts"][0]["resumed_from"] == 2048  # the worker's word, not the log's guess
+    assert json.loads((Path(plan.experts[0].out) / "expert.json").read_text())["resumed_from"] == 2048

@@ -52,13 +52,15 @@ def run_speeds(root: str | Path) -> list[dict[str, Any]]:
 
 
 def _experts(root: Path) -> list[str]:
-    lines = ["| task | expert PPO steps | expert return (± std over episodes) | random policy | demo pairs |",
-             "|---|---|---|---|---|"]
+    lines = ["| task | expert PPO steps | expert return (± std over episodes) | random policy | demo pairs | "
+             "PPO minutes |", "|---|---|---|---|---|---|"]
     for p in sorted(root.glob("*/expert/expert.json")):
         e = json.loads(p.read_text())
+        seconds = e.get("elapsed_s", e.get("learn_s"))  # all calls' training time (older experts never resumed)
         lines.append(f"| {e.get('env', p.parts[-3])} | {e.get('timesteps', 0):,} | "
                      f"{_fmt(e.get('expert_return'), '{:.2f}')} ± {_fmt(e.get('expert_return_std'), '{:.2f}')} | "
-                     f"{_fmt(e.get('random_return'), '{:.2f}')} | {e.get('demo_pairs', '-')} |")
+                     f"{_fmt(e.get('random_return'), '{:.2f}')} | {e.get('demo_pairs', '-')} | "
+                     f"{_fmt(None if seconds is None else seconds / 60.0, '{:.0f}')} |")
     return lines
 
 

@@ -195,12 +195,12 @@ def test_mujoco_tables_and_ablation_claim_from_logs(tmp_path: Path) -> None:
     (root / "main" / "Hopper-v5" / "expert").mkdir()
     (root / "main" / "Hopper-v5" / "expert" / "expert.json").write_text(json.dumps(
         {"env": "Hopper-v5", "timesteps": 1000, "expert_return": 110.0, "expert_return_std": 1.0,
-         "random_return": 10.0, "demo_pairs": 5}))
+         "random_return": 10.0, "demo_pairs": 5, "learn_s": 90.0}))
     c = _mujoco_ablation_claim(root / "main")
     assert c["verdict"] == "partly" and c["where_holds"] == "Hopper-v5 rkl"
     assert c["readings"] == {"total": 2, "holds": 1, "decided": 2}
     md = mujoco_markdown(root)
-    assert "| Hopper-v5 | 1,000 | 110.00 ± 1.00 | 10.00 | 5 |" in md  # the expert against random
+    assert "| Hopper-v5 | 1,000 | 110.00 ± 1.00 | 10.00 | 5 | 2 |" in md  # the expert against random; minutes
     assert "**raw** (raw imitation scale, the paper's formula as printed, alpha = 0.2): not run." in md
     row = next(line for line in md.splitlines() if line.startswith("| Hopper-v5 | rkl | 20,000 | 2/2 | 11 | 105 | +94 |"))
     assert row.endswith("| 0.01 / 0.95 |") and row.count("]: stuck") == 2  # bootstrap and Welch both

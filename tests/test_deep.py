@@ -311,3 +311,23 @@ def test_bad_input():
                        reward_timing="later")
     with pytest.raises(FdivError, match="n_envs"):
         deep.make_vec_env("InvertedPendulum-v5", 0)
+
+
+def test_probe_splits_a_checkpoint_return_into_the_reward_terms(tmp_path):
+    """examples/mujoco_probe.py: Hopper's info terms sum to each step's reward, so to the episode's return."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "mujoco_probe", Path(__file__).resolve().parent.parent / "examples" / "mujoco_probe.py")
+    probe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(probe)
+    ex = deep.train_expert("Hopper-v5", timesteps=256, out=tmp_path / "e", episodes=1, n_steps=128)
+    assert ex["demo_pairs"] > 0
+    run = tmp_path / "run"
+    deep.train_vim("Hopper-v5", divergence="rkl", demos=tmp_path / "e" / "demos.npz", timesteps=256, out=run,
+                   n_steps=128, disc_steps=1, batch=16)
+    row = probe.probe(run, episodes=2, seed=5, deterministic=False)
+    assert row["env"] == "Hopper-v5" and len(row["lengths"]) == 2 and min(row["lengths"]) >= 1
+    assert {"reward_forward", "reward_ctrl", "reward_survive"} <= set(row["terms"])
+    assert math.isclose(sum(row["terms"].values()), row["return"], rel_tol=1e-9, abs_tol=1e-9)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import gymnasium as gym
@@ -19,14 +20,19 @@ import numpy as np
 from stable_baselines3 import PPO
 import torch
 
+from tabular_fdiv.errors import FdivError
 from tabular_fdiv.runlogs import load_config
 
 
 def probe(run: Path, episodes: int, seed: int, deterministic: bool) -> dict:
     """``{"run", "env", "lengths", "terms", "return"}``: ``terms[name]`` is the mean over episodes of the
     episode's sum of ``info[name]``; ``return`` the mean episodic return."""
-    env = gym.make(load_config(run)["env"])
-    model = PPO.load(run / "checkpoint.zip", device="cpu")
+    env_id = load_config(run)["env"]
+    env = gym.make(env_id)
+    try:
+        model = PPO.load(run / "checkpoint.zip", device="cpu")
+    except Exception as e:  # stable-baselines3 raises several types for a file that is not its zip
+        raise FdivError(f"runs: cannot load {run / 'checkpoint.zip'}: {type(e).__name__}") from None
     lengths, returns, terms = [], [], {}
     for k in range(episodes):
         obs, _ = env.reset(seed=seed + k)
@@ -41,8 +47,14 @@ def probe(run: Path, episodes: int, seed: int, deterministic: bool) -> dict:
         lengths.append(n)
         returns.append(ret)
     env.close()
-    return {"run": str(run), "env": load_config(run)["env"], "lengths": lengths, "terms": terms,
+    return {"run": str(run), "env": env_id, "lengths": lengths, "terms": terms,
             "return": float(np.mean(returns))}
+
+
+def _fail(message: str) -> None:
+    """One line on stderr, exit status 2 (the project's rule for bad input)."""
+    print(f"error: {message}", file=sys.stderr)
+    raise SystemExit(2)
 
 
 def main() -> None:
@@ -56,10 +68,13 @@ def main() -> None:
     torch.set_num_threads(1)
     missing = [str(r) for r in args.runs if not (r / "checkpoint.zip").is_file()]
     if missing:
-        ap.error(f"runs: no checkpoint.zip in {', '.join(missing)}")  # one line, exit status 2
+        _fail(f"runs: no checkpoint.zip in {', '.join(missing)}")
     if args.episodes < 1:
-        ap.error(f"episodes: must be >= 1, got {args.episodes}")
-    rows = [probe(r, args.episodes, args.seed, args.deterministic) for r in args.runs]
+        _fail(f"episodes: must be >= 1, got {args.episodes}")
+    try:
+        rows = [probe(r, args.episodes, args.seed, args.deterministic) for r in args.runs]
+    except FdivError as e:  # e.g. a run directory without its config.json
+        _fail(str(e))
     if args.json:
         print(json.dumps(rows, indent=2))
         return

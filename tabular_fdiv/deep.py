@@ -67,8 +67,8 @@ import numpy as np
 from .divergences import Divergence, get_divergence, variational_bound_samples
 from .errors import FdivError
 from .runlogs import (COLUMNS, DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING, EXPERT_CHECKPOINT, EXPERT_COLUMNS,
-                      EXPERT_CONFIG, EXPERT_PROGRESS, EXTRA_COLUMNS, IMITATION_SCALES, PROGRESS, REWARD_TIMINGS,
-                      config_mismatch, load_curves)
+                      EXPERT_CONFIG, EXPERT_PROGRESS, EXPERT_RESUME_KEYS, EXTRA_COLUMNS, IMITATION_SCALES,
+                      PROGRESS, REWARD_TIMINGS, config_mismatch, load_curves)
 
 try:  # the optional extra
     import gymnasium as gym
@@ -443,10 +443,10 @@ def train_expert(env_id: str, *, timesteps: int, out: str | Path, seed: int = 0,
             raise FdivError(f"out: cannot read {cfg}: {type(e).__name__}") from None
         if not isinstance(old, dict):
             raise FdivError(f"out: {cfg} is not an expert's config")
-        for key in ("env", "seed"):
-            if key in old and old[key] != config[key]:
-                raise FdivError(f"out: {str(out)!r} holds an expert started with {key}={old[key]!r}, not "
-                                f"{config[key]!r}; use another directory or delete this one")
+        bad = config_mismatch(old, config, EXPERT_RESUME_KEYS)
+        if bad is not None:
+            raise FdivError(f"out: {str(out)!r} holds an expert started with {bad[0]}={bad[1]!r}, not {bad[2]!r}; "
+                            "use another directory or delete this one")
         config["n_steps"] = int(old.get("n_steps", config["n_steps"]))  # the checkpoint's (PPO.load restores it)
     out.mkdir(parents=True, exist_ok=True)  # only once the inputs are known good: nothing left behind on error
     torch.manual_seed(seed)

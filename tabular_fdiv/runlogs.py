@@ -25,7 +25,8 @@ __all__ = ["PROGRESS", "COLUMNS", "EXTRA_COLUMNS", "load_curves", "load_config",
            "interval_curves", "final_return", "compare_final_returns", "mujoco_verdict", "PAPER_MUJOCO",
            "PAPER_BUDGET", "REFERENCE_BUDGET", "IMITATION_SCALES", "DEFAULT_IMITATION_SCALE", "REWARD_TIMINGS",
            "DEFAULT_REWARD_TIMING", "RESUME_KEYS", "config_mismatch", "alpha_ablation", "welch_interval",
-           "expert_references", "EXPERT_PROGRESS", "EXPERT_COLUMNS", "EXPERT_CHECKPOINT", "EXPERT_CONFIG"]
+           "expert_references", "EXPERT_PROGRESS", "EXPERT_COLUMNS", "EXPERT_CHECKPOINT", "EXPERT_CONFIG",
+           "EXPERT_RESUME_KEYS"]
 
 PROGRESS = "progress.csv"
 COLUMNS = ("steps", "mean_true_return", "discriminator_objective", "divergence_estimate")
@@ -37,6 +38,8 @@ EXPERT_PROGRESS = "expert-progress.csv"
 EXPERT_COLUMNS = ("steps", "mean_true_return", "elapsed_s")
 EXPERT_CHECKPOINT = "expert-checkpoint.zip"
 EXPERT_CONFIG = "expert-config.json"
+#: The settings an interrupted expert must be resumed with (its rollout length is its checkpoint's).
+EXPERT_RESUME_KEYS: dict[str, Any] = {"env": None, "seed": None}
 
 #: How the imitation term is scaled before mixing (see :mod:`tabular_fdiv.deep`): ``raw`` is the paper's
 #: formula; ``running`` divides it by its running standard deviation, so one alpha means the same for every
@@ -93,9 +96,11 @@ def load_config(run: str | Path) -> dict:
     return cfg
 
 
-def config_mismatch(old: dict, new: dict) -> tuple[str, Any, Any] | None:
-    """The first setting of :data:`RESUME_KEYS` on which a logged run's config and a requested one differ."""
-    for key, missing in RESUME_KEYS.items():
+def config_mismatch(old: dict, new: dict, keys: dict[str, Any] | None = None) -> tuple[str, Any, Any] | None:
+    """The first setting of ``keys`` (default :data:`RESUME_KEYS`; an expert's:
+    :data:`EXPERT_RESUME_KEYS`) on which a logged config and a requested one differ (a key the logged
+    config lacks reads as its default there; a default of ``None`` is never compared)."""
+    for key, missing in (RESUME_KEYS if keys is None else keys).items():
         was = old.get(key, missing)
         if was is not None and key in new and was != new[key]:
             return key, was, new[key]

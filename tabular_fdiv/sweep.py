@@ -34,7 +34,8 @@ from typing import Any, Callable, Iterable
 from .divergences import get_divergence
 from .errors import FdivError
 from .runlogs import (DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING, EXPERT_CHECKPOINT, EXPERT_CONFIG,
-                      EXPERT_PROGRESS, IMITATION_SCALES, PROGRESS, REWARD_TIMINGS, config_mismatch, load_curves)
+                      EXPERT_PROGRESS, EXPERT_RESUME_KEYS, IMITATION_SCALES, PROGRESS, REWARD_TIMINGS,
+                      config_mismatch, load_curves)
 
 __all__ = ["ExpertSpec", "RunSpec", "SweepPlan", "plan_sweep", "expert_state", "run_state", "run_sweep",
            "STATES"]
@@ -172,10 +173,10 @@ def expert_state(spec: ExpertSpec) -> tuple[str, int]:
         raise FdivError(f"out: cannot read the expert in {str(out)!r}: {type(e).__name__}") from None
     if not isinstance(old, dict):
         raise FdivError(f"out: {cfg} is not an expert's config")
-    for key, new in (("env", spec.task), ("seed", spec.seed)):
-        if key in old and old[key] != new:
-            raise FdivError(f"out: {str(out)!r} holds an expert started with {key}={old[key]!r}, not {new!r}; "
-                            "use another --out or delete that expert")
+    bad = config_mismatch(old, {"env": spec.task, "seed": spec.seed}, EXPERT_RESUME_KEYS)
+    if bad is not None:
+        raise FdivError(f"out: {str(out)!r} holds an expert started with {bad[0]}={bad[1]!r}, not {bad[2]!r}; "
+                        "use another --out or delete that expert")
     return "resume", steps
 
 

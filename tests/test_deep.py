@@ -331,3 +331,20 @@ def test_probe_splits_a_checkpoint_return_into_the_reward_terms(tmp_path):
     assert row["env"] == "Hopper-v5" and len(row["lengths"]) == 2 and min(row["lengths"]) >= 1
     assert {"reward_forward", "reward_ctrl", "reward_survive"} <= set(row["terms"])
     assert math.isclose(sum(row["terms"].values()), row["return"], rel_tol=1e-9, abs_tol=1e-9)
+
+
+def test_probe_bad_input_is_one_line_and_exit_2(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parent.parent / "examples" / "mujoco_probe.py"
+    (tmp_path / "r").mkdir()
+    (tmp_path / "r" / "checkpoint.zip").write_bytes(b"not a zip")
+    (tmp_path / "r" / "config.json").write_text(json.dumps({"env": "Hopper-v5", "divergence": "rkl"}))
+    for args, match in (([str(tmp_path / "none")], "no checkpoint.zip"),
+                        ([str(tmp_path / "r"), "--episodes", "0"], "episodes: must be >= 1"),
+                        ([str(tmp_path / "r")], "cannot load")):
+        out = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True)
+        assert out.returncode == 2 and out.stderr.startswith("error: ") and match in out.stderr, (args, out.stderr)
+        assert len(out.stderr.strip().splitlines()) == 1 and not out.stdout

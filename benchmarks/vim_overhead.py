@@ -23,7 +23,7 @@ import time
 from stable_baselines3 import PPO
 import torch
 
-from tabular_fdiv.deep import DEFAULT_REWARD_TIMING, REWARD_TIMINGS, make_vec_env, train_expert, train_vim
+from tabular_fdiv.mujoco.training import DEFAULT_REWARD_TIMING, REWARD_TIMINGS, make_vec_env, train_expert, train_vim
 
 GOAL = 0.10
 

@@ -29,7 +29,7 @@ FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
 def _deep() -> Any:
     try:
-        from tabular_fdiv import deep
+        from tabular_fdiv.mujoco import training as deep
     except ImportError as e:
         raise FdivError(f"mujoco: {e}") from None
     return deep
@@ -150,7 +150,7 @@ class _Bar:
 
 
 def _check_choices(imitation_scale: str | None, reward_timing: str | None) -> None:
-    from tabular_fdiv.runlogs import IMITATION_SCALES, REWARD_TIMINGS
+    from tabular_fdiv.mujoco.runlogs import IMITATION_SCALES, REWARD_TIMINGS
 
     if imitation_scale is not None and imitation_scale not in IMITATION_SCALES:
         raise FdivError(f"imitation_scale: must be one of {', '.join(IMITATION_SCALES)}, got {imitation_scale!r}")
@@ -276,8 +276,8 @@ def sweep_cmd(
 ) -> None:
     """Every (task, divergence, seed) as a Ray task, each task's expert first; finished runs are skipped,
     interrupted ones resume from their checkpoints."""
-    from tabular_fdiv.runlogs import DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING
-    from tabular_fdiv.sweep import plan_sweep, run_sweep
+    from tabular_fdiv.mujoco.runlogs import DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING
+    from tabular_fdiv.mujoco.ray_sweep import plan_sweep, run_sweep
 
     _check_choices(imitation_scale, reward_timing)
     if address is not None and num_cpus is not None:
@@ -322,7 +322,7 @@ def sweep_cmd(
 
 
 def _runs_from(runs: Optional[list[Path]], more_runs: Optional[list[Path]], results: Optional[Path]) -> list[Path]:
-    from tabular_fdiv.runlogs import find_runs
+    from tabular_fdiv.mujoco.runlogs import find_runs
 
     if results is not None:
         if not results.is_dir():
@@ -362,7 +362,7 @@ def plot_cmd(
                 raise FdivError(f"out: {str(parent)!r} is not a directory, so {str(out)!r} cannot be written")
             break
     from tabular_fdiv.paper.figures import mujoco_figure
-    from tabular_fdiv.runlogs import expert_references, interval_curves
+    from tabular_fdiv.mujoco.runlogs import expert_references, interval_curves
 
     fig = mujoco_figure(interval_curves(every, level=0.95), expert_references(every))
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -378,7 +378,7 @@ def compare_cmd(
 ) -> None:
     """Final returns (mean of the last 10% of logged points per seed), a bootstrap 95% interval of RKL - JS per
     task, better / similar / worse / undecided, against the paper's statement; Welch's t interval beside it."""
-    from tabular_fdiv.runlogs import mujoco_verdict
+    from tabular_fdiv.paper.mujoco import mujoco_verdict
 
     if not results.is_dir():
         raise FdivError(f"results: {str(results)!r} is not a directory")
@@ -417,7 +417,7 @@ def ablation_cmd(
     """Section 6.2's ablation: final returns without the true reward against with it, per task and divergence,
     a bootstrap 95% interval of baseline - ablation: stuck / similar / higher / undecided; Welch's t interval
     beside it."""
-    from tabular_fdiv.runlogs import alpha_ablation
+    from tabular_fdiv.paper.mujoco import alpha_ablation
 
     for name, path in (("results", results), ("baseline", baseline)):
         if not path.is_dir():

@@ -15,13 +15,11 @@ import json
 import sys
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
-from stable_baselines3 import PPO
-import torch
 
 from tabular_fdiv.errors import FdivError
-from tabular_fdiv.runlogs import load_config
+from tabular_fdiv.mujoco.runlogs import load_config
+from tabular_fdiv.mujoco.training import PPO, gym, torch  # first: it keeps the legacy gym notice off stderr
 
 
 def probe(run: Path, episodes: int, seed: int, deterministic: bool) -> dict:

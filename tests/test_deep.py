@@ -15,7 +15,7 @@ pytest.importorskip("gymnasium")
 pytest.importorskip("stable_baselines3")
 
 from tabular_fdiv import DIVERGENCES, FdivError  # noqa: E402
-from tabular_fdiv import deep  # noqa: E402
+from tabular_fdiv.mujoco import training as deep  # noqa: E402
 
 ALL = list(DIVERGENCES.values())
 
@@ -293,7 +293,7 @@ def test_expert_logs_its_curve_and_resumes_from_its_checkpoint(tmp_path):
 
     with zipfile.ZipFile(out / "demos.npz") as z:
         assert {i.compress_type for i in z.infolist()} == {zipfile.ZIP_DEFLATED}
-    from tabular_fdiv.runlogs import find_runs
+    from tabular_fdiv.mujoco.runlogs import find_runs
 
     assert find_runs(tmp_path) == []  # the expert's files are not taken for a VIM run
 

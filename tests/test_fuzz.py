@@ -644,7 +644,7 @@ def test_bad_mujoco_input_in_deep(cwd: Path, args: list[str], expect: str | None
     pytest.importorskip("stable_baselines3")
     import numpy as np
 
-    import tabular_fdiv.deep  # noqa: F401  (seconds, once: not part of any case's time)
+    import tabular_fdiv.mujoco.training  # noqa: F401  (seconds, once: not part of any case's time)
 
     np.savez(cwd / "reacher.npz", observations=np.zeros((4, 10), np.float32), actions=np.zeros((4, 2), np.float32))
     np.savez(cwd / "hopper.npz", observations=np.zeros((4, 11), np.float32), actions=np.zeros((4, 3), np.float32))

@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from tabular_fdiv import DIVERGENCES, FdivError, gridworld, load_problem, problem_to_json
-from tabular_fdiv.evaluate import evaluate_class
+from tabular_fdiv.analysis.evaluate import evaluate_class
 from tabular_fdiv.occupancy import state_action_distribution, state_per_time
 from tabular_fdiv_cli import app
 
@@ -216,12 +216,9 @@ def test_problem_to_json_reads_back_to_the_same_problem():
 
 
 # ---------------------------------------------------------------- structure
-GENERAL = ("mdp", "policy", "occupancy", "divergences", "trajectory", "evaluate", "optimize", "bounds",
-           "estimation", "learning", "envs", "deep", "problem", "parametric", "toytext", "runlogs", "errors",
-           "testing", "check", "sweep")
-
-
+# (the layering rules for every module live in tests/test_layers.py)
 def _imports(path):
+    """Every import in a file, function-level ones too: (module, level, names)."""
     tree = ast.parse(path.read_text())
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):
@@ -229,25 +226,6 @@ def _imports(path):
         elif isinstance(node, ast.Import):
             for a in node.names:
                 yield a.name, 0, []
-
-
-def _resolve(module, level):
-    """The absolute name of an import inside tabular_fdiv/ (relative ones resolved)."""
-    return ("tabular_fdiv." + module).rstrip(".") if level == 1 else module
-
-
-def test_general_modules_never_import_the_paper_package():
-    """Every import of a general module (function-level ones too) resolves, and none reaches paper/."""
-    import importlib.util
-
-    for name in GENERAL:
-        path = ROOT / "tabular_fdiv" / f"{name}.py"
-        for module, level, _ in _imports(path):
-            full = _resolve(module, level)
-            assert level <= 1, (name, module)
-            assert not full.startswith("tabular_fdiv.paper"), (name, full)
-            if full.startswith("tabular_fdiv"):
-                assert importlib.util.find_spec(full) is not None, (name, full)
 
 
 def test_no_module_imports_a_private_name_of_another():

@@ -1,4 +1,4 @@
-"""Sweeps on Ray (tabular_fdiv.sweep) and the verdict from logged runs (tabular_fdiv.runlogs).
+"""Sweeps on Ray (tabular_fdiv.mujoco.ray_sweep), logged runs (tabular_fdiv.mujoco.runlogs) and the paper's verdict on them (tabular_fdiv.paper.mujoco).
 
 The statistics and the plan need neither torch nor ray; the sweep itself runs
 on a local Ray of 2 CPUs with InvertedPendulum-v5 and tiny budgets (about 40 s
@@ -19,9 +19,10 @@ import pytest
 from typer.testing import CliRunner
 
 from tabular_fdiv import FdivError
-from tabular_fdiv.runlogs import (COLUMNS, PAPER_MUJOCO, REFERENCE_BUDGET, alpha_ablation, compare_final_returns,
-                                  final_return, interval_curves, mujoco_verdict)
-from tabular_fdiv.sweep import expert_state, plan_sweep, run_state, run_sweep
+from tabular_fdiv.mujoco.ray_sweep import expert_state, plan_sweep, run_state, run_sweep
+from tabular_fdiv.mujoco.runlogs import COLUMNS, final_return, interval_curves
+from tabular_fdiv.paper.mujoco import (PAPER_MUJOCO, REFERENCE_BUDGET, alpha_ablation, compare_final_returns,
+                                       mujoco_verdict)
 from tabular_fdiv_cli.app import app
 
 runner = CliRunner()
@@ -212,7 +213,7 @@ def test_mujoco_tables_and_ablation_claim_from_logs(tmp_path: Path) -> None:
 def test_welch_interval_against_a_hand_computation_and_the_bootstrap(tmp_path: Path) -> None:
     from scipy.stats import ttest_ind
 
-    from tabular_fdiv.runlogs import welch_interval
+    from tabular_fdiv.mujoco.runlogs import welch_interval
 
     a, b = np.array([1442.0, 1348.0, 1618.0]), np.array([1530.0, 1620.0, 1688.0])
     for x, y, level in ((a, b, 0.95), (a, b[:2], 0.9), (np.array([-8.3, -8.5]), np.array([-7.9, -7.7, -9.1]), 0.99)):
@@ -423,7 +424,7 @@ def test_sweep_runs_skips_and_resumes_on_local_ray(local_ray, tmp_path: Path) ->
 
 
 def test_sweep_resumes_an_interrupted_expert(local_ray, tmp_path: Path) -> None:
-    from tabular_fdiv import deep
+    from tabular_fdiv.mujoco import training as deep
 
     class Stop(Exception):
         pass

@@ -421,7 +421,7 @@ def mujoco_figure(curves: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray
     """
     from matplotlib.ticker import FuncFormatter
 
-    from ..runlogs import PAPER_MUJOCO
+    from .mujoco import PAPER_MUJOCO
 
     def key(task: str) -> str:
         return task.split("-v")[0]
@@ -462,6 +462,6 @@ def mujoco_figure(curves: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray
 def plot_runs(runs: Sequence[Any]) -> Figure:
     """The paper's MuJoCo figure from logged run directories (CSV logs only: no torch needed), with the same
     95% band over seeds as Fig. 7 in ``fdiv reproduce`` (:func:`~tabular_fdiv.runlogs.interval_curves`)."""
-    from ..runlogs import expert_references, interval_curves
+    from ..mujoco.runlogs import expert_references, interval_curves
 
     return mujoco_figure(interval_curves(list(runs)), expert_references(list(runs)))

@@ -4,8 +4,8 @@
 imitation scale, alpha = 0.2, the default), ``raw`` (the paper's formula as printed) and ``alpha0``
 (the ablation without the true reward).  :func:`mujoco_markdown` prints, from the logs alone (no
 torch): the experts against a random policy, every run's budget and measured speed, RKL-VIM against
-JS-VIM per task in each setting (:func:`~tabular_fdiv.runlogs.mujoco_verdict`), and the ablation
-against the main sweep (:func:`~tabular_fdiv.runlogs.alpha_ablation`).
+JS-VIM per task in each setting (:func:`mujoco_verdict`), and the ablation
+against the main sweep (:func:`alpha_ablation`).
 """
 
 from __future__ import annotations
@@ -13,13 +13,26 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 import numpy as np
 
-from ..runlogs import alpha_ablation, find_runs, load_config, load_curves, mujoco_verdict
+from ..errors import FdivError
+from ..mujoco.runlogs import (RESUME_KEYS, check_stats, difference_intervals, expert_summary,
+                              final_returns_by_task, find_runs, load_config, load_curves, readings_text, row_rng,
+                              task_key)
 
-__all__ = ["SETTINGS", "mujoco_markdown", "run_speeds"]
+__all__ = ["SETTINGS", "mujoco_markdown", "run_speeds", "PAPER_MUJOCO", "PAPER_BUDGET", "REFERENCE_BUDGET",
+           "compare_final_returns", "mujoco_verdict", "alpha_ablation"]
+
+#: Section 6.2: RKL-VIM "converges to a higher value" on Ant, Hopper, HalfCheetah; "similar" on the others.
+PAPER_MUJOCO = {"Ant": "better", "Hopper": "better", "HalfCheetah": "better",
+                "Humanoid": "similar", "Reacher": "similar", "Walker2d": "similar"}
+#: The paper states no training budget (its figure's axis is "training iterations", without numbers).
+PAPER_BUDGET: int | None = None
+#: The budget the project measures against in its place: 1,000,000 environment steps per run
+#: (the common MuJoCo benchmark length, and the issue's target).
+REFERENCE_BUDGET = 1_000_000
 
 #: The results directories under the root, and what each one is.
 SETTINGS = {
@@ -27,6 +40,196 @@ SETTINGS = {
     "raw": "raw imitation scale, the paper's formula as printed, alpha = 0.2",
     "alpha0": "the ablation: alpha = 0, no true reward, running scale",
 }
+
+
+def compare_final_returns(runs: str | Path | Iterable[str | Path], *, a: str = "rkl", b: str = "js",
+                          fraction: float = 0.1, level: float = 0.95, n_boot: int = 10_000,
+                          seed: int = 0) -> list[dict[str, Any]]:
+    """Per task: the final returns of ``a`` and ``b`` per seed and a bootstrap interval of ``mean a - mean b``.
+
+    ``runs`` is a results directory (every run below it) or a list of run
+    directories.  ``reading`` is ``better`` (interval above 0), ``worse``
+    (below), ``similar`` (contains 0), or ``undecided`` where either side has
+    fewer than two seeds with a finite final return: no verdict from one seed.
+    ``paper`` is section 6.2's statement for the task (``None`` for tasks it
+    did not run), ``agrees`` whether the reading matches it (``None`` when
+    either is missing).  ``steps`` is the least last logged step over the
+    task's runs, ``budget_fraction`` that over :data:`REFERENCE_BUDGET`
+    (the paper states no budget: :data:`PAPER_BUDGET` is ``None``).
+    ``welch_interval``, ``welch_reading`` and ``welch_agrees`` are the same
+    from Welch's t interval (:func:`welch_interval`).
+    The same ``seed`` gives the same intervals.
+    """
+    check_stats(level, n_boot)
+    tasks = final_returns_by_task(runs, fraction)
+    out = []
+    for task in sorted(tasks):
+        by_div = tasks[task]
+        cfgs = [c for rows in by_div.values() for *_, c in rows]
+        finals = {k: sorted((s, f) for s, f, *_ in by_div.get(k, [])) for k in (a, b)}
+        xa = np.array([f for _, f in finals[a] if math.isfinite(f)])
+        xb = np.array([f for _, f in finals[b] if math.isfinite(f)])
+        paper = PAPER_MUJOCO.get(task_key(task))
+        entry: dict[str, Any] = {
+            "task": task, "paper": paper,
+            "seeds": {k: [s for s, _ in finals[k]] for k in (a, b)},
+            "final": {k: [f for _, f in finals[k]] for k in (a, b)},
+            "mean": {k: (float(x.mean()) if len(x) else math.nan) for k, x in ((a, xa), (b, xb))},
+            "difference": float(xa.mean() - xb.mean()) if len(xa) and len(xb) else math.nan,
+            "interval": [math.nan, math.nan], "level": float(level),
+            "steps": int(min(st for rows in by_div.values() for _, _, st, _ in rows)),
+            "alpha": cfgs[0].get("alpha"), "imitation_scale": cfgs[0].get("imitation_scale", "raw"),
+        }
+        entry["budget_fraction"] = entry["steps"] / REFERENCE_BUDGET
+        entry.update(difference_intervals(xa, xb, level, n_boot, row_rng(seed, task), ("better", "worse", "similar")))
+        entry["agrees"] = None if paper is None or entry["reading"] == "undecided" else entry["reading"] == paper
+        entry["welch_agrees"] = (None if paper is None or entry["welch_reading"] == "undecided"
+                                 else entry["welch_reading"] == paper)
+        out.append(entry)
+    return out
+
+
+def mujoco_verdict(runs: str | Path | Iterable[str | Path], **kw: Any) -> dict[str, Any]:
+    """The paper's MuJoCo statement checked task by task (:func:`compare_final_returns`), one verdict.
+
+    ``holds``: every one of the paper's six tasks decided and agreeing;
+    ``partly``: some decided tasks agree (the others differ or are missing);
+    ``does not hold``: every decided task differs; ``undecided``: no task of
+    the paper's decided (one seed, or one divergence only); ``not run``: no runs.
+    ``measured`` is one line per task; ``budget_fraction`` the least over tasks.
+    The verdict is the bootstrap's (the issue's rule); ``welch`` holds the same verdict from Welch's t
+    intervals (:func:`welch_interval`), which are wider with three seeds a side: where the two differ,
+    the reading depends on the interval.
+    """
+    rows = [r for r in compare_final_returns(runs, **kw) if r["paper"] is not None]
+
+    def judge(key: str) -> tuple[str, list[str], list[str]]:
+        decided = [r for r in rows if r[key] is not None]
+        agree = [r["task"] for r in decided if r[key]]
+        differ = [r["task"] for r in decided if not r[key]]
+        if not rows:
+            return "not run", agree, differ
+        if not decided:
+            return "undecided", agree, differ
+        if not agree:
+            return "does not hold", agree, differ
+        return ("holds" if len(agree) == len(PAPER_MUJOCO) else "partly"), agree, differ
+
+    verdict, agree, differ = judge("agrees")
+    welch_verdict, welch_agree, welch_differ = judge("welch_agrees")
+
+    def fmt(x: float) -> str:
+        return "nan" if not math.isfinite(x) else f"{x:+.1f}"
+
+    parts = []
+    for r in rows:
+        n = min(len(r["seeds"][k]) for k in r["seeds"])
+        parts.append(f"{r['task']} ({r['steps']:,} steps, {n} seed{'s' * (n != 1)}): RKL - JS {fmt(r['difference'])}"
+                     f"{readings_text(r, fmt)} (paper: {r['paper']})")
+    return {"verdict": verdict, "tasks": rows, "holds_on": agree, "differs_on": differ,
+            "welch": {"verdict": welch_verdict, "holds_on": welch_agree, "differs_on": welch_differ},
+            "undecided_on": [r["task"] for r in rows if r["agrees"] is None],
+            "missing": sorted(set(PAPER_MUJOCO) - {task_key(r["task"]) for r in rows}),
+            "budget": min((r["steps"] for r in rows), default=0),
+            "budget_fraction": min((r["budget_fraction"] for r in rows), default=0.0),
+            "reference_budget": REFERENCE_BUDGET, "paper_budget": PAPER_BUDGET,
+            "measured": "; ".join(parts) if parts else "no logged runs of the paper's tasks"}
+
+
+def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | Path | Iterable[str | Path], *,
+                   fraction: float = 0.1, level: float = 0.95, n_boot: int = 10_000, seed: int = 0) -> dict[str, Any]:
+    """Section 6.2's ablation: without the true reward the learner "gets stuck" at saddle points, with
+    ``alpha = 0.2`` it converges.
+
+    Per task and divergence present in both, the final returns (:func:`final_return`) of the ``ablation``
+    runs (the smaller alpha, 0 for the paper's) and the ``baseline`` runs (the larger, 0.2), and a
+    percentile bootstrap interval (seeds resampled within each side) of mean baseline - mean ablation.
+    ``reading``: ``stuck`` where the interval lies above 0 (the ablation ends lower, as the paper says),
+    ``higher`` below 0, ``similar`` where it contains 0, ``undecided`` with fewer than two seeds on
+    either side.  ``score`` is a mean final return as (R - random) / (expert - random), from the task's
+    ``<results>/<task>/expert/expert.json`` where either directory has one (else ``None``).
+
+    Each row also carries ``welch_interval`` / ``welch_reading`` (:func:`welch_interval`), and ``welch``
+    the verdict from them.
+
+    Returns ``{"verdict", "rows", "stuck_on", "welch", "measured", "budget"}``: ``holds`` where every decided pair reads
+    ``stuck``, ``partly`` where some do, ``does not hold`` where none does, ``undecided`` where no pair
+    is decided, ``not run`` where the two share no (task, divergence).
+
+    Raises:
+        FdivError: the ablation's alpha is not below the baseline's, or the two differ in another
+            setting (imitation scale, shift), or either mixes settings on one task.
+    """
+    check_stats(level, n_boot)
+    low, high = final_returns_by_task(ablation, fraction, "ablation"), final_returns_by_task(baseline, fraction, "baseline")
+    rows: list[dict[str, Any]] = []
+    for task in sorted(set(low) & set(high)):
+        cl = next(c for r in low[task].values() for *_, c in r)
+        ch = next(c for r in high[task].values() for *_, c in r)
+        for name, c in (("ablation", cl), ("baseline", ch)):
+            x = c.get("alpha")
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise FdivError(f"{name}: alpha: {task}'s runs must log a number, got {x!r}")
+        a_lo, a_hi = float(cl["alpha"]), float(ch["alpha"])
+        if not a_lo < a_hi:
+            raise FdivError(f"ablation: the ablation's alpha ({a_lo:g}) must be below the baseline's ({a_hi:g}) "
+                            f"on {task}")
+        for key in ("imitation_scale", "shift"):
+            if cl.get(key, RESUME_KEYS[key]) != ch.get(key, RESUME_KEYS[key]):
+                raise FdivError(f"ablation: {task}'s runs differ in {key} ({cl.get(key)!r} vs {ch.get(key)!r}) "
+                                "as well as alpha; an ablation changes alpha only")
+        expert = expert_summary([ablation, baseline], task)
+        for div in sorted(set(low[task]) & set(high[task])):
+            side = {}
+            for name, tab in (("ablation", low), ("baseline", high)):
+                got = sorted((s, f) for s, f, *_ in tab[task][div])
+                side[name] = (got, np.array([f for _, f in got if math.isfinite(f)]))
+            xl, xh = side["ablation"][1], side["baseline"][1]
+            mean = {k: (float(x.mean()) if len(x) else math.nan) for k, x in (("ablation", xl), ("baseline", xh))}
+            row: dict[str, Any] = {
+                "task": task, "divergence": div, "alpha": {"ablation": a_lo, "baseline": a_hi},
+                "seeds": {k: [s for s, _ in v[0]] for k, v in side.items()},
+                "final": {k: [f for _, f in v[0]] for k, v in side.items()}, "mean": mean,
+                "difference": mean["baseline"] - mean["ablation"], "interval": [math.nan, math.nan],
+                "level": float(level),
+                "steps": int(min(st for tab in (low, high) for _, _, st, _ in tab[task][div])),
+                "score": None, "expert_return": None, "random_return": None,
+            }
+            if expert is not None and all(isinstance(expert.get(k), (int, float)) for k in
+                                          ("expert_return", "random_return")):
+                e, r = float(expert["expert_return"]), float(expert["random_return"])
+                row["expert_return"], row["random_return"] = e, r
+                if e != r:
+                    row["score"] = {k: (m - r) / (e - r) for k, m in mean.items()}
+            row.update(difference_intervals(xh, xl, level, n_boot, row_rng(seed, task, div), ("stuck", "higher", "similar")))
+            rows.append(row)
+    def judge(key: str) -> tuple[str, list[dict[str, Any]]]:
+        decided = [r for r in rows if r[key] != "undecided"]
+        stuck = [r for r in decided if r[key] == "stuck"]
+        if not rows:
+            return "not run", stuck
+        if not decided:
+            return "undecided", stuck
+        if len(stuck) == len(decided):
+            return "holds", stuck
+        return ("partly" if stuck else "does not hold"), stuck
+
+    verdict, stuck = judge("reading")
+    welch_verdict, welch_stuck = judge("welch_reading")
+
+    def fmt(x: float) -> str:
+        return "nan" if not math.isfinite(x) else f"{x:+.3g}"
+
+    parts = []
+    for r in rows:
+        n = min(len(v) for v in r["seeds"].values())
+        parts.append(f"{r['task']} {r['divergence']} ({r['steps']:,} steps, {n} seed{'s' * (n != 1)}): "
+                     f"alpha {r['alpha']['baseline']:g} - alpha {r['alpha']['ablation']:g} "
+                     f"{fmt(r['difference'])}{readings_text(r, fmt)}")
+    return {"verdict": verdict, "rows": rows, "stuck_on": [f"{r['task']} {r['divergence']}" for r in stuck],
+            "welch": {"verdict": welch_verdict, "stuck_on": [f"{r['task']} {r['divergence']}" for r in welch_stuck]},
+            "budget": min((r["steps"] for r in rows), default=0),
+            "measured": "; ".join(parts) if parts else "no (task, divergence) logged in both"}
 
 
 def _fmt(x: Any, spec: str = "{:.4g}") -> str:

@@ -19,11 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from ..check import check_out_dir, check_seed, run_checks
-from ..envs import bandit, gridworld
+from ..analysis.check import check_out_dir, check_seed, run_checks
+from ..problems.bandit import bandit
+from ..problems.gridworld import gridworld
 from ..errors import FdivError
-from ..evaluate import evaluate_class
-from ..learning import landscape, train
+from ..analysis.evaluate import evaluate_class
+from ..analysis.learning import landscape, train
 from ..trajectory import sample_trajectories
 from .experiments import dagger_counterexample, dagger_search, steering_fits
 from .h1 import SWITCH_NOISES, SwitchPoints, bandit_switch_points, gridworld_reading, sweep_bandit
@@ -152,7 +153,7 @@ def run_experiments(settings: Settings, progress: Callable[..., None] | None = N
     states, _ = sample_trajectories(g.mdp, g.expert, settings.rollouts, np.random.default_rng(settings.seed))
     out["rollouts"] = list(states)
     out["dagger_search"] = dagger_search()
-    from ..runlogs import find_runs
+    from ..mujoco.runlogs import find_runs
 
     root = Path(settings.mujoco_runs)
     out["mujoco_runs"] = find_runs(root) if root.is_dir() else []
@@ -213,14 +214,14 @@ def _figures(data: dict[str, Any]) -> dict[str, Any]:
 
 def _curves(runs: list[Path]) -> Any:
     """Mean over seeds with a 95% band, per task and divergence (:func:`~tabular_fdiv.runlogs.interval_curves`)."""
-    from ..runlogs import interval_curves
+    from ..mujoco.runlogs import interval_curves
 
     return interval_curves(runs)
 
 
 def _references(runs: list[Path]) -> Any:
     """Each task's expert and random returns, where the sweep saved them (:func:`~tabular_fdiv.runlogs.expert_references`)."""
-    from ..runlogs import expert_references
+    from ..mujoco.runlogs import expert_references
 
     return expert_references(runs)
 
@@ -427,7 +428,8 @@ def _mujoco_ablation_claim(root: Path | None) -> dict[str, Any]:
              "paper": "without the true reward (alpha = 0) the learner gets stuck at saddle points; "
                       "alpha = 0.2 converges",
              "command": "fdiv mujoco ablation --results results/mujoco/alpha0 --baseline results/mujoco/main"}
-    from ..runlogs import alpha_ablation, find_runs
+    from ..mujoco.runlogs import find_runs
+    from .mujoco import alpha_ablation
 
     abl = None if root is None else Path(root).parent / "alpha0"
     if abl is None or not abl.is_dir() or not find_runs(abl) or not Path(root).is_dir():
@@ -453,14 +455,14 @@ def _mujoco_claim(runs: list[Path]) -> dict[str, Any]:
         return {**claim, "measured": "not run: no logged runs found", "verdict": "not run",
                 "readings": {"total": 0, "holds": 0, "decided": 0}, "where_holds": "-", "default_reading": "-",
                 "outcomes": []}
-    from ..runlogs import mujoco_verdict
+    from .mujoco import mujoco_verdict
 
     v = mujoco_verdict(runs)
     frac = v.get("budget_fraction")
     budget = "" if frac is None else f"; budget {v['budget']:,} steps = {frac:.0%} of a 1M-step reference"
     raw_root = Path(runs[0]).parents[1].parent / "raw" if runs else None
     if raw_root is not None and raw_root.is_dir():
-        from ..runlogs import find_runs
+        from ..mujoco.runlogs import find_runs
 
         raw = find_runs(raw_root)
         if raw:
@@ -482,7 +484,8 @@ def _logged_runs(path: str | None) -> list[Path]:
     are the siblings the claims read: ``../raw`` (the raw imitation scale)
     and ``../alpha0`` (the ablation, against these runs).
     """
-    from ..runlogs import alpha_ablation, find_runs, group_curves, load_config, mujoco_verdict
+    from ..mujoco.runlogs import find_runs, group_curves, load_config
+    from .mujoco import alpha_ablation, mujoco_verdict
 
     root = Path(Settings.mujoco_runs if path is None else path)
     if not root.is_dir():

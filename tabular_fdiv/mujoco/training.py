@@ -64,13 +64,30 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .divergences import Divergence, get_divergence, variational_bound_samples
-from .errors import FdivError
-from .runlogs import (COLUMNS, DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING, EXPERT_CHECKPOINT, EXPERT_COLUMNS,
+from tabular_fdiv.divergences import Divergence, get_divergence, variational_bound_samples
+from tabular_fdiv.errors import FdivError
+from tabular_fdiv.mujoco.runlogs import (COLUMNS, DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING, EXPERT_CHECKPOINT, EXPERT_COLUMNS,
                       EXPERT_CONFIG, EXPERT_PROGRESS, EXPERT_RESUME_KEYS, EXTRA_COLUMNS, IMITATION_SCALES,
                       PROGRESS, REWARD_TIMINGS, config_mismatch, load_curves)
 
+def _quiet_legacy_gym() -> None:
+    """Import the legacy ``gym`` package (where installed) with its import notice kept off stderr:
+    stable-baselines3 probes for it on import, and its notice would precede every one-line error."""
+    import contextlib
+    import importlib.util
+    import io
+    import sys
+
+    if "gym" not in sys.modules and importlib.util.find_spec("gym") is not None:
+        with contextlib.redirect_stderr(io.StringIO()):
+            try:
+                import gym  # noqa: F401
+            except Exception:  # pragma: no cover - a broken legacy install: stable-baselines3 copes
+                pass
+
+
 try:  # the optional extra
+    _quiet_legacy_gym()
     import gymnasium as gym
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
@@ -79,7 +96,7 @@ try:  # the optional extra
     from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
     import torch
 except ImportError as exc:  # pragma: no cover - exercised only without the extra
-    raise ImportError("tabular_fdiv.deep needs the optional extra: pip install 'tabular-fdiv[mujoco]'") from exc
+    raise ImportError("tabular_fdiv.mujoco.training needs the optional extra: pip install 'tabular-fdiv[mujoco]'") from exc
 
 __all__ = ["Discriminator", "variational_objective", "imitation_reward", "reward_offset", "mixed_reward",
            "VIMRewardVecEnv", "make_vec_env", "IMITATION_SCALES", "DEFAULT_IMITATION_SCALE", "REWARD_TIMINGS",
@@ -569,7 +586,7 @@ def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int
     ``checkpoint_every_s`` seconds (0: every rollout) and at the end; a resumed
     run drops the logged rows past its checkpoint and redoes them.  A run
     directory is resumed only with the settings it was started with
-    (:data:`~tabular_fdiv.runlogs.RESUME_KEYS`); ``timesteps`` may grow.  In
+    (:data:`~tabular_fdiv.mujoco.runlogs.RESUME_KEYS`); ``timesteps`` may grow.  In
     the summary ``learn_s`` and ``learn_cpu_s`` are this call's, ``elapsed_s``
     all calls' (the log's clock).
     """

@@ -15,8 +15,8 @@ the expert's result as an argument, so Ray starts them once it is there, and
 they share its ``demos.npz``.  Resumable at two levels: a run whose
 ``progress.csv`` reached the budget is skipped (so is an expert whose
 ``expert.json`` is there), and an interrupted run or expert resumes from
-its checkpoint (:func:`tabular_fdiv.deep.train_vim`,
-:func:`tabular_fdiv.deep.train_expert`).  Experts and runs alike send one
+its checkpoint (:func:`tabular_fdiv.mujoco.training.train_vim`,
+:func:`tabular_fdiv.mujoco.training.train_expert`).  Experts and runs alike send one
 progress event per rollout.  On a cluster
 (``address``), ``out`` must be a path every node sees (a shared filesystem)
 and the package must be installed on every node.
@@ -31,9 +31,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
-from .divergences import get_divergence
-from .errors import FdivError
-from .runlogs import (DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING, EXPERT_CHECKPOINT, EXPERT_CONFIG,
+from tabular_fdiv.divergences import get_divergence
+from tabular_fdiv.errors import FdivError
+from tabular_fdiv.mujoco.runlogs import (DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING, EXPERT_CHECKPOINT, EXPERT_CONFIG,
                       EXPERT_PROGRESS, EXPERT_RESUME_KEYS, IMITATION_SCALES, PROGRESS, REWARD_TIMINGS,
                       config_mismatch, load_curves)
 
@@ -239,7 +239,7 @@ def _expert_job(spec: dict[str, Any], box: Any) -> dict[str, Any]:
 
     name = f"{spec['task']}/expert"
     box.put.remote({"event": "state", "run": name, "state": "running", "time": time.time()})
-    from .deep import train_expert
+    from tabular_fdiv.mujoco.training import train_expert
 
     def chunk(row: dict[str, Any]) -> None:
         box.put.remote({"event": "chunk", "run": name, "time": time.time(), **row})
@@ -257,7 +257,7 @@ def _vim_job(spec: dict[str, Any], expert: Any, box: Any) -> dict[str, Any]:
 
     name = f"{spec['task']}/{spec['divergence']}-seed{spec['seed']}"
     box.put.remote({"event": "state", "run": name, "state": "running", "time": time.time()})
-    from .deep import train_vim
+    from tabular_fdiv.mujoco.training import train_vim
 
     def chunk(row: dict[str, Any]) -> None:
         box.put.remote({"event": "chunk", "run": name, "time": time.time(), **row})

@@ -5,7 +5,7 @@ sparse, a :class:`scipy.sparse.csr_array` ``P[(s, a), s']`` of shape (S·A, S)
 (row ``s * A + a``).  Both present the same operator
 :attr:`FiniteMDP.transitions` ``P[(s, a), s']``; the exact kernels
 (:mod:`~tabular_fdiv.occupancy`, :mod:`~tabular_fdiv.trajectory`,
-:mod:`~tabular_fdiv.optimize`, :mod:`~tabular_fdiv.certify`) only ever multiply
+:mod:`~tabular_fdiv.analysis.optimize`, :mod:`~tabular_fdiv.analysis.certify`) only ever multiply
 by it (:meth:`FiniteMDP.step`, :meth:`FiniteMDP.expect`,
 :meth:`FiniteMDP.policy_matrix`) and never densify a sparse MDP.  The dense
 view :attr:`FiniteMDP.P` exists for small problems and refuses (one line) when
@@ -22,6 +22,7 @@ import scipy.sparse as sp
 
 from .errors import FdivError
 from .resources import FLOAT, require
+from .sampling import categorical
 
 __all__ = ["FiniteMDP", "PROB_ATOL", "check_distribution", "SPARSE_DENSITY"]
 
@@ -55,6 +56,15 @@ def check_distribution(x: object, field_name: str, shape: tuple[int, ...] | None
         raise FdivError(f"{field_name}: expected shape {tuple(shape)}, got {arr.shape}")
     if arr.size == 0:
         raise FdivError(f"{field_name}: must not be empty, got shape {arr.shape}")
+    # fast path, two reductions: NaN fails both comparisons, +inf makes a sum off one
+    if arr.min() >= 0 and np.abs(arr.sum(axis=axis) - 1.0).max() <= PROB_ATOL:
+        return arr
+    _explain(arr, field_name, axis)
+    return arr
+
+
+def _explain(arr: np.ndarray, field_name: str, axis: int | tuple[int, ...]) -> None:
+    """Raise the one-line error for the first bad entry of ``arr`` (the slow path of :func:`check_distribution`)."""
     bad = ~np.isfinite(arr)
     if bad.any():
         idx = tuple(int(i) for i in np.argwhere(bad)[0])
@@ -69,7 +79,7 @@ def check_distribution(x: object, field_name: str, shape: tuple[int, ...] | None
         total = np.atleast_1d(sums)[idx]
         where = f"{list(idx)}" if np.ndim(sums) else ""
         raise FdivError(f"{field_name}{where}: must sum to 1 (tolerance {PROB_ATOL:g}), got {float(total)!r}")
-    return arr
+    raise FdivError(f"{field_name}: must be probability vectors")  # unreachable: the fast path failed for a reason
 
 
 @dataclass(frozen=True, init=False, eq=False)
@@ -172,17 +182,38 @@ class FiniteMDP:
         if "support" not in self._cache:
             t = self.transitions
             if self.sparse:
-                sup = sp.csr_array((np.ones_like(t.data), t.indices, t.indptr), shape=t.shape)
+                sup = sp.csr_array((np.ones_like(t.data), t.indices, t.indptr), shape=t.shape, copy=False)
             else:
                 sup = (t > 0).astype(float)
             self._cache["support"] = sup
         return self._cache["support"]
 
     def _transposed(self, support: bool = False) -> Any:
-        """``P[(s, a), s']`` transposed as CSR (sparse MDPs: ``x @ P`` runs as ``P^T @ x``, faster)."""
+        """``P[(s, a), s']`` transposed as CSR, 32-bit sorted indices (sparse MDPs: ``x @ P`` runs as ``P^T @ x``)."""
         key = "support_T" if support else "T"
         if key not in self._cache:
-            self._cache[key] = (self.support if support else self.transitions).T.tocsr()
+            self._cache[key] = _index32((self.support if support else self.transitions).T.tocsr())
+        return self._cache[key]
+
+    def _policy_pattern(self, support: bool) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+        """The pattern of ``P_pi^T`` (any policy): ``(columns, merge starts or None, row pointers)``, cached.
+
+        ``P^T[s', (s, a)]`` has sorted columns, so the states ``s = (s, a) // A`` of
+        one row are sorted too and the actions to merge are adjacent.
+        """
+        key = ("pattern_T", support)
+        if key not in self._cache:
+            PT = self._transposed(support)
+            cols = (PT.indices // self._sizes[1]).astype(np.int32)  # type: ignore[attr-defined]
+            first = np.ones(cols.size, dtype=bool)
+            first[1:] = cols[1:] != cols[:-1]
+            first[PT.indptr[:-1][np.diff(PT.indptr) > 0]] = True  # every row starts a run
+            if first.all():
+                self._cache[key] = (cols, None, PT.indptr)
+            else:
+                starts = np.flatnonzero(first)
+                indptr = np.searchsorted(starts, PT.indptr).astype(np.int32)
+                self._cache[key] = (cols[starts], starts, indptr)
         return self._cache[key]
 
     # ------------------------------------------------------------------ products
@@ -204,20 +235,23 @@ class FiniteMDP:
     def policy_matrix(self, weights: np.ndarray, *, support: bool = False, transposed: bool = False) -> Any:
         """``M[s, s'] = sum_a w[s, a] P[s, a, s']`` for one ``w[s, a]`` (a policy: ``P_pi``).
 
-        Dense ``(S, S)`` for a dense MDP, CSR for a sparse one (with ``support``:
-        the 0/1 support of ``P``); ``transposed`` gives ``M^T`` (for ``M^T x``), for
-        a sparse MDP as ``P^T D^T`` from the cached ``P^T`` (no transposition per policy).
+        Dense ``(S, S)`` for a dense MDP, CSR with 32-bit sorted indices for a
+        sparse one (with ``support``: the 0/1 support of ``P``); ``transposed``
+        gives ``M^T`` (for ``M^T x``), for a sparse MDP straight from the cached
+        ``P^T`` and its pattern: one gather and multiply per stored entry, the
+        actions of a pair ``(s', s)`` summed (no sparse product, no sort).
         """
         S, A = self._sizes  # type: ignore[attr-defined]
         w = np.asarray(weights, dtype=float).reshape(S * A)
         if self.sparse:
-            if transposed:  # D^T[(s, a), s] = w[s, a], as CSR directly (no sort)
-                DT = sp.csr_array((w, np.repeat(np.arange(S), A), np.arange(S * A + 1)), shape=(S * A, S))
-                return (self._transposed(support) @ DT).tocsr()
-            t = self.support if support else self.transitions
-            # D[s, (s, a)] = w[s, a], built as CSR directly (no sort), then one sparse product D P
-            D = sp.csr_array((w, np.arange(S * A), np.arange(0, S * A + 1, A)), shape=(S, S * A))
-            return (D @ t).tocsr()
+            if transposed:
+                PT = self._transposed(support)
+                cols, starts, indptr = self._policy_pattern(support)
+                data = PT.data * w[PT.indices]
+                if starts is not None:
+                    data = np.add.reduceat(data, starts) if data.size else data
+                return sp.csr_array((data, cols, indptr), shape=(S, S))
+            return _index32(self.policy_matrix(w, support=support, transposed=True).T.tocsr())  # sorted
         if transposed:
             return self.policy_matrix(weights, support=support).T
         t = (self.support if support else self.transitions).reshape(S, A, S)
@@ -243,8 +277,6 @@ class FiniteMDP:
         r = np.asarray(s) * A + np.asarray(a)
         t = self.transitions
         if not self.sparse:
-            from .trajectory import categorical
-
             return categorical(rng, t[r])
         if "cdf" not in self._cache:
             self._cache["cdf"] = np.cumsum(t.data)
@@ -353,10 +385,21 @@ def _sparse_transitions(P: Any, actions: object) -> tuple[sp.csr_array, int, int
         r = int(np.flatnonzero(off)[0])
         raise FdivError(f"transitions[{r // A}, {r % A}]: must sum to 1 (tolerance {PROB_ATOL:g}), "
                         f"got {float(sums[r])!r}")
+    csr = _index32(csr)
     for arr in (csr.data, csr.indices, csr.indptr):
         if arr.flags.writeable:
             arr.setflags(write=False)
     return csr, S, A
+
+
+def _index32(csr: Any) -> Any:
+    """``csr`` with 32-bit indices and row pointers where they fit (scipy's fast kernels; half the index bytes)."""
+    if csr.indices.dtype == np.int32 and csr.indptr.dtype == np.int32:
+        return csr
+    if max(csr.nnz, *csr.shape) >= np.iinfo(np.int32).max:
+        return csr
+    return sp.csr_array((csr.data, csr.indices.astype(np.int32), csr.indptr.astype(np.int32)), shape=csr.shape,
+                        copy=False)
 
 
 def _as_array(x: object, field_name: str) -> np.ndarray:

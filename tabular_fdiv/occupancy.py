@@ -27,7 +27,12 @@ import numpy as np
 from .errors import FdivError
 from .mdp import FiniteMDP
 from .policy import as_policy_batch
-from .resources import FLOAT, memory_limit, require
+from .resources import FLOAT, blas_threads, memory_limit, require
+
+try:  # scipy's own CSR kernel, writing into a given vector (``y += A x``); ``A @ x`` where it is missing
+    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
+except ImportError:  # pragma: no cover - a scipy without it
+    _csr_matvec = None
 
 __all__ = [
     "DEFAULT_TRAJECTORY_LIMIT",
@@ -39,6 +44,9 @@ __all__ = [
     "average_state",
     "state_distribution",
     "cost_to_go",
+    "policy_value",
+    "backward_induction",
+    "option_matrix",
     "state_action_distribution",
     "Trajectories",
     "count_trajectories",
@@ -150,6 +158,14 @@ def propagate(mdp: FiniteMDP, weights: np.ndarray, x0: np.ndarray, steps: int, v
     if steps < 1:
         return
     path = choose_product(mdp, n, steps, product)
+    with blas_threads(0.0 if mdp.sparse else (S * A * S if path == "shared" else S * S)):
+        _propagate(mdp, w, x0, steps, visit, path, support)
+
+
+def _propagate(mdp: FiniteMDP, w: np.ndarray, x0: np.ndarray, steps: int, visit: Visit, path: str,
+               support: bool) -> None:
+    """:func:`propagate` along a chosen path (trusted inputs)."""
+    n, S, A = w.shape
     if path == "shared":
         x = np.array(x0, dtype=float)
         every = slice(0, n)
@@ -190,43 +206,90 @@ def propagate(mdp: FiniteMDP, weights: np.ndarray, x0: np.ndarray, steps: int, v
                     break
 
 
-def state_per_time(mdp: FiniteMDP, pi: object, *, product: str = "auto") -> np.ndarray:
-    """Per-time state distributions ``rho_t[n, t, s]``, shape (n, T + 1, S) (or (T + 1, S)).
+def _matvec_into(M: object, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``y = M x`` written into ``y`` (dense ``M``: BLAS; CSR ``M``: scipy's CSR kernel, no temporary)."""
+    if isinstance(M, np.ndarray):
+        return np.dot(M, x, out=y)
+    if _csr_matvec is None or M.indices.dtype != M.indptr.dtype:  # type: ignore[attr-defined]
+        y[...] = M @ x  # type: ignore[operator]
+        return y
+    y.fill(0.0)
+    _csr_matvec(M.shape[0], M.shape[1], M.indptr, M.indices, M.data, x, y)  # type: ignore[attr-defined]
+    return y
 
-    ``rho_t(s') = sum_{s, a} rho_{t-1}(s) pi(a | s) P(s' | s, a)``: either one
-    product per step with the shared ``P[(s, a), s']`` or with each policy's
-    ``P_pi[s, s']`` formed once (``product``, see :data:`PRODUCTS`).
-    """
-    pib, batched = _batch(mdp, pi)
+
+def _per_time_one(mdp: FiniteMDP, pi: np.ndarray, rho: np.ndarray) -> None:
+    """The per-policy loop for one policy ``pi[s, a]``, writing ``rho[t]`` in place (trusted inputs)."""
+    rows = list(rho)  # row views made once, not per step
+    if mdp.sparse:
+        MT = mdp.policy_matrix(pi, transposed=True)  # P_pi^T, for P_pi^T x
+        for t in range(1, len(rows)):
+            _matvec_into(MT, rows[t - 1], rows[t])
+        return
+    M = mdp.policy_matrix(pi)
+    with blas_threads(M.size):
+        for t in range(1, len(rows)):
+            np.dot(rows[t - 1], M, out=rows[t])
+
+
+def _state_per_time(mdp: FiniteMDP, pib: np.ndarray, product: str = "auto") -> np.ndarray:
+    """:func:`state_per_time` for validated ``pib[n, s, a]`` (the trusted path between kernels)."""
     n, S, A = pib.shape
-    require("horizon" if n == 1 else "policies, horizon", float(n) * ((mdp.horizon + 1) * S + 2 * S * A) * FLOAT,
-            f"the per-time state distributions of {n} policies over {mdp.horizon + 1} steps and {S} states")
-    rho = np.empty((n, mdp.horizon + 1, S))
+    rho = np.zeros((n, mdp.horizon + 1, S))
     rho[:, 0] = mdp.rho0
     if n == 1 and choose_product(mdp, 1, mdp.horizon, product) == "per_policy":
-        # one policy: the loop of propagate without its per-step call, writing each row in place
-        r = rho[0]
-        if mdp.sparse:
-            MT = mdp.policy_matrix(pib[0], transposed=True)
-            for t in range(1, mdp.horizon + 1):
-                r[t] = MT @ r[t - 1]
-        else:
-            M = mdp.policy_matrix(pib[0])
-            for t in range(1, mdp.horizon + 1):
-                np.matmul(r[t - 1], M, out=r[t])
-        return _out(rho, batched)
+        _per_time_one(mdp, pib[0], rho[0])
+        return rho
 
     def record(rows: slice, t: int, x: np.ndarray) -> np.ndarray:
         rho[rows, t] = x
         return x
 
     propagate(mdp, pib, rho[:, 0], mdp.horizon, record, product=product)
-    return _out(rho, batched)
+    return rho
+
+
+def state_per_time(mdp: FiniteMDP, pi: object, *, product: str = "auto") -> np.ndarray:
+    """Per-time state distributions ``rho_t[n, t, s]``, shape (n, T + 1, S) (or (T + 1, S)).
+
+    ``rho_t(s') = sum_{s, a} rho_{t-1}(s) pi(a | s) P(s' | s, a)``: either one
+    product per step with the shared ``P[(s, a), s']`` or with each policy's
+    ``P_pi[s, s']`` formed once (``product``, see :data:`PRODUCTS`).  The inputs
+    are checked here, once; the loop runs on trusted arrays.
+    """
+    pib, batched = _batch(mdp, pi)
+    n, S, A = pib.shape
+    require("horizon" if n == 1 else "policies, horizon", float(n) * ((mdp.horizon + 1) * S + 2 * S * A) * FLOAT,
+            f"the per-time state distributions of {n} policies over {mdp.horizon + 1} steps and {S} states")
+    return _out(_state_per_time(mdp, pib, product), batched)
 
 
 def average_state(per_time: np.ndarray) -> np.ndarray:
     """``rho[..., s] = (1/T) sum_{t<T} rho_t[..., t, s]`` from per-time distributions ``[..., T + 1, S]``."""
     return per_time[..., :-1, :].mean(axis=-2)
+
+
+def _state_distribution(mdp: FiniteMDP, pib: np.ndarray, product: str = "auto") -> np.ndarray:
+    """:func:`state_distribution` for validated ``pib[n, s, a]`` (the trusted path between kernels)."""
+    n, S, _ = pib.shape
+    T = mdp.horizon
+    total = np.broadcast_to(mdp.rho0, (n, S)).copy()
+    if n == 1 and T > 1 and choose_product(mdp, 1, T - 1, product) == "per_policy":
+        x, y = mdp.rho0.copy(), np.empty(S)
+        M = mdp.policy_matrix(pib[0], transposed=True)  # P_pi^T (a dense one is a transposed view)
+        with blas_threads(0.0 if mdp.sparse else S * S):
+            for _ in range(T - 1):
+                _matvec_into(M, x, y)
+                total[0] += y
+                x, y = y, x
+        return total / T
+
+    def accumulate(rows: slice, t: int, x: np.ndarray) -> np.ndarray:
+        total[rows] += x
+        return x
+
+    propagate(mdp, pib, total.copy(), T - 1, accumulate, product=product)
+    return total / T
 
 
 def state_distribution(mdp: FiniteMDP, pi: object, *, product: str = "auto") -> np.ndarray:
@@ -236,30 +299,68 @@ def state_distribution(mdp: FiniteMDP, pi: object, *, product: str = "auto") -> 
     """
     pib, batched = _batch(mdp, pi)
     n, S, _ = pib.shape
-    T = mdp.horizon
     require("policies", float(n) * 4 * S * FLOAT, f"the state distributions of {n} policies over {S} states")
-    total = np.broadcast_to(mdp.rho0, (n, S)).copy()
-
-    def accumulate(rows: slice, t: int, x: np.ndarray) -> np.ndarray:
-        total[rows] += x
-        return x
-
-    propagate(mdp, pib, total.copy(), T - 1, accumulate, product=product)
-    return _out(total / T, batched)
+    return _out(_state_distribution(mdp, pib, product), batched)
 
 
 def state_action_distribution(mdp: FiniteMDP, pi: object, *, product: str = "auto") -> np.ndarray:
     """Average state-action distribution ``rho[n, s, a] = rho[n, s] pi[n, s, a]``, shape (n, S, A) (or (S, A))."""
     pib, batched = _batch(mdp, pi)
-    rho = state_distribution(mdp, pib, product=product)
-    return _out(np.einsum("ns,nsa->nsa", rho, pib), batched)
+    n, S, _ = pib.shape
+    require("policies", float(n) * 4 * S * FLOAT, f"the state distributions of {n} policies over {S} states")
+    rho = _state_distribution(mdp, pib, product)
+    return _out(rho[:, :, None] * pib, batched)
+
+
+def _values_one(mdp: FiniteMDP, pi: np.ndarray, c_pi: np.ndarray) -> np.ndarray:
+    """``V[t] = c_pi[t] + P_pi V[t + 1]``, ``V[T] = 0``, for one trusted policy: ``V[t, s]``, shape (T + 1, S)."""
+    T, S = c_pi.shape
+    V = np.zeros((T + 1, S))
+    rows = list(V)
+    M = mdp.policy_matrix(pi)  # P_pi: dense (S, S) or CSR
+    with blas_threads(0.0 if mdp.sparse else S * S):
+        for t in range(T - 1, -1, -1):
+            _matvec_into(M, rows[t + 1], rows[t])
+            rows[t] += c_pi[t]
+    return V
+
+
+def policy_value(mdp: FiniteMDP, pi: object, cost: np.ndarray) -> np.ndarray:
+    """Expected cost-to-go of policies, ``V[n, t, s] = sum_a pi(a|s) (cost[n, t, s, a] + sum_s' P V[n, t + 1, s'])``.
+
+    ``V[n, T] = 0``.  One policy runs the loop over ``P_pi`` (formed once, then
+    one matrix-vector product per step); a batch the shared ``P[(s, a), s']``.
+
+    Args:
+        mdp: the MDP.
+        pi: ``pi[n, s, a]`` (or ``pi[s, a]``).
+        cost: per-step costs broadcastable to ``[n, T, S, A]``.
+
+    Returns:
+        ``V[n, t, s]``, shape (n, T + 1, S) (or (T + 1, S) for one policy).
+    """
+    pib, batched = _batch(mdp, pi)
+    n, S, A = pib.shape
+    T = mdp.horizon
+    require("horizon" if n == 1 else "policies, horizon", float(n) * (T + 2) * S * (A + 1) * FLOAT,
+            f"the values of {n} policies over {T} steps, {S} states and {A} actions")
+    cost = np.broadcast_to(np.asarray(cost, dtype=float), (n, T, S, A))
+    c_pi = np.einsum("ntsa,nsa->nts", cost, pib)
+    if n == 1:
+        return _out(_values_one(mdp, pib[0], c_pi[0])[None], batched)
+    V = np.zeros((n, T + 1, S))
+    for t in range(T - 1, -1, -1):
+        V[:, t] = c_pi[:, t] + np.einsum("nsa,nsa->ns", pib, mdp.expect(V[:, t + 1]).reshape(n, S, A))
+    return _out(V, batched)
 
 
 def cost_to_go(mdp: FiniteMDP, pi: object, cost: np.ndarray) -> np.ndarray:
     """``Q[n, t, s, a] = cost[n, t, s, a] + sum_s' P(s'|s, a) V_{t+1}(s')`` by backward induction.
 
     ``V_t(s) = sum_a pi(a|s) Q_t(s, a)``, ``V_T = 0``; ``t = 0..T-1`` indexes the
-    T decisions (``Q_t`` is the cost-to-go of the action taken at ``s_t``).
+    T decisions (``Q_t`` is the cost-to-go of the action taken at ``s_t``).  One
+    policy: the values by :func:`policy_value`'s ``P_pi`` loop, then every
+    ``Q_t`` at once by one matrix product ``P[(s, a), s'] V[s', t]``.
 
     Args:
         mdp: the MDP.
@@ -275,12 +376,90 @@ def cost_to_go(mdp: FiniteMDP, pi: object, cost: np.ndarray) -> np.ndarray:
     require("horizon" if n == 1 else "policies, horizon", float(n) * (T + 2) * S * A * FLOAT,
             f"the cost-to-go of {n} policies over {T} steps, {S} states and {A} actions")
     cost = np.broadcast_to(np.asarray(cost, dtype=float), (n, T, S, A))
+    if n == 1:
+        V = _values_one(mdp, pib[0], np.einsum("tsa,sa->ts", cost[0], pib[0]))
+        PV = mdp.expect(V[1:])  # (T, S·A): every step's sum_s' P[(s, a), s'] V_{t+1}(s') in one product
+        return _out((cost[0] + PV.reshape(T, S, A))[None], batched)
     Q = np.empty((n, T, S, A))
     V = np.zeros((n, S))
     for t in range(T - 1, -1, -1):
-        Q[:, t] = cost[:, t] + mdp.expect(V).reshape(n, S, A)  # sum_s' P[s, a, s'] V[n, s']
-        V = np.sum(pib * Q[:, t], axis=-1)
+        np.add(cost[:, t], mdp.expect(V).reshape(n, S, A), out=Q[:, t])  # sum_s' P[s, a, s'] V[n, s']
+        V = np.einsum("nsa,nsa->ns", pib, Q[:, t])
     return _out(Q, batched)
+
+
+def option_matrix(mdp: FiniteMDP, options: np.ndarray | None) -> object:
+    """``P_o[(s, k), s'] = sum_a o[s, k, a] P[s, a, s']`` for options ``o[s, k, a]`` (``None``: the actions, ``P``).
+
+    Dense ``(S·K, S)`` for a dense MDP, CSR with 32-bit indices for a sparse one.
+    """
+    if options is None:
+        return mdp.transitions
+    S, A = mdp.n_states, mdp.n_actions
+    K = options.shape[1]
+    if not mdp.sparse:
+        return np.einsum("ska,sat->skt", options, mdp.P).reshape(S * K, S)
+    import scipy.sparse as sp
+
+    rows = np.repeat(np.arange(S * K, dtype=np.int32), A)
+    cols = (np.arange(S, dtype=np.int32)[:, None, None] * A + np.arange(A, dtype=np.int32)).repeat(K, axis=1)
+    D = sp.csr_array((options.ravel(), (rows, cols.ravel())), shape=(S * K, S * A))
+    out = (D @ mdp.transitions).tocsr()
+    out.sort_indices()
+    return sp.csr_array((out.data, out.indices.astype(np.int32), out.indptr.astype(np.int32)), shape=out.shape)
+
+
+def _expect_inf(M: object, v: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """``q = M v`` where ``v`` may hold ``+inf``: a successor with positive probability and value inf gives inf."""
+    top = np.isinf(v)
+    _matvec_into(M, np.where(top, 0.0, v), q)
+    hit = (M @ top.astype(float)) if not isinstance(M, np.ndarray) else (M > 0) @ top
+    q[np.asarray(hit) > 0] = np.inf
+    return q
+
+
+def backward_induction(mdp: FiniteMDP, cost: np.ndarray, *, options: np.ndarray | None = None,
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Minimal expected total cost over time-indexed choices: ``V_t(s) = min_k [c_t(s, k) + sum_s' P_k V_{t+1}]``.
+
+    At every ``(t, s)`` one of ``K`` options is chosen; option ``k`` at ``s``
+    plays actions ``o[s, k, a]`` (``options=None``: the ``A`` actions
+    themselves).  The option transitions ``P_o[(s, k), s']`` are formed once;
+    each step is one matrix-vector product, an add and an argmin (the first
+    minimiser wins ties).  ``V_T = 0``.
+
+    Args:
+        mdp: the MDP.
+        cost: ``c[t, s, k]`` or ``c[s, k]`` (the same every step), ``+inf`` where
+            an option is not allowed; ``>= -inf`` is not supported (a cost, not a reward).
+        options: ``o[s, k, a]``, rows on the simplex, or ``None``.
+
+    Returns:
+        ``(V[t, s], choice[t, s])``, shapes (T + 1, S) and (T, S).
+    """
+    S, T = mdp.n_states, mdp.horizon
+    K = mdp.n_actions if options is None else int(np.shape(options)[1])
+    require("horizon", float(T + 1) * S * (K + 2) * FLOAT, f"backward induction over {T} steps and {S} states")
+    c = np.asarray(cost, dtype=float)
+    c = np.broadcast_to(c if c.ndim == 3 else c[None], (T, S, K)).reshape(T, S * K)
+    M = option_matrix(mdp, None if options is None else np.asarray(options, dtype=float))
+    V = np.zeros((T + 1, S))
+    choice = np.empty((T, S), dtype=np.int64)
+    q = np.empty(S * K)
+    q2 = q.reshape(S, K)
+    base = np.arange(S) * K
+    with blas_threads(0.0 if mdp.sparse else S * K * S):
+        for t in range(T - 1, -1, -1):
+            v = V[t + 1]
+            if t < T - 1 and not np.isfinite(v).all():
+                _expect_inf(M, v, q)
+            else:
+                _matvec_into(M, v, q)
+            q += c[t]
+            k = q2.argmin(axis=1)
+            choice[t] = k
+            np.take(q, base + k, out=V[t])
+    return V, choice
 
 
 @dataclass(frozen=True)
@@ -317,10 +496,10 @@ def count_trajectories(mdp: FiniteMDP, pi: object) -> float:
     (saturating near 1e300 rather than overflowing).
     """
     pib, _ = _batch(mdp, pi)
-    E = mdp.policy_matrix((pib.max(axis=0) > 0).astype(float), support=True)  # E[s, s'] = number of actions
+    # E^T[s', s] = number of actions from s to s' (count @ E as E^T @ count, dense or sparse alike)
+    ET = mdp.policy_matrix((pib.max(axis=0) > 0).astype(float), support=True, transposed=True)
     count = (mdp.rho0 > 0).astype(float)
-    cap = 1e300 / max(1.0, float(E.sum()))  # beyond any limit: saturate instead of overflowing to inf (and nan)
-    ET = E.T  # count @ E as E^T @ count (dense or sparse alike)
+    cap = 1e300 / max(1.0, float(ET.sum()))  # beyond any limit: saturate instead of overflowing to inf (and nan)
     for _ in range(mdp.horizon):
         count = ET @ np.minimum(count, cap)
     return float(np.sum(count))

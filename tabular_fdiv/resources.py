@@ -11,7 +11,7 @@ command line's ``fdiv --max-memory SIZE``).
 
 from __future__ import annotations
 
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from contextvars import ContextVar
 import math
 import os
@@ -22,7 +22,7 @@ from collections.abc import Iterator
 from .errors import FdivError
 
 __all__ = ["available_memory", "memory_limit", "set_memory_limit", "limited_memory", "require", "parse_size",
-           "format_size", "FLOAT", "PY_FLOAT"]
+           "format_size", "FLOAT", "PY_FLOAT", "blas_threads", "THREADED_MIN_ENTRIES"]
 
 #: Bytes per float64 array entry.
 FLOAT = 8
@@ -126,3 +126,50 @@ def require(parameter: str, nbytes: float, what: str) -> None:
     if not nbytes <= limit:  # also refuses nan
         raise FdivError(f"{parameter}: {what} would need about {format_size(nbytes)}, over the memory limit "
                         f"{format_size(limit)} (half the available memory by default; fdiv --max-memory SIZE)")
+
+
+#: A dense product over fewer matrix entries than this runs on one BLAS thread (:func:`blas_threads`): below
+#: it a second thread saves less than it costs to start, and on a busy machine it can stall on a loaded core.
+THREADED_MIN_ENTRIES = 1 << 22
+_CONTROLLER: list = []  # [threadpoolctl.ThreadpoolController or None], made on first use
+
+
+def _blas_libraries() -> list:
+    """threadpoolctl's controllers of the loaded BLAS libraries (empty without threadpoolctl), found once."""
+    if not _CONTROLLER:
+        try:
+            from threadpoolctl import ThreadpoolController
+        except ImportError:  # optional at run time: without it products keep BLAS's own thread choice
+            _CONTROLLER.append([])
+        else:
+            libs = ThreadpoolController().lib_controllers
+            _CONTROLLER.append([lib for lib in libs if lib.user_api == "blas"])
+    return _CONTROLLER[0]
+
+
+@contextmanager
+def _one_thread(libs: list, before: list[int]) -> Iterator[None]:
+    for lib in libs:
+        lib.set_num_threads(1)
+    try:
+        yield
+    finally:
+        for lib, n in zip(libs, before):
+            lib.set_num_threads(n)
+
+
+def blas_threads(entries: float) -> AbstractContextManager:
+    """A ``with`` block for dense products over ``entries`` matrix entries each: one BLAS thread when small.
+
+    Small products (under :data:`THREADED_MIN_ENTRIES`) run single-threaded;
+    large ones keep the threads already set (all cores by default, or what the
+    caller pinned with threadpoolctl).  A few microseconds (direct calls into
+    the BLAS library), and no change at all when BLAS already runs one thread.
+    """
+    if entries >= THREADED_MIN_ENTRIES:
+        return nullcontext()
+    libs = _blas_libraries()
+    before = [lib.get_num_threads() for lib in libs]
+    if all(n == 1 for n in before):
+        return nullcontext()
+    return _one_thread(libs, before)

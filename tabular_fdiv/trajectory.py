@@ -30,12 +30,13 @@ import numpy as np
 from .divergences import DIVERGENCES, Divergence, get_divergence
 from .errors import FdivError
 from .mdp import FiniteMDP
-from .occupancy import propagate, state_distribution
+from .occupancy import _state_distribution, propagate
 from .policy import as_policy_batch
 from .resources import FLOAT, require
+from .sampling import categorical
 
 __all__ = [
-    "reachable", "ever_reachable", "categorical", "DP_DIVERGENCES", "supports_dp", "alpha_of", "dp_divergence", "log_alpha_sum",
+    "reachable", "ever_reachable", "DP_DIVERGENCES", "supports_dp", "alpha_of", "dp_divergence", "log_alpha_sum",
            "TrajectoryEstimate", "monte_carlo_divergence", "sample_trajectories"]
 
 #: Rows whose trajectory-level value has an exact recursion.
@@ -56,7 +57,7 @@ def reachable(mdp: FiniteMDP, pi: np.ndarray) -> np.ndarray:
     """``R[n, t, s]``: s reachable at time t (t = 0..T-1) under ``pi[n, s, a]``, from the supports alone.
 
     This is the one rule that decides where a divergence is infinite (here, in
-    :mod:`tabular_fdiv.optimize` and in the recursions): a state counts as
+    :mod:`tabular_fdiv.analysis.optimize` and in the recursions): a state counts as
     visited when a positive-probability path reaches it, never by testing a
     float occupancy against zero (which underflows on long horizons).  Each
     step is one product of 0/1 floats with the support of ``P`` (exact: the
@@ -197,12 +198,12 @@ def dp_divergence(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, div: 
         T = mdp.horizon
         out = np.zeros(pl.shape[0])
         if d.name in ("kl", "jeffreys"):
-            rho_star = state_distribution(mdp, pe[None])[0]
+            rho_star = _state_distribution(mdp, pe[None])[0]
             per = kl(pe[None], pl, axis=-1)  # (n, S): KL(pi*(.|s) || pi(.|s))
             finite = np.where(rho_star[None] > 0, np.where(np.isfinite(per), per, 0.0), 0.0)
             out += np.where(_infinite_kl(mdp, pe, pl, rho_star), np.inf, T * np.einsum("ns,s->n", finite, rho_star))
         if d.name in ("rkl", "jeffreys"):
-            rho = state_distribution(mdp, pl)  # (n, S)
+            rho = _state_distribution(mdp, pl)  # (n, S)
             per = kl(pl, pe[None], axis=-1)  # KL(pi(.|s) || pi*(.|s))
             finite = np.where(rho > 0, np.where(np.isfinite(per), per, 0.0), 0.0)
             out += np.where(_infinite_rkl(mdp, pe, pl, rho), np.inf, T * np.einsum("ns,ns->n", finite, rho))
@@ -240,13 +241,6 @@ def sample_trajectories(mdp: FiniteMDP, pi: np.ndarray, n: int, rng: np.random.G
         actions[:, t] = categorical(rng, pi[states[:, t]])
         states[:, t + 1] = mdp.sample_next(rng, states[:, t], actions[:, t])
     return states, actions
-
-
-def categorical(rng: np.random.Generator, probs: np.ndarray) -> np.ndarray:
-    """One draw per row of ``probs[n, k]`` (inverse CDF, vectorised)."""
-    cdf = np.cumsum(probs, axis=1)
-    u = rng.random(probs.shape[0]) * cdf[:, -1]
-    return np.minimum((cdf < u[:, None]).sum(axis=1), probs.shape[1] - 1)
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ import argparse
 import json
 import time
 
-from tabular_fdiv.check import CLAIM_IDS, run_checks
+from tabular_fdiv.analysis.check import CLAIM_IDS, run_checks
 
 
 def main() -> None:

@@ -1,6 +1,6 @@
 """Benchmark: the gridworld class (65,536 policies), every registry divergence, state-action level.
 
-Times the batched engine (:func:`tabular_fdiv.evaluate.evaluate_class`) against
+Times the batched engine (:func:`tabular_fdiv.analysis.evaluate.evaluate_class`) against
 two per-policy loops measured in the same run, each computing only one
 divergence (KL via ``scipy.special.rel_entr``):
 
@@ -28,7 +28,7 @@ import numpy as np
 from scipy.special import rel_entr
 
 from tabular_fdiv import DIVERGENCES, gridworld
-from tabular_fdiv.evaluate import evaluate_class
+from tabular_fdiv.analysis.evaluate import evaluate_class
 from tabular_fdiv.occupancy import state_action_distribution
 
 

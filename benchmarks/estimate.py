@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from tabular_fdiv import bandit
-from tabular_fdiv.estimation import sample_state_actions, tabular_estimate
+from tabular_fdiv.analysis.estimation import sample_state_actions, tabular_estimate
 from tabular_fdiv.paper.h2 import h2_experiment
 
 

@@ -47,10 +47,10 @@ import numpy as np
 from scipy.special import rel_entr
 
 from tabular_fdiv import DIVERGENCES, gridworld
-from tabular_fdiv.check import run_checks
-from tabular_fdiv.evaluate import evaluate_class
+from tabular_fdiv.analysis.check import run_checks
+from tabular_fdiv.analysis.evaluate import evaluate_class
 from tabular_fdiv.occupancy import count_trajectories, enumerate_trajectories, state_action_distribution
-from tabular_fdiv.optimize import optimize
+from tabular_fdiv.analysis.optimize import optimize
 from tabular_fdiv.trajectory import DP_DIVERGENCES, dp_divergence
 
 
@@ -156,7 +156,7 @@ def bench_check(quick: bool) -> dict[str, Any]:
 
 def bench_estimate(quick: bool) -> dict[str, Any]:
     from tabular_fdiv import bandit
-    from tabular_fdiv.estimation import sample_state_actions, tabular_estimate
+    from tabular_fdiv.analysis.estimation import sample_state_actions, tabular_estimate
     from tabular_fdiv.paper.h2 import h2_experiment
 
     b = bandit()
@@ -197,7 +197,7 @@ CERTIFY_DIVS = ("kl", "rkl", "js", "tv", "hellinger")
 
 
 def bench_certify(quick: bool) -> dict[str, Any]:
-    from tabular_fdiv.certify import certified_optimum
+    from tabular_fdiv.analysis.certify import certified_optimum
 
     g = gridworld(horizon=3 if quick else 6)
     divs = CERTIFY_DIVS[:2] if quick else CERTIFY_DIVS
@@ -216,7 +216,7 @@ def bench_certify(quick: bool) -> dict[str, Any]:
 
 def bench_certify_large() -> dict[str, Any]:
     from tabular_fdiv import make_problem
-    from tabular_fdiv.certify import certified_optimum
+    from tabular_fdiv.analysis.certify import certified_optimum
 
     problems = {"FrozenLake8x8-v1 slippery, T = 50": lambda: make_problem("FrozenLake8x8-v1", horizon=50),
                 "gridworld 10x10 with obstacles, T = 30": lambda: gridworld(
@@ -333,8 +333,8 @@ def _mdptoolbox_row(rng: np.random.Generator, T: int) -> dict[str, Any]:
     import scipy.sparse as sparse
 
     from tabular_fdiv import random_sparse_mdp
-    from tabular_fdiv.envs import load_problem, mdp_to_json
-    from tabular_fdiv.optimize import rkl_backward
+    from tabular_fdiv.problems.files import load_problem, mdp_to_json
+    from tabular_fdiv.analysis.optimize import rkl_backward
 
     S, A = 1000, 4
     m = random_sparse_mdp(rng, S, A, T, successors=10)

@@ -47,7 +47,7 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     from tabular_fdiv import random_sparse_mdp
-    from tabular_fdiv.envs import mdp_to_json
+    from tabular_fdiv.problems.files import mdp_to_json
 
     side, n_file = (60, 2000) if args.quick else (300, 20_000)
     grid = ["--env", "gridworld", "--rows", str(side), "--cols", str(side), "--horizon", "200"]

@@ -16,7 +16,8 @@ from rich.console import Console
 import typer
 import typer.core
 
-from tabular_fdiv import reports, resources
+from . import reports
+from tabular_fdiv import resources
 from tabular_fdiv.errors import FdivError
 
 from . import render
@@ -452,7 +453,7 @@ def check_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Check every theorem, lemma and corollary numerically; write counterexamples."""
-    from tabular_fdiv import check
+    from tabular_fdiv.analysis import check
 
     with render.progress_bar("checking claims") as advance:
         report = check.check_report(claim, progress=advance, **_given(cases=cases, seed=seed, out=out))

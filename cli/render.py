@@ -14,7 +14,7 @@ from rich.progress import Progress
 from rich.table import Table
 
 from tabular_fdiv.errors import FdivError
-from tabular_fdiv.reports import jsonable
+from .reports import jsonable
 
 #: Arrows for the usual grid action labels.
 ARROWS = {"up": "\u2191", "right": "\u2192", "down": "\u2193", "left": "\u2190"}

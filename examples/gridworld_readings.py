@@ -14,8 +14,8 @@ import argparse
 import itertools
 
 from tabular_fdiv import gridworld
-from tabular_fdiv.envs import GRID_ACTIONS
-from tabular_fdiv.evaluate import evaluate_class
+from tabular_fdiv.problems.gridworld import GRID_ACTIONS
+from tabular_fdiv.analysis.evaluate import evaluate_class
 from tabular_fdiv.occupancy import state_distribution
 
 LAYOUTS = {"centre (S 2,1 -> T 0,1)": ((2, 1), (0, 1)), "corner (S 2,0 -> T 0,2)": ((2, 0), (0, 2))}

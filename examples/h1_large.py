@@ -2,7 +2,7 @@
 
 For FrozenLake8x8-v1 (slippery, T = 50, 4^64 noisy deterministic policies) and a
 10x10 gridworld with obstacles (T = 30, 4^96 policies), run the branch and bound
-of :func:`tabular_fdiv.certify.certified_optimum` for each divergence within a
+of :func:`tabular_fdiv.analysis.certify.certified_optimum` for each divergence within a
 time budget and print one markdown row per (problem, divergence): the value,
 the proven lower bound, whether the gap closed, the nodes and seconds, and what
 the optimum does — the share of its state-action mass on actions the expert
@@ -24,7 +24,7 @@ import time
 import numpy as np
 
 from tabular_fdiv import gridworld, make_problem
-from tabular_fdiv.certify import certified_optimum
+from tabular_fdiv.analysis.certify import certified_optimum
 from tabular_fdiv.divergences import DIVERGENCES
 from tabular_fdiv.occupancy import state_action_distribution
 

@@ -14,8 +14,8 @@ from __future__ import annotations
 import argparse
 
 from tabular_fdiv import bandit, gridworld
-from tabular_fdiv.envs import GRID_ACTIONS
-from tabular_fdiv.evaluate import evaluate_class
+from tabular_fdiv.problems.gridworld import GRID_ACTIONS
+from tabular_fdiv.analysis.evaluate import evaluate_class
 from tabular_fdiv.occupancy import state_distribution
 
 #: Table 1 (a) and (b): the paper's optima.

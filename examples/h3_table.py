@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 
 from tabular_fdiv import bandit, gridworld
-from tabular_fdiv.learning import landscape
+from tabular_fdiv.analysis.learning import landscape
 from tabular_fdiv.paper.h3 import OUTCOME_RULE, basins_markdown, h3_basin_study, h3_experiment
 
 ALGOS = ("rkl-vim", "js-vim", "kl-vim", "rkl-ivim", "bc", "dagger", "dre")

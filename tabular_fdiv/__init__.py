@@ -4,9 +4,14 @@ The core depends on numpy and scipy only; torch, gymnasium and MuJoCo stay out
 of this import path.
 """
 
-from .divergences import DIVERGENCES, NAMES, Divergence, divergence, get_divergence, parse_divergences
-from .envs import (bandit, gridworld, load_mdp_json, load_problem, make_problem, problem_to_json, random_mdp,
-                   random_policies, random_sparse_mdp)
+from .divergences import (
+    DIVERGENCES,
+    NAMES,
+    Divergence,
+    divergence,
+    get_divergence,
+    parse_divergences,
+)
 from .errors import FdivError
 from .mdp import FiniteMDP
 from .occupancy import (
@@ -18,7 +23,12 @@ from .occupancy import (
     state_per_time,
 )
 from .policy import PolicySet
-from .problem import Problem
+from .problems.bandit import bandit
+from .problems.files import load_mdp_json, load_problem, problem_to_json
+from .problems.gridworld import gridworld
+from .problems.random_mdps import random_mdp, random_policies, random_sparse_mdp
+from .problems.record import Problem
+from .problems.registry import make_problem
 
 __all__ = [
     "DIVERGENCES", "NAMES", "Divergence", "divergence", "get_divergence", "parse_divergences",

@@ -130,7 +130,7 @@ class Divergence:
             ``f'``): the gradients of the variational objective, no autodiff.
         g_f_prime: derivative of ``g_f``.
         f_star_cvx: ``f*`` as a DCP expression of a cvxpy expression ``t`` (for
-            the concave programs of :mod:`tabular_fdiv.estimation`); ``None``
+            the concave programs of :mod:`tabular_fdiv.analysis.estimation`); ``None``
             where f* has no DCP form (jeffreys).  Tested equal to ``f_star``.
         perspective: ``q f(p / q)`` on the entries of a :class:`Ratio` where
             ``p, q > 0``, in a form that overflows or underflows only where the

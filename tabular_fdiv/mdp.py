@@ -255,7 +255,7 @@ class FiniteMDP:
         if transposed:
             return self.policy_matrix(weights, support=support).T
         t = (self.support if support else self.transitions).reshape(S, A, S)
-        return np.einsum("sa,sat->st", w.reshape(S, A), t)
+        return np.matmul(w.reshape(S, 1, A), t)[:, 0]  # S products (1 x A)(A x S): BLAS, faster than einsum
 
     def edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Positive transitions ``(s, a, s', p)``, sorted by ``(s, a, s')``."""

@@ -38,6 +38,7 @@ __all__ = [
     "DEFAULT_TRAJECTORY_LIMIT",
     "PRODUCTS",
     "product_costs",
+    "cost_features",
     "choose_product",
     "propagate",
     "state_per_time",
@@ -75,45 +76,54 @@ def _out(x: np.ndarray, batched: bool) -> np.ndarray:
 #: matrix) and multiplies by it.  ``auto`` chooses by :func:`choose_product`.
 PRODUCTS = ("auto", "shared", "per_policy")
 
-#: Cost-model constants, seconds per unit of work, fitted to timings of both paths on a 2-core x86 machine
-#: with OpenBLAS (``python benchmarks/run.py`` prints both paths and the choice): forming the joint
-#: ``x[n, s] w[n, s, a]`` (per entry); a dense matrix-vector product (per matrix entry); a dense
-#: matrix-matrix product (per multiply-add); the dense per-policy path (per entry of ``P_pi`` formed or
-#: multiplied); a sparse matrix-vector product (per stored entry); a sparse matrix times several vectors (per
-#: stored entry and vector); forming the sparse per-policy matrices (per stored entry and policy); one call.
-_JOINT, _GEMV, _GEMM, _PP = 1.0e-9, 0.3e-9, 0.1e-9, 0.4e-9
-_SPMV, _SPMM, _BUILD, _CALL = 1.5e-9, 0.6e-9, 4e-9, 5e-6
+#: Cost-model constants, seconds per unit of each feature of :func:`cost_features`, fitted by non-negative
+#: least squares to timings of both paths across S = 10^2..10^5 (``python benchmarks/fit_costs.py`` measures,
+#: fits and prints them; one BLAS thread, a 2-core x86 machine with OpenBLAS).  Keys: (sparse, path).
+_COSTS: dict[tuple[bool, str], tuple[float, ...]] = {
+    (False, "shared"): (1.0e-9, 0.3e-9, 0.1e-9, 10e-6),
+    (False, "per_policy"): (0.4e-9, 0.4e-9, 5e-6),
+    (True, "shared"): (1.0e-9, 1.5e-9, 0.6e-9, 10e-6),
+    (True, "per_policy"): (4e-9, 1.5e-9, 5e-6),
+}
 #: The per-policy path's matrices are built only while they take at most this share of the memory limit.
 _PER_POLICY_SHARE = 0.25
+
+
+def cost_features(mdp: FiniteMDP, n: int, steps: int) -> dict[str, tuple[float, ...]]:
+    """The work of ``steps`` propagation steps for ``n`` policies along each path, as counts (see :data:`_COSTS`).
+
+    Dense ``shared``: joint entries ``steps n S A``, matrix-vector entries
+    ``steps S A S`` (n = 1), matrix-matrix multiply-adds ``steps n S A S`` (n > 1),
+    calls ``steps``.  Dense ``per_policy``: ``n S A S`` to form the ``P_pi``,
+    ``steps n S^2`` to multiply, calls ``steps``.  Sparse (``nnz`` stored
+    entries) ``shared``: ``steps n S A``, ``steps nnz`` (n = 1), ``steps n nnz``
+    (n > 1), ``steps``; sparse ``per_policy``: ``n nnz`` to form each
+    ``P_pi^T``, ``steps n nnz`` matrix-vector work, ``steps n`` calls.
+    """
+    S, A = float(mdp.n_states), float(mdp.n_actions)
+    n, steps = float(n), float(steps)
+    one = n == 1
+    if mdp.sparse:
+        nnz = float(mdp.nnz)
+        return {"shared": (steps * n * S * A, steps * nnz * one, steps * n * nnz * (not one), steps),
+                "per_policy": (n * nnz, steps * n * nnz, steps * n)}
+    return {"shared": (steps * n * S * A, steps * S * A * S * one, steps * n * S * A * S * (not one), steps),
+            "per_policy": (n * S * A * S, steps * n * S * S, steps)}
 
 
 def product_costs(mdp: FiniteMDP, n: int, steps: int) -> dict[str, float]:
     """Estimated seconds of ``steps`` propagation steps for ``n`` policies along each path of :data:`PRODUCTS`.
 
-    Dense: ``shared`` costs ``steps (n S A + S A S max(1, n))`` (one matrix-vector
-    or matrix-matrix product per step), ``per_policy`` ``n S A S`` to form the
-    ``P_pi`` and ``steps n S^2``.  Sparse (``nnz`` stored entries): ``shared``
-    costs ``steps n (S A + nnz)`` (a sparse matrix times n vectors),
-    ``per_policy`` ``n nnz`` to form one block-diagonal matrix and ``steps n nnz``
-    matrix-vector work (at most: actions that share successors merge).
+    The features of :func:`cost_features` times the fitted :data:`_COSTS`.
     ``per_policy`` is ``inf`` where its matrices would not fit in a quarter of
     the memory limit.
     """
-    S, A = float(mdp.n_states), float(mdp.n_actions)
-    n, steps = float(n), float(steps)
-    if mdp.sparse:
-        nnz = float(mdp.nnz)
-        shared = steps * (n * S * A * _JOINT + n * nnz * (_SPMV if n == 1 else _SPMM) + 2 * _CALL)
-        per = n * nnz * _BUILD + steps * (n * nnz * _SPMV + _CALL)
-        per_bytes = n * nnz * 40.0
-    else:
-        gemm = S * A * S * _GEMV if n == 1 else n * S * A * S * _GEMM
-        shared = steps * (n * S * A * _JOINT + gemm + 2 * _CALL)
-        per = (n * S * A * S + steps * n * S * S) * _PP + steps * _CALL
-        per_bytes = n * S * S * FLOAT
+    feats = cost_features(mdp, n, steps)
+    out = {path: float(sum(f * c for f, c in zip(feats[path], _COSTS[(mdp.sparse, path)]))) for path in feats}
+    per_bytes = float(n) * (float(mdp.nnz) * 12.0 if mdp.sparse else float(mdp.n_states) ** 2 * FLOAT)
     if per_bytes > _PER_POLICY_SHARE * memory_limit():
-        per = math.inf
-    return {"shared": shared, "per_policy": per}
+        out["per_policy"] = math.inf
+    return out
 
 
 def choose_product(mdp: FiniteMDP, n: int, steps: int, product: str = "auto") -> str:
@@ -191,7 +201,7 @@ def _propagate(mdp: FiniteMDP, w: np.ndarray, x0: np.ndarray, steps: int, visit:
     require("policies", float(chunk) * S * S * FLOAT, f"the per-policy transition matrices of {chunk} policies")
     for lo in range(0, n, chunk):
         rows = slice(lo, min(n, lo + chunk))
-        M = np.einsum("nsa,sat->nst", w[rows], Pd)  # P_pi[n, s, s']
+        M = np.matmul(w[rows].transpose(1, 0, 2), Pd).transpose(1, 0, 2)  # P_pi[n, s, s'], S small products
         x = np.array(x0[rows], dtype=float)
         if M.shape[0] == 1:
             M0 = M[0]

@@ -32,8 +32,8 @@ checked against central finite differences in the tests.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 import math
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np

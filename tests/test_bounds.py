@@ -15,8 +15,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from tabular_fdiv import DIVERGENCES, enumerate_trajectories, load_mdp_json
-from tabular_fdiv import bounds
-from tabular_fdiv.check import CLAIM_IDS, CLAIMS, check_report, evaluate_file, find_counterexample
+from tabular_fdiv.analysis import bounds
+from tabular_fdiv.analysis.check import CLAIM_IDS, CLAIMS, check_report, evaluate_file, find_counterexample
 from tabular_fdiv.occupancy import state_action_distribution
 from tabular_fdiv.testing import distribution_pairs, mdp_with_policies
 

@@ -8,17 +8,12 @@ import numpy as np
 import pytest
 
 from tabular_fdiv import DIVERGENCES, FdivError, bandit, gridworld, random_mdp, random_policies
-from tabular_fdiv.certify import (
-    _hull_kind,
-    certified_optimum,
-    occupancy_program,
-    time_indexed_occupancy,
-)
+from tabular_fdiv.analysis.certify import _hull_kind, certified_optimum, occupancy_program, time_indexed_occupancy
 from tabular_fdiv.divergences import CVX_PERSPECTIVES, alpha_divergence, js_weighted, perspective_cvx
-from tabular_fdiv.evaluate import divergence_table, evaluate_class, level_distributions
+from tabular_fdiv.analysis.evaluate import divergence_table, evaluate_class, level_distributions
 from tabular_fdiv.occupancy import state_per_time
 from tabular_fdiv.policy import noisy_choices
-from tabular_fdiv.problem import ClassSpec, Problem, deterministic_class
+from tabular_fdiv.problems.record import ClassSpec, Problem, deterministic_class
 
 NAMES = list(DIVERGENCES)
 FAMILY = [alpha_divergence(2.0), alpha_divergence(-1.0), alpha_divergence(0.3), js_weighted(0.2)]

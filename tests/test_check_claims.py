@@ -6,10 +6,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tabular_fdiv import bounds
-from tabular_fdiv.check import CLAIMS, evaluate_file, mismatch_cases, problem_cases, run_checks
+from tabular_fdiv.analysis import bounds
+from tabular_fdiv.analysis.check import CLAIMS, evaluate_file, mismatch_cases, problem_cases, run_checks
 from tabular_fdiv.divergences import get_divergence
-from tabular_fdiv.envs import bandit, random_mdp, random_policies
+from tabular_fdiv.problems.bandit import bandit
+from tabular_fdiv.problems.random_mdps import random_mdp, random_policies
 from tabular_fdiv.errors import FdivError
 from tabular_fdiv.occupancy import enumerate_trajectories, state_distribution
 from tabular_fdiv.trajectory import dp_divergence

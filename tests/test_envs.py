@@ -9,8 +9,8 @@ import pytest
 from scipy.special import rel_entr
 
 from tabular_fdiv import FdivError, bandit, gridworld, load_mdp_json, make_problem
-from tabular_fdiv.envs import mdp_to_json
-from tabular_fdiv.evaluate import evaluate_class
+from tabular_fdiv.problems.files import mdp_to_json
+from tabular_fdiv.analysis.evaluate import evaluate_class
 
 
 def test_bandit_distributions_closed_form():
@@ -156,7 +156,7 @@ def test_from_gymnasium_model_table():
     }
     env = SimpleNamespace(unwrapped=SimpleNamespace(P=table, initial_state_distrib=np.array([1.0, 0, 0])),
                           spec=SimpleNamespace(id="Toy-v0"))
-    from tabular_fdiv.toytext import toytext_mdp
+    from tabular_fdiv.problems.toytext import toytext_mdp
 
     mdp, _, _ = toytext_mdp(env, horizon=4)
     assert mdp.name == "Toy-v0"

@@ -6,21 +6,7 @@ import numpy as np
 import pytest
 
 from tabular_fdiv import DIVERGENCES, FdivError, bandit, gridworld
-from tabular_fdiv.estimation import (
-    bounded_table_estimate,
-    conditional_ratio,
-    fgan_estimate,
-    fixed_estimator_bound,
-    linear_estimate,
-    lsq_ratio_cvx,
-    lsq_ratio_kernel,
-    lsq_ratio_tabular,
-    sample_counts,
-    sample_state_actions,
-    state_action_features,
-    tabular_estimate,
-    tabular_witness,
-)
+from tabular_fdiv.analysis.estimation import bounded_table_estimate, conditional_ratio, fgan_estimate, fixed_estimator_bound, linear_estimate, lsq_ratio_cvx, lsq_ratio_kernel, lsq_ratio_tabular, sample_counts, sample_state_actions, state_action_features, tabular_estimate, tabular_witness
 from tabular_fdiv.occupancy import state_action_distribution
 from tabular_fdiv.paper.h2 import h2_experiment, h2_summary
 
@@ -340,7 +326,7 @@ def _walk_nan(obj, path=""):
 def test_estimate_report_for_gan_has_no_nan():
     """`fdiv estimate --env bandit --divergence gan`: D_gan = js - log 4 < 0 left no policy with
     truth > 0 for the relative bias, and the summary was nan."""
-    from tabular_fdiv.reports import estimate_report
+    from tabular_fdiv_cli.reports import estimate_report
 
     rep = estimate_report("bandit", divergences="gan", repeats=5)
     assert _walk_nan(rep) == []
@@ -354,7 +340,7 @@ def test_estimate_report_for_gan_has_no_nan():
 def test_estimate_report_with_every_estimate_infinite_has_no_nan():
     """`fdiv estimate --env gridworld --samples 100`: every kl / rkl estimate is inf (an outcome only
     one sample has) while the truth is finite; the summary averaged over an empty set."""
-    from tabular_fdiv.reports import estimate_report
+    from tabular_fdiv_cli.reports import estimate_report
 
     rep = estimate_report("gridworld", samples=100, repeats=3, max_policies=10)
     assert _walk_nan(rep) == []

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from tabular_fdiv import DIVERGENCES, bandit, enumerate_trajectories, gridworld, random_mdp, random_policies
-from tabular_fdiv.problem import Problem
-from tabular_fdiv.evaluate import evaluate_class
+from tabular_fdiv.problems.record import Problem
+from tabular_fdiv.analysis.evaluate import evaluate_class
 from tabular_fdiv.paper.h1 import sweep_bandit
 from tabular_fdiv.occupancy import state_action_distribution, state_distribution
 from tabular_fdiv.policy import PolicySet

@@ -7,8 +7,8 @@ import numpy as np
 from typer.testing import CliRunner
 
 from tabular_fdiv import bandit, gridworld
-from tabular_fdiv.evaluate import evaluate_class
-from tabular_fdiv.learning import landscape
+from tabular_fdiv.analysis.evaluate import evaluate_class
+from tabular_fdiv.analysis.learning import landscape
 from tabular_fdiv.paper import figures as F
 from tabular_fdiv.paper.experiments import dagger_counterexample, steering_fits
 from tabular_fdiv.paper.h1 import sweep_bandit

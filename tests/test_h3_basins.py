@@ -179,7 +179,7 @@ def test_exact_f_vim_ends_in_the_predicted_basins():
     """The algorithm itself (exact f-VIM, discriminator and policy steps) from a grid of angles ends at the minimum
     of the basin each angle lies in, except next to a maximum: its discriminator starts at V = 0, so its first
     steps are not the exact gradient (an angle 0.0025 past a maximum crosses it)."""
-    from tabular_fdiv.learning import f_vim_exact_batch
+    from tabular_fdiv.analysis.learning import f_vim_exact_batch
 
     b = exact_basins(bandit(), "rkl", mapping="acb", learner="softmax")
     x0 = -math.pi + 2 * math.pi * (np.arange(60) + 0.31) / 60

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from tabular_fdiv import DIVERGENCES, FdivError, bandit, gridworld
-from tabular_fdiv.learning import ALGORITHMS, landscape, train
+from tabular_fdiv.analysis.learning import ALGORITHMS, landscape, train
 from tabular_fdiv.paper.h3 import h3_experiment
 from tabular_fdiv.parametric import gradient, objective
 

@@ -9,9 +9,9 @@ import pytest
 from scipy.optimize import minimize
 
 from tabular_fdiv import FdivError, bandit, gridworld, random_mdp, random_policies
-from tabular_fdiv.problem import Problem
-from tabular_fdiv.evaluate import evaluate_class
-from tabular_fdiv.optimize import _soft_box, optimize, rkl_backward, stationary_rkl
+from tabular_fdiv.problems.record import Problem
+from tabular_fdiv.analysis.evaluate import evaluate_class
+from tabular_fdiv.analysis.optimize import _soft_box, optimize, rkl_backward, stationary_rkl
 from tabular_fdiv.policy import ProductClass, noisy_choices
 from tabular_fdiv.trajectory import dp_divergence
 

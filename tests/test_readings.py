@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from tabular_fdiv import bandit, gridworld
 from tabular_fdiv.divergences import DIVERGENCES
-from tabular_fdiv.learning import train
+from tabular_fdiv.analysis.learning import train
 from tabular_fdiv.paper.experiments import DaggerSearch, dagger_counterexample, dagger_search
 from tabular_fdiv.paper.h1 import (SWITCH_NOISES, SWITCH_TIE, bandit_switch_points, gridworld_reading,
                                    switch_points_markdown)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from tabular_fdiv.paper.readme import SECTIONS, check_readme
+from tabular_fdiv_cli.readme import SECTIONS, check_readme
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -71,7 +71,7 @@ def test_h3_table_example_runs():
 @pytest.mark.parametrize("name", [n for n, sec in SECTIONS.items() if not sec.slow])
 def test_generated_readme_block_is_what_its_command_prints(name):
     """Every generated table in the README equals what its command prints now (python -m
-    tabular_fdiv.paper.readme --write NAME regenerates it)."""
+    tabular_fdiv_cli.readme --write NAME regenerates it)."""
     assert check_readme([name]) == {}
 
 

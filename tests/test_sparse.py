@@ -10,14 +10,14 @@ import scipy.sparse as sp
 from typer.testing import CliRunner
 
 from tabular_fdiv import FdivError, FiniteMDP, gridworld, make_problem, random_mdp, random_sparse_mdp
-from tabular_fdiv.certify import occupancy_program, time_indexed_occupancy
+from tabular_fdiv.analysis.certify import occupancy_program, time_indexed_occupancy
 from tabular_fdiv.divergences import DIVERGENCES
-from tabular_fdiv.envs import load_mdp_json, mdp_to_json
+from tabular_fdiv.problems.files import load_mdp_json, mdp_to_json
 from tabular_fdiv.occupancy import (PRODUCTS, choose_product, cost_to_go, count_trajectories,
                                     enumerate_trajectories, product_costs, state_action_distribution,
                                     state_distribution, state_per_time)
-from tabular_fdiv.optimize import rkl_backward
-from tabular_fdiv.problem import json_count
+from tabular_fdiv.analysis.optimize import rkl_backward
+from tabular_fdiv.problems.record import json_count
 from tabular_fdiv.resources import limited_memory
 from tabular_fdiv.trajectory import DP_DIVERGENCES, dp_divergence, ever_reachable, reachable, sample_trajectories
 from tabular_fdiv_cli import app
@@ -307,7 +307,7 @@ def test_sparse_json_errors_are_one_line_with_exit_2(tmp_path, transitions, mess
 
 # ------------------------------------------------------------------ commands
 def test_occupancy_omits_large_arrays_and_writes_npz(tmp_path, monkeypatch):
-    from tabular_fdiv import reports
+    from tabular_fdiv_cli import reports
 
     monkeypatch.setattr(reports, "REPORT_ENTRIES", 200)  # per-time 21 x 42 omitted; 42 and 168 printed
     out = tmp_path / "occ.npz"
@@ -331,7 +331,7 @@ def test_occupancy_omits_large_arrays_and_writes_npz(tmp_path, monkeypatch):
 
 
 def test_optimize_time_indexed_npz_matches_the_library(tmp_path, monkeypatch):
-    from tabular_fdiv import reports
+    from tabular_fdiv_cli import reports
 
     monkeypatch.setattr(reports, "REPORT_ENTRIES", 50)
     out = tmp_path / "opt.npz"

@@ -16,9 +16,9 @@ gym = pytest.importorskip("gymnasium")
 from tabular_fdiv import FdivError  # noqa: E402
 from tabular_fdiv.occupancy import state_per_time  # noqa: E402
 from tabular_fdiv.policy import get_noise  # noqa: E402
-from tabular_fdiv.problem import Problem  # noqa: E402
+from tabular_fdiv.problems.record import Problem
 from tabular_fdiv.resources import limited_memory  # noqa: E402
-from tabular_fdiv.toytext import GymSettings, optimal_q, parse_env_args, toytext_mdp  # noqa: E402
+from tabular_fdiv.problems.toytext import GymSettings, optimal_q, parse_env_args, toytext_mdp
 
 NOT_SLIPPERY = (("is_slippery", False),)
 FROZEN_HOLES = {5, 7, 11, 12}
@@ -311,7 +311,7 @@ def test_missing_gymnasium(monkeypatch):
 
 
 def test_import_does_not_import_gymnasium():
-    code = "import sys, tabular_fdiv.toytext; print('gymnasium' in sys.modules)"
+    code = "import sys, tabular_fdiv.problems.toytext; print('gymnasium' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 

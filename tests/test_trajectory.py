@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 
 from tabular_fdiv import DIVERGENCES, FdivError, enumerate_trajectories, get_divergence, gridworld
-from tabular_fdiv.evaluate import evaluate_class
+from tabular_fdiv.analysis.evaluate import evaluate_class
 from tabular_fdiv.testing import mdp_with_policies
 from tabular_fdiv.trajectory import DP_DIVERGENCES, dp_divergence, log_alpha_sum, monte_carlo_divergence
 

@@ -19,13 +19,12 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ..divergences import Divergence, parse_divergences
-from ..envs import bandit
+from ..problems.bandit import bandit
 from ..errors import FdivError
-from ..evaluate import (LEVELS, ClassResult, SweepResult, divergence_table, evaluate_class, level_distributions,
-                        sweep_eps)
+from ..analysis.evaluate import LEVELS, ClassResult, SweepResult, divergence_table, evaluate_class, level_distributions, sweep_eps
 from ..occupancy import state_distribution
 from ..policy import get_noise
-from ..problem import Problem
+from ..problems.record import Problem
 
 __all__ = ["sweep_bandit", "SwitchPoints", "bandit_switch_points", "SWITCH_NOISES", "SWITCH_STEP", "SWITCH_TIE",
            "gridworld_reading", "switch_points_markdown", "GRIDWORLD_RULE", "BANDIT_DOMAIN"]
@@ -45,7 +44,7 @@ BANDIT_DOMAIN = (0.0, 0.5)
 #: Step of the scan that brackets the switch points (plus points approaching either end to 1e-9).
 SWITCH_STEP = 1e-3
 #: Policies within this relative distance of the least value are tied (A and B are mirror images:
-#: their values agree to rounding, far inside this; :data:`~tabular_fdiv.evaluate.TIE_RTOL`).
+#: their values agree to rounding, far inside this; :data:`~tabular_fdiv.analysis.evaluate.TIE_RTOL`).
 SWITCH_TIE = 1e-12
 
 
@@ -168,7 +167,7 @@ def bandit_switch_points(divergences: str | Sequence[str | Divergence] | None = 
     Args:
         divergences: registry names (default all).
         noises: noise models (default :data:`SWITCH_NOISES`, every model).
-        level: one of :data:`~tabular_fdiv.evaluate.LEVELS`.
+        level: one of :data:`~tabular_fdiv.analysis.evaluate.LEVELS`.
         step: the bracketing scan's step, in (0, 0.05].
     """
     divs = parse_divergences(divergences)
@@ -265,7 +264,7 @@ def gridworld_reading(problem: Problem, result: ClassResult | None = None) -> di
 
     Args:
         problem: a gridworld (a problem with a layout, a start and a centre).
-        result: its :func:`~tabular_fdiv.evaluate.evaluate_class` for rkl, js, kl (computed if absent).
+        result: its :func:`~tabular_fdiv.analysis.evaluate.evaluate_class` for rkl, js, kl (computed if absent).
 
     Returns:
         ``{"start_actions": {key: action}, "enters_centre": {key: bool}, "centre_mass": {key: float},

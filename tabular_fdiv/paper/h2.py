@@ -1,6 +1,6 @@
 """H2 (section 6.1): sample estimates against the truth for every policy of a class.
 
-The estimators themselves are general (:mod:`tabular_fdiv.estimation`); this is
+The estimators themselves are general (:mod:`tabular_fdiv.analysis.estimation`); this is
 the paper's experiment over them and its statistics (relative bias, the
 normalised axes of the true-against-estimated figure).
 """
@@ -16,9 +16,9 @@ import numpy as np
 
 from ..divergences import get_divergence, parse_divergences
 from ..errors import FdivError
-from ..estimation import box_interval, check_positive, get_estimator, sample_counts, state_action_features
+from ..analysis.estimation import box_interval, check_positive, get_estimator, sample_counts, state_action_features
 from ..occupancy import state_action_distribution
-from ..problem import Problem
+from ..problems.record import Problem
 from ..resources import FLOAT, require
 
 __all__ = ["H2Result", "h2_experiment", "h2_summary", "normalise", "extended_mean", "f_at_one",
@@ -152,7 +152,7 @@ def h2_experiment(problem: Problem, *, divergences: str | Sequence[str] | None =
     One expert dataset per repetition is shared by all policies; each policy
     gets its own learner samples.  Classes larger than ``max_policies`` are
     subsampled uniformly (seeded).  The truth is the exact state-action divergence.
-    ``estimator`` is a name of :data:`~tabular_fdiv.estimation.ESTIMATOR_REGISTRY`
+    ``estimator`` is a name of :data:`~tabular_fdiv.analysis.estimation.ESTIMATOR_REGISTRY`
     (its options, e.g. ``bound`` or ``steps``, as keywords).
     """
     divs = parse_divergences(divergences)
@@ -349,7 +349,7 @@ def _estimates(d: Any, n: int, cp: np.ndarray, cqx: np.ndarray, keys: tuple, lo:
                pairs: bool) -> np.ndarray:
     """Boxed tabular estimates ``[m, R]`` (in-sample) or ``[m, R // 2]`` (held-out: fitted on repetition
     ``2k``, evaluated on ``2k + 1``): the closed form of
-    :func:`~tabular_fdiv.estimation.clipped_table_estimate`, by table look-up of each outcome's term.
+    :func:`~tabular_fdiv.analysis.estimation.clipped_table_estimate`, by table look-up of each outcome's term.
 
     Args:
         cp: expert counts ``[R, X]``; cqx: learner counts outcome-major, ``[X, m, R]``; keys: :func:`_keys`.
@@ -421,7 +421,7 @@ def h2_study(problems: Any = None, *, readings: Any = None, seeds: Sequence[int]
 
     For every environment, seed, divergence (kl, rkl, js), box location and size and evaluation, each
     policy's boxed tabular estimates are computed in closed form
-    (:func:`~tabular_fdiv.estimation.clipped_table_estimate`, vectorised over the whole class) from
+    (:func:`~tabular_fdiv.analysis.estimation.clipped_table_estimate`, vectorised over the whole class) from
     ``samples`` i.i.d. expert and learner state-action pairs (multinomial counts of the exact
     distributions: the horizon-1 bandit's rollouts are exactly these; on the gridworld i.i.d. pairs stand
     in for the paper's rollouts, which for 65,536 policies do not fit the time budget), ``repeats`` times

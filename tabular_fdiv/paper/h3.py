@@ -36,12 +36,13 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ..divergences import Divergence, get_divergence
-from ..envs import bandit, gridworld
+from ..problems.bandit import bandit
+from ..problems.gridworld import gridworld
 from ..errors import FdivError
-from ..learning import CURVE, Progress, f_vim_exact_batch, get_algorithm, train
+from ..analysis.learning import CURVE, Progress, f_vim_exact_batch, get_algorithm, train
 from ..occupancy import state_action_distribution
 from ..parametric import divergence_values, gradient, objective
-from ..problem import Problem
+from ..problems.record import Problem
 from ..resources import FLOAT, require
 from .readings import Outcome, grid, reading_label, verdict
 
@@ -158,7 +159,7 @@ def landscape_slice(problem: Problem, family: Any) -> tuple[Callable[[np.ndarray
     """``(lift, k, label)``: angles ``x[K]`` to parameters ``theta[K, dim]``, the moving coordinate, the label.
 
     One-parameter families: the angle itself (``label`` ``None``).  Larger families: the slice of
-    :func:`~tabular_fdiv.learning.landscape` (:data:`SLICE_LABEL`): the free state with the most
+    :func:`~tabular_fdiv.analysis.learning.landscape` (:data:`SLICE_LABEL`): the free state with the most
     initial mass moves, every other state at the family's reference.
     """
     if family.dim == 1:

@@ -24,8 +24,9 @@ from collections.abc import Callable
 import math
 from typing import Any
 
-from ..envs import bandit, gridworld
-from ..evaluate import evaluate_class
+from ..problems.bandit import bandit
+from ..problems.gridworld import gridworld
+from ..analysis.evaluate import evaluate_class
 from .readings import Outcome, grid
 
 __all__ = ["h1_bandit_study", "h1_gridworld_study", "control_noise_study", "dagger_study", "dagger_markdown",

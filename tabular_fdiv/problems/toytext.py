@@ -4,12 +4,12 @@
 ``FrozenLake8x8-v1``, ``CliffWalking-v1``, ``CliffWalkingSlippery-v1``,
 ``Taxi-v4``, or any environment whose ``env.unwrapped`` carries a model table
 ``P[s][a] = [(prob, next_state, reward, terminated), ...]`` and an
-``initial_state_distrib``) into a :class:`~tabular_fdiv.problem.Problem`: the
+``initial_state_distrib``) into a :class:`~tabular_fdiv.problems.record.Problem`: the
 finite MDP read from the model table, an expert (discounted-optimal under the
 environment's reward, or uniform) executed under control noise, the
 deterministic policy class under the same noise, and a grid layout where the
 environment is a grid.  Gymnasium is imported only when a problem is built,
-never by ``import tabular_fdiv.toytext``.
+never by ``import tabular_fdiv.problems.toytext``.
 
 Terminal handling
 -----------------
@@ -47,7 +47,7 @@ down, left``; Taxi ``south, north, east, west, pickup, dropoff``; others
 ``0, 1, ...``.  States: ``"r,c"`` on FrozenLake (its ``desc``) and
 CliffWalking (4 x 12); ``"taxi_row,taxi_col,passenger,destination"`` on Taxi
 (``decode``); others ``"0", "1", ...``; absorbing copies add ``*``.
-FrozenLake and CliffWalking get a :class:`~tabular_fdiv.problem.GridLayout`
+FrozenLake and CliffWalking get a :class:`~tabular_fdiv.problems.record.GridLayout`
 (start: the one state with initial mass; marks: holes ``H`` and goal ``G``,
 or cliff cells ``C`` and goal ``G``); other environments none.  The class
 gives every absorbing state the single option ``*`` (uniform: every action
@@ -56,22 +56,30 @@ has the same effect there), so FrozenLake 4x4 has ``4 ** 11`` policies.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 import math
 import operator
 import re
-from typing import Any, ClassVar
 import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy import sparse
 
-from .errors import FdivError
-from .mdp import SPARSE_MIN_ENTRIES, FiniteMDP
-from .policy import get_noise
-from .problem import ClassSpec, GridLayout, Problem, Settings, check_eps, deterministic_class
-from .resources import FLOAT, require
+from ..errors import FdivError
+from ..mdp import SPARSE_MIN_ENTRIES, FiniteMDP
+from ..policy import get_noise
+from ..resources import FLOAT, require
+from .record import (
+    MAX_HORIZON,
+    ClassSpec,
+    GridLayout,
+    Problem,
+    Settings,
+    check_eps,
+    deterministic_class,
+)
 
 __all__ = [
     "GymSettings",
@@ -90,8 +98,6 @@ __all__ = [
 EXPERTS = ("optimal", "uniform")
 #: The toy-text ids named in error messages (any env with a model table works).
 TOYTEXT_IDS = ("FrozenLake-v1", "FrozenLake8x8-v1", "CliffWalking-v1", "CliffWalkingSlippery-v1", "Taxi-v4")
-#: Largest horizon accepted.
-MAX_HORIZON = 1_000_000
 #: Actions within this of the best ``Q*`` are ties (the expert mixes them uniformly).
 TIE_TOL = 1e-9
 #: Value iteration stops when the sup-norm change is below this (times ``max(1, max |V|)``).

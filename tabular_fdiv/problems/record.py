@@ -4,24 +4,25 @@ A :class:`Problem` holds the MDP, the expert's executed policy, the policy
 class, and the optional pieces some analyses need: a parametric family (for
 landscapes and policy gradient), a mode classifier (for ``collapsed`` /
 ``mode``), a grid layout (for arrow displays) and the typed settings that
-built it.  Every environment factory (:mod:`tabular_fdiv.envs`: the paper's
+built it.  Every environment factory (:mod:`tabular_fdiv.problems`: the paper's
 bandit and gridworld, JSON files, gymnasium toy-text) builds the whole record,
 so no module outside the factories asks which environment it is.
 """
 
 from __future__ import annotations
 
+import json
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from functools import cached_property
-import math
 from typing import Any, ClassVar
 
 import numpy as np
 
-from .errors import FdivError
-from .mdp import FiniteMDP
-from .policy import PolicySet, ProductClass, as_policy_batch, get_noise, noisy_choices
+from ..errors import FdivError
+from ..mdp import FiniteMDP
+from ..policy import PolicySet, ProductClass, as_policy_batch, get_noise, noisy_choices
 
 __all__ = [
     "Problem",
@@ -34,6 +35,9 @@ __all__ = [
     "deterministic_class",
     "check_eps",
     "check_int",
+    "check_json_int",
+    "json_repr",
+    "MAX_HORIZON",
 ]
 
 #: The kinds of policy class a problem declares.
@@ -313,7 +317,7 @@ class Problem:
                                 f"({'options: ' + ', '.join(self.family_options) if self.family_options else 'no family options'})")
         if self.family_factory is not None:
             return self.family_factory(**given)
-        from .parametric import softmax_family
+        from ..parametric import softmax_family
 
         return softmax_family(self)
 
@@ -321,7 +325,7 @@ class Problem:
         """``(collapsed, mode, share)`` of an executed policy ``pi[s, a]``; ``(None, None, None)`` without modes."""
         if self.modes is None:
             return None, None, None
-        from .occupancy import state_action_distribution
+        from ..occupancy import state_action_distribution
 
         return self.modes.classify(state_action_distribution(self.mdp, pi))
 
@@ -349,3 +353,23 @@ def json_count(n: int) -> int | str:
         log = math.log10(int(str(n)[:17])) + digits - 17
     exp = math.floor(log)
     return f"{10 ** (log - exp):.2f}e+{exp}"
+
+
+#: Largest horizon a factory or a file accepts.
+MAX_HORIZON = 1_000_000
+
+
+def check_json_int(name: str, value: object, lo: int, hi: int | None = None) -> int:
+    """:func:`check_int`, showing a bad value as the JSON file spells it."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise FdivError(f"{name}: must be an integer >= {lo}, got {json_repr(value)}")
+    return check_int(name, value, lo, hi)
+
+
+def json_repr(x: object, width: int = 80) -> str:
+    """A value as the JSON file spells it (``null``, ``true``, ``"3"``), shortened; Python's repr where JSON has none."""
+    try:
+        text = json.dumps(x, allow_nan=True)
+    except (TypeError, ValueError):
+        text = repr(x)
+    return text if len(text) <= width else text[: width - 3] + "..."

@@ -19,24 +19,30 @@ scipy only.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from functools import partial
-import math
 from typing import Any
 
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from .divergences import Divergence, get_divergence, parse_divergences
-from .errors import FdivError
+from ..divergences import Divergence, get_divergence, parse_divergences
+from ..errors import FdivError
+from ..occupancy import (
+    cost_to_go,
+    state_action_distribution,
+    state_distribution,
+    state_per_time,
+)
+from ..policy import ProductClass
+from ..problems.record import Problem
+from ..resources import FLOAT, PY_FLOAT, require
+from ..sampling import categorical
+from ..trajectory import dp_divergence, sample_trajectories
 from .estimation import conditional_ratio, discriminator_ascent
-from .occupancy import cost_to_go, state_action_distribution, state_distribution, state_per_time
-from .parametric import PolicyFamily, divergence_values, objective, policy_gradient
-from .policy import ProductClass
-from .problem import Problem
-from .resources import FLOAT, PY_FLOAT, require
-from .trajectory import categorical, dp_divergence, sample_trajectories
+from ..parametric import PolicyFamily, divergence_values, objective, policy_gradient
 
 __all__ = ["ALGORITHMS", "TrainResult", "train", "f_vim", "f_vim_exact_batch", "i_vim", "interactive_dre", "behaviour_cloning",
            "dagger", "landscape", "LandscapeResult",
@@ -70,7 +76,7 @@ class TrainResult:
         final_policy: ``pi[s, a]`` after the last iteration.
         theta: the final angles (parametric algorithms), else ``None``.
         collapsed, mode, share: the problem's mode classifier on the final policy
-            (:meth:`~tabular_fdiv.problem.Problem.classify`; ``None`` without one).
+            (:meth:`~tabular_fdiv.problems.record.Problem.classify`; ``None`` without one).
         extras: algorithm-specific numbers (interactive DRE: gamma, epsilon_class, the bound).
     """
 
@@ -168,7 +174,7 @@ def f_vim(problem: Problem, div: str | Divergence, *, iterations: int = 200, sam
     """Algorithm 1 (f-VIM) on the paper's parameterised class.
 
     Each iteration: ``w_steps`` preconditioned gradient-ascent steps on the
-    tabular estimator ``V`` (as :func:`~tabular_fdiv.estimation.fgan_estimate`,
+    tabular estimator ``V`` (as :func:`~tabular_fdiv.analysis.estimation.fgan_estimate`,
     warm-started), then one policy-gradient step with cost ``-f*(g_f(V))``.
     ``exact=True`` replaces the samples by the exact state-action distributions
     and the sampled policy gradient by the exact one.

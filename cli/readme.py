@@ -6,7 +6,7 @@ In ``README.md`` a generated block reads::
     ...the table...
     <!-- end generated: NAME -->
 
-and :data:`SECTIONS` says which command prints it.  ``python -m tabular_fdiv.paper.readme --write [NAME ...]``
+and :data:`SECTIONS` says which command prints it.  ``python -m tabular_fdiv_cli.readme --write [NAME ...]``
 regenerates blocks in place; ``--check`` exits 1 and names every block that differs from what its command
 prints now (the tests run the check for every block; the full claims table, which runs every experiment, is
 in the slow suite).  Benchmark rows are not generated: they are timings of one run and say so.
@@ -15,11 +15,11 @@ in the slow suite).  Benchmark rows are not generated: they are timings of one r
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
-from dataclasses import dataclass
 import re
 import subprocess
 import sys
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ["Section", "SECTIONS", "block", "generate", "check_readme", "write_readme", "README"]
@@ -48,25 +48,25 @@ class Section:
 def _claims() -> str:
     from tabular_fdiv_cli.render import claims_markdown
 
-    from .reproduce import reproduce_report
+    from tabular_fdiv.paper.reproduce import reproduce_report
 
     return claims_markdown(reproduce_report(figures=False))
 
 
 def _switch_points() -> str:
-    from .h1 import bandit_switch_points, switch_points_markdown
+    from tabular_fdiv.paper.h1 import bandit_switch_points, switch_points_markdown
 
     return switch_points_markdown(bandit_switch_points())
 
 
 def _check() -> str:
-    from ..check import check_markdown, check_report
+    from tabular_fdiv.analysis.check import check_markdown, check_report
 
     return check_markdown(check_report(cases=200, seed=0))
 
 
 def _dagger() -> str:
-    from .studies import dagger_markdown
+    from tabular_fdiv.paper.studies import dagger_markdown
 
     return dagger_markdown()
 

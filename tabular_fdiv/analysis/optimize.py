@@ -26,20 +26,20 @@ the strictly convex problem).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 import heapq
 import math
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from .divergences import DIVERGENCES
-from .problem import Problem
-from .errors import FdivError
-from .occupancy import state_distribution, state_per_time
-from .policy import ProductClass
-from .resources import FLOAT, require
-from .trajectory import dp_divergence, reachable
+from ..divergences import DIVERGENCES
+from ..errors import FdivError
+from ..occupancy import state_distribution, state_per_time
+from ..policy import ProductClass
+from ..problems.record import Problem
+from ..resources import FLOAT, require
+from ..trajectory import dp_divergence, reachable
 
 __all__ = ["Optimum", "CLASSES", "optimize", "stationary_rkl", "kl_cost", "rkl_backward"]
 

@@ -3,7 +3,7 @@
 Each function takes concrete inputs and returns :class:`Sides`: the left- and
 right-hand side and the relation the paper claims between them.  Whether the
 claim holds is then a comparison (:meth:`Sides.violation`), made by
-:mod:`tabular_fdiv.check` over many random MDPs.  Nothing here assumes the
+:mod:`tabular_fdiv.analysis.check` over many random MDPs.  Nothing here assumes the
 statement is true.
 
 Notation follows the paper: ``p`` / ``pi*`` is the expert, ``q`` / ``pi`` the
@@ -13,15 +13,15 @@ distribution over ``s_0 .. s_{T-1}``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from .divergences import DIVERGENCES, Divergence, get_divergence, variational_bound
-from .errors import FdivError
-from .mdp import FiniteMDP
-from .occupancy import (
+from ..divergences import DIVERGENCES, Divergence, get_divergence, variational_bound
+from ..errors import FdivError
+from ..mdp import FiniteMDP
+from ..occupancy import (
     DEFAULT_TRAJECTORY_LIMIT,
     Trajectories,
     enumerate_trajectories,
@@ -616,7 +616,7 @@ def dre_guarantee(best_rkl: float, horizon: int, c: float, gamma: float, epsilon
 
 
 #: The growth exponent of the regret the no-regret check allows over a run's second half
-#: (the toolkit's ``regret_sublinear`` rule, :func:`tabular_fdiv.learning.interactive_dre`).
+#: (the toolkit's ``regret_sublinear`` rule, :func:`tabular_fdiv.analysis.learning.interactive_dre`).
 NO_REGRET_EXPONENT = 0.75
 
 

@@ -2,7 +2,7 @@
 
 Each :class:`Claim` has a stable id, the statement as the paper makes it, the
 divergences it is claimed for, and an ``evaluate(case, divergence)`` that
-returns :class:`~tabular_fdiv.bounds.Sides`.  :func:`run_checks` evaluates
+returns :class:`~tabular_fdiv.analysis.bounds.Sides`.  :func:`run_checks` evaluates
 every (claim, divergence) pair over random MDPs and the paper's two
 environments, and for every pair that fails searches for a small
 counterexample, which it can write as a loadable JSON MDP file.
@@ -10,28 +10,31 @@ counterexample, which it can write as a loadable JSON MDP file.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
 import json
 import math
 import os
-from pathlib import Path
 import re
 import tempfile
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..divergences import NAMES, get_divergence
+from ..errors import FdivError
+from ..mdp import FiniteMDP
+from ..occupancy import Trajectories, enumerate_trajectories, state_action_distribution
+from ..policy import ProductClass
+from ..problems.bandit import bandit
+from ..problems.files import load_problem, mdp_to_json, problem_to_json
+from ..problems.gridworld import gridworld
+from ..problems.random_mdps import random_mdp, random_policies
+from ..problems.record import Problem, check_int
 from . import bounds
 from .bounds import Sides
-from .divergences import NAMES, get_divergence
-from .envs import bandit, gridworld, load_problem, mdp_to_json, problem_to_json, random_mdp, random_policies
-from .errors import FdivError
 from .learning import TrainResult, train
-from .mdp import FiniteMDP
-from .policy import ProductClass
-from .problem import Problem, check_int
-from .occupancy import Trajectories, enumerate_trajectories, state_action_distribution
 
 __all__ = ["Case", "Claim", "CLAIMS", "CLAIM_IDS", "random_cases", "paper_cases", "mismatch_cases", "problem_cases",
            "RUN_ITERATIONS", "RUN_SAMPLES", "RAY", "C_GRID", "ClaimResult", "run_checks",
@@ -572,7 +575,7 @@ def evaluate_file(claim_id: str, divergence: str, path: str | Path, seed: int | 
     ``seed`` defaults to the one recorded in the file's name field (for claims
     that draw random features).
     """
-    from .envs import load_mdp_json
+    from ..problems.files import load_mdp_json
 
     if claim_id not in CLAIMS:
         raise FdivError(f"claim: unknown id {claim_id!r} (known: {', '.join(CLAIM_IDS)})")

@@ -37,8 +37,8 @@ best-first branch and bound over the stationary deterministic policies of the cl
 convex program (time-indexed and stochastic at the free states) is a lower bound on
 every policy below it; a completion (the relaxed policy rounded per state to the
 option nearest its time-averaged distribution, then improved by single-state
-changes) evaluated exactly by the engine (:func:`tabular_fdiv.evaluate.level_distributions`
-and :func:`~tabular_fdiv.evaluate.divergence_table`) is an upper bound.  The search
+changes) evaluated exactly by the engine (:func:`tabular_fdiv.analysis.evaluate.level_distributions`
+and :func:`~tabular_fdiv.analysis.evaluate.divergence_table`) is an upper bound.  The search
 stops when ``upper - lower <= rtol * max(1, |upper|)``; the value it returns is
 always the exact engine value of a policy of the class, the convex programs give
 only the lower bound.  A search stopped by ``max_nodes`` or ``time_limit`` returns
@@ -58,22 +58,22 @@ from executing one option at every time (the mass-weighted L1 distance
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 import heapq
 import math
 import time
 import warnings
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 
-from .divergences import Divergence, get_divergence, perspective_cvx
-from .errors import FdivError
+from ..divergences import Divergence, get_divergence, perspective_cvx
+from ..errors import FdivError
+from ..occupancy import state_action_distribution
+from ..policy import ProductClass
+from ..problems.record import Problem
 from .evaluate import divergence_table, level_distributions
-from .occupancy import state_action_distribution
-from .policy import ProductClass
-from .problem import Problem
 
 __all__ = [
     "ProgramResult",

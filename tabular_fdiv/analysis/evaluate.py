@@ -14,20 +14,19 @@ from typing import Any
 
 import numpy as np
 
-from .divergences import Divergence, Ratio, parse_divergences
-from .policy import PolicySet, ProductClass
-from .problem import Problem, json_count
-from .resources import FLOAT, require
-from .errors import FdivError
-from .mdp import FiniteMDP
-from .occupancy import (
+from ..divergences import Divergence, Ratio, parse_divergences
+from ..errors import FdivError
+from ..mdp import FiniteMDP
+from ..occupancy import (
     DEFAULT_TRAJECTORY_LIMIT,
     enumerate_trajectories,
     state_action_distribution,
     state_distribution,
 )
-from .policy import as_policy_batch
-from .trajectory import DP_DIVERGENCES, dp_divergence, supports_dp
+from ..policy import PolicySet, ProductClass, as_policy_batch
+from ..problems.record import Problem, json_count
+from ..resources import FLOAT, require
+from ..trajectory import DP_DIVERGENCES, dp_divergence, supports_dp
 
 __all__ = [
     "LEVELS",

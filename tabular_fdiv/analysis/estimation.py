@@ -30,22 +30,22 @@ batch queried on the same states.
 
 from __future__ import annotations
 
+import math
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
-import math
 from typing import Any
-import warnings
 
 import numpy as np
 from scipy.optimize import minimize
 
-from .divergences import Divergence, get_divergence, variational_bound
-from .errors import FdivError
-from .mdp import FiniteMDP
-from .problem import check_int
-from .occupancy import state_action_distribution
-from .policy import as_policy_batch
-from .trajectory import sample_trajectories
+from ..divergences import Divergence, get_divergence, variational_bound
+from ..errors import FdivError
+from ..mdp import FiniteMDP
+from ..occupancy import state_action_distribution
+from ..policy import as_policy_batch
+from ..problems.record import check_int
+from ..trajectory import sample_trajectories
 
 __all__ = [
     "SAMPLING_MODES", "ESTIMATORS",
@@ -62,7 +62,7 @@ SAMPLING_MODES = ("rollouts", "iid")
 
 
 def check_positive(name: str, value: int) -> int:
-    """An integer >= 1 (:func:`~tabular_fdiv.problem.check_int`)."""
+    """An integer >= 1 (:func:`~tabular_fdiv.problems.record.check_int`)."""
     return check_int(name, value, 1)
 
 

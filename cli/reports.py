@@ -1,33 +1,45 @@
 """JSON-ready reports behind the ``fdiv`` commands: one function per command.
 
-Each function builds the problem (:func:`~tabular_fdiv.envs.make_problem`:
+Each function builds the problem (:func:`~tabular_fdiv.problems.registry.make_problem`:
 ``env`` a name or gymnasium id, or ``mdp`` a JSON file, with the factory's
 options), runs the computation and returns plain Python data (dicts, lists,
 floats, strings) in the shape the command prints with ``--json``; floats stay
 floats here (``inf`` included) and :func:`jsonable` turns infinities into the
 strings ``"inf"`` / ``"-inf"``.  Every report carries ``"problem"``
-(:meth:`~tabular_fdiv.problem.Problem.describe`) and ``"env"`` (its kind).
+(:meth:`~tabular_fdiv.problems.record.Problem.describe`) and ``"env"`` (its kind).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
-import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .divergences import NAMES, parse_divergences
-from .envs import make_problem, problem_to_json
-from .errors import FdivError
-from .evaluate import LEVELS, divergence_table, evaluate_class, level_distributions, sweep_eps, trajectory_table
-from .occupancy import DEFAULT_TRAJECTORY_LIMIT, average_state, state_per_time
-from .policy import ProductClass
-from .problem import Problem, check_int, json_count
-from .resources import PY_FLOAT, require
-from .trajectory import monte_carlo_divergence, supports_dp
+from tabular_fdiv.analysis.evaluate import (
+    LEVELS,
+    divergence_table,
+    evaluate_class,
+    level_distributions,
+    sweep_eps,
+    trajectory_table,
+)
+from tabular_fdiv.divergences import NAMES, parse_divergences
+from tabular_fdiv.errors import FdivError
+from tabular_fdiv.occupancy import (
+    DEFAULT_TRAJECTORY_LIMIT,
+    average_state,
+    state_per_time,
+)
+from tabular_fdiv.policy import ProductClass
+from tabular_fdiv.problems.files import problem_to_json
+from tabular_fdiv.problems.record import Problem, check_int, json_count
+from tabular_fdiv.problems.registry import make_problem
+from tabular_fdiv.resources import PY_FLOAT, require
+from tabular_fdiv.trajectory import monte_carlo_divergence, supports_dp
 
 __all__ = [
     "jsonable",
@@ -178,7 +190,7 @@ def enumerate_report(env: str | None = None, mdp: str | Path | None = None,
 
     Args:
         env, mdp, env_options: the problem (see :func:`problem_report`).
-        level: one of :data:`~tabular_fdiv.evaluate.LEVELS`.
+        level: one of :data:`~tabular_fdiv.analysis.evaluate.LEVELS`.
         divergences: names; ``None`` for every registry row.
         top: for classes larger than ``top``, ``policies`` lists the union of
             each divergence's ``top`` best policies (ordered by the first
@@ -259,7 +271,7 @@ def sweep_report(env: str | None = None, mdp: str | Path | None = None,
     Returns:
         ``{"env", "problem", "eps": [...], "optimal": {key: [policy per eps]},
         "optimal_values": {key: [...]}, "values": {key: {policy: [...]}}}``
-        (``values`` for classes up to :data:`~tabular_fdiv.evaluate.SWEEP_LIST` policies); with
+        (``values`` for classes up to :data:`~tabular_fdiv.analysis.evaluate.SWEEP_LIST` policies); with
         ``exact``: ``{"env", "problem", "exact": true, "level", "domain", "policies", "step",
         "noise": {model: {key: {"switch_points": [{"eps", "from", "to"}], "intervals": [{"lo", "hi",
         "optimum", "tied"}], "ends": [...]}}}}``.
@@ -273,7 +285,7 @@ def sweep_report(env: str | None = None, mdp: str | Path | None = None,
         problem = problem_report(env, mdp, env_options)
         if problem.kind != "bandit":
             raise FdivError(f"exact: --exact computes switch points for the bandit only, got {problem.kind}")
-        from .paper.h1 import bandit_switch_points
+        from tabular_fdiv.paper.h1 import bandit_switch_points
 
         noise = (env_options or {}).get("noise")
         sp = bandit_switch_points(divergences, noises=None if noise is None else [noise], level=_check_level(level))
@@ -393,7 +405,7 @@ def divergence_report(env: str | None = None, mdp: str | Path | None = None,
 
 
 #: What one occupancy entry ``x_t(s, a)`` costs in a cvxpy program (variable, flow and noise constraints,
-#: canonicalisation, the solver): peak traced memory of tabular_fdiv.certify.occupancy_program measured at
+#: canonicalisation, the solver): peak traced memory of tabular_fdiv.analysis.certify.occupancy_program measured at
 #: 17-30 KB per entry on gridworlds of 1,920-8,640 entries (roughly linear); rounded up.
 CVX_BYTES_PER_ENTRY = 32 * 1024
 
@@ -412,13 +424,13 @@ def optimize_report(env: str | None = None, mdp: str | Path | None = None,
     * ``level="state_action"`` (the paper's objective, the default):
       ``--class deterministic`` (stationary, one option per state) is a
       best-first branch and bound with the convex program over occupancy
-      measures as its bound (:func:`~tabular_fdiv.certify.certified_optimum`,
+      measures as its bound (:func:`~tabular_fdiv.analysis.certify.certified_optimum`,
       every registry divergence); ``--class stochastic --time-indexed`` is the
-      convex program itself, exact (:func:`~tabular_fdiv.certify.occupancy_program`).
+      convex program itself, exact (:func:`~tabular_fdiv.analysis.certify.occupancy_program`).
       Stationary stochastic policies are not a convex program at this level,
       and time-indexed deterministic ones are not searched: both are refused.
     * ``level="trajectory"``: kl and rkl by exact recursions
-      (:func:`~tabular_fdiv.optimize.optimize`), any class and time indexing.
+      (:func:`~tabular_fdiv.analysis.optimize.optimize`), any class and time indexing.
 
     Returns:
         ``{"env", "problem", "level", "class", "time_indexed", "optima": {key:
@@ -430,7 +442,7 @@ def optimize_report(env: str | None = None, mdp: str | Path | None = None,
         entries are ``null`` (``omitted`` says why); ``npz`` writes every optimum's
         ``<key>.policy`` (and ``<key>.choices[t, s]``) to an ``.npz`` file.
     """
-    from .optimize import CLASSES
+    from tabular_fdiv.analysis.optimize import CLASSES
 
     if level not in OPTIMIZE_LEVELS:
         raise FdivError(f"level: unknown level {level!r} (known: {', '.join(OPTIMIZE_LEVELS)})")
@@ -472,7 +484,7 @@ def _trajectory_optimum(problem: Problem, key: str, klass: str, time_indexed: bo
                         progress: Any, arrays: Arrays) -> dict[str, Any]:
     import time
 
-    from .optimize import optimize
+    from tabular_fdiv.analysis.optimize import optimize
 
     t0 = time.perf_counter()
     opt = optimize(problem, key, klass=klass, time_indexed=time_indexed,
@@ -499,7 +511,7 @@ def _trajectory_optimum(problem: Problem, key: str, klass: str, time_indexed: bo
 
 def _state_action_optimum(problem: Problem, d: Any, klass: str, max_nodes: int | None,
                           time_limit: float | None, arrays: Arrays) -> dict[str, Any]:
-    from . import certify
+    from tabular_fdiv.analysis import certify
 
     m = problem.mdp
     require("horizon", float(m.horizon) * m.n_states * m.n_actions * CVX_BYTES_PER_ENTRY,
@@ -541,7 +553,7 @@ def estimate_report(env: str | None = None, mdp: str | Path | None = None,
         "preferred": {key: [policy]}, "summary": {key: {...}}}``; normalised
         values are ``(x - f(1))`` divided by its largest finite value over the policies.
     """
-    from .paper.h2 import h2_experiment
+    from tabular_fdiv.paper.h2 import h2_experiment
 
     if isinstance(seed, bool) or int(seed) < 0:
         raise FdivError(f"seed: must be >= 0, got {seed!r}")
@@ -563,7 +575,7 @@ def landscape_report(env: str | None = None, mdp: str | Path | None = None,
         "share"}]}, "reference": [...] or null}`` (families with more than one
         parameter: a slice through the start state, the others at the reference).
     """
-    from .learning import landscape
+    from tabular_fdiv.analysis.learning import landscape
 
     if isinstance(points, bool) or int(points) > 1_000_000:
         raise FdivError(f"points: at most 1000000, got {points!r}")
@@ -586,7 +598,7 @@ def train_report(env: str | None = None, mdp: str | Path | None = None,
         "divergences"}], "final_policy": [[...]], "collapsed", "mode", "share",
         "theta", "extras"}``.
     """
-    from .learning import train
+    from tabular_fdiv.analysis.learning import train
 
     problem = problem_report(env, mdp, env_options)
     r = train(problem, algo, progress=progress, **options)
@@ -604,8 +616,8 @@ def h3_report(env: str | None = None, mdp: str | Path | None = None,
         {algo: {"collapsed", "modes", "runs", "final": [...]}}}`` (``collapsed``
         is ``None`` for problems without a mode classifier).
     """
-    from .learning import get_algorithm
-    from .paper.h3 import h3_experiment
+    from tabular_fdiv.analysis.learning import get_algorithm
+    from tabular_fdiv.paper.h3 import h3_experiment
 
     names = [a.strip().lower() for a in str(algos).split(",")]
     if not names or any(not a for a in names):
@@ -624,7 +636,7 @@ def h3_report(env: str | None = None, mdp: str | Path | None = None,
 
 def export_report(env: str | None = None, mdp: str | Path | None = None,
                   env_options: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """The problem as a JSON MDP document (:func:`~tabular_fdiv.envs.problem_to_json`)."""
+    """The problem as a JSON MDP document (:func:`~tabular_fdiv.problems.files.problem_to_json`)."""
     return problem_to_json(problem_report(env, mdp, env_options))
 
 

@@ -1,0 +1,60 @@
+"""The paper's bandit (section 5's three-armed bandit under control noise) as a problem factory."""
+
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import partial
+from typing import ClassVar
+
+import numpy as np
+
+from ..mdp import FiniteMDP
+from ..policy import ProductClass, get_noise
+from .record import ClassSpec, Modes, Problem, Settings, check_eps
+
+
+@dataclass(frozen=True)
+class BanditSettings(Settings):
+    """The paper's bandit (section 6.1).
+
+    Attributes:
+        eps: the paper's eps0, in [0, 0.5] (so that M is a distribution).
+        noise: control-noise model of the expert, A and B.
+    """
+
+    kind: ClassVar[str] = "bandit"
+    eps: float = 0.28
+    noise: str = "uniform"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "eps", check_eps("eps", self.eps, 0.0, 0.5))
+        object.__setattr__(self, "noise", get_noise(self.noise).name)
+
+    def build(self) -> Problem:
+        """One state, actions a, b, c, horizon 1; the class {A, B, M}.
+
+        The expert picks a or b with probability 1/2 each.  A picks a, B picks
+        b, M draws (a, b, c) with probabilities (eps, eps, 1 - 2 eps).  Control
+        noise at level ``eps`` is applied to the expert, A and B; M's
+        distribution is the paper's, as it stands.  Modes: a and b.
+        """
+        from ..parametric import bandit_family
+
+        eps, model = self.eps, get_noise(self.noise)
+        mdp = FiniteMDP(np.ones((1, 3, 1)), np.ones(1), 1, states=("s",), actions=("a", "b", "c"), name="bandit")
+        expert = model(np.array([[0.5, 0.5, 0.0]]), eps)
+        chosen = model(np.eye(3)[:2], eps)  # A, B
+        M = np.array([[eps, eps, 1.0 - 2.0 * eps]])
+        cls = ProductClass((np.concatenate([chosen, M]),), (("A", "B", "M"),))
+        modes = Modes(("a", "b"), np.eye(3, dtype=bool)[:2, None, :], np.ones((1, 3), dtype=bool))
+        return Problem(mdp, expert, cls, self, ClassSpec("listed", model.name, eps),
+                       family_factory=partial(bandit_family, noise=model.name, eps=eps),
+                       family_options=("mapping",), modes=modes)
+
+
+def bandit(eps: float = 0.28, *, noise: str = "uniform") -> Problem:
+    """The paper's bandit (see :class:`BanditSettings`)."""
+    return BanditSettings(eps, noise).build()
+
+

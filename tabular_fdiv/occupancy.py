@@ -80,10 +80,10 @@ PRODUCTS = ("auto", "shared", "per_policy")
 #: least squares to timings of both paths across S = 10^2..10^5 (``python benchmarks/fit_costs.py`` measures,
 #: fits and prints them; one BLAS thread, a 2-core x86 machine with OpenBLAS).  Keys: (sparse, path).
 _COSTS: dict[tuple[bool, str], tuple[float, ...]] = {
-    (False, "shared"): (1.0e-9, 0.3e-9, 0.1e-9, 10e-6),
-    (False, "per_policy"): (0.4e-9, 0.4e-9, 5e-6),
-    (True, "shared"): (1.0e-9, 1.5e-9, 0.6e-9, 10e-6),
-    (True, "per_policy"): (4e-9, 1.5e-9, 5e-6),
+    (False, "shared"): (4.49e-09, 1.77e-10, 6.79e-11, 7.63e-06),
+    (False, "per_policy"): (7.42e-10, 1.99e-10, 3.02e-06),
+    (True, "shared"): (0.0, 2.37e-09, 1.68e-09, 5.89e-06),
+    (True, "per_policy"): (2.12e-08, 1.36e-09, 1.94e-06),
 }
 #: The per-policy path's matrices are built only while they take at most this share of the memory limit.
 _PER_POLICY_SHARE = 0.25
@@ -120,7 +120,8 @@ def product_costs(mdp: FiniteMDP, n: int, steps: int) -> dict[str, float]:
     """
     feats = cost_features(mdp, n, steps)
     out = {path: float(sum(f * c for f, c in zip(feats[path], _COSTS[(mdp.sparse, path)]))) for path in feats}
-    per_bytes = float(n) * (float(mdp.nnz) * 12.0 if mdp.sparse else float(mdp.n_states) ** 2 * FLOAT)
+    S2 = float(mdp.n_states) ** 2 * FLOAT  # one dense P_pi; the dense path holds a cache-sized chunk of them
+    per_bytes = float(mdp.nnz) * 12.0 if mdp.sparse else S2 * min(float(n), max(1.0, _CACHE_BYTES // S2))
     if per_bytes > _PER_POLICY_SHARE * memory_limit():
         out["per_policy"] = math.inf
     return out

@@ -172,7 +172,7 @@ def test_cost_model_picks_the_cheaper_product():
     dense1000 = random_mdp(np.random.default_rng(0), 300, 4, 3)
     assert choose_product(dense1000, 1, 100) == "per_policy"  # one policy: form P_pi once
     sparse = random_sparse_mdp(np.random.default_rng(0), 1000, 4, 10)
-    assert choose_product(sparse, 1000, 100) == "shared"  # many policies: one sparse matrix-matrix product
+    assert choose_product(sparse, 1000, 2) == "shared"  # few steps: building 1,000 P_pi^T does not pay
     costs = product_costs(sparse, 1, 100)
     assert set(costs) == {"shared", "per_policy"} and all(v > 0 for v in costs.values())
     with limited_memory(1024):

@@ -1,0 +1,247 @@
+"""The kernel at the limit (issue 26): every row as a ratio against its baseline, in one process.
+
+Every contender of a row runs in the same process, interleaved (A B A B ...), best
+of ``--repeat`` (default 5), with BLAS pinned to one thread by threadpoolctl; the
+answers are asserted equal (1e-12) before any timing.  Ratio > 1: the engine is
+faster.  The sparse S = 100,000 row is also compared with the memory-bandwidth
+floor measured in the same run: bytes the product touches per step (values 8 B +
+32-bit column 4 B per stored entry, row pointers, the vector read and written)
+divided by the copy bandwidth (``np.copyto`` of 256 MiB, read + written bytes
+counted, STREAM's convention).  Whole-process rows (``fdiv`` start-up, the
+gridworld enumerate command) run the commands as subprocesses.
+
+Run: ``python benchmarks/kernel.py [--repeat 5] [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import datetime
+import io
+import os
+import platform
+import subprocess
+import sys
+import time
+import warnings
+from typing import Any, Callable
+
+import numpy as np
+import scipy.sparse as sp
+from threadpoolctl import threadpool_info, threadpool_limits
+
+from tabular_fdiv.occupancy import backward_induction, choose_product, cost_to_go, policy_value, state_per_time
+from tabular_fdiv.problems.random_mdps import random_mdp, random_sparse_mdp
+
+ROWS: list[tuple[str, float, str]] = []  # (work, ratio, note)
+
+
+def race(contenders: dict[str, Callable[[], Any]], repeat: int) -> dict[str, float]:
+    """Best seconds of each contender over ``repeat`` interleaved rounds."""
+    best = {k: float("inf") for k in contenders}
+    for _ in range(repeat):
+        for k, fn in contenders.items():
+            t0 = time.perf_counter()
+            fn()
+            best[k] = min(best[k], time.perf_counter() - t0)
+    return best
+
+
+def agree(a: Any, b: Any, what: str) -> None:
+    diff = float(np.max(np.abs(np.asarray(a, dtype=float) - np.asarray(b, dtype=float))))
+    assert diff <= 1e-12, f"{what}: answers differ by {diff:.2e}"
+
+
+def row(work: str, t: dict[str, float], engine: str, baseline: str, note: str = "") -> None:
+    ratio = t[baseline] / t[engine]
+    ROWS.append((work, ratio, f"{t[engine] * 1e3:.3f} ms vs {t[baseline] * 1e3:.3f} ms {baseline}" + note))
+
+
+def numpy_loop(P: np.ndarray, rho0: np.ndarray, pi: np.ndarray, T: int) -> np.ndarray:
+    """The dense baseline a user writes: form ``P_pi`` once, then ``T`` vector-matrix products."""
+    P_pi = np.einsum("sa,sat->st", pi, P)
+    out = np.empty((T + 1, rho0.size))
+    out[0] = rho0
+    for t in range(T):
+        out[t + 1] = out[t] @ P_pi
+    return out
+
+
+def scipy_loop(flat: Any, rho0: np.ndarray, pi: np.ndarray, T: int) -> np.ndarray:
+    """The sparse baseline: ``P_pi^T = (D_pi P)^T`` in scipy.sparse once, then ``T`` products."""
+    S, A = pi.shape
+    D = sp.csr_array((pi.ravel(), (np.repeat(np.arange(S), A), np.arange(S * A))), shape=(S, S * A))
+    P_piT = (D @ sp.csr_array(flat)).T.tocsr()
+    out = np.empty((T + 1, S))
+    out[0] = rho0
+    for t in range(T):
+        out[t + 1] = P_piT @ out[t]
+    return out
+
+
+def dense_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
+    T = 100
+    for S in (100, 1000):
+        m = random_mdp(rng, S, 4, T)
+        pi = rng.dirichlet(np.ones(4), S)
+        agree(state_per_time(m, pi), numpy_loop(m.P, m.rho0, pi, T), f"dense S = {S}")
+        t = race({"engine": lambda: state_per_time(m, pi), "numpy P_pi loop": lambda: numpy_loop(m.P, m.rho0, pi, T)},
+                 repeat * (4 if S == 100 else 1))
+        extra = f"; overhead {(t['engine'] - t['numpy P_pi loop']) * 1e6:+.0f} us" if S == 100 else ""
+        row(f"one policy, dense S = {S}, A = 4, T = 100, per-time distributions", t, "engine", "numpy P_pi loop",
+            extra)
+    n = 100 if quick else 1000
+    m = random_mdp(rng, 100, 4, T)
+    pis = rng.dirichlet(np.ones(4), (n, 100))
+    loop = lambda: np.stack([numpy_loop(m.P, m.rho0, p, T) for p in pis])  # noqa: E731
+    agree(state_per_time(m, pis), loop(), "batched")
+    t = race({"engine": lambda: state_per_time(m, pis), "numpy P_pi loop per policy": loop}, max(2, repeat // 2))
+    row(f"{n} policies batched, dense S = 100", t, "engine", "numpy P_pi loop per policy",
+        f" ({choose_product(m, n, T)} product)")
+
+
+def copy_bandwidth(repeat: int) -> float:
+    a = np.ones(32 << 20)
+    b = np.empty_like(a)
+    best = min(_timed(lambda: np.copyto(b, a)) for _ in range(repeat))
+    return 2 * a.nbytes / best
+
+
+def _timed(fn: Callable[[], Any]) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def sparse_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
+    T = 100
+    for S in ((1000,) if quick else (1000, 100_000)):
+        m = random_sparse_mdp(rng, S, 4, T, successors=10)
+        pi = rng.dirichlet(np.ones(4), S)
+        agree(state_per_time(m, pi), scipy_loop(m.transitions, m.rho0, pi, T), f"sparse S = {S}")
+        con = {"engine": lambda: state_per_time(m, pi),
+               "scipy.sparse P_pi loop": lambda: scipy_loop(m.transitions, m.rho0, pi, T)}
+        for path in ("shared", "per_policy"):
+            con[path] = lambda path=path: state_per_time(m, pi, product=path)
+        t = race(con, repeat if S <= 1000 else max(2, repeat // 2))
+        faster = min(t["shared"], t["per_policy"])
+        chosen = choose_product(m, 1, T)
+        row(f"one policy, sparse S = {S:,}, 10 successors", t, "engine", "scipy.sparse P_pi loop",
+            f" ({chosen} chosen, {t[chosen] / faster:.2f}x the faster path)")
+        if S == 100_000:
+            MT = m.policy_matrix(pi, transposed=True)
+            step_bytes = MT.nnz * 12 + (S + 1) * 4 + 2 * S * 8
+            bw = copy_bandwidth(repeat)
+            step = (t["engine"]) / T
+            ROWS.append(("sparse S = 100,000 against the memory-bandwidth floor (time per step / floor)",
+                         (step_bytes / bw) / step,
+                         f"{step * 1e3:.2f} ms a step vs floor {step_bytes / bw * 1e3:.2f} ms "
+                         f"({step_bytes / 2**20:.1f} MiB a step, copy bandwidth {bw / 1e9:.1f} GB/s; "
+                         f"ratio = floor / time, so 1/{(step / (step_bytes / bw)):.2f}x the floor)"))
+
+
+def mdptoolbox_rows(rng: np.random.Generator, repeat: int) -> None:
+    try:
+        from hiive.mdptoolbox import mdp as mtb  # optional: pip install mdptoolbox-hiive
+    except ImportError:
+        ROWS.append(("backward induction / policy value vs mdptoolbox-hiive", float("nan"), "skipped: not installed"))
+        return
+    S, A, T = 1000, 4, 100
+    m = random_sparse_mdp(rng, S, A, T, successors=10)
+    flat = sp.csr_array(m.transitions)
+    Ps = [sp.csr_matrix(flat[np.arange(S) * A + a]) for a in range(A)]
+    cost = rng.random((S, A))
+
+    def toolbox(P: Any, R: np.ndarray, check: bool) -> np.ndarray:
+        with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            fh = mtb.FiniteHorizon(P, R, 1.0, T, skip_check=not check)
+            fh.run()
+        return fh.V
+
+    # optimal values: V_t = min_a [c + P V_{t+1}] = -max_a [-c + P (-V_{t+1})]
+    agree(backward_induction(m, cost)[0].T, -toolbox(Ps, -cost, False), "backward induction")
+    t = race({"engine": lambda: backward_induction(m, cost),
+              "mdptoolbox skip_check=True": lambda: toolbox(Ps, -cost, False),
+              "mdptoolbox with checks": lambda: toolbox(Ps, -cost, True)}, repeat)
+    row("backward induction (occupancy.backward_induction), sparse S = 1,000, T = 100", t, "engine",
+        "mdptoolbox skip_check=True", f"; {t['mdptoolbox with checks'] / t['engine']:.1f}x with its checks")
+    pi = rng.dirichlet(np.ones(A), S)
+    P_pi = [sp.csr_matrix(m.policy_matrix(pi))]
+    c_pi = (pi * cost).sum(axis=1)
+    agree(policy_value(m, pi, np.broadcast_to(cost, (T, S, A))).T, toolbox(P_pi, c_pi[:, None], False), "value")
+    costs = np.broadcast_to(cost, (T, S, A))
+    t = race({"policy_value": lambda: policy_value(m, pi, costs), "cost_to_go": lambda: cost_to_go(m, pi, costs),
+              "mdptoolbox skip_check=True": lambda: toolbox(P_pi, c_pi[:, None], False)}, repeat)
+    row("value of one policy (policy_value), sparse S = 1,000, T = 100", t, "policy_value",
+        "mdptoolbox skip_check=True", " (its P_pi given, ours formed inside)")
+    row("value of one policy (cost_to_go: every Q_t as well)", t, "cost_to_go", "mdptoolbox skip_check=True")
+
+
+def process(args: list[str], repeat: int) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run(args, capture_output=True, check=True)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+NAIVE = """
+import numpy as np
+from scipy.special import rel_entr
+from tabular_fdiv import gridworld
+from tabular_fdiv.occupancy import state_action_distribution
+g = gridworld()
+p = state_action_distribution(g.mdp, g.expert)
+print(min(rel_entr(p, state_action_distribution(g.mdp, pi)).sum() for pi in g.policies.pi))
+"""
+
+
+def process_rows(repeat: int, quick: bool) -> None:
+    py = sys.executable
+    fdiv = [py, "-c", "import sys; from tabular_fdiv_cli.app import main; sys.argv[0] = 'fdiv'; main()"]
+    r = max(1, repeat if not quick else 1)
+    numpy_s = process([py, "-c", "import numpy"], r)
+    help_s = process(fdiv + ["--help"], r)
+    ROWS.append(("fdiv --help vs python -c 'import numpy' (goal: at most 2x the import)", numpy_s * 2 / help_s,
+                 f"{help_s:.2f} s vs {numpy_s:.2f} s import numpy ({help_s / numpy_s:.1f}x the import; "
+                 f"ratio = 2 x import / help)"))
+    if quick:
+        return
+    enum_s = process(fdiv + ["enumerate", "--env", "gridworld", "--json"], min(r, 3))
+    naive_s = process([py, "-c", NAIVE], 1)
+    ROWS.append(("fdiv enumerate --env gridworld --json vs a naive per-policy script (KL only), whole processes",
+                 naive_s / enum_s, f"{enum_s:.2f} s vs {naive_s:.2f} s (goal 5x)"))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--quick", action="store_true", help="small sizes only (seconds)")
+    args = ap.parse_args()
+    rng = np.random.default_rng(0)
+    with threadpool_limits(1, user_api="blas"):
+        blas = [f"{i['internal_api']} {i['version']} ({i['num_threads']} thread)" for i in threadpool_info()
+                if i["user_api"] == "blas"]
+        dense_rows(rng, args.repeat, args.quick)
+        sparse_rows(rng, args.repeat, args.quick)
+        mdptoolbox_rows(rng, args.repeat)
+    try:
+        process_rows(args.repeat, args.quick)
+    except subprocess.CalledProcessError as err:  # the command itself failed: say so, keep the other rows
+        ROWS.append(("whole-process rows", float("nan"), f"skipped: {' '.join(err.cmd[3:])} exited {err.returncode}"))
+    print(f"{datetime.date.today()}, {platform.machine()} {os.cpu_count()} cores, Python "
+          f"{platform.python_version()}, numpy {np.__version__}, BLAS {', '.join(blas)}; best of {args.repeat}, "
+          "interleaved, answers equal to 1e-12")
+    print()
+    print("| work | engine vs baseline (> 1: engine faster) | times |")
+    print("|---|---|---|")
+    for work, ratio, note in ROWS:
+        mark = "" if not np.isfinite(ratio) else (" ✔" if ratio >= 1.0 else " **loses**")
+        print(f"| {work} | {ratio:.2f}x{mark} | {note} |")
+
+
+if __name__ == "__main__":
+    main()

@@ -9,7 +9,7 @@ import pytest
 
 from tabular_fdiv import DIVERGENCES, FdivError, bandit, gridworld, random_mdp, random_policies
 from tabular_fdiv.analysis.certify import _hull_kind, certified_optimum, occupancy_program, time_indexed_occupancy
-from tabular_fdiv.divergences import CVX_PERSPECTIVES, alpha_divergence, js_weighted, perspective_cvx
+from tabular_fdiv.divergences import alpha_divergence, js_weighted, perspective_cvx
 from tabular_fdiv.analysis.evaluate import divergence_table, evaluate_class, level_distributions
 from tabular_fdiv.occupancy import state_per_time
 from tabular_fdiv.policy import noisy_choices
@@ -52,7 +52,7 @@ def _check_against_enumeration(problem, keys):
 # ------------------------------------------------------------ DCP perspectives
 @pytest.mark.parametrize("d", list(DIVERGENCES.values()) + FAMILY, ids=lambda d: d.key)
 def test_perspective_cvx_equals_the_numpy_formula(d, rng):
-    assert set(CVX_PERSPECTIVES) == set(DIVERGENCES)
+    assert all(e.cvx_perspective is not None for e in DIVERGENCES.values())  # every row has a convex program
     for _ in range(5):
         p = rng.dirichlet(np.ones(7))
         q = rng.dirichlet(np.ones(7))
@@ -83,9 +83,15 @@ def test_perspective_cvx_minimises_to_zero_and_refuses_bad_input():
     with pytest.raises(FdivError, match="non-negative"):
         perspective_cvx("kl", -p, cp.Variable(3))
     import dataclasses
-    custom = dataclasses.replace(DIVERGENCES["kl"], name="mine")
+    custom = dataclasses.replace(DIVERGENCES["kl"], name="mine", cvx_perspective=None)
     with pytest.raises(FdivError, match="no DCP perspective"):
         perspective_cvx(custom, p, cp.Variable(3))
+    # the capability is a field of the record: a renamed copy keeps it, whatever its name
+    renamed = dataclasses.replace(DIVERGENCES["kl"], name="mine")
+    q = cp.Variable(3, nonneg=True)
+    expr, cons = perspective_cvx(renamed, p, q)
+    cp.Problem(cp.Minimize(expr), [cp.sum(q) == 1] + cons).solve(solver="CLARABEL")
+    assert expr.value == pytest.approx(0.0, abs=1e-7)
 
 
 # ------------------------------------------------------------------ the hulls

@@ -82,7 +82,7 @@ def test_gridworld_corner_layout_and_errors():
         gridworld(start=(3, 1))
     with pytest.raises(FdivError, match="transition_noise: unknown model 'x'"):
         gridworld(transition_noise="x")
-    with pytest.raises(FdivError, match="eps2: must lie in"):
+    with pytest.raises(FdivError, match=r"eps2: must be a number in \[0, 1\] \(got "):
         gridworld(eps2=1.5)
     with pytest.raises(FdivError, match="horizon: must be an integer >= 1"):
         gridworld(horizon=0)
@@ -115,7 +115,7 @@ def test_json_round_trip(tmp_path):
     (lambda d: d.pop("horizon"), "missing key 'horizon'"),
     (lambda d: d.update(horizn=2), "unknown key 'horizn'"),
     (lambda d: d.update(horizon=True), "horizon: must be an integer >= 1, got true"),
-    (lambda d: d.update(horizon=0), "horizon: must be an integer >= 1, got 0"),
+    (lambda d: d.update(horizon=0), r"horizon: must be an integer in \[1, 1000000\] \(got 0\)"),
     (lambda d: d.update(initial=[0.5, 0.4]), r"initial: must sum to 1 \(tolerance 1e-09\), got"),
     (lambda d: d.update(initial=[1.0, -0.0, 0.0]), r"initial: expected shape \(2,\)"),
     (lambda d: d["transitions"][0].__setitem__(1, [1.0]), "transitions: must be a .*array"),
@@ -137,7 +137,7 @@ def test_json_file_errors(tmp_path):
     bad.write_text('{"horizon": 1,')
     with pytest.raises(FdivError, match="malformed JSON in .*bad.json at line 1"):
         load_mdp_json(bad)
-    with pytest.raises(FdivError, match="cannot read"):
+    with pytest.raises(FdivError, match="mdp: no such file"):
         load_mdp_json(tmp_path / "missing.json")
     (tmp_path / "list.json").write_text("[1, 2]")
     with pytest.raises(FdivError, match="top level .* must be an object"):

@@ -97,7 +97,7 @@ def test_file_listed_class_expert_key_and_modes():
     (dict(initial=["1", 0, 0]), 'initial: must be a number, got "1"'),
     (dict(initial=[True, 0, 0]), "initial: must be a number, got true"),
     (dict(states=[1, 2, 3]), "states: must be a list of strings"),
-    (dict(horizon=10 ** 30), "horizon: must be an integer <= 1000000"),
+    (dict(horizon=10 ** 30), r"horizon: must be an integer in \[1, 1000000\] \(got 1000000000000000000000000000000\)"),
     (dict(horizon=1e30), "horizon: must be an integer >= 1"),
     (dict(family={"kind": "neural"}), "family.kind: unknown kind 'neural'"),
 ])

@@ -10,8 +10,8 @@ from typing import ClassVar
 import numpy as np
 
 from ..mdp import FiniteMDP
-from ..policy import ProductClass, get_noise
-from .record import ClassSpec, Modes, Problem, Settings, check_eps
+from ..policy import NOISE_MODELS, ProductClass, get_noise
+from .record import ClassSpec, Modes, Problem, Settings, check_eps, option
 
 
 @dataclass(frozen=True)
@@ -24,8 +24,11 @@ class BanditSettings(Settings):
     """
 
     kind: ClassVar[str] = "bandit"
-    eps: float = 0.28
-    noise: str = "uniform"
+    eps: float = option(0.28, type=float, help="Control noise of the class (bandit: the paper's eps0, in [0, 0.5]; "
+                                                "gridworld: eps1; gymnasium: of the class and the expert; files: "
+                                                "overrides the file's).")
+    noise: str = option("uniform", help="Control-noise model of the class and the expert.",
+                        choices=lambda: tuple(NOISE_MODELS))
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "eps", check_eps("eps", self.eps, 0.0, 0.5))

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,9 +13,10 @@ from typing import Any, ClassVar
 import numpy as np
 import scipy.sparse as sp
 
+from .. import inputs
 from ..errors import FdivError
 from ..mdp import FiniteMDP, check_distribution
-from ..policy import PolicySet, ProductClass, get_noise
+from ..policy import NOISE_MODELS, PolicySet, ProductClass, get_noise
 from ..resources import PY_FLOAT, require
 from .record import (
     MAX_HORIZON,
@@ -29,6 +29,7 @@ from .record import (
     check_json_int,
     deterministic_class,
     json_repr,
+    option,
 )
 
 _REQUIRED = ("horizon", "initial", "transitions", "policies")
@@ -74,10 +75,7 @@ def _depth_ok(text: str) -> bool:
 def _read_json(source: str | Path) -> Any:
     path = Path(source)
     where = str(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as e:
-        raise FdivError(f"mdp: cannot read {where}: {e.strerror or e}") from None
+    raw = inputs.read_input("mdp", path)  # a regular file: a FIFO, a folder or a device is refused unopened
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
@@ -97,6 +95,8 @@ def _numbers(x: Any, field_name: str, depth: int) -> Any:
     if depth == 0:
         if isinstance(x, bool) or not isinstance(x, (int, float)):
             raise FdivError(f"{field_name}: must be a number, got {json_repr(x)}")
+        if isinstance(x, int) and abs(x) > inputs.FLOAT_MAX_INT:
+            raise FdivError(f"{field_name}: must be a number within float range (got {json_repr(x)})")
         return x
     if not isinstance(x, list):
         raise FdivError(f"{field_name}: must be a (non-ragged) array of numbers, got {type(x).__name__}")
@@ -197,6 +197,9 @@ def _sparse_json(x: Mapping[str, Any]) -> sp.csr_array:
         raise FdivError(f"transitions.entries: must be a non-empty list of [s, a, s_next, p], got {json_repr(entries)}")
     if len(entries) > MAX_SPARSE_ENTRIES:
         raise FdivError(f"transitions.entries: {len(entries)} entries exceed the limit {MAX_SPARSE_ENTRIES}")
+    if S * A > len(entries):  # before any array of size S: every (s, a) row needs an entry of its own
+        raise FdivError(f"transitions.shape: {S} x {A} = {S * A} (s, a) rows need at least one entry each, "
+                        f"but the file stores {len(entries)} (got {json_repr(shape)})")
     require("transitions", 64.0 * len(entries) + 16.0 * S * A, f"{len(entries)} sparse transition entries")
     arr = _entries_fast(entries, (S, A, S))
     if arr is not None:
@@ -212,9 +215,7 @@ def _sparse_json(x: Mapping[str, Any]) -> sp.csr_array:
                 name = ("s", "a", "s_next")[j]
                 raise FdivError(f"transitions.entries[{k}]: {name} must be an integer in [0, {limits[j] - 1}], "
                                 f"got {json_repr(v)}")
-        p = e[3]
-        if isinstance(p, bool) or not isinstance(p, (int, float)) or not math.isfinite(p) or p < 0:
-            raise FdivError(f"transitions.entries[{k}]: p must be a finite number >= 0, got {json_repr(p)}")
+        inputs.number(f"transitions.entries[{k}].p", e[3], lo=0.0)
     arr = np.array(entries, dtype=float)
     idx = arr[:, :3].astype(np.int64)
     return sp.csr_array((arr[:, 3], (idx[:, 0] * A + idx[:, 1], idx[:, 2])), shape=(S * A, S))
@@ -228,7 +229,10 @@ def _entries_fast(entries: list, limits: tuple[int, int, int]) -> np.ndarray | N
     cols = list(zip(*entries))
     if any(set(map(type, cols[j])) != {int} for j in range(3)) or not set(map(type, cols[3])) <= {int, float}:
         return None
-    arr = np.fromiter(itertools.chain.from_iterable(entries), dtype=float, count=4 * len(entries)).reshape(-1, 4)
+    try:
+        arr = np.fromiter(itertools.chain.from_iterable(entries), dtype=float, count=4 * len(entries)).reshape(-1, 4)
+    except OverflowError:  # an integer beyond float range: the entry-by-entry check names it
+        return None
     idx, p = arr[:, :3], arr[:, 3]
     if np.any(idx < 0) or np.any(idx >= np.array(limits)) or not np.all(np.isfinite(p)) or np.any(p < 0):
         return None
@@ -309,8 +313,9 @@ class FileSettings(Settings):
 
     kind: ClassVar[str] = "file"
     path: str = ""
-    noise: str | None = None
-    eps: float | None = None
+    noise: str | None = option(None, help="Control-noise model (files: overrides the file's).",
+                               choices=lambda: tuple(NOISE_MODELS))
+    eps: float | None = option(None, type=float, help="Control noise (files: overrides the file's).")
 
     def __post_init__(self) -> None:
         if not isinstance(self.path, (str, Path)) or not str(self.path):
@@ -367,9 +372,7 @@ def load_problem(source: str | Path | Mapping[str, Any], *, noise: str | None = 
     file_noise = spec_doc.get("noise", "uniform")
     if not isinstance(file_noise, str):
         raise FdivError(f"class.noise: must be a string, got {json_repr(file_noise)}")
-    file_eps = spec_doc.get("eps", 0.0)
-    if isinstance(file_eps, bool) or not isinstance(file_eps, (int, float)):
-        raise FdivError(f"class.eps: must be a number in [0, 1], got {json_repr(file_eps)}")
+    file_eps = inputs.probability("class.eps", spec_doc.get("eps", 0.0))
     spec = ClassSpec(kind, noise if noise is not None else file_noise, eps if eps is not None else file_eps)
     layout = None
     if "layout" in doc:
@@ -382,6 +385,8 @@ def load_problem(source: str | Path | Mapping[str, Any], *, noise: str | None = 
         if rows * cols > mdp.n_states:
             raise FdivError(f"layout: {rows}x{cols} cells exceed the MDP's {mdp.n_states} states")
         marks = {}
+        if not isinstance(ld.get("marks", []), list):
+            raise FdivError(f"layout.marks: must be a list of [state, letter] pairs, got {json_repr(ld['marks'])}")
         for m in ld.get("marks", []):
             if not isinstance(m, list) or len(m) != 2 or not isinstance(m[1], str):
                 raise FdivError(f"layout.marks: each entry must be [state, letter], got {json_repr(m)}")
@@ -427,12 +432,12 @@ def load_problem(source: str | Path | Mapping[str, Any], *, noise: str | None = 
             if offsets.shape != (mdp.n_states, mdp.n_actions) or not np.all(np.isfinite(offsets)):
                 raise FdivError(f"family.offsets: expected finite [S][A] = {(mdp.n_states, mdp.n_actions)}, "
                                 f"got {offsets.shape}")
+            if not isinstance(fd.get("free", []), list):
+                raise FdivError(f"family.free: must be a list of states, got {json_repr(fd['free'])}")
             free = np.array([_state_index(mdp, s, "family.free") for s in fd.get("free", [])], dtype=int)
             if free.size == 0:
                 raise FdivError("family.free: needs at least one state")
-            sharp = fd.get("sharpness", 2.5)
-            if isinstance(sharp, bool) or not isinstance(sharp, (int, float)) or not math.isfinite(sharp):
-                raise FdivError(f"family.sharpness: must be a number, got {json_repr(sharp)}")
+            sharp = inputs.number("family.sharpness", fd.get("sharpness", 2.5))
             fnoise = get_noise(fd.get("noise", spec.noise)).name
             feps = check_eps("family.eps", fd.get("eps", spec.eps))
             fam = CosineSoftmax(offsets, free, np.array(expert), float(sharp), fnoise, feps)

@@ -13,7 +13,7 @@ import scipy.sparse as sp
 
 from ..errors import FdivError
 from ..mdp import SPARSE_MIN_ENTRIES, FiniteMDP
-from ..policy import get_noise
+from ..policy import NOISE_MODELS, get_noise
 from ..resources import FLOAT, require
 from .record import (
     MAX_HORIZON,
@@ -25,6 +25,7 @@ from .record import (
     check_eps,
     check_json_int,
     deterministic_class,
+    option,
 )
 
 #: Gridworld action labels, in index order.
@@ -91,18 +92,21 @@ class GridworldSettings(Settings):
     """
 
     kind: ClassVar[str] = "gridworld"
-    eps: float = 0.14
-    eps2: float = 0.15
-    horizon: int = 6
-    noise: str = "uniform"
-    transition_noise: str = "random"
-    start: Any = None
-    terminal: Any = None
-    centre: Any = None
-    expert_centre_action: str = "up"
-    rows: int = 3
-    cols: int = 3
-    obstacles: Any = ()
+    eps: float = option(0.14, type=float, help="Control noise of the policies, expert included (eps1), in [0, 1].")
+    eps2: float = option(0.15, type=float, help="Gridworld transition noise, in [0, 1].")
+    horizon: int = option(6, type=int, help="Horizon T, the number of moves (gridworld default 6; gymnasium: "
+                                           "required).")
+    noise: str = option("uniform", help="Control-noise model.", choices=lambda: tuple(NOISE_MODELS))
+    transition_noise: str = option("random", help="Gridworld slip model.", choices=tuple(TRANSITION_NOISE))
+    start: Any = option(None, help="Gridworld start cell 'row,col'.")
+    terminal: Any = option(None, help="Gridworld terminal cell 'row,col'.")
+    centre: Any = option(None, help="Gridworld centre cell 'row,col' (the one the expert avoids).")
+    expert_centre_action: str = option("up", help="Gridworld: the expert's action at the centre.",
+                                       choices=GRID_ACTIONS)
+    rows: int = option(3, type=int, help="Gridworld rows (>= 2).")
+    cols: int = option(3, type=int, help="Gridworld columns (>= 2).")
+    obstacles: Any = option((), flag="--obstacle", multiple=True,
+                            help="Gridworld obstacle cell 'row,col' (repeatable).")
 
     def __post_init__(self) -> None:
         put = partial(object.__setattr__, self)

@@ -11,15 +11,15 @@ so no module outside the factories asks which environment it is.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import MISSING, dataclass, field, fields
 from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
 
+from .. import inputs
 from ..errors import FdivError
 from ..mdp import FiniteMDP
 from ..policy import PolicySet, ProductClass, as_policy_batch, get_noise, noisy_choices
@@ -37,6 +37,8 @@ __all__ = [
     "check_int",
     "check_json_int",
     "json_repr",
+    "OptionSpec",
+    "option",
     "MAX_HORIZON",
 ]
 
@@ -45,25 +47,49 @@ CLASS_KINDS = ("deterministic", "listed")
 
 
 def check_eps(name: str, eps: object, lo: float = 0.0, hi: float = 1.0) -> float:
-    """A number in ``[lo, hi]`` (booleans and strings refused), as a float."""
-    if isinstance(eps, bool) or not isinstance(eps, (int, float, np.integer, np.floating)):
-        raise FdivError(f"{name}: must be a number in [{lo:g}, {hi:g}], got {eps!r}")
-    value = float(eps)
-    if not (math.isfinite(value) and lo <= value <= hi):
-        raise FdivError(f"{name}: must lie in [{lo:g}, {hi:g}], got {value!r}")
-    return value
+    """A number in ``[lo, hi]`` (booleans and strings refused; integers of any size checked before conversion)."""
+    return inputs.number(name, eps, lo=lo, hi=hi)
 
 
 def check_int(name: str, value: object, lo: int, hi: int | None = None) -> int:
     """A Python or numpy integer (not a bool, not a float, not a string) in ``[lo, hi]``, as an int."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise FdivError(f"{name}: must be an integer >= {lo}, got {value!r}"[:200])
-    v = int(value)
-    if v < lo:
-        raise FdivError(f"{name}: must be an integer >= {lo}, got {v}")
-    if hi is not None and v > hi:
-        raise FdivError(f"{name}: must be an integer <= {hi}, got {v}")
-    return v
+    return inputs.integer(name, value, lo, hi)
+
+
+@dataclass(frozen=True)
+class OptionSpec:
+    """A settings field offered as a command-line option (declared once, on the settings record).
+
+    Attributes:
+        name: the field (and keyword) name.
+        flag: its spelling on the command line (``--eps``; ``--obstacle`` for a repeatable one).
+        type: ``float``, ``int`` or ``str`` (what one value on the command line is).
+        help: what it means for this factory.
+        choices: the allowed values (a tuple, or a callable returning one, read from a registry), or ``None``.
+        multiple: repeatable (the field takes a list).
+    """
+
+    name: str
+    flag: str
+    type: type
+    help: str
+    choices: Any = None
+    multiple: bool = False
+
+    def choice_names(self) -> tuple[str, ...] | None:
+        """The allowed values, read now (``None``: any value of :attr:`type`)."""
+        c = self.choices() if callable(self.choices) else self.choices
+        return None if c is None else tuple(c)
+
+
+def option(default: Any = MISSING, *, help: str, type: type = str, flag: str | None = None, choices: Any = None,
+           multiple: bool = False) -> Any:
+    """A settings field that is also a command-line option of every command that takes a problem.
+
+    ``flag`` defaults to ``--name`` with dashes; ``choices`` (a tuple or a callable) become an Enum there.
+    """
+    spec = {"help": help, "type": type, "flag": flag, "choices": choices, "multiple": multiple}
+    return field(default=default, metadata={"option": spec})
 
 
 @dataclass(frozen=True)
@@ -96,6 +122,17 @@ class Settings:
     def option_names(cls) -> tuple[str, ...]:
         """The options this kind accepts (its field names)."""
         return tuple(f.name for f in fields(cls))
+
+    @classmethod
+    def cli_options(cls) -> tuple[OptionSpec, ...]:
+        """The fields declared with :func:`option`: the command-line options of this kind, in field order."""
+        out = []
+        for f in fields(cls):
+            meta = f.metadata.get("option")
+            if meta is not None:
+                flag = meta["flag"] or "--" + f.name.replace("_", "-")
+                out.append(OptionSpec(f.name, flag, meta["type"], meta["help"], meta["choices"], meta["multiple"]))
+        return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -361,15 +398,9 @@ MAX_HORIZON = 1_000_000
 
 def check_json_int(name: str, value: object, lo: int, hi: int | None = None) -> int:
     """:func:`check_int`, showing a bad value as the JSON file spells it."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise FdivError(f"{name}: must be an integer >= {lo}, got {json_repr(value)}")
-    return check_int(name, value, lo, hi)
+    return inputs.integer(name, value, lo, hi)
 
 
 def json_repr(x: object, width: int = 80) -> str:
     """A value as the JSON file spells it (``null``, ``true``, ``"3"``), shortened; Python's repr where JSON has none."""
-    try:
-        text = json.dumps(x, allow_nan=True)
-    except (TypeError, ValueError):
-        text = repr(x)
-    return text if len(text) <= width else text[: width - 3] + "..."
+    return inputs.shown(x, width)

@@ -67,9 +67,10 @@ from typing import Any, ClassVar
 import numpy as np
 from scipy import sparse
 
+from .. import inputs
 from ..errors import FdivError
 from ..mdp import SPARSE_MIN_ENTRIES, FiniteMDP
-from ..policy import get_noise
+from ..policy import NOISE_MODELS, get_noise
 from ..resources import FLOAT, require
 from .record import (
     MAX_HORIZON,
@@ -79,6 +80,7 @@ from .record import (
     Settings,
     check_eps,
     deterministic_class,
+    option,
 )
 
 __all__ = [
@@ -105,7 +107,7 @@ VI_TOL = 1e-12
 #: Value iteration gives up (with an error) after this many sweeps.
 VI_MAX_ITER = 100_000
 
-_GYM_MISSING = "env: gymnasium is not installed; pip install 'tabular-fdiv[gym]'"
+_GYM_MISSING = "env: gymnasium is not installed; pip install 'tabular-fdiv[gym]' (in a checkout: pip install '.[gym]')"
 _UNKNOWN = ("env: unknown environment {id!r}{why} (known: bandit, gridworld, and gymnasium toy-text ids such as "
             + ", ".join(TOYTEXT_IDS) + ")")
 
@@ -145,12 +147,18 @@ class GymSettings(Settings):
     kind: ClassVar[str] = "gym"
 
     env: str
-    horizon: int | None = None
-    env_args: tuple[tuple[str, Any], ...] = ()
-    noise: str = "uniform"
-    eps: float = 0.1
-    expert: str = "optimal"
-    gamma: float = 0.99
+    horizon: int | None = option(None, type=int, help="Horizon T (gymnasium: required).")
+    env_args: tuple[tuple[str, Any], ...] = option(
+        (), flag="--env-arg", multiple=True,
+        help="Gymnasium: key=value passed to gymnasium.make (repeatable), e.g. is_slippery=false, map_name=8x8; "
+             "a boolean keyword takes true or false only.")
+    noise: str = option("uniform", help="Control-noise model of the class and the expert.",
+                        choices=lambda: tuple(NOISE_MODELS))
+    eps: float = option(0.1, type=float, help="Control noise of the class and the expert, in [0, 1].")
+    expert: str = option("optimal", choices=EXPERTS,
+                         help="Gymnasium expert kind: optimal (uniform over the actions optimal under the "
+                              "discounted reward) or uniform.")
+    gamma: float = option(0.99, type=float, help="Gymnasium: discount of the optimal expert, in (0, 1).")
 
     def __post_init__(self) -> None:
         if not isinstance(self.env, str) or not self.env.strip():
@@ -158,7 +166,7 @@ class GymSettings(Settings):
         object.__setattr__(self, "env", self.env.strip())
         _check_registered(self.env)
         object.__setattr__(self, "horizon", _check_horizon(self.horizon))
-        object.__setattr__(self, "env_args", _check_env_args(self.env_args))
+        object.__setattr__(self, "env_args", _typed_env_args(self.env, _check_env_args(self.env_args)))
         object.__setattr__(self, "noise", get_noise(self.noise).name)
         object.__setattr__(self, "eps", check_eps("eps", self.eps))
         if not isinstance(self.expert, str) or self.expert.strip().lower() not in EXPERTS:
@@ -250,21 +258,11 @@ def _parse_value(raw: str) -> Any:
 def _check_horizon(horizon: object) -> int:
     if horizon is None:
         raise FdivError("horizon: required for gymnasium environments (--horizon T)")
-    if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
-        raise FdivError(f"horizon: must be an integer >= 1, got {horizon!r}")
-    h = int(horizon)
-    if not 1 <= h <= MAX_HORIZON:
-        raise FdivError(f"horizon: must be an integer in [1, {MAX_HORIZON}], got {h}")
-    return h
+    return inputs.integer("horizon", horizon, 1, MAX_HORIZON)
 
 
 def _check_gamma(gamma: object) -> float:
-    if isinstance(gamma, bool) or not isinstance(gamma, (int, float, np.integer, np.floating)):
-        raise FdivError(f"gamma: must be a number in (0, 1), got {gamma!r}")
-    g = float(gamma)
-    if not (math.isfinite(g) and 0.0 < g < 1.0):
-        raise FdivError(f"gamma: must lie in (0, 1), got {g!r}")
-    return g
+    return inputs.number("gamma", gamma, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
 
 
 def _check_env_args(env_args: object) -> tuple[tuple[str, Any], ...]:
@@ -285,6 +283,55 @@ def _check_env_args(env_args: object) -> tuple[tuple[str, Any], ...]:
         if key == "render_mode":
             raise FdivError(f"env-arg: render_mode={value} not accepted (the model table is read, nothing is rendered)")
         seen.add(key)
+        out.append((key, value))
+    return tuple(out)
+
+
+_DECLARED = {"bool": bool, "float": float, "int": int, bool: bool, float: float, int: int}
+
+
+def _declared_types(env_id: str) -> dict[str, type]:
+    """The keywords of the environment's constructor declared (annotation or default) bool, int or float."""
+    import importlib
+    import inspect
+
+    gym = _gymnasium()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ep = gym.spec(env_id).entry_point
+            if isinstance(ep, str):
+                module, _, name = ep.partition(":")
+                ep = getattr(importlib.import_module(module), name)
+            params = inspect.signature(ep).parameters
+    except Exception:  # no spec or no signature to read: the constructor checks for itself
+        return {}
+    out: dict[str, type] = {}
+    for name, p in params.items():
+        t = _DECLARED.get(p.annotation) if isinstance(p.annotation, (str, type)) else None
+        if t is None and p.default is not inspect.Parameter.empty and type(p.default) in (bool, int, float):
+            t = type(p.default)
+        if t is not None:
+            out[name] = t
+    return out
+
+
+def _typed_env_args(env_id: str, args: tuple[tuple[str, Any], ...]) -> tuple[tuple[str, Any], ...]:
+    """Each ``--env-arg`` value through the parser of the type its keyword declares: a boolean keyword takes
+    ``true`` / ``false`` only (``no``, ``off``, ``2`` are errors, not a truthy string), a number keyword a
+    finite number."""
+    if not args:
+        return args
+    declared = _declared_types(env_id)
+    out = []
+    for key, value in args:
+        t, name = declared.get(key), f"env-arg {key}"
+        if t is bool:
+            value = inputs.boolean(name, value)
+        elif t is float:
+            value = inputs.number(name, value, text=True)
+        elif t is int:
+            value = inputs.integer(name, value, text=True)
         out.append((key, value))
     return tuple(out)
 

@@ -19,7 +19,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: Rank of each layer: an import may only go to a rank <= the importer's.
 RANKS = {"core": 0, "problems": 1, "analysis": 2, "mujoco": 2, "paper": 3, "cli": 4}
-FOLDERS = ("problems", "analysis", "mujoco", "paper")
+#: The library's folders and their layers (``divergences/`` is the core's registry of f-divergences).
+FOLDERS = {"divergences": "core", "problems": "problems", "analysis": "analysis", "mujoco": "mujoco", "paper": "paper"}
+#: Folders that are part of the core (rank 0): the divergence registry package.
+CORE_FOLDERS = ("divergences",)
 
 
 def module_name(path: Path) -> str:
@@ -34,13 +37,13 @@ def module_name(path: Path) -> str:
 def layer(module: str) -> str | None:
     """The layer of a project module (``None`` outside the project)."""
     parts = module.split(":")[0].split(".")
-    if parts[0] == "tabular_fdiv_cli":
+    if parts[0] == "tabular_fdiv_cli" or parts == ["tabular_fdiv", "__main__"]:  # python -m tabular_fdiv runs the CLI
         return "cli"
     if parts[0] != "tabular_fdiv":
         return None
     if parts == ["tabular_fdiv"]:
         return "problems"
-    return parts[1] if parts[1] in FOLDERS else "core"
+    return FOLDERS.get(parts[1], "core")
 
 
 def _is_module(name: str) -> bool:
@@ -102,7 +105,7 @@ def test_every_import_points_down_the_layers(path):
 def test_every_library_folder_has_a_layer():
     """A new folder under tabular_fdiv/ must be given a rank here before it can hold code."""
     folders = {p.parent.name for p in (ROOT / "tabular_fdiv").glob("*/__init__.py")}
-    assert folders <= set(FOLDERS), folders - set(FOLDERS)
+    assert folders <= set(FOLDERS) | set(CORE_FOLDERS), folders - set(FOLDERS) - set(CORE_FOLDERS)
 
 
 def test_the_rule_catches_upward_and_dangling_imports():

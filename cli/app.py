@@ -128,11 +128,21 @@ app = typer.Typer(cls=OneLineErrors, no_args_is_help=True, add_completion=False,
                   pretty_exceptions_enable=False,
                   help="Exact analysis of imitation learning as f-divergence minimisation.")
 
+def _print_version(given: bool) -> None:
+    if given:
+        from tabular_fdiv._version import __version__
+
+        typer.echo(f"fdiv (tabular-fdiv) {__version__}")
+        raise typer.Exit()
+
+
 @app.callback()
 def options(
     max_memory: Annotated[Optional[str], typer.Option(
         "--max-memory", help="Refuse computations estimated to need more memory than this (e.g. 8GiB, 500MB); "
                              "default: half the memory available.")] = None,
+    version: Annotated[bool, typer.Option("--version", is_eager=True, callback=_print_version,
+                                          help="Print the version and exit.")] = False,
 ) -> None:
     """Exact analysis of imitation learning as f-divergence minimisation."""
     resources.set_memory_limit(None if max_memory is None else resources.parse_size(max_memory))
@@ -330,10 +340,11 @@ def h3_cmd(
 
 @app.command("reproduce")
 def reproduce_cmd(
-    out: Annotated[Optional[Path], typer.Option("--out", help="Directory for the figures (default figures/ for the "
-                                                              "full run, figures/quick/ with --quick).")] = None,
+    out: Annotated[Optional[Path], typer.Option("--out", help="Directory for the figures and report.html (default "
+                                                              "reproduction/, reproduction/quick/ with --quick; "
+                                                              "--out figures rewrites the committed figures).")] = None,
     quick: Annotated[bool, typer.Option("--quick", help="A reduced run (fewer seeds and samples), under a minute; its "
-                                                         "figures go to figures/quick/ (never over the full run's) and "
+                                                         "figures go to reproduction/quick/ (never over the full run's) and "
                                                          "its claims list commands for the quick numbers.")] = False,
     seed: Annotated[Optional[int], typer.Option("--seed", help="Seed of every random experiment (>= 0).")] = None,
     mujoco_runs: Annotated[Optional[str], typer.Option("--mujoco-runs", help="A directory of logged MuJoCo runs "
@@ -346,7 +357,8 @@ def reproduce_cmd(
 ) -> None:
     """Every table and figure of the paper, and a claim-by-claim report.
 
-    The full run writes figures/ (the README's); --quick writes figures/quick/ unless --out says otherwise.
+    The full run writes reproduction/, --quick reproduction/quick/ (both ignored by git) unless --out says
+    otherwise; --out figures rewrites the committed figures.
     """
     from tabular_fdiv.paper import reproduce
 

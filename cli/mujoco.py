@@ -40,7 +40,7 @@ def _check_env_id(env: str) -> None:
     try:
         import gymnasium
     except ImportError as e:
-        raise FdivError(f"mujoco: {e} (install the extra: pip install '.[mujoco]')") from None
+        raise FdivError(f"mujoco: {e} (install the extra: pip install 'tabular-fdiv[mujoco]', or pip install '.[mujoco]' in a checkout)") from None
     try:
         gymnasium.spec(env)
     except Exception as e:  # gymnasium raises several error types for unknown ids

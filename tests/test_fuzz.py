@@ -865,7 +865,7 @@ def test_mujoco_commands_print_tables_or_json(cwd: Path, monkeypatch: pytest.Mon
 
 
 def test_quick_reproduce_writes_figures_quick_by_default(cwd: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """A quick run never lands on the full run's figures/ unless --out says so (experiments replaced)."""
+    """A quick run never lands on the full run's reproduction/ unless --out says so (experiments replaced)."""
     from tabular_fdiv.paper import reproduce
 
     seen: list[tuple[bool, str]] = []
@@ -876,5 +876,5 @@ def test_quick_reproduce_writes_figures_quick_by_default(cwd: Path, monkeypatch:
     for args in (["--quick"], [], ["--quick", "--out", "mine"]):
         res = runner.invoke(app, ["reproduce", *args, "--json"])
         assert res.exit_code == 0, res.output
-    assert seen == [(True, "figures/quick"), (False, "figures"), (True, "mine")]
-    assert not (cwd / "figures").exists()  # write_figures was replaced: nothing else creates it
+    assert seen == [(True, "reproduction/quick"), (False, "reproduction"), (True, "mine")]
+    assert not (cwd / "reproduction").exists()  # write_figures was replaced: nothing else creates it

@@ -370,7 +370,7 @@ def _execute(plan: SweepPlan, todo_experts: list[ExpertSpec], todo_runs: list[Ru
     try:
         import ray
     except ImportError as e:
-        raise FdivError(f"sweep: {e} (install the extra: pip install '.[mujoco]')") from None
+        raise FdivError(f"sweep: {e} (install the extra: pip install 'tabular-fdiv[mujoco]', or pip install '.[mujoco]' in a checkout)") from None
     own = not ray.is_initialized()
     if own:
         kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": True,

@@ -96,7 +96,8 @@ try:  # the optional extra
     from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper
     import torch
 except ImportError as exc:  # pragma: no cover - exercised only without the extra
-    raise ImportError("tabular_fdiv.mujoco.training needs the optional extra: pip install 'tabular-fdiv[mujoco]'") from exc
+    raise ImportError("tabular_fdiv.mujoco.training needs the optional extra: pip install 'tabular-fdiv[mujoco]' "
+                      "(in a checkout: pip install '.[mujoco]')") from exc
 
 __all__ = ["Discriminator", "variational_objective", "imitation_reward", "reward_offset", "mixed_reward",
            "VIMRewardVecEnv", "make_vec_env", "IMITATION_SCALES", "DEFAULT_IMITATION_SCALE", "REWARD_TIMINGS",

@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 __all__ = ["COLOURS", "steering_figure", "cartoon_figure", "bandit_expert_figure", "gridworld_figure",
            "grid_policy_figure", "rollouts_figure", "table1_figure", "control_noise_figure", "h2_figure",
            "dagger_figure", "mujoco_figure", "landscape_figure", "h3_basins_figure", "OUTCOME_COLOURS",
-           "switch_points_figure", "readings_grid_figure"]
+           "switch_points_figure", "readings_grid_figure", "save_figure", "figure_bytes", "quantise", "SIGNIFICANT"]
 
 #: Okabe-Ito colours, one per divergence (and for the expert).
 COLOURS = {"expert": "#000000", "rkl": "#0072B2", "js": "#E69F00", "kl": "#009E73", "tv": "#CC79A7",
@@ -31,6 +31,102 @@ LABELS = {"rkl": "RKL", "js": "JS", "kl": "KL", "tv": "TV", "expert": "expert"}
 OUTCOME_COLOURS = {"collapsed": "#56B4E9", "interpolating": "#D55E00", "balanced": "#CC79A7"}
 ARROW = {"up": (0, 0.32), "right": (0.32, 0), "down": (0, -0.32), "left": (-0.32, 0)}
 GRID_ACTIONS = ("up", "right", "down", "left")
+
+
+# ------------------------------------------------------------ saving, byte for byte
+#: Each drawn coordinate array is rounded to this many digits of its largest magnitude before a figure is
+#: saved: two machines whose BLAS or libm differ in the last bits of a result (1e-8 was seen in the H2
+#: figure's points) then write the same PDF.  1e-6 of an axis' range is far below a printed point.
+SIGNIFICANT = 6
+#: What the files say made them, instead of matplotlib's version string (which would change their bytes with
+#: every matplotlib release) and, for PDF and SVG, instead of the time of the run.
+_CREATOR = "tabular-fdiv"
+_METADATA = {"pdf": {"Creator": _CREATOR, "Producer": _CREATOR, "CreationDate": None, "ModDate": None},
+             "svg": {"Creator": _CREATOR, "Date": None},
+             "png": {"Software": _CREATOR}}
+#: Settings that make a save deterministic: SVG element ids from a fixed salt, a fixed PDF compression level.
+_RC = {"svg.hashsalt": _CREATOR, "pdf.compression": 6, "svg.fonttype": "path"}
+
+
+def _round(x: Any) -> Any:
+    """``x`` rounded to :data:`SIGNIFICANT` digits of its largest finite magnitude (non-numeric data unchanged)."""
+    try:
+        a = np.array(x, dtype=float)
+    except (TypeError, ValueError):
+        return x
+    finite = np.isfinite(a)
+    if a.size == 0 or not finite.any():
+        return a
+    top = float(np.max(np.abs(a[finite])))
+    if top == 0.0:
+        return a + 0.0
+    step = 10.0 ** (math.floor(math.log10(top)) - SIGNIFICANT)
+    out = a.copy()
+    out[finite] = np.round(a[finite] / step) * step + 0.0  # + 0.0: no "-0" in the file
+    return out
+
+
+def _round_columns(xy: Any) -> Any:
+    a = np.asarray(xy)
+    if a.ndim != 2 or a.shape[0] == 0 or not np.issubdtype(a.dtype, np.number):
+        return xy
+    return np.column_stack([_round(a[:, j]) for j in range(a.shape[1])])
+
+
+def quantise(fig: Figure) -> Figure:
+    """Round the data of every line, scatter, filled area, bar and image of ``fig`` (see :data:`SIGNIFICANT`).
+
+    Called by :func:`save_figure` before anything is drawn, so limits and ticks follow the rounded data.
+    """
+    from matplotlib.collections import LineCollection, PathCollection, PolyCollection
+    from matplotlib.image import AxesImage
+    from matplotlib.patches import Rectangle
+    from matplotlib.path import Path as MplPath
+
+    for ax in fig.axes:
+        for line in ax.get_lines():
+            line.set_data(_round(line.get_xdata(orig=True)), _round(line.get_ydata(orig=True)))
+        for coll in ax.collections:
+            offsets = coll.get_offsets()
+            if len(offsets):
+                coll.set_offsets(_round_columns(np.asarray(offsets)))
+            if isinstance(coll, LineCollection):
+                coll.set_segments([_round_columns(seg) for seg in coll.get_segments()])
+            elif isinstance(coll, PolyCollection) and not isinstance(coll, PathCollection):
+                coll.set_paths([MplPath(_round_columns(p.vertices), p.codes) for p in coll.get_paths()])
+        for patch in ax.patches:
+            if isinstance(patch, Rectangle):
+                x, y, w, h = (float(_round(v)) for v in (patch.get_x(), patch.get_y(), patch.get_width(),
+                                                          patch.get_height()))
+                patch.set_bounds(x, y, w, h)
+        for im in ax.get_images():
+            if isinstance(im, AxesImage):
+                arr = im.get_array()
+                if arr is not None and np.issubdtype(np.asarray(arr).dtype, np.floating):
+                    im.set_data(_round(np.ma.filled(arr, np.nan)) if np.ma.isMaskedArray(arr) else _round(arr))
+    return fig
+
+
+def save_figure(fig: Figure, target: Any, fmt: str, *, dpi: int = 150) -> None:
+    """Save ``fig`` as ``fmt`` (``png``, ``pdf`` or ``svg``) to a path or binary file, the same bytes on every
+    machine and every run for the same data: coordinates rounded (:func:`quantise`), no dates, a fixed
+    creator instead of matplotlib's version, SVG ids from a fixed salt."""
+    import matplotlib
+
+    if fmt not in _METADATA:
+        raise ValueError(f"format must be one of {', '.join(_METADATA)}, got {fmt!r}")
+    quantise(fig)
+    with matplotlib.rc_context(_RC):
+        fig.savefig(target, format=fmt, dpi=dpi if fmt == "png" else None, metadata=_METADATA[fmt])
+
+
+def figure_bytes(fig: Figure, fmt: str = "png", *, dpi: int = 150) -> bytes:
+    """The bytes :func:`save_figure` writes (what the HTML report embeds)."""
+    import io
+
+    buf = io.BytesIO()
+    save_figure(fig, buf, fmt, dpi=dpi)
+    return buf.getvalue()
 
 
 def _fig_ax(ax: Axes | None, size: tuple[float, float] = (4.0, 3.0)) -> tuple[Figure, Axes]:

@@ -36,10 +36,11 @@ from .readings import Outcome, verdict
 __all__ = ["Settings", "run_experiments", "write_figures", "claims", "control_noise_switch_points", "reproduce_report",
            "FIGURE_IDS", "FULL_OUT", "QUICK_OUT", "default_out"]
 
-#: Where the full run writes its figures (the README's), and where a quick run does: a quick run
-#: never overwrites the full run's figures unless told to with ``out``.
-FULL_OUT = "figures"
-QUICK_OUT = "figures/quick"
+#: Where the full run writes its figures and report.html, and where a quick run does: both folders are
+#: ignored by git, so a fresh clone stays clean; the committed figures/ is rewritten only when ``out``
+#: names it (``fdiv reproduce --out figures``), and a quick run never overwrites a full run's output.
+FULL_OUT = "reproduction"
+QUICK_OUT = "reproduction/quick"
 
 
 def default_out(quick: bool) -> str:
@@ -228,6 +229,8 @@ def _references(runs: list[Path]) -> Any:
 
 def write_figures(data: dict[str, Any], out: str | Path) -> list[dict[str, Any]]:
     """Draw every figure and save it as PNG and PDF under ``out`` (each file written atomically)."""
+    from .figures import save_figure
+
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -237,8 +240,7 @@ def write_figures(data: dict[str, Any], out: str | Path) -> list[dict[str, Any]]
             path = out / f"{fid}.{ext}"
             fd, tmp = tempfile.mkstemp(dir=out, prefix=".tmp-", suffix=f".{ext}")
             os.close(fd)
-            meta = {"CreationDate": None} if ext == "pdf" else {}  # byte-identical reruns
-            fig.savefig(tmp, format=ext, dpi=150 if ext == "png" else None, metadata=meta)
+            save_figure(fig, tmp, ext)  # the same bytes on every machine (coordinates rounded, no dates)
             os.chmod(tmp, 0o644)  # mkstemp creates 0600
             os.replace(tmp, path)
             paths.append(str(path))
@@ -521,9 +523,10 @@ def reproduce_report(out: str | Path | None = None, *, quick: bool = False, seed
     """Run everything, write the figures and return the claims.
 
     Args:
-        out: the figure directory; default :data:`FULL_OUT` (``figures/``) for
-            the full run and :data:`QUICK_OUT` (``figures/quick/``) for a quick
-            one, so that a quick run never overwrites the full run's figures.
+        out: the figure directory; default :data:`FULL_OUT` (``reproduction/``) for
+            the full run and :data:`QUICK_OUT` (``reproduction/quick/``) for a quick
+            one, so that a quick run never overwrites the full run's figures
+            (the committed ``figures/`` only when named).
             An existing file is refused.
         quick: the reduced settings (:meth:`Settings.quick`); the claims'
             commands then reproduce the quick numbers.

@@ -1,0 +1,99 @@
+"""The habits of a maintained package: one version, ``fdiv --version``, ``python -m tabular_fdiv``, ``py.typed``,
+the files a newcomer looks for, every test dependency declared in the extra that needs it, extra hints that
+work from a checkout too."""
+
+import ast
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+import tabular_fdiv
+from tabular_fdiv._version import __version__
+from tabular_fdiv_cli import app
+
+ROOT = Path(__file__).resolve().parents[1]
+PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
+
+
+def test_one_version_source():
+    assert PYPROJECT["project"]["dynamic"] == ["version"] and "version" not in PYPROJECT["project"]
+    assert PYPROJECT["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "tabular_fdiv._version.__version__"}
+    assert tabular_fdiv.__version__ == __version__
+    cff = (ROOT / "CITATION.cff").read_text()
+    assert f"\nversion: {__version__}\n" in cff
+
+
+def test_fdiv_version():
+    out = CliRunner().invoke(app, ["--version"])
+    assert out.exit_code == 0 and out.output == f"fdiv (tabular-fdiv) {__version__}\n"
+
+
+def test_python_dash_m_runs_the_cli():
+    done = subprocess.run([sys.executable, "-m", "tabular_fdiv", "--version"], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stdout.strip() == f"fdiv (tabular-fdiv) {__version__}"
+    done = subprocess.run([sys.executable, "-m", "tabular_fdiv", "enumerate", "--env", "nowhere"],
+                          capture_output=True, text=True)
+    assert done.returncode == 2 and done.stderr.startswith("error: ") and "Traceback" not in done.stderr
+
+
+def test_py_typed_ships():
+    assert (ROOT / "tabular_fdiv" / "py.typed").is_file()
+    assert "py.typed" in PYPROJECT["tool"]["setuptools"]["package-data"]["tabular_fdiv"]
+
+
+def test_the_files_a_newcomer_looks_for():
+    lic = (ROOT / "LICENSE").read_text()
+    assert lic.startswith("MIT License") and PYPROJECT["project"]["license"] == {"text": "MIT"}
+    cff = (ROOT / "CITATION.cff").read_text()
+    assert "cff-version: 1.2.0" in cff and "Imitation Learning as f-Divergence Minimization" in cff
+    assert "preferred-citation:" in cff and "family-names: Srinivasa" in cff
+    log = (ROOT / "CHANGELOG.md").read_text()
+    assert log.startswith("# Changelog") and f"## [{__version__}]" in log
+
+
+#: The distribution that provides each third-party module the tests import.
+DISTRIBUTIONS = {"numpy": "numpy", "scipy": "scipy", "cvxpy": "cvxpy", "matplotlib": "matplotlib", "typer": "typer",
+                 "rich": "rich", "pytest": "pytest", "hypothesis": "hypothesis", "mpmath": "mpmath"}
+
+
+def _module_level_imports(path: Path) -> set[str]:
+    """Top-level names imported when pytest collects ``path`` (imports inside functions or ``try`` are not)."""
+    names = set()
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.Import):
+            names |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and not node.level:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+def _declared(extra: str) -> set[str]:
+    deps = PYPROJECT["project"]["dependencies"] + PYPROJECT["project"]["optional-dependencies"][extra]
+    return {d.split(">")[0].split("=")[0].split("[")[0].split("<")[0].strip().lower() for d in deps}
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "tests").glob("*.py")), ids=lambda p: p.name)
+def test_every_module_level_test_import_is_declared_in_the_test_extra(path):
+    """``pip install '.[test]'`` then ``python -m pytest`` collects every test file (the MuJoCo ones skip):
+    what a test file imports at collection is the core's dependencies or the test extra's."""
+    third = {n for n in _module_level_imports(path) if n not in sys.stdlib_module_names
+             and n not in {"tabular_fdiv", "tabular_fdiv_cli", "conftest"}}
+    unknown = third - set(DISTRIBUTIONS)
+    assert not unknown, f"{path.name} imports {sorted(unknown)} at module level: declare it, or import it lazily"
+    missing = {DISTRIBUTIONS[n] for n in third} - _declared("test")
+    assert not missing, f"{path.name} needs {sorted(missing)}, not in the core or the test extra"
+
+
+def test_missing_extra_hints_name_both_install_forms():
+    """A hint helps from PyPI (``tabular-fdiv[gym]``) and from a checkout (``'.[gym]'``)."""
+    for rel, extra in (("tabular_fdiv/problems/toytext.py", "gym"), ("tabular_fdiv/mujoco/training.py", "mujoco"),
+                       ("tabular_fdiv/mujoco/ray_sweep.py", "mujoco"), ("cli/mujoco.py", "mujoco")):
+        text = (ROOT / rel).read_text()
+        assert f"pip install 'tabular-fdiv[{extra}]'" in text and f"pip install '.[{extra}]'" in text, rel
+    from tabular_fdiv.problems import toytext
+
+    assert "pip install 'tabular-fdiv[gym]'" in toytext._GYM_MISSING and "'.[gym]'" in toytext._GYM_MISSING

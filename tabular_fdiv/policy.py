@@ -11,6 +11,7 @@ import numpy as np
 
 from .errors import FdivError
 from .mdp import check_distribution
+from .registry import Registry
 
 __all__ = [
     "ProductClass",
@@ -78,26 +79,21 @@ def _none(pi: np.ndarray, eps: float) -> np.ndarray:
     return pi.copy()
 
 
-NOISE_MODELS: dict[str, NoiseModel] = {
-    m.name: m
-    for m in (
-        NoiseModel("uniform", "with probability eps the executed action is drawn uniformly "
-                   "from all actions (the chosen one included)", _uniform),
-        NoiseModel("uniform_other", "with probability eps the executed action is drawn "
-                   "uniformly from the other actions", _uniform_other),
-        NoiseModel("none", "the chosen action is executed (eps ignored)", _none),
-    )
-}
+#: The control-noise models, by name (``NOISE_MODELS.register(NoiseModel(...))`` adds one).
+NOISE_MODELS: Registry[NoiseModel] = Registry("noise", "model", (
+    NoiseModel("uniform", "with probability eps the executed action is drawn uniformly "
+               "from all actions (the chosen one included)", _uniform),
+    NoiseModel("uniform_other", "with probability eps the executed action is drawn "
+               "uniformly from the other actions", _uniform_other),
+    NoiseModel("none", "the chosen action is executed (eps ignored)", _none),
+))
 
 
 def get_noise(name: str | NoiseModel) -> NoiseModel:
     """Look up a control-noise model by name."""
     if isinstance(name, NoiseModel):
         return name
-    key = str(name).strip().lower()
-    if key not in NOISE_MODELS:
-        raise FdivError(f"noise: unknown model {name!r} (known: {', '.join(NOISE_MODELS)})")
-    return NOISE_MODELS[key]
+    return NOISE_MODELS.lookup(name)
 
 
 @dataclass(frozen=True)

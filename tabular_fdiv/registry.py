@@ -64,6 +64,7 @@ class Registry(Mapping[str, T], Generic[T]):
         self.what = what
         self._records: dict[str, T] = {}
         self._resolvers: list[Callable[[str], T | None]] = []
+        self._also: list[str] = []
         for r in records:
             self.register(r)
 
@@ -90,14 +91,17 @@ class Registry(Mapping[str, T], Generic[T]):
         del self._records[name]
         return record
 
-    def add_resolver(self, resolver: Callable[[str], T | None]) -> Callable[[str], T | None]:
+    def add_resolver(self, resolver: Callable[[str], T | None], description: str = "") -> Callable[[str], T | None]:
         """Add ``resolver(name) -> record or None``, asked (in order) for names the registry does not hold.
 
         A resolver answers a whole namespace (gymnasium's ids, say): it returns
         ``None`` for a name that is not its, or raises :class:`FdivError` for
-        one that is but is wrong.  Returns the resolver (usable as a decorator).
+        one that is but is wrong.  ``description`` says what it answers, for
+        the miss message (``gymnasium toy-text ids``).  Returns the resolver.
         """
         self._resolvers.append(resolver)
+        if description:
+            self._also.append(description)
         return resolver
 
     # -------------------------------------------------------------- lookup
@@ -147,7 +151,8 @@ class Registry(Mapping[str, T], Generic[T]):
     def _miss(self, name: Any, guess: str | None = None) -> UnknownName:
         hint = f" (did you mean {guess!r}?)" if guess else ""
         shown = repr(name)[:200]
-        return UnknownName(f"{self.field}: unknown {self.what} {shown}{hint} (known: {', '.join(self._records)})")
+        also = "".join(f"; {a}" for a in self._also)
+        return UnknownName(f"{self.field}: unknown {self.what} {shown}{hint} (known: {', '.join(self._records)}{also})")
 
 
 def check_options(field_of: str, given: Iterable[str], allowed: Iterable[str],

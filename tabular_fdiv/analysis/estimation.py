@@ -45,6 +45,7 @@ from ..mdp import FiniteMDP
 from ..occupancy import state_action_distribution
 from ..policy import as_policy_batch
 from ..problems.record import check_int
+from ..registry import Registry, check_options
 from ..trajectory import sample_trajectories
 
 __all__ = [
@@ -532,9 +533,6 @@ def conditional_ratio(states: np.ndarray, learner_actions: np.ndarray, expert_ac
     return r.reshape(S, A)
 
 
-# ------------------------------------------------------------ H2 experiment
-
-
 # ------------------------------------------------------------ registry
 @dataclass(frozen=True)
 class Estimator:
@@ -555,10 +553,7 @@ class Estimator:
     def __call__(self, d: Divergence, p_hat: np.ndarray, q_hat: np.ndarray, features: np.ndarray,
                  **options: Any) -> np.ndarray:
         """Estimates ``[n, R]`` (options it does not accept are refused)."""
-        for k in options:
-            if k not in self.options:
-                raise FdivError(f"{k}: does not apply to the {self.name} estimator "
-                                f"(its options: {', '.join(self.options) or 'none'})")
+        check_options(f"the {self.name} estimator", options, self.options)
         return self.run(d, p_hat, q_hat, features, **options)
 
 
@@ -568,8 +563,8 @@ def _per_policy(fn: Callable[..., tuple[np.ndarray, Any]]) -> Callable[..., np.n
     return run
 
 
-#: The estimators of ``fdiv estimate``, by name.
-ESTIMATOR_REGISTRY: dict[str, Estimator] = {e.name: e for e in (
+#: The estimators of ``fdiv estimate``, by name (``ESTIMATOR_REGISTRY.register(Estimator(...))`` adds one).
+ESTIMATOR_REGISTRY: Registry[Estimator] = Registry("estimator", "estimator", (
     Estimator("tabular", lambda d, p, q, F: tabular_estimate(d, p[None], q), (),
               "plug-in: the divergence between the empirical distributions"),
     Estimator("linear", _per_policy(lambda d, p, q, F: linear_estimate(d, p, q, F)), (),
@@ -580,16 +575,13 @@ ESTIMATOR_REGISTRY: dict[str, Estimator] = {e.name: e for e in (
               "box='V': |V| <= bound with phi = g_f(V), closed form)"),
     Estimator("fgan", _per_policy(lambda d, p, q, F, steps=500: fgan_estimate(d, p, q, steps=steps)), ("steps",),
               "f-GAN: gradient ascent on a tabular V with phi = g_f(V)"),
-)}
+))
 
 
 def get_estimator(name: str) -> Estimator:
-    """Look up an estimator by name."""
-    key = str(name).strip().lower()
-    if key not in ESTIMATOR_REGISTRY:
-        raise FdivError(f"estimator: unknown estimator {name!r} (known: {', '.join(ESTIMATOR_REGISTRY)})")
-    return ESTIMATOR_REGISTRY[key]
+    """Look up an estimator by name (a near miss says which one was meant)."""
+    return ESTIMATOR_REGISTRY.lookup(name)
 
 
-#: The estimator names, in order.
-ESTIMATORS = tuple(ESTIMATOR_REGISTRY)
+#: The built-in estimator names, in order (``ESTIMATOR_REGISTRY.names()`` includes registered ones).
+ESTIMATORS = ESTIMATOR_REGISTRY.names()

@@ -38,6 +38,7 @@ from ..occupancy import (
 )
 from ..policy import ProductClass
 from ..problems.record import Problem
+from ..registry import Registry, check_options
 from ..resources import FLOAT, PY_FLOAT, require
 from ..sampling import categorical
 from ..trajectory import dp_divergence, sample_trajectories
@@ -457,23 +458,20 @@ class Algorithm:
 
 _PG = ("iterations", "samples", "lr", "seed", "init", "exact", "mapping")
 
-#: The algorithms of ``fdiv train``, by name.
-ALGORITHMS: dict[str, Algorithm] = {a.name: a for a in (
+#: The algorithms of ``fdiv train``, by name (``ALGORITHMS.register(Algorithm(...))`` adds one).
+ALGORITHMS: Registry[Algorithm] = Registry("algo", "algorithm", (
     *(Algorithm(f"{k}-vim", partial(lambda problem, _k, **kw: f_vim(problem, _k, **kw), _k=k), _PG + ("lr_w", "w_steps"))
       for k in ("kl", "rkl", "js")),
     Algorithm("rkl-ivim", i_vim, _PG + ("lr_w", "w_steps")),
     Algorithm("bc", behaviour_cloning, _PG),
     Algorithm("dagger", dagger, ("iterations", "samples", "lr", "fit_steps", "seed", "init", "mapping")),
     Algorithm("dre", interactive_dre, ("iterations", "samples", "ridge", "seed", "init"), parametric=False),
-)}
+))
 
 
 def get_algorithm(name: str) -> Algorithm:
-    """Look up an algorithm by name."""
-    key = str(name).strip().lower()
-    if key not in ALGORITHMS:
-        raise FdivError(f"algo: unknown algorithm {name!r} (known: {', '.join(ALGORITHMS)})")
-    return ALGORITHMS[key]
+    """Look up an algorithm by name (a near miss says which one was meant)."""
+    return ALGORITHMS.lookup(name)
 
 
 def train(problem: Problem, algo: str, *, progress: Progress | None = None, **options: Any) -> TrainResult:
@@ -483,9 +481,7 @@ def train(problem: Problem, algo: str, *, progress: Progress | None = None, **op
     """
     a = get_algorithm(algo)
     given = {k: v for k, v in options.items() if v is not None and not (k == "exact" and v is False)}
-    for k in given:
-        if k not in a.options:
-            raise FdivError(f"{k}: does not apply to {a.name} (its options: {', '.join(a.options)})")
+    check_options(a.name, given, a.options)
     for name in ("iterations", "samples"):
         if name in given and (isinstance(given[name], bool) or int(given[name]) < 1):
             raise FdivError(f"{name}: must be >= 1, got {given[name]!r}")

@@ -17,10 +17,10 @@ from .files import (
 from .gridworld import GRID_ACTIONS, TRANSITION_NOISE, GridworldSettings, gridworld
 from .random_mdps import random_mdp, random_policies, random_sparse_mdp
 from .record import MAX_HORIZON, Problem, Settings
-from .registry import ENVIRONMENTS, make_problem
+from .registry import ENVIRONMENTS, Factory, make_problem
 
 __all__ = [
-    "Problem", "Settings", "BanditSettings", "GridworldSettings", "FileSettings", "ENVIRONMENTS", "make_problem",
+    "Problem", "Settings", "BanditSettings", "GridworldSettings", "FileSettings", "ENVIRONMENTS", "Factory", "make_problem",
     "bandit", "gridworld", "GRID_ACTIONS", "TRANSITION_NOISE", "random_mdp", "random_sparse_mdp", "random_policies",
     "load_mdp_json", "load_problem", "mdp_to_json", "problem_to_json", "MAX_HORIZON",
 ]

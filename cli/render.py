@@ -402,6 +402,8 @@ def render_reproduce(report: dict[str, Any], console: Console) -> None:
     console.width = max(console.width, 140)
     for f in report["figures"]:
         console.print(f"wrote {', '.join(f['paths'])}")
+    if report.get("report_html"):
+        console.print(f"wrote {report['report_html']} (the whole run on one page)")
     table = Table(title="the paper's claims, measured")
     for col in ("claim", "where", "paper", "measured", "readings", "verdict", "command"):
         table.add_column(col, overflow="fold")

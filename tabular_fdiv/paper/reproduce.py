@@ -539,13 +539,23 @@ def reproduce_report(out: str | Path | None = None, *, quick: bool = False, seed
 
     Returns:
         ``{"figures": [{"id", "paths"}], "claims": [{"id", "where", "paper",
-        "measured", "verdict", "command"}], "settings": {...}}``.
+        "measured", "verdict", "command"}], "settings": {...}, "report_html": path}``
+        (``report_html``: the self-contained page, :mod:`~tabular_fdiv.paper.report_html`,
+        only where figures are written).
     """
     seed = check_seed(seed)
     if figures:
         out = check_out_dir("out", default_out(quick) if out is None else out)
     _logged_runs(mujoco_runs)
     settings = (Settings.quick(seed) if quick else Settings(seed=seed)).with_runs(mujoco_runs)
-    data = run_experiments(settings, progress)
-    figs = write_figures(data, out) if figures else []
-    return {"figures": figs, "claims": claims(data), "settings": asdict(settings)}
+    from .report_html import StageClock, write_report_html
+
+    clock = StageClock(progress)
+    data = run_experiments(settings, clock)
+    with clock.stage("figures"):
+        figs = write_figures(data, out) if figures else []
+    with clock.stage("claims"):
+        result = {"figures": figs, "claims": claims(data), "settings": asdict(settings)}
+    if figures:  # the whole run on one self-contained page beside the figures
+        result["report_html"] = str(write_report_html(result, out, stages=clock.times(), quick=quick))
+    return result

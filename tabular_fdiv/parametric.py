@@ -39,7 +39,7 @@ from typing import Any, Protocol
 import numpy as np
 from scipy.special import softmax
 
-from .divergences import DIVERGENCES, Divergence, get_divergence
+from .divergences import DIVERGENCES, ChainRule, Divergence, get_divergence
 from .errors import FdivError
 from .mdp import FiniteMDP
 from .occupancy import average_state, cost_to_go, state_distribution, state_per_time
@@ -291,53 +291,72 @@ def gradient(problem: Any, family: PolicyFamily, theta: np.ndarray, div: str | D
 
     State-action level: ``dD/dq(s, a) = f(u) - u f'(u)`` (``u = p/q``) is a fixed
     cost ``c``; ``d sum q c = (1/T) sum_t sum_s rho_t(s) sum_a dpi(a|s) Q_t(s, a)``
-    with ``Q_t`` the cost-to-go of ``c``.  Trajectory rkl: the cost
-    ``log(pi / pi*)``, whose own derivative averages to zero under pi.
-    Trajectory kl: ``-T sum_s rho*(s) sum_a pi*(a|s) dlog pi(a|s)``.
+    with ``Q_t`` the cost-to-go of ``c``.  Trajectory level: for a record whose
+    trajectory recursion is the chain rule (:class:`~tabular_fdiv.divergences.ChainRule`:
+    kl, rkl, jeffreys), its weights times the two one-sided gradients: rkl's
+    from the cost ``log(pi / pi*)``, whose own derivative averages to zero
+    under pi; kl's ``-T sum_s rho*(s) sum_a pi*(a|s) dlog pi(a|s)``.
 
     Raises:
-        FdivError: where the objective is infinite (no gradient).
+        FdivError: where the objective is infinite (no gradient), or a level or
+            record without an exact gradient.
     """
     d = get_divergence(div)
     th = np.asarray(theta, dtype=float)
     batch = th.reshape(-1, family.dim)
     pi = family.policy(batch)
     dpi = family.policy_jacobian(batch)  # (n, k, J, A)
-    n, S, A = pi.shape
-    mdp = problem.mdp
-    T = mdp.horizon
-    free = family.free
+    chain = d.trajectory if isinstance(d.trajectory, ChainRule) else None
     if level == "state_action":
-        rho_t, q = _sa(mdp, pi)
-        _, p = _sa(mdp, problem.expert[None])
-        p = np.broadcast_to(p, q.shape)
-        if not np.all(np.isfinite(d(p, q, axis=(-2, -1)))):
-            raise FdivError(f"gradient: {d.key} is infinite at this theta")
-        u = np.ones_like(q)
-        np.divide(p, q, out=u, where=(q > 0) & (p > 0))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            c = np.where((q > 0) & (p > 0), d.f(u) - u * d.f_prime(u), np.where(q > 0, d.f_at_zero, 0.0))
-        c = np.where(np.isfinite(c), c, 0.0)
-        Q = cost_to_go(mdp, pi, c[:, None])
-        g = policy_gradient(rho_t, Q, dpi, free) / T
-    elif level == "trajectory" and d.name == "rkl":
-        exp = np.broadcast_to(problem.expert, pi.shape)
-        if np.any((pi > 0) & (exp == 0)):
-            raise FdivError("gradient: trajectory rkl is infinite at this theta")
-        with np.errstate(divide="ignore"):
-            cost = np.where(pi > 0, np.log(np.where(pi > 0, pi, 1.0)) - np.log(np.where(exp > 0, exp, 1.0)), 0.0)
-        rho_t = state_per_time(mdp, pi)[:, :-1]
-        Q = cost_to_go(mdp, pi, cost[:, None])
-        g = policy_gradient(rho_t, Q, dpi, free)
-    elif level == "trajectory" and d.name == "kl":
-        rho_star = state_distribution(mdp, problem.expert)
-        star = problem.expert[free]
-        score = np.where(star[None, :, None, :] > 0, dpi / pi[:, free, None, :], 0.0)  # (n, k, J, A)
-        g = -T * np.einsum("k,ka,nkja->nkj", rho_star[free], np.where(star > 0, star, 0.0), score).reshape(n, -1)
+        g = _state_action_gradient(problem, family, d, pi, dpi)
+    elif level == "trajectory" and chain is not None:
+        parts = ((chain.reverse, _rkl_gradient), (chain.forward, _kl_gradient))
+        g = sum(w * part(problem, family, pi, dpi) for w, part in parts if w)  # 1.0 * x and 0 + x are exact
     else:
         raise FdivError(f"gradient: exact gradients for levels {', '.join(OBJECTIVE_LEVELS)} "
-                        "(trajectory: kl and rkl only)")
+                        "(trajectory: records with a chain-rule recursion, kl, rkl and jeffreys)")
     return g.reshape(th.shape)
+
+
+def _state_action_gradient(problem: Any, family: PolicyFamily, d: Divergence, pi: np.ndarray,
+                           dpi: np.ndarray) -> np.ndarray:
+    """The state-action level's gradient: the cost ``f(u) - u f'(u)`` through the policy-gradient theorem."""
+    mdp = problem.mdp
+    rho_t, q = _sa(mdp, pi)
+    _, p = _sa(mdp, problem.expert[None])
+    p = np.broadcast_to(p, q.shape)
+    if not np.all(np.isfinite(d(p, q, axis=(-2, -1)))):
+        raise FdivError(f"gradient: {d.key} is infinite at this theta")
+    u = np.ones_like(q)
+    np.divide(p, q, out=u, where=(q > 0) & (p > 0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = np.where((q > 0) & (p > 0), d.f(u) - u * d.f_prime(u), np.where(q > 0, d.f_at_zero, 0.0))
+    c = np.where(np.isfinite(c), c, 0.0)
+    Q = cost_to_go(mdp, pi, c[:, None])
+    return policy_gradient(rho_t, Q, dpi, family.free) / mdp.horizon
+
+
+def _rkl_gradient(problem: Any, family: PolicyFamily, pi: np.ndarray, dpi: np.ndarray) -> np.ndarray:
+    """Trajectory rkl's gradient: the cost ``log(pi / pi*)`` (its own derivative averages to zero under pi)."""
+    mdp = problem.mdp
+    exp = np.broadcast_to(problem.expert, pi.shape)
+    if np.any((pi > 0) & (exp == 0)):
+        raise FdivError("gradient: trajectory rkl is infinite at this theta")
+    with np.errstate(divide="ignore"):
+        cost = np.where(pi > 0, np.log(np.where(pi > 0, pi, 1.0)) - np.log(np.where(exp > 0, exp, 1.0)), 0.0)
+    rho_t = state_per_time(mdp, pi)[:, :-1]
+    Q = cost_to_go(mdp, pi, cost[:, None])
+    return policy_gradient(rho_t, Q, dpi, family.free)
+
+
+def _kl_gradient(problem: Any, family: PolicyFamily, pi: np.ndarray, dpi: np.ndarray) -> np.ndarray:
+    """Trajectory kl's gradient: ``-T sum_s rho*(s) sum_a pi*(a|s) dlog pi(a|s)``."""
+    free = family.free
+    rho_star = state_distribution(problem.mdp, problem.expert)
+    star = problem.expert[free]
+    score = np.where(star[None, :, None, :] > 0, dpi / pi[:, free, None, :], 0.0)  # (n, k, J, A)
+    g = np.einsum("k,ka,nkja->nkj", rho_star[free], np.where(star > 0, star, 0.0), score)
+    return -problem.mdp.horizon * g.reshape(pi.shape[0], -1)
 
 
 def divergence_values(problem: Any, pi: np.ndarray, keys: tuple[str, ...] = ("rkl", "js", "kl")) -> dict[str, float]:

@@ -70,7 +70,7 @@ def test_state_action_gradient_matches_central_differences(env, d):
 
 
 @pytest.mark.parametrize("env", ["gridworld", "file"])
-@pytest.mark.parametrize("d", ["kl", "rkl"])
+@pytest.mark.parametrize("d", ["kl", "rkl", "jeffreys"])  # every record with a chain-rule recursion
 def test_trajectory_gradient_matches_central_differences(env, d):
     pb = gridworld(horizon=5) if env == "gridworld" else _two_paths()
     fam = pb.family()

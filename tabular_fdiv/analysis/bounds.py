@@ -402,7 +402,9 @@ def vim_objective(p: np.ndarray, q: np.ndarray, V: np.ndarray, div: str | Diverg
 
 
 def vim_objective_derived(p: np.ndarray, q: np.ndarray, V: np.ndarray, div: str | Divergence) -> float:
-    """Eq. (fil) worked out by hand from table (fdiv) for ``kl``, ``rkl``, ``js`` and ``gan`` (shapes (n,)):
+    """Eq. (fil) worked out by hand from table (fdiv): the record's ``vim_closed_form`` (shapes (n,)).
+
+    The registry's rows carry it for ``kl``, ``rkl``, ``js`` and ``gan``:
 
     * kl: ``g_f(v) = v``, ``f*(t) = exp(t - 1)``: ``E_p[V] - E_q[exp(V - 1)]``;
     * rkl: ``g_f(v) = -exp(v)``, ``f*(t) = -1 - log(-t)``: ``-E_p[exp(V)] + E_q[1 + V]``;
@@ -410,18 +412,12 @@ def vim_objective_derived(p: np.ndarray, q: np.ndarray, V: np.ndarray, div: str 
       ``E_p[log D] + E_q[log(1 - D)] + 2 log 2``;
     * gan: ``g_f(v) = log D``, ``f*(g_f(v)) = -log(1 - D)``: ``E_p[log D] + E_q[log(1 - D)]``, GAIL's.
     """
-    key = _div(div).key
+    d = _div(div)
+    if d.vim_closed_form is None:
+        known = ", ".join(k for k, e in DIVERGENCES.items() if e.vim_closed_form is not None)
+        raise FdivError(f"divergence: no derived f-VIM objective (vim_closed_form) for {d.key!r} (derived: {known})")
     p, q, V = (np.asarray(x, dtype=float) for x in (p, q, V))
-    log_d, log_1md = _sigmoid_logs(V)
-    if key == "kl":
-        return float(p @ V - q @ np.exp(V - 1.0))
-    if key == "rkl":
-        return float(-p @ np.exp(V) + q @ (1.0 + V))
-    if key == "js":
-        return float(p @ log_d + q @ log_1md + 2.0 * math.log(2.0))
-    if key == "gan":
-        return float(p @ log_d + q @ log_1md)
-    raise FdivError(f"divergence: the derived f-VIM objective covers kl, rkl, js and gan, got {key!r}")
+    return float(d.vim_closed_form(p, q, V))
 
 
 def vim_objective_printed(p: np.ndarray, q: np.ndarray, V: np.ndarray, name: str) -> float:

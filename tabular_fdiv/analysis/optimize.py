@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from ..divergences import DIVERGENCES
+from ..divergences import DIVERGENCES, ChainRule, Divergence, get_divergence
 from ..errors import FdivError
 from ..occupancy import state_distribution, state_per_time
 from ..policy import ProductClass
@@ -41,10 +41,23 @@ from ..problems.record import Problem
 from ..resources import FLOAT, require
 from ..trajectory import dp_divergence, reachable
 
-__all__ = ["Optimum", "CLASSES", "optimize", "stationary_rkl", "kl_cost", "rkl_backward"]
+__all__ = ["Optimum", "CLASSES", "optimize", "optimizable", "stationary_rkl", "kl_cost", "rkl_backward"]
 
 #: The policy classes :func:`optimize` searches.
 CLASSES = ("deterministic", "stochastic")
+
+#: The trajectory recursions :func:`optimize` has exact methods for: the chain rule's one-sided terms.
+_METHODS = {ChainRule(forward=1.0): "kl", ChainRule(reverse=1.0): "rkl"}
+
+
+def optimizable(div: str | Divergence) -> str | None:
+    """Which exact method :func:`optimize` uses for ``div`` (asked of its record): ``kl``, ``rkl`` or ``None``.
+
+    ``kl`` for a record whose trajectory recursion is the expert-weighted chain
+    rule alone (:class:`~tabular_fdiv.divergences.ChainRule` ``(1, 0)``),
+    ``rkl`` for the learner-weighted one ``(0, 1)``; ``None`` for every other.
+    """
+    return _METHODS.get(get_divergence(div).trajectory)
 
 
 @dataclass(frozen=True)
@@ -339,7 +352,8 @@ def optimize(problem: Problem, divergence: str, *, klass: str = "deterministic",
 
     Args:
         problem: MDP, expert and a per-state class.
-        divergence: ``kl`` or ``rkl``.
+        divergence: ``kl`` or ``rkl``, or any record whose trajectory recursion is
+            theirs (:func:`optimizable`).
         klass: ``deterministic`` (one option per state) or ``stochastic`` (mixtures).
         time_indexed: optimise over policies that may depend on time.
         max_nodes: node limit of the stationary rkl search (then ``certified`` is
@@ -349,11 +363,12 @@ def optimize(problem: Problem, divergence: str, *, klass: str = "deterministic",
     """
     if klass not in CLASSES:
         raise FdivError(f"class: unknown class {klass!r} (known: {', '.join(CLASSES)})")
-    name = str(divergence).strip().lower()
-    if name == "kl":
+    method = optimizable(divergence)
+    if method is None:
+        raise FdivError(f"divergence: optimize handles kl and rkl (records with a one-sided chain-rule "
+                        f"recursion), got {divergence!r}")
+    if method == "kl":
         return _kl_optimum(problem, klass, time_indexed)
-    if name != "rkl":
-        raise FdivError(f"divergence: optimize handles kl and rkl, got {divergence!r}")
     if time_indexed:
         value, policy, choices, _ = rkl_backward(problem, klass)
         return Optimum("rkl", klass, True, value, policy, choices, True, value, value, 0)

@@ -39,29 +39,15 @@ def fmt(v: Any) -> str:
     return f"{v:.6g}"
 
 
-def write_json_file(doc: dict[str, Any], path: Any) -> None:
-    """Write ``doc`` as JSON to a new file (never over an existing one; nothing half-written)."""
-    from pathlib import Path
-    import os
-    import tempfile
+def write_json_file(doc: dict[str, Any], dest: Any, *, force: bool = False) -> None:
+    """Write ``doc`` as JSON through the one writer: ``dest`` a checked
+    :class:`~tabular_fdiv.outputs.Destination` or a path (checked now; never over an existing file unless
+    ``force``; nothing half-written)."""
+    from tabular_fdiv import outputs
 
-    path = Path(path)
-    if path.exists():
-        raise FdivError(f"out: {path} exists; choose a new file")
-    if not path.parent.is_dir():
-        if path.parent.exists():
-            raise FdivError(f"out: {path.parent} is not a folder, so {path} cannot be written")
-        raise FdivError(f"out: the folder {path.parent} does not exist")
-    text = json.dumps(jsonable(doc), indent=1, allow_nan=False)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".fdiv-", suffix=".json")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text + "\n")
-        os.link(tmp, path)  # fails if the file appeared meanwhile
-    except FileExistsError:
-        raise FdivError(f"out: {path} exists; choose a new file") from None
-    finally:
-        os.unlink(tmp)
+    if not isinstance(dest, outputs.Destination):
+        dest = outputs.output_file(dest, "out", force=force)
+    dest.write_json(jsonable(doc), indent=1)
 
 
 def _describe(report: dict[str, Any]) -> str:

@@ -28,6 +28,7 @@ from tabular_fdiv.analysis.evaluate import (
     trajectory_table,
 )
 from tabular_fdiv.divergences import NAMES, parse_divergences
+from tabular_fdiv import outputs
 from tabular_fdiv.errors import FdivError
 from tabular_fdiv.occupancy import (
     DEFAULT_TRAJECTORY_LIMIT,
@@ -73,8 +74,9 @@ class Arrays:
     ``name`` (atomically: a temporary file renamed into place).
     """
 
-    def __init__(self, npz: str | Path | None, *, full: bool = False) -> None:
-        self.path = None if npz is None else _npz_path(npz)
+    def __init__(self, npz: str | Path | None, *, full: bool = False, force: bool = False) -> None:
+        self.dest = None if npz is None else outputs.output_file(npz, "npz", force=force, suffix=".npz")
+        self.path = None if self.dest is None else self.dest.path
         self.full = bool(full)
         self.arrays: dict[str, np.ndarray] = {}
 
@@ -92,31 +94,11 @@ class Arrays:
                                                   f"{REPORT_ENTRIES}; --npz FILE writes every array")
 
     def write(self, out: dict[str, Any]) -> None:
-        if self.path is None:
+        if self.dest is None:
             return
-        import os
-        import tempfile
-
-        fd, tmp = tempfile.mkstemp(prefix=".fdiv-", suffix=".npz", dir=self.path.parent)
-        try:
-            with os.fdopen(fd, "wb") as f:
-                np.savez(f, **self.arrays)
-            os.replace(tmp, self.path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with self.dest.open("wb") as f:
+            np.savez(f, **self.arrays)
         out["npz"] = {"path": str(self.path), "arrays": sorted(self.arrays)}
-
-
-def _npz_path(npz: str | Path) -> Path:
-    path = Path(npz)
-    if path.suffix != ".npz":
-        raise FdivError(f"npz: the file name must end in .npz, got {str(npz)!r}")
-    if not path.parent.is_dir():
-        raise FdivError(f"npz: directory {str(path.parent)!r} does not exist")
-    if path.is_dir():
-        raise FdivError(f"npz: {str(npz)!r} is a directory")
-    return path
 
 
 def jsonable(x: Any) -> Any:
@@ -217,6 +199,7 @@ def enumerate_report(env: str | None = None, mdp: str | Path | None = None,
     if n > MAX_ENUMERATE_CLASS:
         raise FdivError(f"policy class: {json_count(n)} policies exceed the enumeration limit {MAX_ENUMERATE_CLASS:,}; "
                         "fdiv optimize finds optima without enumerating the class")
+    top = min(top, n)  # beyond the class size, the class size
     result = evaluate_class(problem, level=level, divergences=divs, trajectory_limit=trajectory_limit, top=top,
                             progress=progress)
     keys = list(result.optimal)
@@ -331,7 +314,7 @@ def named_policy(problem: Problem, name: str, field_name: str = "policy") -> np.
 
 def occupancy_report(env: str | None = None, mdp: str | Path | None = None,
                      env_options: Mapping[str, Any] | None = None, *, policy: str = "expert",
-                     per_time: bool = False, npz: str | Path | None = None) -> dict[str, Any]:
+                     per_time: bool = False, npz: str | Path | None = None, force: bool = False) -> dict[str, Any]:
     """Exact distributions of one policy of a problem (see :func:`named_policy`).
 
     Arrays over :data:`REPORT_ENTRIES` entries are not printed (``null``, with the
@@ -343,7 +326,7 @@ def occupancy_report(env: str | None = None, mdp: str | Path | None = None,
         "state": [...], "state_action": [[...]], "states", "actions"}`` (and
         ``omitted``, ``npz`` where they apply).
     """
-    arrays = Arrays(npz, full=per_time)
+    arrays = Arrays(npz, full=per_time, force=force)
     problem = problem_report(env, mdp, env_options)
     pi = named_policy(problem, policy)
     m = problem.mdp
@@ -418,7 +401,7 @@ def optimize_report(env: str | None = None, mdp: str | Path | None = None,
                     env_options: Mapping[str, Any] | None = None, *, divergences: str | Sequence[str],
                     level: str = "state_action", klass: str = "deterministic", time_indexed: bool = False,
                     max_nodes: int | None = None, time_limit: float | None = None,
-                    progress: Any = None, npz: str | Path | None = None) -> dict[str, Any]:
+                    progress: Any = None, npz: str | Path | None = None, force: bool = False) -> dict[str, Any]:
     """Global optima over the class without enumerating it, certified, for each divergence.
 
     * ``level="state_action"`` (the paper's objective, the default):
@@ -442,7 +425,7 @@ def optimize_report(env: str | None = None, mdp: str | Path | None = None,
         entries are ``null`` (``omitted`` says why); ``npz`` writes every optimum's
         ``<key>.policy`` (and ``<key>.choices[t, s]``) to an ``.npz`` file.
     """
-    from tabular_fdiv.analysis.optimize import CLASSES
+    from tabular_fdiv.analysis.optimize import CLASSES, optimizable
 
     if level not in OPTIMIZE_LEVELS:
         raise FdivError(f"level: unknown level {level!r} (known: {', '.join(OPTIMIZE_LEVELS)})")
@@ -450,7 +433,7 @@ def optimize_report(env: str | None = None, mdp: str | Path | None = None,
         raise FdivError(f"class: unknown class {klass!r} (known: {', '.join(CLASSES)})")
     divs = parse_divergences(divergences)
     if level == "trajectory":
-        bad = [d.key for d in divs if d.name not in ("kl", "rkl")]
+        bad = [d.key for d in divs if optimizable(d) is None]
         if bad:
             raise FdivError(f"divergence: the trajectory level has exact optima for kl and rkl, got {', '.join(bad)} "
                             "(every divergence: --level state_action)")
@@ -466,7 +449,7 @@ def optimize_report(env: str | None = None, mdp: str | Path | None = None,
     max_nodes = None if max_nodes is None else _positive("max_nodes", max_nodes)
     if time_limit is not None and (isinstance(time_limit, bool) or not 0 < float(time_limit) <= 86_400):
         raise FdivError(f"time_limit: must be a number of seconds in (0, 86400], got {time_limit!r}")
-    arrays = Arrays(npz)
+    arrays = Arrays(npz, force=force)
     problem = problem_report(env, mdp, env_options)
     optima = {}
     for d in divs:

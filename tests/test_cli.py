@@ -70,13 +70,13 @@ def test_occupancy_and_divergence_on_a_file():
     doc = run_json("occupancy", "--mdp", EXAMPLE, "--policy", "mixed")
     assert len(doc["state_per_time"]) == 4 and len(doc["state"]) == 3
     assert sum(map(sum, doc["state_action"])) == pytest.approx(1.0, abs=1e-12)
-    div = run_json("divergence", "--mdp", EXAMPLE, "--expert", "expert", "--learner", "left")
+    div = run_json("divergence", "--mdp", EXAMPLE, "--expert-policy", "expert", "--learner", "left")
     assert set(div) >= {"trajectory", "state_action", "state"}
     assert div["trajectory"]["kl"] == "inf"
     assert div["trajectory"]["tv"] >= div["state_action"]["tv"] - 1e-12  # Theorem 1
-    capped = run_json("divergence", "--mdp", EXAMPLE, "--expert", "expert", "--learner", "mixed",
+    capped = run_json("divergence", "--mdp", EXAMPLE, "--expert-policy", "expert", "--learner", "mixed",
                       "--trajectory-limit", "2", "--mc-samples", "40000", "--seed", "3")
-    full = run_json("divergence", "--mdp", EXAMPLE, "--expert", "expert", "--learner", "mixed")
+    full = run_json("divergence", "--mdp", EXAMPLE, "--expert-policy", "expert", "--learner", "mixed")
     assert full["trajectory_estimates"] == {}
     for k in ("kl", "hellinger", "pearson", "alpha"):  # exact recursions, whatever the limit
         assert capped["trajectory"][k] == pytest.approx(full["trajectory"][k], rel=1e-12)
@@ -88,36 +88,36 @@ def test_occupancy_and_divergence_on_a_file():
         assert lo <= capped["trajectory"][k] <= hi
         assert lo - 3 * (hi - lo) <= full["trajectory"][k] <= hi + 3 * (hi - lo)
     for cmd in (("occupancy", "--mdp", EXAMPLE, "--policy", "left"),
-                ("divergence", "--mdp", EXAMPLE, "--expert", "expert", "--learner", "mixed")):
+                ("divergence", "--mdp", EXAMPLE, "--expert-policy", "expert", "--learner", "mixed")):
         assert run(*cmd).exit_code == 0
 
 
 BAD = [
     (("enumerate", "--env", "maze"), "env: unknown environment 'maze'"),
-    (("enumerate", "--env", "bandit", "--eps", "0.7"), "eps: must lie in [0, 0.5], got 0.7"),
-    (("enumerate", "--env", "bandit", "--eps", "nan"), "eps: must lie in"),
-    (("enumerate", "--env", "gridworld", "--eps", "-0.1"), "eps: must lie in [0, 1]"),
-    (("enumerate", "--env", "gridworld", "--eps2", "2"), "eps2: must lie in [0, 1]"),
-    (("enumerate", "--env", "gridworld", "--horizon", "0"), "horizon: must be an integer >= 1, got 0"),
-    (("enumerate", "--env", "bandit", "--eps", "abc"), "Invalid value for '--eps'"),
+    (("enumerate", "--env", "bandit", "--eps", "0.7"), "eps: must be a number in [0, 0.5] (got 0.7)"),
+    (("enumerate", "--env", "bandit", "--eps", "nan"), "eps: must be a number in [0, 0.5], not nan (got NaN)"),
+    (("enumerate", "--env", "gridworld", "--eps", "-0.1"), "eps: must be a number in [0, 1] (got -0.1)"),
+    (("enumerate", "--env", "gridworld", "--eps2", "2"), "eps2: must be a number in [0, 1] (got 2.0)"),
+    (("enumerate", "--env", "gridworld", "--horizon", "0"), "horizon: must be an integer in [1, 1000000] (got 0)"),
+    (("enumerate", "--env", "bandit", "--eps", "abc"), "--eps: Input should be a valid number, unable to parse string as a number, got 'abc'"),
     (("enumerate", "--env", "bandit", "--divergence", "kl,foo"), "divergence: unknown name 'foo'"),
     (("enumerate", "--env", "bandit", "--level", "path"), "level: unknown level 'path'"),
     (("enumerate", "--env", "bandit", "--top", "0"), "top: must be an integer >= 1"),
     (("enumerate", "--env", "bandit", "--eps", "0.1", "--eps", "0.2"), "--eps: given more than once"),
     (("--max-memory", "1GiB", "estimate", "--env", "bandit", "--seed=1", "--seed", "2"), "--seed: given more than once"),
     (("train", "--env", "bandit", "--algo", "bc", "--exact", "--exact"), "--exact: given more than once"),
-    (("enumerate", "--env", "bandit", "--noise", "gauss"), "noise: unknown model 'gauss'"),
+    (("enumerate", "--env", "bandit", "--noise", "gauss"), "--noise: 'gauss' is not one of 'uniform', 'uniform_other', 'none'"),
     (("enumerate", "--env", "gridworld", "--level", "trajectory"), "trajectory limit:"),
     (("enumerate",), "env: give exactly one of --env NAME and --mdp FILE"),
     (("enumerate", "--env", "gridworld", "--start", "2"), "start: must be a (row, col) pair, got '2'"),
     (("enumerate", "--env", "gridworld", "--terminal", "5,1"), "terminal: cell '5,1' lies outside"),
     (("enumerate", "--env", "bandit", "--start", "2,1"), "start: does not apply to bandit problems"),
     (("sweep", "--env", "gridworld", "--steps", "0"), "steps: must be an integer >= 1"),
-    (("sweep", "--env", "bandit", "--eps-to", "0.6"), "eps_to: must lie in [0, 0.5]"),
+    (("sweep", "--env", "bandit", "--eps-to", "0.6"), "eps_to: must be a number in [0, 0.5] (got 0.6)"),
     (("sweep", "--env", "bandit", "--steps", "0"), "steps: must be an integer >= 1"),
     (("occupancy", "--mdp", EXAMPLE, "--policy", "nobody"), "policy: unknown policy 'nobody'"),
-    (("divergence", "--mdp", EXAMPLE, "--expert", "expert", "--learner", "x"), "learner: unknown policy 'x'"),
-    (("occupancy", "--mdp", "/nonexistent/m.json", "--policy", "a"), "mdp: cannot read"),
+    (("divergence", "--mdp", EXAMPLE, "--expert-policy", "expert", "--learner", "x"), "learner: unknown policy 'x'"),
+    (("occupancy", "--mdp", "/nonexistent/m.json", "--policy", "a"), 'mdp: no such file (got "/nonexistent/m.json")'),
 ]
 
 
@@ -140,7 +140,7 @@ def _write(tmp_path, doc):
 GOOD = {"horizon": 1, "initial": [1.0], "transitions": [[[1.0], [1.0]]], "policies": {"a": [[0.5, 0.5]]}}
 BAD_FILES = [
     ('{"horizon": 1', "malformed JSON"),
-    ({**GOOD, "horizon": -1}, "horizon: must be an integer >= 1, got -1"),
+    ({**GOOD, "horizon": -1}, "horizon: must be an integer in [1, 1000000] (got -1)"),
     ({k: v for k, v in GOOD.items() if k != "initial"}, "missing key 'initial'"),
     ({**GOOD, "transitions": [[[1.0], [0.5]]]}, "transitions[0, 1]: must sum to 1"),
     ({**GOOD, "transitions": [[[1.0], [1.0, 0.0]]]}, "transitions: must be a (non-ragged) array"),
@@ -173,7 +173,7 @@ def test_check_json_and_files(tmp_path):
     hell = next(c for c in doc["claims"] if c["id"] == "triangle-upper-bound" and c["divergence"] == "hellinger")
     if not hell["holds"]:
         assert Path(hell["counterexample"]).exists()
-        assert run("divergence", "--mdp", hell["counterexample"], "--expert", "expert",
+        assert run("divergence", "--mdp", hell["counterexample"], "--expert-policy", "expert",
                    "--learner", "learner").exit_code == 0
     res = run("check", "--claim", "state-tally", "--cases", "3", "--out", str(out))
     assert res.exit_code == 0 and "state-tally" in res.stdout
@@ -183,7 +183,7 @@ def test_check_json_and_files(tmp_path):
 
 @pytest.mark.parametrize("args, message", [
     (("check", "--claim", "nope"), "claim: unknown id 'nope'"),
-    (("check", "--cases", "0"), "cases: must be an integer >= 1"),
+    (("check", "--cases", "0"), "cases: must be an integer in [1, 100000] (got 0)"),
 ])
 def test_check_bad_input(tmp_path, args, message):
     res = run(*args, "--out", str(tmp_path / "never"))
@@ -231,7 +231,7 @@ def test_optimize_state_action_every_divergence_agrees_with_enumeration():
     (("optimize", "--env", "gridworld", "--divergence", "tv", "--time-indexed"), "time-indexed: the state-action"),
     (("optimize", "--env", "gridworld", "--divergence", "tv", "--time-limit", "0"), "time_limit: must be"),
     (("optimize", "--env", "gridworld", "--divergence", "kl", "--class", "x"), "class: unknown class 'x'"),
-    (("optimize", "--env", "gridworld", "--divergence", "kl", "--rows", "1"), "rows: must be an integer >= 2"),
+    (("optimize", "--env", "gridworld", "--divergence", "kl", "--rows", "1"), "rows: must be an integer in [2, 4096] (got 1)"),
     (("optimize", "--env", "gridworld", "--divergence", "kl", "--obstacle", "2,1"), "obstacles: must not cover"),
 ])
 def test_optimize_bad_input(args, message):

@@ -461,7 +461,7 @@ FLAGS: list[tuple[str, list[str], str | None]] = [
     # divergence
     ("divergence-learner-missing", ["divergence", "--env", "bandit"], "--learner"),
     ("divergence-learner-unknown", ["divergence", "--env", "bandit", "--learner", "nope"], "nope"),
-    ("divergence-expert-unknown", ["divergence", "--env", "bandit", "--learner", "A", "--expert", "nope"], "nope"),
+    ("divergence-expert-unknown", ["divergence", "--env", "bandit", "--learner", "A", "--expert-policy", "nope"], "nope"),
     ("divergence-trajectory-limit-negative", ["divergence", "--env", "bandit", "--learner", "A",
                                               "--trajectory-limit", "-5"], "trajectory_limit"),
     ("divergence-trajectory-limit-0", ["divergence", "--env", "bandit", "--learner", "A", "--trajectory-limit", "0"],

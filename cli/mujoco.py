@@ -35,8 +35,12 @@ def _deep() -> Any:
     return deep
 
 
-def _check_env_id(env: str) -> None:
-    """A registered gymnasium id, checked before torch is imported (seconds) or anything is written."""
+def _check_env_id(env: str, name: str = "env") -> None:
+    """A supported MuJoCo task that gymnasium has, checked before torch is imported (seconds) or anything is
+    written: a toy-text id is refused in one line."""
+    from tabular_fdiv.mujoco.runlogs import check_task
+
+    check_task(env, name)
     try:
         import gymnasium
     except ImportError as e:
@@ -44,7 +48,11 @@ def _check_env_id(env: str) -> None:
     try:
         gymnasium.spec(env)
     except Exception as e:  # gymnasium raises several error types for unknown ids
-        raise FdivError(f"env: unknown gymnasium id {env!r}: {e}") from None
+        raise FdivError(f"{name}: gymnasium has no such id: {e} (got {env!r})"[:300]) from None
+
+
+ForceOpt = Annotated[bool, typer.Option("--force", help="Replace what OUT holds (a file, or a run or expert of "
+                                                        "other settings) instead of refusing.")]
 
 
 def _show(doc: dict[str, Any], as_json: bool, title: str) -> None:
@@ -66,18 +74,35 @@ def _show(doc: dict[str, Any], as_json: bool, title: str) -> None:
 @mujoco_app.command("expert")
 def expert_cmd(
     env: Annotated[str, typer.Option("--env", help="A gymnasium MuJoCo id, e.g. Hopper-v5.")],
-    timesteps: Annotated[int, typer.Option("--timesteps", min=1, help="PPO training steps.")],
+    timesteps: Annotated[int, typer.Option("--timesteps", min=1, help="Training step budget.")],
     out: Annotated[Path, typer.Option("--out", help="Directory for expert.zip and demos.npz.")],
     seed: Annotated[Optional[int], typer.Option("--seed", min=0, help="Seed (>= 0).")] = None,
+    algo: Annotated[str, typer.Option("--algo", help="ppo or sac (stable-baselines3).")] = "ppo",
+    stop_fraction: Annotated[Optional[float], typer.Option(
+        "--stop-fraction", help="Stop once (R - random) / (reference - random) reaches this (default 0.8).")] = None,
+    eval_every: Annotated[Optional[int], typer.Option(
+        "--eval-every", min=1, help="Evaluate (and apply the stopping rule) every this many steps "
+                                    "(default: once, at the budget).")] = None,
+    force: ForceOpt = False,
     as_json: JsonOpt = False,
 ) -> None:
-    """Train a PPO expert and save it with a demonstration file; print its return and a random policy's.
-    Resumes an interrupted expert from its checkpoint in OUT."""
-    kw = {} if seed is None else {"seed": seed}
+    """Train an expert and save it with a demonstration file; print its return, a random policy's, the public
+    reference and why it stopped (reference fraction, plateau or budget).  Resumes an interrupted expert of
+    the same settings from its checkpoint in OUT; refuses OUT holding anything else unless --force."""
+    from tabular_fdiv.mujoco.runlogs import EXPERT_ALGOS, run_dir_state
+
+    kw: dict[str, Any] = {} if seed is None else {"seed": seed}
     _check_env_id(env)
-    with _Bar(f"PPO expert on {env}", timesteps) as bar:
-        doc = _deep().train_expert(env, timesteps=timesteps, out=out, on_chunk=bar, **kw)
-    _show(doc, as_json, f"PPO expert on {env}")
+    if algo not in EXPERT_ALGOS:
+        raise FdivError(f"algo: must be one of {', '.join(EXPERT_ALGOS)} (got {algo!r})")
+    if stop_fraction is not None and not 0.0 < stop_fraction <= 1.0:
+        raise FdivError(f"stop_fraction: must lie in (0, 1] (got {stop_fraction!r})")
+    run_dir_state(out, {"env": env, "seed": kw.get("seed", 0), "algo": algo}, timesteps=timesteps, force=force,
+                  expert=True)  # before torch is imported
+    with _Bar(f"{algo.upper()} expert on {env}", timesteps) as bar:
+        doc = _deep().train_expert(env, timesteps=timesteps, out=out, on_chunk=bar, algo=algo,
+                                   stop_fraction=stop_fraction, eval_every=eval_every, force=force, **kw)
+    _show(doc, as_json, f"{algo.upper()} expert on {env}")
 
 
 @mujoco_app.command("train")
@@ -95,9 +120,11 @@ def train_cmd(
     imitation_scale: ScaleOpt = None,
     n_envs: Annotated[Optional[int], typer.Option("--n-envs", min=1, help="Environments stepped together.")] = None,
     reward_timing: TimingOpt = None,
+    force: ForceOpt = False,
     as_json: JsonOpt = False,
 ) -> None:
-    """f-VIM with PPO; logs a CSV learning curve; resumes from the run directory's checkpoint."""
+    """f-VIM with PPO; logs a CSV learning curve and the discriminator's weighting (weights.csv); resumes from
+    the run directory's checkpoint when its settings match; refuses OUT holding anything else unless --force."""
     kw = {k: v for k, v in {"alpha": alpha, "seed": seed, "device": device, "imitation_scale": imitation_scale,
                             "n_envs": n_envs, "reward_timing": reward_timing}.items() if v is not None}
     kw["shift"] = not no_shift
@@ -106,14 +133,24 @@ def train_cmd(
 
     get_divergence(divergence)
     if device is not None and device not in ("cpu", "cuda"):
-        raise FdivError(f"device: must be cpu or cuda, got {device!r}")
+        raise FdivError(f"device: must be cpu or cuda (got {device!r})")
     _check_choices(imitation_scale, reward_timing)
     if not demos.is_file():
         raise FdivError(f"demos: no file {str(demos)!r} (write one with 'fdiv mujoco expert')")
     _check_env_id(env)
+    from tabular_fdiv.mujoco.runlogs import (DEFAULT_ALPHA, DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING,
+                                             run_dir_state)
+
+    cfg = {"env": env, "divergence": get_divergence(divergence).key,
+           "alpha": float(DEFAULT_ALPHA if alpha is None else alpha), "seed": 0 if seed is None else seed,
+           "shift": not no_shift, "imitation_scale": imitation_scale or DEFAULT_IMITATION_SCALE,
+           "n_envs": n_envs or 1, "reward_timing": reward_timing or DEFAULT_REWARD_TIMING}
+    run_dir_state(out, cfg, timesteps=timesteps, force=force)  # before torch is imported: seconds
+    deep = _deep()
+    deep.check_device(device or "cpu")
     with _Bar(f"{divergence}-VIM on {env}", timesteps) as bar:
-        doc = _deep().train_vim(env, divergence=divergence, demos=demos, timesteps=timesteps, out=out,
-                                on_chunk=bar, **kw)
+        doc = deep.train_vim(env, divergence=divergence, demos=demos, timesteps=timesteps, out=out,
+                             on_chunk=bar, force=force, **kw)
     _show(doc, as_json, f"{divergence}-VIM on {env}")
 
 
@@ -272,6 +309,16 @@ def sweep_cmd(
         "--num-cpus", min=1, help="CPUs of the local Ray (default: this machine's cores).")] = None,
     cpus_per_run: Annotated[int, typer.Option("--cpus-per-run", min=1,
                                               help="CPUs (and torch threads) per run.")] = 1,
+    no_shift: Annotated[bool, typer.Option("--no-shift", help="Do not shift the imitation reward to be "
+                                                              "nonnegative (the paper's vanilla α = 0: --alpha 0 "
+                                                              "--no-shift --imitation-scale raw).")] = False,
+    expert_algo: Annotated[str, typer.Option("--expert-algo", help="ppo or sac for the experts.")] = "ppo",
+    until_converged: Annotated[bool, typer.Option(
+        "--until-converged", help="Continue each run in place until it converges or reaches --max-timesteps.")] = False,
+    max_timesteps: Annotated[Optional[int], typer.Option(
+        "--max-timesteps", min=1, help="The cap with --until-converged (suggested 3000000).")] = None,
+    grow_timesteps: Annotated[Optional[int], typer.Option(
+        "--grow-timesteps", min=1, help="Steps added per round with --until-converged (default --timesteps).")] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Every (task, divergence, seed) as a Ray task, each task's expert first; finished runs are skipped,
@@ -282,16 +329,37 @@ def sweep_cmd(
     _check_choices(imitation_scale, reward_timing)
     if address is not None and num_cpus is not None:
         raise FdivError("num_cpus: sets the local Ray's size; with --address the cluster's own CPUs are used")
-    plan = plan_sweep(_split("tasks", tasks), _split("divergences", divergences), _seeds(seeds), timesteps, out,
+    if until_converged != (max_timesteps is not None):
+        raise FdivError("max_timesteps: --until-converged and --max-timesteps go together (got "
+                        f"{'--until-converged without --max-timesteps' if until_converged else '--max-timesteps alone'})")
+    if grow_timesteps is not None and not until_converged:
+        raise FdivError(f"grow_timesteps: only with --until-converged (got {grow_timesteps})")
+    task_ids = _split("tasks", tasks)
+    for t in task_ids:
+        _check_env_id(t, "tasks")
+    plan = plan_sweep(task_ids, _split("divergences", divergences), _seeds(seeds), timesteps, out,
                       expert_timesteps=expert_timesteps, expert_episodes=expert_episodes, alpha=alpha,
                       imitation_scale=imitation_scale or DEFAULT_IMITATION_SCALE, n_envs=n_envs,
-                      reward_timing=reward_timing or DEFAULT_REWARD_TIMING)
+                      reward_timing=reward_timing or DEFAULT_REWARD_TIMING, shift=not no_shift,
+                      expert_algo=expert_algo)
     if out.exists() and not out.is_dir():
         raise FdivError(f"out: {str(out)!r} exists and is not a directory")
     for t in dict.fromkeys(r.task for r in plan.runs):
         _check_env_id(t)
     with _SweepView([e.name for e in plan.experts] + [r.name for r in plan.runs]) as view:
-        summary = run_sweep(plan, address=address, num_cpus=num_cpus, cpus_per_run=cpus_per_run, on_event=view)
+        if until_converged:
+            from tabular_fdiv.mujoco.ray_sweep import run_until_converged
+
+            def said(ev: dict[str, Any]) -> None:
+                for name, c in ev["checks"].items():
+                    view.console.print(f"{name}: {c['steps']:,} steps, slope {_num(c['slope_per_100k'], '{:+.4g}')}"
+                                       f"/100k: {c['stopped']} ({c['reason']})")
+
+            summary = run_until_converged(plan, max_timesteps=max_timesteps, grow=grow_timesteps, on_round=said,
+                                          address=address, num_cpus=num_cpus, cpus_per_run=cpus_per_run,
+                                          on_event=view)
+        else:
+            summary = run_sweep(plan, address=address, num_cpus=num_cpus, cpus_per_run=cpus_per_run, on_event=view)
     summary = _nan_to_none(summary)
     if as_json:
         from . import render
@@ -348,14 +416,18 @@ def plot_cmd(
     results: Annotated[Optional[Path], typer.Option(
         "--results", help="A results directory (a sweep's --out): every run below it.")] = None,
     out: Annotated[Path, typer.Option("--out", help="Figure file (png, pdf or svg).")] = Path("figures/mujoco.png"),
+    force: Annotated[bool, typer.Option("--force", help="Replace an existing figure.")] = False,
     as_json: JsonOpt = False,
 ) -> None:
-    """The paper's MuJoCo figure: mean true return over seeds against steps, with a 95% interval band."""
+    """The paper's MuJoCo figure: mean true return over seeds against steps, with a 95% interval band.
+    An existing figure is replaced only with --force."""
     every = _runs_from(runs, more_runs, results)
     if out.suffix.lower() not in FIGURE_SUFFIXES:
         raise FdivError(f"out: the figure must end in {', '.join(FIGURE_SUFFIXES)}, got {str(out)!r}")
     if out.exists() and not out.is_file():
         raise FdivError(f"out: {str(out)!r} exists and is not a file")
+    if out.exists() and not force:
+        raise FdivError(f"out: the figure exists; --force replaces it (got {str(out)!r})")
     for parent in out.parents:
         if parent.exists():
             if not parent.is_dir():
@@ -366,7 +438,17 @@ def plot_cmd(
 
     fig = mujoco_figure(interval_curves(every, level=0.95), expert_references(every))
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
+    import os
+    import tempfile
+
+    fd, tmp = tempfile.mkstemp(prefix=".fig-", suffix=out.suffix, dir=out.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp)
+        os.replace(tmp, out)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
     _show({"figure": str(out), "runs": [str(r) for r in every]}, as_json, "MuJoCo learning curves")
 
 
@@ -377,11 +459,14 @@ def compare_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Final returns (mean of the last 10% of logged points per seed), a bootstrap 95% interval of RKL - JS per
-    task, better / similar / worse / undecided, against the paper's statement; Welch's t interval beside it."""
+    task, better / similar / worse / undecided, against the paper's statement; Welch's t interval beside it.
+    A task where either side has a run that has not converged reads "undecided (not converged)", and the
+    runs are named; steps to 90% of each run's final gain per task and divergence, with intervals."""
+    from tabular_fdiv.mujoco.runlogs import CONVERGENCE_SLOPE_FRACTION, CONVERGENCE_TAIL, GAIN_SHARE
     from tabular_fdiv.paper.mujoco import mujoco_verdict
 
     if not results.is_dir():
-        raise FdivError(f"results: {str(results)!r} is not a directory")
+        raise FdivError(f"results: not a directory (got {str(results)!r})")
     doc = _nan_to_none(mujoco_verdict(results, seed=seed))
     if as_json:
         from . import render
@@ -391,6 +476,7 @@ def compare_cmd(
     from rich.console import Console
     from rich.table import Table
 
+    con = Console()
     t = Table(title=f"RKL-VIM against JS-VIM (GAIL): verdict {doc['verdict']}", title_justify="left")
     for c in ("task", "steps", "seeds", "RKL", "JS", "RKL - JS", "95% interval", "reading", "Welch t 95%", "paper"):
         t.add_column(c, justify="left" if c in ("task", "reading", "Welch t 95%", "paper") else "right")
@@ -401,10 +487,79 @@ def compare_cmd(
                   _num(r["mean"]["rkl"], "{:.4g}"), _num(r["mean"]["js"], "{:.4g}"), _num(r["difference"], "{:+.4g}"),
                   "-" if lo is None else f"[{lo:.4g}, {hi:.4g}]", r["reading"],
                   "-" if wl is None else f"[{wl:.4g}, {wh:.4g}] {r['welch_reading']}", r["paper"] or "-")
+    con.print(t)
+    t = Table(title=f"convergence: slope of return over the last {CONVERGENCE_TAIL:.0%} of each run's steps "
+                    f"(per 100k steps, 95% interval); converged if the interval holds 0 or |slope| <= "
+                    f"{CONVERGENCE_SLOPE_FRACTION:.0%} of expert - random", title_justify="left")
+    for c in ("task", "run", "steps", "slope", "95% interval", "tolerance", "converged", "why"):
+        t.add_column(c, justify="left" if c in ("task", "run", "converged", "why") else "right")
+    for r in doc["tasks"]:
+        for div in ("rkl", "js"):
+            for c in r["convergence"][div]:
+                lo, hi = c["interval"]
+                t.add_row(r["task"], f"{div}-seed{c['seed']}", f"{c['steps']:,}", _num(c["slope_per_100k"], "{:+.4g}"),
+                          "-" if lo is None else f"[{lo:+.4g}, {hi:+.4g}]", _num(c["tolerance_per_100k"], "{:.4g}"),
+                          {True: "yes", False: "no", None: "-"}[c["converged"]], c["reason"])
+    con.print(t)
+    t = Table(title=f"steps to {GAIN_SHARE:.0%} of each run's own final gain (mean over seeds, 95% interval)",
+              title_justify="left")
+    for c in ("task", "RKL", "RKL 95%", "JS", "JS 95%", "RKL - JS Welch 95%"):
+        t.add_column(c, justify="left" if c == "task" else "right")
+    for r in doc["tasks"]:
+        g = r["steps_to_gain"]
+        cells = []
+        for div in ("rkl", "js"):
+            m, lo, hi = g[div]["mean_interval"]
+            cells += [_num(m, "{:,.0f}"), "-" if lo is None else f"[{lo:,.0f}, {hi:,.0f}]"]
+        dl, dh = r["steps_to_gain_difference"]
+        t.add_row(r["task"], *cells, "-" if dl is None else f"[{dl:+,.0f}, {dh:+,.0f}]")
+    con.print(t)
+    for r in doc["tasks"]:
+        if r["unconverged"]:
+            con.print(f"{r['task']}: undecided (not converged): "
+                      + ", ".join(Path(x).name for x in r["unconverged"]), soft_wrap=True)
+    con.print(f"from Welch's intervals: {doc['welch']['verdict']}")
+    con.print(f"budget {doc['budget']:,} steps = {doc['budget_fraction']:.0%} of the "
+              f"{doc['reference_budget']:,}-step reference (the paper states none)")
+
+
+@mujoco_app.command("weights")
+def weights_cmd(
+    results: Annotated[Path, typer.Option("--results", help="A results directory whose runs log weights.csv.")],
+    phases: Annotated[int, typer.Option("--phases", min=1, max=100, help="Spans of training to compare.")] = 5,
+    as_json: JsonOpt = False,
+) -> None:
+    """Section 6.2's "RKL heavily upweights states that the expert visits": per task and phase of training, the
+    mean shifted imitation reward on expert pairs over that on learner pairs, RKL against JS, with 95%
+    intervals over seeds and Welch's interval of the difference."""
+    from tabular_fdiv.paper.mujoco import weighting_comparison
+
+    if not results.is_dir():
+        raise FdivError(f"results: not a directory (got {str(results)!r})")
+    doc = _nan_to_none(weighting_comparison(results, phases=phases))
+    if as_json:
+        from . import render
+
+        render.emit_json(doc)
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title="expert/learner weighting ratio, mean (f*(g_f(V)) - offset) on expert pairs over learner pairs",
+              title_justify="left")
+    for c in ("task", "phase", "seeds RKL/JS", "RKL", "RKL 95%", "JS", "JS 95%", "RKL - JS Welch 95%", "reading"):
+        t.add_column(c, justify="left" if c in ("task", "reading") else "right")
+    for r in doc["rows"]:
+        cells = []
+        for div in ("rkl", "js"):
+            lo, hi = r[div]["interval"]
+            cells += [_num(r[div]["mean"], "{:.4g}"), "-" if lo is None else f"[{lo:.4g}, {hi:.4g}]"]
+        dl, dh = r["difference_interval"]
+        t.add_row(r["task"], f"{r['phase']}/{r['phases']}", f"{len(r['rkl']['seeds'])}/{len(r['js']['seeds'])}", *cells,
+                  "-" if dl is None else f"[{dl:+.4g}, {dh:+.4g}]", r["reading"])
     Console().print(t)
-    Console().print(f"from Welch's intervals: {doc['welch']['verdict']}")
-    Console().print(f"budget {doc['budget']:,} steps = {doc['budget_fraction']:.0%} of the "
-                    f"{doc['reference_budget']:,}-step reference (the paper states none)")
+    if doc["without_weights"]:
+        Console().print(f"{doc['without_weights']} run(s) without weights.csv left out (logged before it existed)")
 
 
 @mujoco_app.command("ablation")

@@ -348,3 +348,79 @@ def test_probe_bad_input_is_one_line_and_exit_2(tmp_path):
         out = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True)
         assert out.returncode == 2 and out.stderr.startswith("error: ") and match in out.stderr, (args, out.stderr)
         assert len(out.stderr.strip().splitlines()) == 1 and not out.stdout
+
+
+def test_weights_log_every_discriminator_batch_and_resume(tmp_path):
+    from tabular_fdiv.mujoco.runlogs import WEIGHT_COLUMNS, load_weights, weighting_ratio
+
+    demos = tmp_path / "demos.npz"
+    np.savez(demos, observations=np.random.default_rng(0).normal(size=(64, 4)).astype(np.float32),
+             actions=np.random.default_rng(1).normal(size=(64, 1)).astype(np.float32))
+    out = tmp_path / "run"
+    deep.train_vim("InvertedPendulum-v5", divergence="rkl", demos=demos, timesteps=256, out=out, n_steps=64,
+                   disc_steps=3, batch=17, checkpoint_every_s=0)  # odd: the median is one sample's
+    w = load_weights(out)
+    assert list(w) == list(WEIGHT_COLUMNS) and len(w["steps"]) == 4 * 3  # 4 rollouts x 3 batches
+    assert list(w["update"]) == [0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 3] and list(w["batch"][:3]) == [0, 1, 2]
+    assert (w["offset"] == -11.0).all()  # rkl's least reward on [-10, 10]: -1 - 10
+    assert (w["expert_g_q10"] <= w["expert_g_q50"]).all() and (w["learner_reward_q50"] <= w["learner_reward_q90"]).all()
+    # rkl: g_f(V) = -exp(V), f*(g_f(V)) = -1 - V, both monotone: the medians are the same sample's
+    assert np.allclose(w["expert_reward_q50"], -1.0 - np.log(-w["expert_g_q50"]), atol=1e-9)
+    steps, ratio = weighting_ratio(out)
+    assert len(ratio) == 12 and np.isfinite(ratio).all() and (ratio > 0).all()
+    deep.train_vim("InvertedPendulum-v5", divergence="rkl", demos=demos, timesteps=384, out=out, n_steps=64,
+                   disc_steps=3, batch=17, checkpoint_every_s=0)
+    w = load_weights(out)
+    assert len(w["steps"]) == 6 * 3 and list(w["update"][-3:]) == [5, 5, 5] and (np.diff(w["steps"]) >= 0).all()
+
+
+def test_demos_checkpoints_and_devices_are_validated(tmp_path):
+    bad = tmp_path / "nan.npz"
+    obs = np.zeros((8, 4), np.float32)
+    obs[3, 2] = np.nan
+    np.savez(bad, observations=obs, actions=np.zeros((8, 1), np.float32))
+    with pytest.raises(FdivError, match=r"demos: observations in .* must be finite \(got nan in row 3\)"):
+        deep.train_vim("InvertedPendulum-v5", divergence="rkl", demos=bad, timesteps=64, out=tmp_path / "r")
+    assert not (tmp_path / "r").exists()
+    good = tmp_path / "demos.npz"
+    np.savez(good, observations=np.zeros((8, 4), np.float32), actions=np.zeros((8, 1), np.float32))
+    out = tmp_path / "run"
+    deep.train_vim("InvertedPendulum-v5", divergence="rkl", demos=good, timesteps=128, out=out, n_steps=64)
+    (out / "checkpoint.zip").write_bytes(b"not a zip")
+    with pytest.raises(FdivError, match="checkpoint: cannot load .*checkpoint.zip"):
+        deep.train_vim("InvertedPendulum-v5", divergence="rkl", demos=good, timesteps=256, out=out, n_steps=64)
+    import torch
+    from typer.testing import CliRunner
+
+    from tabular_fdiv_cli.app import app
+
+    if not torch.cuda.is_available():
+        with pytest.raises(FdivError, match="device: cuda is not available"):
+            deep.check_device("cuda")
+        res = CliRunner().invoke(app, ["mujoco", "train", "--env", "InvertedPendulum-v5", "--divergence", "rkl",
+                                       "--demos", str(good), "--timesteps", "64", "--out", str(tmp_path / "c"),
+                                       "--device", "cuda"])
+        assert res.exit_code == 2 and res.stderr.startswith("error: device: cuda is not available")
+        assert not (tmp_path / "c").exists()
+    with pytest.raises(FdivError, match="env: not a supported MuJoCo task"):
+        deep.train_vim("FrozenLake-v1", divergence="rkl", demos=good, timesteps=64, out=tmp_path / "f")
+
+
+def test_expert_stopping_rule_and_sac(tmp_path):
+    from tabular_fdiv.mujoco.runlogs import EXPERT_REFERENCES, expert_stop
+
+    assert expert_stop([], 0.0, 100.0) is None
+    assert expert_stop([10.0, 81.0], 1.0, 100.0) == "reference"  # (81 - 1) / 99 >= 0.8
+    assert expert_stop([10.0, 50.0, 51, 51, 51, 51, 51], 0.0, 1000.0) == "plateau"  # +1 < 2% of 1000 over 5
+    assert expert_stop([10.0, 50.0, 51, 51, 51, 51, 90], 0.0, 1000.0) is None
+    assert EXPERT_REFERENCES["Hopper"] == 3542.2 and "Pusher" not in EXPERT_REFERENCES
+    out = tmp_path / "sac"
+    ex = deep.train_expert("InvertedPendulum-v5", timesteps=300, out=out, episodes=1, algo="sac", eval_every=150,
+                           eval_episodes=1)
+    assert ex["algo"] == "sac" and ex["evaluations"] == 2 and ex["stopped"] in ("budget", "reference")
+    assert ex["reference_return"] == 1000.0 and "tianshou" in ex["reference_source"]
+    rows = list(csv.DictReader(open(out / "expert-eval.csv")))
+    assert [int(r["steps"]) for r in rows] == [150, 300]
+    assert deep.train_expert("InvertedPendulum-v5", timesteps=300, out=out, algo="sac") == ex  # finished: reported
+    with pytest.raises(FdivError, match="started with algo='sac', not 'ppo'"):
+        deep.train_expert("InvertedPendulum-v5", timesteps=300, out=out)

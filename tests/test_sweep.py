@@ -44,9 +44,11 @@ def write_run(path: Path, task: str, div: str, seed: int, returns: list[float], 
 
 
 def curve(final: float, n: int = 20, start: float = 0.0) -> list[float]:
-    """A curve rising to ``final``, flat over its last 10% (so the final return is exactly ``final``)."""
-    rise = list(np.linspace(start, final, n - 2))
-    return rise + [final, final]
+    """A curve rising to ``final``, flat over its last 30% (so the final return is exactly ``final`` and the
+    run has converged: its slope over the last 20% is 0)."""
+    flat = max(2, round(0.3 * n))
+    rise = list(np.linspace(start, final, n - flat + 1))
+    return rise + [final] * (flat - 1)
 
 
 @pytest.fixture
@@ -152,9 +154,8 @@ def test_alpha_ablation_on_synthetic_logs(tmp_path: Path) -> None:
     assert "Hopper-v5 rkl (20,000 steps, 3 seeds): alpha 0.2 - alpha 0 +2.5e+03" in v["measured"]
     assert alpha_ablation(abl / "Hopper-v5" / "rkl-seed0", base)["verdict"] == "undecided"  # one run: one seed
     walker = write_run(tmp_path / "w" / "js-seed0", "Walker2d-v5", "js", 0, curve(1.0), alpha=0.0)
-    assert alpha_ablation([walker], base) == {"verdict": "not run", "rows": [], "stuck_on": [], "budget": 0,
-                                              "welch": {"verdict": "not run", "stuck_on": []},
-                                              "measured": "no (task, divergence) logged in both"}
+    with pytest.raises(FdivError, match="share no"):  # one side missing: refused, not "not run"
+        alpha_ablation([walker], base)
     assert alpha_ablation([abl / "Hopper-v5" / f"rkl-seed{s}" for s in range(3)], base)["verdict"] == "holds"
     with pytest.raises(FdivError, match="must be below the baseline"):
         alpha_ablation(base, abl)
@@ -164,7 +165,7 @@ def test_alpha_ablation_on_synthetic_logs(tmp_path: Path) -> None:
     shutil.rmtree(abl / "Hopper-v5" / "rkl-seed7")
     nul = tmp_path / "nul"
     write_run(nul / "Hopper-v5" / "rkl-seed0", "Hopper-v5", "rkl", 0, curve(1.0), alpha=None)
-    with pytest.raises(FdivError, match="ablation: alpha: Hopper-v5's runs must log a number, got None"):
+    with pytest.raises(FdivError, match=r"config.json: alpha must be a number in \[0, 1\] \(got None\)"):
         alpha_ablation(nul, base)
     other = tmp_path / "raw"
     write_run(other / "Hopper-v5" / "rkl-seed0", "Hopper-v5", "rkl", 0, curve(1.0), alpha=0.0, imitation_scale="raw")
@@ -240,7 +241,8 @@ def test_welch_interval_against_a_hand_computation_and_the_bootstrap(tmp_path: P
     assert v["welch"] == {"verdict": "does not hold", "holds_on": [], "differs_on": ["Hopper-v5"]}  # similar
     assert "Welch t [" in v["measured"] and "similar (paper: better)" in v["measured"]
     # a row's interval does not depend on the other rows (one generator per row)
-    write_run(root / "Ant-v5" / "rkl-seed0", "Ant-v5", "rkl", 0, curve(1.0))
+    for div in ("rkl", "js"):
+        write_run(root / "Ant-v5" / f"{div}-seed0", "Ant-v5", div, 0, curve(1.0))
     assert compare_final_returns(root)[1]["interval"] == row["interval"]
 
 
@@ -302,7 +304,8 @@ def test_run_states(tmp_path: Path) -> None:
     spec = plan.runs[0]
     assert run_state(spec) == ("new", 0)
     write_run(Path(spec.out), "Hopper-v5", "rkl", 0, [1.0, 2.0])  # 2,000 of 3,000 steps, no checkpoint
-    assert run_state(spec) == ("new", 0)
+    with pytest.raises(FdivError, match="without a checkpoint"):  # a committed log is never started over
+        run_state(spec)
     (Path(spec.out) / "checkpoint.zip").write_bytes(b"x")
     (Path(spec.out) / "discriminator.pt").write_bytes(b"x")
     assert run_state(spec) == ("resume", 2000)
@@ -443,3 +446,216 @@ def test_sweep_resumes_an_interrupted_expert(local_ray, tmp_path: Path) -> None:
     assert s["experts"][0]["state"] == "done" and s["counts"]["done"] == 1, s
     assert s["experts"][0]["resumed_from"] == 2048  # the worker's word, not the log's guess
     assert json.loads((Path(plan.experts[0].out) / "expert.json").read_text())["resumed_from"] == 2048
+
+
+# ------------------------------------------------------------------ the boundary: logs, tasks, run directories
+def _cli(*args: str):
+    return runner.invoke(app, ["mujoco", *args])
+
+
+def _one_error_line(res, field: str) -> None:
+    assert res.exit_code == 2, res.output
+    assert res.stderr.startswith(f"error: {field}") and res.stderr.count("\n") == 1, res.stderr
+    assert "Traceback" not in res.stderr and not res.stdout
+
+
+def _seed_zero(path: Path) -> Path:
+    run = write_run(path, "Hopper-v5", "rkl", 0, [1.0])
+    cfg = json.loads((run / "config.json").read_text())
+    (run / "config.json").write_text(json.dumps(dict(cfg, seed="zero")))
+    return run
+
+
+def test_logs_are_validated_on_load(tmp_path: Path) -> None:
+    from tabular_fdiv.mujoco.runlogs import load_config, load_curves
+
+    down = write_run(tmp_path / "down", "Hopper-v5", "rkl", 0, [1.0, 2.0, 3.0])
+    (down / "progress.csv").write_text("steps,mean_true_return,discriminator_objective,divergence_estimate\n"
+                                       "2000,1,0,0\n1000,2,0,0\n")
+    with pytest.raises(FdivError, match="steps must increase"):
+        load_curves(down)
+    neg = write_run(tmp_path / "neg", "Hopper-v5", "rkl", 0, [1.0])
+    (neg / "progress.csv").write_text("steps,mean_true_return,discriminator_objective,divergence_estimate\n-5,1,0,0\n")
+    with pytest.raises(FdivError, match="finite and positive"):
+        load_curves(neg)
+    inf = write_run(tmp_path / "inf", "Hopper-v5", "rkl", 0, [math.inf, math.inf])
+    with pytest.raises(FdivError, match="mean_true_return must be finite"):
+        load_curves(inf)
+    gap = write_run(tmp_path / "gap", "Hopper-v5", "rkl", 0, [1.0, math.nan, 2.0])
+    with pytest.raises(FdivError, match="nan after a finished episode"):
+        load_curves(gap)
+    assert len(load_curves(write_run(tmp_path / "lead", "Hopper-v5", "rkl", 0, [math.nan, 1.0]))["steps"]) == 2
+    zero = _seed_zero(tmp_path / "zero")
+    with pytest.raises(FdivError, match="seed must be an integer >= 0 \\(got 'zero'\\)"):
+        load_config(zero)
+    lake = write_run(tmp_path / "lake", "FrozenLake-v1", "rkl", 0, [1.0])
+    with pytest.raises(FdivError, match="not a supported MuJoCo task"):
+        load_config(lake)
+
+
+def test_compare_ablation_plot_refuse_bad_folders(tmp_path: Path, results: Path) -> None:
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    _one_error_line(_cli("compare", "--results", str(empty)), "runs: no logged runs")
+    _one_error_line(_cli("ablation", "--results", str(empty), "--baseline", str(results)), "ablation: no logged runs")
+    _one_error_line(_cli("plot", "--results", str(empty), "--out", str(tmp_path / "f.png")), "results: no logged")
+    only = tmp_path / "only"
+    for s in range(2):
+        write_run(only / "Hopper-v5" / f"rkl-seed{s}", "Hopper-v5", "rkl", s, curve(1.0))
+    res = _cli("compare", "--results", str(only))
+    _one_error_line(res, "runs: Hopper-v5 has runs of rkl only")
+    lake = tmp_path / "lake"
+    write_run(lake / "r", "FrozenLake-v1", "rkl", 0, curve(1.0))
+    _one_error_line(_cli("compare", "--results", str(lake)), "runs: ")
+    assert "not a supported MuJoCo task" in _cli("compare", "--results", str(lake)).stderr
+    bad = tmp_path / "bad"
+    for div in ("rkl", "js"):
+        write_run(bad / "Hopper-v5" / f"{div}-seed0", "Hopper-v5", div, 0, [1.0, math.inf])
+    res = _cli("compare", "--results", str(bad))
+    _one_error_line(res, "runs: ")
+    assert "progress.csv: mean_true_return must be finite" in res.stderr  # names the file
+    _one_error_line(_cli("plot", "--results", str(bad), "--out", str(tmp_path / "g.png")), "runs: ")
+
+
+def test_plot_never_overwrites_without_force(tmp_path: Path, results: Path) -> None:
+    fig = tmp_path / "fig.png"
+    fig.write_bytes(b"mine")
+    res = _cli("plot", "--results", str(results / "Hopper-v5"), "--out", str(fig))
+    _one_error_line(res, "out: the figure exists")
+    assert fig.read_bytes() == b"mine"
+    res = _cli("plot", "--results", str(results / "Hopper-v5"), "--out", str(fig), "--force")
+    assert res.exit_code == 0, res.output
+    assert fig.read_bytes()[:4] == b"\x89PNG" and not list(tmp_path.glob(".fig-*"))
+
+
+def test_run_dir_state_never_loses_a_run(tmp_path: Path) -> None:
+    from tabular_fdiv.mujoco.runlogs import RESUME_KEYS, run_dir_state
+
+    cfg = {"env": "Hopper-v5", "divergence": "rkl", "alpha": 0.2, "seed": 0, "shift": True,
+           "imitation_scale": "running", "n_envs": 1, "reward_timing": "rollout"}
+    assert set(cfg) == set(RESUME_KEYS)
+    assert run_dir_state(tmp_path / "fresh", cfg, timesteps=10) == ("new", 0)
+    js = write_run(tmp_path / "js", "Hopper-v5", "js", 0, [1.0, 2.0, 3.0])  # a finished run, no checkpoint
+    before = (js / "progress.csv").read_text()
+    with pytest.raises(FdivError, match="started with divergence='js', not 'rkl'"):
+        run_dir_state(js, cfg, timesteps=64)
+    assert (js / "progress.csv").read_text() == before
+    same = dict(cfg, divergence="js")
+    assert run_dir_state(js, same, timesteps=3000) == ("done", 3000)  # finished: reported, not retrained
+    with pytest.raises(FdivError, match="without a checkpoint"):
+        run_dir_state(js, same, timesteps=5000)
+    f = tmp_path / "file"
+    f.write_text("x")
+    with pytest.raises(FdivError, match="an existing file"):
+        run_dir_state(f, cfg, timesteps=10)
+    assert f.read_text() == "x"
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("keep")
+    with pytest.raises(FdivError, match="non-empty directory"):
+        run_dir_state(other, cfg, timesteps=10)
+    zero = _seed_zero(tmp_path / "zero")
+    with pytest.raises(FdivError, match="got 'zero'"):
+        run_dir_state(zero, cfg, timesteps=10)
+    assert run_dir_state(js, cfg, timesteps=64, force=True) == ("new", 0)  # --force replaces the run's files
+    assert not (js / "progress.csv").exists() and not (js / "config.json").exists()
+    assert run_dir_state(f, cfg, timesteps=10, force=True) == ("new", 0) and not f.exists()
+    assert run_dir_state(other, cfg, timesteps=10, force=True) == ("new", 0) and (other / "notes.txt").exists()
+
+
+def test_train_and_expert_refuse_before_any_work(tmp_path: Path) -> None:
+    pytest.importorskip("gymnasium")
+    demos = tmp_path / "demos.npz"
+    np.savez(demos, observations=np.zeros((4, 11), np.float32), actions=np.zeros((4, 3), np.float32))
+    js = write_run(tmp_path / "hopper-js", "Hopper-v5", "js", 0, [1.0, 2.0, 3.0])
+    before = {p.name: p.read_bytes() for p in js.iterdir()}
+    base = ["train", "--env", "Hopper-v5", "--divergence", "rkl", "--demos", str(demos), "--timesteps", "64"]
+    _one_error_line(_cli(*base, "--out", str(js)), "out: ")  # the issue's lost run
+    assert {p.name: p.read_bytes() for p in js.iterdir()} == before
+    f = tmp_path / "a-file"
+    f.write_text("x")
+    _one_error_line(_cli(*base, "--out", str(f)), "out: an existing file")
+    _one_error_line(_cli("expert", "--env", "Hopper-v5", "--timesteps", "64", "--out", str(f)), "out: an existing file")
+    _one_error_line(_cli("expert", "--env", "FrozenLake-v1", "--timesteps", "64", "--out", str(tmp_path / "e")),
+                    "env: not a supported MuJoCo task")
+    _one_error_line(_cli("train", "--env", "FrozenLake-v1", "--divergence", "rkl", "--demos", str(demos),
+                         "--timesteps", "64", "--out", str(tmp_path / "t")), "env: not a supported MuJoCo task")
+    _one_error_line(_cli("expert", "--env", "Hopper-v5", "--timesteps", "64", "--algo", "td3", "--out",
+                         str(tmp_path / "e")), "algo: must be one of ppo, sac")
+    _one_error_line(_cli("sweep", "--tasks", "Hopper-v5,FrozenLake-v1", "--timesteps", "64", "--out",
+                         str(tmp_path / "s")), "tasks: not a supported MuJoCo task")
+    _one_error_line(_cli("sweep", "--tasks", "Hopper-v5", "--timesteps", "64", "--out", str(tmp_path / "s"),
+                         "--until-converged"), "max_timesteps: ")
+    assert not (tmp_path / "e").exists() and not (tmp_path / "t").exists() and not (tmp_path / "s").exists()
+
+
+def test_convergence_rule_on_synthetic_curves(tmp_path: Path) -> None:
+    from tabular_fdiv.mujoco.runlogs import CONVERGENCE_SLOPE_FRACTION, convergence, steps_to_gain
+
+    flat = write_run(tmp_path / "flat", "Hopper-v5", "rkl", 0, curve(100.0))
+    c = convergence(flat)
+    assert c["converged"] is True and c["reason"] == "slope interval contains 0" and c["slope_per_100k"] == 0.0
+    rising = write_run(tmp_path / "rise", "Hopper-v5", "rkl", 0, list(20.0 * np.arange(1, 51)), every=10_000)
+    c = convergence(rising)  # +20 per 10k steps = +200 per 100k, exactly linear
+    assert c["converged"] is False and c["reason"] == "still rising" and c["slope_per_100k"] == pytest.approx(200.0)
+    assert c["points"] == 11  # steps >= 400k of 500k
+    # the same slope within the stated fraction of a wide expert - random range: converged
+    wide = 200.0 / CONVERGENCE_SLOPE_FRACTION * 1.01
+    c = convergence(rising, expert_return=wide, random_return=0.0)
+    assert c["converged"] is True and "within 5%" in c["reason"]
+    assert convergence(rising, expert_return=100.0, random_return=0.0)["converged"] is False
+    g = steps_to_gain(write_run(tmp_path / "g", "Hopper-v5", "rkl", 0, [0, 50, 95, 100, 100, 100, 100, 100, 100, 100]))
+    assert g["start"] == 0 and g["final"] == 100 and g["steps"] == 3000  # 95 >= 90 first at the third point
+    assert steps_to_gain(write_run(tmp_path / "down", "Hopper-v5", "rkl", 0, [5, 4, 3]))["steps"] is None
+
+
+def test_compare_says_undecided_where_runs_have_not_converged(tmp_path: Path) -> None:
+    root = tmp_path / "r"
+    for div, top in (("rkl", 3000.0), ("js", 2000.0)):
+        for s in range(3):
+            ys = curve(top + 50 * s) if div == "js" else list(np.linspace(0, top + 50 * s, 20))  # rkl still rising
+            write_run(root / "Hopper-v5" / f"{div}-seed{s}", "Hopper-v5", div, s, ys)
+    row = compare_final_returns(root)[0]
+    assert row["reading"] == "undecided (not converged)" and row["reading_at_budget"] == "better"
+    assert row["agrees"] is None and sorted(Path(x).name for x in row["unconverged"]) == [
+        "rkl-seed0", "rkl-seed1", "rkl-seed2"]
+    m, lo, hi = row["steps_to_gain"]["js"]["mean_interval"]
+    assert row["steps_to_gain"]["js"]["per_seed"] == [14_000] * 3 and m == 14_000  # 90% first at point 14
+    v = mujoco_verdict(root)
+    assert v["verdict"] == "undecided" and v["unconverged_on"] == ["Hopper-v5"]
+    res = runner.invoke(app, ["mujoco", "compare", "--results", str(root)], env={"COLUMNS": "250"})
+    assert res.exit_code == 0, res.output
+    assert "Hopper-v5: undecided (not converged): rkl-seed0, rkl-seed1, rkl-seed2" in res.stdout
+    assert "still rising" in res.stdout
+
+
+def _write_weights(run: Path, expert: float, learner: float, offset: float, n: int = 10) -> None:
+    from tabular_fdiv.mujoco.runlogs import WEIGHT_COLUMNS, WEIGHTS
+
+    with open(run / WEIGHTS, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(WEIGHT_COLUMNS)
+        for k in range(n):
+            row = {c: 0.0 for c in WEIGHT_COLUMNS}
+            row.update(steps=1000 * (k + 1), update=k, batch=0, loss=0.1, offset=offset,
+                       expert_reward_mean=expert, learner_reward_mean=learner)
+            w.writerow([row[c] for c in WEIGHT_COLUMNS])
+
+
+def test_weights_comparison_on_synthetic_logs(tmp_path: Path) -> None:
+    from tabular_fdiv.paper.mujoco import weighting_comparison
+
+    root = tmp_path / "w"
+    for div, (e, l_, off) in {"rkl": (9.0, 1.0, -1.0), "js": (2.0, 1.0, 0.0)}.items():
+        for s in range(3):
+            run = write_run(root / "Hopper-v5" / f"{div}-seed{s}", "Hopper-v5", div, s, curve(1.0, n=10))
+            _write_weights(run, e + 0.1 * s, l_, off)  # rkl ratio (10 + .1s) / 2 = 5.x; js 2 + .1s
+    doc = weighting_comparison(root, phases=2)
+    r = doc["rows"][0]
+    assert r["rkl"]["mean"] == pytest.approx(5.05) and r["js"]["mean"] == pytest.approx(2.1)
+    assert r["reading"] == "higher" and r["difference_interval"][0] > 0
+    res = runner.invoke(app, ["mujoco", "weights", "--results", str(root), "--json"])
+    assert res.exit_code == 0 and json.loads(res.stdout)["rows"][1]["reading"] == "higher"
+    old = tmp_path / "old"
+    write_run(old / "Hopper-v5" / "rkl-seed0", "Hopper-v5", "rkl", 0, curve(1.0))
+    _one_error_line(runner.invoke(app, ["mujoco", "weights", "--results", str(old)]), "runs: none of the 1 runs")

@@ -35,10 +35,13 @@ from tabular_fdiv.divergences import get_divergence
 from tabular_fdiv.errors import FdivError
 from tabular_fdiv.mujoco.runlogs import (DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING, EXPERT_CHECKPOINT, EXPERT_CONFIG,
                       EXPERT_PROGRESS, EXPERT_RESUME_KEYS, IMITATION_SCALES, PROGRESS, REWARD_TIMINGS,
-                      config_mismatch, load_curves)
+                      config_mismatch, load_curves, EXPERT_ALGOS, check_task, convergence, expert_references)
 
 __all__ = ["ExpertSpec", "RunSpec", "SweepPlan", "plan_sweep", "expert_state", "run_state", "run_sweep",
-           "STATES"]
+           "STATES", "run_until_converged", "CONVERGENCE_LOG"]
+
+#: Each run's last convergence check in a sweep ``--until-converged`` (converged, or the cap reached).
+CONVERGENCE_LOG = "convergence.json"
 
 #: A run's states as a sweep reports them.
 STATES = ("pending", "running", "done", "skipped", "failed")
@@ -54,6 +57,9 @@ class ExpertSpec:
     seed: int = 0
     episodes: int = 20
     threads: int = 1
+    algo: str = "ppo"
+    stop_fraction: float | None = None
+    eval_every: int | None = None
 
     @property
     def name(self) -> str:
@@ -118,7 +124,7 @@ def plan_sweep(tasks: Iterable[str], divergences: Iterable[str], seeds: Iterable
                out: str | Path, *, expert_timesteps: int | None = None, expert_episodes: int = 20,
                expert_seed: int = 0, alpha: float = 0.2, imitation_scale: str = DEFAULT_IMITATION_SCALE,
                shift: bool = True, n_envs: int = 1, reward_timing: str = DEFAULT_REWARD_TIMING,
-               threads: int = 1) -> SweepPlan:
+               threads: int = 1, expert_algo: str = "ppo") -> SweepPlan:
     """Every (task, divergence, seed) run and each task's expert, validated (no file is touched).
 
     ``expert_timesteps`` defaults to ``timesteps``.  Task ids are not checked
@@ -143,8 +149,12 @@ def plan_sweep(tasks: Iterable[str], divergences: Iterable[str], seeds: Iterable
     if reward_timing not in REWARD_TIMINGS:
         raise FdivError(f"reward_timing: must be one of {', '.join(REWARD_TIMINGS)}, got {reward_timing!r}")
     root = Path(out)
-    experts = tuple(ExpertSpec(t, expert_timesteps, str(root / t / "expert"), expert_seed, expert_episodes, threads)
-                    for t in tasks)
+    if expert_algo not in EXPERT_ALGOS:
+        raise FdivError(f"expert_algo: must be one of {', '.join(EXPERT_ALGOS)} (got {expert_algo!r})")
+    for t in tasks:
+        check_task(t, "tasks")
+    experts = tuple(ExpertSpec(t, expert_timesteps, str(root / t / "expert"), expert_seed, expert_episodes, threads,
+                               expert_algo) for t in tasks)
     runs = tuple(RunSpec(t, d, s, timesteps, str(root / t / f"{d}-seed{s}"), str(root / t / "expert" / "demos.npz"),
                          float(alpha), imitation_scale, bool(shift), n_envs, reward_timing, threads)
                  for t in tasks for d in divs for s in seeds)
@@ -173,7 +183,7 @@ def expert_state(spec: ExpertSpec) -> tuple[str, int]:
         raise FdivError(f"out: cannot read the expert in {str(out)!r}: {type(e).__name__}") from None
     if not isinstance(old, dict):
         raise FdivError(f"out: {cfg} is not an expert's config")
-    bad = config_mismatch(old, {"env": spec.task, "seed": spec.seed}, EXPERT_RESUME_KEYS)
+    bad = config_mismatch(old, {"env": spec.task, "seed": spec.seed, "algo": spec.algo}, EXPERT_RESUME_KEYS)
     if bad is not None:
         raise FdivError(f"out: {str(out)!r} holds an expert started with {bad[0]}={bad[1]!r}, not {bad[2]!r}; "
                         "use another --out or delete that expert")
@@ -210,6 +220,9 @@ def run_state(spec: RunSpec) -> tuple[str, int]:
         return "done", steps
     if (out / "checkpoint.zip").is_file() and (out / "discriminator.pt").is_file():
         return "resume", steps
+    if steps > 0:  # a logged run without its checkpoint (a committed log): starting over would replace it
+        raise FdivError(f"out: {str(out)!r} holds a run logged to {steps:,} steps without a checkpoint to continue "
+                        f"from (below the {spec.timesteps:,} asked); use another --out or delete that run")
     return "new", 0
 
 
@@ -246,7 +259,9 @@ def _expert_job(spec: dict[str, Any], box: Any) -> dict[str, Any]:
 
     try:
         return train_expert(spec["task"], timesteps=spec["timesteps"], out=spec["out"], seed=spec["seed"],
-                            episodes=spec["episodes"], threads=spec["threads"], on_chunk=chunk)
+                            episodes=spec["episodes"], threads=spec["threads"], algo=spec.get("algo", "ppo"),
+                            stop_fraction=spec.get("stop_fraction"), eval_every=spec.get("eval_every"),
+                            on_chunk=chunk)
     finally:  # waited for, failed or not: every event of the job is in before the driver sees its end
         ray.get(box.put.remote({"event": "end", "run": name, "time": time.time()}))
 
@@ -427,3 +442,51 @@ def _execute(plan: SweepPlan, todo_experts: list[ExpertSpec], todo_runs: list[Ru
     finally:
         if own:
             ray.shutdown()
+
+
+def run_until_converged(plan: SweepPlan, *, max_timesteps: int, grow: int | None = None,
+                        on_round: Callable[[dict[str, Any]], None] | None = None, **kw: Any) -> dict[str, Any]:
+    """:func:`run_sweep`, then each run continued in place (resumed from its checkpoint) by ``grow`` steps
+    (default: the plan's budget) at a time until it has converged
+    (:func:`~tabular_fdiv.mujoco.runlogs.convergence`, the task's expert and random returns from its
+    ``expert.json``) or reached ``max_timesteps``.  Each run's ``convergence.json`` says which
+    (``stopped``: ``converged``, ``cap`` or ``pending``); ``on_round`` gets each round's checks.  The
+    summary is the last round's, with ``rounds`` and ``convergence`` (per run) added."""
+    max_timesteps = _int("max_timesteps", max_timesteps, 1)
+    budget = max(r.timesteps for r in plan.runs) if plan.runs else 1
+    if max_timesteps < budget:
+        raise FdivError(f"max_timesteps: must be at least --timesteps ({budget:,}) (got {max_timesteps:,})")
+    grow = budget if grow is None else _int("grow", grow, 1)
+    import json
+    from dataclasses import replace
+
+    current = plan
+    checks: dict[str, dict[str, Any]] = {}
+    rounds = 0
+    while True:
+        summary = run_sweep(current, **kw)
+        rounds += 1
+        runs = [Path(r.out) for r in current.runs if (Path(r.out) / PROGRESS).is_file()]
+        refs = expert_references(runs) if runs else {}
+        more = []
+        for r in current.runs:
+            if not (Path(r.out) / PROGRESS).is_file():
+                continue
+            ref = refs.get(r.task, (None, None))
+            c = convergence(r.out, expert_return=ref[0], random_return=ref[1])
+            stopped = ("converged" if c["converged"] else "cap" if c["steps"] >= max_timesteps else "pending")
+            c["stopped"], c["max_timesteps"] = stopped, max_timesteps
+            checks[r.name] = c
+            tmp = Path(r.out) / (CONVERGENCE_LOG + ".tmp")
+            tmp.write_text(json.dumps(c, indent=2))
+            os.replace(tmp, Path(r.out) / CONVERGENCE_LOG)
+            if stopped == "pending":
+                more.append(replace(r, timesteps=min(max_timesteps, c["steps"] + grow)))
+        if on_round is not None:
+            on_round({"round": rounds, "checks": dict(checks), "continuing": [r.name for r in more]})
+        failed = [x for x in summary["runs"] if x["state"] == "failed"]
+        if not more or failed:
+            break
+        current = SweepPlan(plan.out, plan.experts, tuple(more))
+    summary["rounds"], summary["convergence"] = rounds, checks
+    return summary

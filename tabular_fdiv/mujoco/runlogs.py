@@ -25,7 +25,13 @@ __all__ = ["PROGRESS", "COLUMNS", "EXTRA_COLUMNS", "load_curves", "load_config",
            "DEFAULT_REWARD_TIMING", "RESUME_KEYS", "config_mismatch", "welch_interval", "bootstrap_difference",
            "difference_intervals", "readings_text", "reading_of", "row_rng", "run_dirs", "check_stats",
            "final_returns_by_task", "SAME_SETTINGS", "task_key", "expert_references", "expert_summary",
-           "EXPERT_PROGRESS", "EXPERT_COLUMNS", "EXPERT_CHECKPOINT", "EXPERT_CONFIG", "EXPERT_RESUME_KEYS"]
+           "EXPERT_PROGRESS", "EXPERT_COLUMNS", "EXPERT_CHECKPOINT", "EXPERT_CONFIG", "EXPERT_RESUME_KEYS",
+           "MUJOCO_TASKS", "MUJOCO_VERSIONS", "check_task", "RUN_FILES", "EXPERT_FILES", "run_dir_state",
+           "CONVERGENCE_SLOPE_FRACTION", "CONVERGENCE_TAIL", "GAIN_SHARE", "slope_interval", "convergence",
+           "steps_to_gain", "mean_interval", "WEIGHTS", "WEIGHT_STATS", "WEIGHT_COLUMNS", "load_weights",
+           "weighting_ratio", "weighting_phases", "DEFAULT_ALPHA",
+           "EXPERT_ALGOS", "EXPERT_EVAL", "EXPERT_EVAL_COLUMNS", "REFERENCE_SOURCE", "EXPERT_REFERENCES",
+           "EXPERT_STOP_FRACTION", "PLATEAU_EVALS", "PLATEAU_GAIN", "expert_stop"]
 
 PROGRESS = "progress.csv"
 COLUMNS = ("steps", "mean_true_return", "discriminator_objective", "divergence_estimate")
@@ -38,7 +44,30 @@ EXPERT_COLUMNS = ("steps", "mean_true_return", "elapsed_s")
 EXPERT_CHECKPOINT = "expert-checkpoint.zip"
 EXPERT_CONFIG = "expert-config.json"
 #: The settings an interrupted expert must be resumed with (its rollout length is its checkpoint's).
-EXPERT_RESUME_KEYS: dict[str, Any] = {"env": None, "seed": None}
+EXPERT_RESUME_KEYS: dict[str, Any] = {"env": None, "seed": None, "algo": "ppo"}
+#: The algorithms ``fdiv mujoco expert --algo`` trains (stable-baselines3's).
+EXPERT_ALGOS = ("ppo", "sac")
+#: A stable-baselines3 expert's evaluations (deterministic episodes every ``eval_every`` steps).
+EXPERT_EVAL = "expert-eval.csv"
+EXPERT_EVAL_COLUMNS = ("steps", "eval_return", "eval_return_std", "score", "elapsed_s")
+#: Public reference returns per task: tianshou's MuJoCo benchmark, SAC column (thu-ml/tianshou,
+#: examples/mujoco/README.md at commit 0a0177a1b7f9f0ecd2c458f9ba5ebd79ec45f99e: "max average return over
+#: 10 trials (different seeds)" within the first 1M steps, gym 0.17.3 / mujoco 2.0: the -v3 tasks, Reacher
+#: and the pendulums -v2; our tasks are -v5, whose dynamics differ slightly).  Tasks without a row there
+#: (Pusher, HumanoidStandup) have no reference.
+REFERENCE_SOURCE = ("tianshou MuJoCo benchmark, SAC (github.com/thu-ml/tianshou examples/mujoco/README.md, "
+                    "commit 0a0177a; max average return in 1M steps over 10 seeds; gym -v3 tasks, Reacher -v2)")
+EXPERT_REFERENCES: dict[str, float] = {"Ant": 5850.2, "HalfCheetah": 12138.8, "Hopper": 3542.2,
+                                       "Walker2d": 5007.0, "Swimmer": 44.4, "Humanoid": 5488.5, "Reacher": -2.6,
+                                       "InvertedPendulum": 1000.0, "InvertedDoublePendulum": 9359.5}
+#: The expert stops once its deterministic evaluation return reaches this share of the way from a random
+#: policy to the reference, (R - random) / (reference - random) >= 0.8 (the issue's 80%) ...
+EXPERT_STOP_FRACTION = 0.8
+#: ... or on a plateau: this many evaluations in a row without the best return improving by more than
+#: :data:`PLATEAU_GAIN` of (reference - random) (of (best - random) without a reference) ...
+PLATEAU_EVALS = 5
+PLATEAU_GAIN = 0.02
+#: ... or at its step budget.  ``expert.json`` says which (``stopped``).
 
 #: How the imitation term is scaled before mixing (see :mod:`tabular_fdiv.mujoco.training`): ``raw`` is the paper's
 #: formula; ``running`` divides it by its running standard deviation, so one alpha means the same for every
@@ -49,14 +78,22 @@ DEFAULT_IMITATION_SCALE = "running"
 #: discriminator just updated on it), or at each step over the environments (by the one before).
 REWARD_TIMINGS = ("rollout", "step")
 DEFAULT_REWARD_TIMING = "rollout"
+#: The share of the true reward in the generator's reward (section 6.2's alpha).
+DEFAULT_ALPHA = 0.2
 #: The settings a run is started with and must be resumed with (config.json); missing keys in older
 #: logs read as these values (those runs predate the options).
 RESUME_KEYS = {"env": None, "divergence": None, "alpha": None, "seed": None, "shift": True,
                "imitation_scale": "raw", "n_envs": 1, "reward_timing": "step"}
 
 def load_curves(run: str | Path) -> dict[str, np.ndarray]:
-    """One run's ``progress.csv`` as arrays by column."""
+    """One run's ``progress.csv`` as arrays by column, validated: steps finite, positive and strictly
+    increasing; returns never infinite, and nan only before the first finished episode (leading rows)."""
     path = Path(run) / PROGRESS
+    return _validate_curve(path, _read_csv(path, COLUMNS, EXTRA_COLUMNS))
+
+
+def _read_csv(path: Path, required: tuple[str, ...], optional: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
+    """A logged CSV's ``required`` columns (and those of ``optional`` it has) as float arrays."""
     try:
         with open(path, newline="", encoding="utf-8") as fh:
             rows = list(csv.DictReader(fh))
@@ -67,14 +104,61 @@ def load_curves(run: str | Path) -> dict[str, np.ndarray]:
     if not rows:
         raise FdivError(f"runs: {path} has no logged rows")
     try:
-        cols = COLUMNS + tuple(c for c in EXTRA_COLUMNS if c in rows[0])
+        cols = required + tuple(c for c in optional if c in rows[0])
         return {c: np.array([float(r[c]) for r in rows]) for c in cols}
-    except (KeyError, ValueError, TypeError) as e:
-        raise FdivError(f"runs: malformed {path}: {e}") from None
+    except (KeyError, ValueError, TypeError, OverflowError) as e:
+        raise FdivError(f"runs: malformed {path}: {e}"[:300]) from None
+
+
+def _validate_curve(path: Path, c: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    steps, ret = c["steps"], c["mean_true_return"]
+    bad = np.flatnonzero(~np.isfinite(steps) | (steps <= 0))
+    if len(bad):
+        raise FdivError(f"runs: {path}: steps must be finite and positive (got {steps[bad[0]]!r} in row {bad[0] + 1})")
+    down = np.flatnonzero(np.diff(steps) <= 0)
+    if len(down):
+        i = int(down[0]) + 1
+        raise FdivError(f"runs: {path}: steps must increase from row to row (got {steps[i - 1]:g} then "
+                        f"{steps[i]:g} in row {i + 1})")
+    inf = np.flatnonzero(np.isinf(ret))
+    if len(inf):
+        raise FdivError(f"runs: {path}: mean_true_return must be finite (got {ret[inf[0]]!r} in row {inf[0] + 1})")
+    fin = np.flatnonzero(np.isfinite(ret))
+    if len(fin):
+        gap = np.flatnonzero(np.isnan(ret[fin[0]:]))
+        if len(gap):
+            raise FdivError(f"runs: {path}: mean_true_return is nan after a finished episode "
+                            f"(got nan in row {int(fin[0] + gap[0]) + 1})")
+    return c
+
+
+#: The MuJoCo tasks the module trains and reads (gymnasium's MuJoCo families; ids ``<name>-v4`` or ``-v5``).
+MUJOCO_TASKS = ("Ant", "HalfCheetah", "Hopper", "Humanoid", "HumanoidStandup", "InvertedDoublePendulum",
+                "InvertedPendulum", "Pusher", "Reacher", "Swimmer", "Walker2d")
+MUJOCO_VERSIONS = ("v4", "v5")
+
+
+def check_task(env_id: Any, name: str = "env") -> str:
+    """A supported MuJoCo task id (:data:`MUJOCO_TASKS` with a version of :data:`MUJOCO_VERSIONS`), or a
+    one-line :class:`FdivError` naming the supported ones; no gymnasium needed."""
+    family, _, version = str(env_id).rpartition("-")
+    if not isinstance(env_id, str) or family not in MUJOCO_TASKS or version not in MUJOCO_VERSIONS:
+        raise FdivError(f"{name}: not a supported MuJoCo task (supported: {', '.join(MUJOCO_TASKS)}, each "
+                        f"-{' or -'.join(MUJOCO_VERSIONS)}) (got {env_id!r})"[:400])
+    return env_id
+
+
+def _check_int(path: Path, cfg: dict, key: str, lo: int) -> None:
+    if key in cfg:
+        v = cfg[key]
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            raise FdivError(f"runs: {path}: {key} must be an integer >= {lo} (got {v!r})"[:300])
 
 
 def load_config(run: str | Path) -> dict:
-    """One run's ``config.json`` (env, divergence, alpha, seed, timesteps)."""
+    """One run's ``config.json`` (env, divergence, alpha, seed, timesteps), validated: ``env`` a supported
+    MuJoCo task, ``divergence`` a string, ``seed``/``timesteps``/``n_envs`` integers, ``alpha`` in [0, 1],
+    ``shift`` a boolean, ``imitation_scale``/``reward_timing`` known names."""
     path = Path(run) / "config.json"
     try:
         cfg = json.loads(path.read_text(encoding="utf-8"))
@@ -82,6 +166,19 @@ def load_config(run: str | Path) -> dict:
         raise FdivError(f"runs: cannot read {path}: {type(e).__name__}") from None
     if not isinstance(cfg, dict) or not isinstance(cfg.get("env"), str) or not isinstance(cfg.get("divergence"), str):
         raise FdivError(f"runs: {path} must be an object with string keys env and divergence")
+    check_task(cfg["env"], f"runs: {path}: env")
+    _check_int(path, cfg, "seed", 0)
+    _check_int(path, cfg, "timesteps", 1)
+    _check_int(path, cfg, "n_envs", 1)
+    if "alpha" in cfg:
+        a = cfg["alpha"]
+        if isinstance(a, bool) or not isinstance(a, (int, float)) or not 0.0 <= a <= 1.0:
+            raise FdivError(f"runs: {path}: alpha must be a number in [0, 1] (got {a!r})"[:300])
+    if "shift" in cfg and not isinstance(cfg["shift"], bool):
+        raise FdivError(f"runs: {path}: shift must be true or false (got {cfg['shift']!r})"[:300])
+    for key, names in (("imitation_scale", IMITATION_SCALES), ("reward_timing", REWARD_TIMINGS)):
+        if key in cfg and cfg[key] not in names:
+            raise FdivError(f"runs: {path}: {key} must be one of {', '.join(names)} (got {cfg[key]!r})"[:300])
     return cfg
 
 
@@ -255,8 +352,12 @@ def run_dirs(runs: str | Path | Iterable[str | Path], name: str = "runs") -> lis
     if isinstance(runs, (str, Path)):
         root = Path(runs)
         if not root.is_dir():
-            raise FdivError(f"{name}: {str(root)!r} is not a directory")
-        return find_runs(root)
+            raise FdivError(f"{name}: not a directory (got {str(root)!r})")
+        found = find_runs(root)
+        if not found:
+            raise FdivError(f"{name}: no logged runs (folders with config.json and progress.csv) under it "
+                            f"(got {str(root)!r})")
+        return found
     return [Path(r) for r in runs]
 
 
@@ -313,4 +414,262 @@ def expert_summary(roots: Iterable[str | Path | Iterable[str | Path]], task: str
                     raise FdivError(f"expert: cannot read {str(p)!r}: {e}"[:300]) from None
                 if isinstance(doc, dict):
                     return doc
+    return None
+
+
+# ------------------------------------------------------------------ run directories: resume, refuse or replace
+#: The files a VIM run writes in its directory (``--force`` removes these, and only these).
+RUN_FILES = ("config.json", PROGRESS, "weights.csv", "convergence.json", "checkpoint.zip", "discriminator.pt",
+             "checkpoint.tmp.zip", "discriminator.tmp.pt", "config.json.tmp", "progress.csv.tmp", "weights.csv.tmp")
+RUN_CHECKPOINTS = ("checkpoint.zip", "discriminator.pt")
+#: The files an expert writes in its directory.
+EXPERT_FILES = (EXPERT_CONFIG, EXPERT_PROGRESS, EXPERT_CHECKPOINT, "expert.json", "expert.zip", "demos.npz",
+                "expert-eval.csv", "expert-config.json.tmp", "expert.json.tmp", "expert-checkpoint.tmp.zip")
+
+
+def _logged_steps(path: Path) -> int:
+    """The last logged step of a CSV log whose first column is ``steps`` (0 for a header only)."""
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = [r for r in csv.reader(fh)][1:]
+        return int(float(rows[-1][0])) if rows and rows[-1] else 0
+    except (OSError, ValueError, UnicodeDecodeError, IndexError, csv.Error, OverflowError) as e:
+        raise FdivError(f"out: cannot read {path}: {type(e).__name__}") from None
+
+
+def _clear(out: Path, names: tuple[str, ...]) -> None:
+    for n in names:
+        (out / n).unlink(missing_ok=True)
+
+
+def run_dir_state(out: str | Path, config: dict[str, Any], *, timesteps: int, force: bool = False,
+                  expert: bool = False) -> tuple[str, int]:
+    """What a ``train`` (or, with ``expert=True``, an ``expert``) call may do with ``out``, before any work:
+    ``("new", 0)``, ``("resume", logged steps)`` (same settings, checkpoint there) or ``("done", logged
+    steps)`` (same settings, budget reached: nothing to train).
+
+    Refused (:class:`FdivError`) unless ``force``: ``out`` is an existing file; a directory that holds a
+    run (or expert) started with other settings (:func:`config_mismatch` on :data:`RESUME_KEYS` or
+    :data:`EXPERT_RESUME_KEYS`), finished runs without a checkpoint included; a logged run short of
+    ``timesteps`` without a checkpoint to continue from (it would be started over); a non-empty directory
+    that is not a run.  With ``force`` the run's own files (:data:`RUN_FILES` / :data:`EXPERT_FILES`) are
+    removed (an existing file at ``out`` too) and the state is ``new``.
+    """
+    out = Path(out)
+    names = EXPERT_FILES if expert else RUN_FILES
+    kind = "an expert" if expert else "a run"
+    if out.exists() and not out.is_dir():
+        if not force:
+            raise FdivError(f"out: an existing file, not a run directory; --force replaces it (got {str(out)!r})")
+        out.unlink()
+        return "new", 0
+    if not out.is_dir():
+        return "new", 0
+    cfg_path = out / (EXPERT_CONFIG if expert else "config.json")
+    log = out / (EXPERT_PROGRESS if expert else PROGRESS)
+    if not cfg_path.is_file():
+        if any(out.iterdir()) and not force:
+            raise FdivError(f"out: a non-empty directory that holds no {kind.split()[1]}'s {cfg_path.name}; "
+                            f"--force writes into it (got {str(out)!r})")
+        if force:
+            _clear(out, names)
+        return "new", 0
+    try:
+        old = json.loads(cfg_path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError, RecursionError) as e:
+        if not force:
+            raise FdivError(f"out: cannot read {cfg_path}: {type(e).__name__}; --force replaces the run") from None
+        old = None
+    if old is not None and not isinstance(old, dict):
+        if not force:
+            raise FdivError(f"out: {cfg_path} is not {kind}'s config; --force replaces it")
+        old = None
+    if old is not None and not expert:
+        load_config(out)  # its types (a "seed": "zero" is refused here)
+    bad = None if old is None else config_mismatch(old, config, EXPERT_RESUME_KEYS if expert else RESUME_KEYS)
+    if old is None or bad is not None:
+        if not force:
+            raise FdivError(f"out: {str(out)!r} holds {kind} started with {bad[0]}={bad[1]!r}, not {bad[2]!r}; "
+                            "use another directory, or --force to replace it")
+        _clear(out, names)
+        return "new", 0
+    if expert and (out / "expert.json").is_file() and (out / "demos.npz").is_file():
+        return "done", _logged_steps(log) if log.is_file() else 0
+    steps = _logged_steps(log) if log.is_file() else 0
+    ckpts = (EXPERT_CHECKPOINT,) if expert else RUN_CHECKPOINTS
+    has_ckpt = all((out / c).is_file() for c in ckpts)
+    if steps >= int(timesteps) and not expert:
+        return ("resume" if has_ckpt else "done"), steps
+    if has_ckpt:
+        return "resume", steps
+    if steps > 0 and not force:
+        raise FdivError(f"out: {str(out)!r} holds {kind} logged to {steps:,} steps without a checkpoint to "
+                        f"continue from (below the {int(timesteps):,} asked); --force starts it over")
+    _clear(out, names)
+    return "new", 0
+
+
+# ------------------------------------------------------------------ convergence and speed
+#: A run has converged when the slope of its return over the last :data:`CONVERGENCE_TAIL` of its steps has a
+#: 95% interval containing 0, or when that slope's magnitude is below this fraction of the task's
+#: expert - random range per 100,000 steps (5%: at that rate a further 1M steps would add at most half the
+#: range, and within the last 20% of a 500k run at most 1% of it).
+CONVERGENCE_SLOPE_FRACTION = 0.05
+#: The share of a run's last steps over which the slope is fitted.
+CONVERGENCE_TAIL = 0.2
+#: Steps to reach this share of the run's own final gain (final return - first logged return).
+GAIN_SHARE = 0.9
+
+
+def slope_interval(steps: np.ndarray, y: np.ndarray, level: float = 0.95) -> tuple[float, float, float, int]:
+    """Least-squares slope of ``y`` against ``steps`` per 100,000 steps, its Student-t interval (n - 2
+    degrees of freedom; nan with fewer than 3 points) and the number of points.  The logged returns are
+    means over the last ten episodes, so neighbouring points are correlated: the interval is narrower than
+    an independent-sample one would be (it errs towards "not converged")."""
+    x = np.asarray(steps, dtype=float) / 1e5
+    y = np.asarray(y, dtype=float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    n = len(x)
+    if n < 2 or np.ptp(x) == 0:
+        return math.nan, math.nan, math.nan, n
+    xc = x - x.mean()
+    b = float((xc * (y - y.mean())).sum() / (xc ** 2).sum())
+    if n < 3:
+        return b, math.nan, math.nan, n
+    resid = y - y.mean() - b * xc
+    se = math.sqrt(float((resid ** 2).sum()) / (n - 2) / float((xc ** 2).sum()))
+    half = _t_quantile(level, n - 2) * se
+    return b, b - half, b + half, n
+
+
+def convergence(run: str | Path, *, expert_return: float | None = None, random_return: float | None = None,
+                tail: float = CONVERGENCE_TAIL, fraction: float = CONVERGENCE_SLOPE_FRACTION,
+                level: float = 0.95) -> dict[str, Any]:
+    """Whether a run has converged (the rule of :data:`CONVERGENCE_SLOPE_FRACTION`).
+
+    ``slope_per_100k`` and ``interval`` over the points in the last ``tail`` of the run's steps;
+    ``tolerance`` is ``fraction * (expert - random)`` per 100k steps (``None`` without the references);
+    ``converged`` is ``True`` when the interval contains 0 or ``|slope| <= tolerance``, ``False`` otherwise,
+    ``None`` where fewer than three finite points lie in the tail; ``reason`` says which.
+    """
+    if not 0.0 < float(tail) <= 1.0:
+        raise FdivError(f"tail: must lie in (0, 1] (got {tail!r})")
+    c = load_curves(run)
+    last = float(c["steps"][-1])
+    keep = c["steps"] >= (1.0 - float(tail)) * last
+    b, lo, hi, n = slope_interval(c["steps"][keep], c["mean_true_return"][keep], level)
+    tol = None
+    if expert_return is not None and random_return is not None and math.isfinite(expert_return - random_return):
+        tol = float(fraction) * abs(float(expert_return) - float(random_return))
+    if not math.isfinite(lo):
+        converged, reason = None, f"fewer than 3 finite points in the last {tail:.0%} of the steps"
+    elif lo <= 0.0 <= hi:
+        converged, reason = True, "slope interval contains 0"
+    elif tol is not None and abs(b) <= tol:
+        converged, reason = True, f"|slope| within {fraction:.0%} of expert - random per 100k steps"
+    else:
+        converged, reason = False, ("still rising" if lo > 0 else "still falling")
+    return {"run": str(run), "steps": int(last), "slope_per_100k": b, "interval": [lo, hi], "points": n,
+            "tolerance_per_100k": tol, "converged": converged, "reason": reason, "tail": float(tail),
+            "fraction": float(fraction)}
+
+
+def steps_to_gain(run: str | Path, share: float = GAIN_SHARE, fraction: float = 0.1) -> dict[str, Any]:
+    """Steps at which a run's logged return first reaches ``start + share * (final - start)``: ``start`` the
+    first finite logged return, ``final`` :func:`final_return`; ``steps`` is ``None`` where the run gained
+    nothing (final <= start)."""
+    c = load_curves(run)
+    y, st = c["mean_true_return"], c["steps"]
+    ok = np.isfinite(y)
+    final = final_return(run, fraction)
+    if not ok.any() or not math.isfinite(final):
+        return {"start": math.nan, "final": final, "steps": None}
+    start = float(y[ok][0])
+    if final <= start:
+        return {"start": start, "final": final, "steps": None}
+    target = start + float(share) * (final - start)
+    hit = np.flatnonzero(ok & (np.where(ok, y, -np.inf) >= target))
+    return {"start": start, "final": final, "target": target, "steps": int(st[hit[0]]) if len(hit) else None}
+
+
+def mean_interval(x: Iterable[float], level: float = 0.95) -> tuple[float, float, float]:
+    """Mean of the finite values and its Student-t interval (nan bounds with fewer than two)."""
+    a = np.array([v for v in x if v is not None and math.isfinite(v)], dtype=float)
+    if not len(a):
+        return math.nan, math.nan, math.nan
+    m = float(a.mean())
+    if len(a) < 2:
+        return m, math.nan, math.nan
+    half = _t_quantile(level, len(a) - 1) * float(a.std(ddof=1)) / math.sqrt(len(a))
+    return m, m - half, m + half
+
+
+# ------------------------------------------------------------------ the discriminator's weighting (weights.csv)
+WEIGHTS = "weights.csv"
+#: One row per discriminator batch: the step, the rollout's update index, the batch index, the batch's
+#: loss (the negated variational objective), the reward offset, and for each side (expert pairs, learner
+#: pairs) the mean and 10/50/90% quantiles of g_f(V) and of the imitation reward f*(g_f(V)).
+WEIGHT_STATS = ("mean", "q10", "q50", "q90")
+WEIGHT_COLUMNS = ("steps", "update", "batch", "loss", "offset") + tuple(
+    f"{side}_{q}_{s}" for side in ("expert", "learner") for q in ("g", "reward") for s in WEIGHT_STATS)
+
+
+def load_weights(run: str | Path) -> dict[str, np.ndarray]:
+    """A run's ``weights.csv`` (:data:`WEIGHT_COLUMNS`) as arrays, every value finite, steps not decreasing."""
+    path = Path(run) / WEIGHTS
+    c = _read_csv(path, WEIGHT_COLUMNS)
+    for k, v in c.items():
+        bad = np.flatnonzero(~np.isfinite(v))
+        if len(bad):
+            raise FdivError(f"runs: {path}: {k} must be finite (got {v[bad[0]]!r} in row {bad[0] + 1})")
+    if len(c["steps"]) > 1 and (np.diff(c["steps"]) < 0).any():
+        raise FdivError(f"runs: {path}: steps must not decrease from row to row")
+    return c
+
+
+def weighting_ratio(run: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """``(steps, ratio)`` per discriminator batch: the mean shifted imitation reward on expert pairs over
+    that on learner pairs, ``(mean f*(g_f(V_expert)) - offset) / (mean f*(g_f(V_learner)) - offset)``: how
+    much more the expert's pairs are rewarded (weighted) than the learner's.  The shift makes both
+    nonnegative; a batch whose learner mean is 0 gives nan."""
+    w = load_weights(run)
+    num = w["expert_reward_mean"] - w["offset"]
+    den = w["learner_reward_mean"] - w["offset"]
+    return w["steps"], np.divide(num, den, out=np.full(len(num), np.nan), where=den > 0)
+
+
+def weighting_phases(run: str | Path, phases: int) -> np.ndarray:
+    """The mean :func:`weighting_ratio` of a run in each of ``phases`` equal spans of its logged steps
+    (nan for a span without a finite ratio)."""
+    steps, ratio = weighting_ratio(run)
+    if not len(steps):
+        return np.full(phases, np.nan)
+    edges = np.linspace(0.0, float(steps[-1]), phases + 1)
+    out = np.full(phases, np.nan)
+    for p in range(phases):
+        sel = (steps > edges[p]) & (steps <= edges[p + 1]) & np.isfinite(ratio)
+        if p == 0:
+            sel |= (steps <= edges[1]) & np.isfinite(ratio)
+        if sel.any():
+            out[p] = float(ratio[sel].mean())
+    return out
+
+
+def expert_stop(evals: list[float], random_return: float, reference: float | None, *,
+                fraction: float = EXPERT_STOP_FRACTION, plateau: int = PLATEAU_EVALS,
+                gain: float = PLATEAU_GAIN) -> str | None:
+    """Why an expert's training stops after these evaluation returns (in order): ``"reference"`` (the last
+    one reached ``fraction`` of the way from random to ``reference``), ``"plateau"`` (the best of the last
+    ``plateau`` did not beat the best before them by more than ``gain`` of the range), or ``None``."""
+    if not evals:
+        return None
+    if reference is not None and reference != random_return and \
+            (evals[-1] - random_return) / (reference - random_return) >= fraction:
+        return "reference"
+    if len(evals) > plateau:
+        before = max(evals[:-plateau])
+        span = abs(reference - random_return) if reference is not None else abs(before - random_return)
+        if max(evals[-plateau:]) <= before + gain * span:
+            return "plateau"
     return None

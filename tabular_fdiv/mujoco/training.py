@@ -67,8 +67,10 @@ import numpy as np
 from tabular_fdiv.divergences import Divergence, get_divergence, variational_bound_samples
 from tabular_fdiv.errors import FdivError
 from tabular_fdiv.mujoco.runlogs import (COLUMNS, DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING, EXPERT_CHECKPOINT, EXPERT_COLUMNS,
-                      EXPERT_CONFIG, EXPERT_PROGRESS, EXPERT_RESUME_KEYS, EXTRA_COLUMNS, IMITATION_SCALES,
-                      PROGRESS, REWARD_TIMINGS, config_mismatch, load_curves)
+                      EXPERT_CONFIG, EXPERT_PROGRESS, EXTRA_COLUMNS, IMITATION_SCALES,
+                      PROGRESS, REWARD_TIMINGS, WEIGHT_COLUMNS, WEIGHTS, check_task, load_curves,
+                      run_dir_state, EXPERT_ALGOS, EXPERT_EVAL, EXPERT_EVAL_COLUMNS, EXPERT_REFERENCES,
+                      EXPERT_STOP_FRACTION, REFERENCE_SOURCE, expert_stop)
 
 def _quiet_legacy_gym() -> None:
     """Import the legacy ``gym`` package (where installed) with its import notice kept off stderr:
@@ -89,7 +91,7 @@ def _quiet_legacy_gym() -> None:
 try:  # the optional extra
     _quiet_legacy_gym()
     import gymnasium as gym
-    from stable_baselines3 import PPO
+    from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.running_mean_std import RunningMeanStd
@@ -102,7 +104,7 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
 __all__ = ["Discriminator", "variational_objective", "imitation_reward", "reward_offset", "mixed_reward",
            "VIMRewardVecEnv", "make_vec_env", "IMITATION_SCALES", "DEFAULT_IMITATION_SCALE", "REWARD_TIMINGS",
            "DEFAULT_REWARD_TIMING",
-           "train_expert", "train_vim", "load_curves"]
+           "train_expert", "train_vim", "load_curves", "check_device"]
 
 #: Added to the running variance before the square root (as stable-baselines3's VecNormalize does).
 SCALE_EPS = 1e-8
@@ -338,9 +340,22 @@ class _VIMCallback(_RolloutCallback):
         self.disc_steps, self.batch, self.total = disc_steps, batch, total
         self.rng, self.on_chunk = rng, on_chunk
         self.last = (math.nan, math.nan)
+        self.updates = 0
 
     def save(self) -> None:
         save_checkpoint(self.model, self.wrapper, self.opt, self.rng, self.out)
+
+    def _weights_row(self, batch: int, objective: float, v_e: torch.Tensor, v_l: torch.Tensor) -> list[float]:
+        """One row of ``weights.csv`` (:data:`WEIGHT_COLUMNS`): the batch's loss and, on expert and on
+        learner pairs, the mean and 10/50/90% quantiles of ``g_f(V)`` and of ``f*(g_f(V))`` (unshifted)."""
+        qs = torch.tensor([0.1, 0.5, 0.9], dtype=torch.float64)
+        row = [int(self.num_timesteps), self.updates, batch, -objective, self.wrapper.offset]
+        for v in (v_e, v_l):
+            g = self.div.g_f(v.double())
+            for x in (g, self.div.f_star(g)):
+                row.append(float(x.mean()))
+                row.extend(float(q) for q in torch.quantile(x, qs))
+        return row
 
     def _on_rollout_end(self) -> None:
         buf = self.model.rollout_buffer  # (n_steps, n_envs, .): the observations the actions were taken in
@@ -349,14 +364,19 @@ class _VIMCallback(_RolloutCallback):
         act = torch.as_tensor(np.clip(buf.actions.reshape(-1, buf.actions.shape[-1]), space.low, space.high),
                               dtype=torch.float32)  # clipped as PPO clips them before stepping
         objective = torch.tensor(math.nan)
-        for _ in range(self.disc_steps):
+        rows = []
+        for k in range(self.disc_steps):
             i = torch.as_tensor(self.rng.integers(len(self.exp_obs), size=self.batch))
             j = torch.as_tensor(self.rng.integers(len(obs), size=self.batch))
-            objective = variational_objective(self.div, self.disc(self.exp_obs[i], self.exp_act[i]),
-                                              self.disc(obs[j], act[j]))
+            v_e, v_l = self.disc(self.exp_obs[i], self.exp_act[i]), self.disc(obs[j], act[j])
+            objective = variational_objective(self.div, v_e, v_l)
+            rows.append(self._weights_row(k, float(objective.detach()), v_e.detach(), v_l.detach()))
             self.opt.zero_grad()
             (-objective).backward()
             self.opt.step()
+        with open(self.out / WEIGHTS, "a", newline="") as fh:
+            csv.writer(fh).writerows(rows)
+        self.updates += 1
         with torch.no_grad():  # the bound on the whole rollout against as many expert pairs
             i = torch.as_tensor(self.rng.integers(len(self.exp_obs), size=len(obs)))
             v_learner = self.disc(obs, act)
@@ -419,81 +439,125 @@ def _episodes(env: gym.Env, act: Any, n: int, seed: int) -> tuple[np.ndarray, np
 
 
 def train_expert(env_id: str, *, timesteps: int, out: str | Path, seed: int = 0, episodes: int = 20,
-                 n_steps: int = 2048, threads: int = 1, checkpoint_every_s: float = 60.0,
-                 on_chunk: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
-    """Train a PPO expert, save it and a demonstration file; report expert and random returns.
+                 algo: str = "ppo", stop_fraction: float | None = None, eval_every: int | None = None,
+                 eval_episodes: int = 5, n_steps: int = 2048, threads: int = 1, checkpoint_every_s: float = 60.0,
+                 on_chunk: Callable[[dict[str, Any]], None] | None = None, force: bool = False) -> dict[str, Any]:
+    """Train a stable-baselines3 expert (``algo``: ``ppo`` or ``sac``), save it and a demonstration file;
+    report expert, random and reference returns and why it stopped.
 
     Writes ``expert.zip``, ``demos.npz`` (``observations``, ``actions``,
     ``episode_returns``; compressed: Ant's contact forces are mostly zeros) and
     ``expert.json`` (the summary, written last: its presence marks a finished
-    expert) under ``out``.  While it trains it logs
-    ``expert-progress.csv`` (:data:`EXPERT_COLUMNS`, one row per rollout of
-    ``n_steps`` steps; ``on_chunk`` gets each row as a dict with ``timesteps``,
-    the target) and checkpoints ``expert-checkpoint.zip`` at the first rollout
-    boundary after every ``checkpoint_every_s`` seconds (0: every rollout).  An
-    interrupted expert resumes from its checkpoint (rows logged past it are
-    dropped and redone) if it was started with the same env and seed
-    (``expert-config.json``; the rollout length is the checkpoint's);
-    ``timesteps`` may grow.  The
-    checkpoint is removed once ``expert.json`` is written; the log and the
-    settings stay.  In the summary ``learn_s`` is this call's training time,
-    ``elapsed_s`` all calls' (the log's clock; a resume loses the one PPO
-    update between the checkpoint's row and the checkpoint).
+    expert) under ``out``.  While it trains it logs ``expert-progress.csv``
+    (:data:`EXPERT_COLUMNS`, one row per PPO rollout of ``n_steps`` steps or per
+    1,000 SAC steps; ``on_chunk`` gets each row as a dict with ``timesteps``, the
+    budget) and checkpoints ``expert-checkpoint.zip`` at the first rollout boundary
+    after every ``checkpoint_every_s`` seconds (0: every rollout; SAC's replay
+    buffer is not saved: a resumed SAC expert refills it).
+
+    The stopping rule: with ``eval_every`` (default: ``timesteps``, one evaluation at
+    the end) the expert is evaluated every ``eval_every`` steps on ``eval_episodes``
+    deterministic episodes (``expert-eval.csv``, :data:`EXPERT_EVAL_COLUMNS`) and
+    stops at the first of: the evaluation reaching ``stop_fraction`` (default
+    :data:`EXPERT_STOP_FRACTION`) of the way from a random policy to the task's public
+    reference (:data:`EXPERT_REFERENCES`, source :data:`REFERENCE_SOURCE`), a plateau
+    (:func:`expert_stop`), or the ``timesteps`` budget; ``stopped`` in the summary
+    says which.  An interrupted expert resumes from its checkpoint if it was
+    started with the same env, seed and algorithm (``expert-config.json``);
+    ``timesteps`` may grow; a finished expert of the same settings is reported,
+    not retrained; a directory holding other settings, or a file at ``out``, is
+    refused before any work unless ``force``
+    (:func:`~tabular_fdiv.mujoco.runlogs.run_dir_state`).  The checkpoint is removed
+    once ``expert.json`` is written.  ``learn_s`` is this call's training time,
+    ``elapsed_s`` all calls'.
     """
+    check_task(env_id)
     _check_run(timesteps, seed)
-    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or int(episodes) < 1:
-        raise FdivError(f"episodes: must be an integer >= 1, got {episodes!r}")
-    for name, v in (("n_steps", n_steps), ("threads", threads)):
+    if algo not in EXPERT_ALGOS:
+        raise FdivError(f"algo: must be one of {', '.join(EXPERT_ALGOS)} (got {algo!r})")
+    fraction = EXPERT_STOP_FRACTION if stop_fraction is None else stop_fraction
+    if isinstance(fraction, bool) or not isinstance(fraction, (int, float)) or not 0.0 < float(fraction) <= 1.0:
+        raise FdivError(f"stop_fraction: must be a number in (0, 1] (got {stop_fraction!r})")
+    every = int(timesteps) if eval_every is None else eval_every
+    for name, v in (("episodes", episodes), ("n_steps", n_steps), ("threads", threads), ("eval_every", every),
+                    ("eval_episodes", eval_episodes)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or int(v) < 1:
-            raise FdivError(f"{name}: must be an integer >= 1, got {v!r}")
+            raise FdivError(f"{name}: must be an integer >= 1 (got {v!r})")
     if isinstance(checkpoint_every_s, bool) or not isinstance(checkpoint_every_s, (int, float)) \
             or not checkpoint_every_s >= 0:
         raise FdivError(f"checkpoint_every_s: must be a number >= 0, got {checkpoint_every_s!r}")
     out = Path(out)
+    config = {"env": env_id, "seed": int(seed), "algo": algo, "n_steps": min(int(n_steps), int(timesteps))}
+    state, _ = run_dir_state(out, config, timesteps=int(timesteps), force=force, expert=True)  # before any work
+    if state == "done":
+        return json.loads((out / "expert.json").read_text())
+    Algo = SAC if algo == "sac" else PPO
     env = _make_env(env_id, seed)
-    config = {"env": env_id, "seed": int(seed), "n_steps": min(int(n_steps), int(timesteps))}
-    ckpt, log, cfg = out / EXPERT_CHECKPOINT, out / EXPERT_PROGRESS, out / EXPERT_CONFIG
-    resuming = ckpt.exists() and log.exists() and cfg.exists()
+    ckpt, log, cfg, evlog = out / EXPERT_CHECKPOINT, out / EXPERT_PROGRESS, out / EXPERT_CONFIG, out / EXPERT_EVAL
+    resuming = state == "resume"
     if resuming:
-        try:
-            old = json.loads(cfg.read_text())
-        except (OSError, json.JSONDecodeError) as e:
-            raise FdivError(f"out: cannot read {cfg}: {type(e).__name__}") from None
-        if not isinstance(old, dict):
-            raise FdivError(f"out: {cfg} is not an expert's config")
-        bad = config_mismatch(old, config, EXPERT_RESUME_KEYS)
-        if bad is not None:
-            raise FdivError(f"out: {str(out)!r} holds an expert started with {bad[0]}={bad[1]!r}, not {bad[2]!r}; "
-                            "use another directory or delete this one")
+        old = json.loads(cfg.read_text())
         config["n_steps"] = int(old.get("n_steps", config["n_steps"]))  # the checkpoint's (PPO.load restores it)
     out.mkdir(parents=True, exist_ok=True)  # only once the inputs are known good: nothing left behind on error
     torch.manual_seed(seed)
     torch.set_num_threads(int(threads))
+    _, _, random_rets = _episodes(env, lambda o: env.action_space.sample(), 10, seed + 2000)
+    random_return = float(random_rets.mean())
+    reference = EXPERT_REFERENCES.get(env_id.rpartition("-")[0])
     done, elapsed0 = 0, 0.0
+    evals: list[float] = []
     if resuming:
-        model = PPO.load(ckpt, env=env, device="cpu")
+        model = _load_ppo(ckpt, env, "cpu", Algo)
         done = int(model.num_timesteps)
         elapsed0 = _truncate_progress(log, done, EXPERT_COLUMNS, EXPERT_COLUMNS)
+        evals = _truncate_evals(evlog, done)
     else:
-        model = PPO("MlpPolicy", env, n_steps=config["n_steps"], seed=seed, device="cpu", verbose=0)
+        if algo == "sac":
+            model = SAC("MlpPolicy", env, seed=seed, device="cpu", verbose=0)
+        else:
+            model = PPO("MlpPolicy", env, n_steps=config["n_steps"], seed=seed, device="cpu", verbose=0)
         with open(log, "w", newline="") as fh:
             csv.writer(fh).writerow(EXPERT_COLUMNS)
+        with open(evlog, "w", newline="") as fh:
+            csv.writer(fh).writerow(EXPERT_EVAL_COLUMNS)
     tmp = out / "expert-config.json.tmp"
-    tmp.write_text(json.dumps({**config, "timesteps": int(timesteps)}, indent=2))
+    tmp.write_text(json.dumps({**config, "timesteps": int(timesteps), "eval_every": int(every),
+                               "stop_fraction": float(fraction)}, indent=2))
     os.replace(tmp, cfg)
-    t0 = time.perf_counter()
-    if int(timesteps) > done:
-        cb = _ExpertCallback(log, ckpt, int(timesteps), elapsed0, float(checkpoint_every_s), on_chunk)
-        model.learn(int(timesteps) - done, callback=cb, reset_num_timesteps=False)
-    learn_s = time.perf_counter() - t0
+    learn_s = 0.0  # training only: the evaluations are off the clock
+    cb = _ExpertCallback(log, ckpt, int(timesteps), elapsed0, float(checkpoint_every_s), on_chunk,
+                         1000 if algo == "sac" else 1)
+    stopped = expert_stop(evals, random_return, reference, fraction=float(fraction))  # a resumed expert's
+    while stopped is None and int(model.num_timesteps) < int(timesteps):
+        chunk = min(int(every), int(timesteps) - int(model.num_timesteps))
+        t0 = time.perf_counter()
+        model.learn(chunk, callback=cb, reset_num_timesteps=False)
+        learn_s += time.perf_counter() - t0
+        t1 = time.perf_counter()
+        _, _, rets = _episodes(env, lambda o: model.predict(o, deterministic=True)[0], int(eval_episodes),
+                               seed + 3000 + len(evals))
+        evals.append(float(rets.mean()))
+        score = (evals[-1] - random_return) / (reference - random_return) if reference not in (None, random_return) \
+            else math.nan
+        with open(evlog, "a", newline="") as fh:
+            csv.writer(fh).writerow([int(model.num_timesteps), evals[-1], float(rets.std()), score,
+                                     elapsed0 + learn_s])
+        stopped = expert_stop(evals, random_return, reference, fraction=float(fraction))
+        cb.t0 += time.perf_counter() - t1  # the log's clock counts training only
+    stopped = stopped or "budget"
     model.save(out / "expert.zip")
     obs, act, rets = _episodes(env, lambda o: model.predict(o, deterministic=True)[0], int(episodes), seed + 1000)
     np.savez_compressed(out / "demos.npz", observations=obs, actions=act, episode_returns=rets)
-    _, _, random_rets = _episodes(env, lambda o: env.action_space.sample(), 10, seed + 2000)
-    summary = {"env": env_id, "timesteps": int(model.num_timesteps), "seed": seed,
-               "expert_return": float(rets.mean()), "expert_return_std": float(rets.std()),
-               "random_return": float(random_rets.mean()), "demo_pairs": int(len(obs)), "learn_s": learn_s,
-               "elapsed_s": elapsed0 + learn_s, "resumed_from": done}
+    expert_return = float(rets.mean())
+    summary = {"env": env_id, "algo": algo, "timesteps": int(model.num_timesteps), "budget": int(timesteps),
+               "seed": seed, "expert_return": expert_return, "expert_return_std": float(rets.std()),
+               "random_return": random_return, "reference_return": reference,
+               "reference_source": REFERENCE_SOURCE if reference is not None else "no reference",
+               "reference_fraction": ((expert_return - random_return) / (reference - random_return)
+                                      if reference not in (None, random_return) else None),
+               "stop_fraction": float(fraction), "stopped": stopped, "evaluations": len(evals),
+               "demo_pairs": int(len(obs)), "learn_s": learn_s, "elapsed_s": elapsed0 + learn_s,
+               "resumed_from": done}
     tmp = out / "expert.json.tmp"
     tmp.write_text(json.dumps(summary, indent=2))
     os.replace(tmp, out / "expert.json")
@@ -501,13 +565,36 @@ def train_expert(env_id: str, *, timesteps: int, out: str | Path, seed: int = 0,
     return summary
 
 
+def _truncate_evals(path: Path, steps: int) -> list[float]:
+    """Keep the evaluations up to the checkpoint's step; their returns."""
+    rows: list[list[str]] = []
+    if path.is_file():
+        with open(path, newline="") as fh:
+            rows = list(csv.reader(fh))
+    kept = [r for r in rows[1:] if r and float(r[0]) <= steps] if rows and rows[0] == list(EXPERT_EVAL_COLUMNS) else []
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(EXPERT_EVAL_COLUMNS)
+        w.writerows(kept)
+    os.replace(tmp, path)
+    return [float(r[1]) for r in kept]
+
+
 class _ExpertCallback(_RolloutCallback):
-    """Logs the expert's learning curve after each rollout and checkpoints it now and then."""
+    """Logs the expert's learning curve after each rollout (every ``log_every`` steps at most) and
+    checkpoints it now and then."""
 
     def __init__(self, log: Path, ckpt: Path, total: int, elapsed0: float, checkpoint_every_s: float,
-                 on_chunk: Callable[[dict[str, Any]], None] | None) -> None:
+                 on_chunk: Callable[[dict[str, Any]], None] | None, log_every: int = 1) -> None:
         super().__init__(elapsed0, checkpoint_every_s)
         self.log, self.ckpt, self.total, self.on_chunk = log, ckpt, total, on_chunk
+        self.log_every, self.logged = int(log_every), -1
+
+    def _on_training_start(self) -> None:
+        if self.logged < 0:  # the clock runs from the first chunk: later chunks continue it
+            super()._on_training_start()
+            self.logged = int(self.model.num_timesteps)
 
     def save(self) -> None:
         tmp = self.ckpt.with_name(self.ckpt.stem + ".tmp.zip")
@@ -515,9 +602,13 @@ class _ExpertCallback(_RolloutCallback):
         os.replace(tmp, self.ckpt)
 
     def _on_rollout_end(self) -> None:
+        steps = int(self.model.num_timesteps)
+        if steps - self.logged < self.log_every:
+            return
+        self.logged = steps
         episodes = list(self.model.ep_info_buffer)[-10:]  # Monitor's episodes
         mean_return = float(np.mean([e["r"] for e in episodes])) if episodes else math.nan
-        row = [int(self.model.num_timesteps), mean_return, self.elapsed()]
+        row = [steps, mean_return, self.elapsed()]
         with open(self.log, "a", newline="") as fh:
             csv.writer(fh).writerow(row)
         if self.on_chunk is not None:
@@ -543,7 +634,49 @@ def _load_demos(path: str | Path) -> dict[str, np.ndarray]:
         raise FdivError(f"demos: cannot read {path}: {e or type(e).__name__}") from None
     if demos["observations"].ndim != 2 or demos["actions"].ndim != 2 or len(demos["observations"]) != len(demos["actions"]):
         raise FdivError(f"demos: expected 2-D observations and actions of equal length in {path}")
+    for k, x in demos.items():
+        if not np.issubdtype(x.dtype, np.number) or not len(x):
+            raise FdivError(f"demos: {k} in {path} must be a non-empty numeric array (got dtype {x.dtype}, "
+                            f"{len(x)} rows)")
+        bad = ~np.isfinite(x)
+        if bad.any():
+            row = int(np.flatnonzero(bad.any(axis=1))[0])
+            raise FdivError(f"demos: {k} in {path} must be finite (got {float(x[row][bad[row]][0])!r} in row {row})")
     return demos
+
+
+def check_device(device: Any) -> str:
+    """``cpu``, or ``cuda`` where torch sees a CUDA device; anything else is refused in one line."""
+    if device not in ("cpu", "cuda"):
+        raise FdivError(f"device: must be cpu or cuda (got {device!r})")
+    if device == "cuda" and not torch.cuda.is_available():
+        raise FdivError("device: cuda is not available on this machine (torch sees no CUDA device) (got 'cuda')")
+    return str(device)
+
+
+def _load_ppo(path: Path, env: Any, device: str, algo: Any = None) -> Any:
+    """A stable-baselines3 checkpoint, or a one-line error naming the file (a corrupt zip included)."""
+    try:
+        return (algo or PPO).load(path, env=env, device=device)
+    except Exception as e:  # stable-baselines3 raises several types for a file that is not its zip
+        raise FdivError(f"checkpoint: cannot load {path}: {type(e).__name__}; --force starts over") from None
+
+
+def _truncate_weights(path: Path, steps: int) -> int:
+    """Keep the rows of ``weights.csv`` up to the checkpoint's step (later ones are redone); the next update's
+    index.  A run from before the log gets a fresh one (its earlier updates are not logged)."""
+    rows: list[list[str]] = []
+    if path.is_file():
+        with open(path, newline="") as fh:
+            rows = list(csv.reader(fh))
+    kept = [r for r in rows[1:] if r and float(r[0]) <= steps] if rows and rows[0] == list(WEIGHT_COLUMNS) else []
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(WEIGHT_COLUMNS)
+        w.writerows(kept)
+    os.replace(tmp, path)
+    return int(float(kept[-1][1])) + 1 if kept else 0
 
 
 def _truncate_progress(path: Path, steps: int, required: tuple[str, ...] = COLUMNS,
@@ -575,7 +708,7 @@ def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int
               disc_steps: int = 10, batch: int = 256, lr: float = 3e-4, threads: int = 1,
               shift: bool = True, imitation_scale: str = DEFAULT_IMITATION_SCALE, n_envs: int = 1,
               reward_timing: str = DEFAULT_REWARD_TIMING, checkpoint_every_s: float = 60.0,
-              on_chunk: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+              on_chunk: Callable[[dict[str, Any]], None] | None = None, force: bool = False) -> dict[str, Any]:
     """f-VIM with PPO as the generator; resumes from ``out`` if a checkpoint is there.
 
     Logs ``progress.csv`` under ``out``, one row per rollout (``n_steps * n_envs``
@@ -587,16 +720,19 @@ def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int
     ``checkpoint_every_s`` seconds (0: every rollout) and at the end; a resumed
     run drops the logged rows past its checkpoint and redoes them.  A run
     directory is resumed only with the settings it was started with
-    (:data:`~tabular_fdiv.mujoco.runlogs.RESUME_KEYS`); ``timesteps`` may grow.  In
+    (:data:`~tabular_fdiv.mujoco.runlogs.RESUME_KEYS`); ``timesteps`` may grow; a finished
+    run of the same settings is reported, not retrained; anything else in ``out`` is refused before
+    any work unless ``force`` (:func:`~tabular_fdiv.mujoco.runlogs.run_dir_state`).  Every
+    discriminator batch is logged to ``weights.csv`` (:data:`~tabular_fdiv.mujoco.runlogs.WEIGHT_COLUMNS`).  In
     the summary ``learn_s`` and ``learn_cpu_s`` are this call's, ``elapsed_s``
     all calls' (the log's clock).
     """
     d = get_divergence(divergence)
+    check_task(env_id)
     _check_run(timesteps, seed)
     if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not 0.0 <= float(alpha) <= 1.0:
         raise FdivError(f"alpha: must be a number in [0, 1], got {alpha!r}")
-    if device not in ("cpu", "cuda"):
-        raise FdivError(f"device: must be cpu or cuda, got {device!r}")
+    check_device(device)
     imitation_scale = _check_scale(imitation_scale)
     if reward_timing not in REWARD_TIMINGS:
         raise FdivError(f"reward_timing: must be one of {', '.join(REWARD_TIMINGS)}, got {reward_timing!r}")
@@ -605,27 +741,28 @@ def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int
             raise FdivError(f"{name}: must be an integer >= 1, got {v!r}")
     demo = _load_demos(demos)
     out = Path(out)
-    venv = make_vec_env(env_id, n_envs)
-    obs_dim, act_dim = venv.observation_space.shape[0], venv.action_space.shape[0]
-    if demo["observations"].shape[1] != obs_dim or demo["actions"].shape[1] != act_dim:
-        raise FdivError(f"demos: shapes {demo['observations'].shape[1]}, {demo['actions'].shape[1]} do not match "
-                        f"{env_id}'s observation and action sizes {obs_dim}, {act_dim}")
     n_steps = min(int(n_steps), max(1, int(timesteps) // int(n_envs)))
     config = {"env": env_id, "divergence": d.key, "alpha": float(alpha), "seed": int(seed),
               "timesteps": int(timesteps), "shift": bool(shift), "imitation_scale": imitation_scale,
               "n_envs": int(n_envs), "reward_timing": reward_timing, "n_steps": n_steps, "disc_steps": int(disc_steps), "batch": int(batch),
               "lr": float(lr)}
+    state, logged = run_dir_state(out, config, timesteps=int(timesteps), force=force)  # before any work
+    if state == "done":  # a finished run of these settings (no checkpoint kept): nothing to train
+        curve = load_curves(out)
+        return {"env": env_id, "divergence": d.key, "steps": logged,
+                "final_mean_true_return": _finite_or_none(curve["mean_true_return"][-1]),
+                "resumed_from": logged, "imitation_scale": imitation_scale, "alpha": float(alpha),
+                "learn_s": 0.0, "learn_cpu_s": 0.0,
+                "elapsed_s": float(curve["elapsed_s"][-1]) if "elapsed_s" in curve else None}
+    venv = make_vec_env(env_id, n_envs)
+    obs_dim, act_dim = venv.observation_space.shape[0], venv.action_space.shape[0]
+    if demo["observations"].shape[1] != obs_dim or demo["actions"].shape[1] != act_dim:
+        raise FdivError(f"demos: shapes {demo['observations'].shape[1]}, {demo['actions'].shape[1]} do not match "
+                        f"{env_id}'s observation and action sizes {obs_dim}, {act_dim}")
     ckpt, dpt = out / "checkpoint.zip", out / "discriminator.pt"
-    resuming = ckpt.exists() and dpt.exists() and (out / PROGRESS).exists() and (out / "config.json").exists()
+    resuming = state == "resume"
     if resuming:
-        try:
-            old = json.loads((out / "config.json").read_text())
-        except (OSError, json.JSONDecodeError) as e:
-            raise FdivError(f"out: cannot read {out / 'config.json'}: {type(e).__name__}") from None
-        bad = config_mismatch(old, config)
-        if bad is not None:
-            raise FdivError(f"out: {str(out)!r} holds a run started with {bad[0]}={bad[1]!r}, not {bad[2]!r}; "
-                            "use another directory or delete this one")
+        old = json.loads((out / "config.json").read_text())
         config["n_steps"] = int(old.get("n_steps", n_steps))  # the checkpoint's (PPO.load restores it)
     out.mkdir(parents=True, exist_ok=True)  # only once the inputs are known good
     torch.manual_seed(seed)
@@ -637,8 +774,13 @@ def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int
                               timing=reward_timing)
     done, elapsed0 = 0, 0.0
     if resuming:
-        model = PPO.load(ckpt, env=wrapper, device=device)
-        state = torch.load(dpt)
+        model = _load_ppo(ckpt, wrapper, device)
+        try:
+            state = torch.load(dpt)
+            if not isinstance(state, dict) or not {"disc", "opt"} <= set(state):
+                raise ValueError("not a discriminator checkpoint")
+        except Exception as e:  # torch raises several types for a file that is not its checkpoint
+            raise FdivError(f"checkpoint: cannot load {dpt}: {type(e).__name__}; --force starts the run over") from None
         if int(state.get("steps", model.num_timesteps)) != int(model.num_timesteps):
             raise FdivError(f"out: {str(out)!r}: the checkpoints disagree on the step "
                             f"({state.get('steps')} and {model.num_timesteps}); delete the run to redo it")
@@ -652,10 +794,14 @@ def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int
             rng.bit_generator.state = state["rng"]
         done = int(model.num_timesteps)
         elapsed0 = _truncate_progress(out / PROGRESS, done)
+        updates = _truncate_weights(out / WEIGHTS, done)
     else:
         model = PPO("MlpPolicy", wrapper, n_steps=n_steps, seed=seed, device=device, verbose=0)
         with open(out / PROGRESS, "w", newline="") as fh:
             csv.writer(fh).writerow(COLUMNS + EXTRA_COLUMNS)
+        with open(out / WEIGHTS, "w", newline="") as fh:
+            csv.writer(fh).writerow(WEIGHT_COLUMNS)
+        updates = 0
         if imitation_scale == "running" and reward_timing == "step":
             # the first rollout's scale: the untrained discriminator on expert pairs
             k = rng.integers(len(demo["observations"]), size=min(len(demo["observations"]), n_steps * int(n_envs)))
@@ -666,6 +812,7 @@ def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int
     remaining = int(timesteps) - done
     cb = _VIMCallback(wrapper, opt, demo, out, int(disc_steps), int(batch), rng, int(timesteps), elapsed0,
                       float(checkpoint_every_s), on_chunk)
+    cb.updates = updates
     t0, c0 = time.perf_counter(), time.process_time()
     if remaining > 0:
         model.learn(remaining, callback=cb, reset_num_timesteps=False)

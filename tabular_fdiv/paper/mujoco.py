@@ -18,12 +18,13 @@ from typing import Any, Iterable
 import numpy as np
 
 from ..errors import FdivError
-from ..mujoco.runlogs import (RESUME_KEYS, check_stats, difference_intervals, expert_summary,
-                              final_returns_by_task, find_runs, load_config, load_curves, readings_text, row_rng,
-                              task_key)
+from ..mujoco.runlogs import (RESUME_KEYS, check_stats, convergence,
+                              difference_intervals, expert_references, expert_summary, final_returns_by_task,
+                              find_runs, load_config, load_curves, mean_interval, readings_text, row_rng,
+                              run_dirs, steps_to_gain, task_key, welch_interval)
 
 __all__ = ["SETTINGS", "mujoco_markdown", "run_speeds", "PAPER_MUJOCO", "PAPER_BUDGET", "REFERENCE_BUDGET",
-           "compare_final_returns", "mujoco_verdict", "alpha_ablation"]
+           "compare_final_returns", "mujoco_verdict", "alpha_ablation", "UNCONVERGED", "weighting_comparison"]
 
 #: Section 6.2: RKL-VIM "converges to a higher value" on Ant, Hopper, HalfCheetah; "similar" on the others.
 PAPER_MUJOCO = {"Ant": "better", "Hopper": "better", "HalfCheetah": "better",
@@ -33,6 +34,9 @@ PAPER_BUDGET: int | None = None
 #: The budget the project measures against in its place: 1,000,000 environment steps per run
 #: (the common MuJoCo benchmark length, and the issue's target).
 REFERENCE_BUDGET = 1_000_000
+
+#: The reading of a task where either side has a run that has not converged.
+UNCONVERGED = "undecided (not converged)"
 
 #: The results directories under the root, and what each one is.
 SETTINGS = {
@@ -59,12 +63,31 @@ def compare_final_returns(runs: str | Path | Iterable[str | Path], *, a: str = "
     ``welch_interval``, ``welch_reading`` and ``welch_agrees`` are the same
     from Welch's t interval (:func:`welch_interval`).
     The same ``seed`` gives the same intervals.
+
+    Convergence (:func:`~tabular_fdiv.mujoco.runlogs.convergence`, the task's expert and random returns
+    from ``<results>/<task>/expert/expert.json`` where there): ``convergence`` per divergence and seed;
+    where any run of either side has not converged, ``reading`` and ``welch_reading`` are
+    ``undecided (not converged)`` and ``unconverged`` names the runs (the interval's reading at the budget
+    stays in ``reading_at_budget``).  ``steps_to_gain``: per divergence, the steps each seed took to reach
+    :data:`~tabular_fdiv.mujoco.runlogs.GAIN_SHARE` of its own final gain, with the mean's interval over
+    seeds; ``steps_to_gain_difference`` Welch's interval of ``a - b`` (above 0: ``a`` slower).
+    Raises :class:`FdivError` for a task with runs of one side only.
     """
     check_stats(level, n_boot)
-    tasks = final_returns_by_task(runs, fraction)
+    dirs = run_dirs(runs)
+    tasks = final_returns_by_task(dirs, fraction)
+    refs = expert_references(dirs)
+    by_run: dict[str, dict[str, list[tuple[int, Path]]]] = {}
+    for run in dirs:
+        cfg = load_config(run)
+        by_run.setdefault(cfg["env"], {}).setdefault(cfg["divergence"], []).append((int(cfg.get("seed", 0)), run))
     out = []
     for task in sorted(tasks):
         by_div = tasks[task]
+        missing = [k for k in (a, b) if k not in by_div]
+        if missing:
+            raise FdivError(f"runs: {task} has runs of {', '.join(sorted(by_div))} only; the comparison needs both "
+                            f"{a} and {b} (got no {' or '.join(missing)} runs)")
         cfgs = [c for rows in by_div.values() for *_, c in rows]
         finals = {k: sorted((s, f) for s, f, *_ in by_div.get(k, [])) for k in (a, b)}
         xa = np.array([f for _, f in finals[a] if math.isfinite(f)])
@@ -82,8 +105,27 @@ def compare_final_returns(runs: str | Path | Iterable[str | Path], *, a: str = "
         }
         entry["budget_fraction"] = entry["steps"] / REFERENCE_BUDGET
         entry.update(difference_intervals(xa, xb, level, n_boot, row_rng(seed, task), ("better", "worse", "similar")))
-        entry["agrees"] = None if paper is None or entry["reading"] == "undecided" else entry["reading"] == paper
-        entry["welch_agrees"] = (None if paper is None or entry["welch_reading"] == "undecided"
+        expert, rand = refs.get(task, (None, None))
+        conv = {k: [dict(convergence(r, expert_return=expert, random_return=rand), seed=sd)
+                    for sd, r in sorted(by_run[task].get(k, []))] for k in (a, b)}
+        unconverged = [c["run"] for k in (a, b) for c in conv[k] if c["converged"] is not True]
+        entry["convergence"] = conv
+        entry["unconverged"] = unconverged
+        entry["converged"] = not unconverged
+        entry["reading_at_budget"], entry["welch_reading_at_budget"] = entry["reading"], entry["welch_reading"]
+        if unconverged:  # a difference at a budget where either side still moves decides nothing
+            entry["reading"] = entry["welch_reading"] = UNCONVERGED
+        speed = {k: [steps_to_gain(r, fraction=fraction)["steps"] for _, r in sorted(by_run[task].get(k, []))]
+                 for k in (a, b)}
+        entry["steps_to_gain"] = {k: {"per_seed": v, "mean_interval": list(mean_interval(
+            [float(x) for x in v if x is not None], level))} for k, v in speed.items()}
+        sa = np.array([x for x in speed[a] if x is not None], dtype=float)
+        sb = np.array([x for x in speed[b] if x is not None], dtype=float)
+        entry["steps_to_gain_difference"] = (list(welch_interval(sa, sb, level)) if len(sa) > 1 and len(sb) > 1
+                                             and (sa.std() + sb.std()) > 0 else [math.nan, math.nan])
+        decided = entry["reading"] not in ("undecided", UNCONVERGED)
+        entry["agrees"] = None if paper is None or not decided else entry["reading"] == paper
+        entry["welch_agrees"] = (None if paper is None or entry["welch_reading"] in ("undecided", UNCONVERGED)
                                  else entry["welch_reading"] == paper)
         out.append(entry)
     return out
@@ -129,11 +171,68 @@ def mujoco_verdict(runs: str | Path | Iterable[str | Path], **kw: Any) -> dict[s
     return {"verdict": verdict, "tasks": rows, "holds_on": agree, "differs_on": differ,
             "welch": {"verdict": welch_verdict, "holds_on": welch_agree, "differs_on": welch_differ},
             "undecided_on": [r["task"] for r in rows if r["agrees"] is None],
+            "unconverged_on": [r["task"] for r in rows if r["unconverged"]],
             "missing": sorted(set(PAPER_MUJOCO) - {task_key(r["task"]) for r in rows}),
             "budget": min((r["steps"] for r in rows), default=0),
             "budget_fraction": min((r["budget_fraction"] for r in rows), default=0.0),
             "reference_budget": REFERENCE_BUDGET, "paper_budget": PAPER_BUDGET,
             "measured": "; ".join(parts) if parts else "no logged runs of the paper's tasks"}
+
+
+def weighting_comparison(runs: str | Path | Iterable[str | Path], *, a: str = "rkl", b: str = "js",
+                         phases: int = 5, level: float = 0.95) -> dict[str, Any]:
+    """Section 6.2's explanation, "RKL heavily upweights states that the expert visits over the states that
+    the learner visits", measured from each run's ``weights.csv``.
+
+    Per task and training phase (the run's logged steps cut into ``phases`` equal spans), each seed's
+    mean weighting ratio (:func:`~tabular_fdiv.mujoco.runlogs.weighting_ratio`: mean shifted imitation
+    reward on expert pairs over that on learner pairs), the mean over seeds with a Student-t interval per
+    divergence, and Welch's interval of ``a - b`` (``a`` upweights the expert's pairs more where it lies
+    above 0: ``reading`` ``higher``; ``lower`` below; ``similar`` containing 0; ``undecided`` with fewer
+    than two seeds a side).  Runs without ``weights.csv`` (logged before it existed) are left out and
+    counted in ``without_weights``.  Raises :class:`FdivError` where no run has the log or a task lacks
+    either side.
+    """
+    from ..mujoco.runlogs import WEIGHTS, weighting_phases
+
+    if isinstance(phases, bool) or not isinstance(phases, int) or not 1 <= phases <= 100:
+        raise FdivError(f"phases: must be an integer in [1, 100] (got {phases!r})")
+    dirs = run_dirs(runs)
+    have = [r for r in dirs if (Path(r) / WEIGHTS).is_file()]
+    if not have:
+        raise FdivError(f"runs: none of the {len(dirs)} runs has a {WEIGHTS} (runs logged before the weighting "
+                        "log existed)")
+    per: dict[str, dict[str, list[tuple[int, np.ndarray]]]] = {}
+    for run in have:
+        cfg = load_config(run)
+        per.setdefault(cfg["env"], {}).setdefault(cfg["divergence"], []).append(
+            (int(cfg.get("seed", 0)), weighting_phases(run, phases)))
+    rows = []
+    for task in sorted(per):
+        missing = [k for k in (a, b) if k not in per[task]]
+        if missing:
+            raise FdivError(f"runs: {task} has weighting logs of {', '.join(sorted(per[task]))} only; the comparison "
+                            f"needs both {a} and {b} (got no {' or '.join(missing)} runs with {WEIGHTS})")
+        for p in range(phases):
+            row: dict[str, Any] = {"task": task, "phase": p + 1, "phases": phases}
+            xs = {}
+            for k in (a, b):
+                seeds = sorted(per[task][k], key=lambda t: t[0])
+                xs[k] = np.array([v[p] for _, v in seeds if math.isfinite(v[p])])
+                m, lo, hi = mean_interval(xs[k].tolist(), level)
+                row[k] = {"seeds": [sd for sd, _ in seeds], "per_seed": [float(v[p]) for _, v in seeds],
+                          "mean": m, "interval": [lo, hi]}
+            if len(xs[a]) > 1 and len(xs[b]) > 1 and (xs[a].std() + xs[b].std()) > 0:
+                lo, hi = welch_interval(xs[a], xs[b], level)
+                row["difference_interval"] = [lo, hi]
+                row["reading"] = "higher" if lo > 0 else ("lower" if hi < 0 else "similar")
+            else:
+                row["difference_interval"] = [math.nan, math.nan]
+                row["reading"] = "undecided"
+            row["difference"] = row[a]["mean"] - row[b]["mean"]
+            rows.append(row)
+    return {"rows": rows, "a": a, "b": b, "level": float(level), "runs": [str(r) for r in have],
+            "without_weights": len(dirs) - len(have)}
 
 
 def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | Path | Iterable[str | Path], *,
@@ -214,6 +313,10 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
             return "holds", stuck
         return ("partly" if stuck else "does not hold"), stuck
 
+    if not rows:
+        raise FdivError("ablation: the ablation and the baseline share no (task, divergence) with runs on both sides "
+                        f"(got ablation tasks {', '.join(sorted(low)) or 'none'}; baseline tasks "
+                        f"{', '.join(sorted(high)) or 'none'})")
     verdict, stuck = judge("reading")
     welch_verdict, welch_stuck = judge("welch_reading")
 

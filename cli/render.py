@@ -378,7 +378,8 @@ def claims_markdown(report: dict[str, Any]) -> str:
             "|---|---|---|---|---|---|---|---|"]
     for c in report["claims"]:
         r = c["readings"]
-        rows.append(f"| `{c['id']}` | {c['where']} | {c['paper']} | {c['measured']} | {r['holds']} of {r['total']} "
+        ties = f", {r['ties']} tied" if r.get("ties") else ""
+        rows.append(f"| `{c['id']}` | {c['where']} | {c['paper']} | {c['measured']} | {r['holds']} of {r['total']}{ties} "
                     f"| {c['where_holds']} | **{c['verdict']}** | `{c['command']}` |")
     return "\n".join(rows)
 
@@ -398,7 +399,8 @@ def render_reproduce(report: dict[str, Any], console: Console) -> None:
     for c in report["claims"]:
         r = c["readings"]
         table.add_row(c["id"], c["where"], c["paper"], c["measured"],
-                      f"{r['holds']} of {r['total']}: {c['where_holds']}",
+                      f"{r['holds']} of {r['total']}" + (f", {r['ties']} tied" if r.get("ties") else "")
+                      + f": {c['where_holds']}",
                       f"[{colour.get(c['verdict'], 'white')}]{c['verdict']}[/]", c["command"])
     console.print(table)
 

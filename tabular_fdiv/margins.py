@@ -80,6 +80,10 @@ class Comparison:
     def tie(self) -> bool:
         return self.order == "tie"
 
+    def means(self, order: str) -> bool | None:
+        """Whether the comparison came out ``order`` (``less`` or ``greater``); ``None`` for a tie."""
+        return None if self.tie else self.order == order
+
     def to_dict(self) -> dict[str, Any]:
         return {"a": self.a, "b": self.b, "order": self.order, "margin": self.margin}
 
@@ -115,18 +119,14 @@ def compare_interval(interval: Sequence[float], reference: float = 0.0, *, value
     return Comparison(mid, ref, order, f"{level:.0%} interval [{lo:.6g}, {hi:.6g}]")
 
 
-def _truth(c: Comparison, want: tuple[str, ...]) -> bool | None:
-    return None if c.tie else c.order in want
-
-
 def less(a: float, b: float, margin: Margin = EXACT) -> bool | None:
     """``a < b`` beyond the margin: ``True``, ``False`` (``a > b`` beyond it), or ``None`` (a tie)."""
-    return _truth(compare(a, b, margin), ("less",))
+    return compare(a, b, margin).means("less")
 
 
 def greater(a: float, b: float, margin: Margin = EXACT) -> bool | None:
     """``a > b`` beyond the margin: ``True``, ``False``, or ``None`` (a tie)."""
-    return _truth(compare(a, b, margin), ("greater",))
+    return compare(a, b, margin).means("greater")
 
 
 def all_of(conditions: Iterable[bool | None]) -> bool | None:

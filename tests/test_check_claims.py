@@ -177,11 +177,15 @@ def test_support_mismatch_on_the_bandit_without_noise():
 def test_verdicts_come_from_the_sides():
     res = {(r.claim.id, r.divergence): r.holds for r in
            run_checks(["vim-objective-as-printed", "vim-printed-lower-bound", "js-vim-is-gail",
-                       "support-mismatch-infinite", "dre-uniform-convergence-range"], cases=8, seed=0)}
+                       "support-mismatch-infinite", "support-mismatch-js-finite", "dre-uniform-convergence-range"],
+                      cases=8, seed=0)}
     assert res[("vim-objective-as-printed", "kl")] and not res[("vim-objective-as-printed", "rkl")]
     assert not res[("vim-objective-as-printed", "js")] and not res[("vim-printed-lower-bound", "js")]
     assert res[("vim-printed-lower-bound", "rkl")] and res[("js-vim-is-gail", "js")]
     assert res[("support-mismatch-infinite", "kl")] and not res[("support-mismatch-infinite", "js")]
+    assert res[("support-mismatch-js-finite", "js")] and not res[("support-mismatch-js-finite", "kl")]  # section 5
+    assert CLAIMS["support-mismatch-infinite"].claimed_for == ("kl",)  # section 5 says JS stays finite
+    assert "notation" in CLAIMS["vim-objective-as-printed"].remarks["rkl"]
     assert not res[("dre-uniform-convergence-range", "-")]
 
 

@@ -103,11 +103,17 @@ def test_reproduce_quick_writes_every_figure_and_claim(tmp_path):
     assert [f["id"] for f in doc["figures"]] == [f for f in FIGURE_IDS if f != "mujoco" or runs.is_dir()]
     for f in doc["figures"]:
         assert len(f["paths"]) == 2 and all(Path(p).stat().st_size > 1000 for p in f["paths"])
-    ids = {c["id"] for c in doc["claims"]}
-    assert ids == {"h1-bandit", "h1-gridworld", "control-noise", "h2", "h3-bandit", "h3-gridworld", "h3-local-minima", "appendix",
-                   "dagger-counterexample", "intro-bc-crashes", "mujoco", "mujoco-alpha"}
+    ids = [c["id"] for c in doc["claims"]]
+    assert ids == ["h1-bandit", "h1-gridworld", "control-noise", "h2", "h3-bandit", "h3-gridworld", "h3-local-minima",
+                   "h3", "appendix", "dagger-counterexample", "dagger-identity", "intro-bc-crashes", "js-covers-modes",
+                   "epsilon-class", "ivim-easier", "mujoco", "mujoco-alpha", "mujoco-weighting", "mujoco-sluggish"]
     for c in doc["claims"]:
-        assert set(c) >= {"id", "paper", "measured", "verdict", "command", "readings", "where_holds"}
-        assert c["verdict"] in VERDICTS + ("not run", "undecided")
-        assert 0 <= c["readings"]["holds"] <= c["readings"]["total"]
+        assert set(c) >= {"id", "paper", "measured", "verdict", "command", "readings", "where_holds", "rule", "stage",
+                          "figures", "readme"}
+        assert c["verdict"] in VERDICTS + ("not run", "undecided", "undecided (not converged)")
+        r = c["readings"]
+        assert 0 <= r["holds"] <= r["decided"] <= r["total"] and 0 <= r["ties"] <= r["total"] - r["decided"]
+        assert (c["verdict"] == "not run") == c["measured"].startswith("not run: ")
+    crash = next(c for c in doc["claims"] if c["id"] == "intro-bc-crashes")
+    assert crash["readings"] == {"total": 9, "holds": 6, "decided": 6, "ties": 3}  # ties decide nothing
     assert not list(out.glob(".tmp-*"))  # nothing half-written

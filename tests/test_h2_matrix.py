@@ -103,7 +103,7 @@ def test_held_out_differs_and_is_decided_from_intervals():
         for d in H.H2_CLAIMED:
             lo, hi = o.measured["diff"][d]["ci"]
             assert lo <= hi  # (percentile intervals of selection / max statistics need not contain the point)
-            assert o.measured["cells"][d] == (True if hi < 0 else (False if lo >= 0 else None))
+            assert o.measured["cells"][d] == (True if hi < 0 else (False if lo > 0 else None))  # 0 inside: a tie
 
 
 def test_deterministic_for_a_seed_and_matrix_shape():

@@ -140,7 +140,7 @@ def test_a_reading_change_flips_the_verdict():
     assert h3_basin_study("bandit", readings=noisy)["claims"]["h3-collapse"]["verdict"] == "does not hold"
     both = dict(base, learner=("softmax", "noisy"))
     v = h3_basin_study("bandit", readings=both)["claims"]["h3-collapse"]
-    assert v["verdict"] == "holds under the default reading" and v["readings"] == {"total": 2, "holds": 1, "decided": 2}
+    assert v["verdict"] == "holds under the default reading" and v["readings"] == {"total": 2, "holds": 1, "decided": 2, "ties": 0}
     v = h3_basin_study("bandit", readings=dict(base, learner=("noisy", "softmax")))["claims"]["h3-collapse"]
     assert v["verdict"] == "partly"
 

@@ -195,11 +195,12 @@ def test_dagger_per_objective_preferences_and_verdict(search):
     for w in (lo - 1e-6, hi + 1e-6):  # just outside the window one of the two preferences is lost
         p = dagger_counterexample(sloppy_wobble=w).prefers_leaving()
         assert not (p["log_loss"] and not p["trajectory_rkl"])
-    v = verdict(dagger_study(default, search))
-    assert v["verdict"] == "holds under the default reading" and v["readings"]["holds"] == 3
-    assert v["default"] == "objective=surrogate_tv, instance=appendix (wobble 0.5)"
+    v = verdict(dagger_study(default, search))  # the default is appendix C's literal objective, the log-loss
+    assert v["verdict"] == "partly" and v["readings"]["holds"] == 3 and v["readings"]["ties"] == 0
+    assert v["default"] == "objective=log_loss, instance=appendix (wobble 0.5)"
+    assert "objective=log_loss, instance=searched (wobble 0.6350)" in v["where"]
     none = DaggerSearch(search.wobbles, search.log_loss_gap, search.rkl_gap, None, None)
-    assert verdict(dagger_study(default, none))["readings"] == {"total": 3, "holds": 1, "decided": 3}
+    assert verdict(dagger_study(default, none))["readings"] == {"total": 3, "holds": 1, "decided": 3, "ties": 0}
     md = dagger_markdown(default, search)  # the README's block: bold marks the preferred learner
     assert "| trajectory RKL | 6.788 vs **4.074** | 6.788 vs **6.733** |" in md
     assert f"w in [{search.window[0]:.4f}, {search.window[1]:.4f}]" in md and v["verdict"] in md
@@ -247,22 +248,23 @@ def test_verdict_over_readings_is_computed_from_the_outcomes():
     assert v(None, None)["verdict"] == "undecided (quick)"
     assert v(None, False)["verdict"] == "undecided (quick)"
     r = v(False, True, True)
-    assert r["readings"] == {"total": 3, "holds": 2, "decided": 3} and r["where"] == ["r=1", "r=2"]
+    assert r["readings"] == {"total": 3, "holds": 2, "decided": 3, "ties": 0} and r["where"] == ["r=1", "r=2"]
     with pytest.raises(ValueError):
         verdict([Outcome({"r": 0}, False, True)])
 
 
 def test_a_changed_reading_changes_the_verdict():
-    """The control-noise claim per noise model: the default (uniform) fails its rule, 'none' holds; dropping
-    the one reading where it holds turns 'partly' into 'does not hold', making it the default 'holds under
-    the default reading'."""
+    """The control-noise claim per noise model and threshold: the default (uniform, 0.9) fails its rule, (uniform,
+    0.5) holds, 'none' fails the high-noise clause everywhere; dropping the one reading where it holds turns
+    'partly' into 'does not hold', making it the default 'holds under the default reading'."""
     from tabular_fdiv.paper.readings import Outcome, verdict
     from tabular_fdiv.paper.studies import control_noise_study
 
     out = control_noise_study(control_noise_switch_points())
-    assert verdict(out)["verdict"] == "partly" and verdict(out)["where"] == ["noise=none"]
-    assert verdict([o for o in out if o.reading["noise"] != "none"])["verdict"] == "does not hold"
-    flipped = [Outcome(o.reading, o.reading["noise"] == "none", o.holds, o.measured) for o in out]
+    assert verdict(out)["verdict"] == "partly" and verdict(out)["where"] == ["noise=uniform, strongly=0.5"]
+    assert verdict([o for o in out if o.reading["strongly"] != 0.5])["verdict"] == "does not hold"
+    assert not any(o.holds for o in out if o.reading["noise"] == "none")  # RKL never leaves A: no exception
+    flipped = [Outcome(o.reading, o.reading == {"noise": "uniform", "strongly": 0.5}, o.holds, o.measured) for o in out]
     assert verdict(flipped)["verdict"] == "holds under the default reading"
 
 

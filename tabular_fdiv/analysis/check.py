@@ -24,6 +24,7 @@ import numpy as np
 
 from ..divergences import NAMES, get_divergence
 from ..errors import FdivError
+from ..margins import Margin, compare
 from ..mdp import FiniteMDP
 from ..occupancy import Trajectories, enumerate_trajectories, state_action_distribution
 from ..policy import ProductClass
@@ -39,7 +40,7 @@ from .learning import TrainResult, train
 __all__ = ["Case", "Claim", "CLAIMS", "CLAIM_IDS", "random_cases", "paper_cases", "mismatch_cases", "problem_cases",
            "RUN_ITERATIONS", "RUN_SAMPLES", "RAY", "C_GRID", "ClaimResult", "run_checks",
            "find_counterexample", "write_counterexample", "evaluate_file", "check_report", "check_markdown",
-           "DEFAULT_OUT", "MAX_CASES", "check_seed", "check_out_dir"]
+           "DEFAULT_OUT", "MAX_CASES", "check_seed", "check_out_dir", "VIOLATION"]
 
 
 @dataclass
@@ -113,6 +114,11 @@ class Claim:
             ``"mismatch"`` (those and the paper's environments without control noise,
             where supports differ), ``"simulation"`` (the claim runs its own experiment
             once) or ``"problem"`` (a run of an algorithm on each of :func:`problem_cases`).
+        remarks: ``{divergence: remark}``: pairs where the statement as printed differs from what is
+            checked only by notation (e.g. the objective written in ``-V``, whose maximum over the
+            discriminator is unchanged); reported as remarks, never as failures.
+        errors: ``{divergence or "*": error id}``: the one error a failure of this pair stands for, so that
+            statements failing from the same error (the (jsvim) sign, follow-the-leader's cycling) count once.
     """
 
     id: str
@@ -122,6 +128,12 @@ class Claim:
     tested: tuple[str, ...]
     evaluate: Evaluate
     cases_from: str = "mdp"
+    remarks: Mapping[str, str] = field(default_factory=dict)
+    errors: Mapping[str, str] = field(default_factory=dict)
+
+    def error(self, divergence: str) -> str:
+        """The error a failing pair stands for (default: the statement's id)."""
+        return self.errors.get(divergence, self.errors.get("*", self.id))
 
 
 def _phi(case: Case, salt: int) -> np.ndarray:
@@ -203,8 +215,18 @@ def _dre(case: Case, d: str, regret: str) -> Sides:
 
 def _mismatch_sa(case: Case, d: str, which: str) -> Sides:
     p, q = case.sa()
+    if which == "finite":
+        return _finite_under_mismatch(p, q, d)
     f = bounds.support_mismatch_infinite if which == "infinite" else bounds.support_mismatch_estimator_gap
     return f(p, q, d)
+
+
+def _finite_under_mismatch(p: np.ndarray, q: np.ndarray, d: str) -> Sides:
+    """Section 5 on JS: where either distribution is unsupported (``p > 0 = q`` or ``q > 0 = p`` somewhere) the
+    divergence "remains finite": ``lhs`` is 1 where ``D_f(p, q)`` is infinite, 0 where it is finite, against 0."""
+    if not np.any(((p > 0) & (q == 0)) | ((q > 0) & (p == 0))):
+        return Sides(0.0, 0.0, "==", applicable=False)
+    return Sides(0.0 if math.isfinite(float(get_divergence(d)(p, q))) else 1.0, 0.0, "==")
 
 
 #: The constants ``c`` at which the uniform-convergence lemma's range step is checked.
@@ -273,7 +295,10 @@ CLAIMS: dict[str, Claim] = {c.id: c for c in [
           ("kl", "rkl", "js", "gan"), lambda c, d: bounds.vim_derived(*c.sa(), _V(c, 19)[0], d)),
     Claim("vim-objective-as-printed", "(klvim) E_p V - E_q exp(V - 1); (rklvim) E_p[-exp(-V)] + E_q[-V]; (jsvim) "
           "E_p log D - E_q log(1 - D): each equals E_p[g_f(V)] - E_q[f*(g_f(V))] up to an additive constant",
-          "Eqs. (klvim), (rklvim), (jsvim), section 4.1, as printed", _VIM, _VIM, _vim_printed),
+          "Eqs. (klvim), (rklvim), (jsvim), section 4.1, as printed", _VIM, _VIM, _vim_printed,
+          remarks={"rkl": "notation: (rklvim) is rkl's objective written in -V (less 1); the maximum over V, the "
+                          "divergence, is unchanged (vim-rkl-as-printed-negated holds)"},
+          errors={"js": "jsvim-sign"}),
     Claim("vim-rkl-as-printed-negated", "(ours) (rklvim) is rkl's f-VIM objective in -V: "
           "E_p[-exp(-V)] + E_q[-V] = E_p[g_f(-V)] - E_q[f*(g_f(-V))] - 1",
           "Eq. (rklvim), section 4.1, with V read as -V", ("rkl",), ("rkl",),
@@ -281,7 +306,7 @@ CLAIMS: dict[str, Claim] = {c.id: c for c in [
     Claim("vim-printed-lower-bound", "D_f(p, q) >= the printed objective at every V (as eq. fdiv_lb), "
           "V random and along V = +-t for t up to 40",
           "Eqs. (klvim), (rklvim), (jsvim) = (gail), section 4.1 and appendix C, as printed", _VIM, _VIM,
-          _vim_lower_bound),
+          _vim_lower_bound, errors={"js": "jsvim-sign"}),
     Claim("js-vim-is-gail", "JS-VIM is exactly GAIL: E_p[g_js(V)] - E_q[f_js*(g_js(V))] = "
           "E_p log D + E_q log(1 - D) + 2 log 2 (GAIL's objective, the gan row, plus a constant)",
           "Section 4.1 (recovering GAIL) and appendix C, derived", ("js",), ("js",),
@@ -289,7 +314,7 @@ CLAIMS: dict[str, Claim] = {c.id: c for c in [
     Claim("gail-as-printed", "(gail) as printed, E_p log D - E_q log(1 - D), equals GAIL's objective "
           "E_p log D + E_q log(1 - D) up to a constant",
           "Eq. (gail), appendix C, as printed", ("js",), ("js",),
-          lambda c, d: bounds.gail_as_printed(*c.sa(), *_V(c, 37, 2))),
+          lambda c, d: bounds.gail_as_printed(*c.sa(), *_V(c, 37, 2)), errors={"js": "jsvim-sign"}),
     Claim("ivim-optimum", "the i-VIM objective E_{s ~ rho_pi}[E_{pi*}[-exp V] + E_pi[V]] is maximised by "
           "V* = log(pi/pi*) (here: J(V*) >= J(V* + delta) for random delta)",
           "Eq. (rkl:action), appendix D", (), ("-",),
@@ -310,11 +335,11 @@ CLAIMS: dict[str, Claim] = {c.id: c for c in [
     Claim("dre-guarantee-limit", "Algorithm 3 as N -> inf (o(N)/N -> 0): "
           "min_n D_RKL(rho*(tau), rho_{pi_n}(tau)) <= T ((1 + 1/c) gamma + eps_class)",
           "Theorem (interactive DRE) and the sentence after it, appendix E", ("rkl",), ("rkl",),
-          lambda c, d: _dre(c, d, "limit"), cases_from="problem"),
+          lambda c, d: _dre(c, d, "limit"), cases_from="problem", errors={"rkl": "ftl-cycling"}),
     Claim("dre-ftl-no-regret", "the theorem's premise: follow-the-leader over the class is no-regret, R_N = o(N) "
           f"(here: R grows no faster than n^{bounds.NO_REGRET_EXPONENT} over the run's second half)",
           "Proof of the theorem (interactive DRE), appendix E", (), ("-",),
-          lambda c, d: _dre(c, d, "premise"), cases_from="problem"),
+          lambda c, d: _dre(c, d, "premise"), cases_from="problem", errors={"-": "ftl-cycling"}),
     Claim("dre-uniform-convergence", "with probability >= 1 - delta, for all g in G: "
           "|(1/N) sum v_i(g) - l(g)| <= (2/c^2) sqrt(log(2|G|/delta)/N)",
           "Lemma (uniform convergence), appendix E", (), ("-",),
@@ -323,9 +348,13 @@ CLAIMS: dict[str, Claim] = {c.id: c for c in [
           "Lemma (uniform convergence), the step before it, appendix E", (), ("-",),
           lambda c, d: bounds.dre_v_range(np.array(C_GRID)), cases_from="simulation"),
     Claim("support-mismatch-infinite", "if p(x) > 0 = q(x) for some x the divergence is infinite "
-          "(the issue of KL and JS; p, q the state-action distributions)",
-          "Appendix F (divide-by-zero issues with KL and JS)", ("kl", "js"), ALL,
+          "(p, q the state-action distributions; section 5 says it of KL, and of JS the opposite)",
+          "Section 5 (mode-covering in KL) and appendix F", ("kl",), ALL,
           lambda c, d: _mismatch_sa(c, d, "infinite"), cases_from="mismatch"),
+    Claim("support-mismatch-js-finite", "if either distribution is unsupported (p(x) > 0 = q(x) or vice versa) "
+          "the JS divergence remains finite",
+          "Section 5 (Jensen-Shannon)", ("js",), ALL,
+          lambda c, d: _mismatch_sa(c, d, "finite"), cases_from="mismatch"),
     Claim("support-mismatch-estimator-gap", "(ours, what appendix F's argument shows) E_{x ~ q} f(p/q) misses "
           "exactly the mass where q = 0: D_f(p, q) = E_{x ~ q} f(p(x)/q(x)) + p(q = 0) f'(inf)",
           "Appendix F (divide-by-zero issues with KL and JS), exact", None, ALL,
@@ -402,6 +431,11 @@ def problem_cases(seed: int = 0) -> list[Case]:
 
 
 # ------------------------------------------------------------- checking
+#: The margin of a statement's relative violation (:meth:`~tabular_fdiv.analysis.bounds.Sides.violation`): a
+#: violation within ``bounds.RTOL`` of 0 ties 0 (the statement holds to rounding).
+VIOLATION = Margin(rel=0.0, abs=bounds.RTOL, why=f"relative violation within {bounds.RTOL:g}")
+
+
 @dataclass
 class ClaimResult:
     """Outcome of one (claim, divergence) pair.
@@ -422,7 +456,18 @@ class ClaimResult:
 
     @property
     def holds(self) -> bool:
-        return self.cases > 0 and self.max_violation <= bounds.RTOL
+        """Whether every case's relative violation ties 0 under :data:`VIOLATION` (a violation beyond it fails)."""
+        return self.cases > 0 and compare(self.max_violation, 0.0, VIOLATION).order == "tie"
+
+    @property
+    def remark(self) -> str | None:
+        """The notation remark that stands in for a failure of this pair (:attr:`Claim.remarks`), if any."""
+        return self.claim.remarks.get(self.divergence)
+
+    @property
+    def error(self) -> str:
+        """The error a failure of this pair stands for (:meth:`Claim.error`)."""
+        return self.claim.error(self.divergence)
 
     @property
     def claimed(self) -> bool:
@@ -435,7 +480,8 @@ class ClaimResult:
                 "divergence": None if self.divergence == "-" else self.divergence, "claimed": self.claimed,
                 "cases": self.cases, "holds": self.holds, "max_violation": self.max_violation,
                 "min_slack": None if math.isinf(self.min_slack) else self.min_slack,
-                "counterexample": self.counterexample_path}
+                "counterexample": self.counterexample_path, "remark": self.remark,
+                "error": None if self.holds else self.error}
 
 
 def _evaluate(claim: Claim, case: Case, d: str) -> Sides:
@@ -672,8 +718,9 @@ def check_markdown(report: dict[str, Any]) -> str:
             holds, fails = ("yes", "") if entries[0]["holds"] else ("", "**fails**")
         else:
             holds = ", ".join(e["divergence"] for e in entries if e["holds"])
-            fails = ", ".join(f"**{e['divergence']}**" if e["claimed"] else e["divergence"]
-                              for e in entries if not e["holds"])
+            fails = ", ".join((f"{e['divergence']} (notation)" if e.get("remark") else f"**{e['divergence']}**")
+                              if e["claimed"] else e["divergence"] for e in entries if not e["holds"])
         n = max(e["cases"] for e in entries)
         rows.append(f"| `{cid}` | {claim.where} | {claimed} | {holds or '-'} | {fails or '-'} | {n} |")
     return "\n".join(rows)
+

@@ -268,7 +268,7 @@ def gridworld_reading(problem: Problem, result: ClassResult | None = None) -> di
 
     Returns:
         ``{"start_actions": {key: action}, "enters_centre": {key: bool}, "centre_mass": {key: float},
-        "expert_centre_mass", "labels_match", "through_centre", "verdict", "rule"}``.
+        "expert_centre_mass", "labels_match", "through_centre", "verdict", "rule", "optima": {key: name}}``.
     """
     layout = problem.layout
     if layout is None or layout.start is None or layout.centre is None:
@@ -284,4 +284,5 @@ def gridworld_reading(problem: Problem, result: ClassResult | None = None) -> di
     verdict = "holds" if through else ("partly" if labels else "does not hold")
     return {"start_actions": starts, "enters_centre": enters, "centre_mass": centre,
             "expert_centre_mass": float(state_distribution(mdp, problem.expert)[mid]),
-            "labels_match": labels, "through_centre": through, "verdict": verdict, "rule": GRIDWORLD_RULE}
+            "labels_match": labels, "through_centre": through, "verdict": verdict, "rule": GRIDWORLD_RULE,
+            "optima": {k: problem.policy_class.name_of(int(r.optimal[k])) for k in keys}}

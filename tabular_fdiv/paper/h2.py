@@ -17,6 +17,7 @@ import numpy as np
 from ..divergences import get_divergence, parse_divergences
 from ..errors import FdivError
 from ..analysis.estimation import box_interval, check_positive, get_estimator, sample_counts, state_action_features
+from ..margins import compare_interval
 from ..occupancy import state_action_distribution
 from ..problems.record import Problem
 from ..resources import FLOAT, require
@@ -434,9 +435,10 @@ def h2_study(problems: Any = None, *, readings: Any = None, seeds: Sequence[int]
     interval of ``resamples`` stratified bootstrap draws (repetitions resampled with replacement within
     each seed, the same resample for every divergence so the difference is paired; the preferred set is
     chosen again in every resample), averaged over the seeds.  A cell (``d`` against rkl) *holds* when the
-    whole interval is below 0, *does not hold* when it is entirely at or above 0, and is ``tie`` when it
-    contains 0 (``False`` by default: not shown to hold; ``None``, undecided, in a quick run).  A reading
-    holds when both cells hold, does not when either does not, and is undecided otherwise.  ``seeds_below``
+    whole interval is below 0, *does not hold* when it is entirely above 0, and is ``tie`` when it
+    contains 0 (:func:`~tabular_fdiv.margins.compare_interval`; ``False`` by default: not shown to hold;
+    ``None``, undecided, in a quick run; the claims table reads every such cell as a tie).  A reading holds
+    when both cells hold, does not when either does not, and is undecided otherwise.  ``seeds_below``
     counts the seeds whose own interval is below 0; ``seed_min`` / ``seed_max`` are the seeds' point values.
 
     Args:
@@ -544,7 +546,8 @@ def h2_study(problems: Any = None, *, readings: Any = None, seeds: Sequence[int]
             per_seed_hi = np.quantile(dd[:, 1:], 1.0 - alpha, axis=1)
             diff[key] = {"value": float(pooled[0]), "ci": ci, "seed_min": float(dd[:, 0].min()),
                          "seed_max": float(dd[:, 0].max()), "seeds_below": int(np.sum(per_seed_hi < 0))}
-            cells[key] = True if ci[1] < 0 else (False if ci[0] >= 0 else tie)
+            order = compare_interval(ci, 0.0, value=diff[key]["value"], level=level).order
+            cells[key] = True if order == "less" else (False if order == "greater" else tie)
         cs = [cells[k] for k in H2_CLAIMED]
         holds = False if False in cs else (True if all(c is True for c in cs) else None)
         outcomes.append(Outcome(reading, r == 0, holds, {"stat": stat, "diff": diff, "cells": cells}))

@@ -43,12 +43,14 @@ from ..analysis.learning import CURVE, Progress, f_vim_exact_batch, get_algorith
 from ..occupancy import state_action_distribution
 from ..parametric import divergence_values, gradient, objective
 from ..problems.record import Problem
+from ..margins import Margin, all_of, compare, greater, less
 from ..resources import FLOAT, require
 from .readings import Outcome, grid, reading_label, verdict
 
 __all__ = ["h3_experiment", "wilson_interval", "LEARNERS", "with_learner", "OUTCOMES", "OUTCOME_RULE",
            "COLLAPSE_SHARE", "COLLAPSE_RATIO", "outcome", "Minimum", "Basins", "exact_basins", "landscape_slice",
-           "BORDERLINE", "H3_READINGS", "H3_CLAIMS", "H3Claim", "h3_basin_study", "basins_markdown", "SLICE_LABEL"]
+           "BORDERLINE", "H3_READINGS", "H3_CLAIMS", "H3Claim", "h3_basin_study", "basins_markdown", "SLICE_LABEL",
+           "SHARE", "LOCAL_MARGINS", "local_minima_outcomes", "h3_both_outcomes"]
 
 #: The learner-noise readings: ``noisy`` (the softmax chosen, executed under the problem's control
 #: noise: the toolkit's family default) and ``softmax`` (the softmax executed as it is: the appendix).
@@ -82,6 +84,14 @@ TIE = 1e-9
 
 #: A minimum whose :func:`outcome` margin is below this is *borderline* (the tables mark its cells).
 BORDERLINE = 0.01
+
+#: The margin of basin shares and minimum values in every H3 rule: exact up to Brent's tolerance on the
+#: critical angles (1e-13), so relative 1e-9 with an absolute floor of 1e-9.
+SHARE = Margin(rel=TIE, abs=TIE, why="exact basin shares: relative and absolute 1e-9")
+
+#: The local-minimum claim's margin readings: the exact one (the default) and a substantive one, a share of
+#: 0.01 of the initial angles, below which "more susceptible" is read as a tie.
+LOCAL_MARGINS = {"exact": SHARE, "0.01": Margin(rel=0.0, abs=0.01, why="a share of 0.01 of the initial angles")}
 
 
 def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -319,7 +329,7 @@ def exact_basins(problem: Problem, div: str | Divergence, *, mapping: str | None
         lo, hi = order[i - 1], order[(i + 1) % len(order)]
         width = (hi - lo) % (2 * math.pi) if len(mins) > 1 else 2 * math.pi
         o = outcome(pb, family.policy(lift(np.array([t])))[0], threshold=threshold, ratio=ratio)
-        out.append(Minimum(t, lo, hi, width / (2 * math.pi), float(v), bool(v <= best + TIE * (1 + abs(best))),
+        out.append(Minimum(t, lo, hi, width / (2 * math.pi), float(v), compare(v, best, SHARE).order != "greater",
                            o["outcome"], o["mode"], o["share"], o["interpolation"], o["margin"]))
     return Basins(d.key, tuple(out), tuple(maxs), label)
 
@@ -349,14 +359,14 @@ class H3Claim:
         where: where the paper says it.
         paper: the paper's words.
         rule: how it is decided from the basins.
-        holds: ``holds({key: Basins}) -> bool``.
+        holds: ``holds({key: Basins}) -> True / False / None`` (``None``: a tie under :data:`SHARE`).
     """
 
     id: str
     where: str
     paper: str
     rule: str
-    holds: Callable[[Mapping[str, Basins]], bool]
+    holds: Callable[[Mapping[str, Basins]], bool | None]
 
 
 def _collapsed(b: Basins) -> float:
@@ -368,20 +378,53 @@ H3_CLAIMS: dict[str, H3Claim] = {c.id: c for c in (
     H3Claim("h3-collapse", "section 6.1, Table 1 (c, d)",
             "RKL-VIM empirically produces policies that collapse to a single mode whereas JS and KL-VIM do not",
             "from a uniformly random initial angle the exact gradient flow of RKL ends collapsed with probability "
-            "above 1/2, those of JS and KL with probability below 1/2",
-            lambda b: _collapsed(b["rkl"]) > 0.5 + TIE and max(_collapsed(b["js"]), _collapsed(b["kl"])) < 0.5 - TIE),
+            "above 1/2, those of JS and KL with probability below 1/2 (margin: relative and absolute 1e-9)",
+            lambda b: all_of([greater(_collapsed(b["rkl"]), 0.5, SHARE), less(_collapsed(b["js"]), 0.5, SHARE),
+                              less(_collapsed(b["kl"]), 0.5, SHARE)])),
     H3Claim("h3-collapse-more", "section 6.1, Table 1 caption",
             "the RKL policy tends to collapse to one of the demonstrator modes, whereas the other policies "
             "interpolate between the modes",
-            "RKL's collapsed basin share exceeds JS's and KL's (by more than 1e-9)",
-            lambda b: _collapsed(b["rkl"]) > max(_collapsed(b["js"]), _collapsed(b["kl"])) + TIE),
+            "RKL's collapsed basin share exceeds JS's and KL's (margin: relative and absolute 1e-9)",
+            lambda b: all_of([greater(_collapsed(b["rkl"]), _collapsed(b[k]), SHARE) for k in ("js", "kl")])),
     H3Claim("h3-local-minima", "section 6.1, hypothesis H3",
             "the policy gradient optimization landscape for KL and JS with continuously parameterized policies "
             "is more susceptible to local minima, compared to RKL",
             "the share of initial angles whose flow ends in a minimum that is not global is larger for KL and "
-            "for JS than for RKL (by more than 1e-9)",
-            lambda b: min(b["kl"].local, b["js"].local) > b["rkl"].local + TIE),
+            "for JS than for RKL (margin: relative and absolute 1e-9)",
+            lambda b: all_of([greater(b[k].local, b["rkl"].local, SHARE) for k in ("kl", "js")])),
 )}
+
+
+def local_minima_outcomes(study: Mapping[str, Any], margins: Mapping[str, Margin] | None = None) -> list[Outcome]:
+    """``h3-local-minima`` under every basin reading of ``study`` x every margin of :data:`LOCAL_MARGINS`.
+
+    The rule: KL's and JS's local-minimum shares each exceed RKL's beyond the margin (a difference within
+    it is a tie).  ``measured`` carries the shares and the differences ``kl - rkl``, ``js - rkl``."""
+    margins = LOCAL_MARGINS if margins is None else margins
+    out = []
+    for name, m in margins.items():
+        for row in study["rows"]:
+            loc = {k: row["divergences"][k]["local"] for k in H3_DIVERGENCES}
+            holds = all_of([greater(loc[k], loc["rkl"], m) for k in ("kl", "js")])
+            out.append(Outcome.of(row["reading"] | {"margin": name}, row["default"] and name == next(iter(margins)),
+                                  holds, {"local": loc, "kl_minus_rkl": loc["kl"] - loc["rkl"],
+                                          "js_minus_rkl": loc["js"] - loc["rkl"]}))
+    return out
+
+
+def h3_both_outcomes(studies: Sequence[Mapping[str, Any]]) -> list[Outcome]:
+    """H3's two halves at one reading: RKL's gradient flow collapses while JS's and KL's do not
+    (``h3-collapse``) and KL and JS are more susceptible to local minima than RKL (``h3-local-minima``),
+    per basin reading of each study (the first study's default is the default reading)."""
+    out = []
+    for j, st in enumerate(studies):
+        by_id = {cid: c["outcomes"] for cid, c in st["claims"].items()}
+        for i, row in enumerate(st["rows"]):
+            col, loc = by_id["h3-collapse"][i], by_id["h3-local-minima"][i]
+            holds = all_of([col["holds"] if not col.get("tie") else None, loc["holds"] if not loc.get("tie") else None])
+            out.append(Outcome.of({"env": st["env"], **row["reading"]}, j == 0 and row["default"], holds,
+                                  {"collapse": col["holds"], "local_minima": loc["holds"]}))
+    return out
 
 
 def _reading_problem(env: str, reading: Mapping[str, Any]) -> Problem:
@@ -430,7 +473,7 @@ def h3_basin_study(env: str = "bandit", *, readings: Mapping[str, Sequence[Any]]
         rows.append({"reading": dict(reading), "label": reading_label(reading), "default": default,
                      "divergences": cells})
         for cid, claim in H3_CLAIMS.items():
-            outs[cid].append(Outcome(dict(reading), default, bool(claim.holds(basins)), cells))
+            outs[cid].append(Outcome.of(dict(reading), default, claim.holds(basins), cells))
         if progress is not None:
             progress(n + 1, len(combos), reading_label(reading))
     claims = {cid: {"where": c.where, "paper": c.paper, "rule": c.rule, **verdict(outs[cid])}
@@ -460,7 +503,8 @@ def basins_markdown(study: Mapping[str, Any], keys: Sequence[str] = H3_DIVERGENC
     lines.append("")
     for cid, c in study["claims"].items():
         r = c["readings"]
-        lines.append(f"* `{study['env']}` {cid}: **{c['verdict']}** ({r['holds']} of {r['total']} readings)")
+        ties = f", {r['ties']} ties" if r.get("ties") else ""
+        lines.append(f"* `{study['env']}` {cid}: **{c['verdict']}** ({r['holds']} of {r['total']} readings{ties})")
     return "\n".join(lines)
 
 
@@ -485,8 +529,9 @@ def h3_experiment(problem: Problem, *, algos: Sequence[str] = ("rkl-vim", "js-vi
     out: dict[str, dict[str, Any]] = {}
     dim = problem.family(mapping=mapping).dim
     S, A, T = problem.mdp.n_states, problem.mdp.n_actions, problem.mdp.horizon
-    require("seeds", float(seeds) * (dim * (int(iterations) + 2) + 2 * T * S * A + 6 * S * A) * FLOAT
-            + float(seeds) * len(algos) * 1024, f"{seeds} runs per algorithm ({len(algos)} algorithms)")
+    require("seeds, iterations", float(seeds) * (dim * (int(iterations) + 2) + 2 * T * S * A + 6 * S * A) * FLOAT
+            + float(seeds) * len(algos) * 1024,
+            f"{seeds} runs per algorithm ({len(algos)} algorithms) of {iterations} iterations")
     per = int(iterations)  # work units per algorithm: iterations (vectorised) or seeds x iterations
     total = len(algos) * per
 

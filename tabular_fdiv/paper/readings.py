@@ -10,9 +10,15 @@ claim's verdict, computed and never typed:
 * ``holds under the default reading``: under the default and some others, not all;
 * ``partly``: not under the default, under some other;
 * ``does not hold``: under none;
+* ``undecided (tie)``: the default reading is a tie and no reading holds;
 * ``undecided (quick)``: the default reading was not decided and no reading decides it either way.
 
-with ``readings: {"total", "holds"}`` and the list of readings under which it holds.
+with ``readings: {"total", "holds", "decided", "ties"}`` and the list of readings under which it holds.
+
+Ties: every comparison inside a rule goes through :mod:`tabular_fdiv.margins` (a declared margin, or an
+interval for a sampled quantity); a rule whose comparisons come out within their margins is a *tie*
+(:meth:`Outcome.of`: ``holds`` ``None``, ``tie`` ``True``).  A tie decides nothing: it is counted in
+``ties``, never in ``holds``, and a claim is not "holds" while any reading is a tie.
 """
 
 from __future__ import annotations
@@ -24,7 +30,8 @@ from typing import Any
 __all__ = ["Outcome", "verdict", "VERDICTS", "reading_label", "grid"]
 
 #: Every verdict :func:`verdict` can give.
-VERDICTS = ("holds", "holds under the default reading", "partly", "does not hold", "undecided (quick)")
+VERDICTS = ("holds", "holds under the default reading", "partly", "does not hold", "undecided (tie)",
+            "undecided (quick)")
 
 
 @dataclass(frozen=True)
@@ -36,15 +43,28 @@ class Outcome:
         default: whether this is the study's default reading (the paper's most literal one).
         holds: whether the claim holds under it (``None``: not decided).
         measured: what was measured (numbers behind ``holds``).
+        tie: whether ``holds`` is ``None`` because the rule's comparisons fell within their margins (a tie),
+            rather than because the run was too short to decide.
     """
 
     reading: Mapping[str, Any]
     default: bool
     holds: bool | None
     measured: Mapping[str, Any] = field(default_factory=dict)
+    tie: bool = False
+
+    def __post_init__(self) -> None:
+        if self.tie and self.holds is not None:
+            raise ValueError("outcome: a tie has holds None")
+
+    @classmethod
+    def of(cls, reading: Mapping[str, Any], default: bool, holds: bool | None,
+           measured: Mapping[str, Any] | None = None) -> "Outcome":
+        """An outcome from a three-valued rule (:func:`tabular_fdiv.margins.all_of`): ``None`` is a tie."""
+        return cls(reading, default, holds, dict(measured or {}), tie=holds is None)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"reading": dict(self.reading), "default": self.default, "holds": self.holds,
+        return {"reading": dict(self.reading), "default": self.default, "holds": self.holds, "tie": self.tie,
                 "measured": dict(self.measured)}
 
 
@@ -60,14 +80,15 @@ def verdict(outcomes: Iterable[Outcome | Mapping[str, Any]]) -> dict[str, Any]:
         outcomes: :class:`Outcome` records or dicts with the same keys; exactly one is the default.
 
     Returns:
-        ``{"verdict", "readings": {"total", "holds", "decided"}, "where": [labels of the readings
-        where it holds], "default": label, "outcomes": [...]}``.
+        ``{"verdict", "readings": {"total", "holds", "decided", "ties"}, "where": [labels of the readings
+        where it holds], "ties": [labels of the tied readings], "default": label, "outcomes": [...]}``.
 
     Raises:
         ValueError: no outcomes, or not exactly one default reading.
     """
     outs = [o if isinstance(o, Outcome) else Outcome(o["reading"], bool(o["default"]), o["holds"],
-                                                     o.get("measured", {})) for o in outcomes]
+                                                     o.get("measured", {}), bool(o.get("tie", False)))
+            for o in outcomes]
     if not outs:
         raise ValueError("verdict: no readings")
     defaults = [o for o in outs if o.default]
@@ -76,7 +97,10 @@ def verdict(outcomes: Iterable[Outcome | Mapping[str, Any]]) -> dict[str, Any]:
     d = defaults[0]
     decided = [o for o in outs if o.holds is not None]
     held = [o for o in decided if o.holds]
-    if d.holds is None and not decided:
+    tied = [o for o in outs if o.tie]
+    if d.holds is None and not held and d.tie:
+        v = "undecided (tie)"
+    elif d.holds is None and not decided:
         v = "undecided (quick)"
     elif len(held) == len(outs):
         v = "holds"
@@ -88,8 +112,10 @@ def verdict(outcomes: Iterable[Outcome | Mapping[str, Any]]) -> dict[str, Any]:
         v = "undecided (quick)"
     else:
         v = "does not hold"
-    return {"verdict": v, "readings": {"total": len(outs), "holds": len(held), "decided": len(decided)},
-            "where": [reading_label(o.reading) for o in held], "default": reading_label(d.reading),
+    return {"verdict": v, "readings": {"total": len(outs), "holds": len(held), "decided": len(decided),
+                                       "ties": len(tied)},
+            "where": [reading_label(o.reading) for o in held], "ties": [reading_label(o.reading) for o in tied],
+            "default": reading_label(d.reading),
             "outcomes": [o.to_dict() for o in outs]}
 
 

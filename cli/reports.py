@@ -28,7 +28,7 @@ from tabular_fdiv.analysis.evaluate import (
     trajectory_table,
 )
 from tabular_fdiv.divergences import NAMES, parse_divergences
-from tabular_fdiv import outputs
+from tabular_fdiv import inputs, outputs
 from tabular_fdiv.errors import FdivError
 from tabular_fdiv.occupancy import (
     DEFAULT_TRAJECTORY_LIMIT,
@@ -278,9 +278,7 @@ def sweep_report(env: str | None = None, mdp: str | Path | None = None,
     steps = _positive("steps", 49 if steps is None else steps)
     if steps > 10_000:
         raise FdivError(f"steps: at most 10000 values, got {steps}")
-    for name, v in (("eps_from", eps_from), ("eps_to", eps_to)):
-        if isinstance(v, bool) or not math.isfinite(float(v)) or not 0.0 <= float(v) <= 1.0:
-            raise FdivError(f"{name}: must lie in [0, 1], got {v!r}")
+    eps_from, eps_to = inputs.probability("eps_from", eps_from), inputs.probability("eps_to", eps_to)
     if float(eps_from) > float(eps_to):
         raise FdivError(f"eps_from: must not exceed eps_to, got {eps_from!r} > {eps_to!r}")
     problem = problem_report(env, mdp, env_options)
@@ -359,11 +357,10 @@ def divergence_report(env: str | None = None, mdp: str | Path | None = None,
     """
     trajectory_limit = _positive("trajectory_limit", trajectory_limit)
     mc_samples = _positive("mc_samples", mc_samples)
-    if isinstance(seed, bool) or int(seed) < 0:
-        raise FdivError(f"seed: must be >= 0, got {seed!r}")
+    seed = inputs.integer("seed", seed, 0)
     divs = parse_divergences(divergences)
     problem = problem_report(env, mdp, env_options)
-    pe, pl = named_policy(problem, expert, "expert"), named_policy(problem, learner, "learner")
+    pe, pl = named_policy(problem, expert, "expert-policy"), named_policy(problem, learner, "learner")
     m = problem.mdp
     out: dict[str, Any] = _head(problem) | {"expert_policy": expert, "learner_policy": learner,
                                             "trajectory": {}, "trajectory_estimates": {}}
@@ -447,8 +444,8 @@ def optimize_report(env: str | None = None, mdp: str | Path | None = None,
         raise FdivError("time-indexed: the state-action search covers stationary deterministic policies; "
                         "time-indexed ones: --class stochastic --time-indexed (their convex optimum)")
     max_nodes = None if max_nodes is None else _positive("max_nodes", max_nodes)
-    if time_limit is not None and (isinstance(time_limit, bool) or not 0 < float(time_limit) <= 86_400):
-        raise FdivError(f"time_limit: must be a number of seconds in (0, 86400], got {time_limit!r}")
+    if time_limit is not None:
+        time_limit = inputs.number("time_limit", time_limit, lo=0.0, hi=86_400.0, lo_open=True)
     arrays = Arrays(npz, force=force)
     problem = problem_report(env, mdp, env_options)
     optima = {}
@@ -538,8 +535,7 @@ def estimate_report(env: str | None = None, mdp: str | Path | None = None,
     """
     from tabular_fdiv.paper.h2 import h2_experiment
 
-    if isinstance(seed, bool) or int(seed) < 0:
-        raise FdivError(f"seed: must be >= 0, got {seed!r}")
+    seed = inputs.integer("seed", seed, 0)
     problem = problem_report(env, mdp, env_options)
     res = h2_experiment(problem, divergences=divergences, samples=samples, repeats=repeats, estimator=estimator,
                         seed=seed, mode=mode, max_policies=max_policies, percentile=percentile, progress=progress)
@@ -560,8 +556,7 @@ def landscape_report(env: str | None = None, mdp: str | Path | None = None,
     """
     from tabular_fdiv.analysis.learning import landscape
 
-    if isinstance(points, bool) or int(points) > 1_000_000:
-        raise FdivError(f"points: at most 1000000, got {points!r}")
+    points = inputs.integer("points", points, None, 1_000_000)
     problem = problem_report(env, mdp, env_options)
     res = landscape(problem, divergences=divergences, points=points, mapping=mapping, level=level)
     return _head(problem) | {"mapping": mapping if "mapping" in problem.family_options else None,

@@ -29,6 +29,7 @@ import math
 import os
 import re
 import stat
+import sys
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -124,6 +125,8 @@ def number(name: str, value: Any, *, lo: float | None = None, hi: float | None =
         raise _fail(name, f"must be {want}, not nan", value)
     if math.isinf(v) and not allow_inf:
         raise _fail(name, f"must be {want} and finite", value)
+    if v != 0.0 and abs(v) < sys.float_info.min:  # subnormal: no longer 16 digits, and 1 / v overflows
+        raise _fail(name, f"must be {want}, and 0 or at least {sys.float_info.min:.3g} in magnitude", value)
     if lo is not None and (v < lo or (lo_open and v == lo)) or hi is not None and (v > hi or (hi_open and v == hi)):
         raise _fail(name, f"must be {want}", value)
     return v

@@ -17,6 +17,7 @@ from scipy.special import expit
 
 from ..errors import FdivError
 from .backends import _cp, _cvx_power, _ns
+from .. import inputs
 from .record import AlphaSum, Array, Divergence, Formula, Interval, Ratio
 
 __all__ = ["Family", "js_weighted", "alpha_divergence", "check_param"]
@@ -93,6 +94,10 @@ def js_weighted(pi: float = 0.5) -> Divergence:
     )
 
 
+#: The alpha family's domain: ``|alpha| <= ALPHA_MAX`` (``alpha=1e300`` is refused, not computed as 0).
+ALPHA_MAX = 1e6
+
+
 def alpha_divergence(alpha: float = 0.5) -> Divergence:
     """Amari's alpha-divergence, ``f(u) = (u^a - 1 - a (u - 1)) / (a (a - 1))``.
 
@@ -103,6 +108,8 @@ def alpha_divergence(alpha: float = 0.5) -> Divergence:
         alpha: the order ``a``, finite, not 0 or 1.
     """
     a = check_param("alpha", "alpha", alpha)
+    # the parameter's domain, |a| <= ALPHA_MAX: beyond it a (a - 1) and u^a leave float range (0 or nan, not D_f)
+    inputs.number("alpha", a, lo=-ALPHA_MAX, hi=ALPHA_MAX)
     if a in (0.0, 1.0):
         raise FdivError(f"alpha: the order must not be 0 or 1 (use rkl or kl), got {float(alpha)!r}")
     den = a * (a - 1.0)

@@ -193,8 +193,10 @@ def _branch_state(prog: _Program, res: ProgramResult, pin: np.ndarray) -> int:
 class _Search:
     """The state of one best-first search: the incumbent, the queue of open nodes and the closed bound."""
 
-    def __init__(self, problem: Problem, d: Divergence, rtol: float, solver: str | None, local_search: int) -> None:
+    def __init__(self, problem: Problem, d: Divergence, rtol: float, solver: str | None, local_search: int,
+                 time_limit: float | None = None) -> None:
         self.start = time.perf_counter()
+        self.deadline = None if time_limit is None else self.start + time_limit  # every program's solver limit
         self.d, self.rtol, self.local_search = d, rtol, local_search
         self.prog = _Program(problem, d, solver)
         self.ev = _Evaluator(problem, d, self.prog.pc)
@@ -228,7 +230,7 @@ class _Search:
         self.nodes += 1
         prog = self.prog
         try:
-            return prog.solve(pin)
+            return prog.solve(pin, self.deadline)
         except FdivError:
             self.failures += 1
             X = np.zeros((prog.T, prog.S, prog.A)) if parent is None else parent.occupancy
@@ -316,8 +318,8 @@ def certified_optimum(problem: Problem, divergence: str | Divergence, *, rtol: f
         divergence: a registry name or record.
         rtol: stop when ``value - lower_bound <= rtol * max(1, |value|)``.
         max_nodes: most convex programs solved.
-        time_limit: seconds; checked before each node's program (a search can overrun it by one
-            program's solve time).
+        time_limit: seconds; checked before each node's program, and the time left is each solver
+            call's own limit (a search overruns it by one program's set-up at most).
         solver: ``CLARABEL`` or ``SCS`` (default: Clarabel, SCS as the fallback).
         local_search: most single-state improvement moves from each completion (0: none).
 
@@ -332,6 +334,6 @@ def certified_optimum(problem: Problem, divergence: str | Divergence, *, rtol: f
         raise FdivError(f"max_nodes: must be a positive integer, got {max_nodes!r}")
     if not (isinstance(time_limit, (int, float)) and time_limit > 0):
         raise FdivError(f"time_limit: must be a positive number of seconds, got {time_limit!r}")
-    search = _Search(problem, d, rtol, solver, local_search)
+    search = _Search(problem, d, rtol, solver, local_search, time_limit)
     search.run(max_nodes, time_limit)
     return search.certificate()

@@ -218,6 +218,15 @@ def evaluate_class(problem: Problem, *, level: str = "state_action",
         p, q = level_distributions(problem.mdp, problem.expert, pi, level)
         return divergence_table(p, q, divs)
 
+    parts, best = _run_chunks(work, n, chunk, threads, progress, keep, max(int(top), 64))
+    values, optimal, ties, tops = _summarise(divs, n, int(top), parts if keep else None, best)
+    return ClassResult(level, n, values, optimal, ties, tops, pc)
+
+
+def _run_chunks(work: Callable[[int], dict[str, np.ndarray]], n: int, chunk: int, threads: int,
+                progress: Callable[[int, int], None] | None, keep: bool,
+                top: int) -> tuple[list[dict[str, np.ndarray]], dict[str, tuple[np.ndarray, np.ndarray]]]:
+    """``work(lo)`` on every chunk start, ``threads`` at a time: every chunk's values (``keep``) or each key's ``top`` best."""
     starts = list(range(0, n, chunk))
     parts: list[dict[str, np.ndarray]] = []
     best: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -234,23 +243,29 @@ def evaluate_class(problem: Problem, *, level: str = "state_action",
                     continue
                 idx = np.arange(lo, lo + next(iter(res.values())).size)
                 for key, v in res.items():
-                    best[key] = _merge_top(best.get(key), idx, v, max(int(top), 64))
+                    best[key] = _merge_top(best.get(key), idx, v, top)
     finally:
         if pool:
             pool.shutdown()
+    return parts, best
+
+
+def _summarise(divs: Sequence[Divergence], n: int, top: int, parts: list[dict[str, np.ndarray]] | None,
+               best: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[Any, dict, dict, dict]:
+    """``(values or None, optimal, ties, tops)`` from the kept chunks (``parts``) or the merged bests."""
     optimal, ties, tops = {}, {}, {}
     values = None
-    if keep:
+    if parts is not None:
         values = {d.key: np.concatenate([part[d.key] for part in parts]) for d in divs}
         for key, v in values.items():
             optimal[key], ties[key] = _minimisers(v)
-            order = np.lexsort((np.arange(n), v))[: int(top)]
+            order = np.lexsort((np.arange(n), v))[:top]
             tops[key] = (order, v[order])
     else:
         for key, (idx, v) in best.items():
             optimal[key], ties[key] = _minimisers(v, idx)
-            tops[key] = (idx[: int(top)], v[: int(top)])
-    return ClassResult(level, n, values, optimal, ties, tops, pc)
+            tops[key] = (idx[:top], v[:top])
+    return values, optimal, ties, tops
 
 
 @dataclass(frozen=True)

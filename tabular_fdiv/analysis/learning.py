@@ -36,6 +36,7 @@ from ..occupancy import (
     state_distribution,
     state_per_time,
 )
+from ..parametric import PolicyFamily, divergence_values, objective, policy_gradient
 from ..policy import ProductClass
 from ..problems.record import Problem
 from ..registry import Registry, check_options
@@ -43,7 +44,6 @@ from ..resources import FLOAT, PY_FLOAT, require
 from ..sampling import categorical
 from ..trajectory import dp_divergence, sample_trajectories
 from .estimation import conditional_ratio, discriminator_ascent
-from ..parametric import PolicyFamily, divergence_values, objective, policy_gradient
 
 __all__ = ["ALGORITHMS", "TrainResult", "train", "f_vim", "f_vim_exact_batch", "i_vim", "interactive_dre", "behaviour_cloning",
            "dagger", "landscape", "LandscapeResult",
@@ -382,11 +382,10 @@ def interactive_dre(problem: Problem, *, iterations: int = 20, samples: int = 50
     if not isinstance(pc, ProductClass):
         raise FdivError("policy class: interactive DRE needs a per-state class")
     rng = np.random.default_rng(int(seed))
-    S, A, T = problem.mdp.n_states, problem.mdp.n_actions, problem.mdp.horizon
+    S, A = problem.mdp.n_states, problem.mdp.n_actions
     choice = pc.choices(int(rng.integers(pc.size)) if init is None else int(init))
     agg = [np.zeros(k) for k in pc.sizes]  # aggregated cost per state and option
     pis, gammas, losses, estimated = [pc.policies(choice)[0]], [], [], []
-    c_min = float(problem.expert.min())
     for _ in _ticks(iterations, progress):
         pi = pis[-1]
         ls, la = _pairs(problem, pi, samples, rng)
@@ -407,19 +406,32 @@ def interactive_dre(problem: Problem, *, iterations: int = 20, samples: int = 50
                            for s, visits_any in enumerate(np.array([a.any() for a in agg]))])
         pis.append(pc.policies(choice)[0])
 
-    def lin(p: np.ndarray, cost: np.ndarray) -> float:
-        """``sum_a p(a) cost(a)``, 0 where ``p`` is 0 (the cost may be inf there)."""
-        with np.errstate(invalid="ignore"):
-            return float(np.sum(np.where(p > 0, p * np.where(p > 0, cost, 0.0), 0.0)))
+    extras = _dre_guarantees(problem, pc, pis, gammas, losses, estimated)
+    extras["final_policy_name"] = pc.name(choice)
+    return _finish(problem, "dre", int(seed), pis, None, extras)
 
-    def hindsight(ls: list[tuple[np.ndarray, np.ndarray]]) -> float:
-        """``min_pi (1/n) sum_i l_i(pi)`` over the class (per state: the class is a product)."""
-        return float(sum(min(sum(lin(o, rho[s] * cost[s]) for rho, cost in ls) for o in pc.options[s])
-                         for s in range(S)) / len(ls))
 
-    eps_class = hindsight(losses)
-    paid = np.cumsum([sum(lin(p[s], rho[s] * cost[s]) for s in range(S)) for p, (rho, cost) in zip(pis, losses)])
-    regret = [float(paid[n - 1] / n - hindsight(losses[:n])) for n in range(1, len(losses) + 1)]
+def _linear(p: np.ndarray, cost: np.ndarray) -> float:
+    """``sum_a p(a) cost(a)``, 0 where ``p`` is 0 (the cost may be inf there)."""
+    with np.errstate(invalid="ignore"):
+        return float(np.sum(np.where(p > 0, p * np.where(p > 0, cost, 0.0), 0.0)))
+
+
+def _hindsight(pc: ProductClass, ls: list[tuple[np.ndarray, np.ndarray]]) -> float:
+    """``min_pi (1/n) sum_i l_i(pi)`` over the class (per state: the class is a product)."""
+    return float(sum(min(sum(_linear(o, rho[s] * cost[s]) for rho, cost in ls) for o in pc.options[s])
+                     for s in range(len(pc.options))) / len(ls))
+
+
+def _dre_guarantees(problem: Problem, pc: ProductClass, pis: list[np.ndarray], gammas: list[float],
+                    losses: list[tuple[np.ndarray, np.ndarray]],
+                    estimated: list[tuple[np.ndarray, np.ndarray]]) -> dict[str, Any]:
+    """The theorem's quantities for a run of :func:`interactive_dre` (its docstring says what each one is)."""
+    S, T = problem.mdp.n_states, problem.mdp.horizon
+    c_min = float(problem.expert.min())
+    eps_class = _hindsight(pc, losses)
+    paid = np.cumsum([sum(_linear(p[s], rho[s] * cost[s]) for s in range(S)) for p, (rho, cost) in zip(pis, losses)])
+    regret = [float(paid[n - 1] / n - _hindsight(pc, losses[:n])) for n in range(1, len(losses) + 1)]
     N, m = len(regret), -(-len(regret) // 2)
     R_N, R_m = regret[-1] * N, regret[m - 1] * m
     exponent = math.log(R_N / R_m) / math.log(N / m) if N >= 4 and R_m > 0 and R_N > 0 else None
@@ -427,16 +439,15 @@ def interactive_dre(problem: Problem, *, iterations: int = 20, samples: int = 50
     rkls = [float(dp_divergence(problem.mdp, problem.expert, p, "rkl")) for p in pis[:-1]]
     gamma = max(gammas)
     bound = T * ((1 + 1 / c_min) * gamma + eps_class) if c_min > 0 else math.inf
-    extras = {"gamma": gamma, "epsilon_class": eps_class, "c": c_min, "best_rkl": min(rkls), "bound": bound,
-              "bound_holds": bool(min(rkls) <= bound),
-              "epsilon_class_sign": "negative" if eps_class < 0 else ("zero" if eps_class == 0 else "positive"),
-              "epsilon_class_estimated": hindsight(estimated),
-              "regret_per_round": regret,
-              "regret_exponent": exponent,
-              "regret_sublinear": sublinear,
-              "bound_with_regret": T * ((1 + 1 / c_min) * gamma + eps_class + regret[-1]) if c_min > 0 else math.inf,
-              "rkl_per_iteration": rkls, "final_policy_name": pc.name(choice)}
-    return _finish(problem, "dre", int(seed), pis, None, extras)
+    return {"gamma": gamma, "epsilon_class": eps_class, "c": c_min, "best_rkl": min(rkls), "bound": bound,
+            "bound_holds": bool(min(rkls) <= bound),
+            "epsilon_class_sign": "negative" if eps_class < 0 else ("zero" if eps_class == 0 else "positive"),
+            "epsilon_class_estimated": _hindsight(pc, estimated),
+            "regret_per_round": regret,
+            "regret_exponent": exponent,
+            "regret_sublinear": sublinear,
+            "bound_with_regret": T * ((1 + 1 / c_min) * gamma + eps_class + regret[-1]) if c_min > 0 else math.inf,
+            "rkl_per_iteration": rkls}
 
 
 @dataclass(frozen=True)

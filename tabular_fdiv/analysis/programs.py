@@ -293,16 +293,22 @@ class _Program:
         self.PIN.value = fixed.reshape(-1)
 
     # ------------------------------------------------------------- solve
-    def _run(self, name: str, opts: dict[str, Any]) -> tuple[str, float, float | None]:
+    def _run(self, name: str, opts: dict[str, Any], deadline: float | None = None) -> tuple[str, float, float | None]:
         """One solver call: ``(status, primal value, dual value or None)``; the variables are set."""
         with warnings.catch_warnings():  # cvxpy's "solution may be inaccurate": the status says it
             warnings.simplefilter("ignore")
-            return self._run_quiet(name, opts)
+            return self._run_quiet(name, opts, deadline)
 
-    def _run_quiet(self, name: str, opts: dict[str, Any]) -> tuple[str, float, float | None]:
+    def _run_quiet(self, name: str, opts: dict[str, Any], deadline: float | None = None
+                   ) -> tuple[str, float, float | None]:
         cp = self.cp
         prog = self.program
         data, chain, inverse = prog.get_problem_data(name, canon_backend="SCIPY", solver_opts=dict(opts))
+        if deadline is not None:  # the time left after compiling is the solver's own limit
+            left = deadline - time.perf_counter()
+            if left <= 0:
+                return "time_limit", math.inf, None
+            opts = opts | ({"time_limit": left} if name == "CLARABEL" else {"time_limit_secs": left})
         raw = chain.solve_via_data(prog, data, warm_start=False, verbose=False, solver_opts=dict(opts))
         prog.unpack_results(raw, chain, inverse)
         self._last_raw = raw  # the solver's own record, for diagnostics
@@ -358,7 +364,9 @@ class _Program:
             reach = mdp.step(used.reshape(S * A).astype(float)) > 0
         return not np.any(self.need & ~support)
 
-    def solve(self, pin: np.ndarray) -> ProgramResult:
+    def solve(self, pin: np.ndarray, deadline: float | None = None) -> ProgramResult:
+        """The node's program; ``deadline`` (a ``time.perf_counter()`` instant) bounds every solver call by the
+        time left (each solver's own time limit), and no call starts after it."""
         cp = self.cp
         start = time.perf_counter()
         pin = np.asarray(pin, dtype=np.int64)
@@ -369,8 +377,11 @@ class _Program:
         done = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
         for name in self.solvers:
             for opts in ((CLARABEL_SETTINGS, CLARABEL_RELAXED) if name == "CLARABEL" else (SCS_SETTINGS,)):
+                if deadline is not None and deadline <= time.perf_counter():
+                    status = "time_limit"
+                    break
                 try:
-                    status, value, dual = self._run(name, opts)
+                    status, value, dual = self._run(name, opts, deadline)
                 except cp.error.SolverError:
                     status = "solver_error"
                     continue

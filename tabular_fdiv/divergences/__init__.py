@@ -62,7 +62,14 @@ trajectory recursions :class:`ChainRule` and :class:`AlphaSum`),
 from .cvx import perspective_cvx
 from .families import Family, alpha_divergence, js_weighted
 from .record import AlphaSum, ChainRule, Divergence, Interval, Ratio
-from .registry import DIVERGENCES, FAMILIES, NAMES, divergence, get_divergence, parse_divergences
+from .registry import (
+    DIVERGENCES,
+    FAMILIES,
+    NAMES,
+    divergence,
+    get_divergence,
+    parse_divergences,
+)
 from .variational import variational_bound, variational_bound_samples
 
 __all__ = [

@@ -39,7 +39,7 @@ class _ArrayAPINS:
     def where(self, cond: Any, x: Any, y: Any) -> Any:
         xp = self.xp
         ref = x if not isinstance(x, (int, float)) else y
-        as_arr = lambda z: z if not isinstance(z, (int, float)) else xp.full_like(ref, z)  # noqa: E731
+        as_arr = lambda z: z if not isinstance(z, (int, float)) else xp.full_like(ref, z)
         return xp.where(cond, as_arr(x), as_arr(y))
 
     def log_expit(self, v: Any) -> Any:  # log(1 / (1 + e^-v)) = -log(1 + e^-v), stable

@@ -7,17 +7,17 @@ registered in :data:`~tabular_fdiv.divergences.FAMILIES` so that
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
-import math
 from typing import Any
 
 import numpy as np
 from scipy.special import expit
 
+from .. import inputs
 from ..errors import FdivError
 from .backends import _cp, _cvx_power, _ns
-from .. import inputs
 from .record import AlphaSum, Array, Divergence, Formula, Interval, Ratio
 
 __all__ = ["Family", "js_weighted", "alpha_divergence", "check_param"]
@@ -113,6 +113,48 @@ def alpha_divergence(alpha: float = 0.5) -> Divergence:
     if a in (0.0, 1.0):
         raise FdivError(f"alpha: the order must not be 0 or 1 (use rkl or kl), got {float(alpha)!r}")
     den = a * (a - 1.0)
+    f_star, star_cvx = _alpha_conjugate(a)
+    if a > 1:
+        domain = Interval(-math.inf, math.inf)
+        g_f: Formula = lambda v: _ns(v).identity(v)
+        g_prime: Formula = lambda v: np.ones_like(np.asarray(v, dtype=float))
+        at_zero, slope_zero, slope_inf = 1.0 / a, -1.0 / (a - 1.0), math.inf
+    else:
+        top = 1.0 / (1.0 - a)
+        domain = Interval(-math.inf, top, hi_closed=a < 0)
+        g_f = lambda v: -top * _ns(v).expm1(-v)
+        g_prime = lambda v: top * np.exp(-np.asarray(v, dtype=float))
+        at_zero = 1.0 / a if a > 0 else math.inf
+        slope_zero, slope_inf = -math.inf, top
+
+    return Divergence(
+        name="alpha",
+        key="alpha" if a == 0.5 else f"alpha={a:g}",
+        title=f"alpha-divergence (alpha = {a:g})",
+        f=lambda u: (np.power(u, a) - 1.0 - a * (u - 1.0)) / den,
+        f_star=f_star,
+        f_star_prime=lambda t: np.power(np.maximum(1.0 + (a - 1.0) * t, 0.0), 1.0 / (a - 1.0)) if a > 1
+        else np.power(1.0 + (a - 1.0) * t, 1.0 / (a - 1.0)),
+        g_f_prime=g_prime,
+        f_star_cvx=star_cvx,
+        f_prime=lambda u: (np.power(u, a - 1.0) - 1.0) / (a - 1.0),
+        g_f=g_f,
+        f_star_domain=domain,
+        f_at_zero=at_zero,
+        f_prime_at_zero=slope_zero,
+        f_prime_at_inf=slope_inf,
+        perspective=_alpha_terms(a),
+        f_prime_log=lambda L: np.expm1((a - 1.0) * L) / (a - 1.0),
+        # v^(1-a) is concave for 0 < a < 1 (divided by a (a - 1) < 0), convex for a < 0 or a > 1
+        cvx_perspective=lambda v: (_cvx_power(v, 1.0 - a) - (1.0 - a) * v - a) / den,
+        trajectory=AlphaSum(a, den),
+        params=(("alpha", a),),
+    )
+
+
+def _alpha_conjugate(a: float) -> tuple[Formula, Callable[[Any], Any]]:
+    """The alpha family's conjugate ``f*(t) = ((1 + (a - 1) t)_+^(a / (a - 1)) - 1) / a``: numpy/array API, cvxpy."""
+    expo = a / (a - 1.0)
 
     def f_star(t: Array) -> Array:
         xp = _ns(t)
@@ -120,7 +162,21 @@ def alpha_divergence(alpha: float = 0.5) -> Divergence:
         val = (xp.pow(xp.maximum(y, 0.0), a / (a - 1.0)) - 1.0) / a
         return xp.where(y > 0, val, -1.0 / a) if a > 1 else val
 
-    expo = a / (a - 1.0)
+    def star_cvx(t: Any) -> Any:
+        cp = _cp()
+        y = 1.0 + (a - 1.0) * t
+        if a > 1:  # convex power of the positive part
+            return (cp.power(cp.pos(y), expo) - 1.0) / a
+        if a > 0:  # negative exponent: convex on y > 0
+            return (cp.power(y, expo) - 1.0) / a
+        return (cp.power(y, expo) - 1.0) / a  # exponent in (0, 1), concave, divided by a < 0
+
+    return f_star, star_cvx
+
+
+def _alpha_terms(a: float) -> Callable[[Ratio], Array]:
+    """The alpha family's exact perspective ``q f(p / q)`` on a :class:`Ratio`."""
+    den = a * (a - 1.0)
 
     def far(p: Array, q: Array, L: Array) -> Array:
         # (p^a q^(1-a) - a p - (1-a) q) / den with p^a q^(1-a) / |den| from logs: divided before the exp, so
@@ -142,51 +198,7 @@ def alpha_divergence(alpha: float = 0.5) -> Divergence:
             out[big] = far(P[big], Q[big], L[big])
         return out
 
-    def star_cvx(t: Any) -> Any:
-        cp = _cp()
-        y = 1.0 + (a - 1.0) * t
-        if a > 1:  # convex power of the positive part
-            return (cp.power(cp.pos(y), expo) - 1.0) / a
-        if a > 0:  # negative exponent: convex on y > 0
-            return (cp.power(y, expo) - 1.0) / a
-        return (cp.power(y, expo) - 1.0) / a  # exponent in (0, 1), concave, divided by a < 0
-
-    if a > 1:
-        domain = Interval(-math.inf, math.inf)
-        g_f: Formula = lambda v: _ns(v).identity(v)  # noqa: E731
-        g_prime: Formula = lambda v: np.ones_like(np.asarray(v, dtype=float))  # noqa: E731
-        at_zero, slope_zero, slope_inf = 1.0 / a, -1.0 / (a - 1.0), math.inf
-    else:
-        top = 1.0 / (1.0 - a)
-        domain = Interval(-math.inf, top, hi_closed=a < 0)
-        g_f = lambda v: -top * _ns(v).expm1(-v)  # noqa: E731
-        g_prime = lambda v: top * np.exp(-np.asarray(v, dtype=float))  # noqa: E731
-        at_zero = 1.0 / a if a > 0 else math.inf
-        slope_zero, slope_inf = -math.inf, top
-
-    return Divergence(
-        name="alpha",
-        key="alpha" if a == 0.5 else f"alpha={a:g}",
-        title=f"alpha-divergence (alpha = {a:g})",
-        f=lambda u: (np.power(u, a) - 1.0 - a * (u - 1.0)) / den,
-        f_star=f_star,
-        f_star_prime=lambda t: np.power(np.maximum(1.0 + (a - 1.0) * t, 0.0), 1.0 / (a - 1.0)) if a > 1
-        else np.power(1.0 + (a - 1.0) * t, 1.0 / (a - 1.0)),
-        g_f_prime=g_prime,
-        f_star_cvx=star_cvx,
-        f_prime=lambda u: (np.power(u, a - 1.0) - 1.0) / (a - 1.0),
-        g_f=g_f,
-        f_star_domain=domain,
-        f_at_zero=at_zero,
-        f_prime_at_zero=slope_zero,
-        f_prime_at_inf=slope_inf,
-        perspective=terms,
-        f_prime_log=lambda L: np.expm1((a - 1.0) * L) / (a - 1.0),
-        # v^(1-a) is concave for 0 < a < 1 (divided by a (a - 1) < 0), convex for a < 0 or a > 1
-        cvx_perspective=lambda v: (_cvx_power(v, 1.0 - a) - (1.0 - a) * v - a) / den,
-        trajectory=AlphaSum(a, den),
-        params=(("alpha", a),),
-    )
+    return terms
 
 
 def check_param(family: str, pname: str, value: float, lo: float | None = None,

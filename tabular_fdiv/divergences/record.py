@@ -11,10 +11,10 @@ f-VIM objective (``vim_closed_form``).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
-import math
 from typing import Any
 
 import numpy as np
@@ -143,7 +143,7 @@ class Divergence:
     f_star_prime: Formula | None = None
     g_f_prime: Formula | None = None
     f_star_cvx: Callable[[Any], Any] | None = None
-    perspective: Callable[["Ratio"], Array] | None = field(default=None, compare=False)
+    perspective: Callable[[Ratio], Array] | None = field(default=None, compare=False)
     f_prime_log: Formula | None = field(default=None, compare=False)
     cvx_perspective: Callable[[Any], Any] | None = field(default=None, compare=False)
     trajectory: ChainRule | AlphaSum | None = None
@@ -157,7 +157,7 @@ class Divergence:
             object.__setattr__(self, "key", self.name)
 
     # ------------------------------------------------------------------ values
-    def terms(self, p: Array | "Ratio", q: Array | None = None) -> Array:
+    def terms(self, p: Array | Ratio, q: Array | None = None) -> Array:
         """Elementwise ``q f(p / q)`` with the boundary limits, broadcast shape of p, q.
 
         ``p = q = 0`` gives 0; ``q = 0 < p`` gives ``p * f'(inf)``; ``p = 0 < q``
@@ -192,7 +192,7 @@ class Divergence:
         """
         return _sum(self.terms(p, q), axis)
 
-    def of_ratio(self, r: "Ratio", axis: int | tuple[int, ...] | None = -1) -> Array:
+    def of_ratio(self, r: Ratio, axis: int | tuple[int, ...] | None = -1) -> Array:
         """``D_f`` from a precomputed :class:`Ratio`, summed over ``axis``."""
         return _sum(self.terms(r), axis)
 
@@ -269,7 +269,7 @@ class Ratio:
     wide: Array | None = None
 
     @classmethod
-    def of(cls, p: Array, q: Array) -> "Ratio":
+    def of(cls, p: Array, q: Array) -> Ratio:
         """Build the ratio of ``p`` (expert) to ``q`` (learner)."""
         p, q = np.broadcast_arrays(np.asarray(p, dtype=float), np.asarray(q, dtype=float))
         if p.size and p.min() > 0 and q.min() > 0:

@@ -30,23 +30,9 @@ from ..occupancy import (
     state_action_distribution,
     state_distribution,
 )
+from . import vim as _vim
 from .sides import RTOL, Sides, _pair
-from .vim import (
-    PRINTED_VIM,
-    gail_as_printed,
-    gail_objective,
-    ivim_objective,
-    ivim_optimal_estimator,
-    ivim_optimal_value,
-    ivim_optimum,
-    js_vim_is_gail,
-    vim_as_printed,
-    vim_derived,
-    vim_objective,
-    vim_objective_derived,
-    vim_objective_printed,
-    vim_printed_lower_bound,
-)
+from .vim import *  # re-exported: the f-VIM and i-VIM relations
 
 __all__ = [
     "Sides",
@@ -68,20 +54,6 @@ __all__ = [
     "dre_constant_shift",
     "dre_finite_sample",
     "sa_tally",
-    "PRINTED_VIM",
-    "vim_objective",
-    "vim_objective_derived",
-    "vim_objective_printed",
-    "gail_objective",
-    "vim_derived",
-    "vim_as_printed",
-    "vim_printed_lower_bound",
-    "js_vim_is_gail",
-    "gail_as_printed",
-    "ivim_objective",
-    "ivim_optimal_estimator",
-    "ivim_optimum",
-    "ivim_optimal_value",
     "dagger_no_regret_bound",
     "dre_guarantee",
     "NO_REGRET_EXPONENT",
@@ -91,6 +63,7 @@ __all__ = [
     "support_mismatch_infinite",
     "support_mismatch_estimator_gap",
 ]
+__all__ += _vim.__all__  # the f-VIM and i-VIM relations, re-exported
 
 # ---------------------------------------------------------------- helpers
 def _div(div: str | Divergence) -> Divergence:

@@ -206,7 +206,7 @@ def test_mujoco_tables_and_ablation_claim_from_logs(tmp_path: Path) -> None:
     assert "**raw** (raw imitation scale, the paper's formula as printed, alpha = 0.2): not run." in md
     row = next(line for line in md.splitlines() if line.startswith("| Hopper-v5 | rkl | 20,000 | 2/2 | 11 | 105 | +94 |"))
     assert row.endswith("| 0.01 / 0.95 |") and row.count("]: stuck") == 2  # bootstrap and Welch both
-    assert "| Hopper-v5 | 20,000 | 2/2 | 105 (100 / 110) | 92.5 (90 / 95) |" in md
+    assert "| Hopper-v5 | 20,000 | 2/2 | 2/2 | 105 (100 / 110) | 92.5 (90 / 95) |" in md  # converged 2/2
     assert md == mujoco_markdown(root)  # seeded bootstraps
     assert run_speeds(root / "main")[0]["steps_per_s"] is None  # these logs have no elapsed_s
 

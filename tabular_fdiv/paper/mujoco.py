@@ -18,7 +18,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from ..errors import FdivError
-from ..mujoco.runlogs import (RESUME_KEYS, check_stats, convergence,
+from ..mujoco.runlogs import (CONVERGENCE_SLOPE_FRACTION, CONVERGENCE_TAIL, GAIN_SHARE, RESUME_KEYS, check_stats, convergence,
                               difference_intervals, expert_references, expert_summary, final_returns_by_task,
                               find_runs, load_config, load_curves, mean_interval, readings_text, row_rng,
                               run_dirs, steps_to_gain, task_key, welch_interval)
@@ -372,14 +372,31 @@ def _experts(root: Path) -> list[str]:
 
 def _compare(root: Path) -> list[str]:
     v = mujoco_verdict(root)
-    lines = ["| task | steps | seeds RKL/JS | RKL final (per seed) | JS final (per seed) | RKL − JS | "
-             "bootstrap 95% CI: reading | Welch t 95% CI: reading | paper |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| task | steps | seeds RKL/JS | converged RKL/JS | RKL final (per seed) | JS final (per seed) | RKL − JS | "
+             "bootstrap 95% CI: reading | Welch t 95% CI: reading | paper |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in v["tasks"]:
         per = {k: " / ".join(_fmt(x, "{:.4g}") for x in r["final"][k]) or "no run" for k in ("rkl", "js")}
-        lines.append(f"| {r['task']} | {r['steps']:,} | {len(r['seeds']['rkl'])}/{len(r['seeds']['js'])} | "
+        conv = "/".join(str(sum(c["converged"] is True for c in r["convergence"][k])) for k in ("rkl", "js"))
+        lines.append(f"| {r['task']} | {r['steps']:,} | {len(r['seeds']['rkl'])}/{len(r['seeds']['js'])} | {conv} | "
                      f"{_fmt(r['mean']['rkl'])} ({per['rkl']}) | {_fmt(r['mean']['js'])} ({per['js']}) | "
                      f"{_fmt(r['difference'], '{:+.3g}')} | {_ci(r['interval'], r['reading'])} | "
                      f"{_ci(r['welch_interval'], r['welch_reading'])} | {r['paper'] or '-'} |")
+    lines += ["", f"Converged: the slope of a run's return over the last {CONVERGENCE_TAIL:.0%} of its steps has a 95% "
+                  f"interval containing 0, or lies within {CONVERGENCE_SLOPE_FRACTION:.0%} of expert − random per "
+                  "100k steps; a task with an unconverged run on either side reads undecided (not converged) "
+                  "whatever its interval at the budget. Steps to "
+                  f"{GAIN_SHARE:.0%} of each run's own final gain (mean over seeds [95% t interval]):", "",
+              "| task | RKL | JS | RKL − JS (Welch 95%) |", "|---|---|---|---|"]
+    for r in v["tasks"]:
+        g = r["steps_to_gain"]
+        cells = []
+        for k in ("rkl", "js"):
+            m, lo, hi = g[k]["mean_interval"]
+            cells.append("-" if not math.isfinite(m) else f"{m:,.0f}" + (
+                f" [{lo:,.0f}, {hi:,.0f}]" if math.isfinite(lo) else ""))
+        dl, dh = r["steps_to_gain_difference"]
+        lines.append(f"| {r['task']} | {cells[0]} | {cells[1]} | "
+                     f"{'-' if not math.isfinite(dl) else f'[{dl:+,.0f}, {dh:+,.0f}]'} |")
     missing = ", ".join(v["missing"]) or "none"
     w = v["welch"]
     lines += ["", f"Verdict against the paper (bootstrap, the claims row): **{v['verdict']}** (agrees on "

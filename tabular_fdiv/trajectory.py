@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from .divergences import DIVERGENCES, Divergence, get_divergence
+from .divergences import DIVERGENCES, AlphaSum, ChainRule, Divergence, get_divergence
 from .errors import FdivError
 from .mdp import FiniteMDP
 from .occupancy import _state_distribution, propagate
@@ -39,18 +39,18 @@ __all__ = [
     "reachable", "ever_reachable", "DP_DIVERGENCES", "supports_dp", "alpha_of", "dp_divergence", "log_alpha_sum",
            "TrajectoryEstimate", "monte_carlo_divergence", "sample_trajectories"]
 
-#: Rows whose trajectory-level value has an exact recursion.
-DP_DIVERGENCES = ("kl", "rkl", "jeffreys", "hellinger", "pearson", "neyman", "alpha")
+#: The built-in rows whose trajectory-level value has an exact recursion (their record's ``trajectory``).
+DP_DIVERGENCES = tuple(k for k, d in DIVERGENCES.items() if d.trajectory is not None)
 
 
 def alpha_of(div: Divergence) -> float | None:
-    """The order a of the alpha-type sum behind ``div`` (None for kl, rkl, jeffreys)."""
-    return {"hellinger": 0.5, "pearson": 2.0, "neyman": -1.0}.get(div.name, dict(div.params).get("alpha"))
+    """The order a of the alpha-type sum behind ``div`` (its record's :class:`AlphaSum`; None otherwise)."""
+    return div.trajectory.order if isinstance(div.trajectory, AlphaSum) else None
 
 
 def supports_dp(div: str | Divergence) -> bool:
-    """Whether :func:`dp_divergence` computes ``div`` exactly."""
-    return get_divergence(div).name in DP_DIVERGENCES
+    """Whether :func:`dp_divergence` computes ``div`` exactly: its record has a ``trajectory`` recursion."""
+    return get_divergence(div).trajectory is not None
 
 
 def reachable(mdp: FiniteMDP, pi: np.ndarray) -> np.ndarray:
@@ -178,7 +178,7 @@ def dp_divergence(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, div: 
         mdp: the MDP.
         expert: ``pi*[s, a]``.
         learner: ``pi[s, a]`` or ``pi[n, s, a]``.
-        div: one of :data:`DP_DIVERGENCES` (any ``alpha=a``).
+        div: a record with a ``trajectory`` recursion (:data:`DP_DIVERGENCES`, any ``alpha=a``).
 
     Returns:
         Values, shape (n,) (a float for one learner).
@@ -187,38 +187,34 @@ def dp_divergence(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, div: 
         FdivError: for a divergence without a recursion.
     """
     d = get_divergence(div)
-    if d.name not in DP_DIVERGENCES:
+    form = d.trajectory
+    if form is None:
+        exact = ", ".join(k for k, e in DIVERGENCES.items() if e.trajectory is not None)
         raise FdivError(f"divergence: {d.key!r} has no exact trajectory recursion "
-                        f"(exact: {', '.join(DP_DIVERGENCES)}); enumerate or use monte_carlo_divergence")
+                        f"(exact: {exact}); enumerate or use monte_carlo_divergence")
     single = np.ndim(learner) == 2
     pe = as_policy_batch(expert, mdp.n_states, mdp.n_actions, "expert")[0]
     pl = as_policy_batch(learner, mdp.n_states, mdp.n_actions, "learner")
-    if d.name in ("kl", "rkl", "jeffreys"):
+    if isinstance(form, ChainRule):
         kl = DIVERGENCES["kl"]
         T = mdp.horizon
         out = np.zeros(pl.shape[0])
-        if d.name in ("kl", "jeffreys"):
+        if form.forward:
             rho_star = _state_distribution(mdp, pe[None])[0]
             per = kl(pe[None], pl, axis=-1)  # (n, S): KL(pi*(.|s) || pi(.|s))
             finite = np.where(rho_star[None] > 0, np.where(np.isfinite(per), per, 0.0), 0.0)
-            out += np.where(_infinite_kl(mdp, pe, pl, rho_star), np.inf, T * np.einsum("ns,s->n", finite, rho_star))
-        if d.name in ("rkl", "jeffreys"):
+            out += form.forward * np.where(_infinite_kl(mdp, pe, pl, rho_star), np.inf,
+                                           T * np.einsum("ns,s->n", finite, rho_star))
+        if form.reverse:
             rho = _state_distribution(mdp, pl)  # (n, S)
             per = kl(pl, pe[None], axis=-1)  # KL(pi(.|s) || pi*(.|s))
             finite = np.where(rho > 0, np.where(np.isfinite(per), per, 0.0), 0.0)
-            out += np.where(_infinite_rkl(mdp, pe, pl, rho), np.inf, T * np.einsum("ns,ns->n", finite, rho))
+            out += form.reverse * np.where(_infinite_rkl(mdp, pe, pl, rho), np.inf, T * np.einsum("ns,ns->n", finite, rho))
     else:
-        a = alpha_of(d)
+        a = form.order
         log_s = log_alpha_sum(mdp, pe, pl, a)
         with np.errstate(over="ignore"):
-            if d.name == "hellinger":
-                out = -2.0 * np.expm1(log_s)
-            elif d.name == "pearson":
-                out = np.expm1(log_s)
-            elif d.name == "neyman":
-                out = np.expm1(log_s)
-            else:
-                out = np.expm1(log_s) / (a * (a - 1.0))
+            out = np.expm1(log_s) / form.den  # hellinger: den -1/2, pearson and neyman: 1, alpha=a: a (a - 1)
         if a > 1:
             out = np.where(_infinite_kl(mdp, pe, pl), np.inf, out)
         elif a < 0:

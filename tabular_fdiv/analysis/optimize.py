@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -367,6 +367,14 @@ def optimize(problem: Problem, divergence: str, *, klass: str = "deterministic",
     if method is None:
         raise FdivError(f"divergence: optimize handles kl and rkl (records with a one-sided chain-rule "
                         f"recursion), got {divergence!r}")
+    result = _optimum(problem, method, klass, time_indexed, max_nodes, progress)
+    key = get_divergence(divergence).key  # the record's key, where a registered record has the method's recursion
+    return result if result.divergence == key else replace(result, divergence=key)
+
+
+def _optimum(problem: Problem, method: str, klass: str, time_indexed: bool, max_nodes: int,
+             progress: Any) -> Optimum:
+    """The optimum by ``method`` (``kl`` or ``rkl``) over the class."""
     if method == "kl":
         return _kl_optimum(problem, klass, time_indexed)
     if time_indexed:

@@ -272,8 +272,11 @@ def optimize_cmd(
     time_indexed: Annotated[bool, typer.Option("--time-indexed", help="Allow policies that depend on time.")] = False,
     max_nodes: Annotated[Optional[int], typer.Option("--max-nodes", help="Node budget of the search (then "
                                                                          "certified: false).")] = None,
-    time_limit: Annotated[Optional[float], typer.Option("--time-limit", help="Seconds budget of the state-action "
-                                                                             "search (then certified: false).")] = None,
+    time_limit: Annotated[Optional[float], typer.Option("--time-limit", help="Seconds budget of the whole state-action "
+                                                                             "search, every divergence together (the "
+                                                                             "time left is each solver call's limit; "
+                                                                             "then the best policy so far and the "
+                                                                             "proven bound, certified: false).")] = None,
     npz: NpzOpt = None,
     force: ForceOpt = False,
     as_json: JsonOpt = False,

@@ -13,7 +13,6 @@ from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
-from tabular_fdiv.errors import FdivError
 from .reports import jsonable
 
 #: Arrows for the usual grid action labels.

@@ -12,6 +12,7 @@ strings ``"inf"`` / ``"-inf"``.  Every report carries ``"problem"``
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -444,8 +445,10 @@ def optimize_report(env: str | None = None, mdp: str | Path | None = None,
         raise FdivError("time-indexed: the state-action search covers stationary deterministic policies; "
                         "time-indexed ones: --class stochastic --time-indexed (their convex optimum)")
     max_nodes = None if max_nodes is None else _positive("max_nodes", max_nodes)
-    if time_limit is not None:
+    deadline = None
+    if time_limit is not None:  # one budget for the whole command: building the problem and every divergence
         time_limit = inputs.number("time_limit", time_limit, lo=0.0, hi=86_400.0, lo_open=True)
+        deadline = time.perf_counter() + time_limit
     arrays = Arrays(npz, force=force)
     problem = problem_report(env, mdp, env_options)
     optima = {}
@@ -453,7 +456,8 @@ def optimize_report(env: str | None = None, mdp: str | Path | None = None,
         if level == "trajectory":
             entry = _trajectory_optimum(problem, d.key, klass, bool(time_indexed), max_nodes, progress, arrays)
         else:
-            entry = _state_action_optimum(problem, d, klass, max_nodes, time_limit, arrays)
+            left = None if deadline is None else max(deadline - time.perf_counter(), 1e-3)
+            entry = _state_action_optimum(problem, d, klass, max_nodes, left, arrays)
         optima[d.key] = {"divergence": d.key, "level": level, "class": klass, "time_indexed": bool(time_indexed)} | entry
     out = _head(problem) | {"level": level, "class": klass, "time_indexed": bool(time_indexed), "optima": optima}
     arrays.write(out)
@@ -462,8 +466,6 @@ def optimize_report(env: str | None = None, mdp: str | Path | None = None,
 
 def _trajectory_optimum(problem: Problem, key: str, klass: str, time_indexed: bool, max_nodes: int | None,
                         progress: Any, arrays: Arrays) -> dict[str, Any]:
-    import time
-
     from tabular_fdiv.analysis.optimize import optimize
 
     t0 = time.perf_counter()

@@ -12,9 +12,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
-import tempfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..divergences import NAMES, get_divergence
+from .. import outputs
 from ..errors import FdivError
 from ..margins import Margin, compare
 from ..mdp import FiniteMDP
@@ -569,12 +568,9 @@ def run_checks(claims: Sequence[str] | None = None, *, cases: int = 200, seed: i
     return results
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".json")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+def _atomic_write(path: Path, text: str, force: bool = False) -> None:
+    """Through the one writer (:mod:`tabular_fdiv.outputs`): atomic, an existing file replaced only with force."""
+    outputs.output_dir(path.parent, "out", force=force).file(path.name).write_text(text)
 
 
 def _problem_doc(case: Case) -> dict[str, Any]:
@@ -595,7 +591,7 @@ def _problem_doc(case: Case) -> dict[str, Any]:
     return doc
 
 
-def write_counterexample(result: ClaimResult, out_dir: str | Path) -> str:
+def write_counterexample(result: ClaimResult, out_dir: str | Path, *, force: bool = False) -> str:
     """Write a failing case as a JSON MDP file with policies ``expert`` and ``learner``; return the path."""
     case = result.counterexample
     if case is None:
@@ -610,7 +606,7 @@ def write_counterexample(result: ClaimResult, out_dir: str | Path) -> str:
     name = f"{result.claim.id}--{result.divergence}.json"
     path = Path(out_dir) / name
     body = ",\n".join(f"  {json.dumps(k)}: {json.dumps(v)}" for k, v in doc.items())
-    _atomic_write(path, "{\n" + body + "\n}\n")
+    _atomic_write(path, "{\n" + body + "\n}\n", force)
     result.counterexample_path = str(path)
     return str(path)
 
@@ -658,27 +654,15 @@ def check_seed(seed: Any) -> int:
 def check_out_dir(name: str, out: str | Path) -> Path:
     """An output directory: an existing directory, or a path that can be created as one.
 
-    Refused before anything runs: an existing file, or a path under a file.
+    Refused before anything runs (:func:`tabular_fdiv.outputs.output_dir`, which proves the folder
+    writable with a real temporary file): an empty path, an existing file, a path under a file.
     Creates nothing.
     """
-    path = Path(out)
-    if not str(out):
-        raise FdivError(f"{name}: must name a directory, got {str(out)!r}")
-    if path.exists():
-        if not path.is_dir():
-            raise FdivError(f"{name}: {path} exists and is not a directory; choose a directory")
-        existing = path
-    else:
-        existing = next((a for a in path.parents if a.exists()), Path("."))
-        if not existing.is_dir():
-            raise FdivError(f"{name}: {existing} is not a directory, so {path} cannot be created")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise FdivError(f"{name}: {existing} is not writable")
-    return path
+    return outputs.output_dir(out, name).path
 
 
 def check_report(claims: Iterable[str] | None = None, *, cases: int = 200, seed: int = 0,
-                 out: str | Path | None = DEFAULT_OUT,
+                 out: str | Path | None = DEFAULT_OUT, force: bool = False,
                  progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
     """``fdiv check``: every claim over the cases; counterexample files under ``out`` (if given).
 
@@ -694,13 +678,15 @@ def check_report(claims: Iterable[str] | None = None, *, cases: int = 200, seed:
     for cid in ids or ():
         if cid not in CLAIMS:
             raise FdivError(f"claim: unknown id {cid!r} (known: {', '.join(CLAIM_IDS)})")
-    if out is not None:
-        check_out_dir("out", out)
+    if out is not None:  # checked before the work, and no counterexample of these claims replaced unless force
+        existing = [p.name for cid in (ids or CLAIM_IDS) for p in sorted(Path(out).glob(f"{cid}--*.json"))
+                    ] if Path(out).is_dir() else []
+        outputs.output_dir(out, "out", force=force, files=existing)
     results = run_checks(ids, cases=cases, seed=seed, progress=progress)
     if out is not None:
         for r in results:
             if r.counterexample is not None:
-                write_counterexample(r, out)
+                write_counterexample(r, out, force=force)
     return {"seed": int(seed), "cases": int(cases), "claims": [r.as_dict() for r in results]}
 
 

@@ -225,23 +225,12 @@ Each verdict is computed over the claim's readings (the choices the paper leaves
 """
 
 
-def write_report_html(report: Mapping[str, Any], out: str | Path, *, stages: Sequence[tuple[str, float]] = (),
-                      quick: bool = False) -> Path:
-    """Write :func:`render_report_html` to ``out/report.html`` atomically (a temporary file renamed into place)."""
-    import os
-    import tempfile
+def write_report_html(report: Mapping[str, Any], out: Any, *, stages: Sequence[tuple[str, float]] = (),
+                      quick: bool = False, force: bool = False) -> Path:
+    """Write :func:`render_report_html` to ``out/report.html`` through the one writer
+    (:mod:`tabular_fdiv.outputs`: atomic, never over an existing file unless ``force``); ``out`` a folder
+    or a checked :class:`~tabular_fdiv.outputs.DirDestination`."""
+    from .. import outputs
 
-    folder = Path(out)
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / REPORT_NAME
-    text = render_report_html(report, stages=stages, quick=quick)
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".html")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    dest = out if isinstance(out, outputs.DirDestination) else outputs.output_dir(out, "out", force=force)
+    return dest.file(REPORT_NAME).write_text(render_report_html(report, stages=stages, quick=quick))

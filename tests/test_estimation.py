@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from tabular_fdiv import DIVERGENCES, FdivError, bandit, gridworld
+from tabular_fdiv.analysis.estimation import ESTIMATOR_REGISTRY, get_estimator
 from tabular_fdiv.analysis.estimation import bounded_table_estimate, conditional_ratio, fgan_estimate, fixed_estimator_bound, linear_estimate, lsq_ratio_cvx, lsq_ratio_kernel, lsq_ratio_tabular, sample_counts, sample_state_actions, state_action_features, tabular_estimate, tabular_witness
 from tabular_fdiv.occupancy import state_action_distribution
 from tabular_fdiv.paper.h2 import h2_experiment, h2_summary
@@ -172,6 +173,38 @@ def test_conditional_ratio_estimates_pi_over_expert(rng):
         assert np.allclose(r, pi / star, rtol=0.05), method
     with pytest.raises(FdivError, match="unknown DRE method"):
         conditional_ratio(s, a, b, S, A, method="nope")
+
+
+# ---------------------------------------------------------------- the registry
+#: The registry's variational estimators: each maximises E_p[phi] - E_q[f*(phi)] over a restricted class, so
+#: it is at most the tabular estimate (the supremum over every phi) on the same empirical distributions.
+VARIATIONAL = ("linear", "bounded", "fgan")
+
+
+@pytest.mark.parametrize("name", list(ESTIMATOR_REGISTRY))
+@pytest.mark.parametrize("key", ["kl", "rkl", "js", "tv"])
+def test_every_registered_estimator_gives_n_by_r_estimates(name, key, rng):
+    """A row added to ESTIMATOR_REGISTRY is checked here: shape [n, R], never nan, the variational ones bounded."""
+    d = DIVERGENCES[key]
+    X, R, n = 6, 2, 3
+    p_hat = rng.dirichlet(np.ones(X), size=R)
+    q_hat = rng.dirichlet(np.ones(X), size=(n, R))
+    p_hat[0, 1], q_hat[1, 0, 2] = 0.0, 0.0  # an outcome one sample never saw
+    p_hat /= p_hat.sum(axis=-1, keepdims=True)
+    q_hat /= q_hat.sum(axis=-1, keepdims=True)
+    est = get_estimator(name)(d, p_hat, q_hat, state_action_features(3, 2))
+    assert est.shape == (n, R) and not np.any(np.isnan(est))
+    tab = get_estimator("tabular")(d, p_hat, q_hat, state_action_features(3, 2))
+    if name in VARIATIONAL:
+        assert np.all(est <= tab + 1e-6 * (1.0 + np.abs(np.where(np.isfinite(tab), tab, 0.0))))
+    assert get_estimator(name.upper()) is get_estimator(name)
+
+
+def test_estimator_lookups_say_which_one_was_meant():
+    with pytest.raises(FdivError, match="estimator: unknown estimator 'fgna' \\(did you mean 'fgan'\\?\\)"):
+        get_estimator("fgna")
+    with pytest.raises(FdivError, match="steps: does not apply to the tabular estimator"):
+        get_estimator("tabular")(DIVERGENCES["kl"], np.ones((1, 2)) / 2, np.ones((1, 1, 2)) / 2, np.eye(2), steps=3)
 
 
 # ---------------------------------------------------------------- H2

@@ -358,3 +358,62 @@ def test_problem_options_are_the_factories_fields() -> None:
         flags = {p.opts[0] for p in group.commands[name].params if getattr(p, "param_type_name", "") == "option"}
         assert declared - {o.flag for o in app_module.problem_options() if o.name in without} <= flags, name
     assert {"--eps", "--noise", "--horizon", "--rows", "--obstacle", "--env-arg", "--expert", "--gamma"} <= declared
+
+
+# ------------------------------------------------------------------ outputs checked before the work
+def test_reproduce_and_check_refuse_their_out_before_any_work(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+                                                              ) -> None:
+    from tabular_fdiv.analysis import check
+    from tabular_fdiv.paper import reproduce
+
+    called: list[str] = []
+    monkeypatch.setattr(reproduce, "run_experiments", lambda *a, **k: called.append("reproduce"))
+    monkeypatch.setattr(check, "run_checks", lambda *a, **k: called.append("check") or [])
+    (tmp_path / "figs").mkdir()
+    (tmp_path / "figs" / "table1.png").write_bytes(b"mine")
+    (tmp_path / "file").write_text("x")
+    (tmp_path / "ce").mkdir()
+    claim = check.CLAIM_IDS[0]
+    (tmp_path / "ce" / f"{claim}--kl.json").write_text("mine")
+    cases = [(["reproduce", "--quick", "--out", "/proc/x"], "out"), (["reproduce", "--quick", "--out", ""], "out"),
+             (["reproduce", "--quick", "--out", str(tmp_path / "figs")], "table1.png"),
+             (["reproduce", "--quick", "--out", str(tmp_path / "file")], "out"),
+             (["check", "--out", "/proc/x"], "out"), (["check", "--out", ""], "out"),
+             (["check", "--out", str(tmp_path / "file")], "out"),
+             (["check", "--claim", claim, "--out", str(tmp_path / "ce")], f"{claim}--kl.json")]
+    for args, field in cases:
+        t0 = time.perf_counter()
+        one_line(run(*args), field)
+        assert time.perf_counter() - t0 < 2.0, args
+    assert called == []
+    assert (tmp_path / "figs" / "table1.png").read_bytes() == b"mine"
+    assert (tmp_path / "ce" / f"{claim}--kl.json").read_text() == "mine"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ce", "figs", "file"]
+
+
+@pytest.mark.slow
+def test_optimize_keeps_its_time_limit() -> None:
+    """fdiv optimize --env FrozenLake8x8-v1 --horizon 50 --divergence js --time-limit 60 returns within 66 s
+    (the root program alone takes minutes): the best policy so far, certified: false."""
+    pytest.importorskip("gymnasium")
+    t0 = time.perf_counter()
+    res = run("optimize", "--env", "FrozenLake8x8-v1", "--horizon", "50", "--divergence", "js", "--time-limit", "60",
+              "--json")
+    seconds = time.perf_counter() - t0
+    assert res.exit_code == 0, res.stderr
+    o = json.loads(res.stdout)["optima"]["js"]
+    assert seconds < 66.0 and o["certified"] is False and o["stopped"] == "time_limit", (seconds, o["seconds"])
+    assert o["value"] >= 0.0 and (o["lower_bound"] == "-inf" or o["lower_bound"] <= o["value"])
+
+
+def test_optimize_time_limit_is_one_budget_for_every_divergence() -> None:
+    """Three divergences under --time-limit 3 on a problem none of them finishes in 3 s: about 3 s in all."""
+    pytest.importorskip("gymnasium")
+    t0 = time.perf_counter()
+    res = run("optimize", "--env", "FrozenLake8x8-v1", "--horizon", "8", "--divergence", "kl,rkl,js",
+              "--time-limit", "3", "--json")
+    seconds = time.perf_counter() - t0
+    assert res.exit_code == 0, res.stderr
+    optima = json.loads(res.stdout)["optima"]
+    assert sum(o["seconds"] for o in optima.values()) < 3.0 * 1.1 + 2.0, {k: o["seconds"] for k, o in optima.items()}
+    assert seconds < 3.0 + 10.0

@@ -200,7 +200,7 @@ def test_mujoco_tables_and_ablation_claim_from_logs(tmp_path: Path) -> None:
          "random_return": 10.0, "demo_pairs": 5, "learn_s": 90.0}))
     c = _mujoco_ablation_claim(root / "main")
     assert c["verdict"] == "partly" and c["where_holds"] == "Hopper-v5 rkl"
-    assert c["readings"] == {"total": 2, "holds": 1, "decided": 2}
+    assert c["readings"] == {"total": 2, "holds": 1, "decided": 2, "ties": 0}
     md = mujoco_markdown(root)
     assert "| Hopper-v5 | 1,000 | 110.00 ± 1.00 | 10.00 | 5 | 2 |" in md  # the expert against random; minutes
     assert "**raw** (raw imitation scale, the paper's formula as printed, alpha = 0.2): not run." in md
@@ -659,3 +659,26 @@ def test_weights_comparison_on_synthetic_logs(tmp_path: Path) -> None:
     old = tmp_path / "old"
     write_run(old / "Hopper-v5" / "rkl-seed0", "Hopper-v5", "rkl", 0, curve(1.0))
     _one_error_line(runner.invoke(app, ["mujoco", "weights", "--results", str(old)]), "runs: none of the 1 runs")
+
+
+def test_vanilla_ablation_states_its_settings_and_time_to_threshold(tmp_path: Path) -> None:
+    base, van = tmp_path / "main", tmp_path / "vanilla"
+    for s in range(2):
+        write_run(base / "Hopper-v5" / f"rkl-seed{s}", "Hopper-v5", "rkl", s, curve(3000.0 + s))
+        write_run(van / "Hopper-v5" / f"rkl-seed{s}", "Hopper-v5", "rkl", s, curve(500.0 + s), alpha=0.0,
+                  shift=False, imitation_scale="raw")
+    (base / "Hopper-v5" / "expert").mkdir()
+    (base / "Hopper-v5" / "expert" / "expert.json").write_text(json.dumps({"expert_return": 3200.0,
+                                                                          "random_return": 200.0}))
+    with pytest.raises(FdivError, match="differ in"):  # without --vanilla: an ablation changes alpha only
+        alpha_ablation(van, base)
+    row = alpha_ablation(van, base, vary=("shift", "imitation_scale"))["rows"][0]
+    assert row["settings"] == {"shift": {"ablation": False, "baseline": True},
+                               "imitation_scale": {"ablation": "raw", "baseline": "running"}}
+    assert row["reading"] == "stuck" and row["threshold"]["return"] == 1700.0
+    assert row["threshold"]["ablation"]["reached"] == 0 and row["threshold"]["baseline"]["reached"] == 2
+    with pytest.raises(FdivError, match="vary: only shift, imitation_scale"):
+        alpha_ablation(van, base, vary=("alpha",))
+    res = runner.invoke(app, ["mujoco", "ablation", "--results", str(van), "--baseline", str(base), "--vanilla",
+                              "--json"])
+    assert res.exit_code == 0 and json.loads(res.stdout)["rows"][0]["threshold"]["baseline"]["steps"][0] > 0

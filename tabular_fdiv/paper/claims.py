@@ -167,7 +167,7 @@ def claim_row(claim: PaperClaim, ctx: StudyContext, outcomes: Mapping[str, Seque
             "figures": list(claim.figures), "readme": claim.readme}
     if claim.row is not None:
         body = claim.row(ctx)
-        body["readings"] = {"ties": 0, **body["readings"]}
+        body["readings"] = {**body["readings"], "ties": body["readings"].get("ties", 0)}
         return head | body | tail
     if claim.id not in outcomes:
         raise FdivError(f"claim: {claim.id}'s study did not run (stage {claim.stage!r})")

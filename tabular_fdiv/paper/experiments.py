@@ -123,9 +123,12 @@ class DaggerExample:
         return {"log_loss": self.log_loss, "surrogate_tv": self.dagger_tv, "trajectory_tv": self.tv,
                 "trajectory_rkl": self.rkl}
 
-    def prefers_leaving(self) -> dict[str, bool]:
-        """``{objective: whether it is smaller for the learner that leaves than for the one that stays}``."""
-        return {k: bool(v["leaves"] < v["stays"]) for k, v in self.objectives().items()}
+    def prefers_leaving(self) -> dict[str, bool | None]:
+        """``{objective: whether it is smaller for the learner that leaves than for the one that stays}``, by the
+        exact margin (:func:`~tabular_fdiv.margins.less`: ``None`` where the two learners tie)."""
+        from ..margins import less
+
+        return {k: less(v["leaves"], v["stays"]) for k, v in self.objectives().items()}
 
 
 #: The objectives compared in the DAgger counterexample: DAgger's log-loss, its TV surrogate ``T E[TV]``,

@@ -17,6 +17,9 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from ..margins import greater
+from .studies import CRASH_LEVEL, FIT
+
 __all__ = ["COLOURS", "steering_figure", "cartoon_figure", "bandit_expert_figure", "gridworld_figure",
            "grid_policy_figure", "rollouts_figure", "table1_figure", "control_noise_figure", "h2_figure",
            "dagger_figure", "mujoco_figure", "landscape_figure", "h3_basins_figure", "OUTCOME_COLOURS",
@@ -81,7 +84,6 @@ def quantise(fig: Figure) -> Figure:
     from matplotlib.collections import LineCollection, PathCollection, PolyCollection
     from matplotlib.image import AxesImage
     from matplotlib.patches import Rectangle
-    from matplotlib.path import Path as MplPath
 
     for ax in fig.axes:
         for line in ax.get_lines():
@@ -93,7 +95,8 @@ def quantise(fig: Figure) -> Figure:
             if isinstance(coll, LineCollection):
                 coll.set_segments([_round_columns(seg) for seg in coll.get_segments()])
             elif isinstance(coll, PolyCollection) and not isinstance(coll, PathCollection):
-                coll.set_paths([MplPath(_round_columns(p.vertices), p.codes) for p in coll.get_paths()])
+                paths = coll.get_paths()  # (PolyCollection.set_paths takes vertex arrays, not Paths: keep the codes)
+                coll.set_verts_and_codes([_round_columns(p.vertices) for p in paths], [p.codes for p in paths])
         for patch in ax.patches:
             if isinstance(patch, Rectangle):
                 x, y, w, h = (float(_round(v)) for v in (patch.get_x(), patch.get_y(), patch.get_width(),
@@ -173,7 +176,8 @@ def cartoon_figure(fit: Any, axes: Sequence[Axes] | None = None) -> Figure:
         ax.axvspan(-math.degrees(fit.obstacle), math.degrees(fit.obstacle), color="#dddddd")
         ax.fill_between(deg, fit.expert, color=COLOURS["expert"], alpha=0.25, label="expert")
         ax.plot(deg, fit.learners[key], color=COLOURS.get(key, "grey"), lw=2, label=LABELS.get(key, key))
-        kind = "mode covering" if fit.crash[key] > 0.3 else "mode collapsing"
+        kind = {True: "mode covering", False: "mode collapsing", None: "at the covering threshold"}[
+            greater(fit.crash[key], CRASH_LEVEL, FIT)]  # the js-covers-modes claim's rule and margin
         ax.set_title(f"{LABELS.get(key, key)}: {kind}", fontsize=10)
         ax.set_xlabel("steering angle (degrees)", fontsize=9)
         ax.legend(fontsize=7, frameon=False)

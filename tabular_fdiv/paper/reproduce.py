@@ -11,14 +11,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
-import os
 from pathlib import Path
-import tempfile
 from typing import Any
 
 import numpy as np
 
-from ..analysis.check import check_out_dir, check_seed, run_checks
+from ..analysis.check import check_seed, run_checks
 from ..problems.bandit import bandit
 from ..problems.gridworld import gridworld
 from ..errors import FdivError
@@ -225,23 +223,22 @@ def _references(runs: list[Path]) -> Any:
     return expert_references(runs)
 
 
-def write_figures(data: dict[str, Any], out: str | Path) -> list[dict[str, Any]]:
-    """Draw every figure and save it as PNG and PDF under ``out`` (each file written atomically)."""
+def write_figures(data: dict[str, Any], out: Any, *, force: bool = False) -> list[dict[str, Any]]:
+    """Draw every figure and save it as PNG and PDF under ``out`` through the one writer
+    (:mod:`tabular_fdiv.outputs`: each file atomic, an existing one replaced only with ``force``); ``out`` a
+    folder or a checked :class:`~tabular_fdiv.outputs.DirDestination`."""
+    from .. import outputs
     from .figures import save_figure
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    dest = out if isinstance(out, outputs.DirDestination) else outputs.output_dir(out, "out", force=force)
     written = []
     for fid, fig in _figures(data).items():
         paths = []
         for ext in ("png", "pdf"):
-            path = out / f"{fid}.{ext}"
-            fd, tmp = tempfile.mkstemp(dir=out, prefix=".tmp-", suffix=f".{ext}")
-            os.close(fd)
-            save_figure(fig, tmp, ext)  # the same bytes on every machine (coordinates rounded, no dates)
-            os.chmod(tmp, 0o644)  # mkstemp creates 0600
-            os.replace(tmp, path)
-            paths.append(str(path))
+            target = dest.file(f"{fid}.{ext}")
+            with target.staged(f".{ext}") as tmp:
+                save_figure(fig, str(tmp), ext)  # the same bytes on every machine (coordinates rounded, no dates)
+            paths.append(str(target.path))
         written.append({"id": fid, "paths": paths})
     return written
 
@@ -260,6 +257,14 @@ def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
     :class:`~tabular_fdiv.paper.claims.PaperClaim`, its verdict computed over its readings."""
     ctx = StudyContext(data, quick=_is_quick(data["settings"]))
     return claim_rows(ctx, data.get("outcomes", {}))
+
+
+def _mujoco_ablation_claim(root: Path | None) -> dict[str, Any]:
+    """The ``mujoco-alpha`` row alone, from ``<root>/../alpha0`` against ``root`` (its record in
+    :mod:`~tabular_fdiv.paper.rows`; kept under this name for its callers)."""
+    from .claims import claim_row, get_claim
+
+    return claim_row(get_claim("mujoco-alpha"), StudyContext({"mujoco_root": root, "settings": {}}), {})
 
 
 def _is_quick(settings: dict[str, Any]) -> bool:
@@ -309,7 +314,7 @@ def _logged_runs(path: str | None) -> list[Path]:
 
 def reproduce_report(out: str | Path | None = None, *, quick: bool = False, seed: int = 0,
                      mujoco_runs: str | None = None, figures: bool = True,
-                     progress: Callable[..., None] | None = None) -> dict[str, Any]:
+                     progress: Callable[..., None] | None = None, force: bool = False) -> dict[str, Any]:
     """Run everything, write the figures and return the claims.
 
     Args:
@@ -317,7 +322,8 @@ def reproduce_report(out: str | Path | None = None, *, quick: bool = False, seed
             the full run and :data:`QUICK_OUT` (``reproduction/quick/``) for a quick
             one, so that a quick run never overwrites the full run's figures
             (the committed ``figures/`` only when named).
-            An existing file is refused.
+            An existing file is refused, and so are figure files (or report.html) already
+            there unless ``force``: checked, with a real temporary file, before any work.
         quick: the reduced settings (:meth:`Settings.quick`); the claims'
             commands then reproduce the quick numbers.
         seed: seed of every random experiment (an integer >= 0).
@@ -335,7 +341,10 @@ def reproduce_report(out: str | Path | None = None, *, quick: bool = False, seed
     """
     seed = check_seed(seed)
     if figures:
-        out = check_out_dir("out", default_out(quick) if out is None else out)
+        from .. import outputs
+
+        names = [f"{fid}.{ext}" for fid in FIGURE_IDS for ext in ("png", "pdf")] + ["report.html"]
+        out = outputs.output_dir(default_out(quick) if out is None else out, "out", force=force, files=names)
     _logged_runs(mujoco_runs)
     settings = (Settings.quick(seed) if quick else Settings(seed=seed)).with_runs(mujoco_runs)
     from .report_html import StageClock, write_report_html

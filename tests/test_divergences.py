@@ -499,3 +499,99 @@ def test_a_record_without_an_exact_perspective_falls_back_to_the_limits():
     assert plain(half, np.array([1.0 - 1e-310, 1e-310])) == math.inf  # the q = 0 limit, p f'(inf)
     assert plain(np.array([1e-320, 1.0]), half) == pytest.approx(math.log(2.0))  # the p = 0 limit, q f(0) = 0
     assert plain.optimal_estimator(half, np.array([1.0, 1e-320]))[1] == math.inf
+
+
+# ------------------------------------------- capabilities are fields of the record, tied to its formulas
+from tabular_fdiv.divergences import FAMILIES, AlphaSum, ChainRule  # noqa: E402
+from tabular_fdiv.registry import Registry, UnknownName, check_options  # noqa: E402
+
+CHAIN = [d for d in ALL if isinstance(d.trajectory, ChainRule)]
+ALPHA_SUMS = [d for d in ALL if isinstance(d.trajectory, AlphaSum)]
+
+
+def test_the_recursions_are_the_rows_the_paper_factorises():
+    assert {d.key for d in CHAIN} == {"kl", "rkl", "jeffreys"}
+    assert {d.key for d in ALPHA_SUMS} == {"hellinger", "pearson", "neyman", "alpha", "alpha=2", "alpha=-1",
+                                           "alpha=0.3"}
+    assert all(d.trajectory is None for d in ALL if d.name in ("js", "tv", "gan", "js_weighted"))
+
+
+@pytest.mark.parametrize("d", CHAIN, ids=lambda d: d.key)
+@given(pq=distribution_pairs())
+def test_a_chain_rule_record_is_its_weighted_kl_and_rkl(d, pq):
+    """On one step the chain rule is the definition: D = forward KL(p || q) + reverse KL(q || p)."""
+    p, q = pq
+    form, kl = d.trajectory, DIVERGENCES["kl"]
+    want = sum(w * v for w, v in ((form.forward, kl(p, q)), (form.reverse, kl(q, p))) if w)  # a 0 weight: no term
+    assert d(p, q) == pytest.approx(want, rel=1e-12, abs=1e-15) or (math.isinf(d(p, q)) and math.isinf(want))
+
+
+@pytest.mark.parametrize("d", ALPHA_SUMS, ids=lambda d: d.key)
+@given(pq=distribution_pairs())
+def test_an_alpha_sum_record_is_its_sum_less_one_over_den(d, pq):
+    """On one step ``S_a = sum p^a q^(1-a)`` and ``D = (S_a - 1) / den`` (infinite off the support where a > 1 or a < 0)."""
+    p, q = pq
+    a, den = d.trajectory.order, d.trajectory.den
+    both = (p > 0) & (q > 0)
+    if (a > 1 and np.any((p > 0) & (q == 0))) or (a < 0 and np.any((q > 0) & (p == 0))):
+        assert d(p, q) == math.inf
+        return
+    s = float(np.sum(p[both] ** a * q[both] ** (1.0 - a)))
+    assert d(p, q) == pytest.approx((s - 1.0) / den, rel=1e-10, abs=1e-12)
+
+
+@pytest.mark.parametrize("d", [d for d in ALL if d.vim_closed_form is not None], ids=lambda d: d.key)
+def test_the_hand_derived_vim_objective_is_the_registry_one(d, rng):
+    assert {e.key for e in ALL if e.vim_closed_form is not None} == {"kl", "rkl", "js", "gan"}
+    for _ in range(10):
+        p, q, V = rng.dirichlet(np.ones(5)), rng.dirichlet(np.ones(5)), rng.normal(0, 2, 5)
+        assert d.vim_closed_form(p, q, V) == pytest.approx(float(variational_bound(d, p, q, d.g_f(V), axis=None)),
+                                                           rel=1e-12, abs=1e-12)
+
+
+def test_every_row_and_family_has_a_convex_program():
+    assert all(d.cvx_perspective is not None for d in ALL)
+    assert [f.name for f in FAMILIES.values()] == ["js_weighted", "alpha"]
+    assert all(DIVERGENCES[f.name].key == f.name for f in FAMILIES.values())  # the default row of each family
+
+
+# ------------------------------------------------------------ the generic registry
+def test_the_registry_registers_looks_up_and_says_what_was_meant():
+    from dataclasses import dataclass
+
+    @dataclass(frozen=True)
+    class Rec:
+        name: str
+
+    reg: Registry[Rec] = Registry("colour", "colour", (Rec("red"), Rec("green")))
+    assert list(reg) == ["red", "green"] and reg.names() == ("red", "green") and len(reg) == 2
+    assert reg.lookup(" RED ") is reg["red"] and "red" in reg and "RED" not in reg
+    with pytest.raises(UnknownName, match=r"colour: unknown colour 'gren' \(did you mean 'green'\?\) "
+                                          r"\(known: red, green\)"):
+        reg.lookup("gren")
+    with pytest.raises(KeyError):  # a mapping: a miss is a KeyError too
+        reg["blue"]
+    assert reg.get("blue") is None
+    for bad in ("", "Blue", "a=b", "a,b", "two words"):
+        with pytest.raises(FdivError, match="registered name must be"):
+            reg.register(Rec(bad))
+    with pytest.raises(FdivError, match="already registered"):
+        reg.register(Rec("red"))
+    other = Rec("red")
+    assert reg.register(other, replace=True) is other and reg["red"] is other
+    reg.add_resolver(lambda name: Rec(name) if name.startswith("#") else None, "hex codes such as #ff0000")
+    assert reg.lookup("#00ff00") == Rec("#00ff00") and "#00ff00" not in reg
+    with pytest.raises(UnknownName, match="; hex codes such as #ff0000\\)"):
+        reg.lookup("mauve")
+    assert reg.unregister("green") == Rec("green") and list(reg) == ["red"]
+    with pytest.raises(UnknownName):
+        reg.unregister("green")
+
+
+def test_one_option_rule_for_every_record():
+    check_options("dre", ["seed"], ("iterations", "seed"))
+    with pytest.raises(FdivError, match=r"^itrations: does not apply to dre \(did you mean 'iterations'\?\) "
+                                        r"\(options: iterations, seed\)$"):
+        check_options("dre", ["itrations"], ("iterations", "seed"))
+    with pytest.raises(FdivError, match=r"\(options: none\)"):
+        check_options("the tabular estimator", ["steps"], ())

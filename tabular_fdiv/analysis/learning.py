@@ -458,13 +458,11 @@ class Algorithm:
         name: the registry name (``rkl-vim``, ``dre``, ...).
         run: ``run(problem, **options) -> TrainResult``.
         options: the keyword options ``run`` accepts (anything else is refused).
-        parametric: whether it trains a parametric family (needs ``problem.family``).
     """
 
     name: str
     run: Any
     options: tuple[str, ...]
-    parametric: bool = True
 
 
 _PG = ("iterations", "samples", "lr", "seed", "init", "exact", "mapping")
@@ -476,7 +474,7 @@ ALGORITHMS: Registry[Algorithm] = Registry("algo", "algorithm", (
     Algorithm("rkl-ivim", i_vim, _PG + ("lr_w", "w_steps")),
     Algorithm("bc", behaviour_cloning, _PG),
     Algorithm("dagger", dagger, ("iterations", "samples", "lr", "fit_steps", "seed", "init", "mapping")),
-    Algorithm("dre", interactive_dre, ("iterations", "samples", "ridge", "seed", "init"), parametric=False),
+    Algorithm("dre", interactive_dre, ("iterations", "samples", "ridge", "seed", "init")),
 ))
 
 

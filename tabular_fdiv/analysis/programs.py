@@ -311,7 +311,6 @@ class _Program:
             opts = opts | ({"time_limit": left} if name == "CLARABEL" else {"time_limit_secs": left})
         raw = chain.solve_via_data(prog, data, warm_start=False, verbose=False, solver_opts=dict(opts))
         prog.unpack_results(raw, chain, inverse)
-        self._last_raw = raw  # the solver's own record, for diagnostics
         status = prog.status
         value = prog.value
         dual = None

@@ -150,7 +150,6 @@ class Divergence:
     vim_closed_form: Callable[[Array, Array, Array], float] | None = field(default=None, compare=False)
     params: tuple[tuple[str, float], ...] = ()
     key: str = ""
-    notes: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
         if not self.key:

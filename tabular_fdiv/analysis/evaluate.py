@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..divergences import Divergence, Ratio, parse_divergences
+from ..divergences import DIVERGENCES, Divergence, Ratio, parse_divergences
 from ..errors import FdivError
 from ..mdp import FiniteMDP
 from ..occupancy import (
@@ -26,7 +26,7 @@ from ..occupancy import (
 from ..policy import PolicySet, ProductClass, as_policy_batch
 from ..problems.record import Problem, json_count
 from ..resources import FLOAT, require
-from ..trajectory import DP_DIVERGENCES, dp_divergence, supports_dp
+from ..trajectory import dp_divergence, supports_dp
 
 __all__ = [
     "LEVELS",
@@ -98,7 +98,7 @@ def trajectory_table(mdp: FiniteMDP, expert: np.ndarray, learners: np.ndarray, d
             p, q = level_distributions(mdp, expert, learners, "trajectory", trajectory_limit=trajectory_limit)
         except FdivError as e:
             raise FdivError(f"{e}; {', '.join(d.key for d in rest)} need enumeration at the trajectory level "
-                            f"(exact at any horizon: {', '.join(DP_DIVERGENCES)})") from None
+                            f"(exact at any horizon: {', '.join(k for k in DIVERGENCES if supports_dp(k))})") from None
         out.update(divergence_table(p, q, rest))
     return {d.key: out[d.key] for d in divergences}
 

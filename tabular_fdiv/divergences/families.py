@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 from scipy.special import expit
 
-from .. import inputs
 from ..errors import FdivError
+from ..inputs import number
 from .backends import _cp, _cvx_power, _ns
 from .record import AlphaSum, Array, Divergence, Formula, Interval, Ratio
 
@@ -109,7 +109,7 @@ def alpha_divergence(alpha: float = 0.5) -> Divergence:
     """
     a = check_param("alpha", "alpha", alpha)
     # the parameter's domain, |a| <= ALPHA_MAX: beyond it a (a - 1) and u^a leave float range (0 or nan, not D_f)
-    inputs.number("alpha", a, lo=-ALPHA_MAX, hi=ALPHA_MAX)
+    number("alpha", a, lo=-ALPHA_MAX, hi=ALPHA_MAX)
     if a in (0.0, 1.0):
         raise FdivError(f"alpha: the order must not be 0 or 1 (use rkl or kl), got {float(alpha)!r}")
     den = a * (a - 1.0)

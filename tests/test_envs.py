@@ -84,7 +84,7 @@ def test_gridworld_corner_layout_and_errors():
         gridworld(transition_noise="x")
     with pytest.raises(FdivError, match=r"eps2: must be a number in \[0, 1\] \(got "):
         gridworld(eps2=1.5)
-    with pytest.raises(FdivError, match="horizon: must be an integer >= 1"):
+    with pytest.raises(FdivError, match=r"horizon: must be an integer in \[1, 1000000\] \(got 0\)"):
         gridworld(horizon=0)
 
 

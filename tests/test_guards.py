@@ -50,7 +50,7 @@ def test_max_memory_lowers_the_limit_and_resets():
     assert res.exit_code == 2 and "over the memory limit 100 B" in res.stderr
     assert runner.invoke(app, ["occupancy", "--env", "bandit"]).exit_code == 0  # back to the default
     res = runner.invoke(app, ["--max-memory", "lots", "occupancy", "--env", "bandit"])
-    assert res.exit_code == 2 and res.stderr.startswith("error: max-memory: expected a size")
+    assert res.exit_code == 2 and res.stderr.startswith("error: max-memory: must be a size such as 8GiB")
 
 
 def test_sizes_parse_and_format():

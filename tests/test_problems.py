@@ -232,7 +232,7 @@ def test_no_module_imports_a_private_name_of_another():
     for path in (ROOT / "tabular_fdiv").rglob("*.py"):
         for module, level, names in _imports(path):
             if level or module.startswith("tabular_fdiv"):
-                private = [n for n in names if n.startswith("_") and n != "__future__"]
+                private = [n for n in names if n.startswith("_") and not (n.startswith("__") and n.endswith("__"))]
                 assert not private, (path.name, module, private)
 
 

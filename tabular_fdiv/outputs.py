@@ -32,7 +32,7 @@ import stat
 import tempfile
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field as _field
 from pathlib import Path
 from typing import IO, Any
 
@@ -220,7 +220,7 @@ class DirDestination:
     path: Path
     field: str = "out"
     force: bool = False
-    _made: list[Path] = field(default_factory=list)
+    _made: list[Path] = _field(default_factory=list)
 
     def ensure(self) -> Path:
         """Create the folder (and missing parents) now."""

@@ -1,20 +1,25 @@
-"""The README's generated tables: each sits between markers and is printed by one command, so it cannot go stale.
+"""The generated tables of the README and the documentation: each sits between markers and is printed by one
+command, so it cannot go stale.
 
-In ``README.md`` a generated block reads::
+In ``README.md`` and every page under ``docs/`` a generated block reads::
 
     <!-- generated: NAME -->
     ...the table...
     <!-- end generated: NAME -->
 
 and :data:`SECTIONS` says which command prints it.  ``python -m tabular_fdiv_cli.readme --write [NAME ...]``
-regenerates blocks in place; ``--check`` exits 1 and names every block that differs from what its command
-prints now (the tests run the check for every block; the full claims table, which runs every experiment, is
-in the slow suite).  Benchmark rows are not generated: they are timings of one run and say so.
+regenerates blocks in place, in whichever documents hold them; ``--check`` exits 1 and names every block
+that differs from what its command prints now (the tests run the check for every block; the claims tables,
+which run every experiment, are in the slow suite).  Benchmark rows are not generated: they are timings of
+one run and say so.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
+import json
+import os
 import re
 import subprocess
 import sys
@@ -22,10 +27,23 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["Section", "SECTIONS", "block", "generate", "check_readme", "write_readme", "README"]
+__all__ = ["Section", "SECTIONS", "block", "generate", "check_readme", "write_readme", "README", "DOCS",
+           "documents", "documentation_text"]
 
 #: The repository's README (next to the package).
-README = Path(__file__).resolve().parents[2] / "README.md"
+README = Path(__file__).resolve().parents[1] / "README.md"
+#: The documentation site's sources (mkdocs.yml at the root).
+DOCS = README.parent / "docs"
+
+
+def documents() -> list[Path]:
+    """The README and every markdown page of the documentation, in a fixed order."""
+    return [README, *sorted(p for p in DOCS.rglob("*.md") if p.is_file())]
+
+
+def documentation_text() -> str:
+    """The README and every documentation page as one text (for tests that look for a quoted line)."""
+    return "\n\n".join(p.read_text() for p in documents())
 
 
 @dataclass(frozen=True)
@@ -45,12 +63,63 @@ class Section:
     slow: bool = False
 
 
+@functools.cache
+def _claims_report() -> dict:
+    """The full run's claims, computed once per process (both claims tables read them)."""
+    from tabular_fdiv.paper.reproduce import reproduce_report
+
+    return reproduce_report(figures=False)
+
+
 def _claims() -> str:
     from tabular_fdiv_cli.render import claims_markdown
 
-    from tabular_fdiv.paper.reproduce import reproduce_report
+    return claims_markdown(_claims_report())
 
-    return claims_markdown(reproduce_report(figures=False))
+
+def claims_compact(report: dict) -> str:
+    """The README's claims table: claim, where the paper makes it, what it says, the verdict; one line each."""
+    rows = ["| claim | paper | the paper says | verdict |", "|---|---|---|---|"]
+    for c in report["claims"]:
+        r = c["readings"]
+        held = f" ({r['holds']} of {r['total']} readings)" if r.get("total") else ""
+        rows.append(f"| `{c['id']}` | {c['where']} | {c['paper']} | **{c['verdict']}**{held} |")
+    return "\n".join(rows)
+
+
+def _claims_compact() -> str:
+    return claims_compact(_claims_report())
+
+
+#: Terminal width for the commands whose rich tables a page quotes (the same table on every machine).
+_COLUMNS = "100"
+
+
+def _fdiv(*args: str) -> Callable[[], str]:
+    """What ``fdiv ARGS`` prints on stdout at :data:`_COLUMNS` columns, as a fenced block with its command."""
+    def run() -> str:
+        env = {**os.environ, "COLUMNS": _COLUMNS, "TERM": "dumb", "NO_COLOR": "1"}
+        done = subprocess.run([sys.executable, "-m", "tabular_fdiv", *args], capture_output=True, text=True,
+                              check=True, cwd=README.parent, env=env)
+        body = "\n".join(line.rstrip() for line in done.stdout.rstrip("\n").splitlines())
+        return f"```text\n$ fdiv {' '.join(args)}\n{body}\n```"
+    return run
+
+
+def _optima(*args: str) -> Callable[[], str]:
+    """``fdiv optimize ARGS --json`` as a markdown table: divergence, level, policy, value, certified, nodes
+    (the command's own table also gives the seconds each search took, which no two runs share)."""
+    def run() -> str:
+        done = subprocess.run([sys.executable, "-m", "tabular_fdiv", "optimize", *args, "--json"], capture_output=True,
+                              text=True, check=True, cwd=README.parent)
+        doc = json.loads(done.stdout)
+        rows = ["| divergence | level | optimal policy | value | certified | lower bound | nodes |",
+                "|---|---|---|---|---|---|---|"]
+        for o in doc["optima"].values():
+            rows.append(f"| {o['divergence']} | {o['level']} | `{o.get('policy_name', '-')}` | {o['value']:.6g} | "
+                        f"{'yes' if o['certified'] else 'no'} | {o['lower_bound']:.6g} | {o.get('nodes', '-')} |")
+        return "\n".join(rows)
+    return run
 
 
 def _switch_points() -> str:
@@ -62,7 +131,7 @@ def _switch_points() -> str:
 def _check() -> str:
     from tabular_fdiv.analysis.check import check_markdown, check_report
 
-    return check_markdown(check_report(cases=200, seed=0))
+    return check_markdown(check_report(cases=200, seed=0, out=None))
 
 
 def _dagger() -> str:
@@ -82,6 +151,7 @@ def _script(path: str, *args: str) -> Callable[[], str]:
 
 SECTIONS: dict[str, Section] = {s.name: s for s in (
     Section("claims", "fdiv reproduce --markdown", _claims, slow=True),
+    Section("claims-compact", "fdiv reproduce --json (claim, where, paper, verdict)", _claims_compact, slow=True),
     Section("h1-bandit", "python examples/h1_tables.py bandit", _script("examples/h1_tables.py", "bandit")),
     Section("h1-gridworld-optima", "python examples/h1_tables.py gridworld",
             _script("examples/h1_tables.py", "gridworld")),
@@ -94,6 +164,31 @@ SECTIONS: dict[str, Section] = {s.name: s for s in (
     Section("h3-basins", "python examples/h3_table.py --basins", _script("examples/h3_table.py", "--basins")),
     Section("mujoco", "python examples/mujoco_table.py", _script("examples/mujoco_table.py")),
     Section("dagger", "python -m tabular_fdiv.paper.studies dagger", _dagger),
+    # the README's five commands and the tutorials' outputs: the commands run when the tests check the blocks
+    Section("readme-bandit", "fdiv enumerate --env bandit --eps 0.28 --divergence rkl,js,kl",
+            _fdiv("enumerate", "--env", "bandit", "--eps", "0.28", "--divergence", "rkl,js,kl")),
+    Section("readme-switch", "fdiv sweep --env bandit --exact --divergence rkl,js,kl --noise uniform",
+            _fdiv("sweep", "--env", "bandit", "--exact", "--divergence", "rkl,js,kl", "--noise", "uniform")),
+    Section("readme-landscape", "fdiv landscape --env bandit --divergence rkl,js,kl",
+            _fdiv("landscape", "--env", "bandit", "--divergence", "rkl,js,kl")),
+    Section("tutorial-occupancy", "fdiv occupancy --mdp examples/two_paths.json --policy left",
+            _fdiv("occupancy", "--mdp", "examples/two_paths.json", "--policy", "left")),
+    Section("tutorial-divergence", "fdiv divergence --mdp examples/two_paths.json --learner left",
+            _fdiv("divergence", "--mdp", "examples/two_paths.json", "--learner", "left")),
+    Section("tutorial-enumerate", "fdiv enumerate --mdp examples/two_paths.json --eps 0.1 --divergence kl,js --top 3",
+            _fdiv("enumerate", "--mdp", "examples/two_paths.json", "--eps", "0.1", "--divergence", "kl,js", "--top", "3")),
+    Section("tutorial-frozenlake-trajectory",
+            "fdiv optimize --env FrozenLake-v1 --horizon 8 --divergence kl,rkl --level trajectory --json",
+            _optima("--env", "FrozenLake-v1", "--horizon", "8", "--divergence", "kl,rkl", "--level", "trajectory")),
+    Section("tutorial-frozenlake-nonslip",
+            "fdiv divergence --env FrozenLake-v1 --horizon 8 --env-arg is_slippery=false --learner uniform "
+            "--divergence kl,rkl,js,tv",
+            _fdiv("divergence", "--env", "FrozenLake-v1", "--horizon", "8", "--env-arg", "is_slippery=false",
+                  "--learner", "uniform", "--divergence", "kl,rkl,js,tv")),
+    Section("tutorial-certify-optimize", "fdiv optimize --env gridworld --divergence rkl,js --json",
+            _optima("--env", "gridworld", "--divergence", "rkl,js")),
+    Section("tutorial-certify-enumerate", "fdiv enumerate --env gridworld --divergence rkl,js --top 3",
+            _fdiv("enumerate", "--env", "gridworld", "--divergence", "rkl,js", "--top", "3")),
 )}
 
 _BLOCK = "<!-- generated: {name} -->\n{body}\n<!-- end generated: {name} -->"
@@ -101,9 +196,9 @@ _BLOCK = "<!-- generated: {name} -->\n{body}\n<!-- end generated: {name} -->"
 
 def block(text: str, name: str) -> str | None:
     """The body of block ``name`` in ``text`` (``None`` if it has none)."""
-    m = re.search(rf"<!-- generated: {re.escape(name)} -->\n(.*?)\n<!-- end generated: {re.escape(name)} -->",
+    m = re.search(rf"<!-- generated: {re.escape(name)} -->\n(?:(.*?)\n)?<!-- end generated: {re.escape(name)} -->",
                   text, flags=re.S)
-    return None if m is None else m.group(1)
+    return None if m is None else (m.group(1) or "")
 
 
 def generate(name: str) -> str:
@@ -111,31 +206,50 @@ def generate(name: str) -> str:
     return SECTIONS[name].produce().rstrip("\n")
 
 
-def check_readme(names: list[str] | None = None, text: str | None = None) -> dict[str, str]:
-    """``{name: why}`` for every block that is missing or differs from its command's output."""
-    text = README.read_text() if text is None else text
+def _blocks_in(names: list[str], texts: dict[str, str]) -> dict[str, str]:
     bad = {}
-    for name in names or list(SECTIONS):
-        have = block(text, name)
-        if have is None:
-            bad[name] = "no generated block in the README"
-        elif have != generate(name):
-            bad[name] = f"differs from `{SECTIONS[name].command}`"
+    for name in names:
+        held = {doc: body for doc, text in texts.items() if (body := block(text, name)) is not None}
+        if not held:
+            bad[name] = "no generated block in the README or docs/"
+            continue
+        want = generate(name)
+        stale = [doc for doc, body in held.items() if body != want]
+        if stale:
+            bad[name] = f"{', '.join(stale)}: differs from `{SECTIONS[name].command}`"
     return bad
 
 
+def check_readme(names: list[str] | None = None, text: str | None = None) -> dict[str, str]:
+    """``{name: why}`` for every block that is missing or differs from its command's output.
+
+    A block may sit in the README or any page under ``docs/`` (each copy is checked); ``text`` checks
+    that one text instead (a block missing from it is missing).
+    """
+    if text is not None:
+        texts = {"the text": text}
+    else:
+        texts = {str(p.relative_to(README.parent)): p.read_text() for p in documents()}
+    return _blocks_in(names or list(SECTIONS), texts)
+
+
 def write_readme(names: list[str] | None = None) -> list[str]:
-    """Regenerate the named blocks (default: every one) in place; returns the names rewritten."""
-    text = README.read_text()
+    """Regenerate the named blocks (default: every one) in place, in every document that holds them; returns
+    the names rewritten."""
+    texts = {p: p.read_text() for p in documents()}
     done = []
     for name in names or list(SECTIONS):
+        holders = [p for p, t in texts.items() if block(t, name) is not None]
+        if not holders:
+            raise SystemExit(f"no block '<!-- generated: {name} -->' to fill in the README or docs/")
         body = generate(name)
-        if block(text, name) is None:
-            raise SystemExit(f"README: no block '<!-- generated: {name} -->' to fill")
-        pattern = rf"<!-- generated: {re.escape(name)} -->\n.*?\n<!-- end generated: {re.escape(name)} -->"
-        text = re.sub(pattern, lambda _m: _BLOCK.format(name=name, body=body), text, count=1, flags=re.S)
+        pattern = rf"<!-- generated: {re.escape(name)} -->\n(?:.*?\n)?<!-- end generated: {re.escape(name)} -->"
+        for p in holders:
+            texts[p] = re.sub(pattern, lambda _m: _BLOCK.format(name=name, body=body), texts[p], count=1, flags=re.S)
         done.append(name)
-    README.write_text(text)
+    for p, t in texts.items():
+        if p.read_text() != t:
+            p.write_text(t)
     return done
 
 

@@ -103,7 +103,9 @@ def test_quick_and_full_settings_give_the_same_switch_points():
 
 
 def test_readme_switch_point_table_is_generated(switches):
-    assert switch_points_markdown(switches) in (ROOT / "README.md").read_text()
+    from tabular_fdiv_cli.readme import documentation_text  # the README and docs/ pages
+
+    assert switch_points_markdown(switches) in documentation_text()
 
 
 def test_sweep_exact_cli():
@@ -221,7 +223,9 @@ def test_dre_bound_is_flagged_on_the_readme_example():
                                          "--seed", "0", "--json"]).stdout)
     assert doc["extras"]["bound_holds"] is False and doc["extras"]["epsilon_class_sign"] == "negative"
     # the README quotes this run: every number it gives, formatted from the run itself
-    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    from tabular_fdiv_cli.readme import documentation_text  # the README and docs/ pages
+
+    readme = " ".join(documentation_text().split())
     long = train(bandit(), "dre", samples=100000, seed=0, iterations=100).extras
     for quote in (f"`best_rkl` {ex['best_rkl']:.3f} above `bound` {ex['bound']:.3f}",
                   f"`epsilon_class` is negative (−{-ex['epsilon_class']:.3f};",

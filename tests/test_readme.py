@@ -1,4 +1,5 @@
-"""The README's promises: its two commands, CI running the same test command, examples that run."""
+"""The README's promises: its two commands, CI running the same test command, a page read in two minutes,
+examples that run, generated blocks (in the README and the docs) that are what their commands print."""
 
 import re
 import subprocess
@@ -7,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from tabular_fdiv_cli.readme import SECTIONS, check_readme
+from tabular_fdiv_cli.readme import SECTIONS, block, check_readme, documents
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -23,6 +24,27 @@ def test_readme_opens_with_exactly_two_commands():
     assert text.index("```bash") < 40  # right under the title
     assert block == ["pip install . && fdiv reproduce",
                      "pip install '.[test,mujoco]' && python -m pytest"]
+
+
+def test_readme_is_read_in_two_minutes():
+    """At most about 200 lines: what it is, the two commands, five commands with their output, the claims in
+    one line each, links into the documentation (everything else lives in docs/)."""
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 200
+    commands = re.findall(r"```bash\n(fdiv [^\n]+)\n```", text)
+    assert len(commands) == 5
+    for cmd in commands:  # each shown command is followed by its generated output
+        after = text[text.index(cmd):]
+        name = re.search(r"<!-- generated: (\S+) -->", after).group(1)
+        assert name in SECTIONS and (SECTIONS[name].command.startswith(cmd)), (cmd, name)
+    assert block(text, "claims-compact") is not None
+
+
+def test_readme_links_resolve():
+    text = (ROOT / "README.md").read_text()
+    for target in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", text):
+        if not target.startswith("http"):
+            assert (ROOT / target).exists(), target
 
 
 def test_ci_runs_the_readmes_test_command():
@@ -82,10 +104,19 @@ def test_generated_readme_block_slow(name):
 
 
 def test_readme_check_sees_a_stale_block():
-    text = (ROOT / "README.md").read_text()
+    path = next(p for p in documents() if block(p.read_text(), "switch-points") is not None)
+    text = path.read_text()
     stale = text.replace("| kl | A · 0.208806 · M", "| kl | A · 0.208807 · M", 1)
     assert stale != text
     assert "switch-points" in check_readme(["switch-points"], text=stale)
+    assert "switch-points" in check_readme(["switch-points"], text="no blocks here")
+
+
+def test_every_generated_block_has_a_home_and_every_marker_a_section():
+    names = set()
+    for p in documents():
+        names |= set(re.findall(r"<!-- generated: (\S+) -->", p.read_text()))
+    assert names == set(SECTIONS), (sorted(names - set(SECTIONS)), sorted(set(SECTIONS) - names))
 
 
 #: Numbers of three or more decimals that README prose may carry outside a generated block: each is a
@@ -99,15 +130,14 @@ QUOTED = {
 
 
 def test_prose_numbers_come_from_generated_blocks():
-    """A result in the README's prose is a copy of a generated block's (so it is stale when the block is),
-    or a quote a test checks; timings (the Benchmarks section, code blocks) are exempt."""
-    text = (ROOT / "README.md").read_text()
-    blocks = "\n".join(m.group(2) for m in re.finditer(r"<!-- generated: (\S+) -->\n(.*?)\n<!-- end generated: \1 -->",
-                                                      text, re.S))
-    prose = re.sub(r"<!-- generated: (\S+) -->\n.*?\n<!-- end generated: \1 -->", "", text, flags=re.S)
-    prose = re.sub(r"```.*?```", "", prose, flags=re.S)
-    prose = re.sub(r"\n## Benchmarks\n.*?(?=\n## )", "\n", prose, flags=re.S)
+    """A result in the prose of the README or a documentation page is a copy of a generated block's (so it is
+    stale when the block is), or a quote a test checks; timings (the benchmarks page, code blocks) are exempt."""
+    texts = [p.read_text() for p in documents() if p.name != "benchmarks.md"]
+    marked = r"<!-- generated: (\S+) -->\n(?:(.*?)\n)?<!-- end generated: \1 -->"
+    blocks = "\n".join(m.group(2) or "" for t in texts for m in re.finditer(marked, t, re.S))
+    prose = "\n".join(re.sub(r"^```.*?^```", "", re.sub(marked, "", t, flags=re.S), flags=re.S | re.M)
+                       for t in texts)
     stray = sorted({m.group(0) for m in re.finditer(r"(?<![\w.])\d+\.\d{3,}", prose)} - set(QUOTED)
                    - {x for x in re.findall(r"\d+\.\d{3,}", blocks)})
-    assert not stray, f"numbers in README prose that no generated block prints: {stray}"
+    assert not stray, f"numbers in README or docs prose that no generated block prints: {stray}"
     assert not [x for x in QUOTED if x not in prose]  # no stale exemption

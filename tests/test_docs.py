@@ -1,0 +1,88 @@
+"""The documentation site: mkdocs.yml names every page, the pages' links resolve, each tutorial command is
+followed by its output (a generated block, checked by tests/test_readme.py, so the tutorials run with the
+tests), quoted error lines are what the commands print, and ``mkdocs build --strict`` passes where the
+``docs`` extra is installed."""
+
+import importlib.util
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tabular_fdiv_cli.readme import DOCS, SECTIONS
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _nav_pages() -> list[str]:
+    text = (ROOT / "mkdocs.yml").read_text()
+    return re.findall(r"^\s+- [^\n]*?(\S+\.md)$", text[text.index("\nnav:"):], re.M)
+
+
+def test_every_nav_page_exists_and_every_page_is_in_the_nav():
+    pages = _nav_pages()
+    assert "index.md" in pages and "api.md" in pages and len(pages) == len(set(pages))
+    for page in pages:
+        assert (DOCS / page).is_file(), page
+    on_disk = {str(p.relative_to(DOCS)) for p in DOCS.rglob("*.md")}
+    # docs/extending.md is the registries' page (its author adds it to the nav)
+    assert on_disk - set(pages) <= {"extending.md"}, on_disk - set(pages)
+
+
+def test_page_links_resolve():
+    for page in DOCS.rglob("*.md"):
+        text = re.sub(r"```.*?```", "", page.read_text(), flags=re.S)
+        for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text):
+            if target.startswith(("http://", "https://", "mailto:")):
+                continue
+            assert (page.parent / target).resolve().exists(), f"{page.relative_to(ROOT)}: {target}"
+
+
+def test_every_tutorial_command_is_followed_by_its_output():
+    """Each ```bash command in a tutorial has the generated block of that very command right after it (the
+    blocks are rerun and compared by tests/test_readme.py, which makes the tutorials executed)."""
+    commands = 0
+    for page in sorted((DOCS / "tutorials").glob("*.md")):
+        text = page.read_text()
+        for m in re.finditer(r"```bash\n(fdiv [^\n]+)\n```\n\n<!-- generated: (\S+) -->", text):
+            cmd, name = m.groups()
+            assert SECTIONS[name].command.startswith(cmd.replace(" --json", "")), (page.name, cmd, name)
+            commands += 1
+    assert commands >= 6
+
+
+def test_the_figures_the_pages_show_are_committed():
+    assert (DOCS / "figures").resolve() == (ROOT / "figures").resolve()
+    for page in DOCS.rglob("*.md"):
+        for target in re.findall(r"\]\((\.\./)*figures/([^)]+)\)", page.read_text()):
+            assert (ROOT / "figures" / target[1]).is_file(), target
+
+
+@pytest.mark.parametrize("args, quote", [
+    (["optimize", "--env", "gridworld", "--rows", "300", "--cols", "300", "--divergence", "kl"],
+     "error: horizon: a convex program over 6 x 90000 x 4 occupancy entries would need about 65.9 GiB, over the "
+     "memory limit"),
+    (["enumerate", "--env", "gridworld", "--rows", "300", "--cols", "300"],
+     "error: policy class: 6.27e+54184 policies exceed the enumeration limit 16,777,216; fdiv optimize finds "
+     "optima without enumerating the class"),
+])
+def test_the_guide_quotes_the_memory_guard_as_it_prints(args, quote):
+    guide = " ".join((DOCS / "guide" / "commands.md").read_text().split())
+    assert quote in guide
+    done = subprocess.run([sys.executable, "-m", "tabular_fdiv", "--max-memory", "20GiB", *args], capture_output=True,
+                          text=True, cwd=ROOT)
+    assert done.returncode == 2 and done.stderr.startswith(quote.split(" over the memory limit")[0]), done.stderr
+
+
+@pytest.mark.skipif(importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("mkdocstrings") is None,
+                    reason="the docs extra is not installed (pip install '.[docs]')")
+def test_the_site_builds_with_warnings_as_errors(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
+                          capture_output=True, text=True, cwd=ROOT, env={**os.environ, "NO_MKDOCS_2_WARNING": "1"})
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert (tmp_path / "site" / "index.html").is_file() and (tmp_path / "site" / "api" / "index.html").is_file()
+    api = (tmp_path / "site" / "api" / "index.html").read_text()
+    assert "FiniteMDP" in api and "StageClock" in api

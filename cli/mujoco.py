@@ -567,6 +567,9 @@ def ablation_cmd(
     results: Annotated[Path, typer.Option("--results", help="The ablation's results directory (alpha = 0).")],
     baseline: Annotated[Path, typer.Option("--baseline", help="The runs with the true reward (alpha = 0.2).")],
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the bootstrap.")] = 0,
+    vanilla: Annotated[bool, typer.Option("--vanilla", help="The ablation is the paper's vanilla alpha = 0 (no shift, "
+                                                            "raw scale): those settings may differ from the "
+                                                            "baseline's too (each row says how).")] = False,
     as_json: JsonOpt = False,
 ) -> None:
     """Section 6.2's ablation: final returns without the true reward against with it, per task and divergence,
@@ -577,7 +580,9 @@ def ablation_cmd(
     for name, path in (("results", results), ("baseline", baseline)):
         if not path.is_dir():
             raise FdivError(f"{name}: {str(path)!r} is not a directory")
-    doc = _nan_to_none(alpha_ablation(results, baseline, seed=seed))
+    from tabular_fdiv.paper.mujoco import VANILLA_VARY
+
+    doc = _nan_to_none(alpha_ablation(results, baseline, seed=seed, vary=VANILLA_VARY if vanilla else ()))
     if as_json:
         from . import render
 
@@ -588,7 +593,7 @@ def ablation_cmd(
 
     t = Table(title=f"alpha ablation: verdict {doc['verdict']}", title_justify="left")
     for c in ("task", "divergence", "steps", "seeds", "ablation", "baseline", "baseline - ablation", "95% interval",
-              "score (ablation / baseline)", "reading", "Welch t 95%"):
+              "score (ablation / baseline)", "reached threshold", "reading", "Welch t 95%"):
         t.add_column(c, justify="left" if c in ("task", "divergence", "reading", "Welch t 95%") else "right")
     for r in doc["rows"]:
         lo, hi = r["interval"]
@@ -599,6 +604,11 @@ def ablation_cmd(
                   _num(r["mean"]["ablation"], "{:.4g}"), _num(r["mean"]["baseline"], "{:.4g}"),
                   _num(r["difference"], "{:+.4g}"), "-" if lo is None else f"[{lo:.4g}, {hi:.4g}]",
                   "-" if sc is None else f"{_num(sc['ablation'], '{:.2f}')} / {_num(sc['baseline'], '{:.2f}')}",
+                  "-" if not r.get("threshold") else
+                  f"{r['threshold']['ablation']['reached']}/{len(r['threshold']['ablation']['steps'])} vs "
+                  f"{r['threshold']['baseline']['reached']}/{len(r['threshold']['baseline']['steps'])}",
                   r["reading"], "-" if wl is None else f"[{wl:.4g}, {wh:.4g}] {r['welch_reading']}")
     Console().print(t)
     Console().print(f"from Welch's intervals: {doc['welch']['verdict']}")
+    Console().print("reached threshold: seeds whose return reached half the way from random to the expert "
+                    "(ablation vs baseline)")

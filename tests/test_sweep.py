@@ -423,7 +423,25 @@ def test_sweep_runs_skips_and_resumes_on_local_ray(local_ray, tmp_path: Path) ->
     assert [e["event"] for e in events if e["run"] == "InvertedPendulum-v5/rkl-seed0"].count("end") == 1
     v = mujoco_verdict(out)
     assert v["verdict"] == "not run"  # InvertedPendulum is none of the paper's tasks
-    assert compare_final_returns(out)[0]["reading"] in ("better", "similar", "worse")  # 2 seeds each: decided
+    row = compare_final_returns(out)[0]  # 2 seeds each: decided at the budget, unless a run still moves
+    assert row["reading_at_budget"] in ("better", "similar", "worse")
+    assert row["reading"] in (row["reading_at_budget"], "undecided (not converged)")
+
+
+def test_sweep_until_converged_continues_runs_in_place(local_ray, tmp_path: Path) -> None:
+    from tabular_fdiv.mujoco.ray_sweep import CONVERGENCE_LOG, run_until_converged
+
+    plan = plan_sweep(["InvertedPendulum-v5"], ["rkl"], [0], 1024, tmp_path, expert_timesteps=2048,
+                      expert_episodes=1)
+    rounds = []
+    s = run_until_converged(plan, max_timesteps=3072, grow=1024, on_round=rounds.append)
+    c = json.loads((Path(plan.runs[0].out) / CONVERGENCE_LOG).read_text())
+    assert c["stopped"] in ("converged", "cap") and c["max_timesteps"] == 3072
+    assert s["rounds"] == len(rounds) >= 1 and s["convergence"][plan.runs[0].name]["stopped"] == c["stopped"]
+    if c["stopped"] == "cap":  # continued in place from its checkpoint, one log
+        assert c["steps"] >= 3072 and len(rounds) == 3
+    with pytest.raises(FdivError, match="max_timesteps: must be at least"):
+        run_until_converged(plan, max_timesteps=10)
 
 
 def test_sweep_resumes_an_interrupted_expert(local_ray, tmp_path: Path) -> None:

@@ -24,7 +24,8 @@ from ..mujoco.runlogs import (CONVERGENCE_SLOPE_FRACTION, CONVERGENCE_TAIL, GAIN
                               run_dirs, steps_to_gain, task_key, welch_interval)
 
 __all__ = ["SETTINGS", "mujoco_markdown", "run_speeds", "PAPER_MUJOCO", "PAPER_BUDGET", "REFERENCE_BUDGET",
-           "compare_final_returns", "mujoco_verdict", "alpha_ablation", "UNCONVERGED", "weighting_comparison"]
+           "compare_final_returns", "mujoco_verdict", "alpha_ablation", "UNCONVERGED", "weighting_comparison", "VANILLA_VARY",
+           "THRESHOLD_SHARE"]
 
 #: Section 6.2: RKL-VIM "converges to a higher value" on Ant, Hopper, HalfCheetah; "similar" on the others.
 PAPER_MUJOCO = {"Ant": "better", "Hopper": "better", "HalfCheetah": "better",
@@ -43,6 +44,8 @@ SETTINGS = {
     "main": "running imitation scale, alpha = 0.2: the default",
     "raw": "raw imitation scale, the paper's formula as printed, alpha = 0.2",
     "alpha0": "the ablation: alpha = 0, no true reward, running scale",
+    "alpha0-vanilla": "the paper's vanilla alpha = 0: no true reward, no shift, raw scale (--alpha 0 --no-shift "
+                      "--imitation-scale raw)",
 }
 
 
@@ -235,8 +238,24 @@ def weighting_comparison(runs: str | Path | Iterable[str | Path], *, a: str = "r
             "without_weights": len(dirs) - len(have)}
 
 
+#: The paper's vanilla alpha = 0 (section 6.2): no true reward, no shift, the raw imitation term; against the
+#: toolkit's default reading it differs in these settings as well as alpha (``alpha_ablation(vary=...)``).
+VANILLA_VARY = ("shift", "imitation_scale")
+#: "Time to threshold" of the ablation: steps until a run's logged return first reaches this share of the way
+#: from the random policy to the task's expert.
+THRESHOLD_SHARE = 0.5
+
+
+def _threshold_steps(run: Path, target: float) -> int | None:
+    c = load_curves(run)
+    y = c["mean_true_return"]
+    hit = np.flatnonzero(np.isfinite(y) & (np.where(np.isfinite(y), y, -np.inf) >= target))
+    return int(c["steps"][hit[0]]) if len(hit) else None
+
+
 def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | Path | Iterable[str | Path], *,
-                   fraction: float = 0.1, level: float = 0.95, n_boot: int = 10_000, seed: int = 0) -> dict[str, Any]:
+                   fraction: float = 0.1, level: float = 0.95, n_boot: int = 10_000, seed: int = 0,
+                   vary: Iterable[str] = ()) -> dict[str, Any]:
     """Section 6.2's ablation: without the true reward the learner "gets stuck" at saddle points, with
     ``alpha = 0.2`` it converges.
 
@@ -260,7 +279,12 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
             setting (imitation scale, shift), or either mixes settings on one task.
     """
     check_stats(level, n_boot)
+    vary = tuple(vary)
+    bad = [k for k in vary if k not in VANILLA_VARY]
+    if bad:
+        raise FdivError(f"vary: only {', '.join(VANILLA_VARY)} may differ besides alpha (got {', '.join(bad)})")
     low, high = final_returns_by_task(ablation, fraction, "ablation"), final_returns_by_task(baseline, fraction, "baseline")
+    dirs = {name: run_dirs(x, name) for name, x in (("ablation", ablation), ("baseline", baseline))}
     rows: list[dict[str, Any]] = []
     for task in sorted(set(low) & set(high)):
         cl = next(c for r in low[task].values() for *_, c in r)
@@ -274,7 +298,7 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
             raise FdivError(f"ablation: the ablation's alpha ({a_lo:g}) must be below the baseline's ({a_hi:g}) "
                             f"on {task}")
         for key in ("imitation_scale", "shift"):
-            if cl.get(key, RESUME_KEYS[key]) != ch.get(key, RESUME_KEYS[key]):
+            if key not in vary and cl.get(key, RESUME_KEYS[key]) != ch.get(key, RESUME_KEYS[key]):
                 raise FdivError(f"ablation: {task}'s runs differ in {key} ({cl.get(key)!r} vs {ch.get(key)!r}) "
                                 "as well as alpha; an ablation changes alpha only")
         expert = expert_summary([ablation, baseline], task)
@@ -301,6 +325,16 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
                 if e != r:
                     row["score"] = {k: (m - r) / (e - r) for k, m in mean.items()}
             row.update(difference_intervals(xh, xl, level, n_boot, row_rng(seed, task, div), ("stuck", "higher", "similar")))
+            row["settings"] = {k: {"ablation": cl.get(k, RESUME_KEYS[k]), "baseline": ch.get(k, RESUME_KEYS[k])}
+                               for k in ("shift", "imitation_scale")}
+            row["threshold"] = None
+            if row["expert_return"] is not None:
+                target = row["random_return"] + THRESHOLD_SHARE * (row["expert_return"] - row["random_return"])
+                row["threshold"] = {"return": target, "share": THRESHOLD_SHARE}
+                for name in ("ablation", "baseline"):
+                    steps = [_threshold_steps(r, target) for r in sorted(dirs[name], key=str)
+                             if load_config(r)["env"] == task and load_config(r)["divergence"] == div]
+                    row["threshold"][name] = {"steps": steps, "reached": sum(x is not None for x in steps)}
             rows.append(row)
     def judge(key: str) -> tuple[str, list[dict[str, Any]]]:
         decided = [r for r in rows if r[key] != "undecided"]
@@ -414,8 +448,8 @@ def _ci(interval: list[float], reading: str) -> str:
     return f"[{_fmt(lo, '{:+.3g}')}, {_fmt(hi, '{:+.3g}')}]: {reading}"
 
 
-def _ablation(root: Path, baseline: Path) -> list[str]:
-    v = alpha_ablation(root, baseline)
+def _ablation(root: Path, baseline: Path, vary: tuple[str, ...] = ()) -> list[str]:
+    v = alpha_ablation(root, baseline, vary=vary)
     lines = ["| task | divergence | steps | seeds α=0/α=0.2 | α = 0 final | α = 0.2 final | α=0.2 − α=0 | "
              "bootstrap 95% CI: reading | Welch t 95% CI: reading | score α=0 / α=0.2 |",
              "|---|---|---|---|---|---|---|---|---|---|"]
@@ -450,9 +484,11 @@ def mujoco_markdown(root: str | Path = "results/mujoco") -> str:
             out += [f"**{name}** ({what}): not run.", ""]
             continue
         out += [f"**{name}** ({what}; `fdiv mujoco compare --results {d.as_posix()}`):", ""] + _compare(d) + [""]
-        if name == "alpha0" and main.is_dir() and find_runs(main):
+        if name in ("alpha0", "alpha0-vanilla") and main.is_dir() and find_runs(main):
+            vanilla = name == "alpha0-vanilla"
             out += [f"**The ablation against main** (`fdiv mujoco ablation --results {d.as_posix()} --baseline "
-                    f"{main.as_posix()}`):", ""] + _ablation(d, main) + [""]
+                    f"{main.as_posix()}{' --vanilla' if vanilla else ''}`):", ""] + _ablation(
+                        d, main, VANILLA_VARY if vanilla else ()) + [""]
     speeds = [(name, s) for name in SETTINGS if (root / name).is_dir() for s in run_speeds(root / name)]
     if speeds:
         out += ["**Run time** (median over seeds of last logged step / `elapsed_s`, this machine's two cores; "

@@ -472,6 +472,8 @@ def reproduce_cmd(
     otherwise; --out figures rewrites the committed figures.
     Figure files already there are replaced only with --force.
     """
+    if out is not None:  # the folder itself at once, before the paper's modules load (a second under load)
+        outputs.output_dir(out, "out", force=force)
     from tabular_fdiv.paper import reproduce
 
     with render.progress_bar("reproducing") as advance:
@@ -494,6 +496,8 @@ def check_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Check every theorem, lemma and corollary numerically; write counterexamples."""
+    if out is not None:  # the folder itself at once, before the checks' modules load
+        outputs.output_dir(out, "out", force=force)
     from tabular_fdiv.analysis import check
 
     with render.progress_bar("checking claims") as advance:

@@ -244,7 +244,7 @@ H2_READINGS: dict[str, tuple[Any, ...]] = {
 H2_CLAIMED = ("kl", "js")
 H2_DIVERGENCES = ("kl", "rkl", "js")
 #: Outcome labels of the verdict matrix.
-H2_OUTCOMES = {True: "holds", False: "does not hold", None: "undecided"}
+H2_OUTCOMES = {True: "holds", False: "does not hold", None: "tie (interval contains 0)"}
 
 
 @dataclass(frozen=True)
@@ -297,7 +297,7 @@ class H2Study:
         v = self.verdict
         lines.append("")
         lines.append(f"Verdict: **{v['verdict']}** (holds under {v['readings']['holds']} of {v['readings']['total']} "
-                     f"readings, {v['readings']['decided']} decided; default: {v['default']}).")
+                     f"readings, {v['readings']['decided']} decided, {v['readings']['ties']} tied; default: {v['default']}).")
         return "\n".join(lines)
 
 
@@ -416,7 +416,7 @@ def _statistics(est: np.ndarray, true: np.ndarray, f1: float, weights: np.ndarra
 
 def h2_study(problems: Any = None, *, readings: Any = None, seeds: Sequence[int] = (0, 1, 2, 3, 4),
              samples: int = 1000, repeats: Any = None, resamples: int = 200, level: float = 0.95,
-             percentile: float = 1.0, max_policies: Any = None, tie: bool | None = False,
+             percentile: float = 1.0, max_policies: Any = None, tie: bool | None = None,
              progress: Any = None) -> H2Study:
     """H2 under every reading, with bootstrap intervals over repetitions and the spread over seeds.
 
@@ -436,8 +436,8 @@ def h2_study(problems: Any = None, *, readings: Any = None, seeds: Sequence[int]
     each seed, the same resample for every divergence so the difference is paired; the preferred set is
     chosen again in every resample), averaged over the seeds.  A cell (``d`` against rkl) *holds* when the
     whole interval is below 0, *does not hold* when it is entirely above 0, and is ``tie`` when it
-    contains 0 (:func:`~tabular_fdiv.margins.compare_interval`; ``False`` by default: not shown to hold;
-    ``None``, undecided, in a quick run; the claims table reads every such cell as a tie).  A reading holds
+    contains 0 (:func:`~tabular_fdiv.margins.compare_interval`): ``None`` by default, a tie that decides
+    nothing (``tie=False`` reads it as "not shown to hold", the old default).  A reading holds
     when both cells hold, does not when either does not, and is undecided otherwise.  ``seeds_below``
     counts the seeds whose own interval is below 0; ``seed_min`` / ``seed_max`` are the seeds' point values.
 
@@ -550,7 +550,8 @@ def h2_study(problems: Any = None, *, readings: Any = None, seeds: Sequence[int]
             cells[key] = True if order == "less" else (False if order == "greater" else tie)
         cs = [cells[k] for k in H2_CLAIMED]
         holds = False if False in cs else (True if all(c is True for c in cs) else None)
-        outcomes.append(Outcome(reading, r == 0, holds, {"stat": stat, "diff": diff, "cells": cells}))
+        outcomes.append(Outcome(reading, r == 0, holds, {"stat": stat, "diff": diff, "cells": cells},
+                                tie=holds is None))  # an interval containing 0 decides nothing
     return H2Study(tuple(outcomes), verdict(outcomes), settings)
 
 
@@ -561,7 +562,7 @@ def _interval(draws: np.ndarray, alpha: float) -> list[float]:
 
 def h2_study_quick(progress: Any = None, **overrides: Any) -> H2Study:
     """A quick :func:`h2_study` (under ~10 s): 3 seeds, 4,096 gridworld policies (a declared seeded sample),
-    fewer repetitions and resamples, and ``tie=None``: a cell whose interval contains 0 is undecided."""
+    fewer repetitions and resamples (a cell whose interval contains 0 is a tie, as in the full study)."""
     kw: dict[str, Any] = {"seeds": (0, 1, 2), "repeats": {"bandit": 40, "gridworld": 6}, "resamples": 100,
                           "max_policies": {"gridworld": 4096, "bandit": None}, "tie": None}
     kw.update(overrides)

@@ -82,7 +82,8 @@ def claims_compact(report: dict) -> str:
     rows = ["| claim | paper | the paper says | verdict |", "|---|---|---|---|"]
     for c in report["claims"]:
         r = c["readings"]
-        held = f" ({r['holds']} of {r['total']} readings)" if r.get("total") else ""
+        tied = f", {r['ties']} tied" if r.get("ties") else ""
+        held = f" ({r['holds']} of {r['total']} readings{tied})" if r.get("total") else ""
         rows.append(f"| `{c['id']}` | {c['where']} | {c['paper']} | **{c['verdict']}**{held} |")
     return "\n".join(rows)
 
@@ -176,7 +177,8 @@ SECTIONS: dict[str, Section] = {s.name: s for s in (
     Section("tutorial-divergence", "fdiv divergence --mdp examples/two_paths.json --learner left",
             _fdiv("divergence", "--mdp", "examples/two_paths.json", "--learner", "left")),
     Section("tutorial-enumerate", "fdiv enumerate --mdp examples/two_paths.json --eps 0.1 --divergence kl,js --top 3",
-            _fdiv("enumerate", "--mdp", "examples/two_paths.json", "--eps", "0.1", "--divergence", "kl,js", "--top", "3")),
+            _fdiv("enumerate", "--mdp", "examples/two_paths.json", "--eps", "0.1", "--divergence", "kl,js",
+                  "--top", "3")),
     Section("tutorial-frozenlake-trajectory",
             "fdiv optimize --env FrozenLake-v1 --horizon 8 --divergence kl,rkl --level trajectory --json",
             _optima("--env", "FrozenLake-v1", "--horizon", "8", "--divergence", "kl,rkl", "--level", "trajectory")),

@@ -36,4 +36,4 @@ __all__ = [
     "random_policies", "random_sparse_mdp", "FdivError", "FiniteMDP", "average_state", "cost_to_go", "enumerate_trajectories",
     "state_action_distribution", "state_distribution", "state_per_time", "PolicySet",
 ]
-from ._version import __version__  # noqa: E402  (the one version source)
+from ._version import __version__ as __version__  # the one version source (re-exported)

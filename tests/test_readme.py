@@ -80,7 +80,8 @@ def test_benchmark_runner_runs():
 def test_h2_table_example_runs():
     out = subprocess.run([sys.executable, str(ROOT / "examples" / "h2_table.py"), "--quick"],
                          capture_output=True, text=True, check=True).stdout
-    assert out.startswith("Seeds 0, 1, 2; N = 1000") and "| gridworld | V | 5 | in-sample | preferred | normalised |" in out
+    assert out.startswith("Seeds 0, 1, 2; N = 1000")
+    assert "| gridworld | V | 5 | in-sample | preferred | normalised |" in out
     assert "Verdict: **" in out
 
 

@@ -139,7 +139,8 @@ class Browser:
         elif msg.get("method") == "Runtime.exceptionThrown":
             self.errors.append("exception: " + json.dumps(p.get("exceptionDetails", {}))[:500])
         elif msg.get("method") == "Log.entryAdded" and p.get("entry", {}).get("level") == "error":
-            self.errors.append(f"log ({p['entry'].get('source')}): {p['entry'].get('text')} {p['entry'].get('url', '')}")
+            e = p["entry"]
+            self.errors.append(f"log ({e.get('source')}): {e.get('text')} {e.get('url', '')}")
 
     def call(self, method: str, **params: Any) -> dict[str, Any]:
         self.next_id += 1
@@ -284,17 +285,24 @@ def test_reproduce_writes_report_html_beside_its_figures(tmp_path, monkeypatch):
     page = (out / REPORT_NAME).read_text()
     assert re.findall(r"<tr data-claim='([^']+)'>", page) == ["h1-bandit", "h2", "appendix"]
     assert "<td>H1 bandit</td>" in page and "<td>figures</td>" in page and "<td>claims</td>" in page
-    assert not list(out.glob(".tmp-*"))
+    assert not list(out.glob(".tmp-*")) and not list(out.glob(".fdiv-*"))
     assert "report_html" not in reproduce.reproduce_report(quick=True, figures=False)
 
 
-def test_write_report_html_replaces_its_own_page_atomically(tmp_path):
+def test_write_report_html_goes_through_the_one_writer(tmp_path):
+    """Atomic, the user's umask, and an existing report.html replaced only with ``force``."""
+    from tabular_fdiv.errors import FdivError
+    from tabular_fdiv.outputs import file_mode
+
     rep = _report(tmp_path)
     first = write_report_html(rep, tmp_path)
     rep["claims"] = rep["claims"][:1]
-    second = write_report_html(rep, tmp_path)
+    with pytest.raises(FdivError, match="report.html' exists"):
+        write_report_html(rep, tmp_path)
+    assert re.findall(r"data-claim='([^']+)'", first.read_text()) == ["h1-bandit", "h2", "appendix"]
+    second = write_report_html(rep, tmp_path, force=True)
     assert first == second and re.findall(r"data-claim='([^']+)'", second.read_text()) == ["h1-bandit"]
-    assert oct(second.stat().st_mode & 0o777) == "0o644" and not list(tmp_path.glob(".tmp-*"))
+    assert second.stat().st_mode & 0o777 == file_mode() and not list(tmp_path.glob(".fdiv-*"))
 
 
 # ------------------------------------------------------------------ in a real browser

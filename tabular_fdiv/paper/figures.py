@@ -376,7 +376,8 @@ def dagger_figure(ex: Any, ax: Axes | None = None) -> Figure:
     return fig
 
 
-def landscape_figure(theta: np.ndarray, values: Mapping[str, np.ndarray], minima: Mapping[str, Sequence[Mapping[str, Any]]],
+def landscape_figure(theta: np.ndarray, values: Mapping[str, np.ndarray],
+                     minima: Mapping[str, Sequence[Mapping[str, Any]]],
                      ax: Axes | None = None) -> Figure:
     """The exact H3 landscape along the policy angle, local minima marked (filled: collapsed)."""
     fig, ax = _fig_ax(ax, (4.5, 3.0))
@@ -466,7 +467,8 @@ def switch_points_figure(sp: Any, keys: Sequence[str] = ("rkl", "js", "kl"), ax:
     ax.invert_yaxis()
     ax.set_xlim(0, 0.5)
     ax.set_xlabel("control noise eps0", fontsize=9)
-    ax.set_title("bandit optimum against eps0 at the exact switch points\n(A: a mode, tied with B; M: the middle)", fontsize=8)
+    ax.set_title("bandit optimum against eps0 at the exact switch points\n(A: a mode, tied with B; M: the middle)",
+                 fontsize=8)
     _style(ax)
     return fig
 

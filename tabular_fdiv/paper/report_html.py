@@ -163,7 +163,8 @@ def _claim_sections(claims: Sequence[Mapping[str, Any]]) -> str:
                      f"</span></h3><p><b>The paper</b> ({_e(c.get('where', ''))}): {_e(c.get('paper', ''))}</p>"
                      f"<p><b>Measured</b>: {_e(c.get('measured', ''))}</p>"
                      f"<p><b>Default reading</b>: {_e(c.get('default_reading', '-'))}. <b>Command</b>: "
-                     f"<code>{_e(c.get('command', ''))}</code></p>{_readings_matrix(c.get('outcomes') or [])}</section>")
+                     f"<code>{_e(c.get('command', ''))}</code></p>"
+                     f"{_readings_matrix(c.get('outcomes') or [])}</section>")
     return "\n".join(parts)
 
 
@@ -193,8 +194,9 @@ def render_report_html(report: Mapping[str, Any], *, stages: Sequence[tuple[str,
     claims = list(report.get("claims", []))
     total = sum(s for _, s in stages)
     stage_rows = [(name, f"{sec:.1f} s") for name, sec in stages] + ([("total", f"{total:.1f} s")] if stages else [])
-    run = "fdiv reproduce" + (" --quick" if quick else "") + (f" --seed {settings['seed']}" if settings.get("seed") else "")
-    tally = {}
+    run = "fdiv reproduce" + (" --quick" if quick else "")
+    run += f" --seed {settings['seed']}" if settings.get("seed") else ""
+    tally: dict[str, int] = {}
     for c in claims:
         tally[c.get("verdict", "")] = tally.get(c.get("verdict", ""), 0) + 1
     summary = "; ".join(f"{n} {_e(v)}" for v, n in tally.items())

@@ -97,3 +97,50 @@ def test_missing_extra_hints_name_both_install_forms():
     from tabular_fdiv.problems import toytext
 
     assert "pip install 'tabular-fdiv[gym]'" in toytext._GYM_MISSING and "'.[gym]'" in toytext._GYM_MISSING
+
+
+@pytest.fixture(scope="module")
+def wheel_site(tmp_path_factory):
+    """The wheel built from this checkout, unpacked with ``pip install --no-deps --target`` (the dependencies are
+    this interpreter's: no network)."""
+    out = tmp_path_factory.mktemp("wheel")
+    build = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
+                            str(out / "dist"), str(ROOT)], capture_output=True, text=True)
+    if build.returncode != 0:
+        pytest.skip(f"cannot build a wheel here: {build.stderr.strip().splitlines()[-1:]}")
+    wheel = next((out / "dist").glob("tabular_fdiv-*.whl"))
+    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(out / "site"),
+                    str(wheel)], check=True, capture_output=True)
+    return wheel, out / "site"
+
+
+def _from_wheel(site: Path, *args: str, cwd: Path) -> subprocess.CompletedProcess:
+    import os
+
+    env = {**os.environ, "PYTHONPATH": str(site)}
+    return subprocess.run([sys.executable, *args], capture_output=True, text=True, cwd=cwd, env=env)
+
+
+def test_the_wheel_ships_py_typed_and_the_version(wheel_site):
+    import zipfile
+
+    wheel, _ = wheel_site
+    names = zipfile.ZipFile(wheel).namelist()
+    assert "tabular_fdiv/py.typed" in names and "tabular_fdiv/_version.py" in names
+    assert f"tabular_fdiv-{__version__}-" in wheel.name
+
+
+def test_the_installed_wheel_runs_outside_the_checkout(wheel_site, tmp_path):
+    """From another folder, the wheel's package (not the checkout's) answers: version, an exact command."""
+    _, site = wheel_site
+    where = _from_wheel(site, "-c", "import tabular_fdiv; print(tabular_fdiv.__file__)", cwd=tmp_path)
+    assert where.returncode == 0 and where.stdout.strip().startswith(str(site)), where
+    done = _from_wheel(site, "-m", "tabular_fdiv", "--version", cwd=tmp_path)
+    assert done.returncode == 0 and done.stdout.strip() == f"fdiv (tabular-fdiv) {__version__}"
+    done = _from_wheel(site, "-m", "tabular_fdiv", "enumerate", "--env", "bandit", "--eps", "0.28", "--json",
+                       cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    import json
+
+    doc = json.loads(done.stdout)
+    assert doc["env"] == "bandit"

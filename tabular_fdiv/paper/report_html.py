@@ -95,7 +95,8 @@ h1{font-size:1.6rem}h2{font-size:1.25rem;margin-top:2rem;border-bottom:1px solid
 table{border-collapse:collapse;margin:.5rem 0 1rem;font-size:.85rem}
 th,td{border:1px solid #ccc;padding:.25rem .5rem;vertical-align:top;text-align:left}
 th{background:#f3f3f3}code{font-size:.8rem;background:#f6f6f6;padding:0 .2rem;word-break:break-word}
-.verdict{font-weight:600;white-space:nowrap}.v-holds{color:#0a6b2b}.v-partly{color:#8a5a00}
+.verdict{font-weight:600}#claims td:first-child,#claims td:nth-child(5){white-space:nowrap}
+#claims td:nth-child(3){min-width:12rem}.v-holds{color:#0a6b2b}.v-partly{color:#8a5a00}
 .v-no{color:#a40e0e}.v-other{color:#555}
 .ok{background:#e3f4e6}.bad{background:#fbe4e4}.tie{background:#f3f3f3}
 figure{display:inline-block;margin:.5rem;vertical-align:top;max-width:48%}

@@ -65,7 +65,6 @@ nav:
       - Divergences and conventions: guide/divergences.md
       - Optima and certificates: guide/optima.md
       - Exact at scale: guide/scale.md
-      - Extending the registries: extending.md
       - "Extending: divergences, factories, estimators": extending.md
   - The paper:
       - Every claim and figure: reproduce/index.md

@@ -56,7 +56,7 @@ class OneLineErrors(typer.core.TyperGroup):
             if type(e).__name__ == "BadParameter":
                 given = _raw_value(argv, getattr(getattr(e, "param", None), "opts", None) or [])
                 if given is not None and not re.search(rf"(?<![\w.]){re.escape(given)}(?![\w.])", message):
-                    message = f"{message.rstrip('.')}, got {given!r}"
+                    message = f"{message.rstrip('.')} (got {given!r})"
             _fail(message)
         except FdivError as e:
             _fail(str(e))

@@ -268,7 +268,7 @@ def sweep_report(env: str | None = None, mdp: str | Path | None = None,
                             "--exact (it finds the switch points over all of [0, 0.5] by root finding)")
         problem = problem_report(env, mdp, env_options)
         if problem.kind != "bandit":
-            raise FdivError(f"exact: --exact computes switch points for the bandit only, got {problem.kind}")
+            raise FdivError(f"exact: --exact computes switch points for the bandit only (got {problem.kind})")
         from tabular_fdiv.paper.h1 import bandit_switch_points
 
         noise = (env_options or {}).get("noise")
@@ -278,10 +278,10 @@ def sweep_report(env: str | None = None, mdp: str | Path | None = None,
     eps_to = 0.49 if eps_to is None else eps_to
     steps = _positive("steps", 49 if steps is None else steps)
     if steps > 10_000:
-        raise FdivError(f"steps: at most 10000 values, got {steps}")
+        raise FdivError(f"steps: at most 10000 values (got {steps})")
     eps_from, eps_to = inputs.probability("eps_from", eps_from), inputs.probability("eps_to", eps_to)
     if float(eps_from) > float(eps_to):
-        raise FdivError(f"eps_from: must not exceed eps_to, got {eps_from!r} > {eps_to!r}")
+        raise FdivError(f"eps_from: must not exceed eps_to (got {eps_from!r} > {eps_to!r})")
     problem = problem_report(env, mdp, env_options)
     if "eps" not in problem.settings.option_names():
         raise FdivError(f"eps: {problem.kind} problems have no control noise to sweep")
@@ -601,7 +601,7 @@ def h3_report(env: str | None = None, mdp: str | Path | None = None,
 
     names = [a.strip().lower() for a in str(algos).split(",")]
     if not names or any(not a for a in names):
-        raise FdivError(f"algos: must be a comma-separated list of algorithm names, got {algos!r}")
+        raise FdivError(f"algos: must be a comma-separated list of algorithm names (got {algos!r})")
     for a in names:
         get_algorithm(a)
     seeds, iterations = _positive("seeds", seeds), _positive("iterations", iterations)

@@ -245,7 +245,7 @@ def test_library_values_are_refused_or_valid(cwd: Path, data: st.DataObject) -> 
     else:
         assert seconds < 10 * LIMIT_S, f"took {seconds:.2f} s; {where}"
         added = set(snapshot(cwd)) - set(before)
-        assert added <= {"new.json"}, f"wrote {sorted(added)}; {where}"
+        assert added <= {"new.json", value}, f"wrote {sorted(added)}; {where}"  # only what it was asked to write
         for name in added:
             (cwd / name).unlink()
 

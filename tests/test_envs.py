@@ -114,7 +114,7 @@ def test_json_round_trip(tmp_path):
 @pytest.mark.parametrize("edit, match", [
     (lambda d: d.pop("horizon"), "missing key 'horizon'"),
     (lambda d: d.update(horizn=2), "unknown key 'horizn'"),
-    (lambda d: d.update(horizon=True), "horizon: must be an integer >= 1, got true"),
+    (lambda d: d.update(horizon=True), r"horizon: must be an integer >= 1 \(got true\)"),
     (lambda d: d.update(horizon=0), r"horizon: must be an integer in \[1, 1000000\] \(got 0\)"),
     (lambda d: d.update(initial=[0.5, 0.4]), r"initial: must sum to 1 \(tolerance 1e-09\), got"),
     (lambda d: d.update(initial=[1.0, -0.0, 0.0]), r"initial: expected shape \(2,\)"),

@@ -272,7 +272,7 @@ def test_parse_env_args():
     assert parse_env_args(["is_slippery=false", "a=TRUE", "n=3", "x=-1.5e2", "map_name=8x8", "s=nan", "e="]) == (
         ("is_slippery", False), ("a", True), ("n", 3), ("x", -150.0), ("map_name", "8x8"), ("s", "nan"), ("e", ""))
     assert parse_env_args([]) == ()
-    _error("env-arg: expected key=value, got 'x'", parse_env_args, ["x"])
+    _error("env-arg: expected key=value (got 'x')", parse_env_args, ["x"])
     _error("env-arg: empty key", parse_env_args, ["=1"])
     _error("env-arg: duplicate key 'a' in 'a=2'", parse_env_args, ["a=1", "a=2"])
     _error("env-arg:", parse_env_args, ["a-b=1"])

@@ -94,18 +94,18 @@ def _numbers(x: Any, field_name: str, depth: int) -> Any:
     """Nested lists of JSON numbers exactly ``depth`` deep (no strings, booleans or nulls)."""
     if depth == 0:
         if isinstance(x, bool) or not isinstance(x, (int, float)):
-            raise FdivError(f"{field_name}: must be a number, got {json_repr(x)}")
+            raise FdivError(f"{field_name}: must be a number (got {json_repr(x)})")
         if isinstance(x, int) and abs(x) > inputs.FLOAT_MAX_INT:
             raise FdivError(f"{field_name}: must be a number within float range (got {json_repr(x)})")
         return x
     if not isinstance(x, list):
-        raise FdivError(f"{field_name}: must be a (non-ragged) array of numbers, got {type(x).__name__}")
+        raise FdivError(f"{field_name}: must be a (non-ragged) array of numbers (got {type(x).__name__})")
     return [_numbers(v, field_name, depth - 1) for v in x]
 
 
 def _label_list(x: Any, field_name: str) -> tuple[str, ...]:
     if not isinstance(x, list) or not all(isinstance(v, str) for v in x):
-        raise FdivError(f"{field_name}: must be a list of strings, got {json_repr(x)}")
+        raise FdivError(f"{field_name}: must be a list of strings (got {json_repr(x)})")
     return tuple(x)
 
 
@@ -142,7 +142,7 @@ def _load_doc(source: str | Path | Mapping[str, Any]) -> tuple[FiniteMDP, dict[s
         where = str(source)
         doc = _read_json(source)
     if not isinstance(doc, Mapping):
-        raise FdivError(f"mdp: the top level of {where} must be an object, got {json_repr(doc, 40)}")
+        raise FdivError(f"mdp: the top level of {where} must be an object (got {json_repr(doc, 40)})")
     missing = [k for k in _REQUIRED if k not in doc]
     if missing:
         raise FdivError(f"mdp: missing key {missing[0]!r} in {where}")
@@ -152,10 +152,10 @@ def _load_doc(source: str | Path | Mapping[str, Any]) -> tuple[FiniteMDP, dict[s
                         f"(allowed: {', '.join(_REQUIRED + _OPTIONAL)})")
     horizon = doc["horizon"]
     if isinstance(horizon, bool) or not isinstance(horizon, int):
-        raise FdivError(f"horizon: must be an integer >= 1, got {json_repr(horizon)}")
+        raise FdivError(f"horizon: must be an integer >= 1 (got {json_repr(horizon)})")
     check_json_int("horizon", horizon, 1, MAX_HORIZON)
     if "name" in doc and not isinstance(doc["name"], str):
-        raise FdivError(f"name: must be a string, got {json_repr(doc['name'])}")
+        raise FdivError(f"name: must be a string (got {json_repr(doc['name'])})")
     states = _label_list(doc["states"], "states") if "states" in doc else ()
     actions = _label_list(doc["actions"], "actions") if "actions" in doc else ()
     trans = doc["transitions"]
@@ -184,17 +184,17 @@ def _sparse_json(x: Mapping[str, Any]) -> sp.csr_array:
     """
     keys = sorted(x)
     if keys != ["entries", "shape"]:
-        raise FdivError(f"transitions: a sparse form has exactly the keys 'shape' and 'entries', got {json_repr(keys)}")
+        raise FdivError(f"transitions: a sparse form has exactly the keys 'shape' and 'entries' (got {json_repr(keys)})")
     shape = x["shape"]
     if (not isinstance(shape, list) or len(shape) != 3
             or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in shape)):
-        raise FdivError(f"transitions.shape: must be [S, A, S] with positive integers, got {json_repr(shape)}")
+        raise FdivError(f"transitions.shape: must be [S, A, S] with positive integers (got {json_repr(shape)})")
     S, A, S2 = shape
     if S2 != S:
-        raise FdivError(f"transitions.shape: the next-state size must equal the state count, got {json_repr(shape)}")
+        raise FdivError(f"transitions.shape: the next-state size must equal the state count (got {json_repr(shape)})")
     entries = x["entries"]
     if not isinstance(entries, list) or not entries:
-        raise FdivError(f"transitions.entries: must be a non-empty list of [s, a, s_next, p], got {json_repr(entries)}")
+        raise FdivError(f"transitions.entries: must be a non-empty list of [s, a, s_next, p] (got {json_repr(entries)})")
     if len(entries) > MAX_SPARSE_ENTRIES:
         raise FdivError(f"transitions.entries: {len(entries)} entries exceed the limit {MAX_SPARSE_ENTRIES}")
     if S * A > len(entries):  # before any array of size S: every (s, a) row needs an entry of its own
@@ -208,7 +208,7 @@ def _sparse_json(x: Mapping[str, Any]) -> sp.csr_array:
     limits = (S, A, S)  # something is wrong: find the first bad entry, entry by entry, for the message
     for k, e in enumerate(entries):
         if not isinstance(e, list) or len(e) != 4:
-            raise FdivError(f"transitions.entries[{k}]: must be [s, a, s_next, p], got {json_repr(e)}")
+            raise FdivError(f"transitions.entries[{k}]: must be [s, a, s_next, p] (got {json_repr(e)})")
         for j in range(3):
             v = e[j]
             if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < limits[j]:
@@ -270,18 +270,18 @@ def _state_index(mdp: FiniteMDP, x: Any, field_name: str) -> int:
     if isinstance(x, str) and x in mdp.states:
         return mdp.states.index(x)
     if isinstance(x, bool) or not isinstance(x, int) or not 0 <= x < mdp.n_states:
-        raise FdivError(f"{field_name}: must be a state index in [0, {mdp.n_states - 1}] or a state label, got {json_repr(x)}")
+        raise FdivError(f"{field_name}: must be a state index in [0, {mdp.n_states - 1}] or a state label (got {json_repr(x)})")
     return x
 
 
 def _pairs_mask(mdp: FiniteMDP, pairs: Any, field_name: str) -> np.ndarray:
     """``mask[s, a]`` from a list of ``[s, a]`` pairs (indices or labels)."""
     if not isinstance(pairs, list) or not pairs:
-        raise FdivError(f"{field_name}: must be a non-empty list of [state, action] pairs, got {json_repr(pairs)}")
+        raise FdivError(f"{field_name}: must be a non-empty list of [state, action] pairs (got {json_repr(pairs)})")
     mask = np.zeros((mdp.n_states, mdp.n_actions), dtype=bool)
     for pair in pairs:
         if not isinstance(pair, list) or len(pair) != 2:
-            raise FdivError(f"{field_name}: each entry must be a [state, action] pair, got {json_repr(pair)}")
+            raise FdivError(f"{field_name}: each entry must be a [state, action] pair (got {json_repr(pair)})")
         s = _state_index(mdp, pair[0], field_name)
         a = pair[1]
         if isinstance(a, str) and a in mdp.actions:
@@ -295,7 +295,7 @@ def _pairs_mask(mdp: FiniteMDP, pairs: Any, field_name: str) -> np.ndarray:
 def _object(doc: Mapping[str, Any], key: str, allowed: tuple[str, ...]) -> Mapping[str, Any]:
     x = doc[key]
     if not isinstance(x, Mapping):
-        raise FdivError(f"{key}: must be an object, got {json_repr(x)}")
+        raise FdivError(f"{key}: must be an object (got {json_repr(x)})")
     for k in x:
         if k not in allowed:
             raise FdivError(f"{key}: unknown key {k!r} (allowed: {', '.join(allowed)})")
@@ -319,7 +319,7 @@ class FileSettings(Settings):
 
     def __post_init__(self) -> None:
         if not isinstance(self.path, (str, Path)) or not str(self.path):
-            raise FdivError(f"mdp: must name a JSON file, got {self.path!r}")
+            raise FdivError(f"mdp: must name a JSON file (got {self.path!r})")
         object.__setattr__(self, "path", str(self.path))
         if self.noise is not None:
             object.__setattr__(self, "noise", get_noise(self.noise).name)
@@ -361,17 +361,17 @@ def load_problem(source: str | Path | Mapping[str, Any], *, noise: str | None = 
     settings = settings if settings is not None else FileSettings(str(source) if not isinstance(source, Mapping) else "-")
     expert_name = doc.get("expert", "expert")
     if not isinstance(expert_name, str):
-        raise FdivError(f"expert: must name a policy of the file, got {json_repr(expert_name)}")
+        raise FdivError(f"expert: must name a policy of the file (got {json_repr(expert_name)})")
     if expert_name not in policies:
         raise FdivError(f"expert: unknown policy {expert_name!r} (in the file: {', '.join(list(policies)[:20])})")
     expert = policies[expert_name]
     spec_doc = _object(doc, "class", ("kind", "noise", "eps", "fixed")) if "class" in doc else {}
     kind = spec_doc.get("kind", "deterministic")
     if not isinstance(kind, str):
-        raise FdivError(f"class.kind: must be a string, got {json_repr(kind)}")
+        raise FdivError(f"class.kind: must be a string (got {json_repr(kind)})")
     file_noise = spec_doc.get("noise", "uniform")
     if not isinstance(file_noise, str):
-        raise FdivError(f"class.noise: must be a string, got {json_repr(file_noise)}")
+        raise FdivError(f"class.noise: must be a string (got {json_repr(file_noise)})")
     file_eps = inputs.probability("class.eps", spec_doc.get("eps", 0.0))
     spec = ClassSpec(kind, noise if noise is not None else file_noise, eps if eps is not None else file_eps)
     layout = None
@@ -386,10 +386,10 @@ def load_problem(source: str | Path | Mapping[str, Any], *, noise: str | None = 
             raise FdivError(f"layout: {rows}x{cols} cells exceed the MDP's {mdp.n_states} states")
         marks = {}
         if not isinstance(ld.get("marks", []), list):
-            raise FdivError(f"layout.marks: must be a list of [state, letter] pairs, got {json_repr(ld['marks'])}")
+            raise FdivError(f"layout.marks: must be a list of [state, letter] pairs (got {json_repr(ld['marks'])})")
         for m in ld.get("marks", []):
             if not isinstance(m, list) or len(m) != 2 or not isinstance(m[1], str):
-                raise FdivError(f"layout.marks: each entry must be [state, letter], got {json_repr(m)}")
+                raise FdivError(f"layout.marks: each entry must be [state, letter] (got {json_repr(m)})")
             marks[_state_index(mdp, m[0], "layout.marks")] = m[1]
         start = None if ld.get("start") is None else _state_index(mdp, ld["start"], "layout.start")
         centre = None if ld.get("centre") is None else _state_index(mdp, ld["centre"], "layout.centre")
@@ -407,7 +407,7 @@ def load_problem(source: str | Path | Mapping[str, Any], *, noise: str | None = 
     else:
         fixed_list = spec_doc.get("fixed", [])
         if not isinstance(fixed_list, list):
-            raise FdivError(f"class.fixed: must be a list of states, got {json_repr(fixed_list)}")
+            raise FdivError(f"class.fixed: must be a list of states (got {json_repr(fixed_list)})")
         fixed = {}
         for s in fixed_list:
             i = _state_index(mdp, s, "class.fixed")
@@ -417,7 +417,7 @@ def load_problem(source: str | Path | Mapping[str, Any], *, noise: str | None = 
     if "modes" in doc:
         md = doc["modes"]
         if not isinstance(md, Mapping) or not md:
-            raise FdivError(f"modes: must be a non-empty object mapping names to [state, action] pairs, got {json_repr(md)}")
+            raise FdivError(f"modes: must be a non-empty object mapping names to [state, action] pairs (got {json_repr(md)})")
         masks = np.stack([_pairs_mask(mdp, v, f"modes.{k}") for k, v in md.items()])
         scope = _pairs_mask(mdp, doc["mode_scope"], "mode_scope") if "mode_scope" in doc else None
         modes = Modes(tuple(md), masks, scope)
@@ -433,7 +433,7 @@ def load_problem(source: str | Path | Mapping[str, Any], *, noise: str | None = 
                 raise FdivError(f"family.offsets: expected finite [S][A] = {(mdp.n_states, mdp.n_actions)}, "
                                 f"got {offsets.shape}")
             if not isinstance(fd.get("free", []), list):
-                raise FdivError(f"family.free: must be a list of states, got {json_repr(fd['free'])}")
+                raise FdivError(f"family.free: must be a list of states (got {json_repr(fd['free'])})")
             free = np.array([_state_index(mdp, s, "family.free") for s in fd.get("free", [])], dtype=int)
             if free.size == 0:
                 raise FdivError("family.free: needs at least one state")

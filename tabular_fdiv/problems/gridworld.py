@@ -49,7 +49,7 @@ def _parse_cell(cell: Sequence[int] | str, rows: int, cols: int, name: str) -> t
             raise ValueError
         r, c = (int(parts[0]), int(parts[1]))
     except (TypeError, ValueError, IndexError):
-        raise FdivError(f"{name}: must be a (row, col) pair, got {cell!r}") from None
+        raise FdivError(f"{name}: must be a (row, col) pair (got {cell!r})") from None
     if not (0 <= r < rows and 0 <= c < cols):
         raise FdivError(f"{name}: cell {cell!r} lies outside the {rows}x{cols} grid")
     return r, c
@@ -127,12 +127,12 @@ class GridworldSettings(Settings):
         terminal = _parse_cell((0, mid) if self.terminal is None else self.terminal, rows, cols, "terminal")
         centre = _parse_cell(((rows - 1) // 2, mid) if self.centre is None else self.centre, rows, cols, "centre")
         if isinstance(self.obstacles, (str, bytes)):
-            raise FdivError(f"obstacles: must be a list of cells, got {self.obstacles!r}")
+            raise FdivError(f"obstacles: must be a list of cells (got {self.obstacles!r})")
         blocked = tuple(sorted({_parse_cell(o, rows, cols, "obstacles") for o in self.obstacles}))
         if start in blocked or terminal in blocked:
-            raise FdivError(f"obstacles: must not cover the start or the terminal, got {list(self.obstacles)!r}")
+            raise FdivError(f"obstacles: must not cover the start or the terminal (got {list(self.obstacles)!r})")
         if start == terminal:
-            raise FdivError(f"terminal: must differ from start, got {self.terminal!r}")
+            raise FdivError(f"terminal: must differ from start (got {self.terminal!r})")
         if start[1] == terminal[1] and start[1] in (0, cols - 1):
             raise FdivError(f"start: with start and terminal in one column that column must be an inner "
                             f"one (the expert goes round on both sides), got start {self.start!r}")

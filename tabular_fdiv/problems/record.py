@@ -260,11 +260,11 @@ class Modes:
         if masks.ndim != 3 or masks.shape[0] != len(self.names) or masks.shape[0] < 1:
             raise FdivError(f"modes: expected one [S][A] mask per mode name, got shape {masks.shape}")
         if len(set(self.names)) != len(self.names):
-            raise FdivError(f"modes: names must be distinct, got {list(self.names)}")
+            raise FdivError(f"modes: names must be distinct (got {list(self.names)})")
         scope = masks.any(axis=(0, 2))[:, None].repeat(masks.shape[2], axis=1) if self.scope is None \
             else np.asarray(self.scope, dtype=bool)
         if scope.shape != masks.shape[1:]:
-            raise FdivError(f"modes.scope: expected shape {masks.shape[1:]}, got {scope.shape}")
+            raise FdivError(f"modes.scope: expected shape {masks.shape[1:]} (got {scope.shape})")
         masks.setflags(write=False)
         scope.setflags(write=False)
         object.__setattr__(self, "names", tuple(str(n) for n in self.names))
@@ -330,9 +330,9 @@ class Problem:
         pc = self.policy_class
         shape = (len(pc.options), pc.options[0].shape[1]) if isinstance(pc, ProductClass) else pc.pi.shape[1:]
         if tuple(shape) != (S, A):
-            raise FdivError(f"policy class: expected policies over {S} states and {A} actions, got {tuple(shape)}")
+            raise FdivError(f"policy class: expected policies over {S} states and {A} actions (got {tuple(shape)})")
         if self.modes is not None and self.modes.masks.shape[1:] != (S, A):
-            raise FdivError(f"modes: expected [S][A] masks of shape {(S, A)}, got {self.modes.masks.shape[1:]}")
+            raise FdivError(f"modes: expected [S][A] masks of shape {(S, A)} (got {self.modes.masks.shape[1:]})")
 
     @property
     def kind(self) -> str:

@@ -162,7 +162,7 @@ class GymSettings(Settings):
 
     def __post_init__(self) -> None:
         if not isinstance(self.env, str) or not self.env.strip():
-            raise FdivError(f"env: must be a gymnasium id such as FrozenLake-v1, got {self.env!r}")
+            raise FdivError(f"env: must be a gymnasium id such as FrozenLake-v1 (got {self.env!r})")
         object.__setattr__(self, "env", self.env.strip())
         _check_registered(self.env)
         object.__setattr__(self, "horizon", _check_horizon(self.horizon))
@@ -170,7 +170,7 @@ class GymSettings(Settings):
         object.__setattr__(self, "noise", get_noise(self.noise).name)
         object.__setattr__(self, "eps", check_eps("eps", self.eps))
         if not isinstance(self.expert, str) or self.expert.strip().lower() not in EXPERTS:
-            raise FdivError(f"expert: must be one of {', '.join(EXPERTS)}, got {self.expert!r}")
+            raise FdivError(f"expert: must be one of {', '.join(EXPERTS)} (got {self.expert!r})")
         object.__setattr__(self, "expert", self.expert.strip().lower())
         object.__setattr__(self, "gamma", _check_gamma(self.gamma))
 
@@ -224,11 +224,11 @@ def parse_env_args(items: Sequence[str]) -> tuple[tuple[str, Any], ...]:
     seen: set[str] = set()
     for item in items:
         if not isinstance(item, str):
-            raise FdivError(f"env-arg: expected key=value, got {item!r}")
+            raise FdivError(f"env-arg: expected key=value (got {item!r})")
         key, sep, raw = item.partition("=")
         key = key.strip()
         if not sep:
-            raise FdivError(f"env-arg: expected key=value, got {item!r}")
+            raise FdivError(f"env-arg: expected key=value (got {item!r})")
         if not key:
             raise FdivError(f"env-arg: empty key in {item!r}")
         if not key.isidentifier():
@@ -269,15 +269,15 @@ def _check_env_args(env_args: object) -> tuple[tuple[str, Any], ...]:
     if isinstance(env_args, Mapping):
         env_args = tuple(env_args.items())
     if isinstance(env_args, (str, bytes)) or not isinstance(env_args, Sequence):
-        raise FdivError(f"env-arg: expected (key, value) pairs, got {env_args!r}")
+        raise FdivError(f"env-arg: expected (key, value) pairs (got {env_args!r})")
     out: list[tuple[str, Any]] = []
     seen: set[str] = set()
     for pair in env_args:
         if isinstance(pair, (str, bytes)) or not isinstance(pair, Sequence) or len(pair) != 2:
-            raise FdivError(f"env-arg: expected a (key, value) pair, got {pair!r}")
+            raise FdivError(f"env-arg: expected a (key, value) pair (got {pair!r})")
         key, value = pair
         if not isinstance(key, str) or not key.isidentifier():
-            raise FdivError(f"env-arg: key must be a Python identifier, got {key!r}")
+            raise FdivError(f"env-arg: key must be a Python identifier (got {key!r})")
         if key in seen:
             raise FdivError(f"env-arg: duplicate key {key!r}")
         if key == "render_mode":
@@ -483,7 +483,7 @@ def toytext_mdp(env: Any, horizon: int) -> tuple[FiniteMDP, np.ndarray, np.ndarr
                     p, r, x = float(p), float(r), operator.index(x)
                 except Exception:
                     raise _bad_table(name, f"P[{s}][{a}]", f"expected (prob, next_state, reward, terminated) "
-                                     f"entries, got {entry!r}") from None
+                                     f"entries (got {entry!r})") from None
                 if not (math.isfinite(p) and 0.0 <= p <= 1.0 + 1e-12):
                     raise _bad_table(name, f"P[{s}][{a}]", f"probability {p!r} outside [0, 1]")
                 if not 0 <= x < S:
@@ -678,16 +678,16 @@ def optimal_q(P: np.ndarray, R: np.ndarray, gamma: float) -> np.ndarray:
         S = P.shape[1]
         A = P.shape[0] // max(S, 1)
         if S == 0 or P.shape[0] != S * A:
-            raise FdivError(f"transitions: expected a sparse (S*A, S) matrix, got {P.shape}")
+            raise FdivError(f"transitions: expected a sparse (S*A, S) matrix (got {P.shape})")
         M = sparse.csr_matrix(P)
     else:
         P = np.asarray(P, dtype=float)
         if P.ndim != 3 or P.shape[0] != P.shape[2]:
-            raise FdivError(f"transitions: expected shape (S, A, S), got {P.shape}")
+            raise FdivError(f"transitions: expected shape (S, A, S) (got {P.shape})")
         S, A, _ = P.shape
         M = sparse.csr_matrix(P.reshape(S * A, S))
     if R.shape != (S, A):
-        raise FdivError(f"reward: expected shape {(S, A)}, got {R.shape}")
+        raise FdivError(f"reward: expected shape {(S, A)} (got {R.shape})")
     if not np.all(np.isfinite(R)):
         raise FdivError("reward: must be finite")
     r = R.reshape(S * A)

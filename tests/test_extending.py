@@ -119,14 +119,14 @@ def extension(tmp_path, monkeypatch):
     """The user's module, imported (its import registers), and unregistered afterwards."""
     (tmp_path / "my_extension.py").write_text(EXTENSION)
     monkeypatch.syspath_prepend(str(tmp_path))
-    module = importlib.import_module("my_extension")
     try:
-        yield module
+        yield importlib.import_module("my_extension")
     finally:
-        DIVERGENCES.unregister("triangular")
-        ENVIRONMENTS.unregister("ring")
-        ESTIMATOR_REGISTRY.unregister("smoothed")
+        for registry, name in ((DIVERGENCES, "triangular"), (ENVIRONMENTS, "ring"), (ESTIMATOR_REGISTRY, "smoothed")):
+            if name in registry:
+                registry.unregister(name)
         sys.modules.pop("my_extension", None)
+    assert "triangular" not in DIVERGENCES and "ring" not in ENVIRONMENTS and "smoothed" not in ESTIMATOR_REGISTRY
 
 
 def invoke(*args):

@@ -202,7 +202,8 @@ def test_mujoco_tables_and_ablation_claim_from_logs(tmp_path: Path) -> None:
     assert c["verdict"] == "partly" and c["where_holds"] == "Hopper-v5 rkl"
     assert c["readings"] == {"total": 2, "holds": 1, "decided": 2, "ties": 0}
     md = mujoco_markdown(root)
-    assert "| Hopper-v5 | 1,000 | 110.00 ± 1.00 | 10.00 | 5 | 2 |" in md  # the expert against random; minutes
+    # the expert against random and the public reference (tianshou's SAC, 3542.2 on Hopper); minutes
+    assert "| Hopper-v5 | PPO | 1,000 | 110.00 ± 1.00 | 10.00 | 3542.2 | 0.03 (short) | 5 | 2 |" in md
     assert "**raw** (raw imitation scale, the paper's formula as printed, alpha = 0.2): not run." in md
     row = next(line for line in md.splitlines() if line.startswith("| Hopper-v5 | rkl | 20,000 | 2/2 | 11 | 105 | +94 |"))
     assert row.endswith("| 0.01 / 0.95 |") and row.count("]: stuck") == 2  # bootstrap and Welch both

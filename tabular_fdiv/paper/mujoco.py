@@ -392,15 +392,25 @@ def run_speeds(root: str | Path) -> list[dict[str, Any]]:
 
 
 def _experts(root: Path) -> list[str]:
-    lines = ["| task | expert PPO steps | expert return (± std over episodes) | random policy | demo pairs | "
-             "PPO minutes |", "|---|---|---|---|---|---|"]
+    from ..mujoco.runlogs import EXPERT_REFERENCES, EXPERT_STOP_FRACTION, REFERENCE_SOURCE
+
+    lines = ["| task | algorithm | expert steps | expert return (± std over episodes) | random policy | reference | "
+             "(expert − random) / (reference − random) | demo pairs | minutes |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for p in sorted(root.glob("*/expert/expert.json")):
         e = json.loads(p.read_text())
         seconds = e.get("elapsed_s", e.get("learn_s"))  # all calls' training time (older experts never resumed)
-        lines.append(f"| {e.get('env', p.parts[-3])} | {e.get('timesteps', 0):,} | "
-                     f"{_fmt(e.get('expert_return'), '{:.2f}')} ± {_fmt(e.get('expert_return_std'), '{:.2f}')} | "
-                     f"{_fmt(e.get('random_return'), '{:.2f}')} | {e.get('demo_pairs', '-')} | "
-                     f"{_fmt(None if seconds is None else seconds / 60.0, '{:.0f}')} |")
+        task = e.get("env", p.parts[-3])
+        ref = EXPERT_REFERENCES.get(str(task).rpartition("-")[0])
+        ex, rnd = e.get("expert_return"), e.get("random_return")
+        frac = None if ref is None or ex is None or rnd is None or ref == rnd else (ex - rnd) / (ref - rnd)
+        lines.append(f"| {task} | {e.get('algo', 'ppo').upper()} | {e.get('timesteps', 0):,} | "
+                     f"{_fmt(ex, '{:.2f}')} ± {_fmt(e.get('expert_return_std'), '{:.2f}')} | "
+                     f"{_fmt(rnd, '{:.2f}')} | {'no reference' if ref is None else f'{ref:g}'} | "
+                     f"{_fmt(frac, '{:.2f}')}{'' if frac is None or frac >= EXPERT_STOP_FRACTION else ' (short)'} | "
+                     f"{e.get('demo_pairs', '-')} | {_fmt(None if seconds is None else seconds / 60.0, '{:.0f}')} |")
+    lines += ["", f"Reference: {REFERENCE_SOURCE}. An expert is at strength when the fraction reaches "
+                  f"{EXPERT_STOP_FRACTION:g} (`fdiv mujoco expert --stop-fraction`); (short) marks those below it."]
     return lines
 
 

@@ -244,7 +244,7 @@ H2_READINGS: dict[str, tuple[Any, ...]] = {
 H2_CLAIMED = ("kl", "js")
 H2_DIVERGENCES = ("kl", "rkl", "js")
 #: Outcome labels of the verdict matrix.
-H2_OUTCOMES = {True: "holds", False: "does not hold", None: "tie (interval contains 0)"}
+H2_OUTCOMES = {True: "holds", False: "does not hold", None: "tie"}  # tie: the interval contains 0
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@ enumerate``, ``fdiv optimize`` (the convex program comes from the record's
 ``cvx_perspective``) and ``fdiv estimate``, checked against brute force.
 """
 
+import dataclasses
 import importlib
 import itertools
 import json
@@ -21,9 +22,10 @@ from typer.testing import CliRunner
 
 from tabular_fdiv import FdivError, get_divergence, make_problem, parse_divergences
 from tabular_fdiv.analysis.estimation import ESTIMATOR_REGISTRY, get_estimator
-from tabular_fdiv.analysis.evaluate import evaluate_class
-from tabular_fdiv.divergences import DIVERGENCES, perspective_cvx, variational_bound
+from tabular_fdiv.analysis.evaluate import evaluate_class, level_distributions, trajectory_table
+from tabular_fdiv.divergences import DIVERGENCES, alpha_divergence, perspective_cvx, variational_bound
 from tabular_fdiv.problems import ENVIRONMENTS
+from tabular_fdiv.trajectory import supports_dp
 
 #: The user's module: what docs/extending.md tells them to write, nothing more.
 EXTENSION = textwrap.dedent('''
@@ -225,7 +227,8 @@ def test_optimize_certifies_the_new_divergence_by_its_convex_program(extension):
     expert, learners = _brute_force(make_problem("ring", ring_states=3))
     truth = min(_triangular(expert, q) for q in learners.values())
     opt = doc["optima"]["triangular"]
-    assert opt["certified"] is True and opt["policy_name"] == min(learners, key=lambda k: _triangular(expert, learners[k]))
+    best = min(learners, key=lambda k: _triangular(expert, learners[k]))
+    assert opt["certified"] is True and opt["policy_name"] == best
     assert opt["value"] == pytest.approx(truth, rel=1e-12, abs=1e-15)  # the engine's exact value of the optimum
     assert opt["lower_bound"] <= opt["value"] and opt["value"] - opt["lower_bound"] <= 1e-9 * max(1.0, opt["value"])
 
@@ -235,6 +238,20 @@ def test_the_trajectory_level_enumerates_a_divergence_without_a_recursion(extens
     res = evaluate_class(problem, level="trajectory", divergences="triangular")
     assert get_divergence("triangular").trajectory is None
     assert np.all(np.isfinite(res.values["triangular"])) and res.values["triangular"].shape == (8,)
+
+
+def test_a_registered_recursion_is_asked_of_the_record(extension):
+    """A user's record with an AlphaSum recursion is exact at the trajectory level without enumeration."""
+    cubic = DIVERGENCES.register(dataclasses.replace(alpha_divergence(3.0), name="cubic", key="cubic"))
+    try:
+        problem = make_problem("ring", ring_states=3, eps=0.2)
+        pi = problem.policies.pi
+        assert supports_dp("cubic") and not supports_dp("triangular")
+        by_recursion = trajectory_table(problem.mdp, problem.expert, pi, [cubic])["cubic"]
+        p, q = level_distributions(problem.mdp, problem.expert, pi, "trajectory")  # every trajectory, enumerated
+        assert np.allclose(by_recursion, cubic(p, q), rtol=1e-10, atol=1e-14)
+    finally:
+        DIVERGENCES.unregister("cubic")
 
 
 # ------------------------------------------------------------ add an estimator

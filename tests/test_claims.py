@@ -147,6 +147,25 @@ def test_dagger_identity_counterexample_by_brute_force():
     assert own.holds is False and own.measured["argmins_differ"] >= 1
     assert all(o.holds for o in out if o.reading["states"] == "fixed")
     assert all(o.holds for o in out if o.reading["instances"] in ("bandit", "equal expert entropy"))
+    # the counterexample again by enumerating its trajectories: the learner's own states, both objectives
+    from tabular_fdiv.occupancy import enumerate_trajectories
+    from tabular_fdiv.paper.appendix_studies import _identity_instances
+
+    cx = own.measured["counterexample"]
+    mdp, expert, pis = _identity_instances("random", cx["instance"] + 1, 0)[cx["instance"]]
+    t = enumerate_trajectories(mdp, pis)
+    ll, kl = [], []
+    for n, pi in enumerate(pis):
+        visits = np.zeros(mdp.n_states)
+        for m in range(len(t)):
+            for s in t.states[m, :-1]:
+                visits[s] += t.prob[n, m] / mdp.horizon
+        ll.append(sum(visits[s] * expert[s, a] * -math.log(pi[s, a]) for s in range(mdp.n_states)
+                      for a in range(mdp.n_actions)))
+        kl.append(sum(visits[s] * expert[s, a] * math.log(expert[s, a] / pi[s, a]) for s in range(mdp.n_states)
+                      for a in range(mdp.n_actions)))
+    assert np.allclose(ll, cx["log_loss"], rtol=0, atol=1e-12) and np.allclose(kl, cx["kl"], rtol=0, atol=1e-12)
+    assert int(np.argmin(ll)) == cx["argmin_log_loss"][0] != int(np.argmin(kl)) == cx["argmin_kl"][0]
     # the identity gap is the expert's entropy under the learner's states, checked by explicit sums
     rng = np.random.default_rng(3)
     mdp = random_mdp(rng, 3, 2, 3)

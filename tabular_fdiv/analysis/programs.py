@@ -381,7 +381,7 @@ class _Program:
                     break
                 try:
                     status, value, dual = self._run(name, opts, deadline)
-                except cp.error.SolverError:
+                except (cp.error.SolverError, ValueError, ArithmeticError):  # SCS: "ScsWork allocation error!"
                     status = "solver_error"
                     continue
                 used = name

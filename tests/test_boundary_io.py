@@ -417,3 +417,16 @@ def test_optimize_time_limit_is_one_budget_for_every_divergence() -> None:
     optima = json.loads(res.stdout)["optima"]
     assert sum(o["seconds"] for o in optima.values()) < 3.0 * 1.1 + 2.0, {k: o["seconds"] for k, o in optima.items()}
     assert seconds < 3.0 + 10.0
+
+
+def test_optimize_tiny_control_noise_is_an_answer_or_one_line() -> None:
+    """eps = 1e-300 on the gridworld made SCS raise ValueError ("ScsWork allocation error!") through the
+    search: now a failed solver (certified: false) or a one-line error, never a traceback."""
+    res = run("optimize", "--env", "gridworld", "--horizon", "2", "--eps", "1e-300", "--divergence", "pearson",
+              "--time-limit", "3", "--json")
+    assert "Traceback" not in res.output and res.exit_code in (0, 2), (res.exit_code, res.stderr[-500:])
+    if res.exit_code == 0:
+        o = json.loads(res.stdout)["optima"]["pearson"]
+        assert o["lower_bound"] == "-inf" or o["lower_bound"] <= o["value"]
+    else:
+        one_line(res, "")

@@ -295,7 +295,12 @@ class _Program:
     # ------------------------------------------------------------- solve
     def _run(self, name: str, opts: dict[str, Any], deadline: float | None = None) -> tuple[str, float, float | None]:
         """One solver call: ``(status, primal value, dual value or None)``; the variables are set."""
-        with warnings.catch_warnings():  # cvxpy's "solution may be inaccurate": the status says it
+        import contextlib
+        import io
+
+        # cvxpy's "solution may be inaccurate": the status says it; a solver's own prints (SCS's "MKL Pardiso:
+        # ... ERROR: init_lin_sys_work failure") would land in the middle of --json on stdout
+        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
             warnings.simplefilter("ignore")
             return self._run_quiet(name, opts, deadline)
 

@@ -234,10 +234,13 @@ def test_library_values_are_refused_or_valid(cwd: Path, data: st.DataObject) -> 
     if p.opts[0] in base:  # replace the base's own value
         i = base.index(p.opts[0])
         base = base[:i] + base[i + 2:]
-    args = [*path, *base, p.opts[0], value]
+    as_json = ["--json"] if "--json" in {o for q in options_of(command) for o in q.opts} and p.opts[0] != "--json" else []
+    args = [*path, *base, p.opts[0], value, *as_json]
     before = snapshot(cwd)
     res, seconds = invoke(args)
     where = f"fdiv {' '.join(map(repr, args))}: exit {res.exit_code}, stderr {res.stderr!r}"
+    if res.exit_code == 0 and as_json:
+        json.loads(res.stdout)  # stdout holds the one JSON document and nothing else (no solver's prints)
     assert "Traceback" not in res.output and "Traceback" not in res.stderr, where
     assert res.exit_code in (0, 2), where
     if res.exit_code == 2:
@@ -338,10 +341,13 @@ def test_mutated_documents_every_file_option(cwd: Path, data: st.DataObject) -> 
     path, p = data.draw(st.sampled_from(FILE_CASES), label="option")
     (cwd / "m.json").write_bytes(data.draw(mutated(), label="document"))
     base = [a for a in base_args(path, dict(LEAVES)[path]) if a not in ("--env", "bandit")]
-    args = [*path, *base, p.opts[0], "m.json"]
+    as_json = ["--json"] if "--json" in {o for q in options_of(dict(LEAVES)[path]) for o in q.opts} else []
+    args = [*path, *base, p.opts[0], "m.json", *as_json]
     before = snapshot(cwd)
     res, seconds = invoke(args)
     where = f"fdiv {' '.join(args)}: exit {res.exit_code}, stderr {res.stderr!r}"
+    if res.exit_code == 0 and as_json:
+        json.loads(res.stdout)
     assert "Traceback" not in res.output and "Traceback" not in res.stderr, where
     assert res.exit_code in (0, 2), where
     if res.exit_code == 2:

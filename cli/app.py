@@ -202,7 +202,7 @@ def problem_command(fn: Callable[..., Any], without: Sequence[str] = ()) -> Call
     extra = [inspect.Parameter("env", kw, default=None, annotation=Annotated[Optional[str], typer.Option(
                  "--env", help=_env_help())]),
              inspect.Parameter("mdp", kw, default=None, annotation=Annotated[Optional[str], typer.Option(
-                 "--mdp", help="A JSON MDP file (instead of --env).")])]
+                 "--mdp", metavar="FILE", help="A JSON MDP file (instead of --env).")])]
     extra += [inspect.Parameter(o.name, kw, default=None, annotation=o.annotation()) for o in opts]
     clash = {p.name for p in own} & {p.name for p in extra}
     if clash:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 import math
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -89,14 +89,15 @@ def quantise(fig: Figure) -> Figure:
         for line in ax.get_lines():
             line.set_data(_round(line.get_xdata(orig=True)), _round(line.get_ydata(orig=True)))
         for coll in ax.collections:
-            offsets = coll.get_offsets()
+            offsets = np.asarray(coll.get_offsets())
             if len(offsets):
                 coll.set_offsets(_round_columns(np.asarray(offsets)))
             if isinstance(coll, LineCollection):
                 coll.set_segments([_round_columns(seg) for seg in coll.get_segments()])
             elif isinstance(coll, PolyCollection) and not isinstance(coll, PathCollection):
                 paths = coll.get_paths()  # (PolyCollection.set_paths takes vertex arrays, not Paths: keep the codes)
-                coll.set_verts_and_codes([_round_columns(p.vertices) for p in paths], [p.codes for p in paths])
+                codes: Any = [p.codes for p in paths]
+                coll.set_verts_and_codes([_round_columns(p.vertices) for p in paths], codes)
         for patch in ax.patches:
             if isinstance(patch, Rectangle):
                 x, y, w, h = (float(_round(v)) for v in (patch.get_x(), patch.get_y(), patch.get_width(),
@@ -119,7 +120,7 @@ def save_figure(fig: Figure, target: Any, fmt: str, *, dpi: int = 150) -> None:
     if fmt not in _METADATA:
         raise ValueError(f"format must be one of {', '.join(_METADATA)}, got {fmt!r}")
     quantise(fig)
-    with matplotlib.rc_context(_RC):
+    with matplotlib.rc_context(cast(Any, _RC)):
         fig.savefig(target, format=fmt, dpi=dpi if fmt == "png" else None, metadata=_METADATA[fmt])
 
 
@@ -132,9 +133,14 @@ def figure_bytes(fig: Figure, fmt: str = "png", *, dpi: int = 150) -> bytes:
     return buf.getvalue()
 
 
+def _owner(ax: Axes) -> Figure:
+    """The figure an ``ax`` given by the caller lives in."""
+    return cast(Figure, ax.figure)
+
+
 def _fig_ax(ax: Axes | None, size: tuple[float, float] = (4.0, 3.0)) -> tuple[Figure, Axes]:
     if ax is not None:
-        return ax.figure, ax
+        return _owner(ax), ax
     fig = Figure(figsize=size, dpi=150, layout="constrained")
     return fig, fig.add_subplot()
 
@@ -170,9 +176,9 @@ def cartoon_figure(fit: Any, axes: Sequence[Axes] | None = None) -> Figure:
         fig = Figure(figsize=(3.0 * len(keys), 2.6), dpi=150, layout="constrained")
         axes = fig.subplots(1, len(keys), sharey=True)
     else:
-        fig = axes[0].figure
+        fig = _owner(axes[0])
     deg = np.degrees(fit.angle)
-    for ax, key in zip(np.atleast_1d(axes), keys):
+    for ax, key in zip(np.atleast_1d(cast(Any, axes)), keys):
         ax.axvspan(-math.degrees(fit.obstacle), math.degrees(fit.obstacle), color="#dddddd")
         ax.fill_between(deg, fit.expert, color=COLOURS["expert"], alpha=0.25, label="expert")
         ax.plot(deg, fit.learners[key], color=COLOURS.get(key, "grey"), lw=2, label=LABELS.get(key, key))
@@ -182,7 +188,7 @@ def cartoon_figure(fit: Any, axes: Sequence[Axes] | None = None) -> Figure:
         ax.set_xlabel("steering angle (degrees)", fontsize=9)
         ax.legend(fontsize=7, frameon=False)
         _style(ax)
-    np.atleast_1d(axes)[0].set_ylabel("probability per grid cell", fontsize=9)
+    np.atleast_1d(cast(Any, axes))[0].set_ylabel("probability per grid cell", fontsize=9)
     return fig
 
 
@@ -314,9 +320,9 @@ def control_noise_figure(eps: np.ndarray, values: Mapping[str, Mapping[str, np.n
         fig = Figure(figsize=(3.2 * len(keys), 2.8), dpi=150, layout="constrained")
         axes = fig.subplots(1, len(keys))
     else:
-        fig = axes[0].figure
+        fig = _owner(axes[0])
     styles = {"A": "-", "B": ":", "M": "--"}
-    for ax, key in zip(np.atleast_1d(axes), keys):
+    for ax, key in zip(np.atleast_1d(cast(Any, axes)), keys):
         for pol, v in values[key].items():
             ax.plot(eps, v, ls=styles.get(pol, "-"), color=COLOURS.get(key, "grey"), lw=1.5, label=pol)
         best = np.array([values[key][p][i] for i, p in enumerate(optimal[key])])
@@ -340,8 +346,8 @@ def h2_figure(true: Mapping[str, np.ndarray], estimate: Mapping[str, np.ndarray]
         fig = Figure(figsize=(3.0 * len(keys), 3.0), dpi=150, layout="constrained")
         axes = fig.subplots(1, len(keys))
     else:
-        fig = axes[0].figure
-    for ax, key in zip(np.atleast_1d(axes), keys):
+        fig = _owner(axes[0])
+    for ax, key in zip(np.atleast_1d(cast(Any, axes)), keys):
         t, e = np.asarray(true[key], dtype=float), np.asarray(estimate[key], dtype=float)
         fin = np.isfinite(t) & np.isfinite(e)
         tn = t / np.max(t[fin]) if fin.any() else t
@@ -448,7 +454,7 @@ def switch_points_figure(sp: Any, keys: Sequence[str] = ("rkl", "js", "kl"), ax:
     noises = list(sp.result)
     fig, ax = _fig_ax(ax, (6.0, 0.45 * len(noises) * len(keys) + 1.2))
     colours = {"A": "#0072B2", "B": "#0072B2", "M": "#D55E00"}
-    y, ticks, labels = 0, [], []
+    y, ticks, labels = 0.0, [], []
     for noise in noises:
         for key in keys:
             for iv in sp.intervals(noise, key):

@@ -55,12 +55,14 @@ class Section:
         command: the command that prints it, as the README quotes it.
         produce: returns the block's markdown (what the command prints).
         slow: whether producing it takes minutes (then only the slow tests compare it).
+        requires: modules of an optional extra it needs (the tests skip it where they are missing).
     """
 
     name: str
     command: str
     produce: Callable[[], str]
     slow: bool = False
+    requires: tuple[str, ...] = ()
 
 
 @functools.cache
@@ -181,12 +183,13 @@ SECTIONS: dict[str, Section] = {s.name: s for s in (
                   "--top", "3")),
     Section("tutorial-frozenlake-trajectory",
             "fdiv optimize --env FrozenLake-v1 --horizon 8 --divergence kl,rkl --level trajectory --json",
-            _optima("--env", "FrozenLake-v1", "--horizon", "8", "--divergence", "kl,rkl", "--level", "trajectory")),
+            _optima("--env", "FrozenLake-v1", "--horizon", "8", "--divergence", "kl,rkl", "--level", "trajectory"),
+            requires=("gymnasium",)),
     Section("tutorial-frozenlake-nonslip",
             "fdiv divergence --env FrozenLake-v1 --horizon 8 --env-arg is_slippery=false --learner uniform "
             "--divergence kl,rkl,js,tv",
             _fdiv("divergence", "--env", "FrozenLake-v1", "--horizon", "8", "--env-arg", "is_slippery=false",
-                  "--learner", "uniform", "--divergence", "kl,rkl,js,tv")),
+                  "--learner", "uniform", "--divergence", "kl,rkl,js,tv"), requires=("gymnasium",)),
     Section("tutorial-certify-optimize", "fdiv optimize --env gridworld --divergence rkl,js --json",
             _optima("--env", "gridworld", "--divergence", "rkl,js")),
     Section("tutorial-certify-enumerate", "fdiv enumerate --env gridworld --divergence rkl,js --top 3",

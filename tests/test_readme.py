@@ -95,12 +95,16 @@ def test_h3_table_example_runs():
 def test_generated_readme_block_is_what_its_command_prints(name):
     """Every generated table in the README equals what its command prints now (python -m
     tabular_fdiv_cli.readme --write NAME regenerates it)."""
+    for module in SECTIONS[name].requires:
+        pytest.importorskip(module, reason=f"block {name} needs an optional extra ({module})")
     assert check_readme([name]) == {}
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", [n for n, sec in SECTIONS.items() if sec.slow])
 def test_generated_readme_block_slow(name):
+    for module in SECTIONS[name].requires:
+        pytest.importorskip(module, reason=f"block {name} needs an optional extra ({module})")
     assert check_readme([name]) == {}
 
 

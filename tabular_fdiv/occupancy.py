@@ -44,6 +44,8 @@ __all__ = [
     "state_per_time",
     "average_state",
     "state_distribution",
+    "trusted_state_per_time",
+    "trusted_state_distribution",
     "cost_to_go",
     "policy_value",
     "backward_induction",
@@ -243,7 +245,7 @@ def _per_time_one(mdp: FiniteMDP, pi: np.ndarray, rho: np.ndarray) -> None:
             np.dot(rows[t - 1], M, out=rows[t])
 
 
-def _state_per_time(mdp: FiniteMDP, pib: np.ndarray, product: str = "auto") -> np.ndarray:
+def trusted_state_per_time(mdp: FiniteMDP, pib: np.ndarray, product: str = "auto") -> np.ndarray:
     """:func:`state_per_time` for validated ``pib[n, s, a]`` (the trusted path between kernels)."""
     n, S, A = pib.shape
     rho = np.zeros((n, mdp.horizon + 1, S))
@@ -272,7 +274,7 @@ def state_per_time(mdp: FiniteMDP, pi: object, *, product: str = "auto") -> np.n
     n, S, A = pib.shape
     require("horizon" if n == 1 else "policies, horizon", float(n) * ((mdp.horizon + 1) * S + 2 * S * A) * FLOAT,
             f"the per-time state distributions of {n} policies over {mdp.horizon + 1} steps and {S} states")
-    return _out(_state_per_time(mdp, pib, product), batched)
+    return _out(trusted_state_per_time(mdp, pib, product), batched)
 
 
 def average_state(per_time: np.ndarray) -> np.ndarray:
@@ -280,7 +282,7 @@ def average_state(per_time: np.ndarray) -> np.ndarray:
     return per_time[..., :-1, :].mean(axis=-2)
 
 
-def _state_distribution(mdp: FiniteMDP, pib: np.ndarray, product: str = "auto") -> np.ndarray:
+def trusted_state_distribution(mdp: FiniteMDP, pib: np.ndarray, product: str = "auto") -> np.ndarray:
     """:func:`state_distribution` for validated ``pib[n, s, a]`` (the trusted path between kernels)."""
     n, S, _ = pib.shape
     T = mdp.horizon
@@ -311,7 +313,7 @@ def state_distribution(mdp: FiniteMDP, pi: object, *, product: str = "auto") -> 
     pib, batched = _batch(mdp, pi)
     n, S, _ = pib.shape
     require("policies", float(n) * 4 * S * FLOAT, f"the state distributions of {n} policies over {S} states")
-    return _out(_state_distribution(mdp, pib, product), batched)
+    return _out(trusted_state_distribution(mdp, pib, product), batched)
 
 
 def state_action_distribution(mdp: FiniteMDP, pi: object, *, product: str = "auto") -> np.ndarray:
@@ -319,7 +321,7 @@ def state_action_distribution(mdp: FiniteMDP, pi: object, *, product: str = "aut
     pib, batched = _batch(mdp, pi)
     n, S, _ = pib.shape
     require("policies", float(n) * 4 * S * FLOAT, f"the state distributions of {n} policies over {S} states")
-    rho = _state_distribution(mdp, pib, product)
+    rho = trusted_state_distribution(mdp, pib, product)
     return _out(rho[:, :, None] * pib, batched)
 
 

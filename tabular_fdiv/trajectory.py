@@ -30,7 +30,7 @@ import numpy as np
 from .divergences import DIVERGENCES, AlphaSum, ChainRule, Divergence, get_divergence
 from .errors import FdivError
 from .mdp import FiniteMDP
-from .occupancy import _state_distribution, propagate
+from .occupancy import trusted_state_distribution, propagate
 from .policy import as_policy_batch
 from .resources import FLOAT, require
 from .sampling import categorical
@@ -200,13 +200,13 @@ def dp_divergence(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, div: 
         T = mdp.horizon
         out = np.zeros(pl.shape[0])
         if form.forward:
-            rho_star = _state_distribution(mdp, pe[None])[0]
+            rho_star = trusted_state_distribution(mdp, pe[None])[0]
             per = kl(pe[None], pl, axis=-1)  # (n, S): KL(pi*(.|s) || pi(.|s))
             finite = np.where(rho_star[None] > 0, np.where(np.isfinite(per), per, 0.0), 0.0)
             out += form.forward * np.where(_infinite_kl(mdp, pe, pl, rho_star), np.inf,
                                            T * np.einsum("ns,s->n", finite, rho_star))
         if form.reverse:
-            rho = _state_distribution(mdp, pl)  # (n, S)
+            rho = trusted_state_distribution(mdp, pl)  # (n, S)
             per = kl(pl, pe[None], axis=-1)  # KL(pi(.|s) || pi*(.|s))
             finite = np.where(rho > 0, np.where(np.isfinite(per), per, 0.0), 0.0)
             out += form.reverse * np.where(_infinite_rkl(mdp, pe, pl, rho), np.inf, T * np.einsum("ns,ns->n", finite, rho))

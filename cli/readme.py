@@ -264,6 +264,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--write", action="store_true", help="regenerate the blocks in place")
     ap.add_argument("--check", action="store_true", help="exit 1 if a block differs from its command's output")
     args = ap.parse_args(argv)
+    if not README.is_file():  # an installed wheel: the documents live in the checkout only
+        print(f"error: readme: no README.md beside the package; the generated blocks are checked in a checkout "
+              f"(got {str(README)!r})", file=sys.stderr)
+        raise SystemExit(2)
     unknown = [n for n in args.names if n not in SECTIONS]
     if unknown:
         raise SystemExit(f"names: unknown block {unknown[0]!r} (known: {', '.join(SECTIONS)})")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tabular_fdiv import DIVERGENCES, FdivError, bandit, gridworld, random_mdp, random_policies
-from tabular_fdiv.analysis.certify import _hull_kind, certified_optimum, occupancy_program, time_indexed_occupancy
+from tabular_fdiv.analysis.certify import hull_kind, certified_optimum, occupancy_program, time_indexed_occupancy
 from tabular_fdiv.divergences import alpha_divergence, js_weighted, perspective_cvx
 from tabular_fdiv.analysis.evaluate import divergence_table, evaluate_class, level_distributions
 from tabular_fdiv.occupancy import state_per_time
@@ -101,7 +101,7 @@ def test_perspective_cvx_minimises_to_zero_and_refuses_bad_input():
 def test_noise_hulls_are_boxes(noise, A, eps, kind, rng):
     """The box constraints are the convex hull of the noisy one-hot options, exactly."""
     opts = noisy_choices(A, noise, eps)
-    k, lo, hi = _hull_kind(opts)
+    k, lo, hi = hull_kind(opts)
     assert k == kind
     # every point of the box simplex is a convex combination of the options, with the weights of the proof
     for _ in range(20):
@@ -118,8 +118,8 @@ def test_noise_hulls_are_boxes(noise, A, eps, kind, rng):
         order = np.argmax(opts - lo, axis=1) if kind == "low" else np.argmax(hi - opts, axis=1)
         assert np.all(w >= -1e-12) and w.sum() == pytest.approx(1.0)
         assert w[order] @ opts == pytest.approx(m, abs=1e-12)
-    assert _hull_kind(bandit().policy_class.options[0])[0] == "hull"
-    assert _hull_kind(np.array([[0.3, 0.7]]))[0] == "low"
+    assert hull_kind(bandit().policy_class.options[0])[0] == "hull"
+    assert hull_kind(np.array([[0.3, 0.7]]))[0] == "low"
 
 
 def test_time_indexed_occupancy_is_the_engine_recursion(rng):

@@ -31,7 +31,7 @@ from ..occupancy import (
     state_distribution,
 )
 from . import vim as _vim
-from .sides import RTOL, Sides, _pair
+from .sides import RTOL, Sides, pair_trajectories
 from .vim import *  # re-exported: the f-VIM and i-VIM relations
 
 __all__ = [
@@ -118,7 +118,7 @@ def information_loss(pa: np.ndarray, qa: np.ndarray, channel: np.ndarray, div: s
 def traj_ge_state_action(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, div: str | Divergence, *,
                          traj: Trajectories | None = None, limit: int = DEFAULT_TRAJECTORY_LIMIT) -> Sides:
     """Theorem 1: ``D_f(rho*(tau), rho(tau)) >= D_f(rho*(s, a), rho(s, a))``."""
-    d, t = _div(div), _pair(mdp, expert, learner, traj, limit)
+    d, t = _div(div), pair_trajectories(mdp, expert, learner, traj, limit)
     sa = state_action_distribution(mdp, np.stack([expert, learner]))
     return Sides(d(t.prob[0], t.prob[1]), d(sa[0], sa[1], axis=None), ">=")
 
@@ -126,7 +126,7 @@ def traj_ge_state_action(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray
 def traj_ge_state(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, div: str | Divergence, *,
                   traj: Trajectories | None = None, limit: int = DEFAULT_TRAJECTORY_LIMIT) -> Sides:
     """Corollary of Theorem 1: ``D_f(rho*(tau), rho(tau)) >= D_f(rho*(s), rho(s))``."""
-    d, t = _div(div), _pair(mdp, expert, learner, traj, limit)
+    d, t = _div(div), pair_trajectories(mdp, expert, learner, traj, limit)
     st = state_distribution(mdp, np.stack([expert, learner]))
     return Sides(d(t.prob[0], t.prob[1]), d(st[0], st[1]), ">=")
 
@@ -148,7 +148,7 @@ def gap_identity(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, div: s
     """
     if weight not in ("p", "q"):
         raise FdivError(f"weight: must be 'p' or 'q', got {weight!r}")
-    d, t = _div(div), _pair(mdp, expert, learner, traj, limit)
+    d, t = _div(div), pair_trajectories(mdp, expert, learner, traj, limit)
     K = sa_tally(mdp, t)
     joint_p, joint_q = t.prob[0][:, None] * K, t.prob[1][:, None] * K  # (m, z)
     pz, qz = joint_p.sum(axis=0), joint_q.sum(axis=0)
@@ -191,7 +191,7 @@ def state_tally(mdp: FiniteMDP, policy: np.ndarray, *, traj: Trajectories | None
 def rkl_equality(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, div: str | Divergence = "rkl", *,
                  traj: Trajectories | None = None, limit: int = DEFAULT_TRAJECTORY_LIMIT) -> Sides:
     """``D_f(rho*(tau), rho(tau)) = T E_{s ~ rho_pi} D_f(pi*(.|s), pi(.|s))`` (claimed for rkl)."""
-    d, t = _div(div), _pair(mdp, expert, learner, traj, limit)
+    d, t = _div(div), pair_trajectories(mdp, expert, learner, traj, limit)
     rho = state_distribution(mdp, learner)
     return Sides(d(t.prob[0], t.prob[1]), mdp.horizon * _per_state(d, expert, learner, rho), "==")
 
@@ -214,7 +214,7 @@ def dagger_tv_chain(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, *,
     Returned as two elementwise relations ``[TV(tau), T E TV] <= [T E TV, T sqrt(E KL)]``.
     """
     tv, kl = DIVERGENCES["tv"], DIVERGENCES["kl"]
-    t = _pair(mdp, expert, learner, traj, limit)
+    t = pair_trajectories(mdp, expert, learner, traj, limit)
     rho = state_distribution(mdp, learner)
     T = mdp.horizon
     middle = T * _per_state(tv, expert, learner, rho)
@@ -228,7 +228,7 @@ def bc_kl_identity(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, *, a
 
     ``as_printed=True`` drops the factor T, as the paper's display (eq. bc) does.
     """
-    kl, t = DIVERGENCES["kl"], _pair(mdp, expert, learner, traj, limit)
+    kl, t = DIVERGENCES["kl"], pair_trajectories(mdp, expert, learner, traj, limit)
     rho_star = state_distribution(mdp, expert)
     factor = 1 if as_printed else mdp.horizon
     return Sides(kl(t.prob[0], t.prob[1]), factor * _per_state(kl, expert, learner, rho_star), "==")
@@ -254,7 +254,7 @@ def variational_tightness(p: np.ndarray, q: np.ndarray, div: str | Divergence) -
 def rkl_ratio_upper_bound(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, *,
                           traj: Trajectories | None = None, limit: int = DEFAULT_TRAJECTORY_LIMIT) -> Sides:
     """Interactive DRE's bound: ``D_RKL(tau) / T <= E_{s ~ rho_pi} E_{a ~ pi}[pi/pi* - 1]`` (log x <= x - 1)."""
-    rkl, t = DIVERGENCES["rkl"], _pair(mdp, expert, learner, traj, limit)
+    rkl, t = DIVERGENCES["rkl"], pair_trajectories(mdp, expert, learner, traj, limit)
     rho = state_distribution(mdp, learner)
     ratio_term = np.zeros(mdp.n_states)
     for s in np.flatnonzero(rho > 0):

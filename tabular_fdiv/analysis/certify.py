@@ -21,7 +21,7 @@ The lower bound of a node is the solver's *dual* objective (Clarabel's
 ``obj_val_dual``, SCS's ``dobj``), less the duality gap where primal and dual
 disagree: a bound by weak duality, up to the solver's feasibility tolerance, which
 is set below ``rtol`` (:data:`CLARABEL_SETTINGS`).  Nodes whose value is infinite
-are found from supports, without a solver (:meth:`_Program.finite`); a node whose
+are found from supports, without a solver (:meth:`OccupancyProgram.finite`); a node whose
 program fails with every solver keeps its parent's bound (still a bound: it is a
 subset) and is branched further, down to single policies, which are evaluated
 exactly.  The branching state is the free state whose relaxed occupancy is furthest
@@ -45,13 +45,13 @@ from ..policy import ProductClass
 from ..problems.record import Problem
 from .evaluate import divergence_table, level_distributions
 from .programs import (
-    _MASS_TINY,
+    MASS_TINY,
     CLARABEL_SETTINGS,
     SOLVERS,
     ProgramResult,
-    _check_pins,
-    _hull_kind,  # noqa: F401  (the hull tests import it from here)
-    _Program,
+    check_pins,
+    hull_kind,  # noqa: F401  (the hull tests import it from here)
+    OccupancyProgram,
     occupancy_program,
     time_indexed_occupancy,
 )
@@ -142,13 +142,13 @@ class _Evaluator:
         return np.array([self.cache[key] for key in keys])
 
 
-def _round(prog: _Program, res: ProgramResult, pin: np.ndarray, expert: np.ndarray) -> np.ndarray:
+def _round(prog: OccupancyProgram, res: ProgramResult, pin: np.ndarray, expert: np.ndarray) -> np.ndarray:
     """The completion of a node: each free state's option nearest (L1) its time-averaged relaxed distribution."""
     X = res.occupancy
     mass = X.sum(axis=(0, 2))
     out = pin.copy()
     for s in np.flatnonzero(pin < 0):
-        target = X[:, s].sum(axis=0) / mass[s] if mass[s] > _MASS_TINY else expert[s]
+        target = X[:, s].sum(axis=0) / mass[s] if mass[s] > MASS_TINY else expert[s]
         out[s] = int(np.argmin(np.abs(prog.options[s] - target[None]).sum(axis=1)))
     return out
 
@@ -176,7 +176,7 @@ def _improve(ev: _Evaluator, choice: np.ndarray, value: float, sizes: np.ndarray
     return choice, value
 
 
-def _branch_state(prog: _Program, res: ProgramResult, pin: np.ndarray) -> int:
+def _branch_state(prog: OccupancyProgram, res: ProgramResult, pin: np.ndarray) -> int:
     """The free state whose relaxed occupancy is furthest (mass-weighted L1, over time) from a single option."""
     X = res.occupancy
     n = X.sum(axis=-1)  # (T, S)
@@ -198,7 +198,7 @@ class _Search:
         self.start = time.perf_counter()
         self.deadline = None if time_limit is None else self.start + time_limit  # every program's solver limit
         self.d, self.rtol, self.local_search = d, rtol, local_search
-        self.prog = _Program(problem, d, solver)
+        self.prog = OccupancyProgram(problem, d, solver)
         self.ev = _Evaluator(problem, d, self.prog.pc)
         self.expert = problem.expert
         self.failures = 0
@@ -207,7 +207,7 @@ class _Search:
         self.heap: list[tuple[float, int, np.ndarray, ProgramResult]] = []
         self.counter = 0
         self.stopped: str | None = None
-        root_pin = _check_pins(self.prog, None)
+        root_pin = check_pins(self.prog, None)
         self.root = self.solve(root_pin, None)
         choice = _round(self.prog, self.root, root_pin, self.expert)
         self.best_choice, self.best = _improve(self.ev, choice, float(self.ev(choice)[0]), self.prog.sizes,

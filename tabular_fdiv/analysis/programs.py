@@ -13,7 +13,7 @@ they form are exactly the polytope
   state's options (the executed distributions the class may pick there).  Under
   ``uniform`` noise that hull is ``x_t(s, a) >= (eps/A) n_t(s)``; under
   ``uniform_other`` it is the box ``[eps/(A-1), 1-eps]`` (one side of it binding,
-  see :func:`_hull_kind` for the proof); a state with one fixed option ``m`` has
+  see :func:`hull_kind` for the proof); a state with one fixed option ``m`` has
   ``x_t(s, a) = m_a n_t(s)``.  Options of any other shape are written as the hull
   itself, ``x_t(s, .) = sum_k w_t(s, k) o_k`` with ``w >= 0``.
 
@@ -81,7 +81,7 @@ CLARABEL_RELAXED: dict[str, Any] = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, 
 SCS_SETTINGS: dict[str, Any] = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 100_000}
 
 #: Mass below which a state counts as unreached when a policy is read off an occupancy.
-_MASS_TINY = 1e-14
+MASS_TINY = 1e-14
 
 
 # ---------------------------------------------------------------- results
@@ -134,7 +134,7 @@ class ProgramResult:
 
 
 # ------------------------------------------------------- the class as a hull
-def _hull_kind(options: np.ndarray, atol: float = 1e-12) -> tuple[str, np.ndarray, np.ndarray]:
+def hull_kind(options: np.ndarray, atol: float = 1e-12) -> tuple[str, np.ndarray, np.ndarray]:
     """How the convex hull of a state's options ``o[k, a]`` is written: ``("low" | "high" | "hull", lo, hi)``.
 
     ``lo``, ``hi``: the entrywise minimum and maximum of the options.
@@ -208,7 +208,7 @@ def time_indexed_occupancy(problem: Problem, policy: np.ndarray) -> np.ndarray:
 
 
 # ------------------------------------------------------------ the program
-class _Program:
+class OccupancyProgram:
     """The convex program of one problem and divergence, compiled once; pins are parameters.
 
     Every state keeps an occupancy variable ``V[t, s, .]`` inside its hull; the
@@ -233,7 +233,7 @@ class _Program:
         self.pc = pc
         self.options = pc.options
         self.sizes = np.array(pc.sizes)
-        kinds = [_hull_kind(o) for o in pc.options]
+        kinds = [hull_kind(o) for o in pc.options]
         self.kinds = tuple(k for k, _, _ in kinds)
         self.lo0 = np.stack([lo for _, lo, _ in kinds])
         self.hi0 = np.stack([hi for _, _, hi in kinds])
@@ -430,7 +430,7 @@ class _Program:
         for s, opts in enumerate(allowed):
             mean = opts.mean(axis=0)
             for t in range(self.T):
-                if n[t, s] <= _MASS_TINY:
+                if n[t, s] <= MASS_TINY:
                     pi[t, s] = mean
                 elif opts.shape[0] == 1:
                     pi[t, s] = opts[0]
@@ -471,11 +471,11 @@ def occupancy_program(problem: Problem, divergence: str | Divergence, *, pinned:
         its exact value, status, duality gap and seconds.
     """
     d = get_divergence(divergence)
-    prog = _Program(problem, d, solver)
-    return prog.solve(_check_pins(prog, pinned))
+    prog = OccupancyProgram(problem, d, solver)
+    return prog.solve(check_pins(prog, pinned))
 
 
-def _check_pins(prog: _Program, pinned: np.ndarray | None) -> np.ndarray:
+def check_pins(prog: OccupancyProgram, pinned: np.ndarray | None) -> np.ndarray:
     S = prog.S
     if pinned is None:
         return np.where(prog.sizes == 1, 0, -1).astype(np.int64)

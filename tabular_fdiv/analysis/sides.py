@@ -60,6 +60,7 @@ class Sides:
         return self.violation() <= rtol
 
 
-def _pair(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray,
-          traj: Trajectories | None, limit: int) -> Trajectories:
+def pair_trajectories(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray,
+                      traj: Trajectories | None, limit: int) -> Trajectories:
+    """The trajectories of the pair (expert, learner), enumerated unless given."""
     return traj if traj is not None else enumerate_trajectories(mdp, np.stack([expert, learner]), limit=limit)

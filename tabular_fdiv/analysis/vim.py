@@ -17,7 +17,7 @@ from ..divergences import DIVERGENCES, Divergence, get_divergence, variational_b
 from ..errors import FdivError
 from ..mdp import FiniteMDP
 from ..occupancy import DEFAULT_TRAJECTORY_LIMIT, Trajectories, state_distribution
-from .sides import Sides, _pair
+from .sides import Sides, pair_trajectories
 
 __all__ = [
     "PRINTED_VIM",
@@ -222,6 +222,6 @@ def ivim_optimal_value(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, 
     """At ``V* = log(pi/pi*)``: ``T (J(V*) + 1) = D_RKL(rho*(tau), rho(tau))`` (the estimator is exact)."""
     if not _ivim_applicable(mdp, expert, learner):
         return Sides(0.0, 0.0, "==", applicable=False)
-    t = _pair(mdp, expert, learner, traj, limit)
+    t = pair_trajectories(mdp, expert, learner, traj, limit)
     j = ivim_objective(mdp, expert, learner, ivim_optimal_estimator(expert, learner))
     return Sides(mdp.horizon * (j + 1.0), DIVERGENCES["rkl"](t.prob[0], t.prob[1]), "==")

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from scipy.special import log_expit
 
-__all__ = ["LOG2"]
+__all__ = ["LOG2", "NUMPY_NS", "namespace_of", "cvxpy_module", "cvx_power"]
 
 LOG2 = math.log(2.0)
 
@@ -50,10 +50,10 @@ class _ArrayAPINS:
         return v
 
 
-_NUMPY = _NumpyNS()
+NUMPY_NS = _NumpyNS()
 
 
-def _ns(x: Any) -> Any:
+def namespace_of(x: Any) -> Any:
     """The elementary functions for ``x``'s array library: numpy/scipy, or the array API (torch).
 
     The registry's ``f_star`` and ``g_f`` go through this, so the same formula
@@ -61,22 +61,22 @@ def _ns(x: Any) -> Any:
     :mod:`tabular_fdiv.mujoco.training`; array_api_compat is imported only for non-numpy input.
     """
     if isinstance(x, (np.ndarray, np.generic, float, int)):
-        return _NUMPY
+        return NUMPY_NS
     from array_api_compat import array_namespace
 
     return _ArrayAPINS(array_namespace(x))
 
 
-def _cp() -> Any:
+def cvxpy_module() -> Any:
     """cvxpy, imported on first use (it is a dependency, but slow to import)."""
     import cvxpy
 
     return cvxpy
 
 
-def _cvx_power(v: Any, e: float) -> Any:
+def cvx_power(v: Any, e: float) -> Any:
     """``v ** e`` as an exact cone (no rational approximation of the exponent)."""
-    cp = _cp()
+    cp = cvxpy_module()
     if e == 0.5:
         return cp.sqrt(v)
     if e == 2.0:

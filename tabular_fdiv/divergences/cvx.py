@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import FdivError
-from .backends import _cp
+from .backends import cvxpy_module
 from .record import Array, Divergence
 from .registry import DIVERGENCES, get_divergence
 
@@ -53,7 +53,7 @@ def perspective_cvx(div: str | Divergence, p: Array, q: Any) -> tuple[Any, list[
         raise FdivError(f"perspective: p must be 1-D with the shape of q {tuple(q.shape)}, got {p.shape}")
     if not np.all(np.isfinite(p)) or np.any(p < 0):
         raise FdivError("perspective: p must be finite and non-negative")
-    cp = _cp()
+    cp = cvxpy_module()
     on, off = np.flatnonzero(p > 0), np.flatnonzero(p == 0)
     expr: Any = cp.Constant(0.0)
     constraints: list[Any] = []

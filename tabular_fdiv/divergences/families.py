@@ -17,7 +17,7 @@ from scipy.special import expit
 
 from ..errors import FdivError
 from ..inputs import number
-from .backends import _cp, _cvx_power, _ns
+from .backends import cvxpy_module, cvx_power, namespace_of
 from .record import AlphaSum, Array, Divergence, Formula, Interval, Ratio
 
 __all__ = ["Family", "js_weighted", "alpha_divergence", "check_param"]
@@ -67,7 +67,7 @@ def js_weighted(pi: float = 0.5) -> Divergence:
                                                    + c * q * np.logaddexp(log_pi + L, log_c)))
 
     def cvx_perspective(v: Any) -> Any:  # v f(1/v) = pi KL(1 || m) + c KL(v || m), m = pi + c v
-        cp = _cp()
+        cp = cvxpy_module()
         m = pi + c * v
         return pi * cp.rel_entr(1.0, m) + c * cp.rel_entr(v, m)
 
@@ -76,13 +76,13 @@ def js_weighted(pi: float = 0.5) -> Divergence:
         key="js_weighted" if pi == 0.5 else f"js_weighted={pi:g}",
         title=f"weighted Jensen-Shannon (pi = {pi:g})",
         f=f,
-        f_star=lambda t: c * (math.log(c) - _ns(t).log1p(-pi * _ns(t).exp(t / pi))),
+        f_star=lambda t: c * (math.log(c) - namespace_of(t).log1p(-pi * namespace_of(t).exp(t / pi))),
         f_star_prime=lambda t: c * np.exp(t / pi) / (1.0 - pi * np.exp(t / pi)),
         g_f_prime=lambda v: pi * expit(-np.asarray(v, dtype=float)),
-        f_star_cvx=lambda t: c * math.log(c) - c * _cp().log(1.0 - pi * _cp().exp(t / pi)),
+        f_star_cvx=lambda t: c * math.log(c) - c * cvxpy_module().log(1.0 - pi * cvxpy_module().exp(t / pi)),
         f_prime=lambda u: np.where(u < 1.0, pi * (np.log(u) - np.log(pi * u + c)),
                                    -pi * np.log1p(c * (1.0 / np.maximum(u, 1.0) - 1.0))),
-        g_f=lambda v: top + pi * _ns(v).log_expit(v),
+        g_f=lambda v: top + pi * namespace_of(v).log_expit(v),
         f_star_domain=Interval(-math.inf, top),
         f_at_zero=-c * math.log(c),
         f_prime_at_zero=-math.inf,
@@ -116,13 +116,13 @@ def alpha_divergence(alpha: float = 0.5) -> Divergence:
     f_star, star_cvx = _alpha_conjugate(a)
     if a > 1:
         domain = Interval(-math.inf, math.inf)
-        g_f: Formula = lambda v: _ns(v).identity(v)
+        g_f: Formula = lambda v: namespace_of(v).identity(v)
         g_prime: Formula = lambda v: np.ones_like(np.asarray(v, dtype=float))
         at_zero, slope_zero, slope_inf = 1.0 / a, -1.0 / (a - 1.0), math.inf
     else:
         top = 1.0 / (1.0 - a)
         domain = Interval(-math.inf, top, hi_closed=a < 0)
-        g_f = lambda v: -top * _ns(v).expm1(-v)
+        g_f = lambda v: -top * namespace_of(v).expm1(-v)
         g_prime = lambda v: top * np.exp(-np.asarray(v, dtype=float))
         at_zero = 1.0 / a if a > 0 else math.inf
         slope_zero, slope_inf = -math.inf, top
@@ -146,7 +146,7 @@ def alpha_divergence(alpha: float = 0.5) -> Divergence:
         perspective=_alpha_terms(a),
         f_prime_log=lambda L: np.expm1((a - 1.0) * L) / (a - 1.0),
         # v^(1-a) is concave for 0 < a < 1 (divided by a (a - 1) < 0), convex for a < 0 or a > 1
-        cvx_perspective=lambda v: (_cvx_power(v, 1.0 - a) - (1.0 - a) * v - a) / den,
+        cvx_perspective=lambda v: (cvx_power(v, 1.0 - a) - (1.0 - a) * v - a) / den,
         trajectory=AlphaSum(a, den),
         params=(("alpha", a),),
     )
@@ -157,13 +157,13 @@ def _alpha_conjugate(a: float) -> tuple[Formula, Callable[[Any], Any]]:
     expo = a / (a - 1.0)
 
     def f_star(t: Array) -> Array:
-        xp = _ns(t)
+        xp = namespace_of(t)
         y = 1.0 + (a - 1.0) * t
         val = (xp.pow(xp.maximum(y, 0.0), a / (a - 1.0)) - 1.0) / a
         return xp.where(y > 0, val, -1.0 / a) if a > 1 else val
 
     def star_cvx(t: Any) -> Any:
-        cp = _cp()
+        cp = cvxpy_module()
         y = 1.0 + (a - 1.0) * t
         if a > 1:  # convex power of the positive part
             return (cp.power(cp.pos(y), expo) - 1.0) / a

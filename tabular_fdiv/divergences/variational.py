@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from .backends import _NUMPY, _ns
+from .backends import NUMPY_NS, namespace_of
 from .record import Array, Divergence
 from .registry import get_divergence
 
@@ -78,8 +78,8 @@ def variational_bound_samples(div: str | Divergence, phi_p: Any, phi_q: Any) -> 
     ``nan`` gradient; values are taken finite there, as a discriminator's are).
     """
     d = get_divergence(div)
-    xp = _ns(phi_q)
-    if xp is _NUMPY:
+    xp = namespace_of(phi_q)
+    if xp is NUMPY_NS:
         a = np.asarray(phi_p, dtype=float).ravel()
         b = np.asarray(phi_q, dtype=float).ravel()
         w_p = np.full(a.size, 1.0 / max(a.size, 1))

@@ -453,7 +453,8 @@ def reproduce_cmd(
     out: Annotated[Optional[str], typer.Option("--out", help="Directory for the figures and report.html (default "
                                                               "reproduction/, reproduction/quick/ with --quick; "
                                                               "--out figures rewrites the committed figures).")] = None,
-    quick: Annotated[bool, typer.Option("--quick", help="A reduced run (fewer seeds and samples), under a minute; its "
+    quick: Annotated[bool, typer.Option("--quick", help="A reduced run (fewer seeds and samples; each stage's "
+                                                         "time is in report.html); its "
                                                          "figures go to reproduction/quick/ (never over the full run's) and "
                                                          "its claims list commands for the quick numbers.")] = False,
     seed: Annotated[Optional[int], typer.Option("--seed", help="Seed of every random experiment (>= 0).")] = None,

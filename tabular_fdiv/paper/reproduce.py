@@ -71,7 +71,7 @@ class Settings:
 
     @classmethod
     def quick(cls, seed: int = 0) -> "Settings":
-        """A reduced run (under a minute on two cores)."""
+        """A reduced run: fewer seeds, samples and cases (each stage's measured time is in report.html)."""
         return cls(seed=seed, check_cases=12, h2_samples=300, h2_repeats=3, h2_policies=30, h3_seeds_bandit=6,
                    h3_seeds_grid=4, h3_iterations=60, sweep_steps=13, rollouts=15)
 

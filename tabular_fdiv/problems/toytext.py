@@ -9,7 +9,9 @@ finite MDP read from the model table, an expert (discounted-optimal under the
 environment's reward, or uniform) executed under control noise, the
 deterministic policy class under the same noise, and a grid layout where the
 environment is a grid.  Gymnasium is imported only when a problem is built,
-never by ``import tabular_fdiv.problems.toytext``.
+never by ``import tabular_fdiv.problems.toytext``.  The model table is read
+by :mod:`tabular_fdiv.problems.model_table` (:func:`toytext_mdp`, re-exported
+here), with the terminal handling below.
 
 Terminal handling
 -----------------
@@ -57,7 +59,6 @@ has the same effect there), so FrozenLake 4x4 has ``4 ** 11`` policies.
 from __future__ import annotations
 
 import math
-import operator
 import re
 import warnings
 from collections.abc import Mapping, Sequence
@@ -69,13 +70,11 @@ from scipy import sparse
 
 from .. import inputs
 from ..errors import FdivError
-from ..mdp import SPARSE_MIN_ENTRIES, FiniteMDP
 from ..policy import NOISE_MODELS, get_noise
-from ..resources import FLOAT, require
+from .model_table import TableError, check_horizon, grid_layout, toytext_mdp
 from .record import (
     MAX_HORIZON,
     ClassSpec,
-    GridLayout,
     Problem,
     Settings,
     check_eps,
@@ -110,22 +109,6 @@ VI_MAX_ITER = 100_000
 _GYM_MISSING = "env: gymnasium is not installed; pip install 'tabular-fdiv[gym]' (in a checkout: pip install '.[gym]')"
 _UNKNOWN = ("env: unknown environment {id!r}{why} (known: bandit, gridworld, and gymnasium toy-text ids such as "
             + ", ".join(TOYTEXT_IDS) + ")")
-
-#: Action labels of the known toy-text classes (by class name, so no import is needed).
-_ACTIONS = {
-    "FrozenLakeEnv": ("left", "down", "right", "up"),
-    "CliffWalkingEnv": ("up", "right", "down", "left"),
-    "TaxiEnv": ("south", "north", "east", "west", "pickup", "dropoff"),
-}
-
-
-class _TableError(FdivError):
-    """The environment was made but its model table is unusable (bad settings or not tabular)."""
-
-    def __init__(self, message: str, reason: str) -> None:
-        super().__init__(message)
-        self.reason = reason
-
 
 # ------------------------------------------------------------------ settings
 @dataclass(frozen=True)
@@ -165,7 +148,7 @@ class GymSettings(Settings):
             raise FdivError(f"env: must be a gymnasium id such as FrozenLake-v1 (got {self.env!r})")
         object.__setattr__(self, "env", self.env.strip())
         _check_registered(self.env)
-        object.__setattr__(self, "horizon", _check_horizon(self.horizon))
+        object.__setattr__(self, "horizon", check_horizon(self.horizon))
         object.__setattr__(self, "env_args", _typed_env_args(self.env, _check_env_args(self.env_args)))
         object.__setattr__(self, "noise", get_noise(self.noise).name)
         object.__setattr__(self, "eps", check_eps("eps", self.eps))
@@ -182,12 +165,12 @@ class GymSettings(Settings):
                 warnings.simplefilter("ignore")
                 try:
                     mdp, R, absorbing = toytext_mdp(env, self.horizon)
-                except _TableError as e:
+                except TableError as e:
                     if self.env_args:
                         raise FdivError(f"env-arg: {_show_args(self.env_args)} not accepted by {self.env}: "
                                         f"{e.reason}") from None
                     raise
-                layout = _layout(env.unwrapped, mdp)
+                layout = grid_layout(env.unwrapped, mdp)
         finally:
             _close(env)
         S, A = mdp.n_states, mdp.n_actions
@@ -253,12 +236,6 @@ def _parse_value(raw: str) -> Any:
     if _FLOAT.fullmatch(raw):
         return float(raw)
     return raw
-
-
-def _check_horizon(horizon: object) -> int:
-    if horizon is None:
-        raise FdivError("horizon: required for gymnasium environments (--horizon T)")
-    return inputs.integer("horizon", horizon, 1, MAX_HORIZON)
 
 
 def _check_gamma(gamma: object) -> float:
@@ -408,248 +385,6 @@ def _close(env: Any) -> None:
             env.close()
     except Exception:  # pragma: no cover - closing a toy-text env does not fail
         pass
-
-
-# ------------------------------------------------------------------ the MDP
-def _env_name(env: Any) -> str:
-    base = getattr(env, "unwrapped", env)
-    spec = getattr(env, "spec", None) or getattr(base, "spec", None)
-    return str(getattr(spec, "id", None) or type(base).__name__)
-
-
-def _class_names(base: Any) -> set[str]:
-    return {c.__name__ for c in type(base).__mro__}
-
-
-def toytext_mdp(env: Any, horizon: int) -> tuple[FiniteMDP, np.ndarray, np.ndarray]:
-    """The finite MDP of a toy-text environment, its expected reward and its absorbing states.
-
-    Reads ``env.unwrapped.P`` and ``env.unwrapped.initial_state_distrib``
-    (``isd`` in older versions) with the terminal handling of the module
-    docstring.  Gymnasium itself is not imported here (a stand-in with the
-    same attributes works).
-
-    Returns:
-        ``(mdp, R, absorbing)``: the MDP (``S`` table states plus the absorbing
-        copies; labels as in :class:`GymSettings`), the expected reward
-        ``R[s, a] = sum prob * reward`` (0 at absorbing states), and the mask
-        ``absorbing[s]`` of the states made absorbing and the copies.
-
-    Raises:
-        FdivError: no model table, a malformed table or initial distribution,
-            a dense ``P`` over 2 GiB, or a bad horizon.
-    """
-    horizon = _check_horizon(horizon)
-    base = getattr(env, "unwrapped", env)
-    name = _env_name(env)
-    table = getattr(base, "P", None)
-    if (not isinstance(table, (Mapping, Sequence)) or isinstance(table, (str, bytes))
-            or len(table) == 0):
-        raise FdivError(f"env: {name} is not a tabular toy-text environment (no model table env.unwrapped.P)")
-    if getattr(base, "fickle_passenger", False):
-        raise _TableError(f"env: {name} with fickle_passenger=True is not tabular (its destination changes "
-                          "are not in the model table)",
-                          "the fickle passenger's destination changes are not in the model table")
-    S = len(table)
-    try:
-        A = len(table[0])
-    except Exception:
-        raise _bad_table(name, "P[0]", "missing or not a list of actions") from None
-    if A == 0:
-        raise _bad_table(name, "P[0]", "has no actions")
-    _size_guard(name, S, A)
-
-    src: list[int] = []
-    nxt: list[int] = []
-    prob: list[float] = []
-    rew: list[float] = []
-    done: list[bool] = []
-    for s in range(S):
-        try:
-            row = table[s]
-        except Exception:
-            raise _bad_table(name, f"P[{s}]", "missing") from None
-        if not hasattr(row, "__len__") or len(row) != A:
-            raise _bad_table(name, f"P[{s}]", f"expected {A} actions")
-        for a in range(A):
-            try:
-                entries = row[a]
-            except Exception:
-                raise _bad_table(name, f"P[{s}][{a}]", "missing") from None
-            total = 0.0
-            for entry in entries:
-                try:
-                    p, x, r, d = entry
-                    p, r, x = float(p), float(r), operator.index(x)
-                except Exception:
-                    raise _bad_table(name, f"P[{s}][{a}]", f"expected (prob, next_state, reward, terminated) "
-                                     f"entries (got {entry!r})") from None
-                if not (math.isfinite(p) and 0.0 <= p <= 1.0 + 1e-12):
-                    raise _bad_table(name, f"P[{s}][{a}]", f"probability {p!r} outside [0, 1]")
-                if not 0 <= x < S:
-                    raise _bad_table(name, f"P[{s}][{a}]", f"next state {x} outside [0, {S - 1}]")
-                if not math.isfinite(r):
-                    raise _bad_table(name, f"P[{s}][{a}]", f"reward {r!r} is not finite")
-                total += p
-                src.append(s * A + a)
-                nxt.append(x)
-                prob.append(p)
-                rew.append(r)
-                done.append(bool(d))
-            if abs(total - 1.0) > 1e-9:
-                raise _bad_table(name, f"P[{s}][{a}]", f"probabilities sum to {total!r}, not 1")
-
-    isd = getattr(base, "initial_state_distrib", None)
-    if isd is None:
-        isd = getattr(base, "isd", None)
-    try:
-        rho = np.asarray(isd, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        rho = np.zeros(0)
-    if (isd is None or rho.shape != (S,) or not np.all(np.isfinite(rho)) or np.any(rho < 0)
-            or abs(rho.sum() - 1.0) > 1e-9):
-        raise _TableError(f"env: {name} has no valid initial state distribution over its {S} states "
-                          "(env.unwrapped.initial_state_distrib)", "no valid initial state distribution")
-
-    src_a = np.asarray(src, dtype=np.int64)
-    nxt_a = np.asarray(nxt, dtype=np.int64)
-    prob_a = np.asarray(prob, dtype=float)
-    rew_a = np.asarray(rew, dtype=float)
-    done_a = np.asarray(done, dtype=bool)
-    src_state = src_a // A
-    pos = prob_a > 0
-    initial = rho > 0
-
-    entered_term = np.zeros(S, dtype=bool)
-    entered_term[nxt_a[done_a & pos]] = True
-    made = np.zeros(S, dtype=bool)  # the states made absorbing themselves (fixpoint)
-    while True:
-        live = pos & ~done_a & ~made[src_state]
-        entered_live = np.zeros(S, dtype=bool)
-        entered_live[nxt_a[live]] = True
-        new = entered_term & ~entered_live & ~initial
-        if np.array_equal(new, made):
-            break
-        made = new
-    copied = np.flatnonzero(entered_term & ~made)
-    S_total = S + copied.size
-    _size_guard(name, S_total, A)
-    target = np.arange(S)
-    target[copied] = S + np.arange(copied.size)
-
-    dest = np.where(done_a, target[nxt_a], nxt_a)
-    R = np.zeros(S_total * A)
-    np.add.at(R, src_a, prob_a * rew_a)
-    R = R.reshape(S_total, A)
-    absorbing = np.zeros(S_total, dtype=bool)
-    absorbing[:S] = made
-    absorbing[S:] = True
-    R[absorbing] = 0.0
-    P = _table_transitions(src_a, dest, prob_a, absorbing, S_total, A)
-    rho0 = np.zeros(S_total)
-    rho0[:S] = rho / rho.sum()
-
-    labels = _state_labels(base, S)
-    labels = labels + tuple(f"{labels[x]}*" for x in copied)
-    if len(set(labels)) != len(labels):
-        labels = tuple(str(s) for s in range(S)) + tuple(f"{x}*" for x in copied)
-    actions = _ACTIONS.get(next((n for n in _ACTIONS if n in _class_names(base)), ""), ())
-    if len(actions) != A:
-        actions = tuple(str(a) for a in range(A))
-    mdp = FiniteMDP(P, rho0, horizon, states=labels, actions=actions, name=name)
-    absorbing.setflags(write=False)
-    return mdp, R, absorbing
-
-
-def _bad_table(name: str, where: str, why: str) -> _TableError:
-    return _TableError(f"env: {name} has a malformed model table at {where}: {why}",
-                       f"malformed model table at {where}: {why}")
-
-
-def _size_guard(name: str, S: int, A: int) -> None:
-    """Refuse tables whose per-state work alone would not fit (the transitions themselves are sparse when large)."""
-    require("env", 16.0 * S * A * FLOAT, f"the model of {name} ({S} states x {A} actions)")
-
-
-def _table_transitions(src: np.ndarray, dest: np.ndarray, prob: np.ndarray, absorbing: np.ndarray, S: int,
-                       A: int) -> Any:
-    """``P[(s, a), s']`` from the table's entries: dense ``(S, A, S)`` while small, else CSR.
-
-    Absorbing states loop on themselves; every row is renormalised (the table's
-    rows sum to one within 1e-9; the MDP's check must never trip on rounding).
-    """
-    if float(S) * A * S <= SPARSE_MIN_ENTRIES:
-        P = np.zeros((S * A, S))
-        np.add.at(P, (src, dest), prob)
-        P = P.reshape(S, A, S)
-        for x in np.flatnonzero(absorbing):
-            P[x] = 0.0
-            P[x, :, x] = 1.0
-        P /= P.sum(axis=2, keepdims=True)
-        return P
-    keep = ~absorbing[src // A] & (prob > 0)
-    loops = np.flatnonzero(absorbing)
-    rows = np.concatenate([src[keep], (loops[:, None] * A + np.arange(A)).ravel()])
-    cols = np.concatenate([dest[keep], np.repeat(loops, A)])
-    vals = np.concatenate([prob[keep], np.ones(loops.size * A)])
-    P = sparse.csr_array((vals, (rows, cols)), shape=(S * A, S))
-    sums = np.asarray(P.sum(axis=1)).ravel()
-    P.data /= np.repeat(sums, np.diff(P.indptr))
-    return P
-
-
-def _grid_shape(base: Any, S: int) -> tuple[int, int] | None:
-    names = _class_names(base)
-    shape: Any = None
-    if "FrozenLakeEnv" in names and getattr(base, "desc", None) is not None:
-        shape = np.shape(base.desc)
-    elif "CliffWalkingEnv" in names:
-        shape = tuple(getattr(base, "shape", (4, 12)))
-    if shape is None or len(shape) != 2 or int(shape[0]) * int(shape[1]) != S:
-        return None
-    return int(shape[0]), int(shape[1])
-
-
-def _state_labels(base: Any, S: int) -> tuple[str, ...]:
-    grid = _grid_shape(base, S)
-    if grid is not None:
-        return tuple(f"{s // grid[1]},{s % grid[1]}" for s in range(S))
-    if "TaxiEnv" in _class_names(base) and callable(getattr(base, "decode", None)):
-        try:
-            return tuple(",".join(str(int(v)) for v in base.decode(s)) for s in range(S))
-        except Exception:  # pragma: no cover - a Taxi look-alike without the usual decode
-            pass
-    return tuple(str(s) for s in range(S))
-
-
-def _layout(base: Any, mdp: FiniteMDP) -> GridLayout | None:
-    """The grid layout of FrozenLake and CliffWalking (``None`` elsewhere)."""
-    S = len(base.P)
-    grid = _grid_shape(base, S)
-    if grid is None:
-        return None
-    rows, cols = grid
-    starts = np.flatnonzero(mdp.rho0 > 0)
-    start = int(starts[0]) if starts.size == 1 else None
-    marks: dict[int, str] = {}
-    names = _class_names(base)
-    if "FrozenLakeEnv" in names:
-        desc = np.asarray(base.desc)
-        for s in range(S):
-            cell = desc[s // cols, s % cols]
-            letter = cell.decode() if isinstance(cell, bytes) else str(cell)
-            if letter in ("H", "G"):
-                marks[s] = letter
-    else:
-        cliff = getattr(base, "_cliff", None)
-        cliff = np.asarray(cliff, dtype=bool) if cliff is not None else None
-        if cliff is None or cliff.shape != (rows, cols):
-            cliff = np.zeros((rows, cols), dtype=bool)
-            cliff[rows - 1, 1:-1] = True
-        for r, c in np.argwhere(cliff):
-            marks[int(r * cols + c)] = "C"
-        marks[rows * cols - 1] = "G"
-    return GridLayout(rows, cols, start=start, marks=marks)
 
 
 # ------------------------------------------------------------------ the expert

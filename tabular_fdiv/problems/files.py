@@ -18,19 +18,8 @@ from ..errors import FdivError
 from ..mdp import FiniteMDP, check_distribution
 from ..policy import NOISE_MODELS, PolicySet, ProductClass, get_noise
 from ..resources import PY_FLOAT, require
-from .record import (
-    MAX_HORIZON,
-    ClassSpec,
-    GridLayout,
-    Modes,
-    Problem,
-    Settings,
-    check_eps,
-    check_json_int,
-    deterministic_class,
-    json_repr,
-    option,
-)
+from .record import (MAX_HORIZON, ClassSpec, GridLayout, Modes, Problem, Settings, check_eps, check_json_int,
+                     deterministic_class, json_repr, option)
 
 _REQUIRED = ("horizon", "initial", "transitions", "policies")
 _OPTIONAL = ("states", "actions", "name", "expert", "class", "modes", "mode_scope", "layout", "family")
@@ -184,7 +173,8 @@ def _sparse_json(x: Mapping[str, Any]) -> sp.csr_array:
     """
     keys = sorted(x)
     if keys != ["entries", "shape"]:
-        raise FdivError(f"transitions: a sparse form has exactly the keys 'shape' and 'entries' (got {json_repr(keys)})")
+        raise FdivError(f"transitions: a sparse form has exactly the keys 'shape' and 'entries' "
+                        f"(got {json_repr(keys)})")
     shape = x["shape"]
     if (not isinstance(shape, list) or len(shape) != 3
             or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in shape)):
@@ -194,7 +184,8 @@ def _sparse_json(x: Mapping[str, Any]) -> sp.csr_array:
         raise FdivError(f"transitions.shape: the next-state size must equal the state count (got {json_repr(shape)})")
     entries = x["entries"]
     if not isinstance(entries, list) or not entries:
-        raise FdivError(f"transitions.entries: must be a non-empty list of [s, a, s_next, p] (got {json_repr(entries)})")
+        raise FdivError(f"transitions.entries: must be a non-empty list of [s, a, s_next, p] "
+                        f"(got {json_repr(entries)})")
     if len(entries) > MAX_SPARSE_ENTRIES:
         raise FdivError(f"transitions.entries: {len(entries)} entries exceed the limit {MAX_SPARSE_ENTRIES}")
     if S * A > len(entries):  # before any array of size S: every (s, a) row needs an entry of its own
@@ -270,7 +261,8 @@ def _state_index(mdp: FiniteMDP, x: Any, field_name: str) -> int:
     if isinstance(x, str) and x in mdp.states:
         return mdp.states.index(x)
     if isinstance(x, bool) or not isinstance(x, int) or not 0 <= x < mdp.n_states:
-        raise FdivError(f"{field_name}: must be a state index in [0, {mdp.n_states - 1}] or a state label (got {json_repr(x)})")
+        raise FdivError(f"{field_name}: must be a state index in [0, {mdp.n_states - 1}] or a state label "
+                        f"(got {json_repr(x)})")
     return x
 
 
@@ -355,17 +347,36 @@ def load_problem(source: str | Path | Mapping[str, Any], *, noise: str | None = 
       "cosine_softmax", "offsets": [S][A], "free": [s, ...], "sharpness": k,
       "noise": M, "eps": E}`` (see :mod:`tabular_fdiv.parametric`).
     """
-    from ..parametric import CosineSoftmax
-
     mdp, policies, doc = _load_doc(source)
-    settings = settings if settings is not None else FileSettings(str(source) if not isinstance(source, Mapping) else "-")
+    if settings is None:
+        settings = FileSettings(str(source) if not isinstance(source, Mapping) else "-")
+    expert_name = _expert_name(doc, policies)
+    expert = policies[expert_name]
+    spec_doc = _object(doc, "class", ("kind", "noise", "eps", "fixed")) if "class" in doc else {}
+    spec = _class_spec(spec_doc, noise, eps)
+    layout = _layout(doc, mdp) if "layout" in doc else None
+    if spec.kind == "listed":
+        policy_class: ProductClass | PolicySet = _listed_class(mdp, spec_doc, policies, expert_name)
+    else:
+        policy_class = _deterministic_class(mdp, spec, spec_doc, expert, layout)
+    modes = _modes(doc, mdp)
+    family_factory, family_options = _family(doc, mdp, spec, expert), ()
+    return Problem(mdp, expert, policy_class, settings, spec, family_factory=family_factory,
+                   family_options=family_options, modes=modes, layout=layout, named_policies=policies)
+
+
+def _expert_name(doc: Mapping[str, Any], policies: Mapping[str, np.ndarray]) -> str:
+    """The file's ``"expert"``: the name of one of its policies (default ``"expert"``)."""
     expert_name = doc.get("expert", "expert")
     if not isinstance(expert_name, str):
         raise FdivError(f"expert: must name a policy of the file (got {json_repr(expert_name)})")
     if expert_name not in policies:
         raise FdivError(f"expert: unknown policy {expert_name!r} (in the file: {', '.join(list(policies)[:20])})")
-    expert = policies[expert_name]
-    spec_doc = _object(doc, "class", ("kind", "noise", "eps", "fixed")) if "class" in doc else {}
+    return expert_name
+
+
+def _class_spec(spec_doc: Mapping[str, Any], noise: str | None, eps: float | None) -> ClassSpec:
+    """The file's ``"class"`` kind, noise and level, with ``noise`` / ``eps`` overriding the file's."""
     kind = spec_doc.get("kind", "deterministic")
     if not isinstance(kind, str):
         raise FdivError(f"class.kind: must be a string (got {json_repr(kind)})")
@@ -373,79 +384,99 @@ def load_problem(source: str | Path | Mapping[str, Any], *, noise: str | None = 
     if not isinstance(file_noise, str):
         raise FdivError(f"class.noise: must be a string (got {json_repr(file_noise)})")
     file_eps = inputs.probability("class.eps", spec_doc.get("eps", 0.0))
-    spec = ClassSpec(kind, noise if noise is not None else file_noise, eps if eps is not None else file_eps)
-    layout = None
-    if "layout" in doc:
-        ld = _object(doc, "layout", ("rows", "cols", "start", "marks", "centre"))
-        for k in ("rows", "cols"):
-            if k not in ld:
-                raise FdivError(f"layout.{k}: missing")
-        rows = check_json_int("layout.rows", ld["rows"], 1)
-        cols = check_json_int("layout.cols", ld["cols"], 1)
-        if rows * cols > mdp.n_states:
-            raise FdivError(f"layout: {rows}x{cols} cells exceed the MDP's {mdp.n_states} states")
-        marks = {}
-        if not isinstance(ld.get("marks", []), list):
-            raise FdivError(f"layout.marks: must be a list of [state, letter] pairs (got {json_repr(ld['marks'])})")
-        for m in ld.get("marks", []):
-            if not isinstance(m, list) or len(m) != 2 or not isinstance(m[1], str):
-                raise FdivError(f"layout.marks: each entry must be [state, letter] (got {json_repr(m)})")
-            marks[_state_index(mdp, m[0], "layout.marks")] = m[1]
-        start = None if ld.get("start") is None else _state_index(mdp, ld["start"], "layout.start")
-        centre = None if ld.get("centre") is None else _state_index(mdp, ld["centre"], "layout.centre")
-        layout = GridLayout(rows, cols, start=start, marks=marks, centre=centre)
-    if spec.kind == "listed":
-        names = tuple(k for k in policies if k != expert_name)
-        if not names:
-            raise FdivError("class: a listed class needs policies other than the expert in the file")
-        if "fixed" in spec_doc:
-            raise FdivError("class.fixed: applies to a deterministic class only")
-        stacked = np.stack([policies[k] for k in names])
-        # over one state a list is a product class (one option per state): searchable like the others
-        policy_class: ProductClass | PolicySet = (ProductClass((stacked[:, 0],), (names,)) if mdp.n_states == 1
-                                                  else PolicySet(stacked, names))
-    else:
-        fixed_list = spec_doc.get("fixed", [])
-        if not isinstance(fixed_list, list):
-            raise FdivError(f"class.fixed: must be a list of states (got {json_repr(fixed_list)})")
-        fixed = {}
-        for s in fixed_list:
-            i = _state_index(mdp, s, "class.fixed")
-            fixed[i] = (expert[i], layout.marks.get(i, "*") if layout else "*")
-        policy_class = deterministic_class(mdp, spec, fixed=fixed, layout=layout)
-    modes = None
+    return ClassSpec(kind, noise if noise is not None else file_noise, eps if eps is not None else file_eps)
+
+
+def _layout(doc: Mapping[str, Any], mdp: FiniteMDP) -> GridLayout:
+    """The file's ``"layout"``: rows, cols, start, marks and centre, states by index or label."""
+    ld = _object(doc, "layout", ("rows", "cols", "start", "marks", "centre"))
+    for k in ("rows", "cols"):
+        if k not in ld:
+            raise FdivError(f"layout.{k}: missing")
+    rows = check_json_int("layout.rows", ld["rows"], 1)
+    cols = check_json_int("layout.cols", ld["cols"], 1)
+    if rows * cols > mdp.n_states:
+        raise FdivError(f"layout: {rows}x{cols} cells exceed the MDP's {mdp.n_states} states")
+    marks = {}
+    if not isinstance(ld.get("marks", []), list):
+        raise FdivError(f"layout.marks: must be a list of [state, letter] pairs (got {json_repr(ld['marks'])})")
+    for m in ld.get("marks", []):
+        if not isinstance(m, list) or len(m) != 2 or not isinstance(m[1], str):
+            raise FdivError(f"layout.marks: each entry must be [state, letter] (got {json_repr(m)})")
+        marks[_state_index(mdp, m[0], "layout.marks")] = m[1]
+    start = None if ld.get("start") is None else _state_index(mdp, ld["start"], "layout.start")
+    centre = None if ld.get("centre") is None else _state_index(mdp, ld["centre"], "layout.centre")
+    return GridLayout(rows, cols, start=start, marks=marks, centre=centre)
+
+
+def _listed_class(mdp: FiniteMDP, spec_doc: Mapping[str, Any], policies: Mapping[str, np.ndarray],
+                  expert_name: str) -> ProductClass | PolicySet:
+    """A ``listed`` class: the file's policies other than the expert (a product class over one state)."""
+    names = tuple(k for k in policies if k != expert_name)
+    if not names:
+        raise FdivError("class: a listed class needs policies other than the expert in the file")
+    if "fixed" in spec_doc:
+        raise FdivError("class.fixed: applies to a deterministic class only")
+    stacked = np.stack([policies[k] for k in names])
+    # over one state a list is a product class (one option per state): searchable like the others
+    return (ProductClass((stacked[:, 0],), (names,)) if mdp.n_states == 1
+            else PolicySet(stacked, names))
+
+
+def _deterministic_class(mdp: FiniteMDP, spec: ClassSpec, spec_doc: Mapping[str, Any], expert: np.ndarray,
+                         layout: GridLayout | None) -> ProductClass:
+    """A ``deterministic`` class whose ``fixed`` states keep the expert's distribution as their one option."""
+    fixed_list = spec_doc.get("fixed", [])
+    if not isinstance(fixed_list, list):
+        raise FdivError(f"class.fixed: must be a list of states (got {json_repr(fixed_list)})")
+    fixed = {}
+    for s in fixed_list:
+        i = _state_index(mdp, s, "class.fixed")
+        fixed[i] = (expert[i], layout.marks.get(i, "*") if layout else "*")
+    return deterministic_class(mdp, spec, fixed=fixed, layout=layout)
+
+
+def _modes(doc: Mapping[str, Any], mdp: FiniteMDP) -> Modes | None:
+    """The file's ``"modes"`` and ``"mode_scope"`` (``None`` without modes)."""
     if "modes" in doc:
         md = doc["modes"]
         if not isinstance(md, Mapping) or not md:
-            raise FdivError(f"modes: must be a non-empty object mapping names to [state, action] pairs (got {json_repr(md)})")
+            raise FdivError(f"modes: must be a non-empty object mapping names to [state, action] pairs "
+                            f"(got {json_repr(md)})")
         masks = np.stack([_pairs_mask(mdp, v, f"modes.{k}") for k, v in md.items()])
         scope = _pairs_mask(mdp, doc["mode_scope"], "mode_scope") if "mode_scope" in doc else None
-        modes = Modes(tuple(md), masks, scope)
-    elif "mode_scope" in doc:
+        return Modes(tuple(md), masks, scope)
+    if "mode_scope" in doc:
         raise FdivError("mode_scope: needs modes")
-    family_factory, family_options = None, ()
-    if "family" in doc:
-        fd = _object(doc, "family", ("kind", "offsets", "free", "sharpness", "noise", "eps"))
-        fkind = fd.get("kind", "softmax")
-        if fkind == "cosine_softmax":
-            offsets = np.asarray(_numbers(fd.get("offsets"), "family.offsets", 2), dtype=float)
-            if offsets.shape != (mdp.n_states, mdp.n_actions) or not np.all(np.isfinite(offsets)):
-                raise FdivError(f"family.offsets: expected finite [S][A] = {(mdp.n_states, mdp.n_actions)}, "
-                                f"got {offsets.shape}")
-            if not isinstance(fd.get("free", []), list):
-                raise FdivError(f"family.free: must be a list of states (got {json_repr(fd['free'])})")
-            free = np.array([_state_index(mdp, s, "family.free") for s in fd.get("free", [])], dtype=int)
-            if free.size == 0:
-                raise FdivError("family.free: needs at least one state")
-            sharp = inputs.number("family.sharpness", fd.get("sharpness", 2.5))
-            fnoise = get_noise(fd.get("noise", spec.noise)).name
-            feps = check_eps("family.eps", fd.get("eps", spec.eps))
-            fam = CosineSoftmax(offsets, free, np.array(expert), float(sharp), fnoise, feps)
-            family_factory = lambda: fam  # noqa: E731
-        elif fkind != "softmax":
-            raise FdivError(f"family.kind: unknown kind {fkind!r} (known: softmax, cosine_softmax)")
-    return Problem(mdp, expert, policy_class, settings, spec, family_factory=family_factory,
-                   family_options=family_options, modes=modes, layout=layout, named_policies=policies)
+    return None
+
+
+def _family(doc: Mapping[str, Any], mdp: FiniteMDP, spec: ClassSpec, expert: np.ndarray) -> Any:
+    """The factory of the file's ``"family"`` where it is a cosine-softmax one (``None``: the default softmax)."""
+    from ..parametric import CosineSoftmax
+
+    if "family" not in doc:
+        return None
+    fd = _object(doc, "family", ("kind", "offsets", "free", "sharpness", "noise", "eps"))
+    fkind = fd.get("kind", "softmax")
+    if fkind == "cosine_softmax":
+        offsets = np.asarray(_numbers(fd.get("offsets"), "family.offsets", 2), dtype=float)
+        if offsets.shape != (mdp.n_states, mdp.n_actions) or not np.all(np.isfinite(offsets)):
+            raise FdivError(f"family.offsets: expected finite [S][A] = {(mdp.n_states, mdp.n_actions)}, "
+                            f"got {offsets.shape}")
+        if not isinstance(fd.get("free", []), list):
+            raise FdivError(f"family.free: must be a list of states (got {json_repr(fd['free'])})")
+        free = np.array([_state_index(mdp, s, "family.free") for s in fd.get("free", [])], dtype=int)
+        if free.size == 0:
+            raise FdivError("family.free: needs at least one state")
+        sharp = inputs.number("family.sharpness", fd.get("sharpness", 2.5))
+        fnoise = get_noise(fd.get("noise", spec.noise)).name
+        feps = check_eps("family.eps", fd.get("eps", spec.eps))
+        fam = CosineSoftmax(offsets, free, np.array(expert), float(sharp), fnoise, feps)
+        return lambda: fam
+    if fkind != "softmax":
+        raise FdivError(f"family.kind: unknown kind {fkind!r} (known: softmax, cosine_softmax)")
+    return None
 
 
 def problem_to_json(problem: Problem) -> dict[str, Any]:

@@ -25,73 +25,18 @@ from .. import outputs
 from ..errors import FdivError
 from ..margins import Margin, compare
 from ..mdp import FiniteMDP
-from ..occupancy import Trajectories, enumerate_trajectories, state_action_distribution
-from ..policy import ProductClass
-from ..problems.bandit import bandit
+from ..occupancy import state_action_distribution
 from ..problems.files import load_problem, mdp_to_json, problem_to_json
-from ..problems.gridworld import gridworld
-from ..problems.random_mdps import random_mdp, random_policies
-from ..problems.record import Problem, check_int
+from ..problems.record import check_int
 from . import bounds
 from .bounds import Sides
-from .learning import TrainResult, train
+from .check_cases import (RUN_ITERATIONS, RUN_SAMPLES, Case, mismatch_cases, paper_cases, problem_cases,
+                          random_case, random_cases)
 
 __all__ = ["Case", "Claim", "CLAIMS", "CLAIM_IDS", "random_cases", "paper_cases", "mismatch_cases", "problem_cases",
            "RUN_ITERATIONS", "RUN_SAMPLES", "RAY", "C_GRID", "ClaimResult", "run_checks",
            "find_counterexample", "write_counterexample", "evaluate_file", "check_report", "check_markdown",
            "DEFAULT_OUT", "MAX_CASES", "check_seed", "check_out_dir", "VIOLATION"]
-
-
-@dataclass
-class Case:
-    """One test instance: an MDP, an expert and a learner, plus per-case random inputs.
-
-    Attributes:
-        mdp: the MDP.
-        expert, learner: policies ``pi[s, a]``.
-        rng: a generator for the claim's own random inputs (features, estimators).
-        label: where it came from (``random 17``, ``bandit expert vs M``, ...).
-        problem: the whole problem (policy class included) for claims about an algorithm's run
-            (``cases_from="problem"``); the learner is then the run's initial policy ``pi_0``.
-        run: the run's settings ``{"iterations", "samples"}`` (the seed is ``rng_seed``).
-    """
-
-    mdp: FiniteMDP
-    expert: np.ndarray
-    learner: np.ndarray
-    rng_seed: int
-    label: str
-    repeats: int = 200
-    problem: Problem | None = None
-    run: Mapping[str, int] | None = None
-    _traj: Trajectories | None = field(default=None, repr=False)
-    _runs: dict[str, Any] = field(default_factory=dict, repr=False)
-
-    @property
-    def traj(self) -> Trajectories:
-        """Trajectories over the union of the two supports (cached); row 0 expert, row 1 learner."""
-        if self._traj is None:
-            self._traj = enumerate_trajectories(self.mdp, np.stack([self.expert, self.learner]))
-        return self._traj
-
-    def rng(self, salt: int) -> np.random.Generator:
-        """A generator for one claim's random inputs: the same for the same case and claim."""
-        return np.random.default_rng([self.rng_seed, salt])
-
-    def trained(self, algo: str) -> TrainResult:
-        """The algorithm's run on :attr:`problem` from the learner (cached per algorithm)."""
-        if self.problem is None or self.run is None:
-            raise FdivError(f"case: {self.label} has no problem to train {algo!r} on")
-        if algo not in self._runs:  # DRE starts from the learner; DAgger's start is an angle drawn from the seed
-            self._runs[algo] = train(self.problem, algo, seed=self.rng_seed,
-                                     init=_init_of(self) if algo == "dre" else None,
-                                     iterations=int(self.run["iterations"]), samples=int(self.run["samples"]))
-        return self._runs[algo]
-
-    def sa(self) -> tuple[np.ndarray, np.ndarray]:
-        """Flattened state-action distributions (expert, learner)."""
-        both = state_action_distribution(self.mdp, np.stack([self.expert, self.learner]))
-        return both[0].ravel(), both[1].ravel()
 
 
 Evaluate = Callable[[Case, str], Sides]
@@ -162,20 +107,6 @@ def _variational_lb(case: Case, d: str) -> Sides:
 def _dre_shift(case: Case, d: str) -> Sides:
     p, q = case.sa()
     return bounds.dre_constant_shift(p, q, case.rng(13).uniform(0, 5, size=p.shape))
-
-
-def _init_of(case: Case) -> int:
-    """The index in the problem's per-state class of the case's learner (the run's ``pi_0``)."""
-    pc = case.problem.policy_class if case.problem is not None else None
-    if not isinstance(pc, ProductClass):
-        raise FdivError("policy class: the run needs a per-state class")
-    choice = []
-    for s, opts in enumerate(pc.options):
-        hit = np.flatnonzero(np.all(np.abs(opts - case.learner[s]) <= 1e-12, axis=1))
-        if hit.size == 0:
-            raise FdivError(f"learner: its row at state {s} is none of the class's options there")
-        choice.append(int(hit[0]))
-    return int(pc.index(np.array(choice))[0])
 
 
 def _V(case: Case, salt: int, k: int = 1) -> np.ndarray:
@@ -364,71 +295,6 @@ CLAIMS: dict[str, Claim] = {c.id: c for c in [
 CLAIM_IDS: tuple[str, ...] = tuple(CLAIMS)
 
 
-# ------------------------------------------------------------------ cases
-def _random_case(rng: np.random.Generator, S: int, A: int, T: int, sparsity: float, seed: int, label: str) -> Case:
-    mdp = random_mdp(rng, S, A, T, sparsity=sparsity)
-    expert, learner = random_policies(rng, mdp, 2, sparsity=sparsity)
-    return Case(mdp, expert, learner, seed, label)
-
-
-def random_cases(n: int, seed: int = 0, *, max_states: int = 3, max_actions: int = 3, max_horizon: int = 3) -> list[Case]:
-    """``n`` random small MDPs with an expert and a learner; every second one has exact zeros."""
-    if int(n) < 0:
-        raise FdivError(f"cases: must be >= 0, got {n!r}")
-    rng = np.random.default_rng(seed)
-    cases = []
-    for i in range(int(n)):
-        S, A, T = (int(rng.integers(1, m + 1)) for m in (max_states, max_actions, max_horizon))
-        A = max(A, 2) if S == 1 else A
-        cases.append(_random_case(rng, S, A, T, 0.35 if i % 2 else 0.0, seed * 1_000_003 + i, f"random {i}"))
-    return cases
-
-
-def paper_cases(seed: int = 0) -> list[Case]:
-    """The paper's environments: bandit expert vs A and vs M; gridworld (T = 4) expert vs two class members."""
-    b = bandit()
-    g = gridworld(horizon=4)
-    out = [Case(b.mdp, b.expert, b.policies.pi[0], seed, "bandit: expert vs A"),
-           Case(b.mdp, b.expert, b.policies.pi[2], seed, "bandit: expert vs M")]
-    for name in ("RTL/UUU/URU", "UTU/UUU/UUU"):
-        out.append(Case(g.mdp, g.expert, g.policies.pi[g.policies.index(name)], seed, f"gridworld T=4: expert vs {name}"))
-    return out
-
-
-def mismatch_cases(seed: int = 0) -> list[Case]:
-    """The paper's environments without control noise (``noise="none"``): deterministic expert
-    and learners, so the expert has mass where the learner has none."""
-    b = bandit(noise="none")
-    g = gridworld(horizon=4, noise="none")
-    out = [Case(b.mdp, b.expert, b.policies.pi[0], seed, "bandit, noise none: expert vs A"),
-           Case(b.mdp, b.expert, b.policies.pi[2], seed, "bandit, noise none: expert vs M")]
-    for name in ("RTL/UUU/URU", "UTU/UUU/UUU"):
-        out.append(Case(g.mdp, g.expert, g.policies.pi[g.policies.index(name)], seed,
-                        f"gridworld T=4, noise none: expert vs {name}"))
-    return out
-
-
-#: The runs behind ``cases_from="problem"``: iterations, and the sample sizes per iteration.
-RUN_ITERATIONS = 20
-RUN_SAMPLES = (1_000, 100_000)
-
-
-def _problem_case(problem: Problem, name: str, seed: int, samples: int, iterations: int = RUN_ITERATIONS) -> Case:
-    pc = problem.policy_class
-    init = int(np.random.default_rng(seed).integers(pc.size))  # what `fdiv train --algo dre --seed` starts from
-    learner = pc.policies(pc.choices(init))[0]
-    return Case(problem.mdp, problem.expert, learner, seed,
-                f"{name}: algorithm run (iterations {iterations}, samples {samples}, seed {seed})",
-                problem=problem, run={"iterations": iterations, "samples": samples})
-
-
-def problem_cases(seed: int = 0) -> list[Case]:
-    """Runs on the paper's bandit and gridworld (T = 4): seeds ``seed`` and ``seed + 1``, each sample size of
-    :data:`RUN_SAMPLES`, :data:`RUN_ITERATIONS` iterations; the learner is DRE's initial policy."""
-    problems = [(bandit(), "bandit"), (gridworld(horizon=4), "gridworld T=4")]
-    return [_problem_case(p, name, s, n) for p, name in problems for s in (seed, seed + 1) for n in RUN_SAMPLES]
-
-
 # ------------------------------------------------------------- checking
 #: The margin of a statement's relative violation (:meth:`~tabular_fdiv.analysis.bounds.Sides.violation`): a
 #: violation within ``bounds.RTOL`` of 0 ties 0 (the statement holds to rounding).
@@ -494,10 +360,11 @@ def find_counterexample(claim: Claim, d: str, seed: int = 0, *, tries_per_size: 
     rounded case still fails, to make the file readable.
     """
     rng = np.random.default_rng([seed, 99])
-    sizes = sorted({(S, A, T) for S in (1, 2, 3) for A in (2, 3) for T in (1, 2, 3)}, key=lambda x: (x[0] * x[1] * x[2], x))
+    sizes = sorted({(S, A, T) for S in (1, 2, 3) for A in (2, 3) for T in (1, 2, 3)},
+                   key=lambda x: (x[0] * x[1] * x[2], x))
     for S, A, T in sizes:
         for k in range(tries_per_size):
-            case = _random_case(rng, S, A, T, (0.0, 0.35)[k % 2], seed, "search")
+            case = random_case(rng, S, A, T, (0.0, 0.35)[k % 2], seed, "search")
             s = _evaluate(claim, case, d)
             if s.applicable and not s.holds():
                 return _round_case(claim, d, case)

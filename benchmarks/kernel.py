@@ -10,7 +10,7 @@ divided by the copy bandwidth (``np.copyto`` of 256 MiB, read + written bytes
 counted, STREAM's convention).  Whole-process rows (``fdiv`` start-up, the
 gridworld enumerate command) run the commands as subprocesses.
 
-Run: ``python benchmarks/kernel.py [--repeat 5] [--quick]``.
+Run: ``python benchmarks/kernel.py [--repeat 5] [--quick] [--rows dense,sparse,mdptoolbox,process]``.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import argparse
 import contextlib
 import datetime
 import io
+import json
 import os
 import platform
 import subprocess
@@ -33,6 +34,8 @@ from threadpoolctl import threadpool_info, threadpool_limits
 
 from tabular_fdiv.occupancy import backward_induction, choose_product, cost_to_go, policy_value, state_per_time
 from tabular_fdiv.problems.random_mdps import random_mdp, random_sparse_mdp
+
+from baselines import numpy_ppi_loop, scipy_ppi_loop  # benchmarks/ is the script directory, first on sys.path
 
 ROWS: list[tuple[str, float, str]] = []  # (work, ratio, note)
 
@@ -58,35 +61,13 @@ def row(work: str, t: dict[str, float], engine: str, baseline: str, note: str = 
     ROWS.append((work, ratio, f"{t[engine] * 1e3:.3f} ms vs {t[baseline] * 1e3:.3f} ms {baseline}" + note))
 
 
-def numpy_loop(P: np.ndarray, rho0: np.ndarray, pi: np.ndarray, T: int) -> np.ndarray:
-    """The dense baseline a user writes: form ``P_pi`` once, then ``T`` vector-matrix products."""
-    P_pi = np.einsum("sa,sat->st", pi, P)
-    out = np.empty((T + 1, rho0.size))
-    out[0] = rho0
-    for t in range(T):
-        out[t + 1] = out[t] @ P_pi
-    return out
-
-
-def scipy_loop(flat: Any, rho0: np.ndarray, pi: np.ndarray, T: int) -> np.ndarray:
-    """The sparse baseline: ``P_pi^T = (D_pi P)^T`` in scipy.sparse once, then ``T`` products."""
-    S, A = pi.shape
-    D = sp.csr_array((pi.ravel(), (np.repeat(np.arange(S), A), np.arange(S * A))), shape=(S, S * A))
-    P_piT = (D @ sp.csr_array(flat)).T.tocsr()
-    out = np.empty((T + 1, S))
-    out[0] = rho0
-    for t in range(T):
-        out[t + 1] = P_piT @ out[t]
-    return out
-
-
 def dense_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
     T = 100
     for S in (100, 1000):
         m = random_mdp(rng, S, 4, T)
         pi = rng.dirichlet(np.ones(4), S)
-        agree(state_per_time(m, pi), numpy_loop(m.P, m.rho0, pi, T), f"dense S = {S}")
-        t = race({"engine": lambda: state_per_time(m, pi), "numpy P_pi loop": lambda: numpy_loop(m.P, m.rho0, pi, T)},
+        agree(state_per_time(m, pi), numpy_ppi_loop(m.P, m.rho0, pi, T), f"dense S = {S}")
+        t = race({"engine": lambda: state_per_time(m, pi), "numpy P_pi loop": lambda: numpy_ppi_loop(m.P, m.rho0, pi, T)},
                  repeat * (4 if S == 100 else 1))
         extra = f"; overhead {(t['engine'] - t['numpy P_pi loop']) * 1e6:+.0f} us" if S == 100 else ""
         row(f"one policy, dense S = {S}, A = 4, T = 100, per-time distributions", t, "engine", "numpy P_pi loop",
@@ -94,7 +75,7 @@ def dense_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
     n = 100 if quick else 1000
     m = random_mdp(rng, 100, 4, T)
     pis = rng.dirichlet(np.ones(4), (n, 100))
-    loop = lambda: np.stack([numpy_loop(m.P, m.rho0, p, T) for p in pis])  # noqa: E731
+    loop = lambda: np.stack([numpy_ppi_loop(m.P, m.rho0, p, T) for p in pis])  # noqa: E731
     agree(state_per_time(m, pis), loop(), "batched")
     t = race({"engine": lambda: state_per_time(m, pis), "numpy P_pi loop per policy": loop}, max(2, repeat // 2))
     row(f"{n} policies batched, dense S = 100", t, "engine", "numpy P_pi loop per policy",
@@ -119,9 +100,9 @@ def sparse_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
     for S in ((1000,) if quick else (1000, 100_000)):
         m = random_sparse_mdp(rng, S, 4, T, successors=10)
         pi = rng.dirichlet(np.ones(4), S)
-        agree(state_per_time(m, pi), scipy_loop(m.transitions, m.rho0, pi, T), f"sparse S = {S}")
+        agree(state_per_time(m, pi), scipy_ppi_loop(m.transitions, m.rho0, pi, T), f"sparse S = {S}")
         con = {"engine": lambda: state_per_time(m, pi),
-               "scipy.sparse P_pi loop": lambda: scipy_loop(m.transitions, m.rho0, pi, T)}
+               "scipy.sparse P_pi loop": lambda: scipy_ppi_loop(m.transitions, m.rho0, pi, T)}
         for path in ("shared", "per_policy"):
             con[path] = lambda path=path: state_per_time(m, pi, product=path)
         t = race(con, repeat if S <= 1000 else max(2, repeat // 2))
@@ -179,13 +160,11 @@ def mdptoolbox_rows(rng: np.random.Generator, repeat: int) -> None:
     row("value of one policy (cost_to_go: every Q_t as well)", t, "cost_to_go", "mdptoolbox skip_check=True")
 
 
-def process(args: list[str], repeat: int) -> float:
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        subprocess.run(args, capture_output=True, check=True)
-        best = min(best, time.perf_counter() - t0)
-    return best
+def process_race(commands: dict[str, list[str]], repeat: int) -> dict[str, float]:
+    """Best wall seconds of each whole-process command over ``repeat`` interleaved rounds (A B A B ...)."""
+    def run(args: list[str]) -> Callable[[], Any]:
+        return lambda: subprocess.run(args, capture_output=True, check=True)
+    return race({k: run(v) for k, v in commands.items()}, repeat)
 
 
 NAIVE = """
@@ -203,15 +182,19 @@ def process_rows(repeat: int, quick: bool) -> None:
     py = sys.executable
     fdiv = [py, "-c", "import sys; from tabular_fdiv_cli.app import main; sys.argv[0] = 'fdiv'; main()"]
     r = max(1, repeat if not quick else 1)
-    numpy_s = process([py, "-c", "import numpy"], r)
-    help_s = process(fdiv + ["--help"], r)
+    t = process_race({"numpy": [py, "-c", "import numpy"], "help": fdiv + ["--help"]}, r)
+    numpy_s, help_s = t["numpy"], t["help"]
     ROWS.append(("fdiv --help vs python -c 'import numpy' (goal: at most 2x the import)", numpy_s * 2 / help_s,
                  f"{help_s:.2f} s vs {numpy_s:.2f} s import numpy ({help_s / numpy_s:.1f}x the import; "
                  f"ratio = 2 x import / help)"))
     if quick:
         return
-    enum_s = process(fdiv + ["enumerate", "--env", "gridworld", "--json"], min(r, 3))
-    naive_s = process([py, "-c", NAIVE], 1)
+    enum = fdiv + ["enumerate", "--env", "gridworld", "--json"]
+    report = json.loads(subprocess.run(enum, capture_output=True, check=True, text=True).stdout)
+    naive_kl = float(subprocess.run([py, "-c", NAIVE], capture_output=True, check=True, text=True).stdout)
+    agree(report["optimal"]["kl"]["value"], naive_kl, "gridworld KL optimum, command vs naive script")
+    t = process_race({"enumerate": enum, "naive": [py, "-c", NAIVE]}, min(r, 3))
+    enum_s, naive_s = t["enumerate"], t["naive"]
     ROWS.append(("fdiv enumerate --env gridworld --json vs a naive per-policy script (KL only), whole processes",
                  naive_s / enum_s, f"{enum_s:.2f} s vs {naive_s:.2f} s (goal 5x)"))
 
@@ -220,16 +203,25 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="small sizes only (seconds)")
+    ap.add_argument("--rows", default="dense,sparse,mdptoolbox,process",
+                    help="comma-separated groups to run: dense, sparse, mdptoolbox, process (whole commands)")
     args = ap.parse_args()
+    groups = set(args.rows.split(","))
+    if groups - {"dense", "sparse", "mdptoolbox", "process"}:
+        ap.error(f"--rows: unknown group(s) {sorted(groups - {'dense', 'sparse', 'mdptoolbox', 'process'})}")
     rng = np.random.default_rng(0)
     with threadpool_limits(1, user_api="blas"):
         blas = [f"{i['internal_api']} {i['version']} ({i['num_threads']} thread)" for i in threadpool_info()
                 if i["user_api"] == "blas"]
-        dense_rows(rng, args.repeat, args.quick)
-        sparse_rows(rng, args.repeat, args.quick)
-        mdptoolbox_rows(rng, args.repeat)
+        if "dense" in groups:
+            dense_rows(rng, args.repeat, args.quick)
+        if "sparse" in groups:
+            sparse_rows(rng, args.repeat, args.quick)
+        if "mdptoolbox" in groups:
+            mdptoolbox_rows(rng, args.repeat)
     try:
-        process_rows(args.repeat, args.quick)
+        if "process" in groups:
+            process_rows(args.repeat, args.quick)
     except subprocess.CalledProcessError as err:  # the command itself failed: say so, keep the other rows
         ROWS.append(("whole-process rows", float("nan"), f"skipped: {' '.join(err.cmd[3:])} exited {err.returncode}"))
     print(f"{datetime.date.today()}, {platform.machine()} {os.cpu_count()} cores, Python "

@@ -53,6 +53,8 @@ from tabular_fdiv.occupancy import count_trajectories, enumerate_trajectories, s
 from tabular_fdiv.analysis.optimize import optimize
 from tabular_fdiv.trajectory import DP_DIVERGENCES, dp_divergence
 
+from baselines import numpy_ppi_loop, scipy_ppi_loop  # benchmarks/ is the script directory, first on sys.path
+
 
 def measure(fn: Callable[[], Any], repeat: int = 3, *, memory: bool = True) -> tuple[float, float, Any]:
     """(best seconds of ``repeat`` untraced runs, peak MiB of one traced run or nan, result)."""
@@ -234,30 +236,6 @@ def bench_certify_large() -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------ the exact engine against simple baselines
-def _numpy_ppi_loop(P: np.ndarray, rho0: np.ndarray, pi: np.ndarray, T: int) -> np.ndarray:
-    """The strongest simple dense baseline: form ``P_pi`` once, then ``T`` vector-matrix products."""
-    P_pi = np.einsum("sa,sat->st", pi, P)
-    out = np.empty((T + 1, rho0.size))
-    out[0] = rho0
-    for t in range(T):
-        out[t + 1] = out[t] @ P_pi
-    return out
-
-
-def _scipy_ppi_loop(flat: Any, rho0: np.ndarray, pi: np.ndarray, T: int) -> np.ndarray:
-    """The strongest simple sparse baseline: ``P_pi = D_pi P`` in scipy.sparse once, then ``T`` products."""
-    import scipy.sparse as sparse
-
-    S, A = pi.shape
-    D = sparse.csr_array((pi.ravel(), (np.repeat(np.arange(S), A), np.arange(S * A))), shape=(S, S * A))
-    P_piT = (D @ sparse.csr_array(flat)).T.tocsr()
-    out = np.empty((T + 1, S))
-    out[0] = rho0
-    for t in range(T):
-        out[t + 1] = P_piT @ out[t]
-    return out
-
-
 def bench_engine(quick: bool) -> dict[str, Any]:
     """Per-time state distributions (and trajectory KL) against the numpy and scipy.sparse P_pi loops."""
     from tabular_fdiv import random_mdp, random_sparse_mdp
@@ -286,19 +264,19 @@ def bench_engine(quick: bool) -> dict[str, Any]:
         m = random_mdp(rng, S, 4, T)
         pi = rng.dirichlet(np.ones(4), (1, S))
         row(f"one policy, dense S = {S}", m, pi,
-            {"numpy P_pi loop": lambda m=m, pi=pi: _numpy_ppi_loop(m.P, m.rho0, pi[0], T),
-             "scipy.sparse P_pi loop": lambda m=m, pi=pi: _scipy_ppi_loop(m.transitions, m.rho0, pi[0], T)})
+            {"numpy P_pi loop": lambda m=m, pi=pi: numpy_ppi_loop(m.P, m.rho0, pi[0], T),
+             "scipy.sparse P_pi loop": lambda m=m, pi=pi: scipy_ppi_loop(m.transitions, m.rho0, pi[0], T)})
     m = random_mdp(rng, 100, 4, T)
     n = 100 if quick else 1000
     pis = rng.dirichlet(np.ones(4), (n, 100))
     row(f"{n} policies, dense S = 100", m, pis,
-        {"numpy P_pi loop": lambda: np.stack([_numpy_ppi_loop(m.P, m.rho0, p, T) for p in pis])}, repeat=1)
+        {"numpy P_pi loop": lambda: np.stack([numpy_ppi_loop(m.P, m.rho0, p, T) for p in pis])}, repeat=1)
     for S in ((1000,) if quick else (1000, 100_000)):
         m = random_sparse_mdp(rng, S, 4, T, successors=10)
         pi = rng.dirichlet(np.ones(4), (1, S))
-        base = {"scipy.sparse P_pi loop": lambda m=m, pi=pi: _scipy_ppi_loop(m.transitions, m.rho0, pi[0], T)}
+        base = {"scipy.sparse P_pi loop": lambda m=m, pi=pi: scipy_ppi_loop(m.transitions, m.rho0, pi[0], T)}
         if S <= 1000:
-            base["numpy P_pi loop"] = lambda m=m, pi=pi: _numpy_ppi_loop(m.P, m.rho0, pi[0], T)
+            base["numpy P_pi loop"] = lambda m=m, pi=pi: numpy_ppi_loop(m.P, m.rho0, pi[0], T)
         row(f"one policy, sparse S = {S}, 10 successors", m, pi, base, repeat=3)
     # trajectory KL, T = 100: the chain rule over the numpy / scipy loops' state distributions
     from scipy.special import rel_entr
@@ -312,8 +290,8 @@ def bench_engine(quick: bool) -> dict[str, Any]:
         return float(T * rho @ rel_entr(pe, pl).sum(axis=1))
 
     entry = {"engine_s": t_e, "engine_peak_mib": m_e, "baselines": {}}
-    for bname, loop in (("numpy P_pi loop", lambda: _numpy_ppi_loop(m.P, m.rho0, pe, T)),
-                        ("scipy.sparse P_pi loop", lambda: _scipy_ppi_loop(m.transitions, m.rho0, pe, T))):
+    for bname, loop in (("numpy P_pi loop", lambda: numpy_ppi_loop(m.P, m.rho0, pe, T)),
+                        ("scipy.sparse P_pi loop", lambda: scipy_ppi_loop(m.transitions, m.rho0, pe, T))):
         t_b, m_b, theirs = measure(lambda loop=loop: chain(loop))
         entry["baselines"][bname] = {"seconds": t_b, "peak_mib": m_b, "ratio": t_b / t_e,
                                      "max_abs_diff": abs(theirs - ours)}

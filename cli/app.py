@@ -2,6 +2,13 @@
 
 Bad input of any kind (a library :class:`~tabular_fdiv.errors.FdivError` or a
 click usage error) ends with one line on stderr and exit status 2.
+
+Start-up: importing this module imports typer and the light input, output and
+error modules, nothing of numpy, scipy or the analyses.  The commands that take
+a problem are :class:`LazyCommand` records until a command line names one (its
+options are read from the factories' settings records then), so ``fdiv --help``
+lists them without building them; each command imports its report function
+(:mod:`.reports`) and renderer (:mod:`.render`) when it runs.
 """
 
 from __future__ import annotations
@@ -14,17 +21,13 @@ import re
 import sys
 from typing import Annotated, Any, Optional
 
-from rich.console import Console
 import typer
 import typer.core
 
 from tabular_fdiv import inputs, outputs, resources
 from tabular_fdiv.errors import FdivError
-from tabular_fdiv.problems.record import Settings
 
-from . import render, reports
-
-__all__ = ["app", "main", "build_app", "problem_factories", "problem_options", "PROBLEM_COMMANDS"]
+__all__ = ["app", "main", "build_app", "problem_factories", "problem_options", "PROBLEM_COMMANDS", "LazyCommand"]
 
 
 class OneLineErrors(typer.core.TyperGroup):
@@ -123,9 +126,10 @@ def _fail(message: str) -> None:
 
 
 # ------------------------------------------------------------------ the problem options, declared once
-def problem_factories() -> list[type[Settings]]:
+def problem_factories() -> list[type[Any]]:
     """Every problem factory's settings record (the registry's named ones, gymnasium's, the file's), read now."""
     from tabular_fdiv.problems import registry
+    from tabular_fdiv.problems.record import Settings
 
     out: list[type[Settings]] = []
     for f in registry.factories():
@@ -195,7 +199,7 @@ def problem_command(fn: Callable[..., Any], without: Sequence[str] = ()) -> Call
     ``problem`` is ``{"env", "mdp", "env_options"}`` (only the options given: the library owns every
     default), which the report functions take as keywords.
     """
-    sig = inspect.signature(fn, eval_str=True)
+    sig = inspect.signature(fn, eval_str=True, locals={"DivOpt": _divergence_option()})
     own = [p.replace(kind=inspect.Parameter.KEYWORD_ONLY) for p in sig.parameters.values() if p.name != "problem"]
     opts = [o for o in problem_options() if o.name not in without]
     kw = inspect.Parameter.KEYWORD_ONLY
@@ -226,20 +230,47 @@ def _given(**kwargs: Any) -> dict[str, Any]:
     return {k: v for k, v in kwargs.items() if v is not None}
 
 
-def _show(report: dict[str, Any], as_json: bool, draw: Callable[[dict[str, Any], Console], None]) -> None:
+def _show(report: dict[str, Any], as_json: bool, draw: Callable[[dict[str, Any], Any], None]) -> None:
+    from rich.console import Console
+
+    from . import render
+
     if as_json:
         render.emit_json(report)
     else:
         draw(report, Console())
 
 
+def _run(report: str, draw: str, as_json: bool, label: str | None, /, **kwargs: Any) -> None:
+    """``reports.<report>(**kwargs)`` (under a progress bar named ``label``, if any), shown by ``render.<draw>``.
+
+    The report and render modules (and through them the library) are imported here, when a command runs.
+    """
+    from . import render, reports
+
+    if label is None:
+        result = getattr(reports, report)(**kwargs)
+    else:
+        with render.progress_bar(label) as advance:
+            result = getattr(reports, report)(**kwargs, progress=advance)
+    _show(result, as_json, getattr(render, draw))
+
+
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON document instead of tables.")]
 NpzOpt = Annotated[Optional[str], typer.Option("--npz", help="Also write every array, exactly, to this new .npz "
                                                               "file (an existing one: --force).")]
 ForceOpt = Annotated[bool, typer.Option("--force", help="Replace existing output files instead of refusing.")]
-DivOpt = Annotated[Optional[str], typer.Option(
-    "--divergence", help=f"Comma-separated registry names ({', '.join(reports.DIVERGENCE_NAMES)}), "
-                         "families as name=value (alpha=2); default: all.")]
+
+
+def _divergence_option() -> Any:
+    """``--divergence`` of the commands that take every registry row by default (its help names the rows: the
+    registry is read when a problem command is built, not at start-up)."""
+    from .reports import DIVERGENCE_NAMES
+
+    return Annotated[Optional[str], typer.Option(
+        "--divergence", help=f"Comma-separated registry names ({', '.join(DIVERGENCE_NAMES)}), "
+                             "families as name=value (alpha=2); default: all.")]
+
 LimitOpt = Annotated[Optional[int], typer.Option(
     "--trajectory-limit", help="Refuse trajectory enumeration beyond this many trajectories.")]
 
@@ -255,10 +286,8 @@ def enumerate_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """H1: evaluate the whole policy class exactly and show each divergence's optimum."""
-    with render.progress_bar("policies") as advance:
-        report = reports.enumerate_report(**problem, **_given(level=level, divergences=divergence, top=top,
-                                                              trajectory_limit=trajectory_limit), progress=advance)
-    _show(report, as_json, render.render_enumerate)
+    _run("enumerate_report", "render_enumerate", as_json, "policies", **problem, **_given(
+        level=level, divergences=divergence, top=top, trajectory_limit=trajectory_limit))
 
 
 def optimize_cmd(
@@ -282,11 +311,9 @@ def optimize_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Certified global optima over the class without enumerating it, one per divergence."""
-    with render.progress_bar("optimum") as advance:
-        report = reports.optimize_report(**problem, divergences=divergence, time_indexed=time_indexed,
-                                         **_given(level=level, klass=klass, max_nodes=max_nodes, time_limit=time_limit),
-                                         progress=advance, npz=npz, force=force)
-    _show(report, as_json, render.render_optimize)
+    _run("optimize_report", "render_optimize", as_json, "optimum", **problem, divergences=divergence,
+         time_indexed=time_indexed, **_given(level=level, klass=klass, max_nodes=max_nodes, time_limit=time_limit),
+         npz=npz, force=force)
 
 
 def estimate_cmd(
@@ -303,11 +330,9 @@ def estimate_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """H2: sample estimates against the true divergence for every policy; preferred policies."""
-    with render.progress_bar("estimation") as advance:
-        report = reports.estimate_report(**problem, **_given(
-            divergences=divergence, samples=samples, repeats=repeats, estimator=estimator, seed=seed, mode=mode,
-            max_policies=max_policies), progress=advance)
-    _show(report, as_json, render.render_estimate)
+    _run("estimate_report", "render_estimate", as_json, "estimation", **problem, **_given(
+        divergences=divergence, samples=samples, repeats=repeats, estimator=estimator, seed=seed, mode=mode,
+        max_policies=max_policies))
 
 
 MappingOpt = Annotated[Optional[str], typer.Option("--mapping", help="Bandit only: actions of V[0], V[1], V[2] "
@@ -324,9 +349,8 @@ def landscape_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """H3: the exact divergence along the policy angle; local minima, collapsed or covering."""
-    report = reports.landscape_report(**problem, **_given(divergences=divergence, points=points, mapping=mapping,
-                                                          level=level))
-    _show(report, as_json, render.render_landscape)
+    _run("landscape_report", "render_landscape", as_json, None, **problem, **_given(
+        divergences=divergence, points=points, mapping=mapping, level=level))
 
 
 def train_cmd(
@@ -343,11 +367,8 @@ def train_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Run one algorithm; exact divergence after every iteration."""
-    with render.progress_bar("iterations") as advance:
-        report = reports.train_report(**problem, algo=algo, **_given(
-            iterations=iterations, samples=samples, seed=seed, init=init, mapping=mapping, exact=exact or None),
-            progress=advance)
-    _show(report, as_json, render.render_train)
+    _run("train_report", "render_train", as_json, "iterations", **problem, algo=algo, **_given(
+        iterations=iterations, samples=samples, seed=seed, init=init, mapping=mapping, exact=exact or None))
 
 
 def h3_cmd(
@@ -361,11 +382,8 @@ def h3_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """H3: over many seeds and initial angles, the share of runs that collapse onto one mode."""
-    with render.progress_bar("runs") as advance:
-        report = reports.h3_report(**problem, exact=not sampled, **_given(algos=algos, seeds=seeds,
-                                                                          iterations=iterations, mapping=mapping),
-                                   progress=advance)
-    _show(report, as_json, render.render_h3)
+    _run("h3_report", "render_h3", as_json, "runs", **problem, exact=not sampled, **_given(
+        algos=algos, seeds=seeds, iterations=iterations, mapping=mapping))
 
 
 def sweep_cmd(
@@ -381,10 +399,8 @@ def sweep_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Each divergence's optimum (and, for small classes, every policy's value) against the control noise."""
-    with render.progress_bar("control noise") as advance:
-        report = reports.sweep_report(**problem, **_given(eps_from=eps_from, eps_to=eps_to, steps=steps, level=level,
-                                                          divergences=divergence), exact=exact, progress=advance)
-    _show(report, as_json, render.render_sweep)
+    _run("sweep_report", "render_sweep", as_json, "control noise", **problem, **_given(
+        eps_from=eps_from, eps_to=eps_to, steps=steps, level=level, divergences=divergence), exact=exact)
 
 
 def occupancy_cmd(
@@ -397,8 +413,8 @@ def occupancy_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Exact per-time state, average state and state-action distributions of a policy."""
-    report = reports.occupancy_report(**problem, policy=policy, per_time=per_time, npz=npz, force=force)
-    _show(report, as_json, render.render_occupancy)
+    _run("occupancy_report", "render_occupancy", as_json, None, **problem, policy=policy, per_time=per_time,
+         npz=npz, force=force)
 
 
 def divergence_cmd(
@@ -417,9 +433,8 @@ def divergence_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Every divergence D_f(expert, learner) at the trajectory, state-action and state level."""
-    report = reports.divergence_report(**problem, expert=expert_policy, learner=learner, **_given(
-        divergences=divergence, trajectory_limit=trajectory_limit, mc_samples=mc_samples, seed=seed))
-    _show(report, as_json, render.render_divergence)
+    _run("divergence_report", "render_divergence", as_json, None, **problem, expert=expert_policy, learner=learner,
+         **_given(divergences=divergence, trajectory_limit=trajectory_limit, mc_samples=mc_samples, seed=seed))
 
 
 def export_cmd(
@@ -429,6 +444,8 @@ def export_cmd(
     force: ForceOpt = False,
 ) -> None:
     """Write the problem as a JSON MDP file that every --mdp command reads back to the same output."""
+    from . import render, reports
+
     dest = outputs.output_file(out, "out", force=force)  # checked before the problem is built
     render.write_json_file(reports.export_report(**problem), dest)
 
@@ -477,6 +494,8 @@ def reproduce_cmd(
         outputs.output_dir(out, "out", force=force)
     from tabular_fdiv.paper import reproduce
 
+    from . import render
+
     with render.progress_bar("reproducing") as advance:
         report = reproduce.reproduce_report(**_given(out=out, seed=seed, mujoco_runs=mujoco_runs), quick=quick,
                                             progress=advance, **({"force": True} if force else {}))
@@ -500,6 +519,8 @@ def check_cmd(
     if out is not None:  # the folder itself at once, before the checks' modules load
         outputs.output_dir(out, "out", force=force)
     from tabular_fdiv.analysis import check
+
+    from . import render
 
     with render.progress_bar("checking claims") as advance:
         report = check.check_report(claim, progress=advance, **_given(cases=cases, seed=seed, out=out),
@@ -529,15 +550,70 @@ def options(
     resources.set_memory_limit(None if max_memory is None else inputs.size("max-memory", max_memory))
 
 
+class LazyCommand(typer.core.TyperCommand):
+    """A command listed by its name and help alone until something needs more of it.
+
+    The group's help reads only the listing fields (name, help, short help, panel, hidden, deprecated); any
+    other attribute (its parameters, its callback: parsing it, invoking it, its own ``--help``) builds the
+    real command once with ``build()`` and this object becomes it.
+    """
+
+    _LISTING = ("name", "help", "short_help", "epilog", "hidden", "deprecated", "rich_help_panel",
+                "rich_markup_mode")
+
+    def __init__(self, listed: Any, build: Callable[[], Any]) -> None:  # no super().__init__: nothing built yet
+        for field in self._LISTING:
+            self.__dict__[field] = getattr(listed, field, None)
+        self.__dict__["_build"] = build
+
+    def __getattr__(self, attr: str) -> Any:  # only for attributes not set yet: build the real command now
+        build = self.__dict__.pop("_build", None)
+        if build is None or attr.startswith("__"):
+            raise AttributeError(attr)
+        self.__dict__.update(vars(build()))
+        return getattr(self, attr)
+
+
+def _listed(fn: Callable[..., Any]) -> Callable[[], None]:
+    """A parameterless stand-in for ``fn`` with its name and docstring (what the group's listing shows)."""
+    def stand_in() -> None:  # pragma: no cover - replaced by the real command before anything runs
+        raise RuntimeError(f"{fn.__name__}: the lazy command was not built")
+
+    stand_in.__name__, stand_in.__doc__ = fn.__name__, fn.__doc__
+    return stand_in
+
+
+def _problem_command_builder(name: str, fn: Callable[..., Any], without: Sequence[str]) -> Callable[[], Any]:
+    def build() -> Any:
+        one = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
+        one.command(name)(problem_command(fn, without))
+        return typer.main.get_command(one)
+    return build
+
+
+class _LazyGroup(OneLineErrors):
+    """The application's group: its problem commands are :class:`LazyCommand` records (built when named)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        for name, fn, without in PROBLEM_COMMANDS:
+            listed = self.commands.get(name)
+            if listed is not None and getattr(listed.callback, "__wrapped_command__", None) is fn:
+                self.commands[name] = LazyCommand(listed, _problem_command_builder(name, fn, without))
+
+
 def build_app() -> typer.Typer:
-    """The application, its problem commands' options read from the factories' settings records now."""
+    """The application; its problem commands' options are read from the factories' settings records when a
+    command line names one (the registry as it is then: a factory registered before that is offered)."""
     from .mujoco import mujoco_app
 
-    new = typer.Typer(cls=OneLineErrors, no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+    new = typer.Typer(cls=_LazyGroup, no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
                       help="Exact analysis of imitation learning as f-divergence minimisation.")
     new.callback()(options)
-    for name, fn, without in PROBLEM_COMMANDS:
-        new.command(name)(problem_command(fn, without))
+    for name, fn, _ in PROBLEM_COMMANDS:
+        stand_in = _listed(fn)
+        stand_in.__wrapped_command__ = fn  # type: ignore[attr-defined]
+        new.command(name)(stand_in)
     new.command("reproduce")(reproduce_cmd)
     new.command("check")(check_cmd)
     new.add_typer(mujoco_app, name="mujoco")

@@ -1,34 +1,34 @@
 """tabular-fdiv: exact analysis of imitation learning as f-divergence minimisation.
 
 The core depends on numpy and scipy only; torch, gymnasium and MuJoCo stay out
-of this import path.
+of this import path.  ``import tabular_fdiv`` itself imports nothing heavy: each
+public name below is loaded from its module on first use (PEP 562), so a
+program that needs one of them pays only for that one.
 """
 
-from .divergences import (
-    DIVERGENCES,
-    NAMES,
-    Divergence,
-    divergence,
-    get_divergence,
-    parse_divergences,
-)
-from .errors import FdivError
-from .mdp import FiniteMDP
-from .occupancy import (
-    average_state,
-    cost_to_go,
-    enumerate_trajectories,
-    state_action_distribution,
-    state_distribution,
-    state_per_time,
-)
-from .policy import PolicySet
-from .problems.bandit import bandit
-from .problems.files import load_mdp_json, load_problem, problem_to_json
-from .problems.gridworld import gridworld
-from .problems.random_mdps import random_mdp, random_policies, random_sparse_mdp
-from .problems.record import Problem
-from .problems.registry import make_problem
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from ._version import __version__ as __version__  # the one version source (re-exported)
+
+#: Public name -> the module (relative to this package) that defines it.
+_EXPORTS: dict[str, str] = {
+    **dict.fromkeys(("DIVERGENCES", "NAMES", "Divergence", "divergence", "get_divergence", "parse_divergences"),
+                    ".divergences"),
+    "FdivError": ".errors",
+    "FiniteMDP": ".mdp",
+    **dict.fromkeys(("average_state", "cost_to_go", "enumerate_trajectories", "state_action_distribution",
+                     "state_distribution", "state_per_time"), ".occupancy"),
+    "PolicySet": ".policy",
+    "bandit": ".problems.bandit",
+    **dict.fromkeys(("load_mdp_json", "load_problem", "problem_to_json"), ".problems.files"),
+    "gridworld": ".problems.gridworld",
+    **dict.fromkeys(("random_mdp", "random_policies", "random_sparse_mdp"), ".problems.random_mdps"),
+    "Problem": ".problems.record",
+    "make_problem": ".problems.registry",
+}
 
 __all__ = [
     "DIVERGENCES", "NAMES", "Divergence", "divergence", "get_divergence", "parse_divergences",
@@ -36,4 +36,17 @@ __all__ = [
     "random_policies", "random_sparse_mdp", "FdivError", "FiniteMDP", "average_state", "cost_to_go", "enumerate_trajectories",
     "state_action_distribution", "state_distribution", "state_per_time", "PolicySet",
 ]
-from ._version import __version__ as __version__  # the one version source (re-exported)
+
+
+def __getattr__(name: str) -> Any:
+    """A public name, imported from its module now (then cached in this module's namespace)."""
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -6,11 +6,34 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.special import log_expit
 
-__all__ = ["LOG2", "NUMPY_NS", "namespace_of", "cvxpy_module", "cvx_power"]
+__all__ = ["LOG2", "NUMPY_NS", "namespace_of", "cvxpy_module", "cvx_power", "expit", "log_expit", "wrightomega"]
 
 LOG2 = math.log(2.0)
+
+
+# scipy.special costs a large part of a second to import and most evaluations never reach it (the rows call
+# it only where a ratio is too wide for the direct formula, in conjugates and in activations): these are
+# scipy's own functions, imported on their first call.
+def expit(x: Any) -> Any:
+    """:func:`scipy.special.expit`, scipy imported on first use."""
+    from scipy.special import expit as f
+
+    return f(x)
+
+
+def log_expit(x: Any) -> Any:
+    """:func:`scipy.special.log_expit`, scipy imported on first use."""
+    from scipy.special import log_expit as f
+
+    return f(x)
+
+
+def wrightomega(x: Any) -> Any:
+    """:func:`scipy.special.wrightomega`, scipy imported on first use."""
+    from scipy.special import wrightomega as f
+
+    return f(x)
 
 
 class _NumpyNS:

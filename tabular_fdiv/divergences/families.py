@@ -13,11 +13,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.special import expit
 
 from ..errors import FdivError
 from ..inputs import number
-from .backends import cvxpy_module, cvx_power, namespace_of
+from .backends import cvxpy_module, cvx_power, expit, namespace_of
 from .record import AlphaSum, Array, Divergence, Formula, Interval, Ratio
 
 __all__ = ["Family", "js_weighted", "alpha_divergence", "check_param"]

@@ -11,10 +11,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.special import expit, log_expit, wrightomega
 
 from ..errors import FdivError
-from .backends import NUMPY_NS, LOG2, cvxpy_module, namespace_of
+from .backends import NUMPY_NS, LOG2, cvxpy_module, expit, log_expit, namespace_of, wrightomega
 from .record import AlphaSum, Array, ChainRule, Divergence, Interval, Ratio
 
 __all__ = ["KL", "RKL", "JS", "TV", "HELLINGER", "PEARSON", "NEYMAN", "JEFFREYS", "GAN", "ROWS"]

@@ -15,6 +15,7 @@ pytest.importorskip("gymnasium")
 pytest.importorskip("stable_baselines3")
 
 from tabular_fdiv import DIVERGENCES, FdivError  # noqa: E402
+from tabular_fdiv.mujoco import rundir, vim  # noqa: E402
 from tabular_fdiv.mujoco import training as deep  # noqa: E402
 
 ALL = list(DIVERGENCES.values())
@@ -174,13 +175,13 @@ def test_rollout_rewards_reach_ppo_with_their_advantages(tmp_path):
 
     ex = deep.train_expert("InvertedPendulum-v5", timesteps=256, out=tmp_path / "e", episodes=1, n_steps=128)
     assert ex["demo_pairs"] > 0
-    demos = deep._load_demos(tmp_path / "e" / "demos.npz")
+    demos = rundir.load_demos(tmp_path / "e" / "demos.npz")
     disc = deep.Discriminator(4, 1)
     wrapper = deep.VIMRewardVecEnv(deep.make_vec_env("InvertedPendulum-v5", 2), disc, "js", 0.2,
                                    imitation_scale="running")
     seen = {}
 
-    class Spy(deep._VIMCallback):
+    class Spy(vim.VIMCallback):
         def _on_step(self):
             seen.setdefault("true", []).append([i["true_reward"] for i in self.locals["infos"]])
             return True

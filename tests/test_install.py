@@ -90,7 +90,7 @@ def test_every_module_level_test_import_is_declared_in_the_test_extra(path):
 
 def test_missing_extra_hints_name_both_install_forms():
     """A hint helps from PyPI (``tabular-fdiv[gym]``) and from a checkout (``'.[gym]'``)."""
-    for rel, extra in (("tabular_fdiv/problems/toytext.py", "gym"), ("tabular_fdiv/mujoco/training.py", "mujoco"),
+    for rel, extra in (("tabular_fdiv/problems/toytext.py", "gym"), ("tabular_fdiv/mujoco/deps.py", "mujoco"),
                        ("tabular_fdiv/mujoco/ray_sweep.py", "mujoco"), ("cli/mujoco.py", "mujoco")):
         text = (ROOT / rel).read_text()
         assert f"pip install 'tabular-fdiv[{extra}]'" in text and f"pip install '.[{extra}]'" in text, rel

@@ -33,9 +33,10 @@ from typing import Any, Callable, Iterable
 
 from tabular_fdiv.divergences import get_divergence
 from tabular_fdiv.errors import FdivError
-from tabular_fdiv.mujoco.runlogs import (DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING, EXPERT_CHECKPOINT, EXPERT_CONFIG,
-                      EXPERT_PROGRESS, EXPERT_RESUME_KEYS, IMITATION_SCALES, PROGRESS, REWARD_TIMINGS,
-                      config_mismatch, load_curves, EXPERT_ALGOS, check_task, convergence, expert_references)
+from tabular_fdiv.mujoco.runlogs import (DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING, EXPERT_ALGOS,
+                                         EXPERT_CHECKPOINT, EXPERT_CONFIG, EXPERT_PROGRESS, EXPERT_RESUME_KEYS,
+                                         IMITATION_SCALES, PROGRESS, REWARD_TIMINGS, check_task, config_mismatch,
+                                         convergence, expert_references, load_curves)
 
 __all__ = ["ExpertSpec", "RunSpec", "SweepPlan", "plan_sweep", "expert_state", "run_state", "run_sweep",
            "STATES", "run_until_converged", "CONVERGENCE_LOG"]
@@ -385,7 +386,8 @@ def _execute(plan: SweepPlan, todo_experts: list[ExpertSpec], todo_runs: list[Ru
     try:
         import ray
     except ImportError as e:
-        raise FdivError(f"sweep: {e} (install the extra: pip install 'tabular-fdiv[mujoco]', or pip install '.[mujoco]' in a checkout)") from None
+        raise FdivError(f"sweep: {e} (install the extra: pip install 'tabular-fdiv[mujoco]', "
+                        "or pip install '.[mujoco]' in a checkout)") from None
     own = not ray.is_initialized()
     if own:
         kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": True,

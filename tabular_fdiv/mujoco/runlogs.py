@@ -335,7 +335,8 @@ def difference_intervals(a: np.ndarray, b: np.ndarray, level: float, n_boot: int
 
 
 def readings_text(r: dict[str, Any], fmt: Any) -> str:
-    """`` [lo, hi] reading; Welch t [lo, hi] reading`` of a row (:func:`difference_intervals`), for ``measured`` lines."""
+    """`` [lo, hi] reading; Welch t [lo, hi] reading`` of a row (:func:`difference_intervals`), for ``measured``
+    lines."""
     lo, hi = r["interval"]
     ci = f" [{fmt(lo)}, {fmt(hi)}]" if r["reading"] != "undecided" else ""
     wl, wh = r["welch_interval"]

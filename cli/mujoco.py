@@ -8,7 +8,7 @@ document on stdout with ``--json``; progress goes to stderr.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import Annotated, Any, Optional, cast
 
 import typer
 
@@ -44,7 +44,8 @@ def _check_env_id(env: str, name: str = "env") -> None:
     try:
         import gymnasium
     except ImportError as e:
-        raise FdivError(f"mujoco: {e} (install the extra: pip install 'tabular-fdiv[mujoco]', or pip install '.[mujoco]' in a checkout)") from None
+        raise FdivError(f"mujoco: {e} (install the extra: pip install 'tabular-fdiv[mujoco]', "
+                        "or pip install '.[mujoco]' in a checkout)") from None
     try:
         gymnasium.spec(env)
     except Exception as e:  # gymnasium raises several error types for unknown ids
@@ -116,7 +117,8 @@ def train_cmd(
                                                    help="Share of the true reward in [0, 1] (paper: 0.2).")] = None,
     seed: Annotated[Optional[int], typer.Option("--seed", min=0, help="Seed (>= 0).")] = None,
     device: Annotated[Optional[str], typer.Option("--device", help="cpu or cuda.")] = None,
-    no_shift: Annotated[bool, typer.Option("--no-shift", help="Do not shift the imitation reward to be nonnegative.")] = False,
+    no_shift: Annotated[bool, typer.Option("--no-shift",
+                                           help="Do not shift the imitation reward to be nonnegative.")] = False,
     imitation_scale: ScaleOpt = None,
     n_envs: Annotated[Optional[int], typer.Option("--n-envs", min=1, help="Environments stepped together.")] = None,
     reward_timing: TimingOpt = None,
@@ -326,14 +328,8 @@ def sweep_cmd(
     from tabular_fdiv.mujoco.runlogs import DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING
     from tabular_fdiv.mujoco.ray_sweep import plan_sweep, run_sweep
 
-    _check_choices(imitation_scale, reward_timing)
-    if address is not None and num_cpus is not None:
-        raise FdivError("num_cpus: sets the local Ray's size; with --address the cluster's own CPUs are used")
-    if until_converged != (max_timesteps is not None):
-        raise FdivError("max_timesteps: --until-converged and --max-timesteps go together (got "
-                        f"{'--until-converged without --max-timesteps' if until_converged else '--max-timesteps alone'})")
-    if grow_timesteps is not None and not until_converged:
-        raise FdivError(f"grow_timesteps: only with --until-converged (got {grow_timesteps})")
+    _check_sweep_options(imitation_scale, reward_timing, address, num_cpus, until_converged, max_timesteps,
+                         grow_timesteps)
     task_ids = _split("tasks", tasks)
     for t in task_ids:
         _check_env_id(t, "tasks")
@@ -355,38 +351,67 @@ def sweep_cmd(
                     view.console.print(f"{name}: {c['steps']:,} steps, slope {_num(c['slope_per_100k'], '{:+.4g}')}"
                                        f"/100k: {c['stopped']} ({c['reason']})")
 
-            summary = run_until_converged(plan, max_timesteps=max_timesteps, grow=grow_timesteps, on_round=said,
-                                          address=address, num_cpus=num_cpus, cpus_per_run=cpus_per_run,
-                                          on_event=view)
+            summary = run_until_converged(plan, max_timesteps=cast(int, max_timesteps), grow=grow_timesteps,
+                                          on_round=said, address=address, num_cpus=num_cpus,
+                                          cpus_per_run=cpus_per_run, on_event=view)
         else:
             summary = run_sweep(plan, address=address, num_cpus=num_cpus, cpus_per_run=cpus_per_run, on_event=view)
     summary = _nan_to_none(summary)
-    if as_json:
-        from . import render
-
-        render.emit_json(summary)
-    else:
-        from rich.console import Console
-        from rich.table import Table
-
-        t = Table(title=f"sweep under {summary['out']}", title_justify="left")
-        for c in ("run", "state", "steps", "mean true return", "note"):
-            t.add_column(c, justify="right" if c in ("steps", "mean true return") else "left")
-        for e in summary["experts"]:
-            note = ", ".join(([f"expert {_num(e.get('expert_return'))}, random {_num(e.get('random_return'))}"]
-                              if e.get("expert_return") is not None else [])
-                             + ([f"resumed from {e['resumed_from']:,}"] if e.get("resumed_from") else []))
-            t.add_row(e["run"], e["state"], _num(e.get("trained_timesteps"), "{:,}"), "-", e.get("error") or note)
-        for r in summary["runs"]:
-            note = r["error"] or (f"resumed from {r['resumed_from']:,}" if r["resumed_from"] else "")
-            t.add_row(r["run"], r["state"], f"{r['steps']:,}", _num(r["mean_true_return"]), note)
-        Console().print(t)
+    if not _emitted_json(summary, as_json):
+        _print_sweep(summary)
     failed = [r["run"] for r in summary["experts"] + summary["runs"] if r["state"] == "failed"]
     if failed:
         import sys
 
         print(f"error: {len(failed)} failed: {', '.join(failed)}", file=sys.stderr)
         raise typer.Exit(1)
+
+
+def _check_sweep_options(imitation_scale: str | None, reward_timing: str | None, address: str | None,
+                         num_cpus: int | None, until_converged: bool, max_timesteps: int | None,
+                         grow_timesteps: int | None) -> None:
+    """``fdiv mujoco sweep``'s options that go together, checked before anything starts."""
+    _check_choices(imitation_scale, reward_timing)
+    if address is not None and num_cpus is not None:
+        raise FdivError("num_cpus: sets the local Ray's size; with --address the cluster's own CPUs are used")
+    if until_converged != (max_timesteps is not None):
+        alone = "--until-converged without --max-timesteps" if until_converged else "--max-timesteps alone"
+        raise FdivError(f"max_timesteps: --until-converged and --max-timesteps go together (got {alone})")
+    if grow_timesteps is not None and not until_converged:
+        raise FdivError(f"grow_timesteps: only with --until-converged (got {grow_timesteps})")
+
+
+def _emitted_json(doc: Any, as_json: bool) -> bool:
+    """With ``--json``: ``doc`` printed as one JSON document, and ``True``; else ``False`` (a table follows)."""
+    if as_json:
+        from . import render
+
+        render.emit_json(doc)
+    return as_json
+
+
+def _check_results(results: Path) -> None:
+    if not results.is_dir():
+        raise FdivError(f"results: not a directory (got {str(results)!r})")
+
+
+def _print_sweep(summary: dict[str, Any]) -> None:
+    """A sweep's summary as one table: every expert and run, its state, steps, return and a note."""
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"sweep under {summary['out']}", title_justify="left")
+    for c in ("run", "state", "steps", "mean true return", "note"):
+        table.add_column(c, justify="right" if c in ("steps", "mean true return") else "left")
+    for e in summary["experts"]:
+        note = ", ".join(([f"expert {_num(e.get('expert_return'))}, random {_num(e.get('random_return'))}"]
+                          if e.get("expert_return") is not None else [])
+                         + ([f"resumed from {e['resumed_from']:,}"] if e.get("resumed_from") else []))
+        table.add_row(e["run"], e["state"], _num(e.get("trained_timesteps"), "{:,}"), "-", e.get("error") or note)
+    for r in summary["runs"]:
+        note = r["error"] or (f"resumed from {r['resumed_from']:,}" if r["resumed_from"] else "")
+        table.add_row(r["run"], r["state"], f"{r['steps']:,}", _num(r["mean_true_return"]), note)
+    Console().print(table)
 
 
 def _runs_from(runs: Optional[list[Path]], more_runs: Optional[list[Path]], results: Optional[Path]) -> list[Path]:
@@ -397,7 +422,8 @@ def _runs_from(runs: Optional[list[Path]], more_runs: Optional[list[Path]], resu
             raise FdivError(f"results: {str(results)!r} is not a directory")
         found = find_runs(results)
         if not found:
-            raise FdivError(f"results: no logged runs (folders with config.json and progress.csv) under {str(results)!r}")
+            raise FdivError("results: no logged runs (folders with config.json and progress.csv) under "
+                            f"{str(results)!r}")
         return found + list(runs or []) + list(more_runs or [])
     if not runs:
         raise FdivError("runs: name the run directories after --runs, e.g. --runs runs/hopper-rkl runs/hopper-js, "
@@ -465,13 +491,9 @@ def compare_cmd(
     from tabular_fdiv.mujoco.runlogs import CONVERGENCE_SLOPE_FRACTION, CONVERGENCE_TAIL, GAIN_SHARE
     from tabular_fdiv.paper.mujoco import mujoco_verdict
 
-    if not results.is_dir():
-        raise FdivError(f"results: not a directory (got {str(results)!r})")
+    _check_results(results)
     doc = _nan_to_none(mujoco_verdict(results, seed=seed))
-    if as_json:
-        from . import render
-
-        render.emit_json(doc)
+    if _emitted_json(doc, as_json):
         return
     from rich.console import Console
     from rich.table import Table
@@ -534,13 +556,9 @@ def weights_cmd(
     intervals over seeds and Welch's interval of the difference."""
     from tabular_fdiv.paper.mujoco import weighting_comparison
 
-    if not results.is_dir():
-        raise FdivError(f"results: not a directory (got {str(results)!r})")
+    _check_results(results)
     doc = _nan_to_none(weighting_comparison(results, phases=phases))
-    if as_json:
-        from . import render
-
-        render.emit_json(doc)
+    if _emitted_json(doc, as_json):
         return
     from rich.console import Console
     from rich.table import Table
@@ -583,10 +601,7 @@ def ablation_cmd(
     from tabular_fdiv.paper.mujoco import VANILLA_VARY
 
     doc = _nan_to_none(alpha_ablation(results, baseline, seed=seed, vary=VANILLA_VARY if vanilla else ()))
-    if as_json:
-        from . import render
-
-        render.emit_json(doc)
+    if _emitted_json(doc, as_json):
         return
     from rich.console import Console
     from rich.table import Table

@@ -7,7 +7,7 @@ normalised axes of the true-against-estimated figure).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 import math
 from typing import Any
@@ -297,7 +297,8 @@ class H2Study:
         v = self.verdict
         lines.append("")
         lines.append(f"Verdict: **{v['verdict']}** (holds under {v['readings']['holds']} of {v['readings']['total']} "
-                     f"readings, {v['readings']['decided']} decided, {v['readings']['ties']} tied; default: {v['default']}).")
+                     f"readings, {v['readings']['decided']} decided, {v['readings']['ties']} tied; "
+                     f"default: {v['default']}).")
         return "\n".join(lines)
 
 
@@ -453,8 +454,44 @@ def h2_study(problems: Any = None, *, readings: Any = None, seeds: Sequence[int]
     Returns:
         :class:`H2Study`.
     """
+    from .readings import grid, verdict
+
+    space, problems, seeds, samples, resamples = _study_inputs(problems, readings, seeds, samples, resamples, level,
+                                                               percentile)
+    reps = {"bandit": 100, "gridworld": 10} if repeats is None else repeats
+    caps = max_policies if isinstance(max_policies, dict) else {e: max_policies for e in space["env"]}
+    measured: dict[tuple, dict] = {}  # (env, box, bound, evaluation, div) -> {(policies, stat): [seeds, 1 + B]}
+    settings: dict[str, Any] = {"seeds": list(seeds), "samples": samples, "resamples": resamples, "level": level,
+                                "percentile": percentile, "tie": tie, "sampling": "iid", "repeats": {},
+                                "policies": {}, "readings_total": len(grid(**space))}
+    steps = len(space["env"]) * len(seeds)
+    for e, env in enumerate(space["env"]):
+        R = check_positive("repeats", reps[env] if isinstance(reps, dict) else reps)
+        if "held-out" in space["evaluation"] and R < 4:
+            raise FdivError(f"repeats: held-out evaluation needs at least 4 repetitions, got {R}")
+        p_true, q_true, n_all = _exact_distributions(problems[env], R, caps.get(env))
+        settings["repeats"][env] = R
+        settings["policies"][env] = {"evaluated": int(len(q_true)), "class": int(n_all)}
+        k_pref = max(1, math.ceil(percentile / 100.0 * len(q_true)))
+        truth = {key: get_divergence(key)(p_true, q_true, axis=-1) for key in H2_DIVERGENCES}
+        for si, seed in enumerate(seeds):
+            at_seed = _seed_statistics(space, seed, samples, R, resamples, p_true, q_true, truth, k_pref)
+            for (box, B, ev, key), stats in at_seed.items():
+                slot = measured.setdefault((env, box, B, ev, key), {})
+                for stat_key, v in stats.items():
+                    slot.setdefault(stat_key, np.empty((len(seeds), 1 + resamples)))[si] = v
+            if progress is not None:
+                progress(e * len(seeds) + si + 1, steps, f"H2 {env} seed {seed}")
+    alpha = (1.0 - level) / 2.0
+    outcomes = [_reading_outcome(r, reading, measured, alpha, level, tie) for r, reading in enumerate(grid(**space))]
+    return H2Study(tuple(outcomes), verdict(outcomes), settings)
+
+
+def _study_inputs(problems: Any, readings: Any, seeds: Sequence[int], samples: int, resamples: int, level: float,
+                  percentile: float) -> tuple[dict[str, tuple], Any, tuple[int, ...], int, int]:
+    """:func:`h2_study`'s arguments checked: ``(space, problems, seeds, samples, resamples)``, the space
+    :data:`H2_READINGS` with the choices ``readings`` overrides, the problems defaulting to the paper's."""
     from .. import bandit, gridworld
-    from .readings import Outcome, grid, verdict
 
     space = dict(H2_READINGS)
     space.update({k: tuple(v) for k, v in (readings or {}).items()})
@@ -474,85 +511,81 @@ def h2_study(problems: Any = None, *, readings: Any = None, seeds: Sequence[int]
         raise FdivError(f"level: must lie in (0, 1), got {level!r}")
     if not 0 < percentile <= 100:
         raise FdivError(f"percentile: must lie in (0, 100], got {percentile!r}")
-    reps = {"bandit": 100, "gridworld": 10} if repeats is None else repeats
-    caps = max_policies if isinstance(max_policies, dict) else {e: max_policies for e in space["env"]}
-    alpha = (1.0 - level) / 2.0
-    boxes = [(b, B) for b in space["box"] for B in space["bound"]]
-    measured: dict[tuple, dict] = {}  # (env, box, bound, evaluation, div) -> {(policies, stat): [seeds, 1 + B]}
-    settings: dict[str, Any] = {"seeds": list(seeds), "samples": samples, "resamples": resamples, "level": level,
-                                "percentile": percentile, "tie": tie, "sampling": "iid", "repeats": {},
-                                "policies": {}, "readings_total": len(grid(**space))}
-    steps = len(space["env"]) * len(seeds)
-    step = 0
-    for env in space["env"]:
-        pb = problems[env]
-        mdp, pc = pb.mdp, pb.policy_class
-        R = check_positive("repeats", reps[env] if isinstance(reps, dict) else reps)
-        if "held-out" in space["evaluation"] and R < 4:
-            raise FdivError(f"repeats: held-out evaluation needs at least 4 repetitions, got {R}")
-        cap = caps.get(env)
-        n_all = pc.size
-        idx = np.arange(n_all) if cap is None or n_all <= cap else \
-            np.sort(np.random.default_rng(0).choice(n_all, int(cap), replace=False))
-        pols = np.concatenate([pc.chunk(int(a), int(a) + 1)[0] for a in idx]) if len(idx) < n_all else \
-            pc.chunk(0, n_all)[0]
-        require("policies", float(len(idx)) * R * mdp.n_states * mdp.n_actions * 16.0,
-                f"{len(idx)} policies x {R} repetitions of counts")
-        q_true = state_action_distribution(mdp, pols).reshape(len(idx), -1)
-        p_true = state_action_distribution(mdp, pb.expert).ravel()
-        settings["repeats"][env] = R
-        settings["policies"][env] = {"evaluated": int(len(idx)), "class": int(n_all)}
-        k_pref = max(1, math.ceil(percentile / 100.0 * len(idx)))
-        divs = {key: get_divergence(key) for key in H2_DIVERGENCES}
-        truth = {key: d(p_true, q_true, axis=-1) for key, d in divs.items()}
-        for si, seed in enumerate(seeds):
-            rng = np.random.default_rng([int(seed), 0x42])
-            cp = _iid_counts(samples, p_true[None], R, rng)[0]  # [R, X]
-            cq = np.ascontiguousarray(np.moveaxis(_iid_counts(samples, q_true, R, rng), -1, 0))  # [X, m, R]
-            w_in = rng.multinomial(R, np.full(R, 1.0 / R), size=resamples)
-            w_out = rng.multinomial(R // 2, np.full(R // 2, 1.0 / (R // 2)), size=resamples) if R >= 2 else None
-            keys = _keys(cp, cq)
-            for key, d in divs.items():
-                done: dict[tuple, np.ndarray] = {}
-                for (box, B) in boxes:
-                    lo, hi = box_interval(d, B, box)
-                    for ev in space["evaluation"]:
-                        if (lo, hi, ev) not in done:
-                            e = _estimates(d, samples, cp, cq, keys, lo, hi, pairs=ev == "held-out")
-                            done[lo, hi, ev] = _statistics(e, truth[key], d.f_at_one,
-                                                           w_out if ev == "held-out" else w_in, k_pref)
-                        slot = measured.setdefault((env, box, B, ev, key), {})
-                        for stat_key, v in done[lo, hi, ev].items():
-                            slot.setdefault(stat_key, np.empty((len(seeds), 1 + resamples)))[si] = v
-            step += 1
-            if progress is not None:
-                progress(step, steps, f"H2 {env} seed {seed}")
+    return space, problems, seeds, samples, resamples
 
-    outcomes = []
-    for r, reading in enumerate(grid(**space)):
-        at = (reading["env"], reading["box"], reading["bound"], reading["evaluation"])
-        sk = (reading["policies"], reading["statistic"])
-        stat, diff, cells = {}, {}, {}
-        for key in H2_DIVERGENCES:
-            a = measured[(*at, key)][sk]
-            pooled = a.mean(axis=0)
-            stat[key] = {"value": float(pooled[0]), "ci": _interval(pooled[1:], alpha),
-                         "seeds": [float(v) for v in a[:, 0]]}
-        rkl = measured[(*at, "rkl")][sk]
-        for key in H2_CLAIMED:
-            dd = measured[(*at, key)][sk] - rkl  # [seeds, 1 + B]
-            pooled = dd.mean(axis=0)
-            ci = _interval(pooled[1:], alpha)
-            per_seed_hi = np.quantile(dd[:, 1:], 1.0 - alpha, axis=1)
-            diff[key] = {"value": float(pooled[0]), "ci": ci, "seed_min": float(dd[:, 0].min()),
-                         "seed_max": float(dd[:, 0].max()), "seeds_below": int(np.sum(per_seed_hi < 0))}
-            order = compare_interval(ci, 0.0, value=diff[key]["value"], level=level).order
-            cells[key] = True if order == "less" else (False if order == "greater" else tie)
-        cs = [cells[k] for k in H2_CLAIMED]
-        holds = False if False in cs else (True if all(c is True for c in cs) else None)
-        outcomes.append(Outcome(reading, r == 0, holds, {"stat": stat, "diff": diff, "cells": cells},
-                                tie=holds is None))  # an interval containing 0 decides nothing
-    return H2Study(tuple(outcomes), verdict(outcomes), settings)
+
+def _exact_distributions(pb: Any, R: int, cap: int | None) -> tuple[np.ndarray, np.ndarray, int]:
+    """``(p_true [X], q_true [m, X], class size)``: the exact state-action distributions of the expert and of the
+    evaluated policies (the whole class, or a seeded uniform sample of ``cap``), after the memory check of
+    ``R`` repetitions of counts."""
+    mdp, pc = pb.mdp, pb.policy_class
+    n_all = pc.size
+    idx = np.arange(n_all) if cap is None or n_all <= cap else \
+        np.sort(np.random.default_rng(0).choice(n_all, int(cap), replace=False))
+    pols = np.concatenate([pc.chunk(int(a), int(a) + 1)[0] for a in idx]) if len(idx) < n_all else \
+        pc.chunk(0, n_all)[0]
+    require("policies", float(len(idx)) * R * mdp.n_states * mdp.n_actions * 16.0,
+            f"{len(idx)} policies x {R} repetitions of counts")
+    q_true = state_action_distribution(mdp, pols).reshape(len(idx), -1)
+    p_true = state_action_distribution(mdp, pb.expert).ravel()
+    return p_true, q_true, n_all
+
+
+def _seed_statistics(space: Mapping[str, tuple], seed: int, samples: int, R: int, resamples: int,
+                     p_true: np.ndarray, q_true: np.ndarray, truth: Mapping[str, np.ndarray],
+                     k_pref: int) -> dict[tuple, dict[tuple[str, str], np.ndarray]]:
+    """One seed's samples and bootstrap weights, and :func:`_statistics` of every divergence, box and
+    evaluation: ``{(box, bound, evaluation, div): {(policies, stat): [1 + B]}}`` (a box whose interval is
+    another's shares its statistics)."""
+    rng = np.random.default_rng([int(seed), 0x42])
+    cp = _iid_counts(samples, p_true[None], R, rng)[0]  # [R, X]
+    cq = np.ascontiguousarray(np.moveaxis(_iid_counts(samples, q_true, R, rng), -1, 0))  # [X, m, R]
+    w_in = rng.multinomial(R, np.full(R, 1.0 / R), size=resamples)
+    w_out = rng.multinomial(R // 2, np.full(R // 2, 1.0 / (R // 2)), size=resamples) if R >= 2 else None
+    keys = _keys(cp, cq)
+    out: dict[tuple, dict[tuple[str, str], np.ndarray]] = {}
+    for key in H2_DIVERGENCES:
+        d = get_divergence(key)
+        done: dict[tuple, dict[tuple[str, str], np.ndarray]] = {}
+        for (box, B) in [(b, B) for b in space["box"] for B in space["bound"]]:
+            lo, hi = box_interval(d, B, box)
+            for ev in space["evaluation"]:
+                if (lo, hi, ev) not in done:
+                    e = _estimates(d, samples, cp, cq, keys, lo, hi, pairs=ev == "held-out")
+                    done[lo, hi, ev] = _statistics(e, truth[key], d.f_at_one, w_out if ev == "held-out" else w_in,
+                                                   k_pref)
+                out[box, B, ev, key] = done[lo, hi, ev]
+    return out
+
+
+def _reading_outcome(r: int, reading: Mapping[str, Any], measured: Mapping[tuple, dict], alpha: float,
+                     level: float, tie: bool | None) -> Any:
+    """The :class:`~tabular_fdiv.paper.readings.Outcome` of reading number ``r``: each divergence's statistic
+    pooled over the seeds, and each claimed cell's paired difference against rkl, decided by its interval."""
+    from .readings import Outcome
+
+    at = (reading["env"], reading["box"], reading["bound"], reading["evaluation"])
+    sk = (reading["policies"], reading["statistic"])
+    stat, diff, cells = {}, {}, {}
+    for key in H2_DIVERGENCES:
+        a = measured[(*at, key)][sk]
+        pooled = a.mean(axis=0)
+        stat[key] = {"value": float(pooled[0]), "ci": _interval(pooled[1:], alpha),
+                     "seeds": [float(v) for v in a[:, 0]]}
+    rkl = measured[(*at, "rkl")][sk]
+    for key in H2_CLAIMED:
+        dd = measured[(*at, key)][sk] - rkl  # [seeds, 1 + B]
+        pooled = dd.mean(axis=0)
+        ci = _interval(pooled[1:], alpha)
+        per_seed_hi = np.quantile(dd[:, 1:], 1.0 - alpha, axis=1)
+        diff[key] = {"value": float(pooled[0]), "ci": ci, "seed_min": float(dd[:, 0].min()),
+                     "seed_max": float(dd[:, 0].max()), "seeds_below": int(np.sum(per_seed_hi < 0))}
+        order = compare_interval(ci, 0.0, value=diff[key]["value"], level=level).order
+        cells[key] = True if order == "less" else (False if order == "greater" else tie)
+    cs = [cells[k] for k in H2_CLAIMED]
+    holds = False if False in cs else (True if all(c is True for c in cs) else None)
+    return Outcome(reading, r == 0, holds, {"stat": stat, "diff": diff, "cells": cells},
+                   tie=holds is None)  # an interval containing 0 decides nothing
 
 
 def _interval(draws: np.ndarray, alpha: float) -> list[float]:

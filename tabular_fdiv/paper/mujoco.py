@@ -18,14 +18,14 @@ from typing import Any, Iterable
 import numpy as np
 
 from ..errors import FdivError
-from ..mujoco.runlogs import (CONVERGENCE_SLOPE_FRACTION, CONVERGENCE_TAIL, GAIN_SHARE, RESUME_KEYS, check_stats, convergence,
-                              difference_intervals, expert_references, expert_summary, final_returns_by_task,
-                              find_runs, load_config, load_curves, mean_interval, readings_text, row_rng,
-                              run_dirs, steps_to_gain, task_key, welch_interval)
+from ..mujoco.runlogs import (CONVERGENCE_SLOPE_FRACTION, CONVERGENCE_TAIL, GAIN_SHARE, RESUME_KEYS, check_stats,
+                              convergence, difference_intervals, expert_references, expert_summary,
+                              final_returns_by_task, find_runs, load_config, load_curves, mean_interval,
+                              readings_text, row_rng, run_dirs, steps_to_gain, task_key, welch_interval)
 
 __all__ = ["SETTINGS", "mujoco_markdown", "run_speeds", "PAPER_MUJOCO", "PAPER_BUDGET", "REFERENCE_BUDGET",
-           "compare_final_returns", "mujoco_verdict", "alpha_ablation", "UNCONVERGED", "weighting_comparison", "VANILLA_VARY",
-           "THRESHOLD_SHARE"]
+           "compare_final_returns", "mujoco_verdict", "alpha_ablation", "UNCONVERGED", "weighting_comparison",
+           "VANILLA_VARY", "THRESHOLD_SHARE"]
 
 #: Section 6.2: RKL-VIM "converges to a higher value" on Ant, Hopper, HalfCheetah; "similar" on the others.
 PAPER_MUJOCO = {"Ant": "better", "Hopper": "better", "HalfCheetah": "better",
@@ -108,30 +108,43 @@ def compare_final_returns(runs: str | Path | Iterable[str | Path], *, a: str = "
         }
         entry["budget_fraction"] = entry["steps"] / REFERENCE_BUDGET
         entry.update(difference_intervals(xa, xb, level, n_boot, row_rng(seed, task), ("better", "worse", "similar")))
-        expert, rand = refs.get(task, (None, None))
-        conv = {k: [dict(convergence(r, expert_return=expert, random_return=rand), seed=sd)
-                    for sd, r in sorted(by_run[task].get(k, []))] for k in (a, b)}
-        unconverged = [c["run"] for k in (a, b) for c in conv[k] if c["converged"] is not True]
-        entry["convergence"] = conv
-        entry["unconverged"] = unconverged
-        entry["converged"] = not unconverged
-        entry["reading_at_budget"], entry["welch_reading_at_budget"] = entry["reading"], entry["welch_reading"]
-        if unconverged:  # a difference at a budget where either side still moves decides nothing
-            entry["reading"] = entry["welch_reading"] = UNCONVERGED
-        speed = {k: [steps_to_gain(r, fraction=fraction)["steps"] for _, r in sorted(by_run[task].get(k, []))]
-                 for k in (a, b)}
-        entry["steps_to_gain"] = {k: {"per_seed": v, "mean_interval": list(mean_interval(
-            [float(x) for x in v if x is not None], level))} for k, v in speed.items()}
-        sa = np.array([x for x in speed[a] if x is not None], dtype=float)
-        sb = np.array([x for x in speed[b] if x is not None], dtype=float)
-        entry["steps_to_gain_difference"] = (list(welch_interval(sa, sb, level)) if len(sa) > 1 and len(sb) > 1
-                                             and (sa.std() + sb.std()) > 0 else [math.nan, math.nan])
+        runs_of = {k: sorted(by_run[task].get(k, [])) for k in (a, b)}
+        _add_convergence(entry, runs_of, (a, b), *refs.get(task, (None, None)))
+        _add_steps_to_gain(entry, runs_of, a, b, fraction, level)
         decided = entry["reading"] not in ("undecided", UNCONVERGED)
         entry["agrees"] = None if paper is None or not decided else entry["reading"] == paper
         entry["welch_agrees"] = (None if paper is None or entry["welch_reading"] in ("undecided", UNCONVERGED)
                                  else entry["welch_reading"] == paper)
         out.append(entry)
     return out
+
+
+def _add_convergence(entry: dict[str, Any], runs_of: dict[str, list[tuple[int, Path]]], sides: tuple[str, str],
+                     expert: float | None, rand: float | None) -> None:
+    """``convergence`` per side and seed into a task's row; where any run has not converged, the readings
+    become :data:`UNCONVERGED` (the budget's stay in ``reading_at_budget`` and ``welch_reading_at_budget``)."""
+    conv = {k: [dict(convergence(r, expert_return=expert, random_return=rand), seed=sd) for sd, r in runs]
+            for k, runs in runs_of.items()}
+    unconverged = [c["run"] for k in sides for c in conv[k] if c["converged"] is not True]
+    entry["convergence"] = conv
+    entry["unconverged"] = unconverged
+    entry["converged"] = not unconverged
+    entry["reading_at_budget"], entry["welch_reading_at_budget"] = entry["reading"], entry["welch_reading"]
+    if unconverged:  # a difference at a budget where either side still moves decides nothing
+        entry["reading"] = entry["welch_reading"] = UNCONVERGED
+
+
+def _add_steps_to_gain(entry: dict[str, Any], runs_of: dict[str, list[tuple[int, Path]]], a: str, b: str,
+                       fraction: float, level: float) -> None:
+    """``steps_to_gain`` per side (each seed's, the mean's interval) and ``steps_to_gain_difference`` (Welch's
+    interval of ``a - b``) into a task's row."""
+    speed = {k: [steps_to_gain(r, fraction=fraction)["steps"] for _, r in runs] for k, runs in runs_of.items()}
+    entry["steps_to_gain"] = {k: {"per_seed": v, "mean_interval": list(mean_interval(
+        [float(x) for x in v if x is not None], level))} for k, v in speed.items()}
+    sa = np.array([x for x in speed[a] if x is not None], dtype=float)
+    sb = np.array([x for x in speed[b] if x is not None], dtype=float)
+    entry["steps_to_gain_difference"] = (list(welch_interval(sa, sb, level)) if len(sa) > 1 and len(sb) > 1
+                                         and (sa.std() + sb.std()) > 0 else [math.nan, math.nan])
 
 
 def mujoco_verdict(runs: str | Path | Iterable[str | Path], **kw: Any) -> dict[str, Any]:
@@ -253,6 +266,91 @@ def _threshold_steps(run: Path, target: float) -> int | None:
     return int(c["steps"][hit[0]]) if len(hit) else None
 
 
+def _ablation_alphas(task: str, cl: dict[str, Any], ch: dict[str, Any], vary: tuple[str, ...]) -> tuple[float, float]:
+    """The ablation's and the baseline's alpha on ``task`` (from one run's config each), checked: numbers, the
+    ablation's below, and no other setting differing unless named in ``vary``."""
+    for name, c in (("ablation", cl), ("baseline", ch)):
+        x = c.get("alpha")
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            raise FdivError(f"{name}: alpha: {task}'s runs must log a number, got {x!r}")
+    a_lo, a_hi = float(cl["alpha"]), float(ch["alpha"])
+    if not a_lo < a_hi:
+        raise FdivError(f"ablation: the ablation's alpha ({a_lo:g}) must be below the baseline's ({a_hi:g}) "
+                        f"on {task}")
+    for key in ("imitation_scale", "shift"):
+        if key not in vary and cl.get(key, RESUME_KEYS[key]) != ch.get(key, RESUME_KEYS[key]):
+            raise FdivError(f"ablation: {task}'s runs differ in {key} ({cl.get(key)!r} vs {ch.get(key)!r}) "
+                            "as well as alpha; an ablation changes alpha only")
+    return a_lo, a_hi
+
+
+def _ablation_row(task: str, div: str, low: dict[str, Any], high: dict[str, Any], alphas: tuple[float, float],
+                  level: float) -> dict[str, Any]:
+    """One (task, divergence) of the ablation: seeds, final returns and their means on each side, before the
+    intervals, scores and thresholds are added."""
+    side = {}
+    for name, tab in (("ablation", low), ("baseline", high)):
+        got = sorted((s, f) for s, f, *_ in tab[task][div])
+        side[name] = (got, np.array([f for _, f in got if math.isfinite(f)]))
+    mean = {k: (float(x.mean()) if len(x) else math.nan) for k, (_, x) in side.items()}
+    return {
+        "task": task, "divergence": div, "alpha": {"ablation": alphas[0], "baseline": alphas[1]},
+        "seeds": {k: [s for s, _ in v[0]] for k, v in side.items()},
+        "final": {k: [f for _, f in v[0]] for k, v in side.items()}, "mean": mean,
+        "difference": mean["baseline"] - mean["ablation"], "interval": [math.nan, math.nan],
+        "level": float(level),
+        "steps": int(min(st for tab in (low, high) for _, _, st, _ in tab[task][div])),
+        "score": None, "expert_return": None, "random_return": None,
+    }
+
+
+def _add_scores(row: dict[str, Any], expert: dict[str, Any] | None) -> None:
+    """The task's expert and random returns into ``row``, and each side's mean as (R - random) / (expert -
+    random) where the two differ; nothing without an expert summary holding both numbers."""
+    if expert is not None and all(isinstance(expert.get(k), (int, float)) for k in ("expert_return", "random_return")):
+        e, r = float(expert["expert_return"]), float(expert["random_return"])
+        row["expert_return"], row["random_return"] = e, r
+        if e != r:
+            row["score"] = {k: (m - r) / (e - r) for k, m in row["mean"].items()}
+
+
+def _thresholds(row: dict[str, Any], dirs: dict[str, list[Path]], task: str, div: str) -> dict[str, Any]:
+    """Per side, the steps each run of (``task``, ``div``) took to reach :data:`THRESHOLD_SHARE` of the way from
+    random to the expert (``None``: never), and how many did."""
+    target = row["random_return"] + THRESHOLD_SHARE * (row["expert_return"] - row["random_return"])
+    out: dict[str, Any] = {"return": target, "share": THRESHOLD_SHARE}
+    for name in ("ablation", "baseline"):
+        steps = [_threshold_steps(r, target) for r in sorted(dirs[name], key=str)
+                 if load_config(r)["env"] == task and load_config(r)["divergence"] == div]
+        out[name] = {"steps": steps, "reached": sum(x is not None for x in steps)}
+    return out
+
+
+def _judge_ablation(rows: list[dict[str, Any]], key: str) -> tuple[str, list[dict[str, Any]]]:
+    """The ablation's verdict from the rows' ``key`` readings, and the rows that read ``stuck``."""
+    decided = [r for r in rows if r[key] != "undecided"]
+    stuck = [r for r in decided if r[key] == "stuck"]
+    if not rows:
+        return "not run", stuck
+    if not decided:
+        return "undecided", stuck
+    if len(stuck) == len(decided):
+        return "holds", stuck
+    return ("partly" if stuck else "does not hold"), stuck
+
+
+def _signed(x: float) -> str:
+    return "nan" if not math.isfinite(x) else f"{x:+.3g}"
+
+
+def _ablation_measured(r: dict[str, Any]) -> str:
+    """One row of the ablation as a ``measured`` line."""
+    n = min(len(v) for v in r["seeds"].values())
+    return (f"{r['task']} {r['divergence']} ({r['steps']:,} steps, {n} seed{'s' * (n != 1)}): "
+            f"alpha {r['alpha']['baseline']:g} - alpha {r['alpha']['ablation']:g} "
+            f"{_signed(r['difference'])}{readings_text(r, _signed)}")
+
+
 def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | Path | Iterable[str | Path], *,
                    fraction: float = 0.1, level: float = 0.95, n_boot: int = 10_000, seed: int = 0,
                    vary: Iterable[str] = ()) -> dict[str, Any]:
@@ -283,86 +381,32 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
     bad = [k for k in vary if k not in VANILLA_VARY]
     if bad:
         raise FdivError(f"vary: only {', '.join(VANILLA_VARY)} may differ besides alpha (got {', '.join(bad)})")
-    low, high = final_returns_by_task(ablation, fraction, "ablation"), final_returns_by_task(baseline, fraction, "baseline")
+    low = final_returns_by_task(ablation, fraction, "ablation")
+    high = final_returns_by_task(baseline, fraction, "baseline")
     dirs = {name: run_dirs(x, name) for name, x in (("ablation", ablation), ("baseline", baseline))}
     rows: list[dict[str, Any]] = []
     for task in sorted(set(low) & set(high)):
         cl = next(c for r in low[task].values() for *_, c in r)
         ch = next(c for r in high[task].values() for *_, c in r)
-        for name, c in (("ablation", cl), ("baseline", ch)):
-            x = c.get("alpha")
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                raise FdivError(f"{name}: alpha: {task}'s runs must log a number, got {x!r}")
-        a_lo, a_hi = float(cl["alpha"]), float(ch["alpha"])
-        if not a_lo < a_hi:
-            raise FdivError(f"ablation: the ablation's alpha ({a_lo:g}) must be below the baseline's ({a_hi:g}) "
-                            f"on {task}")
-        for key in ("imitation_scale", "shift"):
-            if key not in vary and cl.get(key, RESUME_KEYS[key]) != ch.get(key, RESUME_KEYS[key]):
-                raise FdivError(f"ablation: {task}'s runs differ in {key} ({cl.get(key)!r} vs {ch.get(key)!r}) "
-                                "as well as alpha; an ablation changes alpha only")
+        alphas = _ablation_alphas(task, cl, ch, vary)
         expert = expert_summary([ablation, baseline], task)
         for div in sorted(set(low[task]) & set(high[task])):
-            side = {}
-            for name, tab in (("ablation", low), ("baseline", high)):
-                got = sorted((s, f) for s, f, *_ in tab[task][div])
-                side[name] = (got, np.array([f for _, f in got if math.isfinite(f)]))
-            xl, xh = side["ablation"][1], side["baseline"][1]
-            mean = {k: (float(x.mean()) if len(x) else math.nan) for k, x in (("ablation", xl), ("baseline", xh))}
-            row: dict[str, Any] = {
-                "task": task, "divergence": div, "alpha": {"ablation": a_lo, "baseline": a_hi},
-                "seeds": {k: [s for s, _ in v[0]] for k, v in side.items()},
-                "final": {k: [f for _, f in v[0]] for k, v in side.items()}, "mean": mean,
-                "difference": mean["baseline"] - mean["ablation"], "interval": [math.nan, math.nan],
-                "level": float(level),
-                "steps": int(min(st for tab in (low, high) for _, _, st, _ in tab[task][div])),
-                "score": None, "expert_return": None, "random_return": None,
-            }
-            if expert is not None and all(isinstance(expert.get(k), (int, float)) for k in
-                                          ("expert_return", "random_return")):
-                e, r = float(expert["expert_return"]), float(expert["random_return"])
-                row["expert_return"], row["random_return"] = e, r
-                if e != r:
-                    row["score"] = {k: (m - r) / (e - r) for k, m in mean.items()}
-            row.update(difference_intervals(xh, xl, level, n_boot, row_rng(seed, task, div), ("stuck", "higher", "similar")))
+            row = _ablation_row(task, div, low, high, alphas, level)
+            _add_scores(row, expert)
+            xl, xh = (np.array([f for f in row["final"][k] if math.isfinite(f)]) for k in ("ablation", "baseline"))
+            row.update(difference_intervals(xh, xl, level, n_boot, row_rng(seed, task, div),
+                                            ("stuck", "higher", "similar")))
             row["settings"] = {k: {"ablation": cl.get(k, RESUME_KEYS[k]), "baseline": ch.get(k, RESUME_KEYS[k])}
                                for k in ("shift", "imitation_scale")}
-            row["threshold"] = None
-            if row["expert_return"] is not None:
-                target = row["random_return"] + THRESHOLD_SHARE * (row["expert_return"] - row["random_return"])
-                row["threshold"] = {"return": target, "share": THRESHOLD_SHARE}
-                for name in ("ablation", "baseline"):
-                    steps = [_threshold_steps(r, target) for r in sorted(dirs[name], key=str)
-                             if load_config(r)["env"] == task and load_config(r)["divergence"] == div]
-                    row["threshold"][name] = {"steps": steps, "reached": sum(x is not None for x in steps)}
+            row["threshold"] = None if row["expert_return"] is None else _thresholds(row, dirs, task, div)
             rows.append(row)
-    def judge(key: str) -> tuple[str, list[dict[str, Any]]]:
-        decided = [r for r in rows if r[key] != "undecided"]
-        stuck = [r for r in decided if r[key] == "stuck"]
-        if not rows:
-            return "not run", stuck
-        if not decided:
-            return "undecided", stuck
-        if len(stuck) == len(decided):
-            return "holds", stuck
-        return ("partly" if stuck else "does not hold"), stuck
-
     if not rows:
         raise FdivError("ablation: the ablation and the baseline share no (task, divergence) with runs on both sides "
                         f"(got ablation tasks {', '.join(sorted(low)) or 'none'}; baseline tasks "
                         f"{', '.join(sorted(high)) or 'none'})")
-    verdict, stuck = judge("reading")
-    welch_verdict, welch_stuck = judge("welch_reading")
-
-    def fmt(x: float) -> str:
-        return "nan" if not math.isfinite(x) else f"{x:+.3g}"
-
-    parts = []
-    for r in rows:
-        n = min(len(v) for v in r["seeds"].values())
-        parts.append(f"{r['task']} {r['divergence']} ({r['steps']:,} steps, {n} seed{'s' * (n != 1)}): "
-                     f"alpha {r['alpha']['baseline']:g} - alpha {r['alpha']['ablation']:g} "
-                     f"{fmt(r['difference'])}{readings_text(r, fmt)}")
+    verdict, stuck = _judge_ablation(rows, "reading")
+    welch_verdict, welch_stuck = _judge_ablation(rows, "welch_reading")
+    parts = [_ablation_measured(r) for r in rows]
     return {"verdict": verdict, "rows": rows, "stuck_on": [f"{r['task']} {r['divergence']}" for r in stuck],
             "welch": {"verdict": welch_verdict, "stuck_on": [f"{r['task']} {r['divergence']}" for r in welch_stuck]},
             "budget": min((r["steps"] for r in rows), default=0),
@@ -416,8 +460,9 @@ def _experts(root: Path) -> list[str]:
 
 def _compare(root: Path) -> list[str]:
     v = mujoco_verdict(root)
-    lines = ["| task | steps | seeds RKL/JS | converged RKL/JS | RKL final (per seed) | JS final (per seed) | RKL − JS | "
-             "bootstrap 95% CI: reading | Welch t 95% CI: reading | paper |", "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| task | steps | seeds RKL/JS | converged RKL/JS | RKL final (per seed) | JS final (per seed) "
+             "| RKL − JS | bootstrap 95% CI: reading | Welch t 95% CI: reading | paper |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in v["tasks"]:
         per = {k: " / ".join(_fmt(x, "{:.4g}") for x in r["final"][k]) or "no run" for k in ("rkl", "js")}
         conv = "/".join(str(sum(c["converged"] is True for c in r["convergence"][k])) for k in ("rkl", "js"))
@@ -445,7 +490,8 @@ def _compare(root: Path) -> list[str]:
     w = v["welch"]
     lines += ["", f"Verdict against the paper (bootstrap, the claims row): **{v['verdict']}** (agrees on "
                   f"{', '.join(v['holds_on']) or 'none'}; differs on {', '.join(v['differs_on']) or 'none'}; not run: "
-                  f"{missing}); from Welch's intervals: **{w['verdict']}** (agrees on {', '.join(w['holds_on']) or 'none'}; "
+                  f"{missing}); from Welch's intervals: **{w['verdict']}** (agrees on "
+                  f"{', '.join(w['holds_on']) or 'none'}; "
                   f"differs on {', '.join(w['differs_on']) or 'none'}); budget {v['budget']:,} steps = "
                   f"{v['budget_fraction']:.0%} of a {v['reference_budget']:,}-step reference (the paper states none)."]
     return lines
@@ -471,9 +517,9 @@ def _ablation(root: Path, baseline: Path, vary: tuple[str, ...] = ()) -> list[st
                      f"{_fmt(r['difference'], '{:+.3g}')} | {_ci(r['interval'], r['reading'])} | "
                      f"{_ci(r['welch_interval'], r['welch_reading'])} | {score} |")
     w = v["welch"]
-    lines += ["", f"Verdict on \"alpha = 0 gets stuck, alpha = 0.2 converges\": **{v['verdict']}** (bootstrap; stuck on "
-                  f"{', '.join(v['stuck_on']) or 'none'}); from Welch's intervals: **{w['verdict']}** (stuck on "
-                  f"{', '.join(w['stuck_on']) or 'none'}). Score: (R − random) / (expert − random)."]
+    lines += ["", f"Verdict on \"alpha = 0 gets stuck, alpha = 0.2 converges\": **{v['verdict']}** (bootstrap; "
+                  f"stuck on {', '.join(v['stuck_on']) or 'none'}); from Welch's intervals: **{w['verdict']}** "
+                  f"(stuck on {', '.join(w['stuck_on']) or 'none'}). Score: (R − random) / (expert − random)."]
     return lines
 
 
@@ -503,7 +549,8 @@ def mujoco_markdown(root: str | Path = "results/mujoco") -> str:
     if speeds:
         out += ["**Run time** (median over seeds of last logged step / `elapsed_s`, this machine's two cores; "
                 "runs shared the cores with other runs and work):", "",
-                "| setting | task | divergence | runs | steps | steps/s | run hours (sum) |", "|---|---|---|---|---|---|---|"]
+                "| setting | task | divergence | runs | steps | steps/s | run hours (sum) |",
+                "|---|---|---|---|---|---|---|"]
         for name, s in speeds:
             out.append(f"| {name} | {s['task']} | {s['divergence']} | {s['runs']} | {s['steps']:,} | "
                        f"{_fmt(s['steps_per_s'], '{:.0f}')} | {_fmt(s['hours'], '{:.2f}')} |")

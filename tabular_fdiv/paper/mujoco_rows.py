@@ -99,8 +99,9 @@ def weighting_row(runs: list[Path]) -> dict[str, Any]:
         return not_run("no task has weighting logs of both divergences")
     cells = "; ".join(f"{r['task']}: RKL {r['rkl']['mean']:.3g} vs JS {r['js']['mean']:.3g}, difference "
                       f"[{r['difference_interval'][0]:+.3g}, {r['difference_interval'][1]:+.3g}]" for r in last)
-    return {"measured": f"mean expert-over-learner weighting ratio in the last fifth of training ({len(w['runs'])} runs "
-                        f"with weights.csv, {w['without_weights']} without): {cells}", **_tally(rows, rows[0][0])}
+    return {"measured": "mean expert-over-learner weighting ratio in the last fifth of training "
+                        f"({len(w['runs'])} runs with weights.csv, {w['without_weights']} without): {cells}",
+            **_tally(rows, rows[0][0])}
 
 
 def sluggish_row(runs: list[Path]) -> dict[str, Any]:

@@ -1,4 +1,5 @@
-"""Sweeps on Ray (tabular_fdiv.mujoco.ray_sweep), logged runs (tabular_fdiv.mujoco.runlogs) and the paper's verdict on them (tabular_fdiv.paper.mujoco).
+"""Sweeps on Ray (tabular_fdiv.mujoco.ray_sweep), logged runs (tabular_fdiv.mujoco.runlogs) and the paper's verdict
+on them (tabular_fdiv.paper.mujoco).
 
 The statistics and the plan need neither torch nor ray; the sweep itself runs
 on a local Ray of 2 CPUs with InvertedPendulum-v5 and tiny budgets (about 40 s
@@ -95,7 +96,8 @@ def test_verdict_on_synthetic_logs(results: Path) -> None:
     assert v["holds_on"] == ["Hopper-v5", "Walker2d-v5"] and v["differs_on"] == ["Reacher-v5"]
     assert v["undecided_on"] == ["Ant-v5"] and v["missing"] == ["HalfCheetah", "Humanoid"]
     assert v["paper_budget"] is None and v["budget"] == 20_000
-    assert "Reacher-v5 (20,000 steps, 3 seeds): RKL - JS -30.0" in v["measured"] and "worse (paper: similar)" in v["measured"]
+    assert "Reacher-v5 (20,000 steps, 3 seeds): RKL - JS -30.0" in v["measured"]
+    assert "worse (paper: similar)" in v["measured"]
     assert compare_final_returns(results) == compare_final_returns(results)  # seeded bootstrap: same intervals
     assert set(PAPER_MUJOCO) == {"Ant", "Hopper", "HalfCheetah", "Humanoid", "Reacher", "Walker2d"}
 
@@ -205,7 +207,8 @@ def test_mujoco_tables_and_ablation_claim_from_logs(tmp_path: Path) -> None:
     # the expert against random and the public reference (tianshou's SAC, 3542.2 on Hopper); minutes
     assert "| Hopper-v5 | PPO | 1,000 | 110.00 ± 1.00 | 10.00 | 3542.2 | 0.03 (short) | 5 | 2 |" in md
     assert "**raw** (raw imitation scale, the paper's formula as printed, alpha = 0.2): not run." in md
-    row = next(line for line in md.splitlines() if line.startswith("| Hopper-v5 | rkl | 20,000 | 2/2 | 11 | 105 | +94 |"))
+    row = next(line for line in md.splitlines()
+               if line.startswith("| Hopper-v5 | rkl | 20,000 | 2/2 | 11 | 105 | +94 |"))
     assert row.endswith("| 0.01 / 0.95 |") and row.count("]: stuck") == 2  # bootstrap and Welch both
     assert "| Hopper-v5 | 20,000 | 2/2 | 2/2 | 105 (100 / 110) | 92.5 (90 / 95) |" in md  # converged 2/2
     assert md == mujoco_markdown(root)  # seeded bootstraps
@@ -284,7 +287,8 @@ def test_plan_layout_and_bad_input(tmp_path: Path) -> None:
     plan = plan_sweep(["Hopper-v5", "Ant-v5"], ["rkl", "js"], [0, 1, 2], 1000, tmp_path)
     assert len(plan.runs) == 12 and [e.task for e in plan.experts] == ["Hopper-v5", "Ant-v5"]
     r = plan.runs[0]
-    assert Path(r.out) == tmp_path / "Hopper-v5" / "rkl-seed0" and Path(r.demos).parent == tmp_path / "Hopper-v5" / "expert"
+    assert Path(r.out) == tmp_path / "Hopper-v5" / "rkl-seed0"
+    assert Path(r.demos).parent == tmp_path / "Hopper-v5" / "expert"
     assert plan.experts[0].timesteps == 1000 and r.imitation_scale == "running" and r.alpha == 0.2
     for args, match in ((([], ["rkl"], [0], 10), "tasks: name at least one"),
                         ((["A-v1"], ["rkl", "rkl"], [0], 10), "divergences: given twice"),

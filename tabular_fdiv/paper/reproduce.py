@@ -10,7 +10,7 @@ Every setting is a parameter of :class:`Settings`, with the full and the quick
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -52,28 +52,33 @@ FIGURE_IDS = ("intro-steering", "cartoon-modes", "bandit-expert", "gridworld", "
               "mujoco")
 
 
+def _sized(full: Any, quick: Any) -> Any:
+    """A setting's full-run default with its quick-run value beside it (read by :meth:`Settings.quick`)."""
+    return field(default=full, metadata={"quick": quick})
+
+
 @dataclass(frozen=True)
 class Settings:
-    """What :func:`run_experiments` runs (defaults: the full run; :meth:`quick` for tests)."""
+    """What :func:`run_experiments` runs (defaults: the full run; :meth:`quick` for tests, from each sized
+    setting's quick value)."""
 
     seed: int = 0
-    check_cases: int = 200
-    h2_samples: int = 1000
-    h2_repeats: int = 10
-    h2_policies: int = 200
+    check_cases: int = _sized(200, quick=12)
+    h2_samples: int = _sized(1000, quick=300)
+    h2_repeats: int = _sized(10, quick=3)
+    h2_policies: int = _sized(200, quick=30)
     h2_estimator: str = "bounded"
-    h3_seeds_bandit: int = 50
-    h3_seeds_grid: int = 20
-    h3_iterations: int = 300
-    sweep_steps: int = 49
-    rollouts: int = 30
+    h3_seeds_bandit: int = _sized(50, quick=6)
+    h3_seeds_grid: int = _sized(20, quick=4)
+    h3_iterations: int = _sized(300, quick=60)
+    sweep_steps: int = _sized(49, quick=13)
+    rollouts: int = _sized(30, quick=15)
     mujoco_runs: str = "results/mujoco/main"
 
     @classmethod
     def quick(cls, seed: int = 0) -> "Settings":
         """A reduced run: fewer seeds, samples and cases (each stage's measured time is in report.html)."""
-        return cls(seed=seed, check_cases=12, h2_samples=300, h2_repeats=3, h2_policies=30, h3_seeds_bandit=6,
-                   h3_seeds_grid=4, h3_iterations=60, sweep_steps=13, rollouts=15)
+        return cls(seed=seed, **{f.name: f.metadata["quick"] for f in fields(cls) if "quick" in f.metadata})
 
     def with_runs(self, path: str | None) -> "Settings":
         """The same settings reading MuJoCo logs from ``path``."""
@@ -217,7 +222,8 @@ def _curves(runs: list[Path]) -> Any:
 
 
 def _references(runs: list[Path]) -> Any:
-    """Each task's expert and random returns, where the sweep saved them (:func:`~tabular_fdiv.runlogs.expert_references`)."""
+    """Each task's expert and random returns, where the sweep saved them
+    (:func:`~tabular_fdiv.mujoco.runlogs.expert_references`)."""
     from ..mujoco.runlogs import expert_references
 
     return expert_references(runs)

@@ -117,26 +117,23 @@ def random_cases(n: int, seed: int = 0, *, max_states: int = 3, max_actions: int
 
 def paper_cases(seed: int = 0) -> list[Case]:
     """The paper's environments: bandit expert vs A and vs M; gridworld (T = 4) expert vs two class members."""
-    b = bandit()
-    g = gridworld(horizon=4)
-    out = [Case(b.mdp, b.expert, b.policies.pi[0], seed, "bandit: expert vs A"),
-           Case(b.mdp, b.expert, b.policies.pi[2], seed, "bandit: expert vs M")]
-    for name in ("RTL/UUU/URU", "UTU/UUU/UUU"):
-        out.append(Case(g.mdp, g.expert, g.policies.pi[g.policies.index(name)], seed,
-                        f"gridworld T=4: expert vs {name}"))
-    return out
+    return _environment_cases(bandit(), gridworld(horizon=4), seed, "")
 
 
 def mismatch_cases(seed: int = 0) -> list[Case]:
     """The paper's environments without control noise (``noise="none"``): deterministic expert
     and learners, so the expert has mass where the learner has none."""
-    b = bandit(noise="none")
-    g = gridworld(horizon=4, noise="none")
-    out = [Case(b.mdp, b.expert, b.policies.pi[0], seed, "bandit, noise none: expert vs A"),
-           Case(b.mdp, b.expert, b.policies.pi[2], seed, "bandit, noise none: expert vs M")]
+    return _environment_cases(bandit(noise="none"), gridworld(horizon=4, noise="none"), seed, ", noise none")
+
+
+def _environment_cases(b: Problem, g: Problem, seed: int, note: str) -> list[Case]:
+    """Bandit ``b``'s expert vs A and vs M, gridworld ``g``'s (T = 4) expert vs two class members; ``note``
+    follows the environment's name in each label."""
+    out = [Case(b.mdp, b.expert, b.policies.pi[0], seed, f"bandit{note}: expert vs A"),
+           Case(b.mdp, b.expert, b.policies.pi[2], seed, f"bandit{note}: expert vs M")]
     for name in ("RTL/UUU/URU", "UTU/UUU/UUU"):
         out.append(Case(g.mdp, g.expert, g.policies.pi[g.policies.index(name)], seed,
-                        f"gridworld T=4, noise none: expert vs {name}"))
+                        f"gridworld T=4{note}: expert vs {name}"))
     return out
 
 

@@ -144,11 +144,10 @@ def integer(name: str, value: Any, lo: int | None = None, hi: int | None = None,
     if isinstance(value, str) and text:
         if not _INTEGER.fullmatch(value) or len(value.strip().lstrip("+-")) > 4000:
             raise _fail(name, f"must be {want}", value)
-        v = int(value)
-    elif isinstance(value, (int, np.integer)):
-        v = int(value)
-    else:
+        value = int(value)
+    if not isinstance(value, (int, np.integer)):
         raise _fail(name, f"must be {want}", value)
+    v = int(value)
     if (lo is not None and v < lo) or (hi is not None and v > hi):
         raise _fail(name, f"must be {want}", v)
     return v

@@ -177,7 +177,8 @@ def train_expert(env_id: str, *, timesteps: int, out: str | Path, seed: int = 0,
     fraction, every = _check_expert(timesteps, seed, algo, stop_fraction, eval_every, episodes, eval_episodes,
                                     n_steps, threads, checkpoint_every_s)
     out = Path(out)
-    config = {"env": env_id, "seed": int(seed), "algo": algo, "n_steps": min(int(n_steps), int(timesteps))}
+    config: dict[str, Any] = {"env": env_id, "seed": int(seed), "algo": algo,
+                              "n_steps": min(int(n_steps), int(timesteps))}
     state, _ = run_dir_state(out, config, timesteps=int(timesteps), force=force, expert=True)  # before any work
     if state == "done":
         return json.loads((out / "expert.json").read_text())

@@ -289,7 +289,7 @@ def _vim_job(spec: dict[str, Any], expert: Any, box: Any) -> dict[str, Any]:
 
 def _error_line(e: BaseException) -> str:
     """The innermost cause of a Ray task's failure, in one line."""
-    cause = getattr(e, "cause", None) or e
+    cause: Any = getattr(e, "cause", None) or e
     while getattr(cause, "cause", None) is not None and cause.cause is not cause:  # an expert's error under a run's
         cause = cause.cause
     text = str(cause).strip().splitlines()
@@ -339,10 +339,11 @@ def run_sweep(plan: SweepPlan, *, address: str | None = None, num_cpus: int | No
     # an expert no unfinished run needs is not looked at; a directory of other settings is refused here
     expert_states = {e.task: expert_state(e) if e.task in need else ("done", e.timesteps) for e in plan.experts}
     todo_experts = [e for e in plan.experts if expert_states[e.task][0] != "done"]
-    experts = {e.task: {"run": e.name, "task": e.task, "out": e.out, "timesteps": e.timesteps,
-                        "state": "pending" if e in todo_experts else "skipped", "error": None,
-                        "resumed_from": expert_states[e.task][1] if expert_states[e.task][0] == "resume" else 0}
-               for e in plan.experts}
+    experts: dict[str, dict[str, Any]] = {
+        e.task: {"run": e.name, "task": e.task, "out": e.out, "timesteps": e.timesteps,
+                 "state": "pending" if e in todo_experts else "skipped", "error": None,
+                 "resumed_from": expert_states[e.task][1] if expert_states[e.task][0] == "resume" else 0}
+        for e in plan.experts}
     for row in list(experts.values()) + list(rows.values()):
         emit({"event": "state", "run": row["run"], "state": row["state"], "time": time.time()})
     if todo_runs or todo_experts:
@@ -409,10 +410,10 @@ def _execute(plan: SweepPlan, todo_experts: list[ExpertSpec], todo_runs: list[Ru
         box = ray.remote(_EventBox).options(num_cpus=0).remote()
         pending: dict[Any, tuple[str, dict[str, Any]]] = {}
         expert_refs: dict[str, Any] = {}
-        for e in todo_experts:
-            ref = expert_fn.options(num_cpus=cpus_per_run, max_retries=0).remote(asdict(e), box)
-            expert_refs[e.task] = ref
-            pending[ref] = ("expert", experts[e.task])
+        for spec in todo_experts:
+            ref = expert_fn.options(num_cpus=cpus_per_run, max_retries=0).remote(asdict(spec), box)
+            expert_refs[spec.task] = ref
+            pending[ref] = ("expert", experts[spec.task])
         for r in todo_runs:
             ref = vim_fn.options(num_cpus=cpus_per_run, max_retries=0).remote(asdict(r), expert_refs.get(r.task), box)
             pending[ref] = ("run", rows[r.name])

@@ -6,7 +6,7 @@ arrays); the sign, shift and scale choices are explained in :mod:`tabular_fdiv.m
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Any, Callable, cast
 
 import numpy as np
 
@@ -148,8 +148,9 @@ class VIMRewardVecEnv(VecEnvWrapper):
         self.scale = 1.0
         self._coef = 1.0 - self.alpha  # (1 - alpha) / scale
         self._v = disc.snapshot()
-        self._obs_dim = int(np.prod(venv.observation_space.shape))
-        self._x = np.zeros((self.num_envs, self._obs_dim + int(np.prod(venv.action_space.shape))), np.float32)
+        self._obs_dim = int(np.prod(cast(tuple[int, ...], venv.observation_space.shape)))
+        act_dim = int(np.prod(cast(tuple[int, ...], venv.action_space.shape)))
+        self._x = np.zeros((self.num_envs, self._obs_dim + act_dim), np.float32)
 
     def sync(self) -> None:
         """Take the discriminator's current weights (call after each update)."""
@@ -175,7 +176,7 @@ class VIMRewardVecEnv(VecEnvWrapper):
         rewards += (self._coef * np.asarray(imitation, dtype=np.float64).reshape(rewards.shape)).astype(rewards.dtype)
 
     def reset(self) -> np.ndarray:
-        obs = self.venv.reset()
+        obs = cast(np.ndarray, self.venv.reset())  # Box observations
         self._x[:, :self._obs_dim] = obs.reshape(self.num_envs, -1)
         return obs
 
@@ -186,6 +187,7 @@ class VIMRewardVecEnv(VecEnvWrapper):
 
     def step_wait(self) -> Any:
         obs, rewards, dones, infos = self.venv.step_wait()
+        obs = cast(np.ndarray, obs)  # Box observations
         for info, r in zip(infos, rewards.tolist()):
             info["true_reward"] = r
         if self.timing == "rollout":

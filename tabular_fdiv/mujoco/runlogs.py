@@ -205,7 +205,7 @@ def group_curves(runs: list[str | Path]) -> dict[str, dict[str, tuple[np.ndarray
     for run in runs:
         cfg = load_config(run)
         groups.setdefault(cfg["env"], {}).setdefault(cfg["divergence"], []).append(load_curves(run))
-    out = {}
+    out: dict[str, dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
     for task, by_div in groups.items():
         out[task] = {}
         for key, cs in by_div.items():

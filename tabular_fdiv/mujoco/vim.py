@@ -8,13 +8,13 @@ import math
 import os
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, cast
 
 import numpy as np
 
 from tabular_fdiv.divergences import get_divergence
 from tabular_fdiv.errors import FdivError
-from tabular_fdiv.mujoco.deps import PPO, torch
+from tabular_fdiv.mujoco.deps import PPO, gym, torch
 from tabular_fdiv.mujoco.reward import (Discriminator, VIMRewardVecEnv, check_scale, imitation_reward, make_vec_env,
                                         variational_objective)
 from tabular_fdiv.mujoco.rundir import (RolloutCallback, append_rows, check_count, check_device, check_run,
@@ -77,8 +77,8 @@ class VIMCallback(RolloutCallback):
         return objective
 
     def _on_rollout_end(self) -> None:
-        buf = self.model.rollout_buffer  # (n_steps, n_envs, .): the observations the actions were taken in
-        space = self.model.action_space
+        buf = cast(PPO, self.model).rollout_buffer  # (n_steps, n_envs, .): the observations the actions were taken in
+        space = cast(gym.spaces.Box, self.model.action_space)
         obs = torch.as_tensor(buf.observations.reshape(-1, buf.observations.shape[-1]), dtype=torch.float32)
         act = torch.as_tensor(np.clip(buf.actions.reshape(-1, buf.actions.shape[-1]), space.low, space.high),
                               dtype=torch.float32)  # clipped as PPO clips them before stepping
@@ -207,7 +207,7 @@ def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int
     demo = load_demos(demos)
     out = Path(out)
     n_steps = min(int(n_steps), max(1, int(timesteps) // int(n_envs)))
-    config = {"env": env_id, "divergence": d.key, "alpha": float(alpha), "seed": int(seed),
+    config: dict[str, Any] = {"env": env_id, "divergence": d.key, "alpha": float(alpha), "seed": int(seed),
               "timesteps": int(timesteps), "shift": bool(shift), "imitation_scale": imitation_scale,
               "n_envs": int(n_envs), "reward_timing": reward_timing, "n_steps": n_steps,
               "disc_steps": int(disc_steps), "batch": int(batch), "lr": float(lr)}
@@ -218,7 +218,7 @@ def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int
                         imitation_scale, alpha, 0.0, 0.0,
                         float(curve["elapsed_s"][-1]) if "elapsed_s" in curve else None)
     venv = make_vec_env(env_id, n_envs)
-    obs_dim, act_dim = venv.observation_space.shape[0], venv.action_space.shape[0]
+    obs_dim, act_dim = (cast(tuple[int, ...], s.shape)[0] for s in (venv.observation_space, venv.action_space))
     if demo["observations"].shape[1] != obs_dim or demo["actions"].shape[1] != act_dim:
         raise FdivError(f"demos: shapes {demo['observations'].shape[1]}, {demo['actions'].shape[1]} do not match "
                         f"{env_id}'s observation and action sizes {obs_dim}, {act_dim}")

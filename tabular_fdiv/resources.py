@@ -22,14 +22,17 @@ from collections.abc import Iterator
 from .errors import FdivError
 
 __all__ = ["available_memory", "memory_limit", "set_memory_limit", "limited_memory", "require", "parse_size",
-           "format_size", "FLOAT", "PY_FLOAT", "blas_threads", "THREADED_MIN_ENTRIES"]
+           "format_size", "recorded_estimates", "FLOAT", "PY_FLOAT", "blas_threads", "THREADED_MIN_ENTRIES"]
 
 #: Bytes per float64 array entry.
 FLOAT = 8
-#: Bytes per float in a report (a Python float in a list, then its JSON text): what printing an array costs.
-PY_FLOAT = 64
+#: Bytes per float in a report: what printing an array costs (a Python float and its list slot, 32; its
+#: indented JSON chunk while ``json.dumps`` collects them, about 100; the joined text and the printed copy, about
+#: 60), measured against tracemalloc's peak by tests/test_memory_estimates.py.
+PY_FLOAT = 192
 
 _LIMIT: ContextVar[int | None] = ContextVar("memory_limit", default=None)
+_RECORD: ContextVar[list[tuple[str, float, str]] | None] = ContextVar("recorded_estimates", default=None)
 
 
 _SEEN: list[float] = [-1.0, 0.0]  # (monotonic time, bytes) of the last reading
@@ -87,6 +90,20 @@ def limited_memory(nbytes: int | None) -> Iterator[None]:
         _LIMIT.reset(token)
 
 
+@contextmanager
+def recorded_estimates() -> Iterator[list[tuple[str, float, str]]]:
+    """A ``with`` block that collects every estimate :func:`require` is asked, as ``(parameter, bytes, what)``.
+
+    For tests that hold each estimate against the measured peak; nested blocks each see their own calls.
+    """
+    record: list[tuple[str, float, str]] = []
+    token = _RECORD.set(record)
+    try:
+        yield record
+    finally:
+        _RECORD.reset(token)
+
+
 _UNITS = {"": 1, "b": 1, "k": 1e3, "kb": 1e3, "kib": 2**10, "m": 1e6, "mb": 1e6, "mib": 2**20,
           "g": 1e9, "gb": 1e9, "gib": 2**30, "t": 1e12, "tb": 1e12, "tib": 2**40}
 
@@ -122,6 +139,9 @@ def require(parameter: str, nbytes: float, what: str) -> None:
         nbytes: the estimate, in bytes (a float: products of sizes may exceed any integer type).
         what: what would be allocated, for the message.
     """
+    record = _RECORD.get()
+    if record is not None:
+        record.append((parameter, float(nbytes), what))
     limit = memory_limit()
     if not nbytes <= limit:  # also refuses nan
         raise FdivError(f"{parameter}: {what} would need about {format_size(nbytes)}, over the memory limit "

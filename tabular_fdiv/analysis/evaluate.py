@@ -208,7 +208,7 @@ def evaluate_class(problem: Problem, *, level: str = "state_action",
     chunk = n if level == "trajectory" and any(not supports_dp(d) for d in divs) else int(chunk)
     S, A = problem.mdp.n_states, problem.mdp.n_actions
     require("policy class", float(min(chunk, n)) * threads * (4 * S * A + (problem.mdp.horizon + 1) * S) * FLOAT
-            + (float(n) * len(divs) * FLOAT if keep else 0.0), f"evaluating {n} policies in chunks of {min(chunk, n)}")
+            + (2.0 * n * len(divs) * FLOAT if keep else 0.0), f"evaluating {n} policies in chunks of {min(chunk, n)}")
     threads = int(threads)
 
     def work(lo: int) -> dict[str, np.ndarray]:
@@ -313,6 +313,9 @@ def sweep_eps(problem: Problem, eps: Sequence[float], *,
     if "eps" not in problem.settings.option_names():
         raise FdivError(f"eps: {problem.kind} problems have no control noise to sweep")
     divs = parse_divergences(divergences)
+    n = problem.policy_class.size
+    if n <= MAX_KEEP:  # every step's values are kept (as evaluate_class keeps them: chunks and their concatenation)
+        require("steps", 2.0 * eps.size * n * len(divs) * FLOAT, f"the values of {n} policies at {eps.size} noises")
     results = []
     for e in eps:
         results.append(evaluate_class(replace(problem.settings, eps=float(e)).build(), level=level,

@@ -227,7 +227,7 @@ def f_vim_exact_batch(problem: Problem, div: str | Divergence, thetas: np.ndarra
     n = int(np.size(thetas)) // max(family.dim, 1)
     S, A, T = problem.mdp.n_states, problem.mdp.n_actions, problem.mdp.horizon
     require("seeds", float(n) * (int(iterations) + 1) * family.dim * FLOAT
-            + float(n) * (2 * T * S * A + (T + 1) * S + 6 * S * A) * FLOAT,
+            + float(n) * (4 * T * S * A + (T + 1) * S + 6 * S * A) * FLOAT,  # Q[n, T, S, A], the gradient's product
             f"exact f-VIM for {n} initial parameters over {T} steps, {S} states and {A} actions")
     theta = np.array(thetas, dtype=float, copy=True).reshape(-1, family.dim)
     p_hat = _exact_sa(problem, problem.expert)
@@ -498,7 +498,7 @@ def train(problem: Problem, algo: str, *, progress: Progress | None = None, **op
         raise FdivError(f"seed: must be >= 0, got {given['seed']!r}")
     S, A, T = problem.mdp.n_states, problem.mdp.n_actions, problem.mdp.horizon
     iterations = int(given.get("iterations", 200))
-    require("iterations", (iterations + 1.0) * (2 * S * A * FLOAT + len(CURVE) * PY_FLOAT + T * S * A * FLOAT),
+    require("iterations", (iterations + 1.0) * (2 * S * A * FLOAT + len(CURVE) * PY_FLOAT) + 2.0 * T * S * A * FLOAT,
             f"{iterations} iterations of {a.name} (every iterate and its exact divergences are kept)")
     return a.run(problem, progress=progress, **given)
 

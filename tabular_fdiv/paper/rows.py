@@ -55,14 +55,20 @@ def _h1_grid_measured(ctx: StudyContext, v: dict[str, Any]) -> str:
                "'up' does not enter the centre" if gr["labels_match"] else "no optimum starts into the centre")
     outs = v["outcomes"]
     labels = sum(bool(o["measured"]["labels_match"]) for o in outs)
-    last = next((o for o in outs if o["reading"].get("last_step") == "up"), None)
-    up = "" if last is None else (f"; with the expert's last step 'up' the optima change (RKL {gr['optima']['rkl']} -> "
-                                  f"{last['measured']['optima']['rkl']}), start actions RKL "
-                                  f"{last['measured']['start_actions']['rkl']}, JS {last['measured']['start_actions']['js']}")
+    readings = f"the labels match under {labels} of {len(outs)} readings{_last_step_up(gr, outs)}"
     return (f"start actions RKL {st['rkl']}, JS {st['js']}, KL {st['kl']} (each tied with its mirror); mass on the "
             f"centre {cm['rkl']:.3f} / {cm['js']:.3f} / {cm['kl']:.3f} vs the expert's {gr['expert_centre_mass']:.3f}: "
-            f"labels {'match' if gr['labels_match'] else 'differ'}, {through}; the labels match under {labels} of "
-            f"{len(outs)} readings{up}")
+            f"labels {'match' if gr['labels_match'] else 'differ'}, {through}; {readings}")
+
+
+def _last_step_up(gr: dict[str, Any], outs: list[dict[str, Any]]) -> str:
+    """How the optima and start actions change under the reading whose expert's last step is 'up' ("" if none)."""
+    last = next((o for o in outs if o["reading"].get("last_step") == "up"), None)
+    if last is None:
+        return ""
+    m = last["measured"]
+    return (f"; with the expert's last step 'up' the optima change (RKL {gr['optima']['rkl']} -> "
+            f"{m['optima']['rkl']}), start actions RKL {m['start_actions']['rkl']}, JS {m['start_actions']['js']}")
 
 
 def _control_noise_measured(ctx: StudyContext, v: dict[str, Any]) -> str:

@@ -199,12 +199,18 @@ def find_runs(root: str | Path) -> list[Path]:
     return sorted(p.parent for p in root.rglob("config.json") if (p.parent / PROGRESS).exists())
 
 
-def group_curves(runs: list[str | Path]) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]]:
-    """``{task: {divergence: (steps, mean return over seeds, std over seeds)}}`` on the first run's steps."""
+def _curves_by_task(runs: Iterable[str | Path]) -> dict[str, dict[str, list[dict[str, np.ndarray]]]]:
+    """``{task: {divergence: [each run's curves, in order]}}``."""
     groups: dict[str, dict[str, list[dict[str, np.ndarray]]]] = {}
     for run in runs:
         cfg = load_config(run)
         groups.setdefault(cfg["env"], {}).setdefault(cfg["divergence"], []).append(load_curves(run))
+    return groups
+
+
+def group_curves(runs: list[str | Path]) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]]:
+    """``{task: {divergence: (steps, mean return over seeds, std over seeds)}}`` on the first run's steps."""
+    groups = _curves_by_task(runs)
     out: dict[str, dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
     for task, by_div in groups.items():
         out[task] = {}
@@ -238,10 +244,7 @@ def interval_curves(runs: Iterable[str | Path], level: float = 0.95
     """
     if not 0.0 < float(level) < 1.0:
         raise FdivError(f"level: must lie in (0, 1), got {level!r}")
-    groups: dict[str, dict[str, list[dict[str, np.ndarray]]]] = {}
-    for run in runs:
-        cfg = load_config(run)
-        groups.setdefault(cfg["env"], {}).setdefault(cfg["divergence"], []).append(load_curves(run))
+    groups = _curves_by_task(runs)
     out: dict[str, dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
     for task, by_div in groups.items():
         out[task] = {}

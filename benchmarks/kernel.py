@@ -38,6 +38,22 @@ from tabular_fdiv.problems.random_mdps import random_mdp, random_sparse_mdp
 from baselines import numpy_ppi_loop, scipy_ppi_loop  # benchmarks/ is the script directory, first on sys.path
 
 ROWS: list[tuple[str, float, str]] = []  # (work, ratio, note)
+GOALS: dict[str, float] = {}  # work -> the issue's goal for its ratio, where it is not 1.0
+
+
+def goal(work: str, ratio: float) -> None:
+    """Declare the goal of row ``work`` (a ratio at or above it meets it)."""
+    GOALS[work] = ratio
+
+
+def mark(work: str, ratio: float) -> str:
+    """`` ✔`` where the row meets its goal, else what it misses (a ratio under 1 loses to its baseline)."""
+    if not np.isfinite(ratio):
+        return ""
+    target = GOALS.get(work, 1.0)
+    if ratio >= target:
+        return " ✔"
+    return " **loses**" if ratio < 1.0 else f" **short of the goal ({target:.2f}x)**"
 
 
 def race(contenders: dict[str, Callable[[], Any]], repeat: int) -> dict[str, float]:
@@ -78,6 +94,7 @@ def dense_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
     loop = lambda: np.stack([numpy_ppi_loop(m.P, m.rho0, p, T) for p in pis])  # noqa: E731
     agree(state_per_time(m, pis), loop(), "batched")
     t = race({"engine": lambda: state_per_time(m, pis), "numpy P_pi loop per policy": loop}, max(2, repeat // 2))
+    goal(f"{n} policies batched, dense S = 100", 1.5)
     row(f"{n} policies batched, dense S = 100", t, "engine", "numpy P_pi loop per policy",
         f" ({choose_product(m, n, T)} product)")
 
@@ -115,6 +132,7 @@ def sparse_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
             step_bytes = MT.nnz * 12 + (S + 1) * 4 + 2 * S * 8
             bw = copy_bandwidth(repeat)
             step = (t["engine"]) / T
+            goal("sparse S = 100,000 against the memory-bandwidth floor (time per step / floor)", 1 / 1.3)
             ROWS.append(("sparse S = 100,000 against the memory-bandwidth floor (time per step / floor)",
                          (step_bytes / bw) / step,
                          f"{step * 1e3:.2f} ms a step vs floor {step_bytes / bw * 1e3:.2f} ms "
@@ -195,6 +213,7 @@ def process_rows(repeat: int, quick: bool) -> None:
     agree(report["optimal"]["kl"]["value"], naive_kl, "gridworld KL optimum, command vs naive script")
     t = process_race({"enumerate": enum, "naive": [py, "-c", NAIVE]}, min(r, 3))
     enum_s, naive_s = t["enumerate"], t["naive"]
+    goal("fdiv enumerate --env gridworld --json vs a naive per-policy script (KL only), whole processes", 5.0)
     ROWS.append(("fdiv enumerate --env gridworld --json vs a naive per-policy script (KL only), whole processes",
                  naive_s / enum_s, f"{enum_s:.2f} s vs {naive_s:.2f} s (goal 5x)"))
 
@@ -231,8 +250,7 @@ def main() -> None:
     print("| work | engine vs baseline (> 1: engine faster) | times |")
     print("|---|---|---|")
     for work, ratio, note in ROWS:
-        mark = "" if not np.isfinite(ratio) else (" ✔" if ratio >= 1.0 else " **loses**")
-        print(f"| {work} | {ratio:.2f}x{mark} | {note} |")
+        print(f"| {work} | {ratio:.2f}x{mark(work, ratio)} | {note} |")
 
 
 if __name__ == "__main__":

@@ -566,6 +566,9 @@ class LazyCommand(typer.core.TyperCommand):
             self.__dict__[field] = getattr(listed, field, None)
         self.__dict__["_build"] = build
 
+    def get_help_option(self, ctx: Any) -> Any:
+        return _plain_help_option(super().get_help_option(ctx))
+
     def __getattr__(self, attr: str) -> Any:  # only for attributes not set yet: build the real command now
         build = self.__dict__.pop("_build", None)
         if build is None or attr.startswith("__"):
@@ -583,11 +586,56 @@ def _listed(fn: Callable[..., Any]) -> Callable[[], None]:
     return stand_in
 
 
+class _PlainCoercion:
+    """Typer's coercion of one option, without pydantic where the answer needs none.
+
+    Typer builds a pydantic ``TypeAdapter`` for every option of a command before it looks at the value, even
+    an option not given (``None``, which it then returns as is), and importing pydantic is a large part of a
+    command's start-up.  This stands in for the option's runtime parameter: an option not given is ``None``
+    (``()`` if repeatable), exactly typer's answer; a ``str`` option given a string is that string (typer's
+    ``str`` adapter returns a string unchanged); anything else goes to typer's own coercion, built then.
+    """
+
+    def __init__(self, param: Any) -> None:
+        self.param = param
+        d = param.type_descriptor
+        info = getattr(d, "parameter_info", None)
+        self.text = (d.validation_annotation is str and getattr(d, "file_annotation", None) is None
+                     and getattr(info, "parser", None) is None)
+
+    def coerce(self, value: Any, param: Any, ctx: Any) -> Any:
+        if value is None:
+            return () if (param.multiple or param.nargs == -1) else None
+        if self.text and isinstance(value, str):
+            return value
+        if self.param.type_descriptor.validation_annotation is bool and isinstance(value, bool):
+            return value  # typer's own rule for flags (its process_value skips coercion there)
+        from typer._coercion import build_runtime_param
+
+        real = param._runtime_param = build_runtime_param(param.type_descriptor)
+        return real.coerce(value, param=param, ctx=ctx)
+
+
+def _plain_help_option(option: Any) -> Any:
+    if option is not None:
+        _plain_coercion([option])
+    return option
+
+
+def _plain_coercion(params: Sequence[Any]) -> None:
+    """:class:`_PlainCoercion` for each of typer's options (a typer without these internals is left alone)."""
+    for p in params:
+        if getattr(p, "_runtime_param", "absent") is None and hasattr(p, "type_descriptor"):
+            p._runtime_param = _PlainCoercion(p)
+
+
 def _problem_command_builder(name: str, fn: Callable[..., Any], without: Sequence[str]) -> Callable[[], Any]:
     def build() -> Any:
         one = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
         one.command(name)(problem_command(fn, without))
-        return typer.main.get_command(one)
+        command = typer.main.get_command(one)
+        _plain_coercion(command.params)
+        return command
     return build
 
 
@@ -596,10 +644,14 @@ class _LazyGroup(OneLineErrors):
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
+        _plain_coercion(self.params)
         for name, fn, without in PROBLEM_COMMANDS:
             listed = self.commands.get(name)
             if listed is not None and getattr(listed.callback, "__wrapped_command__", None) is fn:
                 self.commands[name] = LazyCommand(listed, _problem_command_builder(name, fn, without))
+
+    def get_help_option(self, ctx: Any) -> Any:
+        return _plain_help_option(super().get_help_option(ctx))
 
 
 def build_app() -> typer.Typer:

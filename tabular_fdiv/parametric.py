@@ -37,9 +37,9 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
-from scipy.special import softmax
 
 from .divergences import DIVERGENCES, ChainRule, Divergence, get_divergence
+from .divergences.backends import softmax  # scipy.special, imported on first call
 from .errors import FdivError
 from .mdp import FiniteMDP
 from .occupancy import average_state, cost_to_go, state_distribution, state_per_time

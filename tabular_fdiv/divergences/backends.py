@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["LOG2", "NUMPY_NS", "namespace_of", "cvxpy_module", "cvx_power", "expit", "log_expit", "wrightomega"]
+__all__ = ["LOG2", "NUMPY_NS", "namespace_of", "cvxpy_module", "cvx_power", "expit", "log_expit", "softmax", "wrightomega"]
 
 LOG2 = math.log(2.0)
 
@@ -27,6 +27,13 @@ def log_expit(x: Any) -> Any:
     from scipy.special import log_expit as f
 
     return f(x)
+
+
+def softmax(x: Any, axis: Any = None) -> Any:
+    """:func:`scipy.special.softmax`, scipy imported on first use."""
+    from scipy.special import softmax as f
+
+    return f(x, axis=axis)
 
 
 def wrightomega(x: Any) -> Any:

@@ -383,24 +383,35 @@ def claims_markdown(report: dict[str, Any]) -> str:
     return "\n".join(rows)
 
 
+#: What we measured, cut to this many characters in the terminal's claims table (in full: --json, --markdown).
+MEASURED_CHARS = 72
+
+
 def render_reproduce(report: dict[str, Any], console: Console) -> None:
-    """Figures written and the claims table."""
-    console.width = max(console.width, 140)
+    """Figures written and the claims table, within the console's width (80 columns fit).
+
+    Long cells wrap; what we measured is cut to :data:`MEASURED_CHARS` characters; the paper's statement,
+    where each claim holds and its command are left to ``--json`` and ``--markdown``, which carry every
+    field in full.
+    """
     for f in report["figures"]:
-        console.print(f"wrote {', '.join(f['paths'])}")
+        console.print(f"wrote {', '.join(f['paths'])}", overflow="fold")
     if report.get("report_html"):
-        console.print(f"wrote {report['report_html']} (the whole run on one page)")
-    table = Table(title="the paper's claims, measured")
-    for col in ("claim", "where", "paper", "measured", "readings", "verdict", "command"):
-        table.add_column(col, overflow="fold")
+        console.print(f"wrote {report['report_html']} (the whole run on one page)", overflow="fold")
+    table = Table(title="the paper's claims, measured", expand=True,
+                  caption="in full (statements, where each holds, commands): --json or --markdown")
+    table.add_column("claim", overflow="fold", ratio=3, min_width=10)
+    table.add_column("where", overflow="fold", ratio=2, min_width=8)
+    table.add_column("we measured", overflow="fold", ratio=5, min_width=12)
+    table.add_column("readings", overflow="fold", max_width=10)
+    table.add_column("verdict", overflow="fold", max_width=16)
     colour = {"holds": "green", "holds under the default reading": "green", "partly": "yellow",
               "does not hold": "red", "not run": "dim", "undecided (quick)": "dim"}
     for c in report["claims"]:
         r = c["readings"]
-        table.add_row(c["id"], c["where"], c["paper"], c["measured"],
-                      f"{r['holds']} of {r['total']}" + (f", {r['ties']} tied" if r.get("ties") else "")
-                      + f": {c['where_holds']}",
-                      f"[{colour.get(c['verdict'], 'white')}]{c['verdict']}[/]", c["command"])
+        table.add_row(c["id"], c["where"], _short(c["measured"], MEASURED_CHARS),
+                      f"{r['holds']} of {r['total']}" + (f", {r['ties']} tied" if r.get("ties") else ""),
+                      f"[{colour.get(c['verdict'], 'white')}]{c['verdict']}[/]")
     console.print(table)
 
 

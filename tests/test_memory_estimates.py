@@ -115,7 +115,8 @@ def test_estimate_within_a_factor_of_two_of_the_peak(args: str, warm: None, tmp_
     assert record, f"{argv[0]}: no memory estimate was made"
     parameter, estimate, what = max(record, key=lambda r: r[1])
     ratio = estimate / peak
-    print(f"{args}: estimate {estimate / 1e6:.2f} MB, peak {peak / 1e6:.2f} MB, ratio {ratio:.2f} ({parameter}: {what})")
+    print(f"{args}: estimate {estimate / 1e6:.2f} MB, peak {peak / 1e6:.2f} MB, ratio {ratio:.2f} "
+          f"({parameter}: {what})")
     assert peak / 2 <= estimate <= 2 * peak, (
         f"{argv[0]}: estimate {estimate:.3g} B ({parameter}: {what}) vs measured peak {peak:.3g} B, "
         f"ratio {ratio:.2f} outside [0.5, 2]")

@@ -145,10 +145,34 @@ def _fig_ax(ax: Axes | None, size: tuple[float, float] = (4.0, 3.0)) -> tuple[Fi
     return fig, fig.add_subplot()
 
 
+def _panel_row(axes: Sequence[Axes] | None, n: int, size: tuple[float, float], **subplots: Any) -> tuple[Figure, Any]:
+    """``(figure, panels)``: ``n`` panels side by side in a new figure of ``size`` per panel, or the caller's
+    ``axes`` in their own figure."""
+    if axes is None:
+        fig = Figure(figsize=(size[0] * n, size[1]), dpi=150, layout="constrained")
+        axes = fig.subplots(1, n, **subplots)
+    else:
+        fig = _owner(axes[0])
+    return fig, np.atleast_1d(cast(Any, axes))
+
+
 def _style(ax: Axes) -> None:
     ax.tick_params(labelsize=8)
     for side in ("top", "right"):
         ax.spines[side].set_visible(False)
+
+
+def _finish(ax: Axes, title: str, *, xlabel: str | None = None, ylabel: str | None = None, title_size: int = 10,
+            legend: bool = True) -> None:
+    """A panel's axis labels (size 9) and title, its frameless legend (size 7) and the house style."""
+    if xlabel is not None:
+        ax.set_xlabel(xlabel, fontsize=9)
+    if ylabel is not None:
+        ax.set_ylabel(ylabel, fontsize=9)
+    ax.set_title(title, fontsize=title_size)
+    if legend:
+        ax.legend(fontsize=7, frameon=False)
+    _style(ax)
 
 
 # ------------------------------------------------------- steering / cartoon
@@ -161,34 +185,24 @@ def steering_figure(fit: Any, ax: Axes | None = None) -> Figure:
     for key, q in fit.learners.items():
         ax.plot(deg, q, color=COLOURS.get(key, "grey"), lw=1.5, ls="--",
                 label=f"{LABELS.get(key, key)} fit: P(crash) = {fit.crash[key]:.2f}")
-    ax.set_xlabel("steering angle (degrees)", fontsize=9)
-    ax.set_ylabel("probability per grid cell", fontsize=9)
-    ax.set_title("unimodal learner fitted to a bimodal expert", fontsize=10)
-    ax.legend(fontsize=7, frameon=False)
-    _style(ax)
+    _finish(ax, "unimodal learner fitted to a bimodal expert", xlabel="steering angle (degrees)",
+            ylabel="probability per grid cell")
     return fig
 
 
 def cartoon_figure(fit: Any, axes: Sequence[Axes] | None = None) -> Figure:
     """Fig. 2 (mode collapsing vs covering): expert and each fitted learner, one panel each."""
     keys = list(fit.learners)
-    if axes is None:
-        fig = Figure(figsize=(3.0 * len(keys), 2.6), dpi=150, layout="constrained")
-        axes = fig.subplots(1, len(keys), sharey=True)
-    else:
-        fig = _owner(axes[0])
+    fig, panels = _panel_row(axes, len(keys), (3.0, 2.6), sharey=True)
     deg = np.degrees(fit.angle)
-    for ax, key in zip(np.atleast_1d(cast(Any, axes)), keys):
+    for ax, key in zip(panels, keys):
         ax.axvspan(-math.degrees(fit.obstacle), math.degrees(fit.obstacle), color="#dddddd")
         ax.fill_between(deg, fit.expert, color=COLOURS["expert"], alpha=0.25, label="expert")
         ax.plot(deg, fit.learners[key], color=COLOURS.get(key, "grey"), lw=2, label=LABELS.get(key, key))
         kind = {True: "mode covering", False: "mode collapsing", None: "at the covering threshold"}[
             greater(fit.crash[key], CRASH_LEVEL, FIT)]  # the js-covers-modes claim's rule and margin
-        ax.set_title(f"{LABELS.get(key, key)}: {kind}", fontsize=10)
-        ax.set_xlabel("steering angle (degrees)", fontsize=9)
-        ax.legend(fontsize=7, frameon=False)
-        _style(ax)
-    np.atleast_1d(cast(Any, axes))[0].set_ylabel("probability per grid cell", fontsize=9)
+        _finish(ax, f"{LABELS.get(key, key)}: {kind}", xlabel="steering angle (degrees)")
+    panels[0].set_ylabel("probability per grid cell", fontsize=9)
     return fig
 
 
@@ -200,11 +214,7 @@ def bandit_expert_figure(chosen: np.ndarray, executed: np.ndarray, ax: Axes | No
     ax.bar(x - 0.2, chosen, 0.4, color="#bbbbbb", label="chosen")
     ax.bar(x + 0.2, executed, 0.4, color=COLOURS["expert"], label="executed (with noise)")
     ax.set_xticks(x, ["a", "b", "c"])
-    ax.set_ylabel("probability", fontsize=9)
-    ax.set_xlabel("action", fontsize=9)
-    ax.set_title("bandit expert", fontsize=10)
-    ax.legend(fontsize=7, frameon=False)
-    _style(ax)
+    _finish(ax, "bandit expert", xlabel="action", ylabel="probability")
     return fig
 
 
@@ -316,13 +326,9 @@ def control_noise_figure(eps: np.ndarray, values: Mapping[str, Mapping[str, np.n
                          optimal: Mapping[str, Sequence[str]], axes: Sequence[Axes] | None = None) -> Figure:
     """Fig. 4: each policy's divergence against eps0, one panel per divergence, the optimum marked."""
     keys = list(values)
-    if axes is None:
-        fig = Figure(figsize=(3.2 * len(keys), 2.8), dpi=150, layout="constrained")
-        axes = fig.subplots(1, len(keys))
-    else:
-        fig = _owner(axes[0])
+    fig, panels = _panel_row(axes, len(keys), (3.2, 2.8))
     styles = {"A": "-", "B": ":", "M": "--"}
-    for ax, key in zip(np.atleast_1d(cast(Any, axes)), keys):
+    for ax, key in zip(panels, keys):
         for pol, v in values[key].items():
             ax.plot(eps, v, ls=styles.get(pol, "-"), color=COLOURS.get(key, "grey"), lw=1.5, label=pol)
         best = np.array([values[key][p][i] for i, p in enumerate(optimal[key])])
@@ -330,11 +336,7 @@ def control_noise_figure(eps: np.ndarray, values: Mapping[str, Mapping[str, np.n
         switches = [i for i in range(1, len(eps)) if optimal[key][i] != optimal[key][i - 1]]
         for i in switches:
             ax.axvline(eps[i], color="#888888", lw=0.6)
-        ax.set_xlabel("control noise eps0", fontsize=9)
-        ax.set_ylabel(f"{LABELS.get(key, key)} (nats)", fontsize=9)
-        ax.set_title(LABELS.get(key, key), fontsize=10)
-        ax.legend(fontsize=7, frameon=False)
-        _style(ax)
+        _finish(ax, LABELS.get(key, key), xlabel="control noise eps0", ylabel=f"{LABELS.get(key, key)} (nats)")
     return fig
 
 
@@ -342,12 +344,8 @@ def h2_figure(true: Mapping[str, np.ndarray], estimate: Mapping[str, np.ndarray]
               preferred: Mapping[str, np.ndarray], axes: Sequence[Axes] | None = None) -> Figure:
     """Fig. 5: normalised estimate against normalised truth per policy; preferred policies highlighted."""
     keys = list(true)
-    if axes is None:
-        fig = Figure(figsize=(3.0 * len(keys), 3.0), dpi=150, layout="constrained")
-        axes = fig.subplots(1, len(keys))
-    else:
-        fig = _owner(axes[0])
-    for ax, key in zip(np.atleast_1d(cast(Any, axes)), keys):
+    fig, panels = _panel_row(axes, len(keys), (3.0, 3.0))
+    for ax, key in zip(panels, keys):
         t, e = np.asarray(true[key], dtype=float), np.asarray(estimate[key], dtype=float)
         fin = np.isfinite(t) & np.isfinite(e)
         tn = t / np.max(t[fin]) if fin.any() else t
@@ -359,11 +357,8 @@ def h2_figure(true: Mapping[str, np.ndarray], estimate: Mapping[str, np.ndarray]
                    label="preferred (1st percentile)")
         ax.plot([0, 1], [0, 1], color="#888888", lw=0.8, ls="--")
         n_inf = int((~fin).sum())
-        ax.set_title(f"{LABELS.get(key, key)}" + (f" ({n_inf} infinite)" if n_inf else ""), fontsize=10)
-        ax.set_xlabel("true divergence / max", fontsize=9)
-        ax.set_ylabel("mean estimate / max", fontsize=9)
-        ax.legend(fontsize=7, frameon=False)
-        _style(ax)
+        _finish(ax, f"{LABELS.get(key, key)}" + (f" ({n_inf} infinite)" if n_inf else ""),
+                xlabel="true divergence / max", ylabel="mean estimate / max")
     return fig
 
 
@@ -375,10 +370,7 @@ def dagger_figure(ex: Any, ax: Axes | None = None) -> Figure:
     ax.bar(x - 0.2, [ex.dagger_tv[n] for n in names], 0.4, color=COLOURS["tv"], label="DAgger objective T E[TV]")
     ax.bar(x + 0.2, [ex.rkl[n] for n in names], 0.4, color=COLOURS["rkl"], label="trajectory RKL")
     ax.set_xticks(x, [f"learner {n}\n(off track {ex.off_track[n]:.0%})" for n in names], fontsize=8)
-    ax.set_ylabel("nats (RKL) / total variation", fontsize=9)
-    ax.set_title("DAgger prefers the learner that leaves the track", fontsize=10)
-    ax.legend(fontsize=7, frameon=False)
-    _style(ax)
+    _finish(ax, "DAgger prefers the learner that leaves the track", ylabel="nats (RKL) / total variation")
     return fig
 
 
@@ -392,11 +384,8 @@ def landscape_figure(theta: np.ndarray, values: Mapping[str, np.ndarray],
         for m in minima[key]:
             ax.scatter([m["theta"]], [m["value"]], color=COLOURS.get(key, "grey"), zorder=3,
                        facecolors=COLOURS.get(key, "grey") if m["kind"] == "collapsed" else "white")
-    ax.set_xlabel("policy angle theta (radians)", fontsize=9)
-    ax.set_ylabel("divergence (nats)", fontsize=9)
-    ax.set_title("landscape: filled = collapsed minimum, open = covering", fontsize=9)
-    ax.legend(fontsize=7, frameon=False)
-    _style(ax)
+    _finish(ax, "landscape: filled = collapsed minimum, open = covering", xlabel="policy angle theta (radians)",
+            ylabel="divergence (nats)", title_size=9)
     return fig
 
 

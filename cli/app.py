@@ -3,8 +3,9 @@
 Bad input of any kind (a library :class:`~tabular_fdiv.errors.FdivError` or a
 click usage error) ends with one line on stderr and exit status 2.
 
-Start-up: importing this module imports typer and the light input, output and
-error modules, nothing of numpy, scipy or the analyses.  The commands that take
+Start-up: importing this module imports typer and the library's error type,
+nothing of numpy, scipy or the analyses (the input and output layers load when
+an option or a command needs them).  The commands that take
 a problem are :class:`LazyCommand` records until a command line names one (its
 options are read from the factories' settings records then), so ``fdiv --help``
 lists them without building them; each command imports its report function
@@ -24,7 +25,6 @@ from typing import Annotated, Any, Optional
 import typer
 import typer.core
 
-from tabular_fdiv import inputs, outputs, resources
 from tabular_fdiv.errors import FdivError
 
 __all__ = ["app", "main", "build_app", "problem_factories", "problem_options", "PROBLEM_COMMANDS", "LazyCommand"]
@@ -444,6 +444,8 @@ def export_cmd(
     force: ForceOpt = False,
 ) -> None:
     """Write the problem as a JSON MDP file that every --mdp command reads back to the same output."""
+    from tabular_fdiv import outputs
+
     from . import render, reports
 
     dest = outputs.output_file(out, "out", force=force)  # checked before the problem is built
@@ -491,6 +493,8 @@ def reproduce_cmd(
     Figure files already there are replaced only with --force.
     """
     if out is not None:  # the folder itself at once, before the paper's modules load (a second under load)
+        from tabular_fdiv import outputs
+
         outputs.output_dir(out, "out", force=force)
     from tabular_fdiv.paper import reproduce
 
@@ -517,6 +521,8 @@ def check_cmd(
 ) -> None:
     """Check every theorem, lemma and corollary numerically; write counterexamples."""
     if out is not None:  # the folder itself at once, before the checks' modules load
+        from tabular_fdiv import outputs
+
         outputs.output_dir(out, "out", force=force)
     from tabular_fdiv.analysis import check
 
@@ -547,6 +553,8 @@ def options(
                                           help="Print the version and exit.")] = False,
 ) -> None:
     """Exact analysis of imitation learning as f-divergence minimisation."""
+    from tabular_fdiv import inputs, resources
+
     resources.set_memory_limit(None if max_memory is None else inputs.size("max-memory", max_memory))
 
 

@@ -30,8 +30,25 @@ from pathlib import Path
 __all__ = ["Section", "SECTIONS", "block", "generate", "check_readme", "write_readme", "README", "DOCS",
            "documents", "documentation_text"]
 
-#: The repository's README (next to the package).
-README = Path(__file__).resolve().parents[1] / "README.md"
+def checkout() -> Path:
+    """The tabular-fdiv checkout whose README and docs/ hold the blocks.
+
+    Next to the package where it runs from a checkout (an editable install); otherwise the working
+    folder or the nearest folder above it that holds this project's ``pyproject.toml`` and
+    ``README.md`` (a regular install, as CI makes, run from the checkout).  Where neither exists, the
+    folder next to the package, whose missing README :func:`main` reports in one line.
+    """
+    beside = Path(__file__).resolve().parents[1]
+    candidates = [beside, *(d for d in (Path.cwd(), *Path.cwd().parents))]
+    for root in candidates:
+        project = root / "pyproject.toml"
+        if (root / "README.md").is_file() and project.is_file() and 'name = "tabular-fdiv"' in project.read_text():
+            return root
+    return beside
+
+
+#: The repository's README (of the checkout this runs in: :func:`checkout`).
+README = checkout() / "README.md"
 #: The documentation site's sources (mkdocs.yml at the root).
 DOCS = README.parent / "docs"
 
@@ -265,7 +282,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--check", action="store_true", help="exit 1 if a block differs from its command's output")
     args = ap.parse_args(argv)
     if not README.is_file():  # an installed wheel: the documents live in the checkout only
-        print(f"error: readme: no README.md beside the package; the generated blocks are checked in a checkout "
+        print(f"error: readme: no tabular-fdiv checkout here or above; the generated blocks are checked in a checkout "
               f"(got {str(README)!r})", file=sys.stderr)
         raise SystemExit(2)
     unknown = [n for n in args.names if n not in SECTIONS]

@@ -147,8 +147,8 @@ def test_the_installed_wheel_runs_outside_the_checkout(wheel_site, tmp_path):
 
 
 def test_the_readme_check_from_the_wheel_is_one_line(wheel_site, tmp_path):
-    """Installed from a wheel there is no README to check: one error line and exit 2, no traceback."""
+    """Installed from a wheel and run outside a checkout there is no README to check: one line, exit 2."""
     _, site = wheel_site
     done = _from_wheel(site, "-m", "tabular_fdiv_cli.readme", "--check", cwd=tmp_path)
-    assert done.returncode == 2 and done.stderr.startswith("error: readme: no README.md beside the package")
+    assert done.returncode == 2 and done.stderr.startswith("error: readme: no tabular-fdiv checkout here or above")
     assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1

@@ -9,6 +9,7 @@ there) and compares the directory's files, names and bytes, before and after.
 from __future__ import annotations
 
 import copy
+import importlib
 import json
 import math
 from pathlib import Path
@@ -40,6 +41,10 @@ def _snapshot(root: Path) -> dict[str, bytes | None]:
 
 
 _GROUP = typer.main.get_command(app)  # built once: CliRunner would rebuild the whole click tree per call
+# The app imports the library when a command runs (start-up, issue 26); import it here, as importing the app
+# once did, so that LIMIT_S times each command and not the first import of numpy, scipy and the analyses.
+importlib.import_module("tabular_fdiv_cli.reports")
+importlib.import_module("tabular_fdiv_cli.render")
 
 
 def invoke(args: list[str]) -> tuple[Any, float]:

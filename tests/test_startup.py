@@ -60,3 +60,20 @@ def test_a_command_line_builds_its_command_with_every_problem_option() -> None:
     _, text = imported_after("enumerate", "--help")
     for flag in ("--env", "--mdp", "--eps", "--obstacle", "--divergence", "--top"):
         assert flag in text, flag
+
+
+def test_class_tops_are_the_full_sort_by_value_then_index() -> None:
+    """The class loop's top-k selection (a partition, then a sort of the candidates) is the full lexsort's,
+    ties broken by index: the bandit's three policies and the gridworld's 65,536 (many exact ties)."""
+    import numpy as np
+
+    from tabular_fdiv.analysis.evaluate import evaluate_class
+    from tabular_fdiv.problems.bandit import bandit
+    from tabular_fdiv.problems.gridworld import gridworld
+
+    for problem, top in ((bandit(), 10), (gridworld(), 10), (gridworld(), 1)):
+        r = evaluate_class(problem, top=top, threads=1)
+        for key, v in r.values.items():
+            order = np.lexsort((np.arange(v.size), v))[:top]
+            assert np.array_equal(r.top[key][0], order), key
+            assert np.array_equal(r.top[key][1], v[order]), key

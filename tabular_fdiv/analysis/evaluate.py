@@ -148,6 +148,16 @@ def _minimisers(v: np.ndarray, idx: np.ndarray | None = None) -> tuple[int, np.n
     return int(ties.min()), np.sort(ties)
 
 
+def _smallest(v: np.ndarray, k: int) -> np.ndarray:
+    """The indices of the ``k`` smallest values, by value then index: ``np.lexsort((np.arange(n), v))[:k]``
+    without sorting all ``n`` (a partition finds the k-th value; only the values up to it are sorted)."""
+    if k >= v.size:
+        return np.lexsort((np.arange(v.size), v))[:k]
+    kth = np.partition(v, k - 1)[k - 1]
+    candidates = np.flatnonzero(v <= kth)
+    return candidates[np.lexsort((candidates, v[candidates]))][:k]
+
+
 def _merge_top(old: tuple[np.ndarray, np.ndarray] | None, idx: np.ndarray, vals: np.ndarray,
                k: int) -> tuple[np.ndarray, np.ndarray]:
     if old is not None:
@@ -259,7 +269,7 @@ def _summarise(divs: Sequence[Divergence], n: int, top: int, parts: list[dict[st
         values = {d.key: np.concatenate([part[d.key] for part in parts]) for d in divs}
         for key, v in values.items():
             optimal[key], ties[key] = _minimisers(v)
-            order = np.lexsort((np.arange(n), v))[:top]
+            order = _smallest(v, top)
             tops[key] = (order, v[order])
     else:
         for key, (idx, v) in best.items():

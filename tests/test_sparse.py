@@ -289,8 +289,8 @@ def test_sparse_json_round_trips_through_export():
     ({"shape": [3, 2, 3], "entries": [[0, 0, 0]]}, r"transitions.entries\[0\]: must be \[s, a, s_next, p\]"),
     ({"shape": [3, 2, 3], "entries": [[0, 2, 0, 1.0]]}, r"transitions.entries\[0\]: a must be an integer in \[0, 1\]"),
     ({"shape": [3, 2, 3], "entries": [[0, 0, True, 1.0]]}, r"transitions.entries\[0\]: s_next must be an integer"),
-    ({"shape": [3, 2, 3], "entries": [[0, 0, 0, "1"]]}, r"transitions.entries\[0\]: p must be a finite number"),
-    ({"shape": [3, 2, 3], "entries": [[0, 0, 0, -1.0]]}, r"transitions.entries\[0\]: p must be a finite number"),
+    ({"shape": [3, 2, 3], "entries": [[0, 0, 0, "1"]]}, r"transitions.entries\[0\].p: must be a number >= 0 \(got \"1\"\)"),
+    ({"shape": [3, 2, 3], "entries": [[0, 0, 0, -1.0]]}, r"transitions.entries\[0\].p: must be a number >= 0 \(got -1.0\)"),
     ({"shape": [3, 2, 3], "entries": [[s, a, s, 1.0] for s in range(3) for a in range(2) if (s, a) != (2, 1)]},
      r"transitions\[2, 1\]: must sum to 1"),
 ])
@@ -326,7 +326,7 @@ def test_occupancy_omits_large_arrays_and_writes_npz(tmp_path, monkeypatch):
                              "--json", "--per-time"])
     assert json.loads(r2.output)["state_per_time"] is not None
     bad = runner.invoke(app, ["occupancy", "--env", "bandit", "--npz", str(tmp_path / "nodir" / "x.npz")])
-    assert bad.exit_code == 2 and "npz: directory" in bad.output
+    assert bad.exit_code == 2 and "npz: the folder" in bad.output and "does not exist" in bad.output
     assert not list(tmp_path.glob(".fdiv-*"))
 
 

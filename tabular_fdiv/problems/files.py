@@ -188,15 +188,19 @@ def _sparse_json(x: Mapping[str, Any]) -> sp.csr_array:
                         f"(got {json_repr(entries)})")
     if len(entries) > MAX_SPARSE_ENTRIES:
         raise FdivError(f"transitions.entries: {len(entries)} entries exceed the limit {MAX_SPARSE_ENTRIES}")
-    if S * A > len(entries):  # before any array of size S: every (s, a) row needs an entry of its own
-        raise FdivError(f"transitions.shape: {S} x {A} = {S * A} (s, a) rows need at least one entry each, "
-                        f"but the file stores {len(entries)} (got {json_repr(shape)})")
-    require("transitions", 64.0 * len(entries) + 16.0 * S * A, f"{len(entries)} sparse transition entries")
+    require("transitions", 64.0 * len(entries), f"{len(entries)} sparse transition entries")
     arr = _entries_fast(entries, (S, A, S))
-    if arr is not None:
-        idx = arr[:, :3].astype(np.int64)
-        return sp.csr_array((arr[:, 3], (idx[:, 0] * A + idx[:, 1], idx[:, 2])), shape=(S * A, S))
-    limits = (S, A, S)  # something is wrong: find the first bad entry, entry by entry, for the message
+    if arr is None:  # something is wrong: find the first bad entry, entry by entry, for the message
+        _first_bad_entry(entries, (S, A, S))
+        arr = np.array(entries, dtype=float)
+    idx = arr[:, :3].astype(np.int64)
+    rows = idx[:, 0] * A + idx[:, 1]
+    _every_row_present(rows, S, A, len(entries))  # before any array of size S * A
+    return sp.csr_array((arr[:, 3], (rows, idx[:, 2])), shape=(S * A, S))
+
+
+def _first_bad_entry(entries: list, limits: tuple[int, int, int]) -> None:
+    """Raise for the first entry that is not ``[s, a, s_next, p]`` within ``limits`` with ``p >= 0`` finite."""
     for k, e in enumerate(entries):
         if not isinstance(e, list) or len(e) != 4:
             raise FdivError(f"transitions.entries[{k}]: must be [s, a, s_next, p] (got {json_repr(e)})")
@@ -207,9 +211,21 @@ def _sparse_json(x: Mapping[str, Any]) -> sp.csr_array:
                 raise FdivError(f"transitions.entries[{k}]: {name} must be an integer in [0, {limits[j] - 1}], "
                                 f"got {json_repr(v)}")
         inputs.number(f"transitions.entries[{k}].p", e[3], lo=0.0)
-    arr = np.array(entries, dtype=float)
-    idx = arr[:, :3].astype(np.int64)
-    return sp.csr_array((arr[:, 3], (idx[:, 0] * A + idx[:, 1], idx[:, 2])), shape=(S * A, S))
+
+
+def _every_row_present(rows: np.ndarray, S: int, A: int, n: int) -> None:
+    """Raise, naming the first ``(s, a)`` row without an entry, unless every one of the ``S * A`` rows has one.
+
+    Works on the entries' row indices alone (sorted unique, O(entries)), so a huge ``shape`` with few
+    entries is refused without any array of size ``S * A``.
+    """
+    present = np.unique(rows)
+    if present.size == S * A:
+        return
+    gaps = np.flatnonzero(present != np.arange(present.size))
+    s, a = divmod(int(gaps[0]) if gaps.size else int(present.size), A)
+    raise FdivError(f"transitions[{s}, {a}]: must sum to 1 (got 0: the row has no entry; transitions.shape has "
+                    f"{S} x {A} = {S * A} (s, a) rows and the file stores {n} entries)")
 
 
 def _entries_fast(entries: list, limits: tuple[int, int, int]) -> np.ndarray | None:

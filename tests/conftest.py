@@ -18,3 +18,24 @@ settings.load_profile("ci" if os.environ.get("CI") == "true" else "default")
 def rng() -> np.random.Generator:
     """A generator seeded once per test: same seed, same draws."""
     return np.random.default_rng(20201213)
+
+
+@pytest.fixture(scope="session")
+def quick_reproduction(tmp_path_factory):
+    """One ``fdiv reproduce --quick --json`` (with the committed MuJoCo runs) shared by the tests that read it.
+
+    Returns ``(doc, out)``: the JSON document and the output folder.  It takes minutes, so the suite
+    runs it once, not once per test.
+    """
+    import json
+    from pathlib import Path
+
+    from typer.testing import CliRunner
+
+    from tabular_fdiv_cli import app
+
+    out = tmp_path_factory.mktemp("reproduction") / "figs"
+    runs = Path(__file__).resolve().parents[1] / "results" / "mujoco" / "main"
+    res = CliRunner().invoke(app, ["reproduce", "--quick", "--out", str(out), "--json", "--mujoco-runs", str(runs)])
+    assert res.exit_code == 0, res.stderr
+    return json.loads(res.stdout), out

@@ -425,3 +425,14 @@ def test_expert_stopping_rule_and_sac(tmp_path):
     assert deep.train_expert("InvertedPendulum-v5", timesteps=300, out=out, algo="sac") == ex  # finished: reported
     with pytest.raises(FdivError, match="started with algo='sac', not 'ppo'"):
         deep.train_expert("InvertedPendulum-v5", timesteps=300, out=out)
+
+
+def test_a_config_that_is_json_null_is_refused_in_one_line(tmp_path):
+    """A run folder whose config.json holds ``null`` is not a run's config: refused, never a traceback."""
+    from tabular_fdiv.errors import FdivError
+    from tabular_fdiv.mujoco.runlogs import run_dir_state
+
+    (tmp_path / "config.json").write_text("null")
+    with pytest.raises(FdivError, match="is not a run's config"):
+        run_dir_state(tmp_path, {"env": "Hopper-v5"}, timesteps=10)
+    assert run_dir_state(tmp_path, {"env": "Hopper-v5"}, timesteps=10, force=True) == ("new", 0)

@@ -1,10 +1,8 @@
 """Every figure function on small data (Agg, no pyplot): it draws the library's numbers; reproduce --quick."""
 
-import json
 from pathlib import Path
 
 import numpy as np
-from typer.testing import CliRunner
 
 from tabular_fdiv import bandit, gridworld
 from tabular_fdiv.analysis.evaluate import evaluate_class
@@ -15,7 +13,6 @@ from tabular_fdiv.paper.h1 import sweep_bandit
 from tabular_fdiv.paper.readings import VERDICTS
 from tabular_fdiv.paper.h2 import h2_experiment
 from tabular_fdiv.paper.reproduce import FIGURE_IDS
-from tabular_fdiv_cli import app
 
 
 def _lines(fig):
@@ -94,12 +91,9 @@ def test_dagger_and_landscape_figures():
     assert [ax.get_title() for ax in other.axes] == ["InvertedPendulum-v5"]
 
 
-def test_reproduce_quick_writes_every_figure_and_claim(tmp_path):
-    out = tmp_path / "figs"
+def test_reproduce_quick_writes_every_figure_and_claim(quick_reproduction):
+    doc, out = quick_reproduction
     runs = Path(__file__).resolve().parents[1] / "results" / "mujoco" / "main"
-    res = CliRunner().invoke(app, ["reproduce", "--quick", "--out", str(out), "--json", "--mujoco-runs", str(runs)])
-    assert res.exit_code == 0, res.stderr
-    doc = json.loads(res.stdout)
     assert [f["id"] for f in doc["figures"]] == [f for f in FIGURE_IDS if f != "mujoco" or runs.is_dir()]
     for f in doc["figures"]:
         assert len(f["paths"]) == 2 and all(Path(p).stat().st_size > 1000 for p in f["paths"])

@@ -67,6 +67,7 @@ def test_enumerate_benchmark_runs():
     assert '"speedup_vs_loop_api"' in out
 
 
+@pytest.mark.slow  # minutes: it times every benchmark once (run with -m slow)
 def test_benchmark_runner_runs():
     import json
     out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick", "--json"],

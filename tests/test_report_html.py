@@ -332,12 +332,11 @@ def test_the_browser_check_sees_a_broken_page(tmp_path):
 
 
 @needs_chromium
-def test_the_report_of_a_quick_reproduction_renders(tmp_path):
+def test_the_report_of_a_quick_reproduction_renders(quick_reproduction):
     """``fdiv reproduce --quick``'s own report.html: every claim in the table, every figure loaded, no error."""
-    from tabular_fdiv.paper.reproduce import FIGURE_IDS, reproduce_report
+    from tabular_fdiv.paper.reproduce import FIGURE_IDS
 
-    out = tmp_path / "quick"
-    res = reproduce_report(out, quick=True)
+    res, _ = quick_reproduction
     seen = open_report(Path(res["report_html"]), "report-quick.png")
     assert seen["errors"] == []
     assert seen["claims"] == [c["id"] for c in res["claims"]] and len(seen["claims"]) >= 12

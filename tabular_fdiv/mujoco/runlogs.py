@@ -484,7 +484,7 @@ def run_dir_state(out: str | Path, config: dict[str, Any], *, timesteps: int, fo
         if not force:
             raise FdivError(f"out: cannot read {cfg_path}: {type(e).__name__}; --force replaces the run") from None
         old = None
-    if old is not None and not isinstance(old, dict):
+    if not isinstance(old, dict):  # JSON null, a list, a number: not a config (None also after --force)
         if not force:
             raise FdivError(f"out: {cfg_path} is not {kind}'s config; --force replaces it")
         old = None

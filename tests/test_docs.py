@@ -86,3 +86,13 @@ def test_the_site_builds_with_warnings_as_errors(tmp_path):
     assert (tmp_path / "site" / "index.html").is_file() and (tmp_path / "site" / "api" / "index.html").is_file()
     api = (tmp_path / "site" / "api" / "index.html").read_text()
     assert "FiniteMDP" in api and "StageClock" in api
+
+
+def test_every_test_the_guarantees_name_exists():
+    """The guarantee section names the test that holds each line: each named test is a real test."""
+    text = (DOCS / "guide" / "commands.md").read_text()
+    section = text[text.index("## What every command guarantees"):]
+    named = set(re.findall(r"`(test_[a-z0-9_]+)(?:_\*)?`", section))
+    defined = " ".join(p.read_text() for p in (ROOT / "tests").glob("test_*.py"))
+    missing = [n for n in sorted(named) if not re.search(rf"def {n}", defined)]
+    assert len(named) >= 15 and missing == [], missing

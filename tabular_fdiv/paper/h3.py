@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
+import itertools
 import math
 from typing import Any
 
@@ -133,14 +134,20 @@ def with_learner(problem: Problem, learner: str = "noisy") -> Problem:
 
 # ------------------------------------------------------------------ outcomes
 def outcome(problem: Problem, pi: np.ndarray, *, threshold: float = COLLAPSE_SHARE,
-            ratio: float = COLLAPSE_RATIO) -> dict[str, Any]:
+            ratio: float = COLLAPSE_RATIO, tol: Margin | None = None) -> dict[str, Any]:
     """One executed policy ``pi[s, a]`` as collapsed, interpolating or balanced (:data:`OUTCOME_RULE`).
 
+    Every comparison of the rule (``m1 > threshold``, ``m1 >= ratio m2``, ``x >= m2``) goes through
+    :func:`tabular_fdiv.margins.compare` under ``tol`` (default :data:`SHARE`, the shares are exact): a
+    difference within it is a tie and decides nothing, so the policy's outcome is then any of ``tied``.
+
     Returns:
-        ``{"outcome", "mode" (the busier mode), "share" (its share, as Problem.classify),
-        "masses": {mode: share}, "interpolation": share outside every mode, "margin"}``; ``margin``
-        is how far the outcome is from flipping, in share: collapsed ``min(m1 - threshold, m1 - ratio m2)``;
-        otherwise ``min(max(threshold - m1, ratio m2 - m1), |x - m2|)``.
+        ``{"outcome", "tied", "mode" (the busier mode), "share" (its share, as Problem.classify),
+        "masses": {mode: share}, "interpolation": share outside every mode, "margin"}``; ``outcome`` is the
+        rule read without margins (what the tables show); ``tied`` is ``()`` when every comparison is decided
+        beyond ``tol``, else the outcomes the ties leave open (in :data:`OUTCOMES` order; ``outcome`` among
+        them); ``margin`` is how far the outcome is from flipping, in share: collapsed
+        ``min(m1 - threshold, m1 - ratio m2)``; otherwise ``min(max(threshold - m1, ratio m2 - m1), |x - m2|)``.
 
     Raises:
         FdivError: the problem has no mode classifier.
@@ -148,6 +155,7 @@ def outcome(problem: Problem, pi: np.ndarray, *, threshold: float = COLLAPSE_SHA
     modes = problem.modes
     if modes is None:
         raise FdivError("outcome: the problem has no modes (collapsed / interpolating / balanced need them)")
+    tol = SHARE if tol is None else tol
     sa = state_action_distribution(problem.mdp, np.asarray(pi, dtype=float))
     total = float(np.sum(sa, where=modes.scope))
     frac = np.einsum("msa,sa->m", modes.masks, sa) / total if total > 0 else np.zeros(len(modes.names))
@@ -155,12 +163,21 @@ def outcome(problem: Problem, pi: np.ndarray, *, threshold: float = COLLAPSE_SHA
     share = float(frac[k])
     second = float(np.max(np.delete(frac, k))) if frac.size > 1 else 0.0
     x = max(0.0, 1.0 - float(frac.sum()))
+    above = compare(share, threshold, tol).order
+    one_mode = compare(share, ratio * second, tol).order
+    spread = compare(x, second, tol).order
+    # The label read without margins (the tables' shares add up by it); the verdicts read ``tied``.
     if share > threshold and share >= ratio * second:
         name, margin = "collapsed", min(share - threshold, share - ratio * second)
     else:
         name = "interpolating" if x >= second else "balanced"
         margin = min(max(threshold - share, ratio * second - share), abs(x - second))
-    return {"outcome": name, "mode": modes.names[k], "share": share,
+    collapsed = all_of([None if above == "tie" else above == "greater",
+                        None if one_mode == "tie" else one_mode == "greater"])
+    others = {"greater": ("interpolating",), "less": ("balanced",), "tie": ("interpolating", "balanced")}[spread]
+    open_ = {True: ("collapsed",), False: others, None: ("collapsed", *others)}[collapsed]
+    tied = tuple(o for o in OUTCOMES if o in open_) if len(open_) > 1 else ()
+    return {"outcome": name, "tied": tied, "mode": modes.names[k], "share": share,
             "masses": {n: float(f) for n, f in zip(modes.names, frac)}, "interpolation": x, "margin": float(margin)}
 
 
@@ -191,6 +208,7 @@ class Minimum:
         value: the objective at the minimum.
         is_global: whether its value ties the least one (within :data:`TIE`).
         outcome, mode, mode_share, interpolation, margin: :func:`outcome` of its policy.
+        tied: the outcomes its policy ties between under :data:`SHARE` (``()``: decided), :func:`outcome`.
     """
 
     theta: float
@@ -204,6 +222,7 @@ class Minimum:
     mode_share: float
     interpolation: float
     margin: float
+    tied: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -231,6 +250,16 @@ class Basins:
         for m in self.minima:
             out[m.outcome] += m.share
         return out
+
+    def collapsed_range(self) -> tuple[float, float]:
+        """The collapsed share with every tied minimum (:attr:`Minimum.tied`) counted out, then in."""
+        lo = float(sum(m.share for m in self.minima if m.outcome == "collapsed" and not m.tied))
+        return lo, lo + float(sum(m.share for m in self.minima if "collapsed" in m.tied))
+
+    @property
+    def tied(self) -> float:
+        """The share of initial angles whose flow ends in a minimum whose outcome is a tie."""
+        return float(sum(m.share for m in self.minima if m.tied))
 
     @property
     def local(self) -> float:
@@ -330,7 +359,7 @@ def exact_basins(problem: Problem, div: str | Divergence, *, mapping: str | None
         width = (hi - lo) % (2 * math.pi) if len(mins) > 1 else 2 * math.pi
         o = outcome(pb, family.policy(lift(np.array([t])))[0], threshold=threshold, ratio=ratio)
         out.append(Minimum(t, lo, hi, width / (2 * math.pi), float(v), compare(v, best, SHARE).order != "greater",
-                           o["outcome"], o["mode"], o["share"], o["interpolation"], o["margin"]))
+                           o["outcome"], o["mode"], o["share"], o["interpolation"], o["margin"], o["tied"]))
     return Basins(d.key, tuple(out), tuple(maxs), label)
 
 
@@ -359,7 +388,8 @@ class H3Claim:
         where: where the paper says it.
         paper: the paper's words.
         rule: how it is decided from the basins.
-        holds: ``holds({key: Basins}) -> True / False / None`` (``None``: a tie under :data:`SHARE`).
+        holds: ``holds({key: Basins}) -> True / False / None`` (``None``: a tie under :data:`SHARE`, or a
+            minimum whose outcome ties could decide it either way: :func:`_over_ties`).
     """
 
     id: str
@@ -369,8 +399,18 @@ class H3Claim:
     holds: Callable[[Mapping[str, Basins]], bool | None]
 
 
-def _collapsed(b: Basins) -> float:
-    return b.shares()["collapsed"]
+def _over_ties(rule: Callable[[Mapping[str, float]], bool | None]) -> Callable[[Mapping[str, Basins]], bool | None]:
+    """A rule on the collapsed shares ``{key: share}``, decided over the ties of the outcome rule.
+
+    A minimum whose outcome is tied (:attr:`Minimum.tied`) may count as collapsed or not: the rule is
+    evaluated at every corner of the divergences' :meth:`Basins.collapsed_range` and holds (fails) only if
+    it holds (fails) at every corner; otherwise it is a tie (``None``): the tie decided it."""
+    def holds(b: Mapping[str, Basins]) -> bool | None:
+        keys = list(b)
+        ranges = [sorted(set(b[k].collapsed_range())) for k in keys]
+        seen = {rule(dict(zip(keys, corner))) for corner in itertools.product(*ranges)}
+        return seen.pop() if len(seen) == 1 else None
+    return holds
 
 
 #: The H3 statements, decided per reading from the exact basins.
@@ -379,13 +419,13 @@ H3_CLAIMS: dict[str, H3Claim] = {c.id: c for c in (
             "RKL-VIM empirically produces policies that collapse to a single mode whereas JS and KL-VIM do not",
             "from a uniformly random initial angle the exact gradient flow of RKL ends collapsed with probability "
             "above 1/2, those of JS and KL with probability below 1/2 (margin: relative and absolute 1e-9)",
-            lambda b: all_of([greater(_collapsed(b["rkl"]), 0.5, SHARE), less(_collapsed(b["js"]), 0.5, SHARE),
-                              less(_collapsed(b["kl"]), 0.5, SHARE)])),
+            _over_ties(lambda c: all_of([greater(c["rkl"], 0.5, SHARE), less(c["js"], 0.5, SHARE),
+                                         less(c["kl"], 0.5, SHARE)]))),
     H3Claim("h3-collapse-more", "section 6.1, Table 1 caption",
             "the RKL policy tends to collapse to one of the demonstrator modes, whereas the other policies "
             "interpolate between the modes",
             "RKL's collapsed basin share exceeds JS's and KL's (margin: relative and absolute 1e-9)",
-            lambda b: all_of([greater(_collapsed(b["rkl"]), _collapsed(b[k]), SHARE) for k in ("js", "kl")])),
+            _over_ties(lambda c: all_of([greater(c["rkl"], c[k], SHARE) for k in ("js", "kl")]))),
     H3Claim("h3-local-minima", "section 6.1, hypothesis H3",
             "the policy gradient optimization landscape for KL and JS with continuously parameterized policies "
             "is more susceptible to local minima, compared to RKL",
@@ -449,7 +489,7 @@ def h3_basin_study(env: str = "bandit", *, readings: Mapping[str, Sequence[Any]]
     Returns:
         ``{"env", "slice", "space": {choice: [values]}, "default": label, "rows": [{"reading", "label",
         "default", "divergences": {key: {"collapsed", "interpolating", "balanced", "local", "graded",
-        "minima", "global_outcome", "borderline"}}}], "claims": {id: {"where", "paper", "rule", **verdict(...)}},
+        "minima", "global_outcome", "borderline", "tied"}}}], "claims": {id: {"where", "paper", "rule", **verdict(...)}},
         "outcome_rule": OUTCOME_RULE}``.
     """
     if env not in H3_READINGS:
@@ -469,7 +509,8 @@ def h3_basin_study(env: str = "bandit", *, readings: Mapping[str, Sequence[Any]]
             glob = sorted({m.outcome for m in b.minima if m.is_global})
             cells[k] = {**b.shares(), "local": b.local, "graded": b.graded, "minima": len(b.minima),
                         "global_outcome": "/".join(glob),
-                        "borderline": float(sum(m.share for m in b.minima if m.margin < BORDERLINE))}
+                        "borderline": float(sum(m.share for m in b.minima if m.margin < BORDERLINE)),
+                        "tied": b.tied}
         rows.append({"reading": dict(reading), "label": reading_label(reading), "default": default,
                      "divergences": cells})
         for cid, claim in H3_CLAIMS.items():
@@ -493,12 +534,15 @@ def basins_markdown(study: Mapping[str, Any], keys: Sequence[str] = H3_DIVERGENC
         for k in keys:
             c = row["divergences"][k]
             cells.append(" / ".join(f"{c[o]:.3f}" for o in OUTCOMES) + f" ({c['local']:.3f})"
-                         + (" †" if c["borderline"] > 0 else ""))
+                         + (" †" if c["borderline"] > 0 else "") + (" =" if c.get("tied", 0) > 0 else ""))
         lines.append("| " + " | ".join(vals + cells) + " |")
     lines.append("")
     lines.append("c / i / b: the share of initial angles whose exact gradient flow ends collapsed / interpolating / "
                  "balanced; (local): ends in a minimum that is not global; *: the default reading; †: a minimum "
                  f"within {BORDERLINE} of the outcome rule's boundary."
+                 + (" =: a minimum whose outcome ties (a comparison of the rule within its margin, relative and "
+                    "absolute 1e-9): it decides no verdict."
+                    if any(c.get("tied", 0) > 0 for row in study["rows"] for c in row["divergences"].values()) else "")
                  + (f" Landscape: {study['slice']}." if study.get("slice") else ""))
     lines.append("")
     for cid, c in study["claims"].items():

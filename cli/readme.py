@@ -184,6 +184,10 @@ SECTIONS: dict[str, Section] = {s.name: s for s in (
     Section("h3-basins", "python examples/h3_table.py --basins", _script("examples/h3_table.py", "--basins")),
     Section("mujoco", "python examples/mujoco_table.py", _script("examples/mujoco_table.py")),
     Section("dagger", "python -m tabular_fdiv.paper.studies dagger", _dagger),
+    # appendix E's dre-guarantee-limit counterexample run at seed 1 (docs/reproduce/appendix.md; seed 0's
+    # numbers are quoted in the prose and checked by tests/test_readings.py)
+    Section("appendix-dre-seed1", "fdiv train --env bandit --algo dre --samples 100000 --seed 1",
+            _fdiv("train", "--env", "bandit", "--algo", "dre", "--samples", "100000", "--seed", "1")),
     # the README's five commands and the tutorials' outputs: the commands run when the tests check the blocks
     Section("readme-bandit", "fdiv enumerate --env bandit --eps 0.28 --divergence rkl,js,kl",
             _fdiv("enumerate", "--env", "bandit", "--eps", "0.28", "--divergence", "rkl,js,kl")),

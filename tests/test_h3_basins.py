@@ -133,6 +133,18 @@ def test_wilson_interval_closed_form():
     assert wilson_interval(0, 0) == (0.0, 1.0)
 
 
+def test_the_wilson_example_the_h3_page_quotes():
+    """docs/reproduce/h3.md: "with 50 seeds ... a collapsed share of 40% has an interval of about [28%, 54%]"."""
+    from pathlib import Path
+
+    page = " ".join((Path(__file__).parents[1] / "docs" / "reproduce" / "h3.md").read_text().split())
+    n = 50
+    k = round(0.4 * n)
+    lo, hi = wilson_interval(k, n)
+    assert (f"with {n} seeds on the bandit a collapsed share of {k / n:.0%} has an interval of about "
+            f"[{lo:.0%}, {hi:.0%}]") in page
+
+
 def test_a_reading_change_flips_the_verdict():
     base = {"mapping": ("acb",), "learner": ("softmax",), "noise": ("uniform",), "eps": (0.28,)}
     assert h3_basin_study("bandit", readings=base)["claims"]["h3-collapse"]["verdict"] == "holds"

@@ -72,3 +72,12 @@ def test_collapse_more_over_ties():
     kl = _basins("kl", [(1.0, "balanced", ())])
     assert js.collapsed_range() == pytest.approx((0.4, 0.6))
     assert rule({"rkl": rkl, "js": js, "kl": kl}) is None
+
+
+def test_no_current_reading_has_a_tied_minimum():
+    """docs/reproduce/h3.md says so: the tables' shares are decided beyond the margin everywhere."""
+    from tabular_fdiv.paper.h3 import h3_basin_study
+
+    for env in ("bandit", "gridworld"):
+        st = h3_basin_study(env)
+        assert all(c["tied"] == 0.0 for row in st["rows"] for c in row["divergences"].values())

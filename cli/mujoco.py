@@ -7,6 +7,7 @@ document on stdout with ``--json``; progress goes to stderr.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Annotated, Any, Optional, cast
 
@@ -33,6 +34,16 @@ def _deep() -> Any:
     except ImportError as e:
         raise FdivError(f"mujoco: {e}") from None
     return deep
+
+
+def _out_dir(out: str) -> Path:
+    """``--out`` as a run or sweep folder, checked through the one writer before any work: not empty, its
+    parent a folder that a file can really be created in, every name within the file system's limit."""
+    from tabular_fdiv import outputs
+
+    if os.path.isfile(out):  # an existing file: run_dir_state refuses it, or replaces it with --force
+        return Path(out)
+    return outputs.output_dir(out, "out").path
 
 
 def _check_env_id(env: str, name: str = "env") -> None:
@@ -76,7 +87,7 @@ def _show(doc: dict[str, Any], as_json: bool, title: str) -> None:
 def expert_cmd(
     env: Annotated[str, typer.Option("--env", help="A gymnasium MuJoCo id, e.g. Hopper-v5.")],
     timesteps: Annotated[int, typer.Option("--timesteps", min=1, help="Training step budget.")],
-    out: Annotated[Path, typer.Option("--out", help="Directory for expert.zip and demos.npz.")],
+    out: Annotated[str, typer.Option("--out", help="Directory for expert.zip and demos.npz.")],
     seed: Annotated[Optional[int], typer.Option("--seed", min=0, help="Seed (>= 0).")] = None,
     algo: Annotated[str, typer.Option("--algo", help="ppo or sac (stable-baselines3).")] = "ppo",
     stop_fraction: Annotated[Optional[float], typer.Option(
@@ -98,10 +109,11 @@ def expert_cmd(
         raise FdivError(f"algo: must be one of {', '.join(EXPERT_ALGOS)} (got {algo!r})")
     if stop_fraction is not None and not 0.0 < stop_fraction <= 1.0:
         raise FdivError(f"stop_fraction: must lie in (0, 1] (got {stop_fraction!r})")
-    run_dir_state(out, {"env": env, "seed": kw.get("seed", 0), "algo": algo}, timesteps=timesteps, force=force,
+    out_dir = _out_dir(out)
+    run_dir_state(out_dir, {"env": env, "seed": kw.get("seed", 0), "algo": algo}, timesteps=timesteps, force=force,
                   expert=True)  # before torch is imported
     with _Bar(f"{algo.upper()} expert on {env}", timesteps) as bar:
-        doc = _deep().train_expert(env, timesteps=timesteps, out=out, on_chunk=bar, algo=algo,
+        doc = _deep().train_expert(env, timesteps=timesteps, out=out_dir, on_chunk=bar, algo=algo,
                                    stop_fraction=stop_fraction, eval_every=eval_every, force=force, **kw)
     _show(doc, as_json, f"{algo.upper()} expert on {env}")
 
@@ -112,7 +124,7 @@ def train_cmd(
     divergence: Annotated[str, typer.Option("--divergence", help="rkl (RKL-VIM), js (GAIL) or any registry row.")],
     demos: Annotated[Path, typer.Option("--demos", help="demos.npz from 'fdiv mujoco expert'.")],
     timesteps: Annotated[int, typer.Option("--timesteps", min=1, help="Environment steps in total (resumes).")],
-    out: Annotated[Path, typer.Option("--out", help="Run directory (progress.csv, checkpoints).")],
+    out: Annotated[str, typer.Option("--out", help="Run directory (progress.csv, checkpoints).")],
     alpha: Annotated[Optional[float], typer.Option("--alpha", min=0.0, max=1.0,
                                                    help="Share of the true reward in [0, 1] (paper: 0.2).")] = None,
     seed: Annotated[Optional[int], typer.Option("--seed", min=0, help="Seed (>= 0).")] = None,
@@ -147,11 +159,12 @@ def train_cmd(
            "alpha": float(DEFAULT_ALPHA if alpha is None else alpha), "seed": 0 if seed is None else seed,
            "shift": not no_shift, "imitation_scale": imitation_scale or DEFAULT_IMITATION_SCALE,
            "n_envs": n_envs or 1, "reward_timing": reward_timing or DEFAULT_REWARD_TIMING}
-    run_dir_state(out, cfg, timesteps=timesteps, force=force)  # before torch is imported: seconds
+    out_dir = _out_dir(out)
+    run_dir_state(out_dir, cfg, timesteps=timesteps, force=force)  # before torch is imported: seconds
     deep = _deep()
     deep.check_device(device or "cpu")
     with _Bar(f"{divergence}-VIM on {env}", timesteps) as bar:
-        doc = deep.train_vim(env, divergence=divergence, demos=demos, timesteps=timesteps, out=out,
+        doc = deep.train_vim(env, divergence=divergence, demos=demos, timesteps=timesteps, out=out_dir,
                              on_chunk=bar, force=force, **kw)
     _show(doc, as_json, f"{divergence}-VIM on {env}")
 
@@ -293,7 +306,7 @@ def _nan_to_none(x: Any) -> Any:
 def sweep_cmd(
     tasks: Annotated[str, typer.Option("--tasks", help="Comma-separated gymnasium ids, e.g. Hopper-v5,Ant-v5.")],
     timesteps: Annotated[int, typer.Option("--timesteps", min=1, help="Environment steps per VIM run.")],
-    out: Annotated[Path, typer.Option("--out", help="Sweep directory: OUT/<task>/<divergence>-seed<k>/.")],
+    out: Annotated[str, typer.Option("--out", help="Sweep directory: OUT/<task>/<divergence>-seed<k>/.")],
     divergences: Annotated[str, typer.Option("--divergences", help="Comma-separated registry names.")] = "rkl,js",
     seeds: Annotated[str, typer.Option("--seeds", help="Comma-separated seeds.")] = "0,1,2",
     expert_timesteps: Annotated[Optional[int], typer.Option(
@@ -333,13 +346,13 @@ def sweep_cmd(
     task_ids = _split("tasks", tasks)
     for t in task_ids:
         _check_env_id(t, "tasks")
-    plan = plan_sweep(task_ids, _split("divergences", divergences), _seeds(seeds), timesteps, out,
+    out_dir = _out_dir(out)
+    plan = plan_sweep(task_ids, _split("divergences", divergences), _seeds(seeds), timesteps, out_dir,
                       expert_timesteps=expert_timesteps, expert_episodes=expert_episodes, alpha=alpha,
                       imitation_scale=imitation_scale or DEFAULT_IMITATION_SCALE, n_envs=n_envs,
                       reward_timing=reward_timing or DEFAULT_REWARD_TIMING, shift=not no_shift,
                       expert_algo=expert_algo)
-    if out.exists() and not out.is_dir():
-        raise FdivError(f"out: {str(out)!r} exists and is not a directory")
+
     for t in dict.fromkeys(r.task for r in plan.runs):
         _check_env_id(t)
     with _SweepView([e.name for e in plan.experts] + [r.name for r in plan.runs]) as view:
@@ -450,21 +463,19 @@ def plot_cmd(
     every = _runs_from(runs, more_runs, results)
     if out.suffix.lower() not in FIGURE_SUFFIXES:
         raise FdivError(f"out: the figure must end in {', '.join(FIGURE_SUFFIXES)}, got {str(out)!r}")
-    if out.exists() and not out.is_file():
-        raise FdivError(f"out: {str(out)!r} exists and is not a file")
-    if out.exists() and not force:
-        raise FdivError(f"out: the figure exists; --force replaces it (got {str(out)!r})")
-    for parent in out.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise FdivError(f"out: {str(parent)!r} is not a directory, so {str(out)!r} cannot be written")
-            break
+    from tabular_fdiv import outputs
+
+    if out.parent.is_dir():  # the one writer's checks before any work: a real file created there, the name's length
+        if os.path.isfile(out) and not force:
+            raise FdivError(f"out: the figure exists; --force replaces it (got {str(out)!r})")
+        outputs.output_file(out, "out", force=force)
+    else:
+        outputs.output_dir(out.parent, "out")
     from tabular_fdiv.paper.figures import mujoco_figure
     from tabular_fdiv.mujoco.runlogs import expert_references, interval_curves
 
     fig = mujoco_figure(interval_curves(every, level=0.95), expert_references(every))
     out.parent.mkdir(parents=True, exist_ok=True)
-    import os
     import tempfile
 
     fd, tmp = tempfile.mkstemp(prefix=".fig-", suffix=out.suffix, dir=out.parent)

@@ -705,3 +705,21 @@ def test_vanilla_ablation_states_its_settings_and_time_to_threshold(tmp_path: Pa
     res = runner.invoke(app, ["mujoco", "ablation", "--results", str(van), "--baseline", str(base), "--vanilla",
                               "--json"])
     assert res.exit_code == 0 and json.loads(res.stdout)["rows"][0]["threshold"]["baseline"]["steps"][0] > 0
+
+
+def test_mujoco_outputs_are_checked_by_the_one_writer_before_any_work(tmp_path: Path) -> None:
+    """expert, train, sweep and plot refuse an --out that cannot be written (under /proc, an over-long
+    name, an empty path) in one line, before any training or drawing: it ended in tracebacks."""
+    pytest.importorskip("gymnasium")
+    demos = tmp_path / "demos.npz"
+    np.savez(demos, observations=np.zeros((4, 11), np.float32), actions=np.zeros((4, 3), np.float32))
+    long = str(tmp_path / ("x" * 300))
+    runs = write_run(tmp_path / "res" / "hopper-rkl", "Hopper-v5", "rkl", 0, [1.0, 2.0, 3.0]).parent
+    train = ["train", "--env", "Hopper-v5", "--divergence", "rkl", "--demos", str(demos), "--timesteps", "64"]
+    for out in ("/proc/fdiv-out", long, ""):
+        _one_error_line(_cli("expert", "--env", "Hopper-v5", "--timesteps", "64", "--out", out), "out: ")
+        _one_error_line(_cli(*train, "--out", out), "out: ")
+        _one_error_line(_cli("sweep", "--tasks", "Hopper-v5", "--timesteps", "64", "--out", out), "out: ")
+    for out in ("/proc/fdiv-fig.png", long + ".png"):
+        _one_error_line(_cli("plot", "--results", str(runs), "--out", out), "out: ")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["demos.npz", "res"]

@@ -33,8 +33,8 @@ _EXPORTS: dict[str, str] = {
 __all__ = [
     "DIVERGENCES", "NAMES", "Divergence", "divergence", "get_divergence", "parse_divergences",
     "Problem", "bandit", "gridworld", "load_mdp_json", "load_problem", "make_problem", "problem_to_json", "random_mdp",
-    "random_policies", "random_sparse_mdp", "FdivError", "FiniteMDP", "average_state", "cost_to_go", "enumerate_trajectories",
-    "state_action_distribution", "state_distribution", "state_per_time", "PolicySet",
+    "random_policies", "random_sparse_mdp", "FdivError", "FiniteMDP", "average_state", "cost_to_go",
+    "enumerate_trajectories", "state_action_distribution", "state_distribution", "state_per_time", "PolicySet",
 ]
 
 

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import math
 from typing import Any
 
-__all__ = ["ORDERS", "Margin", "EXACT", "Comparison", "compare", "compare_interval", "less", "greater", "all_of", "any_of", "negate", "argmin", "RTOL"]
+__all__ = ["ORDERS", "Margin", "EXACT", "Comparison", "compare", "compare_interval", "less", "greater", "all_of",
+           "any_of", "negate", "argmin", "RTOL"]
 
 #: The three answers of a comparison.
 ORDERS = ("less", "greater", "tie")

@@ -234,7 +234,8 @@ def test_library_values_are_refused_or_valid(cwd: Path, data: st.DataObject) -> 
     if p.opts[0] in base:  # replace the base's own value
         i = base.index(p.opts[0])
         base = base[:i] + base[i + 2:]
-    as_json = ["--json"] if "--json" in {o for q in options_of(command) for o in q.opts} and p.opts[0] != "--json" else []
+    takes_json = "--json" in {o for q in options_of(command) for o in q.opts}
+    as_json = ["--json"] if takes_json and p.opts[0] != "--json" else []
     args = [*path, *base, p.opts[0], value, *as_json]
     before = snapshot(cwd)
     res, seconds = invoke(args)

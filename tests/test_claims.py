@@ -192,7 +192,8 @@ def test_ivim_spread_from_the_same_samples_has_intervals():
     assert all(o.tie for o in bandit)  # one state: the two estimators are the same estimator
     for o in out:
         m = o.measured
-        assert m["ratio_ci"][0] <= m["ratio"] * 1.5 and m["rkl_vim_ci"][0] <= m["rkl_vim_rel_sd"] <= m["rkl_vim_ci"][1] * 1.2
+        assert m["ratio_ci"][0] <= m["ratio"] * 1.5
+        assert m["rkl_vim_ci"][0] <= m["rkl_vim_rel_sd"] <= m["rkl_vim_ci"][1] * 1.2
     small, big = (o for o in out if o.reading["env"] == "gridworld")
     assert big.measured["ivim_rel_sd"] < small.measured["ivim_rel_sd"] / 2  # about 1/sqrt(10)
     assert verdict(out)["verdict"] in VERDICTS

@@ -425,7 +425,8 @@ def test_variational_bound_boundary_rule(d):
     # q = 0 < p: only E_p counts, whatever f*(phi) is
     p2, q2 = np.array([0.5, 0.5]), np.array([1.0, 0.0])
     assert variational_bound(d, p2, q2, np.array([inside, outside])) == (
-        math.inf if math.isinf(outside) else pytest.approx(0.5 * inside + 0.5 * outside - d.conjugate(np.array([inside]))[0]))
+        math.inf if math.isinf(outside)
+        else pytest.approx(0.5 * inside + 0.5 * outside - d.conjugate(np.array([inside]))[0]))
     # p = 0 < q with phi = +inf: E_p ignores it, E_q sees f*(+inf) = +inf -> -inf
     assert variational_bound(d, q2, p2, np.array([inside, math.inf])) == -math.inf
     # q > 0 outside the domain -> -inf, even against an infinite E_p
@@ -529,7 +530,10 @@ def test_a_chain_rule_record_is_its_weighted_kl_and_rkl(d, pq):
 @pytest.mark.parametrize("d", ALPHA_SUMS, ids=lambda d: d.key)
 @given(pq=distribution_pairs())
 def test_an_alpha_sum_record_is_its_sum_less_one_over_den(d, pq):
-    """On one step ``S_a = sum p^a q^(1-a)`` and ``D = (S_a - 1) / den`` (infinite off the support where a > 1 or a < 0)."""
+    """On one step ``S_a = sum p^a q^(1-a)`` and ``D = (S_a - 1) / den``.
+
+    Infinite off the support where a > 1 or a < 0.
+    """
     p, q = pq
     a, den = d.trajectory.order, d.trajectory.den
     both = (p > 0) & (q > 0)

@@ -7,7 +7,21 @@ import pytest
 
 from tabular_fdiv import DIVERGENCES, FdivError, bandit, gridworld
 from tabular_fdiv.analysis.estimation import ESTIMATOR_REGISTRY, get_estimator
-from tabular_fdiv.analysis.estimation import bounded_table_estimate, conditional_ratio, fgan_estimate, fixed_estimator_bound, linear_estimate, lsq_ratio_cvx, lsq_ratio_kernel, lsq_ratio_tabular, sample_counts, sample_state_actions, state_action_features, tabular_estimate, tabular_witness
+from tabular_fdiv.analysis.estimation import (
+    bounded_table_estimate,
+    conditional_ratio,
+    fgan_estimate,
+    fixed_estimator_bound,
+    linear_estimate,
+    lsq_ratio_cvx,
+    lsq_ratio_kernel,
+    lsq_ratio_tabular,
+    sample_counts,
+    sample_state_actions,
+    state_action_features,
+    tabular_estimate,
+    tabular_witness,
+)
 from tabular_fdiv.occupancy import state_action_distribution
 from tabular_fdiv.paper.h2 import h2_experiment, h2_summary
 

@@ -473,7 +473,8 @@ FLAGS: list[tuple[str, list[str], str | None]] = [
     # divergence
     ("divergence-learner-missing", ["divergence", "--env", "bandit"], "--learner"),
     ("divergence-learner-unknown", ["divergence", "--env", "bandit", "--learner", "nope"], "nope"),
-    ("divergence-expert-unknown", ["divergence", "--env", "bandit", "--learner", "A", "--expert-policy", "nope"], "nope"),
+    ("divergence-expert-unknown", ["divergence", "--env", "bandit", "--learner", "A", "--expert-policy", "nope"],
+     "nope"),
     ("divergence-trajectory-limit-negative", ["divergence", "--env", "bandit", "--learner", "A",
                                               "--trajectory-limit", "-5"], "trajectory_limit"),
     ("divergence-trajectory-limit-0", ["divergence", "--env", "bandit", "--learner", "A", "--trajectory-limit", "0"],
@@ -694,7 +695,8 @@ def test_bad_run_logs_reproduce(cwd: Path, config: bytes, progress: bytes) -> No
 
 @pytest.mark.parametrize("sibling, config", [
     ("alpha0", GOOD_CONFIG),  # an ablation at the baseline's own alpha
-    ("alpha0", json.dumps({"env": "Hopper-v5", "divergence": "rkl", "alpha": None, "seed": 0, "timesteps": 10}).encode()),
+    ("alpha0",
+     json.dumps({"env": "Hopper-v5", "divergence": "rkl", "alpha": None, "seed": 0, "timesteps": 10}).encode()),
     ("raw", json.dumps({"env": "Hopper-v5", "divergence": "rkl", "alpha": 0.2, "seed": 0, "timesteps": 10,
                         "imitation_scale": "raw"}).encode()),  # one good run, then a malformed one
 ])

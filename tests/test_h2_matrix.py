@@ -9,7 +9,12 @@ import numpy as np
 import pytest
 
 from tabular_fdiv.errors import FdivError
-from tabular_fdiv.analysis.estimation import box_interval, bounded_table_estimate, clipped_table_estimate, tabular_estimate
+from tabular_fdiv.analysis.estimation import (
+    bounded_table_estimate,
+    box_interval,
+    clipped_table_estimate,
+    tabular_estimate,
+)
 from tabular_fdiv.divergences import get_divergence
 from tabular_fdiv.paper import h2 as H
 from tabular_fdiv.paper.readings import VERDICTS

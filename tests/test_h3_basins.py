@@ -126,7 +126,8 @@ def test_wilson_interval_closed_form():
     for k, n in ((0, 10), (5, 10), (3, 7), (20, 20)):
         c = (k + z * z / 2) / (n + z * z)
         h = z / (n + z * z) * math.sqrt(k * (n - k) / n + z * z / 4)
-        assert wilson_interval(k, n) == (pytest.approx(max(0, c - h), abs=1e-15), pytest.approx(min(1, c + h), abs=1e-15))
+        assert wilson_interval(k, n) == (pytest.approx(max(0, c - h), abs=1e-15),
+                                         pytest.approx(min(1, c + h), abs=1e-15))
     lo, hi = wilson_interval(5, 10)
     assert lo == pytest.approx(0.2365931, abs=1e-7) and hi == pytest.approx(0.7634069, abs=1e-7)
     assert wilson_interval(0, 10)[1] == pytest.approx(0.2775328, abs=1e-7)
@@ -152,7 +153,8 @@ def test_a_reading_change_flips_the_verdict():
     assert h3_basin_study("bandit", readings=noisy)["claims"]["h3-collapse"]["verdict"] == "does not hold"
     both = dict(base, learner=("softmax", "noisy"))
     v = h3_basin_study("bandit", readings=both)["claims"]["h3-collapse"]
-    assert v["verdict"] == "holds under the default reading" and v["readings"] == {"total": 2, "holds": 1, "decided": 2, "ties": 0}
+    assert v["verdict"] == "holds under the default reading"
+    assert v["readings"] == {"total": 2, "holds": 1, "decided": 2, "ties": 0}
     v = h3_basin_study("bandit", readings=dict(base, learner=("noisy", "softmax")))["claims"]["h3-collapse"]
     assert v["verdict"] == "partly"
 

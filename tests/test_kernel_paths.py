@@ -16,7 +16,8 @@ TIGHT = dict(rtol=1e-12, atol=1e-12)
 
 def _mdps(rng):
     # a sparse MDP whose actions share successors (P_pi^T merges entries) and one whose do not
-    shared = sp.csr_array(np.where(rng.random((12 * 3, 12)) < 0.3, rng.random((12 * 3, 12)), 0.0) + np.eye(12).repeat(3, 0))
+    shared = sp.csr_array(np.where(rng.random((12 * 3, 12)) < 0.3, rng.random((12 * 3, 12)), 0.0)
+                          + np.eye(12).repeat(3, 0))
     shared = sp.csr_array(shared / shared.sum(axis=1)[:, None])
     return [random_mdp(rng, 15, 3, 6), random_sparse_mdp(rng, 40, 3, 5, successors=4),
             FiniteMDP(shared, np.full(12, 1 / 12), 4)]

@@ -289,8 +289,10 @@ def test_sparse_json_round_trips_through_export():
     ({"shape": [3, 2, 3], "entries": [[0, 0, 0]]}, r"transitions.entries\[0\]: must be \[s, a, s_next, p\]"),
     ({"shape": [3, 2, 3], "entries": [[0, 2, 0, 1.0]]}, r"transitions.entries\[0\]: a must be an integer in \[0, 1\]"),
     ({"shape": [3, 2, 3], "entries": [[0, 0, True, 1.0]]}, r"transitions.entries\[0\]: s_next must be an integer"),
-    ({"shape": [3, 2, 3], "entries": [[0, 0, 0, "1"]]}, r"transitions.entries\[0\].p: must be a number >= 0 \(got \"1\"\)"),
-    ({"shape": [3, 2, 3], "entries": [[0, 0, 0, -1.0]]}, r"transitions.entries\[0\].p: must be a number >= 0 \(got -1.0\)"),
+    ({"shape": [3, 2, 3], "entries": [[0, 0, 0, "1"]]},
+     r"transitions.entries\[0\].p: must be a number >= 0 \(got \"1\"\)"),
+    ({"shape": [3, 2, 3], "entries": [[0, 0, 0, -1.0]]},
+     r"transitions.entries\[0\].p: must be a number >= 0 \(got -1.0\)"),
     ({"shape": [3, 2, 3], "entries": [[s, a, s, 1.0] for s in range(3) for a in range(2) if (s, a) != (2, 1)]},
      r"transitions\[2, 1\]: must sum to 1"),
 ])
@@ -336,7 +338,8 @@ def test_optimize_time_indexed_npz_matches_the_library(tmp_path, monkeypatch):
     monkeypatch.setattr(reports, "REPORT_ENTRIES", 50)
     out = tmp_path / "opt.npz"
     r = runner.invoke(app, ["optimize", "--env", "gridworld", "--rows", "5", "--cols", "5", "--horizon", "8",
-                            "--divergence", "rkl", "--level", "trajectory", "--time-indexed", "--json", "--npz", str(out)])
+                            "--divergence", "rkl", "--level", "trajectory", "--time-indexed", "--json",
+                            "--npz", str(out)])
     assert r.exit_code == 0, r.output
     rep = json.loads(r.output)
     o = rep["optima"]["rkl"]
@@ -354,8 +357,8 @@ def test_divergence_with_uniform_learner_on_any_deterministic_class(tmp_path):
     doc |= {"expert": "expert", "class": {"kind": "deterministic", "noise": "uniform", "eps": 0.1}}
     path = tmp_path / "sparse.json"
     path.write_text(json.dumps(doc))
-    r = runner.invoke(app, ["divergence", "--mdp", str(path), "--learner", "uniform", "--divergence", "kl,rkl,hellinger",
-                            "--json"])
+    r = runner.invoke(app, ["divergence", "--mdp", str(path), "--learner", "uniform",
+                            "--divergence", "kl,rkl,hellinger", "--json"])
     assert r.exit_code == 0, r.output
     rep = json.loads(r.output)
     pe = np.array(doc["policies"]["expert"])

@@ -16,9 +16,9 @@ gym = pytest.importorskip("gymnasium")
 from tabular_fdiv import FdivError  # noqa: E402
 from tabular_fdiv.occupancy import state_per_time  # noqa: E402
 from tabular_fdiv.policy import get_noise  # noqa: E402
-from tabular_fdiv.problems.record import Problem
+from tabular_fdiv.problems.record import Problem  # noqa: E402
 from tabular_fdiv.resources import limited_memory  # noqa: E402
-from tabular_fdiv.problems.toytext import GymSettings, optimal_q, parse_env_args, toytext_mdp
+from tabular_fdiv.problems.toytext import GymSettings, optimal_q, parse_env_args, toytext_mdp  # noqa: E402
 
 NOT_SLIPPERY = (("is_slippery", False),)
 FROZEN_HOLES = {5, 7, 11, 12}
@@ -225,7 +225,8 @@ def test_errors_when_making():
     assert "FrozenLake-v1" in msg and "bandit" in msg
     _error("env: unknown environment 'Taxi-v3'", lambda: GymSettings("Taxi-v3", horizon=3).build())
     _error("env: unknown environment", lambda: GymSettings("not an id!", horizon=3).build())
-    _error("env: CartPole-v1 is not a tabular toy-text environment", lambda: GymSettings("CartPole-v1", horizon=3).build())
+    _error("env: CartPole-v1 is not a tabular toy-text environment",
+           lambda: GymSettings("CartPole-v1", horizon=3).build())
     msg = _error("env-arg: map_name=9x9 not accepted by FrozenLake-v1",
                  lambda: GymSettings("FrozenLake-v1", horizon=3, env_args=parse_env_args(["map_name=9x9"])).build())
     msg = _error("env-arg: nonsense=1 not accepted by FrozenLake-v1",

@@ -101,7 +101,8 @@ def test_dagger_default_reading_is_the_log_loss():
     d = next(o for o in out if o.default)
     assert d.reading["objective"] == "log_loss" and d.reading["instance"].startswith("appendix")
     assert d.holds is False  # at wobble 0.5 the log-loss prefers the learner that stays
-    found = next(o for o in out if o.reading["objective"] == "log_loss" and o.reading["instance"].startswith("searched"))
+    found = next(o for o in out
+                 if o.reading["objective"] == "log_loss" and o.reading["instance"].startswith("searched"))
     assert found.holds is True
     v = verdict(out)
     assert v["verdict"] == "partly" and v["readings"]["holds"] == 3

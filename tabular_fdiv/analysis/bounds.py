@@ -32,7 +32,22 @@ from ..occupancy import (
 )
 from . import vim as _vim
 from .sides import RTOL, Sides, pair_trajectories
-from .vim import *  # re-exported: the f-VIM and i-VIM relations
+from .vim import (  # the f-VIM and i-VIM relations, re-exported (X as X)
+    PRINTED_VIM as PRINTED_VIM,
+    gail_as_printed as gail_as_printed,
+    gail_objective as gail_objective,
+    ivim_objective as ivim_objective,
+    ivim_optimal_estimator as ivim_optimal_estimator,
+    ivim_optimal_value as ivim_optimal_value,
+    ivim_optimum as ivim_optimum,
+    js_vim_is_gail as js_vim_is_gail,
+    vim_as_printed as vim_as_printed,
+    vim_derived as vim_derived,
+    vim_objective as vim_objective,
+    vim_objective_derived as vim_objective_derived,
+    vim_objective_printed as vim_objective_printed,
+    vim_printed_lower_bound as vim_printed_lower_bound,
+)
 
 __all__ = [
     "Sides",

@@ -45,8 +45,8 @@ from ..sampling import categorical
 from ..trajectory import dp_divergence, sample_trajectories
 from .estimation import conditional_ratio, discriminator_ascent
 
-__all__ = ["ALGORITHMS", "TrainResult", "train", "f_vim", "f_vim_exact_batch", "i_vim", "interactive_dre", "behaviour_cloning",
-           "dagger", "landscape", "LandscapeResult",
+__all__ = ["ALGORITHMS", "TrainResult", "train", "f_vim", "f_vim_exact_batch", "i_vim", "interactive_dre",
+           "behaviour_cloning", "dagger", "landscape", "LandscapeResult",
            "Algorithm", "get_algorithm"]
 
 #: ``progress(done, total, stage)``: called as work finishes (``stage`` names a part, or ``None``).
@@ -469,7 +469,8 @@ _PG = ("iterations", "samples", "lr", "seed", "init", "exact", "mapping")
 
 #: The algorithms of ``fdiv train``, by name (``ALGORITHMS.register(Algorithm(...))`` adds one).
 ALGORITHMS: Registry[Algorithm] = Registry("algo", "algorithm", (
-    *(Algorithm(f"{k}-vim", partial(lambda problem, _k, **kw: f_vim(problem, _k, **kw), _k=k), _PG + ("lr_w", "w_steps"))
+    *(Algorithm(f"{k}-vim", partial(lambda problem, _k, **kw: f_vim(problem, _k, **kw), _k=k),
+                _PG + ("lr_w", "w_steps"))
       for k in ("kl", "rkl", "js")),
     Algorithm("rkl-ivim", i_vim, _PG + ("lr_w", "w_steps")),
     Algorithm("bc", behaviour_cloning, _PG),
@@ -523,8 +524,10 @@ class LandscapeResult:
 
     def to_dict(self) -> dict[str, Any]:
         """``{"dim", "theta", "values", "local_minima", "reference"}`` as plain data."""
-        return {"dim": self.dim, "theta": self.theta.tolist(), "values": {k: v.tolist() for k, v in self.values.items()},
-                "local_minima": self.local_minima, "reference": None if self.reference is None else self.reference.tolist()}
+        return {"dim": self.dim, "theta": self.theta.tolist(),
+                "values": {k: v.tolist() for k, v in self.values.items()},
+                "local_minima": self.local_minima,
+                "reference": None if self.reference is None else self.reference.tolist()}
 
 
 def landscape(problem: Problem, *, divergences: str | Sequence[str] | None = "rkl,js,kl", points: int = 721,

@@ -483,5 +483,6 @@ def check_pins(prog: OccupancyProgram, pinned: np.ndarray | None) -> np.ndarray:
     if pin.shape != (S,) or not np.issubdtype(pin.dtype, np.integer):
         raise FdivError(f"pinned: expected {S} option indices (-1: free), got {np.asarray(pinned).tolist()!r}"[:200])
     if np.any(pin < -1) or np.any(pin >= prog.sizes):
-        raise FdivError(f"pinned: option indices must lie in -1 .. sizes - 1 {list(prog.sizes - 1)}, got {pin.tolist()}")
+        raise FdivError(f"pinned: option indices must lie in -1 .. sizes - 1 {list(prog.sizes - 1)}, "
+                        f"got {pin.tolist()}")
     return np.where((pin < 0) & (prog.sizes == 1), 0, pin).astype(np.int64)

@@ -7,7 +7,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["LOG2", "NUMPY_NS", "namespace_of", "cvxpy_module", "cvx_power", "expit", "log_expit", "softmax", "wrightomega"]
+__all__ = ["LOG2", "NUMPY_NS", "namespace_of", "cvxpy_module", "cvx_power", "expit", "log_expit", "softmax",
+           "wrightomega"]
 
 LOG2 = math.log(2.0)
 

@@ -171,7 +171,8 @@ JS = Divergence(
     f_prime_at_zero=-math.inf,
     f_prime_at_inf=LOG2,
     perspective=_js_terms,
-    cvx_perspective=lambda v: cvxpy_module().rel_entr(1.0, (1.0 + v) / 2.0) + cvxpy_module().rel_entr(v, (1.0 + v) / 2.0),
+    cvx_perspective=lambda v: (cvxpy_module().rel_entr(1.0, (1.0 + v) / 2.0)
+                               + cvxpy_module().rel_entr(v, (1.0 + v) / 2.0)),
     vim_closed_form=_vim_js,
     f_prime_log=lambda L: LOG2 + log_expit(L),
 )

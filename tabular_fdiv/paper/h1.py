@@ -21,7 +21,15 @@ from scipy.optimize import brentq
 from ..divergences import Divergence, parse_divergences
 from ..problems.bandit import bandit
 from ..errors import FdivError
-from ..analysis.evaluate import LEVELS, ClassResult, SweepResult, divergence_table, evaluate_class, level_distributions, sweep_eps
+from ..analysis.evaluate import (
+    LEVELS,
+    ClassResult,
+    SweepResult,
+    divergence_table,
+    evaluate_class,
+    level_distributions,
+    sweep_eps,
+)
 from ..occupancy import state_distribution
 from ..policy import get_noise
 from ..problems.record import Problem

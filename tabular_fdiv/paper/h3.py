@@ -489,8 +489,8 @@ def h3_basin_study(env: str = "bandit", *, readings: Mapping[str, Sequence[Any]]
     Returns:
         ``{"env", "slice", "space": {choice: [values]}, "default": label, "rows": [{"reading", "label",
         "default", "divergences": {key: {"collapsed", "interpolating", "balanced", "local", "graded",
-        "minima", "global_outcome", "borderline", "tied"}}}], "claims": {id: {"where", "paper", "rule", **verdict(...)}},
-        "outcome_rule": OUTCOME_RULE}``.
+        "minima", "global_outcome", "borderline", "tied"}}}],
+        "claims": {id: {"where", "paper", "rule", **verdict(...)}}, "outcome_rule": OUTCOME_RULE}``.
     """
     if env not in H3_READINGS:
         raise FdivError(f"env: the H3 basin study knows {', '.join(H3_READINGS)}, got {env!r}")

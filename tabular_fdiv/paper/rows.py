@@ -77,8 +77,8 @@ def _control_noise_measured(ctx: StudyContext, v: dict[str, Any]) -> str:
     by = {(o["reading"]["noise"], o["reading"]["strongly"]): o for o in v["outcomes"]}
     thr = ", ".join(f"{t:g}: {'holds' if by[('uniform', t)]['holds'] else 'fails'}" for t in studies.STRONG_SHARES)
     none = by[("none", studies.STRONG_SHARES[0])]["measured"]["parts"]
-    return (f"exact switch points (uniform noise): first eps0 where M is optimal: KL {_e(fm['kl'])}, JS {_e(fm['js'])}, "
-            f"RKL {_e(fm['rkl'])}; KL picks M on {sp.share('uniform', 'kl'):.0%} and RKL A on "
+    return (f"exact switch points (uniform noise): first eps0 where M is optimal: KL {_e(fm['kl'])}, "
+            f"JS {_e(fm['js'])}, RKL {_e(fm['rkl'])}; KL picks M on {sp.share('uniform', 'kl'):.0%} and RKL A on "
             f"{max(sp.share('uniform', 'rkl', 'A'), sp.share('uniform', 'rkl', 'B')):.0%} of [0, 0.5]; under uniform "
             f"noise by the threshold of 'strongly' {thr}; noise none: RKL "
             f"{'leaves' if none['rkl_leaves_A_at_high_noise'] else 'never leaves'} A (the clause 'except at high "
@@ -93,7 +93,8 @@ def _h2_outcomes(ctx: StudyContext) -> list[Outcome]:
 
     out = []
     for o in ctx.data["h2_study"].outcomes:
-        cells = {k: compare_interval(d["ci"], 0.0, value=d["value"]).means("less") for k, d in o.measured["diff"].items()}
+        cells = {k: compare_interval(d["ci"], 0.0, value=d["value"]).means("less")
+                 for k, d in o.measured["diff"].items()}
         out.append(Outcome.of(o.reading, o.default, all_of(cells.values()), dict(o.measured) | {"cells": cells}))
     return out
 
@@ -148,8 +149,8 @@ def _local_measured(ctx: StudyContext, v: dict[str, Any]) -> str:
     m = _default(v)["measured"]
     loc = m["local"]
     return (f"bandit, exact basins, default reading: share of initial angles ending in a minimum that is not global: "
-            f"KL {loc['kl']:.3f}, JS {loc['js']:.3f}, RKL {loc['rkl']:.3f} (KL - RKL {m['kl_minus_rkl']:+.3f}, JS - RKL "
-            f"{m['js_minus_rkl']:+.3f}); margin readings exact (1e-9) and 0.01 of the angles{_ties(v)}")
+            f"KL {loc['kl']:.3f}, JS {loc['js']:.3f}, RKL {loc['rkl']:.3f} (KL - RKL {m['kl_minus_rkl']:+.3f}, "
+            f"JS - RKL {m['js_minus_rkl']:+.3f}); margin readings exact (1e-9) and 0.01 of the angles{_ties(v)}")
 
 
 def _both_measured(ctx: StudyContext, v: dict[str, Any]) -> str:
@@ -240,9 +241,9 @@ def _identity_measured(ctx: StudyContext, v: dict[str, Any]) -> str:
 # ------------------------------------------------------------------ the cartoon
 def _crash_measured(ctx: StudyContext, v: dict[str, Any]) -> str:
     st = ctx.data["steering"]
-    return (f"P(steer into the obstacle): KL fit {st.crash['kl']:.2f}, JS {st.crash['js']:.2f}, RKL {st.crash['rkl']:.2f} "
-            f"(learner width {st.width}; rule: KL over {studies.CRASH_LEVEL}, RKL below KL, margin relative 1e-6 "
-            f"of the fits){_ties(v)}")
+    return (f"P(steer into the obstacle): KL fit {st.crash['kl']:.2f}, JS {st.crash['js']:.2f}, "
+            f"RKL {st.crash['rkl']:.2f} (learner width {st.width}; rule: KL over {studies.CRASH_LEVEL}, "
+            f"RKL below KL, margin relative 1e-6 of the fits){_ties(v)}")
 
 
 def _covering_measured(ctx: StudyContext, v: dict[str, Any]) -> str:
@@ -250,7 +251,8 @@ def _covering_measured(ctx: StudyContext, v: dict[str, Any]) -> str:
     js = st.means["js"]
     side = abs(js) >= 0.3
     return (f"on the toolkit's cartoon fit JS's mean sits at {js:+.3f} (the modes at +-0.6), P(obstacle) "
-            f"{st.crash['js']:.2f} against KL's {st.crash['kl']:.2f}: JS {'collapses onto a mode' if side else 'covers'}"
+            f"{st.crash['js']:.2f} against KL's {st.crash['kl']:.2f}: "
+            f"JS {'collapses onto a mode' if side else 'covers'}"
             + ("; this contradicts section 1's 'both JS and KL ... mode-covering' and the paper's Fig. 2 caption "
                "'KL/JS mode covering' (section 5's own JS paragraph: 'may fall into either behavior class')"
                if side else ""))
@@ -259,9 +261,9 @@ def _covering_measured(ctx: StudyContext, v: dict[str, Any]) -> str:
 # ------------------------------------------------------------------ appendix studies
 def _eps_measured(ctx: StudyContext, v: dict[str, Any]) -> str:
     m = _default(v)["measured"]
-    return (f"interactive DRE on the bandit (samples 100,000, seed 0): epsilon_class {m['epsilon_class']:+.4f}; with pi* "
-            f"added to the class min(epsilon_class, 0) = {m['epsilon_class_with_expert']:+.4f} (l_n(pi*) = 0): 'equals 0' "
-            f"fails, 'at most 0' holds; 'equals 0' holds under "
+    return (f"interactive DRE on the bandit (samples 100,000, seed 0): epsilon_class {m['epsilon_class']:+.4f}; "
+            f"with pi* added to the class min(epsilon_class, 0) = {m['epsilon_class_with_expert']:+.4f} "
+            f"(l_n(pi*) = 0): 'equals 0' fails, 'at most 0' holds; 'equals 0' holds under "
             f"{sum(1 for o in v['outcomes'] if o['holds'] and o['reading']['statement'] == 'equals 0')} of "
             f"{sum(1 for o in v['outcomes'] if o['reading']['statement'] == 'equals 0')} runs (where every iterate "
             f"is the expert's best response)")
@@ -325,7 +327,8 @@ ROWS: tuple[PaperClaim, ...] = (
                "RKL strongly prefers A (except at high control noise), KL strongly prefers M, JS between",
                "switch points in the order KL < JS < RKL; KL on M and RKL on A over the threshold's share of [0, 0.5]; "
                "RKL leaves A below 0.5 (the exception); margin relative 1e-9, absolute 1e-12",
-               study=lambda ctx: studies.control_noise_study(ctx.data["switch_points"]), measured=_control_noise_measured,
+               study=lambda ctx: studies.control_noise_study(ctx.data["switch_points"]),
+               measured=_control_noise_measured,
                command="fdiv sweep --env bandit --exact --divergence rkl,js,kl",
                figures=("control-noise", "control-noise-switch-points"), readme="switch-points"),
     PaperClaim("h2", "Fig. (true vs estimated), section 6.1",
@@ -394,7 +397,8 @@ ROWS: tuple[PaperClaim, ...] = (
     PaperClaim("mujoco-alpha", "section 6.2",
                "without the true reward (alpha = 0) the learner gets stuck at saddle points; alpha = 0.2 converges",
                "per task and divergence, alpha 0.2 - alpha 0 final-return interval",
-               row=_alpha_row, command="fdiv mujoco ablation --results results/mujoco/alpha0 --baseline results/mujoco/main",
+               row=_alpha_row,
+               command="fdiv mujoco ablation --results results/mujoco/alpha0 --baseline results/mujoco/main",
                readme="mujoco"),
     PaperClaim("mujoco-weighting", "section 6.2",
                "RKL heavily upweights states that the expert visits over the states that the learner visits",

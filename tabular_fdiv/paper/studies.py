@@ -43,7 +43,8 @@ from ..problems.record import Problem
 from .readings import Outcome, grid
 
 __all__ = ["h1_bandit_study", "h1_gridworld_study", "control_noise_study", "dagger_study", "dagger_markdown",
-           "steering_study", "js_covering_study", "cartoon_fits", "CARTOON_READINGS", "FIT", "with_last_step", "CROSSING", "STRONG_SHARES", "CRASH_LEVEL",
+           "steering_study", "js_covering_study", "cartoon_fits", "CARTOON_READINGS", "FIT", "with_last_step",
+           "CROSSING", "STRONG_SHARES", "CRASH_LEVEL",
            "GRIDWORLD_LAYOUTS", "GRIDWORLD_QUICK_SAMPLE", "LAST_STEPS"]
 
 #: The gridworld layouts read: S and T in the middle column (the paper's cartoon), or in opposite corners.
@@ -193,7 +194,9 @@ def dagger_markdown(default: Any = None, search: Any = None) -> str:
     def cell(v: dict[str, float]) -> str:
         a, b = f"{v['leaves']:.3f}", f"{v['stays']:.3f}"
         order = compare(v["leaves"], v["stays"]).order
-        return f"**{a}** vs {b}" if order == "less" else (f"{a} vs **{b}**" if order == "greater" else f"{a} vs {b} (tie)")
+        if order == "less":
+            return f"**{a}** vs {b}"
+        return f"{a} vs **{b}**" if order == "greater" else f"{a} vs {b} (tie)"
 
     lines = ["| objective | " + " | ".join(c for c, _ in cols) + " |", "|---|" + "---|" * len(cols)]
     for k in DAGGER_OBJECTIVES:

@@ -20,7 +20,8 @@ from .record import MAX_HORIZON, Problem, Settings
 from .registry import ENVIRONMENTS, Factory, make_problem
 
 __all__ = [
-    "Problem", "Settings", "BanditSettings", "GridworldSettings", "FileSettings", "ENVIRONMENTS", "Factory", "make_problem",
+    "Problem", "Settings", "BanditSettings", "GridworldSettings", "FileSettings", "ENVIRONMENTS", "Factory",
+    "make_problem",
     "bandit", "gridworld", "GRID_ACTIONS", "TRANSITION_NOISE", "random_mdp", "random_sparse_mdp", "random_policies",
     "load_mdp_json", "load_problem", "mdp_to_json", "problem_to_json", "MAX_HORIZON",
 ]

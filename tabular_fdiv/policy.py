@@ -199,8 +199,8 @@ class ProductClass:
     def __len__(self) -> int:
         return self.size
 
-    def choices(self, index: np.ndarray) -> np.ndarray:
-        """Choice vectors ``k[n, s]`` of policies by their index in the class."""
+    def choices(self, index: int | np.ndarray) -> np.ndarray:
+        """Choice vectors ``k[n, s]`` of policies by their index in the class (``k[s]`` for one index)."""
         scalar = np.ndim(index) == 0
         idx = np.atleast_1d(np.asarray(index, dtype=np.int64 if self.size < 2**63 else object))
         out = np.empty((idx.size, len(self.sizes)), dtype=np.int64)

@@ -338,6 +338,32 @@ def _values_one(mdp: FiniteMDP, pi: np.ndarray, c_pi: np.ndarray) -> np.ndarray:
     return V
 
 
+def _cost_to_go_one(mdp: FiniteMDP, pi: np.ndarray, cost: np.ndarray) -> np.ndarray:
+    """``Q[t, s, a]`` of one trusted policy ``pi[s, a]`` for costs ``cost[t, s, a]`` (trusted inputs).
+
+    Sparse: one loop, ``Q_t = c_t + P V_{t+1}`` straight into ``Q[t]`` (scipy's
+    CSR kernel) and ``V_t = sum_a pi Q_t``: no ``P_pi`` to form.  Dense: the
+    values by the ``P_pi`` loop (A times fewer entries a step), then every
+    ``Q_t`` by one BLAS product ``V[1:] P^T``, shape (T, S·A), laid out as ``Q``.
+    """
+    T, S, A = cost.shape
+    if not mdp.sparse:
+        V = _values_one(mdp, pi, np.einsum("tsa,sa->ts", cost, pi))
+        with blas_threads(float(T) * S * A * S):
+            Q = np.dot(V[1:], mdp.transitions.T).reshape(T, S, A)
+        Q += cost
+        return Q
+    Q = np.empty((T, S, A))
+    q = Q.reshape(T, S * A)
+    v = np.zeros(S)
+    P = mdp.transitions
+    for t in range(T - 1, -1, -1):
+        _matvec_into(P, v, q[t])
+        np.add(Q[t], cost[t], out=Q[t])
+        np.einsum("sa,sa->s", pi, Q[t], out=v)
+    return Q
+
+
 def policy_value(mdp: FiniteMDP, pi: object, cost: np.ndarray) -> np.ndarray:
     """Expected cost-to-go of policies, ``V[n, t, s] = sum_a pi(a|s) (cost[n, t, s, a] + sum_s' P V[n, t + 1, s'])``.
 
@@ -390,9 +416,7 @@ def cost_to_go(mdp: FiniteMDP, pi: object, cost: np.ndarray) -> np.ndarray:
             f"the cost-to-go of {n} policies over {T} steps, {S} states and {A} actions")
     cost = np.broadcast_to(np.asarray(cost, dtype=float), (n, T, S, A))
     if n == 1:
-        V = _values_one(mdp, pib[0], np.einsum("tsa,sa->ts", cost[0], pib[0]))
-        PV = mdp.expect(V[1:])  # (T, S·A): every step's sum_s' P[(s, a), s'] V_{t+1}(s') in one product
-        return _out((cost[0] + PV.reshape(T, S, A))[None], batched)
+        return _out(_cost_to_go_one(mdp, pib[0], cost[0])[None], batched)
     Q = np.empty((n, T, S, A))
     V = np.zeros((n, S))
     for t in range(T - 1, -1, -1):

@@ -28,7 +28,7 @@ from tabular_fdiv.analysis.evaluate import (
     sweep_eps,
     trajectory_table,
 )
-from tabular_fdiv.divergences import NAMES, parse_divergences
+from tabular_fdiv.divergences import NAMES, get_divergence, parse_divergences
 from tabular_fdiv import inputs, outputs
 from tabular_fdiv.errors import FdivError
 from tabular_fdiv.occupancy import (
@@ -46,6 +46,7 @@ from tabular_fdiv.trajectory import monte_carlo_divergence, supports_dp
 __all__ = [
     "jsonable",
     "problem_report",
+    "divergence_names",
     "enumerate_report",
     "sweep_report",
     "occupancy_report",
@@ -130,8 +131,27 @@ def jsonable(x: Any) -> Any:
 
 def problem_report(env: str | None = None, mdp: str | Path | None = None,
                    env_options: Mapping[str, Any] | None = None) -> Problem:
-    """The problem a command runs on: ``env`` (name or gymnasium id) or ``mdp`` (a JSON file), with options."""
-    return make_problem(env, mdp=mdp, **dict(env_options or {}))
+    """The problem a command runs on: ``env`` (name or gymnasium id) or ``mdp`` (a JSON file), with options.
+
+    A repeatable option (``--obstacle``, ``--env-arg``) that lists one value twice is refused.
+    """
+    options = dict(env_options or {})
+    for k, v in options.items():
+        if isinstance(v, (list, tuple)) and all(isinstance(x, str) for x in v):
+            inputs.distinct(k, [x.strip() for x in v], got=list(v))
+    return make_problem(env, mdp=mdp, **options)
+
+
+def divergence_names(divergences: str | Sequence[Any] | None) -> str | list[Any] | None:
+    """The ``--divergence`` names as a list (``None`` and ``"all"`` as they are: every row, or the command's
+    default), refusing an empty item and a divergence named twice (``kl,kl``, ``kl,KL``, ``alpha=2,alpha=2.0``):
+    the names are looked up (an unknown one refused) and compared by their registry key."""
+    if divergences is None or (isinstance(divergences, str) and divergences.strip().lower() == "all"):
+        return divergences
+    if not isinstance(divergences, str) and not all(isinstance(d, str) for d in divergences):
+        return inputs.distinct("divergence", list(divergences), key=lambda d: get_divergence(d).key)
+    names = inputs.items("divergence", divergences)
+    return inputs.distinct("divergence", names, key=lambda n: get_divergence(n).key, got=divergences)
 
 
 def _head(problem: Problem) -> dict[str, Any]:
@@ -194,7 +214,7 @@ def enumerate_report(env: str | None = None, mdp: str | Path | None = None,
     level = _check_level(level)
     top = _positive("top", top)
     trajectory_limit = _positive("trajectory_limit", trajectory_limit)
-    divs = parse_divergences(divergences)
+    divs = parse_divergences(divergence_names(divergences))
     problem = problem_report(env, mdp, env_options)
     n = problem.policy_class.size
     if n > MAX_ENUMERATE_CLASS:
@@ -260,6 +280,7 @@ def sweep_report(env: str | None = None, mdp: str | Path | None = None,
         "noise": {model: {key: {"switch_points": [{"eps", "from", "to"}], "intervals": [{"lo", "hi",
         "optimum", "tied"}], "ends": [...]}}}}``.
     """
+    divergences = divergence_names(divergences)
     if exact:
         given = [f"--{n.replace('_', '-')}" for n, v in (("eps_from", eps_from), ("eps_to", eps_to), ("steps", steps))
                  if v is not None]
@@ -359,7 +380,7 @@ def divergence_report(env: str | None = None, mdp: str | Path | None = None,
     trajectory_limit = _positive("trajectory_limit", trajectory_limit)
     mc_samples = _positive("mc_samples", mc_samples)
     seed = inputs.integer("seed", seed, 0)
-    divs = parse_divergences(divergences)
+    divs = parse_divergences(divergence_names(divergences))
     problem = problem_report(env, mdp, env_options)
     pe, pl = named_policy(problem, expert, "expert-policy"), named_policy(problem, learner, "learner")
     m = problem.mdp
@@ -429,7 +450,7 @@ def optimize_report(env: str | None = None, mdp: str | Path | None = None,
         raise FdivError(f"level: unknown level {level!r} (known: {', '.join(OPTIMIZE_LEVELS)})")
     if klass not in CLASSES:
         raise FdivError(f"class: unknown class {klass!r} (known: {', '.join(CLASSES)})")
-    divs = parse_divergences(divergences)
+    divs = parse_divergences(divergence_names(divergences))
     if level == "trajectory":
         bad = [d.key for d in divs if optimizable(d) is None]
         if bad:
@@ -458,7 +479,8 @@ def optimize_report(env: str | None = None, mdp: str | Path | None = None,
         else:
             left = None if deadline is None else max(deadline - time.perf_counter(), 1e-3)
             entry = _state_action_optimum(problem, d, klass, max_nodes, left, arrays)
-        optima[d.key] = {"divergence": d.key, "level": level, "class": klass, "time_indexed": bool(time_indexed)} | entry
+        optima[d.key] = {"divergence": d.key, "level": level, "class": klass,
+                         "time_indexed": bool(time_indexed)} | entry
     out = _head(problem) | {"level": level, "class": klass, "time_indexed": bool(time_indexed), "optima": optima}
     arrays.write(out)
     return out
@@ -538,6 +560,7 @@ def estimate_report(env: str | None = None, mdp: str | Path | None = None,
     from tabular_fdiv.paper.h2 import h2_experiment
 
     seed = inputs.integer("seed", seed, 0)
+    divergences = divergence_names(divergences)
     problem = problem_report(env, mdp, env_options)
     res = h2_experiment(problem, divergences=divergences, samples=samples, repeats=repeats, estimator=estimator,
                         seed=seed, mode=mode, max_policies=max_policies, percentile=percentile, progress=progress)
@@ -559,6 +582,7 @@ def landscape_report(env: str | None = None, mdp: str | Path | None = None,
     from tabular_fdiv.analysis.learning import landscape
 
     points = inputs.integer("points", points, None, 1_000_000)
+    divergences = divergence_names(divergences)
     problem = problem_report(env, mdp, env_options)
     res = landscape(problem, divergences=divergences, points=points, mapping=mapping, level=level)
     return _head(problem) | {"mapping": mapping if "mapping" in problem.family_options else None,
@@ -599,11 +623,14 @@ def h3_report(env: str | None = None, mdp: str | Path | None = None,
     from tabular_fdiv.analysis.learning import get_algorithm
     from tabular_fdiv.paper.h3 import h3_experiment
 
-    names = [a.strip().lower() for a in str(algos).split(",")]
-    if not names or any(not a for a in names):
-        raise FdivError(f"algos: must be a comma-separated list of algorithm names (got {algos!r})")
-    for a in names:
-        get_algorithm(a)
+    def name_of(a: str) -> str:
+        try:
+            return get_algorithm(a).name
+        except FdivError as e:  # the lookup's field is the library's (algo): name the option typed
+            raise inputs.refield("algos", e) from None
+
+    names = [name_of(a) for a in inputs.items("algos", algos)]
+    inputs.distinct("algos", names, got=algos)
     seeds, iterations = _positive("seeds", seeds), _positive("iterations", iterations)
     problem = problem_report(env, mdp, env_options)
     if mapping is not None:

@@ -19,6 +19,11 @@ meet the same rules and fail with one error type
   FIFO, a directory or a device is refused before anything opens it.
   :func:`read_input` reads one (without blocking on a FIFO swapped in).
 * :func:`size` — a memory size such as ``8GiB``, ``500MB`` or ``2e9``.
+* :func:`items`, :func:`distinct` — a comma-separated list option (no empty item, no item twice); any list
+  whose members must differ (labels, names).
+* :func:`json_text` — JSON from a user's file: a key given twice in one object is refused
+  (:class:`DuplicateKeyError`; Python's ``json`` would keep the last silently).  Every JSON file the toolkit
+  reads goes through it.
 """
 
 from __future__ import annotations
@@ -48,6 +53,12 @@ __all__ = [
     "input_file",
     "read_input",
     "size",
+    "items",
+    "distinct",
+    "json_text",
+    "DuplicateKeyError",
+    "fail",
+    "refield",
     "FLOAT_MAX_INT",
 ]
 
@@ -71,8 +82,12 @@ def shown(value: Any, width: int = 80) -> str:
     return text if len(text) <= width else text[: width - 3] + "..."
 
 
-def _fail(name: str, what: str, value: Any) -> FdivError:
+def fail(name: str, what: str, value: Any) -> FdivError:
+    """The one error form, ``NAME: WHAT (got VALUE)`` (the value as :func:`shown` spells it), to raise."""
     return FdivError(f"{name}: {what} (got {shown(value)})")
+
+
+_fail = fail
 
 
 def _range_text(lo: float | None, hi: float | None, lo_open: bool, hi_open: bool) -> str:
@@ -275,3 +290,62 @@ def size(name: str, text: Any) -> int:
     if value < 1:
         raise _fail(name, "must be at least 1 byte", text)
     return int(value)
+
+
+def distinct(name: str, values: Sequence[Any], *, key: Any = None, got: Any = None) -> list[Any]:
+    """``values`` as a list, refused when two of them are the same (compared by ``key(value)`` if given);
+    the message quotes ``got`` (what the user wrote), by default the values."""
+    seen: dict[Any, Any] = {}
+    for v in values:
+        k = v if key is None else key(v)
+        if k in seen:
+            same = "" if shown(seen[k]) == shown(v) else f" ({shown(seen[k])} and {shown(v)} are the same)"
+            raise _fail(name, f"lists {shown(v)} more than once{same}; give each once",
+                        list(values) if got is None else got)
+        seen[k] = v
+    return list(values)
+
+
+def items(name: str, value: Any, *, key: Any = None) -> list[str]:
+    """A comma-separated list (``"kl,rkl"``, or a sequence of strings) as its stripped items: not empty, no
+    empty item (``"kl,,rkl"``, a trailing comma), no item twice (compared by ``key(item)``, default the
+    lower-cased item)."""
+    if isinstance(value, str):
+        parts = [p.strip() for p in value.split(",")]
+    elif isinstance(value, Sequence) and all(isinstance(v, str) for v in value):
+        parts = [v.strip() for v in value]
+    else:
+        raise _fail(name, "must be a comma-separated list", value)
+    if not parts or any(not p for p in parts):
+        raise _fail(name, "must be a comma-separated list without empty items", value)
+    return distinct(name, parts, key=key or str.lower, got=value)
+
+
+def refield(name: str, error: FdivError) -> FdivError:
+    """``error`` (``FIELD: what is wrong (got VALUE)``) with its field replaced by ``name``: a library's
+    field name as the option the user typed (``algo`` in a lookup, ``--algos`` on the command line)."""
+    text = str(error)
+    return type(error)(f"{name}: {text.split(': ', 1)[1] if ': ' in text else text}")
+
+
+class DuplicateKeyError(FdivError):
+    """A JSON object with a key given twice (Python's ``json`` would keep the last value silently)."""
+
+
+def _unique_pairs(name: str) -> Any:
+    def hook(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for k, v in pairs:
+            if k in out:
+                raise DuplicateKeyError(f"{name}: gives the key {shown(k)} twice in one object; each key once "
+                                        f"(got {shown(k)})")
+            out[k] = v
+        return out
+    return hook
+
+
+def json_text(text: str | bytes, name: str, **kwargs: Any) -> Any:
+    """``json.loads(text, **kwargs)`` that refuses a key given twice in one object (:class:`DuplicateKeyError`,
+    an :class:`FdivError` naming ``name``: the file or field).  Other errors are ``json``'s own."""
+    return json.loads(text, object_pairs_hook=_unique_pairs(name), **kwargs)
+

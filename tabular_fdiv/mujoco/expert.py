@@ -3,7 +3,7 @@ the demonstrations it gives (:func:`train_expert`)."""
 
 from __future__ import annotations
 
-import json
+from tabular_fdiv import inputs
 import math
 import os
 import time
@@ -181,12 +181,12 @@ def train_expert(env_id: str, *, timesteps: int, out: str | Path, seed: int = 0,
                               "n_steps": min(int(n_steps), int(timesteps))}
     state, _ = run_dir_state(out, config, timesteps=int(timesteps), force=force, expert=True)  # before any work
     if state == "done":
-        return json.loads((out / "expert.json").read_text())
+        return inputs.json_text((out / "expert.json").read_text(), f"out: {out / 'expert.json'}")
     env = make_env(env_id, seed)
     ckpt = out / EXPERT_CHECKPOINT
     resuming = state == "resume"
     if resuming:
-        old = json.loads((out / EXPERT_CONFIG).read_text())
+        old = inputs.json_text((out / EXPERT_CONFIG).read_text(), f"out: {out / EXPERT_CONFIG}")
         config["n_steps"] = int(old.get("n_steps", config["n_steps"]))  # the checkpoint's (PPO.load restores it)
     out.mkdir(parents=True, exist_ok=True)  # only once the inputs are known good: nothing left behind on error
     torch.manual_seed(seed)

@@ -167,7 +167,7 @@ def expert_state(spec: ExpertSpec) -> tuple[str, int]:
     trained it), ``resume`` where an interrupted expert left its checkpoint, else ``new``.  An expert
     directory started with another env or seed (``expert-config.json``) is refused (:class:`FdivError`)."""
     import csv
-    import json
+    from tabular_fdiv import inputs
 
     out = Path(spec.out)
     if (out / "expert.json").is_file() and (out / "demos.npz").is_file():
@@ -176,7 +176,7 @@ def expert_state(spec: ExpertSpec) -> tuple[str, int]:
     if not ((out / EXPERT_CHECKPOINT).is_file() and cfg.is_file() and log.is_file()):
         return "new", 0
     try:
-        old = json.loads(cfg.read_text(encoding="utf-8"))
+        old = inputs.json_text(cfg.read_text(encoding="utf-8"), f"out: {cfg}")
         with open(log, newline="") as fh:
             rows = [r for r in csv.reader(fh)][1:]
         steps = int(float(rows[-1][0])) if rows and rows[-1] else 0
@@ -194,14 +194,14 @@ def expert_state(spec: ExpertSpec) -> tuple[str, int]:
 def run_state(spec: RunSpec) -> tuple[str, int]:
     """``(state, logged steps)``: ``done`` (the log reached the budget), ``resume`` (a checkpoint is there)
     or ``new``.  A run directory started with other settings is refused (:class:`FdivError`)."""
-    import json
+    from tabular_fdiv import inputs
 
     out = Path(spec.out)
     cfg_path = out / "config.json"
     if not cfg_path.is_file():
         return "new", 0
     try:
-        old = json.loads(cfg_path.read_text(encoding="utf-8"))
+        old = inputs.json_text(cfg_path.read_text(encoding="utf-8"), f"out: {cfg_path}")
     except (OSError, ValueError, UnicodeDecodeError) as e:
         raise FdivError(f"out: cannot read {cfg_path}: {type(e).__name__}") from None
     if not isinstance(old, dict):
@@ -351,10 +351,10 @@ def run_sweep(plan: SweepPlan, *, address: str | None = None, num_cpus: int | No
     for e in experts.values():
         summary = Path(e["out"]) / "expert.json"
         if summary.is_file():
-            import json
+            from tabular_fdiv import inputs
 
             try:
-                doc = json.loads(summary.read_text(encoding="utf-8"))
+                doc = inputs.json_text(summary.read_text(encoding="utf-8"), f"expert: {summary}")
                 e.update({k: doc.get(k) for k in ("expert_return", "random_return", "demo_pairs")},
                          trained_timesteps=doc.get("timesteps"))
             except (OSError, ValueError):

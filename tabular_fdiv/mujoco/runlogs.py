@@ -18,6 +18,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from tabular_fdiv import inputs
 from tabular_fdiv.errors import FdivError
 
 __all__ = ["PROGRESS", "COLUMNS", "EXTRA_COLUMNS", "load_curves", "load_config", "find_runs", "group_curves",
@@ -161,7 +162,7 @@ def load_config(run: str | Path) -> dict:
     ``shift`` a boolean, ``imitation_scale``/``reward_timing`` known names."""
     path = Path(run) / "config.json"
     try:
-        cfg = json.loads(path.read_text(encoding="utf-8"))
+        cfg = inputs.json_text(path.read_text(encoding="utf-8"), f"runs: {path}")
     except (OSError, json.JSONDecodeError, UnicodeDecodeError, RecursionError) as e:
         raise FdivError(f"runs: cannot read {path}: {type(e).__name__}") from None
     if not isinstance(cfg, dict) or not isinstance(cfg.get("env"), str) or not isinstance(cfg.get("divergence"), str):
@@ -413,7 +414,7 @@ def expert_summary(roots: Iterable[str | Path | Iterable[str | Path]], task: str
             p = Path(root) / task / "expert" / "expert.json"
             if p.is_file():
                 try:
-                    doc = json.loads(p.read_text())
+                    doc = inputs.json_text(p.read_text(), f"expert: {p}")
                 except (OSError, ValueError) as e:
                     raise FdivError(f"expert: cannot read {str(p)!r}: {e}"[:300]) from None
                 if isinstance(doc, dict):
@@ -479,7 +480,7 @@ def run_dir_state(out: str | Path, config: dict[str, Any], *, timesteps: int, fo
             _clear(out, names)
         return "new", 0
     try:
-        old = json.loads(cfg_path.read_text(encoding="utf-8"))
+        old = inputs.json_text(cfg_path.read_text(encoding="utf-8"), f"out: {cfg_path}")
     except (OSError, ValueError, UnicodeDecodeError, RecursionError) as e:
         if not force:
             raise FdivError(f"out: cannot read {cfg_path}: {type(e).__name__}; --force replaces the run") from None

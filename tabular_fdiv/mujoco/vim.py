@@ -3,7 +3,7 @@ rollout and logs it, the run's checkpoint, and the run from start or resume to i
 
 from __future__ import annotations
 
-import json
+from tabular_fdiv import inputs
 import math
 import os
 import time
@@ -224,7 +224,7 @@ def train_vim(env_id: str, *, divergence: str, demos: str | Path, timesteps: int
                         f"{env_id}'s observation and action sizes {obs_dim}, {act_dim}")
     resuming = state == "resume"
     if resuming:
-        old = json.loads((out / "config.json").read_text())
+        old = inputs.json_text((out / "config.json").read_text(), f"out: {out / 'config.json'}")
         config["n_steps"] = int(old.get("n_steps", n_steps))  # the checkpoint's (PPO.load restores it)
     out.mkdir(parents=True, exist_ok=True)  # only once the inputs are known good
     torch.manual_seed(seed)

@@ -10,7 +10,7 @@ against the main sweep (:func:`alpha_ablation`).
 
 from __future__ import annotations
 
-import json
+from .. import inputs
 import math
 from pathlib import Path
 from typing import Any, Iterable
@@ -442,7 +442,7 @@ def _experts(root: Path) -> list[str]:
              "(expert − random) / (reference − random) | demo pairs | minutes |",
              "|---|---|---|---|---|---|---|---|---|"]
     for p in sorted(root.glob("*/expert/expert.json")):
-        e = json.loads(p.read_text())
+        e = inputs.json_text(p.read_text(), f"expert: {p}")
         seconds = e.get("elapsed_s", e.get("learn_s"))  # all calls' training time (older experts never resumed)
         task = e.get("env", p.parts[-3])
         ref = EXPERT_REFERENCES.get(str(task).rpartition("-")[0])

@@ -72,9 +72,11 @@ def _read_json(source: str | Path) -> Any:
     if not _depth_ok(text):
         raise FdivError(f"mdp: {where} nests deeper than {MAX_JSON_DEPTH} levels")
     try:
-        return json.loads(text, parse_constant=lambda c: float(c))
+        return inputs.json_text(text, f"mdp: {where}", parse_constant=lambda c: float(c))  # keys unique
     except json.JSONDecodeError as e:
         raise FdivError(f"mdp: malformed JSON in {where} at line {e.lineno} column {e.colno}: {e.msg}") from None
+    except FdivError:  # a key given twice: its own message
+        raise
     except (RecursionError, ValueError) as e:
         raise FdivError(f"mdp: unreadable JSON in {where}: {e}") from None
 
@@ -93,8 +95,13 @@ def _numbers(x: Any, field_name: str, depth: int) -> Any:
 
 
 def _label_list(x: Any, field_name: str) -> tuple[str, ...]:
+    """A file's label list: strings, at least one (an empty list names nothing; leave the key out for the
+    default labels ``"0"``, ``"1"``, ...); :class:`FiniteMDP` checks the count and that they are distinct."""
     if not isinstance(x, list) or not all(isinstance(v, str) for v in x):
         raise FdivError(f"{field_name}: must be a list of strings (got {json_repr(x)})")
+    if not x:
+        raise inputs.fail(field_name, "must list one label per entry, not none (leave the key out for the default "
+                                      "labels)", x)
     return tuple(x)
 
 

@@ -35,6 +35,7 @@ import typer.testing
 from typer.testing import CliRunner
 
 from tabular_fdiv_cli import app
+from tabular_fdiv_cli.app import problem_options
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "two_paths.json"
@@ -116,10 +117,12 @@ def _norm(text: str) -> str:
 
 
 def names_option(err: str, p: Any) -> bool:
-    """Whether the message names the option (a spelling) or its field (the parameter name, or its stem)."""
-    head = _norm(err.split(":", 2)[0] + ":" + err.split(":", 2)[1] if err.count(":") >= 2 else err)
-    spellings = [o.lstrip("-") for o in p.opts] + [p.name, p.name.rstrip("s")]
-    return any(_norm(s) and _norm(s) in head for s in spellings) or any(o in err for o in p.opts)
+    """Whether the message's field is the option as the user typed it (a spelling without dashes, ``algos``
+    for ``--algos``, not the library's ``algo``) or its parameter name (``trajectory_limit``)."""
+    field = err.removeprefix("error: ").split(": ", 1)[0]
+    base = field.split("[", 1)[0].split(".", 1)[0]  # "mdp" of "mdp.transitions[0]"
+    spellings = [o.lstrip("-") for o in p.opts] + [p.name]
+    return any(_norm(base) == _norm(s) for s in spellings) or any(o in err for o in p.opts)
 
 
 def snapshot(root: Path) -> dict[str, bytes | None]:
@@ -252,6 +255,34 @@ def test_library_values_are_refused_or_valid(cwd: Path, data: st.DataObject) -> 
         assert added <= {"new.json", value}, f"wrote {sorted(added)}; {where}"  # only what it was asked to write
         for name in added:
             (cwd / name).unlink()
+
+
+PROBLEM_OPTION_NAMES = {o.name for o in problem_options()} | {"env", "mdp"}
+#: Every text option of a listed command (the problem's own options once, on enumerate), and values no such
+#: option takes: a name nothing registers; for a list option, one item twice.
+NAMED_CASES = sorted({(path, p.opts[0], v) for path, p in LIBRARY_CASES if path in BASE and declared(p) is str
+                      and (path == ("enumerate",) or p.name not in PROBLEM_OPTION_NAMES)
+                      for v in ("nope", "kl,kl" if p.name in ("divergence", "algos") else "nope")})
+
+
+@pytest.mark.parametrize("case", NAMED_CASES, ids=lambda c: " ".join(c[0]) + f" {c[1]} {c[2]}")
+def test_every_text_option_refusal_names_the_option_typed(cwd: Path, case: tuple[tuple[str, ...], str, str]) -> None:
+    """The field of every refusal is the option as typed (``algos`` for ``--algos``, never the library's
+    ``algo``): each text option given a name nothing registers, and a list option an item twice."""
+    path, flag, value = case
+    command = dict(LEAVES)[path]
+    p = next(q for q in options_of(command) if q.opts[0] == flag)
+    base = base_args(path, command)
+    if flag in base:
+        i = base.index(flag)
+        base = base[:i] + base[i + 2:]
+    res, _ = invoke([*path, *base, flag, value])
+    if res.exit_code == 0:  # "nope" may be valid (a file name to write, a policy name the command accepts)
+        for q in cwd.iterdir():
+            if q.name.startswith("nope"):
+                q.unlink()
+        return
+    assert_refused([*path, *base, flag, value], cwd, p)
 
 
 # ------------------------------------------------------------------ file options

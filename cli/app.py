@@ -262,11 +262,15 @@ NpzOpt = Annotated[Optional[str], typer.Option("--npz", help="Also write every a
 ForceOpt = Annotated[bool, typer.Option("--force", help="Replace existing output files instead of refusing.")]
 
 
-def _divergence_option() -> Any:
-    """``--divergence`` of the commands that take every registry row by default (its help names the rows: the
-    registry is read when a problem command is built, not at start-up)."""
-    from .reports import DIVERGENCE_NAMES
+#: The divergence registry's rows as the ``--divergence`` help names them: a declaration, so that a command's
+#: ``--help`` loads no numpy (the registry's rows are numpy functions); tests/test_help_imports.py holds it equal
+#: to ``tabular_fdiv.divergences.NAMES``.
+DIVERGENCE_NAMES = ("kl", "rkl", "js", "tv", "hellinger", "pearson", "neyman", "jeffreys", "gan", "js_weighted",
+                    "alpha")
 
+
+def _divergence_option() -> Any:
+    """``--divergence`` of the commands that take every registry row by default (its help names the rows)."""
     return Annotated[Optional[str], typer.Option(
         "--divergence", help=f"Comma-separated registry names ({', '.join(DIVERGENCE_NAMES)}), "
                              "families as name=value (alpha=2); default: all.")]

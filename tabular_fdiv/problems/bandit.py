@@ -5,13 +5,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import partial
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
-import numpy as np
+from ..noise import NOISE_MODELS, get_noise
+from .record import Settings, check_eps, option
 
-from ..mdp import FiniteMDP
-from ..policy import NOISE_MODELS, ProductClass, get_noise
-from .record import ClassSpec, Modes, Problem, Settings, check_eps, option
+if TYPE_CHECKING:  # numpy and the core load when a problem is built (fdiv --help reads the options only)
+    from .record import Problem
 
 
 @dataclass(frozen=True)
@@ -42,7 +42,12 @@ class BanditSettings(Settings):
         noise at level ``eps`` is applied to the expert, A and B; M's
         distribution is the paper's, as it stands.  Modes: a and b.
         """
+        import numpy as np
+
+        from ..mdp import FiniteMDP
         from ..parametric import bandit_family
+        from ..policy import ProductClass
+        from .record import ClassSpec, Modes, Problem
 
         eps, model = self.eps, get_noise(self.noise)
         mdp = FiniteMDP(np.ones((1, 3, 1)), np.ones(1), 1, states=("s",), actions=("a", "b", "c"), name="bandit")

@@ -8,18 +8,21 @@ import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
-
-import numpy as np
-import scipy.sparse as sp
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from .. import inputs
 from ..errors import FdivError
-from ..mdp import FiniteMDP, check_distribution
-from ..policy import NOISE_MODELS, PolicySet, ProductClass, get_noise
+from ..noise import NOISE_MODELS, get_noise
 from ..resources import PY_FLOAT, require
 from .record import (MAX_HORIZON, ClassSpec, GridLayout, Modes, Problem, Settings, check_eps, check_json_int,
                      deterministic_class, json_repr, option)
+
+if TYPE_CHECKING:  # numpy, scipy and the core load when a file is read (fdiv --help reads the options only)
+    import numpy as np
+    import scipy.sparse as sp
+
+    from ..mdp import FiniteMDP
+    from ..policy import PolicySet, ProductClass
 
 _REQUIRED = ("horizon", "initial", "transitions", "policies")
 _OPTIONAL = ("states", "actions", "name", "expert", "class", "modes", "mode_scope", "layout", "family")
@@ -33,6 +36,8 @@ def _depth_ok(text: str) -> bool:
     Vectorised over the characters when the text has no backslash (then every quote opens or closes a
     string); the character loop otherwise.
     """
+    import numpy as np
+
     if "\\" not in text:
         b = np.frombuffer(text.encode("utf-8", "surrogatepass"), dtype=np.uint8)
         marks = b[(b == ord('"')) | (b == ord("[")) | (b == ord("{")) | (b == ord("]")) | (b == ord("}"))]
@@ -131,6 +136,8 @@ def load_mdp_json(source: str | Path | Mapping[str, Any]) -> tuple[FiniteMDP, di
 
 
 def _load_doc(source: str | Path | Mapping[str, Any]) -> tuple[FiniteMDP, dict[str, np.ndarray], Mapping[str, Any]]:
+    from ..mdp import FiniteMDP, check_distribution
+
     if isinstance(source, Mapping):
         doc: Any = source
         where = "mdp"
@@ -178,6 +185,9 @@ def _sparse_json(x: Mapping[str, Any]) -> sp.csr_array:
     Duplicate ``(s, a, s_next)`` entries are summed; every ``(s, a)`` row must be
     present (and sum to one, as in the dense form: :class:`FiniteMDP` checks).
     """
+    import numpy as np
+    import scipy.sparse as sp
+
     keys = sorted(x)
     if keys != ["entries", "shape"]:
         raise FdivError(f"transitions: a sparse form has exactly the keys 'shape' and 'entries' "
@@ -226,6 +236,8 @@ def _every_row_present(rows: np.ndarray, S: int, A: int, n: int) -> None:
     Works on the entries' row indices alone (sorted unique, O(entries)), so a huge ``shape`` with few
     entries is refused without any array of size ``S * A``.
     """
+    import numpy as np
+
     present = np.unique(rows)
     if present.size == S * A:
         return
@@ -238,6 +250,8 @@ def _every_row_present(rows: np.ndarray, S: int, A: int, n: int) -> None:
 def _entries_fast(entries: list, limits: tuple[int, int, int]) -> np.ndarray | None:
     """``entries`` as an (n, 4) float array when every entry is valid (checked without a Python loop per
     entry); ``None`` when any is not (the caller then finds it, entry by entry)."""
+    import numpy as np
+
     if set(map(type, entries)) != {list} or set(map(len, entries)) != {4}:
         return None
     cols = list(zip(*entries))
@@ -268,6 +282,8 @@ def mdp_to_json(mdp: FiniteMDP, policies: Mapping[str, np.ndarray]) -> dict[str,
     Transitions are written in the form the MDP stores them: dense ``[S][A][S]``
     or the sparse ``{"shape", "entries"}`` form.
     """
+    import numpy as np
+
     return {
         "name": mdp.name,
         "horizon": mdp.horizon,
@@ -291,6 +307,8 @@ def _state_index(mdp: FiniteMDP, x: Any, field_name: str) -> int:
 
 def _pairs_mask(mdp: FiniteMDP, pairs: Any, field_name: str) -> np.ndarray:
     """``mask[s, a]`` from a list of ``[s, a]`` pairs (indices or labels)."""
+    import numpy as np
+
     if not isinstance(pairs, list) or not pairs:
         raise FdivError(f"{field_name}: must be a non-empty list of [state, action] pairs (got {json_repr(pairs)})")
     mask = np.zeros((mdp.n_states, mdp.n_actions), dtype=bool)
@@ -435,6 +453,10 @@ def _layout(doc: Mapping[str, Any], mdp: FiniteMDP) -> GridLayout:
 def _listed_class(mdp: FiniteMDP, spec_doc: Mapping[str, Any], policies: Mapping[str, np.ndarray],
                   expert_name: str) -> ProductClass | PolicySet:
     """A ``listed`` class: the file's policies other than the expert (a product class over one state)."""
+    import numpy as np
+
+    from ..policy import PolicySet, ProductClass
+
     names = tuple(k for k in policies if k != expert_name)
     if not names:
         raise FdivError("class: a listed class needs policies other than the expert in the file")
@@ -461,6 +483,8 @@ def _deterministic_class(mdp: FiniteMDP, spec: ClassSpec, spec_doc: Mapping[str,
 
 def _modes(doc: Mapping[str, Any], mdp: FiniteMDP) -> Modes | None:
     """The file's ``"modes"`` and ``"mode_scope"`` (``None`` without modes)."""
+    import numpy as np
+
     if "modes" in doc:
         md = doc["modes"]
         if not isinstance(md, Mapping) or not md:
@@ -476,6 +500,8 @@ def _modes(doc: Mapping[str, Any], mdp: FiniteMDP) -> Modes | None:
 
 def _family(doc: Mapping[str, Any], mdp: FiniteMDP, spec: ClassSpec, expert: np.ndarray) -> Any:
     """The factory of the file's ``"family"`` where it is a cosine-softmax one (``None``: the default softmax)."""
+    import numpy as np
+
     from ..parametric import CosineSoftmax
 
     if "family" not in doc:
@@ -510,6 +536,10 @@ def problem_to_json(problem: Problem) -> dict[str, Any]:
     class spec (with its single-option states as ``fixed``), the modes, the
     layout and a cosine-softmax family are written where the problem has them.
     """
+    import numpy as np
+
+    from ..policy import ProductClass
+
     mdp, pc = problem.mdp, problem.policy_class
     n_listed = 2 if isinstance(pc, ProductClass) else 1 + pc.size
     entries = 4.0 * mdp.nnz if mdp.sparse else float(mdp.n_states) * mdp.n_actions * mdp.n_states

@@ -6,31 +6,22 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import partial
-from typing import Any, ClassVar
-
-import numpy as np
-import scipy.sparse as sp
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from ..errors import FdivError
-from ..mdp import SPARSE_MIN_ENTRIES, FiniteMDP
-from ..policy import NOISE_MODELS, get_noise
+from ..noise import NOISE_MODELS, get_noise
 from ..resources import FLOAT, require
-from .record import (
-    MAX_HORIZON,
-    ClassSpec,
-    GridLayout,
-    Modes,
-    Problem,
-    Settings,
-    check_eps,
-    check_json_int,
-    deterministic_class,
-    option,
-)
+from .record import MAX_HORIZON, Settings, check_eps, check_json_int, option
+
+if TYPE_CHECKING:  # numpy, scipy and the core load when a grid is built (fdiv --help reads the options only)
+    import numpy as np
+    import scipy.sparse as sp
+
+    from .record import Problem
 
 #: Gridworld action labels, in index order.
 GRID_ACTIONS = ("up", "right", "down", "left")
-_MOVES = np.array([(-1, 0), (0, 1), (1, 0), (0, -1)])
+_MOVES = ((-1, 0), (0, 1), (1, 0), (0, -1))
 
 #: How a gridworld move slips with probability eps2.
 TRANSITION_NOISE = {
@@ -145,7 +136,11 @@ class GridworldSettings(Settings):
 
     def build(self) -> Problem:
         """The MDP, the two-mode expert, the one-move-per-state class, the cosine family, modes, layout."""
+        import numpy as np
+
+        from ..mdp import FiniteMDP
         from ..parametric import gridworld_family
+        from .record import ClassSpec, GridLayout, Modes, Problem, deterministic_class
 
         rows, cols, eps2 = self.rows, self.cols, self.eps2
         (s_r, s_c), (t_r, t_c), (c_r, c_c) = self.start, self.terminal, self.centre
@@ -181,8 +176,8 @@ class GridworldSettings(Settings):
 
 
 #: How each move slips with probability eps2 (rows: intended move, columns: the move taken), per model.
-_SLIPS = {"random": np.full((4, 4), 0.25),
-          "perpendicular": np.array([[0, .5, 0, .5], [.5, 0, .5, 0], [0, .5, 0, .5], [.5, 0, .5, 0]])}
+_SLIPS = {"random": ((.25, .25, .25, .25),) * 4,
+          "perpendicular": ((0, .5, 0, .5), (.5, 0, .5, 0), (0, .5, 0, .5), (.5, 0, .5, 0))}
 
 
 def _grid_transitions(rows: int, cols: int, blocked: set, terminal: int, slip: str, eps2: float) -> Any:
@@ -193,6 +188,11 @@ def _grid_transitions(rows: int, cols: int, blocked: set, terminal: int, slip: s
     ``stay``: no move); the terminal absorbs.  Built from the (S, A) table of
     deterministic successors, without a Python loop over cells.
     """
+    import numpy as np
+    import scipy.sparse as sp
+
+    from ..mdp import SPARSE_MIN_ENTRIES
+
     S, A = rows * cols, 4
     require("rows, cols", 10.0 * S * A * A * (FLOAT + 8), f"the transitions of a {rows}x{cols} gridworld")
     r, c = np.divmod(np.arange(S), cols)
@@ -217,7 +217,8 @@ def _grid_transitions(rows: int, cols: int, blocked: set, terminal: int, slip: s
         W = csr(np.ones(r_live.size), r_live, np.repeat(np.arange(S)[live], A))
     else:  # W[(s, a), s'] = sum_k slip[a, k] 1[nxt(s, k) = s'] (sums of quarters and halves: exact in any order)
         n_live = int(live.sum())
-        W = csr(np.broadcast_to(_SLIPS[slip][None], (n_live, A, A)).ravel(), np.repeat(r_live, A),
+        slips = np.asarray(_SLIPS[slip], dtype=float)
+        W = csr(np.broadcast_to(slips[None], (n_live, A, A)).ravel(), np.repeat(r_live, A),
                 np.repeat(nxt[live][:, None, :], A, axis=1).ravel())
     # the same arithmetic as the dense (1 - eps2) D + eps2 W, entry by entry
     P = (1.0 - eps2) * D + eps2 * W + csr(np.ones(A), row[terminal], np.full(A, terminal))
@@ -245,6 +246,8 @@ def _expert_choices(rows: int, cols: int, start: tuple[int, int], terminal: tupl
     state takes the move of the mode path it lies on, or else a vertical move
     towards T's row (a horizontal one once in that row).
     """
+    import numpy as np
+
     (s_r, s_c), (t_r, t_c) = start, terminal
     vert = 0 if t_r < s_r else 2
 

@@ -3,16 +3,21 @@
 
 from __future__ import annotations
 
-import numpy as np
-import scipy.sparse as sp
+from typing import TYPE_CHECKING
 
-from ..mdp import FiniteMDP
 from ..resources import FLOAT, require
 from .record import check_eps, check_json_int
+
+if TYPE_CHECKING:  # numpy loads with the first MDP drawn (the problems package is imported by fdiv --help)
+    import numpy as np
+
+    from ..mdp import FiniteMDP
 
 
 def _random_simplex(rng: np.random.Generator, shape: tuple[int, ...], n: int, sparsity: float) -> np.ndarray:
     """Dirichlet(1) rows of length n with entries dropped at rate ``sparsity`` (one always kept)."""
+    import numpy as np
+
     x = rng.dirichlet(np.ones(n), size=shape)
     if sparsity > 0:
         drop = rng.random(x.shape) < sparsity
@@ -35,6 +40,8 @@ def random_mdp(rng: np.random.Generator, n_states: int, n_actions: int, horizon:
     for nm, v in (("n_states", n_states), ("n_actions", n_actions), ("horizon", horizon)):
         check_json_int(nm, v, 1)
     sparsity = check_eps("sparsity", sparsity, 0.0, 1.0)
+    from ..mdp import FiniteMDP
+
     P = _random_simplex(rng, (n_states, n_actions), n_states, sparsity)
     rho0 = _random_simplex(rng, (1,), n_states, sparsity)[0]
     return FiniteMDP(P, rho0, horizon, name="random")
@@ -50,6 +57,11 @@ def random_sparse_mdp(rng: np.random.Generator, n_states: int, n_actions: int, h
     for nm, v in (("n_states", n_states), ("n_actions", n_actions), ("horizon", horizon),
                   ("successors", successors)):
         check_json_int(nm, v, 1)
+    import numpy as np
+    import scipy.sparse as sp
+
+    from ..mdp import FiniteMDP
+
     S, A, k = int(n_states), int(n_actions), int(successors)
     require("n_states", 3.0 * S * A * k * (FLOAT + 8), f"a sparse MDP of {S} x {A} x {k} transitions")
     rows = np.repeat(np.arange(S * A), k)

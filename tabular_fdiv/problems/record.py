@@ -15,14 +15,17 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import MISSING, dataclass, field, fields
 from functools import cached_property
-from typing import Any, ClassVar
-
-import numpy as np
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from .. import inputs
 from ..errors import FdivError
-from ..mdp import FiniteMDP
-from ..policy import PolicySet, ProductClass, as_policy_batch, get_noise, noisy_choices
+from ..noise import get_noise
+
+if TYPE_CHECKING:  # numpy and the core's arrays load when a problem is built, not when its options are read
+    import numpy as np
+
+    from ..mdp import FiniteMDP
+    from ..policy import PolicySet, ProductClass
 
 __all__ = [
     "Problem",
@@ -182,6 +185,10 @@ def deterministic_class(mdp: FiniteMDP, spec: ClassSpec, *, fixed: Mapping[int, 
         layout: names policies as grid rows of letters (see :meth:`GridLayout.namer`);
             default: option labels joined by '.'.
     """
+    import numpy as np
+
+    from ..policy import ProductClass, noisy_choices
+
     moves = noisy_choices(mdp.n_actions, spec.noise, spec.eps)
     fixed = dict(fixed or {})
     options = tuple(np.asarray(fixed[s][0], dtype=float)[None] if s in fixed else moves for s in range(mdp.n_states))
@@ -256,6 +263,8 @@ class Modes:
     scope: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        import numpy as np
+
         masks = np.asarray(self.masks, dtype=bool)
         if masks.ndim != 3 or masks.shape[0] != len(self.names) or masks.shape[0] < 1:
             raise FdivError(f"modes: expected one [S][A] mask per mode name, got shape {masks.shape}")
@@ -273,6 +282,8 @@ class Modes:
 
     def classify(self, sa: np.ndarray) -> tuple[bool, str, float]:
         """``(collapsed, busiest mode, share)`` of an average state-action distribution ``sa[s, a]``."""
+        import numpy as np
+
         mass = np.einsum("msa,sa->m", self.masks, sa)
         total = float(np.sum(sa, where=self.scope))
         k = int(np.argmax(mass))  # ties: the first mode
@@ -281,6 +292,8 @@ class Modes:
 
     def to_dict(self) -> dict[str, Any]:
         """``{"modes": {name: [[s, a], ...]}, "mode_scope": [[s, a], ...]}`` (the JSON format)."""
+        import numpy as np
+
         return {"modes": {n: np.argwhere(m).tolist() for n, m in zip(self.names, self.masks)},
                 "mode_scope": np.argwhere(self.scope).tolist()}
 
@@ -319,6 +332,10 @@ class Problem:
     named_policies: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        import numpy as np
+
+        from ..policy import ProductClass, as_policy_batch
+
         S, A = self.mdp.n_states, self.mdp.n_actions
         expert = as_policy_batch(self.expert, S, A, "expert")[0]
         expert.setflags(write=False)
@@ -342,6 +359,8 @@ class Problem:
     @cached_property
     def policies(self) -> PolicySet:
         """The whole class as one array ``pi[n, s, a]`` (product classes up to 2**20 policies)."""
+        from ..policy import ProductClass
+
         pc = self.policy_class
         return pc.materialise() if isinstance(pc, ProductClass) else pc
 
@@ -350,8 +369,8 @@ class Problem:
         given = {k: v for k, v in options.items() if v is not None}
         for k in given:
             if k not in self.family_options:
-                raise FdivError(f"{k}: does not apply to {self.kind} problems "
-                                f"({'options: ' + ', '.join(self.family_options) if self.family_options else 'no family options'})")
+                known = "options: " + ", ".join(self.family_options) if self.family_options else "no family options"
+                raise FdivError(f"{k}: does not apply to {self.kind} problems ({known})")
         if self.family_factory is not None:
             return self.family_factory(**given)
         from ..parametric import softmax_family
@@ -402,5 +421,6 @@ def check_json_int(name: str, value: object, lo: int, hi: int | None = None) -> 
 
 
 def json_repr(x: object, width: int = 80) -> str:
-    """A value as the JSON file spells it (``null``, ``true``, ``"3"``), shortened; Python's repr where JSON has none."""
+    """A value as the JSON file spells it (``null``, ``true``, ``"3"``), shortened; Python's repr where JSON has
+    none."""
     return inputs.shown(x, width)

@@ -63,29 +63,22 @@ import re
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar
-
-import numpy as np
-from scipy import sparse
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from .. import inputs
 from ..errors import FdivError
-from ..policy import NOISE_MODELS, get_noise
-from .model_table import TableError, check_horizon, grid_layout, toytext_mdp
-from .record import (
-    MAX_HORIZON,
-    ClassSpec,
-    Problem,
-    Settings,
-    check_eps,
-    deterministic_class,
-    option,
-)
+from ..noise import NOISE_MODELS, get_noise
+from .record import MAX_HORIZON, Settings, check_eps, option
+
+if TYPE_CHECKING:  # numpy, scipy and the model table load when an environment is built (fdiv --help: options only)
+    import numpy as np
+
+    from .record import Problem
 
 __all__ = [
     "GymSettings",
     "parse_env_args",
-    "toytext_mdp",
+    "toytext_mdp",  # noqa: F822 - resolved by the module __getattr__ (the model table loads numpy)
     "optimal_q",
     "EXPERTS",
     "TOYTEXT_IDS",
@@ -109,6 +102,15 @@ VI_MAX_ITER = 100_000
 _GYM_MISSING = "env: gymnasium is not installed; pip install 'tabular-fdiv[gym]' (in a checkout: pip install '.[gym]')"
 _UNKNOWN = ("env: unknown environment {id!r}{why} (known: bandit, gridworld, and gymnasium toy-text ids such as "
             + ", ".join(TOYTEXT_IDS) + ")")
+
+def __getattr__(name: str) -> Any:
+    """``toytext_mdp``, :mod:`.model_table`'s, re-exported on first use (the model table imports numpy and scipy)."""
+    if name == "toytext_mdp":
+        from .model_table import toytext_mdp
+
+        return toytext_mdp
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 # ------------------------------------------------------------------ settings
 @dataclass(frozen=True)
@@ -144,6 +146,8 @@ class GymSettings(Settings):
     gamma: float = option(0.99, type=float, help="Gymnasium: discount of the optimal expert, in (0, 1).")
 
     def __post_init__(self) -> None:
+        from .model_table import check_horizon
+
         if not isinstance(self.env, str) or not self.env.strip():
             raise FdivError(f"env: must be a gymnasium id such as FrozenLake-v1 (got {self.env!r})")
         object.__setattr__(self, "env", self.env.strip())
@@ -159,6 +163,11 @@ class GymSettings(Settings):
 
     def build(self) -> Problem:
         """Make the environment, read its model table, and build the problem."""
+        import numpy as np
+
+        from .model_table import TableError, grid_layout, toytext_mdp
+        from .record import ClassSpec, Problem, deterministic_class
+
         env = _make(self.env, self.env_args)
         try:
             with warnings.catch_warnings():
@@ -406,6 +415,9 @@ def optimal_q(P: np.ndarray, R: np.ndarray, gamma: float) -> np.ndarray:
         FdivError: shapes that do not match, non-finite rewards, a gamma
             outside (0, 1), or no convergence within ``VI_MAX_ITER`` sweeps.
     """
+    import numpy as np
+    from scipy import sparse
+
 
     gamma = _check_gamma(gamma)
     R = np.asarray(R, dtype=float)

@@ -557,11 +557,17 @@ def estimate_report(env: str | None = None, mdp: str | Path | None = None,
         "preferred": {key: [policy]}, "summary": {key: {...}}}``; normalised
         values are ``(x - f(1))`` divided by its largest finite value over the policies.
     """
-    from tabular_fdiv.paper.h2 import h2_experiment
+    from tabular_fdiv.analysis.estimation import SAMPLING_MODES, get_estimator
 
-    seed = inputs.integer("seed", seed, 0)
+    seed = inputs.integer("seed", seed, 0)  # every option parsed before the experiment's modules load
+    samples, repeats = inputs.integer("samples", samples, 1), inputs.integer("repeats", repeats, 1)
+    max_policies = inputs.integer("max_policies", max_policies, 1)
+    mode = inputs.choice("mode", mode, SAMPLING_MODES)
+    estimator = get_estimator(estimator).name
     divergences = divergence_names(divergences)
     problem = problem_report(env, mdp, env_options)
+    from tabular_fdiv.paper.h2 import h2_experiment
+
     res = h2_experiment(problem, divergences=divergences, samples=samples, repeats=repeats, estimator=estimator,
                         seed=seed, mode=mode, max_policies=max_policies, percentile=percentile, progress=progress)
     return _head(problem) | res.to_dict() | {"class_size": problem.policy_class.size}

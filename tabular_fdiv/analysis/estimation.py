@@ -1,4 +1,6 @@
-"""Divergence estimation from samples and density-ratio estimation (the paper's H2 experiment: :mod:`tabular_fdiv.paper.h2`).
+"""Divergence estimation from samples and density-ratio estimation.
+
+The paper's H2 experiment (:mod:`tabular_fdiv.paper.h2`) builds on it.
 
 Variational estimators of ``D_f(p, q) >= sup_phi E_p[phi] - E_q[f*(phi)]`` from
 samples of ``p`` (expert) and ``q`` (learner), every formula from the registry:
@@ -37,7 +39,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize
 
 from ..divergences import Divergence, get_divergence, variational_bound
 from ..errors import FdivError
@@ -281,6 +282,8 @@ def _lbfgs(d: Divergence, p: np.ndarray, q: np.ndarray, F: np.ndarray, box: floa
             return 1e300, np.zeros_like(theta)
         grad_phi = p - np.where(on, q * d.f_star_prime(np.where(on, phi, d.phi_at_one)), 0.0)
         return -float(val), -(F.T @ grad_phi)
+
+    from scipy.optimize import minimize  # here: importing scipy.optimize is most of this module's import time
 
     bounds = None if box is None else [(-box, box)] * F.shape[1]
     res = minimize(neg, start, jac=True, method="L-BFGS-B", bounds=bounds)

@@ -26,6 +26,7 @@ import subprocess
 import sys
 import time
 import warnings
+from functools import partial
 from typing import Any, Callable
 
 import numpy as np
@@ -83,8 +84,8 @@ def dense_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
         m = random_mdp(rng, S, 4, T)
         pi = rng.dirichlet(np.ones(4), S)
         agree(state_per_time(m, pi), numpy_ppi_loop(m.P, m.rho0, pi, T), f"dense S = {S}")
-        t = race({"engine": lambda: state_per_time(m, pi), "numpy P_pi loop": lambda: numpy_ppi_loop(m.P, m.rho0, pi, T)},
-                 repeat * (4 if S == 100 else 1))
+        t = race({"engine": lambda: state_per_time(m, pi),
+                  "numpy P_pi loop": lambda: numpy_ppi_loop(m.P, m.rho0, pi, T)}, repeat * (4 if S == 100 else 1))
         extra = f"; overhead {(t['engine'] - t['numpy P_pi loop']) * 1e6:+.0f} us" if S == 100 else ""
         row(f"one policy, dense S = {S}, A = 4, T = 100, per-time distributions", t, "engine", "numpy P_pi loop",
             extra)
@@ -118,10 +119,10 @@ def sparse_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
         m = random_sparse_mdp(rng, S, 4, T, successors=10)
         pi = rng.dirichlet(np.ones(4), S)
         agree(state_per_time(m, pi), scipy_ppi_loop(m.transitions, m.rho0, pi, T), f"sparse S = {S}")
-        con = {"engine": lambda: state_per_time(m, pi),
+        con: dict[str, Callable[[], Any]] = {"engine": lambda: state_per_time(m, pi),
                "scipy.sparse P_pi loop": lambda: scipy_ppi_loop(m.transitions, m.rho0, pi, T)}
         for path in ("shared", "per_policy"):
-            con[path] = lambda path=path: state_per_time(m, pi, product=path)
+            con[path] = partial(state_per_time, m, pi, product=path)
         t = race(con, repeat if S <= 1000 else max(2, repeat // 2))
         faster = min(t["shared"], t["per_policy"])
         chosen = choose_product(m, 1, T)

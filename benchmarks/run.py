@@ -41,6 +41,7 @@ import os
 import platform
 import time
 import tracemalloc
+from functools import partial
 from typing import Any, Callable
 
 import numpy as np
@@ -263,9 +264,10 @@ def bench_engine(quick: bool) -> dict[str, Any]:
     for S in (100, 1000):
         m = random_mdp(rng, S, 4, T)
         pi = rng.dirichlet(np.ones(4), (1, S))
-        row(f"one policy, dense S = {S}", m, pi,
-            {"numpy P_pi loop": lambda m=m, pi=pi: numpy_ppi_loop(m.P, m.rho0, pi[0], T),
-             "scipy.sparse P_pi loop": lambda m=m, pi=pi: scipy_ppi_loop(m.transitions, m.rho0, pi[0], T)})
+        loops: dict[str, Callable[[], Any]] = {
+            "numpy P_pi loop": partial(numpy_ppi_loop, m.P, m.rho0, pi[0], T),
+            "scipy.sparse P_pi loop": partial(scipy_ppi_loop, m.transitions, m.rho0, pi[0], T)}
+        row(f"one policy, dense S = {S}", m, pi, loops)
     m = random_mdp(rng, 100, 4, T)
     n = 100 if quick else 1000
     pis = rng.dirichlet(np.ones(4), (n, 100))
@@ -274,9 +276,10 @@ def bench_engine(quick: bool) -> dict[str, Any]:
     for S in ((1000,) if quick else (1000, 100_000)):
         m = random_sparse_mdp(rng, S, 4, T, successors=10)
         pi = rng.dirichlet(np.ones(4), (1, S))
-        base = {"scipy.sparse P_pi loop": lambda m=m, pi=pi: scipy_ppi_loop(m.transitions, m.rho0, pi[0], T)}
+        base: dict[str, Callable[[], Any]] = {
+            "scipy.sparse P_pi loop": partial(scipy_ppi_loop, m.transitions, m.rho0, pi[0], T)}
         if S <= 1000:
-            base["numpy P_pi loop"] = lambda m=m, pi=pi: numpy_ppi_loop(m.P, m.rho0, pi[0], T)
+            base["numpy P_pi loop"] = partial(numpy_ppi_loop, m.P, m.rho0, pi[0], T)
         row(f"one policy, sparse S = {S}, 10 successors", m, pi, base, repeat=3)
     # trajectory KL, T = 100: the chain rule over the numpy / scipy loops' state distributions
     from scipy.special import rel_entr
@@ -289,10 +292,10 @@ def bench_engine(quick: bool) -> dict[str, Any]:
         rho = loop()[:-1].mean(axis=0)
         return float(T * rho @ rel_entr(pe, pl).sum(axis=1))
 
-    entry = {"engine_s": t_e, "engine_peak_mib": m_e, "baselines": {}}
+    entry: dict[str, Any] = {"engine_s": t_e, "engine_peak_mib": m_e, "baselines": {}}
     for bname, loop in (("numpy P_pi loop", lambda: numpy_ppi_loop(m.P, m.rho0, pe, T)),
                         ("scipy.sparse P_pi loop", lambda: scipy_ppi_loop(m.transitions, m.rho0, pe, T))):
-        t_b, m_b, theirs = measure(lambda loop=loop: chain(loop))
+        t_b, m_b, theirs = measure(partial(chain, loop))
         entry["baselines"][bname] = {"seconds": t_b, "peak_mib": m_b, "ratio": t_b / t_e,
                                      "max_abs_diff": abs(theirs - ours)}
     entry["best_baseline"] = min(entry["baselines"], key=lambda k: entry["baselines"][k]["seconds"])
@@ -425,7 +428,8 @@ def main() -> None:
           f"{e['peak_mib']:.1f} MiB; loop (1 divergence) {e['baseline_s']:.2f} s: {e['ratio']:.1f}x; "
           f"pass-count roofline {e['roofline_s']:.3f} s (time / roofline {e['time_over_roofline']:.2f})")
     d = report["dp_vs_enumeration"]
-    print(f"DP trajectory divergences at T = {d['horizon']} ({d['trajectories']} trajectories): {d['dp_s'] * 1e3:.2f} ms "
+    print(f"DP trajectory divergences at T = {d['horizon']} ({d['trajectories']} trajectories): "
+          f"{d['dp_s'] * 1e3:.2f} ms "
           f"vs enumeration {d['baseline_s'] * 1e3:.1f} ms: {d['ratio']:.0f}x, peak {d['dp_peak_mib']:.2f} vs "
           f"{d['baseline_peak_mib']:.1f} MiB, max rel diff {d['max_rel_diff']:.1e}")
     d = report["dp_10x10_T100"]
@@ -435,7 +439,8 @@ def main() -> None:
     print(f"stationary rkl optimum, 3x3: {o['optimum_s'] * 1e3:.2f} ms vs enumeration {o['baseline_s']:.3f} s: "
           f"{o['ratio']:.0f}x (agree: {o['agree']})")
     o = report["optimum_30x30_T100"]
-    print(f"time-indexed rkl optimum, 30x30 grid, T = 100: {o['seconds']:.3f} s (goal < 1 s), peak {o['peak_mib']:.1f} MiB")
+    print(f"time-indexed rkl optimum, 30x30 grid, T = 100: {o['seconds']:.3f} s (goal < 1 s), "
+          f"peak {o['peak_mib']:.1f} MiB")
     c = report["check"]
     print(f"fdiv check, {c['cases']} random MDPs, every claim: {c['seconds']:.1f} s ({c['cases_per_s']:.1f} MDPs/s, "
           f"{c['pairs']} pairs, {c['failing_pairs']} failing)")
@@ -443,7 +448,8 @@ def main() -> None:
     print(f"H2 estimation, bandit, kl/rkl/js, N = {e['samples']}, R = {e['repeats']}: {e['seconds'] * 1e3:.1f} ms vs "
           f"per-repetition loop {e['baseline_s']:.3f} s: {e['ratio']:.0f}x ({e['estimates_per_s']:.0f} estimates/s)")
     h = report["h3"]
-    print(f"H3, gridworld, exact rkl/js/kl-VIM, {h['seeds']} seeds x {h['iterations']} iterations: {h['seconds']:.2f} s "
+    print(f"H3, gridworld, exact rkl/js/kl-VIM, {h['seeds']} seeds x {h['iterations']} iterations: "
+          f"{h['seconds']:.2f} s "
           f"vs per-seed loop {h['baseline_s']:.1f} s: {h['ratio']:.0f}x (same verdicts: {h['agree']})")
     c = report["certify_vs_enumeration"]
     print(f"certified state-action optima, 3x3 gridworld T = {c['horizon']}, {', '.join(c['divergences'])}: "

@@ -40,7 +40,7 @@ class OneLineErrors(typer.core.TyperGroup):
     names only the option).
     """
 
-    def main(self, args: Any = None, prog_name: Any = None, complete_var: Any = None,
+    def main(self, args: Any = None, prog_name: Any = None, complete_var: Any = None,  # type: ignore[override]
              standalone_mode: bool = True, **extra: Any) -> Any:
         argv = list(sys.argv[1:] if args is None else args)
         try:
@@ -71,7 +71,9 @@ class OneLineErrors(typer.core.TyperGroup):
 
 def _value_options(command: Any) -> tuple[set[str], set[str], dict[str, str]]:
     """(spellings of the options that take one value, of the single-use flags, spelling -> first spelling)."""
-    single, flags, names = set(), set(), {}
+    single: set[str] = set()
+    flags: set[str] = set()
+    names: dict[str, str] = {}
     for p in getattr(command, "params", []):
         if getattr(p, "param_type_name", "") != "option" or getattr(p, "multiple", False):
             continue
@@ -155,9 +157,10 @@ class ProblemOption:
         """``Annotated[Optional[...], typer.Option(...)]``: choices as a case-insensitive Enum."""
         t: Any = self.type
         if self.choices is not None:
-            t = enum.Enum("".join(w.title() for w in self.name.split("_")), {c: c for c in self.choices}, type=str)
+            name = "".join(w.title() for w in self.name.split("_"))
+            t = enum.Enum(name, {c: c for c in self.choices}, type=str)  # type: ignore[misc,no-redef]
         if self.multiple:
-            t = list[t]  # type: ignore[valid-type]
+            t = list[t]
         text = f"{self.help} [{', '.join(self.kinds)}]"
         return Annotated[Optional[t], typer.Option(self.flag, help=text, case_sensitive=False, show_default=False)]
 
@@ -199,7 +202,7 @@ def problem_command(fn: Callable[..., Any], without: Sequence[str] = ()) -> Call
     ``problem`` is ``{"env", "mdp", "env_options"}`` (only the options given: the library owns every
     default), which the report functions take as keywords.
     """
-    sig = inspect.signature(fn, eval_str=True, locals={"DivOpt": _divergence_option()})
+    sig = inspect.signature(fn, eval_str=True)
     own = [p.replace(kind=inspect.Parameter.KEYWORD_ONLY) for p in sig.parameters.values() if p.name != "problem"]
     opts = [o for o in problem_options() if o.name not in without]
     kw = inspect.Parameter.KEYWORD_ONLY
@@ -268,12 +271,10 @@ ForceOpt = Annotated[bool, typer.Option("--force", help="Replace existing output
 DIVERGENCE_NAMES = ("kl", "rkl", "js", "tv", "hellinger", "pearson", "neyman", "jeffreys", "gan", "js_weighted",
                     "alpha")
 
-
-def _divergence_option() -> Any:
-    """``--divergence`` of the commands that take every registry row by default (its help names the rows)."""
-    return Annotated[Optional[str], typer.Option(
-        "--divergence", help=f"Comma-separated registry names ({', '.join(DIVERGENCE_NAMES)}), "
-                             "families as name=value (alpha=2); default: all.")]
+#: ``--divergence`` of the commands that take every registry row by default (its help names the rows).
+DivOpt = Annotated[Optional[str], typer.Option(
+    "--divergence", help=f"Comma-separated registry names ({', '.join(DIVERGENCE_NAMES)}), "
+                         "families as name=value (alpha=2); default: all.")]
 
 LimitOpt = Annotated[Optional[int], typer.Option(
     "--trajectory-limit", help="Refuse trajectory enumeration beyond this many trajectories.")]
@@ -309,7 +310,8 @@ def optimize_cmd(
                                                                              "search, every divergence together (the "
                                                                              "time left is each solver call's limit; "
                                                                              "then the best policy so far and the "
-                                                                             "proven bound, certified: false).")] = None,
+                                                                             "proven bound, certified: "
+                                                                             "false).")] = None,
     npz: NpzOpt = None,
     force: ForceOpt = False,
     as_json: JsonOpt = False,
@@ -478,14 +480,16 @@ def reproduce_cmd(
                                                               "--out figures rewrites the committed figures).")] = None,
     quick: Annotated[bool, typer.Option("--quick", help="A reduced run (fewer seeds and samples; each stage's "
                                                          "time is in report.html); its "
-                                                         "figures go to reproduction/quick/ (never over the full run's) and "
-                                                         "its claims list commands for the quick numbers.")] = False,
+                                                         "figures go to reproduction/quick/ (never over the full "
+                                                         "run's) and its claims list commands for the quick "
+                                                         "numbers.")] = False,
     seed: Annotated[Optional[int], typer.Option("--seed", help="Seed of every random experiment (>= 0).")] = None,
     mujoco_runs: Annotated[Optional[str], typer.Option("--mujoco-runs", help="A directory of logged MuJoCo runs "
-                                                                              "(default results/mujoco/main, the sweep); "
-                                                                              "its siblings raw/ and alpha0/, where "
-                                                                              "present, give the raw-scale reading and "
-                                                                              "the alpha = 0 ablation.")] = None,
+                                                                              "(default results/mujoco/main, the "
+                                                                              "sweep); its siblings raw/ and alpha0/, "
+                                                                              "where present, give the raw-scale "
+                                                                              "reading and the alpha = 0 "
+                                                                              "ablation.")] = None,
     force: Annotated[bool, typer.Option("--force", help="Replace figure files already in the folder.")] = False,
     markdown: Annotated[bool, typer.Option("--markdown", help="Print the claims as a markdown table.")] = False,
     as_json: JsonOpt = False,
@@ -505,8 +509,9 @@ def reproduce_cmd(
     from . import render
 
     with render.progress_bar("reproducing") as advance:
+        more: dict[str, Any] = {"force": True} if force else {}
         report = reproduce.reproduce_report(**_given(out=out, seed=seed, mujoco_runs=mujoco_runs), quick=quick,
-                                            progress=advance, **({"force": True} if force else {}))
+                                            progress=advance, **more)
     if markdown:
         print(render.claims_markdown(report))
     else:
@@ -533,8 +538,8 @@ def check_cmd(
     from . import render
 
     with render.progress_bar("checking claims") as advance:
-        report = check.check_report(claim, progress=advance, **_given(cases=cases, seed=seed, out=out),
-                                    **({"force": True} if force else {}))
+        more: dict[str, Any] = {"force": True} if force else {}
+        report = check.check_report(claim, progress=advance, **_given(cases=cases, seed=seed, out=out), **more)
     if markdown:
         print(check.check_markdown(report))
     else:

@@ -213,7 +213,8 @@ def render_h3(report: dict[str, Any], console: Console) -> None:
     for col in ("algorithm", "collapsed", "modes"):
         table.add_column(col)
     for algo, r in report["results"].items():
-        table.add_row(algo, "-" if r["collapsed"] is None else f"{r['collapsed']:.0%}", ", ".join(f"{m}: {n}" for m, n in r["modes"].items()) or "-")
+        modes = ", ".join(f"{m}: {n}" for m, n in r["modes"].items()) or "-"
+        table.add_row(algo, "-" if r["collapsed"] is None else f"{r['collapsed']:.0%}", modes)
     console.print(table)
 
 
@@ -238,7 +239,8 @@ def render_sweep(report: dict[str, Any], console: Console) -> None:
     console.print(_describe(report))
     for k, best in report["optimal"].items():
         values = report["values"].get(k, {})
-        table = Table(title=f"{k}: D_f(expert, policy) against the control noise eps (the paper's eps0 on the bandit, eps1 on the gridworld); optimum marked *")
+        table = Table(title=f"{k}: D_f(expert, policy) against the control noise eps (the paper's eps0 on the "
+                            "bandit, eps1 on the gridworld); optimum marked *")
         table.add_column("eps", justify="right")
         for n in values:
             table.add_column(n, justify="right")
@@ -341,7 +343,7 @@ def progress_bar(label: str) -> Iterator[Callable[..., None]]:
     def line(text: str) -> None:
         sys.stderr.write(f"{label}: {text} ({time.perf_counter() - t0:.1f} s)\n")
 
-    def advance(done: int, total: int, stage: str | None = None) -> None:
+    def advance(done: int, total: int, stage: str | None = None) -> None:  # type: ignore[no-redef]
         if state["stage"] is not None and stage != state["stage"]:
             line(f"{state['stage']} done, {state['done']} of {state['total']}")
         state.update(stage=stage, done=done, total=total)
@@ -378,8 +380,9 @@ def claims_markdown(report: dict[str, Any]) -> str:
     for c in report["claims"]:
         r = c["readings"]
         ties = f", {r['ties']} tied" if r.get("ties") else ""
-        rows.append(f"| `{c['id']}` | {c['where']} | {c['paper']} | {c['measured']} | {r['holds']} of {r['total']}{ties} "
-                    f"| {c['where_holds']} | **{c['verdict']}** | `{c['command']}` |")
+        rows.append(f"| `{c['id']}` | {c['where']} | {c['paper']} | {c['measured']} | "
+                    f"{r['holds']} of {r['total']}{ties} | {c['where_holds']} | **{c['verdict']}** | "
+                    f"`{c['command']}` |")
     return "\n".join(rows)
 
 

@@ -63,7 +63,7 @@ MAX_PROBABILITY_ENTRIES = 50_000_000
 
 
 def _batch(mdp: FiniteMDP, pi: object) -> tuple[np.ndarray, bool]:
-    batched = np.ndim(pi) == 3
+    batched = np.ndim(pi) == 3  # type: ignore[arg-type]
     return as_policy_batch(pi, mdp.n_states, mdp.n_actions), batched
 
 
@@ -103,8 +103,8 @@ def cost_features(mdp: FiniteMDP, n: int, steps: int) -> dict[str, tuple[float, 
     ``P_pi^T``, ``steps n nnz`` matrix-vector work, ``steps n`` calls.
     """
     S, A = float(mdp.n_states), float(mdp.n_actions)
-    n, steps = float(n), float(steps)
     one = n == 1
+    n, steps = float(n), float(steps)  # type: ignore[assignment]
     if mdp.sparse:
         nnz = float(mdp.nnz)
         return {"shared": (steps * n * S * A, steps * nnz * one, steps * n * nnz * (not one), steps),
@@ -152,8 +152,9 @@ def propagate(mdp: FiniteMDP, weights: np.ndarray, x0: np.ndarray, steps: int, v
 
     After each step ``visit(policies, t, x_t)`` sees the rows of a slice of the
     policies (it may record, rescale or clip them) and returns the rows to go on
-    with, or ``None`` to end those policies' sweep early.  With ``w = pi`` the rows are state distributions; the trajectory
-    recursions use other weights (``support=True``: the 0/1 support of ``P``).
+    with, or ``None`` to end those policies' sweep early.  With ``w = pi`` the
+    rows are state distributions; the trajectory recursions use other weights
+    (``support=True``: the 0/1 support of ``P``).
     The product is chosen by the cost model (:func:`choose_product`): the shared
     ``P[(s, a), s']`` for the whole batch at once, or per policy ``P_pi[s, s']``
     formed once (dense: policies in cache-sized chunks, every step of a chunk
@@ -180,9 +181,10 @@ def _propagate(mdp: FiniteMDP, w: np.ndarray, x0: np.ndarray, steps: int, visit:
     """:func:`propagate` along a chosen path (trusted inputs)."""
     n, S, A = w.shape
     if path == "shared":
-        x = np.array(x0, dtype=float)
+        x: np.ndarray | None = np.array(x0, dtype=float)
         every = slice(0, n)
         for t in range(1, steps + 1):
+            assert x is not None
             x = visit(every, t, mdp.step((x[:, :, None] * w).reshape(n, S * A), support=support))
             if x is None:
                 break
@@ -205,18 +207,13 @@ def _propagate(mdp: FiniteMDP, w: np.ndarray, x0: np.ndarray, steps: int, visit:
     for lo in range(0, n, chunk):
         rows = slice(lo, min(n, lo + chunk))
         M = np.matmul(w[rows].transpose(1, 0, 2), Pd).transpose(1, 0, 2)  # P_pi[n, s, s'], S small products
-        x = np.array(x0[rows], dtype=float)
-        if M.shape[0] == 1:
-            M0 = M[0]
-            for t in range(1, steps + 1):
-                x = visit(rows, t, x @ M0)
-                if x is None:
-                    break
-        else:
-            for t in range(1, steps + 1):
-                x = visit(rows, t, np.matmul(x[:, None, :], M)[:, 0])
-                if x is None:
-                    break
+        xs: np.ndarray | None = np.array(x0[rows], dtype=float)
+        M0 = M[0] if M.shape[0] == 1 else None
+        for t in range(1, steps + 1):
+            assert xs is not None
+            xs = visit(rows, t, xs @ M0 if M0 is not None else np.matmul(xs[:, None, :], M)[:, 0])
+            if xs is None:
+                break
 
 
 def _matvec_into(M: object, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -224,7 +221,7 @@ def _matvec_into(M: object, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     if isinstance(M, np.ndarray):
         return np.dot(M, x, out=y)
     if _csr_matvec is None or M.indices.dtype != M.indptr.dtype:  # type: ignore[attr-defined]
-        y[...] = M @ x  # type: ignore[operator]
+        y[...] = M @ x
         return y
     y.fill(0.0)
     _csr_matvec(M.shape[0], M.shape[1], M.indptr, M.indices, M.data, x, y)  # type: ignore[attr-defined]

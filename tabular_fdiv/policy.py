@@ -39,7 +39,7 @@ def as_policy_batch(pi: object, n_states: int, n_actions: int, field_name: str =
         arr = arr[None]
     if arr.ndim != 3 or arr.shape[1:] != (n_states, n_actions):
         raise FdivError(f"{field_name}: expected shape ({n_states}, {n_actions}) or "
-                        f"(n, {n_states}, {n_actions}), got {np.shape(pi)}")
+                        f"(n, {n_states}, {n_actions}), got {np.shape(arr)}")
     return check_distribution(arr, field_name, axis=-1)
 
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+from typing import Any
 
 import numpy as np
 
@@ -171,7 +172,8 @@ def log_alpha_sum(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, alpha
     return np.where(alive, out, -np.inf)
 
 
-def dp_divergence(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, div: str | Divergence) -> np.ndarray:
+def dp_divergence(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, div: str | Divergence,
+                  ) -> Any:  # an array over the learners, a float for one learner
     """Exact ``D_f(rho*(tau), rho_pi(tau))`` without enumerating trajectories.
 
     Args:
@@ -209,7 +211,8 @@ def dp_divergence(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, div: 
             rho = trusted_state_distribution(mdp, pl)  # (n, S)
             per = kl(pl, pe[None], axis=-1)  # KL(pi(.|s) || pi*(.|s))
             finite = np.where(rho > 0, np.where(np.isfinite(per), per, 0.0), 0.0)
-            out += form.reverse * np.where(_infinite_rkl(mdp, pe, pl, rho), np.inf, T * np.einsum("ns,ns->n", finite, rho))
+            inf_rkl = _infinite_rkl(mdp, pe, pl, rho)
+            out += form.reverse * np.where(inf_rkl, np.inf, T * np.einsum("ns,ns->n", finite, rho))
     else:
         a = form.order
         log_s = log_alpha_sum(mdp, pe, pl, a)
@@ -223,7 +226,8 @@ def dp_divergence(mdp: FiniteMDP, expert: np.ndarray, learner: np.ndarray, div: 
 
 
 # ------------------------------------------------------------ Monte Carlo
-def sample_trajectories(mdp: FiniteMDP, pi: np.ndarray, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def sample_trajectories(mdp: FiniteMDP, pi: np.ndarray, n: int, rng: np.random.Generator,
+                        ) -> tuple[np.ndarray, np.ndarray]:
     """``n`` trajectories of one policy: ``states[n, T + 1]``, ``actions[n, T]``."""
     require("samples", float(n) * (2 * mdp.horizon + 4 + 2 * mdp.n_actions) * FLOAT,
             f"{n} trajectories of {mdp.horizon} steps")

@@ -1,5 +1,7 @@
 """The kernel's fast paths against brute force (1e-12): trusted loops, sparse P_pi^T, values, backward induction."""
 
+from typing import Any
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -11,7 +13,7 @@ from tabular_fdiv.occupancy import (backward_induction, cost_to_go, count_trajec
 from tabular_fdiv.problems.random_mdps import random_mdp, random_sparse_mdp
 from tabular_fdiv.resources import blas_threads
 
-TIGHT = dict(rtol=1e-12, atol=1e-12)
+TIGHT: dict[str, Any] = dict(rtol=1e-12, atol=1e-12)
 
 
 def _mdps(rng):

@@ -91,7 +91,8 @@ def trajectory_table(mdp: FiniteMDP, expert: np.ndarray, learners: np.ndarray, d
             than ``trajectory_limit``; the message names the count and the exact rows.
     """
     learners = as_policy_batch(learners, mdp.n_states, mdp.n_actions, "learner")
-    out = {d.key: dp_divergence(mdp, expert, learners, d) for d in divergences if supports_dp(d)}
+    out: dict[str, np.ndarray] = {d.key: dp_divergence(mdp, expert, learners, d) for d in divergences
+                                  if supports_dp(d)}
     rest = [d for d in divergences if not supports_dp(d)]
     if rest:
         try:
@@ -211,8 +212,8 @@ def evaluate_class(problem: Problem, *, level: str = "state_action",
     pc = problem.policy_class
     n = pc.size
     if n > MAX_ENUMERATE:
-        raise FdivError(f"policy class: {json_count(n)} policies are too many to enumerate (limit {MAX_ENUMERATE:.3g}); "
-                        "fdiv optimize finds kl and rkl optima without enumeration")
+        raise FdivError(f"policy class: {json_count(n)} policies are too many to enumerate "
+                        f"(limit {MAX_ENUMERATE:.3g}); fdiv optimize finds kl and rkl optima without enumeration")
     keep = n <= MAX_KEEP if keep_values is None else bool(keep_values)
     # divergences without a recursion enumerate trajectories once for the whole class
     chunk = n if level == "trajectory" and any(not supports_dp(d) for d in divs) else int(chunk)
@@ -236,7 +237,8 @@ def evaluate_class(problem: Problem, *, level: str = "state_action",
 def _run_chunks(work: Callable[[int], dict[str, np.ndarray]], n: int, chunk: int, threads: int,
                 progress: Callable[[int, int], None] | None, keep: bool,
                 top: int) -> tuple[list[dict[str, np.ndarray]], dict[str, tuple[np.ndarray, np.ndarray]]]:
-    """``work(lo)`` on every chunk start, ``threads`` at a time: every chunk's values (``keep``) or each key's ``top`` best."""
+    """``work(lo)`` on every chunk start, ``threads`` at a time: every chunk's values (``keep``) or each key's
+    ``top`` best."""
     starts = list(range(0, n, chunk))
     parts: list[dict[str, np.ndarray]] = []
     best: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -317,24 +319,31 @@ def sweep_eps(problem: Problem, eps: Sequence[float], *,
     (``dataclasses.replace(problem.settings, eps=e).build()``), so every
     factory whose settings have an ``eps`` can be swept.
     """
-    eps = np.asarray(eps, dtype=float)
-    if eps.ndim != 1 or eps.size == 0:
-        raise FdivError(f"eps: expected a non-empty list of values, got shape {eps.shape}")
+    grid = np.asarray(eps, dtype=float)
+    if grid.ndim != 1 or grid.size == 0:
+        raise FdivError(f"eps: expected a non-empty list of values, got shape {grid.shape}")
     if "eps" not in problem.settings.option_names():
         raise FdivError(f"eps: {problem.kind} problems have no control noise to sweep")
     divs = parse_divergences(divergences)
     n = problem.policy_class.size
     if n <= MAX_KEEP:  # every step's values are kept (as evaluate_class keeps them: chunks and their concatenation)
-        require("steps", 2.0 * eps.size * n * len(divs) * FLOAT, f"the values of {n} policies at {eps.size} noises")
+        require("steps", 2.0 * grid.size * n * len(divs) * FLOAT, f"the values of {n} policies at {grid.size} noises")
     results = []
-    for e in eps:
-        results.append(evaluate_class(replace(problem.settings, eps=float(e)).build(), level=level,
-                                      divergences=divs, trajectory_limit=trajectory_limit))
+    for e in grid:
+        settings = replace(problem.settings, eps=float(e))  # type: ignore[call-arg]  # checked: an eps field
+        results.append(evaluate_class(settings.build(), level=level, divergences=divs,
+                                      trajectory_limit=trajectory_limit))
         if progress is not None:
-            progress(len(results), eps.size, f"eps {e:g}")
+            progress(len(results), grid.size, f"eps {e:g}")
     listed = results[0].size <= SWEEP_LIST
     names = results[0].names if listed else ()
-    values = {d.key: np.stack([r.values[d.key] for r in results]) for d in divs} if listed else {}
+    values: dict[str, np.ndarray] = {}
+    for d in divs if listed else ():
+        rows = []
+        for r in results:
+            assert r.values is not None  # a listed class is small: evaluate_class kept every value
+            rows.append(r.values[d.key])
+        values[d.key] = np.stack(rows)
     optimal = {d.key: tuple(r.name(r.optimal[d.key]) for r in results) for d in divs}
     best = {d.key: np.array([r.top[d.key][1][0] for r in results]) for d in divs}
-    return SweepResult(eps, names, values, optimal, best)
+    return SweepResult(grid, names, values, optimal, best)

@@ -270,7 +270,8 @@ class Modes:
             raise FdivError(f"modes: expected one [S][A] mask per mode name, got shape {masks.shape}")
         if len(set(self.names)) != len(self.names):
             raise FdivError(f"modes: names must be distinct (got {list(self.names)})")
-        scope = masks.any(axis=(0, 2))[:, None].repeat(masks.shape[2], axis=1) if self.scope is None \
+        used = np.asarray(masks.any(axis=(0, 2)))  # the states the modes mention
+        scope = used[:, None].repeat(masks.shape[2], axis=1) if self.scope is None \
             else np.asarray(self.scope, dtype=bool)
         if scope.shape != masks.shape[1:]:
             raise FdivError(f"modes.scope: expected shape {masks.shape[1:]} (got {scope.shape})")
@@ -285,7 +286,7 @@ class Modes:
         import numpy as np
 
         mass = np.einsum("msa,sa->m", self.masks, sa)
-        total = float(np.sum(sa, where=self.scope))
+        total = float(np.sum(sa, where=np.asarray(self.scope)))
         k = int(np.argmax(mass))  # ties: the first mode
         share = float(mass[k]) / total if total > 0 else 0.0
         return bool(share > 0.5), self.names[k], share
@@ -295,7 +296,7 @@ class Modes:
         import numpy as np
 
         return {"modes": {n: np.argwhere(m).tolist() for n, m in zip(self.names, self.masks)},
-                "mode_scope": np.argwhere(self.scope).tolist()}
+                "mode_scope": np.argwhere(np.asarray(self.scope)).tolist()}
 
 
 @dataclass(frozen=True)

@@ -168,6 +168,7 @@ class GymSettings(Settings):
         from .model_table import TableError, grid_layout, toytext_mdp
         from .record import ClassSpec, Problem, deterministic_class
 
+        assert self.horizon is not None  # checked on construction (required)
         env = _make(self.env, self.env_args)
         try:
             with warnings.catch_warnings():

@@ -145,12 +145,15 @@ def train_cmd(
     # what can be checked without torch is checked first: importing it takes seconds
     from tabular_fdiv.divergences import get_divergence
 
+    from tabular_fdiv.mujoco.demos import check_device_name, load_demos
+
     get_divergence(divergence)
-    if device is not None and device not in ("cpu", "cuda"):
-        raise FdivError(f"device: must be cpu or cuda (got {device!r})")
+    if device is not None:
+        check_device_name(device)  # an unknown name, or a machine that can have no CUDA device
     _check_choices(imitation_scale, reward_timing)
     if not demos.is_file():
         raise FdivError(f"demos: no file {str(demos)!r} (write one with 'fdiv mujoco expert')")
+    load_demos(demos)  # with numpy alone: a demonstration file that cannot be trained on is refused here
     _check_env_id(env)
     from tabular_fdiv.mujoco.runlogs import (DEFAULT_ALPHA, DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING,
                                              run_dir_state)
@@ -460,7 +463,9 @@ def plot_cmd(
 ) -> None:
     """The paper's MuJoCo figure: mean true return over seeds against steps, with a 95% interval band.
     An existing figure is replaced only with --force."""
-    every = _runs_from(runs, more_runs, results)
+    from tabular_fdiv.mujoco.runlogs import run_dirs
+
+    every = run_dirs(_runs_from(runs, more_runs, results))  # each one reportable: a finite return logged
     if out.suffix.lower() not in FIGURE_SUFFIXES:
         raise FdivError(f"out: the figure must end in {', '.join(FIGURE_SUFFIXES)}, got {str(out)!r}")
     from tabular_fdiv import outputs

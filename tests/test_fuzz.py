@@ -869,7 +869,7 @@ def test_mujoco_commands_print_tables_or_json(cwd: Path, monkeypatch: pytest.Mon
             return {"env": env, "divergence": kw["divergence"], "steps": 10, "final_mean_true_return": math.nan}
 
     monkeypatch.setattr(M, "_deep", lambda: FakeDeep)
-    (cwd / "d.npz").write_bytes(b"")
+    __import__("numpy").savez(cwd / "d.npz", observations=[[0.0] * 11], actions=[[0.0] * 3])  # read before torch
     expert = ["mujoco", "expert", "--env", "Hopper-v5", "--timesteps", "10", "--out", "x"]
     train = ["mujoco", "train", "--env", "Hopper-v5", "--divergence", "rkl", "--demos", "d.npz", "--timesteps", "10",
              "--out", "x"]

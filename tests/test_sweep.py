@@ -167,7 +167,7 @@ def test_alpha_ablation_on_synthetic_logs(tmp_path: Path) -> None:
     shutil.rmtree(abl / "Hopper-v5" / "rkl-seed7")
     nul = tmp_path / "nul"
     write_run(nul / "Hopper-v5" / "rkl-seed0", "Hopper-v5", "rkl", 0, curve(1.0), alpha=None)
-    with pytest.raises(FdivError, match=r"config.json: alpha must be a number in \[0, 1\] \(got None\)"):
+    with pytest.raises(FdivError, match=r"config.json: alpha: must be a number in \[0, 1\] \(got null\)"):
         alpha_ablation(nul, base)
     other = tmp_path / "raw"
     write_run(other / "Hopper-v5" / "rkl-seed0", "Hopper-v5", "rkl", 0, curve(1.0), alpha=0.0, imitation_scale="raw")
@@ -509,7 +509,7 @@ def test_logs_are_validated_on_load(tmp_path: Path) -> None:
         load_curves(gap)
     assert len(load_curves(write_run(tmp_path / "lead", "Hopper-v5", "rkl", 0, [math.nan, 1.0]))["steps"]) == 2
     zero = _seed_zero(tmp_path / "zero")
-    with pytest.raises(FdivError, match="seed must be an integer >= 0 \\(got 'zero'\\)"):
+    with pytest.raises(FdivError, match=r'seed: must be an integer in \[0, 4294967295\] \(got "zero"\)'):
         load_config(zero)
     lake = write_run(tmp_path / "lake", "FrozenLake-v1", "rkl", 0, [1.0])
     with pytest.raises(FdivError, match="not a supported MuJoCo task"):
@@ -578,7 +578,7 @@ def test_run_dir_state_never_loses_a_run(tmp_path: Path) -> None:
     with pytest.raises(FdivError, match="non-empty directory"):
         run_dir_state(other, cfg, timesteps=10)
     zero = _seed_zero(tmp_path / "zero")
-    with pytest.raises(FdivError, match="got 'zero'"):
+    with pytest.raises(FdivError, match='got "zero"'):
         run_dir_state(zero, cfg, timesteps=10)
     assert run_dir_state(js, cfg, timesteps=64, force=True) == ("new", 0)  # --force replaces the run's files
     assert not (js / "progress.csv").exists() and not (js / "config.json").exists()

@@ -36,7 +36,7 @@ from tabular_fdiv.errors import FdivError
 from tabular_fdiv.mujoco.runlogs import (DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING, EXPERT_ALGOS,
                                          EXPERT_CHECKPOINT, EXPERT_CONFIG, EXPERT_PROGRESS, EXPERT_RESUME_KEYS,
                                          IMITATION_SCALES, PROGRESS, REWARD_TIMINGS, check_task, config_mismatch,
-                                         convergence, expert_references, load_curves)
+                                         convergence, expert_references, load_config, load_curves)
 
 __all__ = ["ExpertSpec", "RunSpec", "SweepPlan", "plan_sweep", "expert_state", "run_state", "run_sweep",
            "STATES", "run_until_converged", "CONVERGENCE_LOG"]
@@ -202,10 +202,13 @@ def run_state(spec: RunSpec) -> tuple[str, int]:
         return "new", 0
     try:
         old = inputs.json_text(cfg_path.read_text(encoding="utf-8"), f"out: {cfg_path}")
+    except FdivError:  # a key given twice: its own message
+        raise
     except (OSError, ValueError, UnicodeDecodeError) as e:
         raise FdivError(f"out: cannot read {cfg_path}: {type(e).__name__}") from None
     if not isinstance(old, dict):
         raise FdivError(f"out: {cfg_path} is not a run's config")
+    load_config(out)  # every field's type and range, in one line naming the file and the field
     bad = config_mismatch(old, spec.config())
     if bad is not None:
         raise FdivError(f"out: {str(out)!r} holds a run started with {bad[0]}={bad[1]!r}, not {bad[2]!r}; "
@@ -407,7 +410,7 @@ def _execute(plan: SweepPlan, todo_experts: list[ExpertSpec], todo_runs: list[Ru
             raise FdivError(f"cpus_per_run: {cpus_per_run} CPUs per run, but the Ray cluster has {total:g}")
         expert_fn = ray.remote(_expert_job)
         vim_fn = ray.remote(_vim_job)
-        box = ray.remote(_EventBox).options(num_cpus=0).remote()
+        box: Any = ray.remote(_EventBox).options(num_cpus=0).remote()
         pending: dict[Any, tuple[str, dict[str, Any]]] = {}
         expert_refs: dict[str, Any] = {}
         for spec in todo_experts:

@@ -72,7 +72,7 @@ def variational_objective(div: str | Divergence, v_expert: torch.Tensor, v_learn
     with its boundary rule; ``g_f`` maps into ``dom f*``, so on a discriminator's output it is finite.
     """
     d = get_divergence(div)
-    return variational_bound_samples(d, d.g_f(v_expert), d.g_f(v_learner))
+    return variational_bound_samples(d, d.g_f(cast(Any, v_expert)), d.g_f(cast(Any, v_learner)))  # tensors too
 
 
 def imitation_reward(div: str | Divergence, v: Any, *, offset: float = 0.0) -> Any:

@@ -12,13 +12,13 @@ import json
 import math
 import os
 import time
-import zipfile
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 import numpy as np
 
 from tabular_fdiv.errors import FdivError
+from tabular_fdiv.mujoco.demos import load_demos
 from tabular_fdiv.mujoco.deps import PPO, BaseCallback, torch
 from tabular_fdiv.mujoco.runlogs import COLUMNS, EXPERT_EVAL_COLUMNS, EXTRA_COLUMNS, WEIGHT_COLUMNS
 
@@ -114,28 +114,6 @@ def check_run(timesteps: Any, seed: Any) -> None:
 def finite_or_none(x: float) -> float | None:
     """A logged mean return, or ``None`` where no episode has finished yet (the log holds nan)."""
     return float(x) if math.isfinite(float(x)) else None
-
-
-def load_demos(path: str | Path) -> dict[str, np.ndarray]:
-    """``observations`` and ``actions`` of a demonstration file: 2-D, numeric, finite, of equal length;
-    anything else is refused in one line naming the file."""
-    try:
-        with np.load(path) as z:
-            demos = {k: z[k] for k in ("observations", "actions")}
-    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as e:
-        raise FdivError(f"demos: cannot read {path}: {e or type(e).__name__}") from None
-    if demos["observations"].ndim != 2 or demos["actions"].ndim != 2 \
-            or len(demos["observations"]) != len(demos["actions"]):
-        raise FdivError(f"demos: expected 2-D observations and actions of equal length in {path}")
-    for k, x in demos.items():
-        if not np.issubdtype(x.dtype, np.number) or not len(x):
-            raise FdivError(f"demos: {k} in {path} must be a non-empty numeric array (got dtype {x.dtype}, "
-                            f"{len(x)} rows)")
-        bad = ~np.isfinite(x)
-        if bad.any():
-            row = int(np.flatnonzero(bad.any(axis=1))[0])
-            raise FdivError(f"demos: {k} in {path} must be finite (got {float(x[row][bad[row]][0])!r} in row {row})")
-    return demos
 
 
 def check_device(device: Any) -> str:

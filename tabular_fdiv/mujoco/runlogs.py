@@ -20,6 +20,8 @@ import numpy as np
 
 from tabular_fdiv import inputs
 from tabular_fdiv.errors import FdivError
+from tabular_fdiv.mujoco.runconfig import (IMITATION_SCALES, MUJOCO_TASKS, MUJOCO_VERSIONS, REWARD_TIMINGS,
+                                           check_task, load_config)
 
 __all__ = ["PROGRESS", "COLUMNS", "EXTRA_COLUMNS", "load_curves", "load_config", "find_runs", "group_curves",
            "interval_curves", "final_return", "IMITATION_SCALES", "DEFAULT_IMITATION_SCALE", "REWARD_TIMINGS",
@@ -30,7 +32,7 @@ __all__ = ["PROGRESS", "COLUMNS", "EXTRA_COLUMNS", "load_curves", "load_config",
            "MUJOCO_TASKS", "MUJOCO_VERSIONS", "check_task", "RUN_FILES", "EXPERT_FILES", "run_dir_state",
            "CONVERGENCE_SLOPE_FRACTION", "CONVERGENCE_TAIL", "GAIN_SHARE", "slope_interval", "convergence",
            "steps_to_gain", "mean_interval", "WEIGHTS", "WEIGHT_STATS", "WEIGHT_COLUMNS", "load_weights",
-           "weighting_ratio", "weighting_phases", "DEFAULT_ALPHA",
+           "weighting_ratio", "weighting_phases", "DEFAULT_ALPHA", "check_reported",
            "EXPERT_ALGOS", "EXPERT_EVAL", "EXPERT_EVAL_COLUMNS", "REFERENCE_SOURCE", "EXPERT_REFERENCES",
            "EXPERT_STOP_FRACTION", "PLATEAU_EVALS", "PLATEAU_GAIN", "expert_stop"]
 
@@ -70,14 +72,9 @@ PLATEAU_EVALS = 5
 PLATEAU_GAIN = 0.02
 #: ... or at its step budget.  ``expert.json`` says which (``stopped``).
 
-#: How the imitation term is scaled before mixing (see :mod:`tabular_fdiv.mujoco.training`): ``raw`` is the paper's
-#: formula; ``running`` divides it by its running standard deviation, so one alpha means the same for every
-#: divergence.
-IMITATION_SCALES = ("raw", "running")
+#: The imitation term's scale and the reward timing (:data:`~tabular_fdiv.mujoco.runconfig.IMITATION_SCALES`,
+#: :data:`~tabular_fdiv.mujoco.runconfig.REWARD_TIMINGS`) a run gets unless told otherwise.
 DEFAULT_IMITATION_SCALE = "running"
-#: When the imitation term is computed: once per rollout over every environment and step (by the
-#: discriminator just updated on it), or at each step over the environments (by the one before).
-REWARD_TIMINGS = ("rollout", "step")
 DEFAULT_REWARD_TIMING = "rollout"
 #: The share of the true reward in the generator's reward (section 6.2's alpha).
 DEFAULT_ALPHA = 0.2
@@ -131,56 +128,6 @@ def _validate_curve(path: Path, c: dict[str, np.ndarray]) -> dict[str, np.ndarra
             raise FdivError(f"runs: {path}: mean_true_return is nan after a finished episode "
                             f"(got nan in row {int(fin[0] + gap[0]) + 1})")
     return c
-
-
-#: The MuJoCo tasks the module trains and reads (gymnasium's MuJoCo families; ids ``<name>-v4`` or ``-v5``).
-MUJOCO_TASKS = ("Ant", "HalfCheetah", "Hopper", "Humanoid", "HumanoidStandup", "InvertedDoublePendulum",
-                "InvertedPendulum", "Pusher", "Reacher", "Swimmer", "Walker2d")
-MUJOCO_VERSIONS = ("v4", "v5")
-
-
-def check_task(env_id: Any, name: str = "env") -> str:
-    """A supported MuJoCo task id (:data:`MUJOCO_TASKS` with a version of :data:`MUJOCO_VERSIONS`), or a
-    one-line :class:`FdivError` naming the supported ones; no gymnasium needed."""
-    family, _, version = str(env_id).rpartition("-")
-    if not isinstance(env_id, str) or family not in MUJOCO_TASKS or version not in MUJOCO_VERSIONS:
-        raise FdivError(f"{name}: not a supported MuJoCo task (supported: {', '.join(MUJOCO_TASKS)}, each "
-                        f"-{' or -'.join(MUJOCO_VERSIONS)}) (got {env_id!r})"[:400])
-    return env_id
-
-
-def _check_int(path: Path, cfg: dict, key: str, lo: int) -> None:
-    if key in cfg:
-        v = cfg[key]
-        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-            raise FdivError(f"runs: {path}: {key} must be an integer >= {lo} (got {v!r})"[:300])
-
-
-def load_config(run: str | Path) -> dict:
-    """One run's ``config.json`` (env, divergence, alpha, seed, timesteps), validated: ``env`` a supported
-    MuJoCo task, ``divergence`` a string, ``seed``/``timesteps``/``n_envs`` integers, ``alpha`` in [0, 1],
-    ``shift`` a boolean, ``imitation_scale``/``reward_timing`` known names."""
-    path = Path(run) / "config.json"
-    try:
-        cfg = inputs.json_text(path.read_text(encoding="utf-8"), f"runs: {path}")
-    except (OSError, json.JSONDecodeError, UnicodeDecodeError, RecursionError) as e:
-        raise FdivError(f"runs: cannot read {path}: {type(e).__name__}") from None
-    if not isinstance(cfg, dict) or not isinstance(cfg.get("env"), str) or not isinstance(cfg.get("divergence"), str):
-        raise FdivError(f"runs: {path} must be an object with string keys env and divergence")
-    check_task(cfg["env"], f"runs: {path}: env")
-    _check_int(path, cfg, "seed", 0)
-    _check_int(path, cfg, "timesteps", 1)
-    _check_int(path, cfg, "n_envs", 1)
-    if "alpha" in cfg:
-        a = cfg["alpha"]
-        if isinstance(a, bool) or not isinstance(a, (int, float)) or not 0.0 <= a <= 1.0:
-            raise FdivError(f"runs: {path}: alpha must be a number in [0, 1] (got {a!r})"[:300])
-    if "shift" in cfg and not isinstance(cfg["shift"], bool):
-        raise FdivError(f"runs: {path}: shift must be true or false (got {cfg['shift']!r})"[:300])
-    for key, names in (("imitation_scale", IMITATION_SCALES), ("reward_timing", REWARD_TIMINGS)):
-        if key in cfg and cfg[key] not in names:
-            raise FdivError(f"runs: {path}: {key} must be one of {', '.join(names)} (got {cfg[key]!r})"[:300])
-    return cfg
 
 
 def config_mismatch(old: dict, new: dict, keys: dict[str, Any] | None = None) -> tuple[str, Any, Any] | None:
@@ -353,7 +300,8 @@ SAME_SETTINGS = ("alpha", "imitation_scale", "shift")
 
 
 def run_dirs(runs: str | Path | Iterable[str | Path], name: str = "runs") -> list[Path]:
-    """A results directory (every run below it) or a list of run directories, as run directories."""
+    """A results directory (every run below it) or a list of run directories, as run directories, each one
+    reportable (:func:`check_reported`): what every report reads its runs through."""
     if isinstance(runs, (str, Path)):
         root = Path(runs)
         if not root.is_dir():
@@ -362,8 +310,23 @@ def run_dirs(runs: str | Path | Iterable[str | Path], name: str = "runs") -> lis
         if not found:
             raise FdivError(f"{name}: no logged runs (folders with config.json and progress.csv) under it "
                             f"(got {str(root)!r})")
-        return found
-    return [Path(r) for r in runs]
+    else:
+        found = [Path(r) for r in runs]
+    for run in found:
+        check_reported(run)
+    return found
+
+
+def check_reported(run: str | Path) -> dict[str, np.ndarray]:
+    """A run's curves (:func:`load_curves`, after its config: :func:`load_config`), refused where no row
+    holds a finite return: a log of nan only (no episode ever finished) has nothing to report.  A nan row
+    before the first finished episode is the log's rule and stays."""
+    load_config(run)
+    c = load_curves(run)
+    if not np.isfinite(c["mean_true_return"]).any():
+        raise FdivError(f"runs: {Path(run) / PROGRESS}: mean_true_return has no finite value in its "
+                        f"{len(c['steps'])} rows (no finished episode logged); a run is reported once one has")
+    return c
 
 
 def check_stats(level: float, n_boot: int) -> None:
@@ -483,6 +446,8 @@ def run_dir_state(out: str | Path, config: dict[str, Any], *, timesteps: int, fo
         old = inputs.json_text(cfg_path.read_text(encoding="utf-8"), f"out: {cfg_path}")
     except (OSError, ValueError, UnicodeDecodeError, RecursionError) as e:
         if not force:
+            if isinstance(e, FdivError):  # a key given twice: its own message
+                raise
             raise FdivError(f"out: cannot read {cfg_path}: {type(e).__name__}; --force replaces the run") from None
         old = None
     if not isinstance(old, dict):  # JSON null, a list, a number: not a config (None also after --force)
@@ -493,7 +458,7 @@ def run_dir_state(out: str | Path, config: dict[str, Any], *, timesteps: int, fo
         load_config(out)  # its types (a "seed": "zero" is refused here)
     bad = None if old is None else config_mismatch(old, config, EXPERT_RESUME_KEYS if expert else RESUME_KEYS)
     if old is None or bad is not None:
-        if not force:
+        if not force and bad is not None:  # (old is None only after --force)
             raise FdivError(f"out: {str(out)!r} holds {kind} started with {bad[0]}={bad[1]!r}, not {bad[2]!r}; "
                             "use another directory, or --force to replace it")
         _clear(out, names)
@@ -503,7 +468,14 @@ def run_dir_state(out: str | Path, config: dict[str, Any], *, timesteps: int, fo
     steps = _logged_steps(log) if log.is_file() else 0
     ckpts = (EXPERT_CHECKPOINT,) if expert else RUN_CHECKPOINTS
     has_ckpt = all((out / c).is_file() for c in ckpts)
-    if steps >= int(timesteps) and not expert:
+    if steps >= int(timesteps) and not expert:  # nothing to train: only the budget it was run with is done
+        budget = old.get("timesteps")  # with a checkpoint a larger budget resumes (the log may run ahead of it)
+        if budget is not None and (budget > int(timesteps) if has_ckpt else budget != int(timesteps)):
+            if not force:
+                raise FdivError(f"out: {str(out)!r} holds a run of timesteps={budget} logged to {steps:,} steps, "
+                                f"not timesteps={int(timesteps)}; use another directory, or --force to replace it")
+            _clear(out, names)
+            return "new", 0
         return ("resume" if has_ckpt else "done"), steps
     if has_ckpt:
         return "resume", steps

@@ -52,8 +52,8 @@ class VIMCallback(RolloutCallback):
         qs = torch.tensor([0.1, 0.5, 0.9], dtype=torch.float64)
         row = [int(self.num_timesteps), self.updates, batch, -objective, self.wrapper.offset]
         for v in (v_e, v_l):
-            g = self.div.g_f(v.double())
-            for x in (g, self.div.f_star(g)):
+            g = cast(torch.Tensor, self.div.g_f(cast(Any, v.double())))  # the registry's formulas take tensors too
+            for x in (g, cast(torch.Tensor, self.div.f_star(cast(Any, g)))):
                 row.append(float(x.mean()))
                 row.extend(float(q) for q in torch.quantile(x, qs))
         return row
@@ -149,7 +149,8 @@ def _resume(out: Path, model: Any, wrapper: VIMRewardVecEnv, opt: torch.optim.Op
     opt.load_state_dict(state["opt"])
     wrapper.sync()
     if "rms" in state:
-        wrapper.rms.mean, wrapper.rms.var, wrapper.rms.count = (np.float64(x) for x in state["rms"])
+        mean, var, count = (np.float64(x) for x in state["rms"])
+        wrapper.rms.mean, wrapper.rms.var, wrapper.rms.count = cast(Any, mean), cast(Any, var), float(count)
         wrapper.set_scale(float(state["scale"]))
     if "rng" in state:
         rng.bit_generator.state = state["rng"]

@@ -49,7 +49,7 @@ def alpha_row(root: Path | None) -> dict[str, Any]:
     from .mujoco import alpha_ablation
 
     abl = None if root is None else Path(root).parent / "alpha0"
-    if abl is None or not abl.is_dir() or not find_runs(abl) or not Path(root).is_dir():
+    if root is None or abl is None or not abl.is_dir() or not find_runs(abl) or not Path(root).is_dir():
         return not_run("no logged alpha = 0 runs beside the main sweep")
     v = alpha_ablation(abl, root)
     decided = sum(r["reading"] != "undecided" for r in v["rows"])

@@ -151,7 +151,7 @@ def negate(x: bool | None) -> bool | None:
     return None if x is None else not x
 
 
-def argmin(values: Sequence[float], margin: Margin = EXACT) -> tuple[int, ...]:
+def argmin(values: Iterable[float], margin: Margin = EXACT) -> tuple[int, ...]:
     """The indices tied for the least value under the margin (one index when the minimum is strict)."""
     vals = [float(v) for v in values]
     if not vals:

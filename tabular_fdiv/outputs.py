@@ -106,7 +106,7 @@ class Destination:
     path: Path
     field: str = "out"
     force: bool = False
-    on_commit: Callable[[], None] | None = None
+    on_commit: Callable[[], object] | None = None  # called after the rename; its value is ignored
 
     @contextmanager
     def staged(self, suffix: str = "") -> Iterator[Path]:
@@ -138,7 +138,7 @@ class Destination:
         """The temporary file opened for writing (``"w"`` text, ``"wb"`` bytes); committed on success."""
         if mode not in ("w", "wb"):
             raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
-        with self.staged() as tmp, open(tmp, mode, **({"encoding": "utf-8"} if mode == "w" else {})) as fh:
+        with self.staged() as tmp, (open(tmp, "w", encoding="utf-8") if mode == "w" else open(tmp, "wb")) as fh:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())

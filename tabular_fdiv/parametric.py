@@ -311,7 +311,8 @@ def gradient(problem: Any, family: PolicyFamily, theta: np.ndarray, div: str | D
         g = _state_action_gradient(problem, family, d, pi, dpi)
     elif level == "trajectory" and chain is not None:
         parts = ((chain.reverse, _rkl_gradient), (chain.forward, _kl_gradient))
-        g = sum(w * part(problem, family, pi, dpi) for w, part in parts if w)  # 1.0 * x and 0 + x are exact
+        terms = [w * part(problem, family, pi, dpi) for w, part in parts if w]  # 1.0 * x is exact
+        g = sum(terms[1:], terms[0])
     else:
         raise FdivError(f"gradient: exact gradients for levels {', '.join(OBJECTIVE_LEVELS)} "
                         "(trajectory: records with a chain-rule recursion, kl, rkl and jeffreys)")

@@ -167,12 +167,12 @@ def _improve(ev: _Evaluator, choice: np.ndarray, value: float, sizes: np.ndarray
                     cands.append(c)
         if not cands:
             break
-        cands = np.array(cands)
-        vals = ev(cands)
+        batch = np.array(cands)
+        vals = ev(batch)
         j = int(np.argmin(vals))
         if not vals[j] < value:
             break
-        choice, value = cands[j], float(vals[j])
+        choice, value = batch[j], float(vals[j])
     return choice, value
 
 

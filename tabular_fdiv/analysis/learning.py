@@ -213,7 +213,7 @@ def _vim_cost(d: Divergence, V: np.ndarray, S: int, A: int) -> np.ndarray:
 def f_vim_exact_batch(problem: Problem, div: str | Divergence, thetas: np.ndarray, *,
                       iterations: int = 200, lr: float = 0.5, lr_w: float = 0.5, w_steps: int = 20,
                       mapping: str | None = None,
-                      progress: Progress | None = None) -> tuple[np.ndarray, np.ndarray]:
+                      progress: Progress | None = None) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
     """Exact f-VIM for many initial angles at once (the H3 experiment vectorised over seeds).
 
     The same updates as :func:`f_vim` with ``exact=True``, on a leading batch axis.

@@ -275,7 +275,8 @@ class OccupancyProgram:
         expr, extra = perspective_cvx(div, self.p, y)
         self.X = X
         self.program = cp.Problem(cp.Minimize(expr), cons + extra)
-        if not self.program.is_dcp(dpp=True):  # pragma: no cover - a guard on the construction
+        # cvxpy types its compute_once decorator Callable[[T], R], which drops is_dcp's dpp parameter
+        if not self.program.is_dcp(dpp=True):  # type: ignore[call-arg]  # pragma: no cover - a guard
             raise FdivError(f"certify: the program for {div.key} is not DPP")
 
     # -------------------------------------------------------------- pins

@@ -166,7 +166,12 @@ class Divergence:
         numpy warning.  Pass a :class:`Ratio` instead of ``(p, q)`` to share the
         ratio between several divergences.
         """
-        r = p if isinstance(p, Ratio) else Ratio.of(p, q)
+        if isinstance(p, Ratio):
+            r = p
+        elif q is None:
+            raise TypeError("terms: q is required unless p is a Ratio")
+        else:
+            r = Ratio.of(p, q)
         with _limits():
             if self.perspective is not None:
                 out = np.array(self.perspective(r), dtype=float)

@@ -172,6 +172,7 @@ def claim_row(claim: PaperClaim, ctx: StudyContext, outcomes: Mapping[str, Seque
     if claim.id not in outcomes:
         raise FdivError(f"claim: {claim.id}'s study did not run (stage {claim.stage!r})")
     v = verdict(outcomes[claim.id])
+    assert claim.measured is not None  # a claim without a row has a study, hence measured (__post_init__)
     return head | {"measured": claim.measured(ctx, v), "verdict": v["verdict"], "readings": v["readings"],
                    "where_holds": where_label(v), "ties": v["ties"], "default_reading": v["default"],
                    "outcomes": v["outcomes"]} | tail

@@ -238,7 +238,8 @@ def dagger_search(step: float = 1e-3, **params: float) -> DaggerSearch:
     objective prefers the learner that leaves while reverse KL penalises it.  ``params`` are the other
     keyword arguments of :func:`dagger_counterexample`.
     """
-    base = {"length": 4, "horizon": 8, "expert_drift": 1e-3, "expert_wobble": 0.1, "learner_drift": 0.99} | params
+    base: dict[str, Any] = {"length": 4, "horizon": 8, "expert_drift": 1e-3, "expert_wobble": 0.1,
+                            "learner_drift": 0.99} | params
     base.pop("sloppy_wobble", None)
     d = base["expert_drift"]
     wobbles = np.round(np.arange(step, 1.0 - d - step / 2, step), 12)

@@ -31,7 +31,7 @@ from ..analysis.evaluate import (
     sweep_eps,
 )
 from ..occupancy import state_distribution
-from ..policy import get_noise
+from ..policy import ProductClass, get_noise
 from ..problems.record import Problem
 
 __all__ = ["sweep_bandit", "SwitchPoints", "bandit_switch_points", "SWITCH_NOISES", "SWITCH_STEP", "SWITCH_TIE",
@@ -199,7 +199,7 @@ def bandit_switch_points(divergences: str | Sequence[str | Divergence] | None = 
                 return _bandit_values(e, model, [_d], level)[0]
 
             reps = [_tied(scan[k, j])[0] for j in range(pts.size)]
-            switches = []
+            switches: list[dict[str, Any]] = []
             for j in range(pts.size - 1):
                 old, new = reps[j], reps[j + 1]
                 if old == new:
@@ -281,10 +281,13 @@ def gridworld_reading(problem: Problem, result: ClassResult | None = None) -> di
     layout = problem.layout
     if layout is None or layout.start is None or layout.centre is None:
         raise FdivError("problem: the gridworld reading needs a grid layout with a start and a centre")
+    pc = problem.policy_class
+    if not isinstance(pc, ProductClass):
+        raise FdivError("policy class: the gridworld reading needs a per-state class (one option per state)")
     keys = ("rkl", "js", "kl")
     r = result if result is not None else evaluate_class(problem, divergences=",".join(keys))
     mdp, start, mid = problem.mdp, layout.start, layout.centre
-    starts = {k: mdp.actions[problem.policy_class.choices(r.optimal[k])[start]] for k in keys}
+    starts = {k: mdp.actions[pc.choices(r.optimal[k])[start]] for k in keys}
     enters = {k: int(np.argmax(mdp.P[start, mdp.actions.index(a)])) == mid for k, a in starts.items()}
     centre = {k: float(state_distribution(mdp, problem.policies.pi[r.optimal[k]])[mid]) for k in keys}
     labels = starts["rkl"] in ("left", "right") and starts["js"] == "up" and starts["kl"] == "up"
@@ -293,4 +296,4 @@ def gridworld_reading(problem: Problem, result: ClassResult | None = None) -> di
     return {"start_actions": starts, "enters_centre": enters, "centre_mass": centre,
             "expert_centre_mass": float(state_distribution(mdp, problem.expert)[mid]),
             "labels_match": labels, "through_centre": through, "verdict": verdict, "rule": GRIDWORLD_RULE,
-            "optima": {k: problem.policy_class.name_of(int(r.optimal[k])) for k in keys}}
+            "optima": {k: pc.name_of(int(r.optimal[k])) for k in keys}}

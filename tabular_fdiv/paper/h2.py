@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 import math
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
@@ -54,7 +54,7 @@ class H2Result:
 
     def mean(self, key: str) -> np.ndarray:
         """Mean estimate per policy (``inf`` if any repetition is infinite; ``-inf`` wins over ``inf``)."""
-        return extended_mean(self.estimates[key], axis=1)
+        return np.asarray(extended_mean(self.estimates[key], axis=1))  # [policies]: an array already
 
     def std(self, key: str) -> np.ndarray:
         """Standard deviation of the estimates per policy (0 where they are all infinite)."""
@@ -119,6 +119,10 @@ def f_at_one(key: str) -> float:
         return 0.0
 
 
+@overload
+def extended_mean(x: np.ndarray, axis: None = None) -> float: ...
+@overload
+def extended_mean(x: np.ndarray, axis: int) -> np.ndarray | float: ...
 def extended_mean(x: np.ndarray, axis: int | None = None) -> np.ndarray | float:
     """Mean over extended reals, never ``nan``: any ``-inf`` gives ``-inf``, else any ``inf`` gives ``inf``.
 
@@ -552,8 +556,10 @@ def _seed_statistics(space: Mapping[str, tuple], seed: int, samples: int, R: int
             for ev in space["evaluation"]:
                 if (lo, hi, ev) not in done:
                     e = _estimates(d, samples, cp, cq, keys, lo, hi, pairs=ev == "held-out")
-                    done[lo, hi, ev] = _statistics(e, truth[key], d.f_at_one, w_out if ev == "held-out" else w_in,
-                                                   k_pref)
+                    w = w_out if ev == "held-out" else w_in
+                    if w is None:  # h2_study refuses held-out evaluation below 4 repetitions before this
+                        raise FdivError(f"repeats: held-out evaluation needs at least 4 repetitions, got {R}")
+                    done[lo, hi, ev] = _statistics(e, truth[key], d.f_at_one, w, k_pref)
                 out[box, B, ev, key] = done[lo, hi, ev]
     return out
 
@@ -566,7 +572,9 @@ def _reading_outcome(r: int, reading: Mapping[str, Any], measured: Mapping[tuple
 
     at = (reading["env"], reading["box"], reading["bound"], reading["evaluation"])
     sk = (reading["policies"], reading["statistic"])
-    stat, diff, cells = {}, {}, {}
+    stat: dict[str, dict[str, Any]] = {}
+    diff: dict[str, dict[str, Any]] = {}
+    cells: dict[str, bool | None] = {}
     for key in H2_DIVERGENCES:
         a = measured[(*at, key)][sk]
         pooled = a.mean(axis=0)

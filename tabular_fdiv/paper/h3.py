@@ -157,6 +157,7 @@ def outcome(problem: Problem, pi: np.ndarray, *, threshold: float = COLLAPSE_SHA
         raise FdivError("outcome: the problem has no modes (collapsed / interpolating / balanced need them)")
     tol = SHARE if tol is None else tol
     sa = state_action_distribution(problem.mdp, np.asarray(pi, dtype=float))
+    assert modes.scope is not None  # Modes.__post_init__ fills in the default scope
     total = float(np.sum(sa, where=modes.scope))
     frac = np.einsum("msa,sa->m", modes.masks, sa) / total if total > 0 else np.zeros(len(modes.names))
     k = int(np.argmax(frac))
@@ -182,7 +183,8 @@ def outcome(problem: Problem, pi: np.ndarray, *, threshold: float = COLLAPSE_SHA
 
 
 # ------------------------------------------------------------------ basins
-def landscape_slice(problem: Problem, family: Any) -> tuple[Callable[[np.ndarray], np.ndarray], int, str | None]:
+def landscape_slice(problem: Problem,
+                    family: Any) -> tuple[Callable[[float | np.ndarray], np.ndarray], int, str | None]:
     """``(lift, k, label)``: angles ``x[K]`` to parameters ``theta[K, dim]``, the moving coordinate, the label.
 
     One-parameter families: the angle itself (``label`` ``None``).  Larger families: the slice of
@@ -496,7 +498,8 @@ def h3_basin_study(env: str = "bandit", *, readings: Mapping[str, Sequence[Any]]
         raise FdivError(f"env: the H3 basin study knows {', '.join(H3_READINGS)}, got {env!r}")
     space = dict(H3_READINGS[env] if readings is None else readings)
     combos = grid(**space)
-    rows, outs = [], {cid: [] for cid in H3_CLAIMS}
+    rows: list[dict[str, Any]] = []
+    outs: dict[str, list[Outcome]] = {cid: [] for cid in H3_CLAIMS}
     slice_label = None
     for n, reading in enumerate(combos):
         pb = _reading_problem(env, reading)
@@ -579,8 +582,8 @@ def h3_experiment(problem: Problem, *, algos: Sequence[str] = ("rkl-vim", "js-vi
     per = int(iterations)  # work units per algorithm: iterations (vectorised) or seeds x iterations
     total = len(algos) * per
 
-    def tick(k: int, algo: str) -> Progress:
-        return lambda done, of, _stage: progress(k * per + round(done * per / max(of, 1)), total, algo)
+    def tick(report: Progress, k: int, algo: str) -> Progress:
+        return lambda done, of, _stage: report(k * per + round(done * per / max(of, 1)), total, algo)
 
     def kind(pi: np.ndarray) -> str | None:
         return None if problem.modes is None else outcome(problem, pi)["outcome"]
@@ -592,7 +595,7 @@ def h3_experiment(problem: Problem, *, algos: Sequence[str] = ("rkl-vim", "js-vi
             inits = np.stack([np.random.default_rng(s).uniform(-math.pi, math.pi, size=family.dim)
                               for s in range(int(seeds))])
             final, _, _ = f_vim_exact_batch(problem, algo[:-4], inits, iterations=iterations, lr=lr, mapping=mapping,
-                                            progress=None if progress is None else tick(k, algo))
+                                            progress=None if progress is None else tick(progress, k, algo))
             for seed, th in enumerate(final):
                 pi = family.policy(th)
                 c, mode, share = problem.classify(pi)

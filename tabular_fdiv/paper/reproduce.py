@@ -73,7 +73,7 @@ class Settings:
     h3_iterations: int = _sized(300, quick=60)
     sweep_steps: int = _sized(49, quick=13)
     rollouts: int = _sized(30, quick=15)
-    mujoco_runs: str = "results/mujoco/main"
+    mujoco_runs: str = str(committed_results() / "main")  # relative to the package: a wheel ships the logs
 
     @classmethod
     def quick(cls, seed: int = 0) -> "Settings":
@@ -106,7 +106,7 @@ def run_experiments(settings: Settings, progress: Callable[..., None] | None = N
     weights = dict(STAGES)
     scale = total / sum(weights.values())
     start = {name: round(scale * sum(w for n, w in STAGES[:i])) for i, (name, _) in enumerate(STAGES)}
-    current = {"name": None}
+    current: dict[str, str | None] = {"name": None}
 
     def step(name: str) -> None:
         """The previous stage is done (its claims' studies run, then reported whole), ``name`` starts."""
@@ -137,7 +137,7 @@ def run_experiments(settings: Settings, progress: Callable[..., None] | None = N
     step("H1 gridworld")
     out["h1_grid"] = evaluate_class(g, divergences=keys)
     step("control noise sweep")
-    out["sweep"] = sweep_bandit(np.linspace(0.01, 0.49, settings.sweep_steps), divergences=keys)
+    out["sweep"] = sweep_bandit(np.linspace(0.01, 0.49, settings.sweep_steps).tolist(), divergences=keys)
     step("H2 estimation")
     out["h2"] = h2_experiment(g, divergences=keys, samples=settings.h2_samples, repeats=settings.h2_repeats,
                               estimator=settings.h2_estimator, seed=settings.seed, max_policies=settings.h2_policies,
@@ -300,7 +300,7 @@ def _logged_runs(path: str | None) -> list[Path]:
     if path is not None and not runs:
         raise FdivError(f"mujoco_runs: no logged runs (folders with config.json and progress.csv) under {str(path)!r}")
     try:
-        group_curves(runs)
+        group_curves([*runs])  # a list[str | Path] (a list parameter is invariant)
         for r in runs:
             int(load_config(r)["timesteps"])
         if runs:
@@ -346,11 +346,12 @@ def reproduce_report(out: str | Path | None = None, *, quick: bool = False, seed
         only where figures are written).
     """
     seed = check_seed(seed)
+    dest: Any = out  # the checked DirDestination where figures are written
     if figures:
         from .. import outputs
 
         names = [f"{fid}.{ext}" for fid in FIGURE_IDS for ext in ("png", "pdf")] + ["report.html"]
-        out = outputs.output_dir(default_out(quick) if out is None else out, "out", force=force, files=names)
+        dest = outputs.output_dir(default_out(quick) if out is None else out, "out", force=force, files=names)
     _logged_runs(mujoco_runs)
     settings = (Settings.quick(seed) if quick else Settings(seed=seed)).with_runs(mujoco_runs)
     from .report_html import StageClock, write_report_html
@@ -358,9 +359,9 @@ def reproduce_report(out: str | Path | None = None, *, quick: bool = False, seed
     clock = StageClock(progress)
     data = run_experiments(settings, clock)
     with clock.stage("figures"):
-        figs = write_figures(data, out) if figures else []
+        figs = write_figures(data, dest) if figures else []
     with clock.stage("claims"):
         result = {"figures": figs, "claims": claims(data), "settings": asdict(settings)}
     if figures:  # the whole run on one self-contained page beside the figures
-        result["report_html"] = str(write_report_html(result, out, stages=clock.times(), quick=quick))
+        result["report_html"] = str(write_report_html(result, dest, stages=clock.times(), quick=quick))
     return result

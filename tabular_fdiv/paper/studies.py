@@ -34,6 +34,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..errors import FdivError
 from ..problems.bandit import bandit
 from ..problems.gridworld import gridworld
 from ..analysis.evaluate import evaluate_class
@@ -50,7 +51,8 @@ __all__ = ["h1_bandit_study", "h1_gridworld_study", "control_noise_study", "dagg
 #: The gridworld layouts read: S and T in the middle column (the paper's cartoon), or in opposite corners.
 GRIDWORLD_LAYOUTS = {"centre": ((2, 1), (0, 1)), "corner": ((2, 0), (0, 2))}
 #: The readings a quick run evaluates (declared, not drawn): the default and one change of each choice.
-GRIDWORLD_QUICK_SAMPLE = ({}, {"layout": "corner"}, {"horizon": 8}, {"centre_action": "left"}, {"last_step": "up"})
+GRIDWORLD_QUICK_SAMPLE: tuple[dict[str, Any], ...] = (
+    {}, {"layout": "corner"}, {"horizon": 8}, {"centre_action": "left"}, {"last_step": "up"})
 #: The expert's last step (in the cells from which its mode paths enter T): ``into T`` (the factory's) or ``up``.
 LAST_STEPS = ("into T", "up")
 
@@ -63,8 +65,10 @@ def h1_bandit_study(eps0: float = 0.28) -> list[Outcome]:
     out = []
     for r in grid(noise=["uniform", "uniform_other"], level=["state_action", "trajectory"]):
         b = bandit(eps=eps0, noise=r["noise"])
-        res = evaluate_class(b, level=r["level"], divergences="rkl,js,kl")
-        best = {k: [res.names[i] for i in argmin(res.values[k])] for k in ("rkl", "js", "kl")}
+        res = evaluate_class(b, level=r["level"], divergences="rkl,js,kl", keep_values=True)
+        values = res.values
+        assert values is not None  # keep_values=True keeps every value
+        best = {k: [res.names[i] for i in argmin(values[k])] for k in ("rkl", "js", "kl")}
         holds = set(best["rkl"]) <= {"A", "B"} and best["js"] == ["M"] and best["kl"] == ["M"]
         out.append(Outcome(r, r == {"noise": "uniform", "level": "state_action"}, holds,
                            {"optimum": {k: "=".join(v) for k, v in best.items()}}))
@@ -81,9 +85,12 @@ def with_last_step(problem: Problem, last_step: str = "into T") -> Problem:
         raise ValueError(f"last_step: unknown reading {last_step!r} (known: {', '.join(LAST_STEPS)})")
     if last_step == "into T":
         return problem
+    layout, spec = problem.layout, problem.class_spec
+    if layout is None or spec is None:
+        raise FdivError("problem: the last-step reading needs a gridworld (a grid layout and a class spec)")
     mdp, expert = problem.mdp, np.array(problem.expert, dtype=float)
-    terminal = next(s for s, m in problem.layout.marks.items() if m == "T")
-    noise, eps = get_noise(problem.class_spec.noise), problem.class_spec.eps
+    terminal = next(s for s, m in layout.marks.items() if m == "T")
+    noise, eps = get_noise(spec.noise), spec.eps
     up = mdp.actions.index("up")
     for s in range(mdp.n_states):
         if s == terminal:

@@ -101,9 +101,9 @@ def toytext_mdp(env: Any, horizon: int) -> tuple[FiniteMDP, np.ndarray, np.ndarr
     target[copied] = S + np.arange(copied.size)
 
     dest = np.where(entries.done, target[entries.nxt], entries.nxt)
-    R = np.zeros(S_total * A)
-    np.add.at(R, entries.src, entries.prob * entries.rew)
-    R = R.reshape(S_total, A)
+    flat = np.zeros(S_total * A)
+    np.add.at(flat, entries.src, entries.prob * entries.rew)
+    R = flat.reshape(S_total, A)
     absorbing = np.zeros(S_total, dtype=bool)
     absorbing[:S] = made
     absorbing[S:] = True
@@ -257,9 +257,9 @@ def _table_transitions(src: np.ndarray, dest: np.ndarray, prob: np.ndarray, abso
     rows sum to one within 1e-9; the MDP's check must never trip on rounding).
     """
     if float(S) * A * S <= SPARSE_MIN_ENTRIES:
-        P = np.zeros((S * A, S))
-        np.add.at(P, (src, dest), prob)
-        P = P.reshape(S, A, S)
+        rows = np.zeros((S * A, S))
+        np.add.at(rows, (src, dest), prob)
+        P = rows.reshape(S, A, S)
         for x in np.flatnonzero(absorbing):
             P[x] = 0.0
             P[x, :, x] = 1.0

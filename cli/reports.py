@@ -406,10 +406,22 @@ def divergence_report(env: str | None = None, mdp: str | Path | None = None,
     return out
 
 
-#: What one occupancy entry ``x_t(s, a)`` costs in a cvxpy program (variable, flow and noise constraints,
-#: canonicalisation, the solver): peak traced memory of tabular_fdiv.analysis.certify.occupancy_program measured at
-#: 17-30 KB per entry on gridworlds of 1,920-8,640 entries (roughly linear); rounded up.
-CVX_BYTES_PER_ENTRY = 32 * 1024
+#: What one coefficient of the occupancy program's flow map costs: the map ``x_t(s, a) -> n_{t+1}(s')`` has
+#: ``T x (S * A) x S`` coefficients as cvxpy canonicalises it (the parameterised occupancy X = FREE V + PIN n
+#: times P, dense in ``s'`` whether the MDP is stored dense or sparse), and they dominate the program's memory.
+#: Peak traced memory of ``fdiv optimize --class stochastic --time-indexed`` (kl, js, tv, rkl alike) on
+#: gridworlds: 3x3 T = 10, 20, 40: 2.31, 3.64, 6.40 MB (421 B a coefficient over the base); 5x5 T = 10, 20:
+#: 11.6, 23.2 MB (465 B); 10x10 T = 5 (dense P): 79.0 MB (395 B); 20x20 T = 5 (sparse P, 6,372 non-zeros):
+#: 1,248 MB (390 B).  The previous model, 32 KiB an occupancy entry, was 2.8-7.3x these peaks on small
+#: grids and 0.21x on the 20x20 one (it grows with S^2 A T, not S A T).
+CVX_BYTES_PER_FLOW_COEFFICIENT = 400
+#: The program's memory at any size (cvxpy's structures; the 3x3 grid's intercept: 0.95 MB).
+CVX_BASE_BYTES = 1 << 20
+
+
+def cvx_program_bytes(horizon: int, n_states: int, n_actions: int) -> float:
+    """The estimated peak memory of one occupancy program (:data:`CVX_BYTES_PER_FLOW_COEFFICIENT`)."""
+    return CVX_BASE_BYTES + float(horizon) * n_states * n_actions * n_states * CVX_BYTES_PER_FLOW_COEFFICIENT
 
 #: The levels ``fdiv optimize`` answers at: the paper's objective (state-action, by convex programs) and the
 #: trajectory (kl and rkl, by exact recursions).
@@ -518,8 +530,9 @@ def _state_action_optimum(problem: Problem, d: Any, klass: str, max_nodes: int |
     from tabular_fdiv.analysis import certify
 
     m = problem.mdp
-    require("horizon", float(m.horizon) * m.n_states * m.n_actions * CVX_BYTES_PER_ENTRY,
-            f"a convex program over {m.horizon} x {m.n_states} x {m.n_actions} occupancy entries")
+    require("horizon", cvx_program_bytes(m.horizon, m.n_states, m.n_actions),
+            f"a convex program over {m.horizon} x {m.n_states} x {m.n_actions} occupancy entries "
+            f"({m.horizon} x {m.n_states * m.n_actions} x {m.n_states} flow coefficients)")
     if klass == "stochastic":
         r = certify.occupancy_program(problem, d)
         out: dict[str, Any] = {"value": r.exact_value, "lower_bound": r.lower_bound, "certified": bool(

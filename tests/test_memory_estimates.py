@@ -42,6 +42,7 @@ CASES: list[tuple[str, str, str]] = [
     ("divergence", "30x30-T80", f"divergence {_grid(30, 30, 80)} --learner uniform"),
     ("optimize", "3x3-T40", "optimize --env gridworld --horizon 40 --divergence kl --class stochastic --time-indexed"),
     ("optimize", "5x5-T40", f"optimize {_grid(5, 5, 40)} --divergence kl --class stochastic --time-indexed"),
+    ("optimize", "10x10-T5", f"optimize {_grid(10, 10, 5)} --divergence js --class stochastic --time-indexed"),
     ("estimate", "3x3-N2000", "estimate --env gridworld --horizon 20 --samples 2000 --repeats 20 --max-policies 50"),
     ("estimate", "3x3-N8000", "estimate --env gridworld --horizon 20 --samples 8000 --repeats 20 --max-policies 50"),
     ("landscape", "10x10-P200", f"landscape {_grid(10, 10, 20)} --points 200"),
@@ -57,13 +58,8 @@ CASES: list[tuple[str, str, str]] = [
 #: Cases that take several seconds under tracemalloc.
 SLOW: set[str] = {"export-45x45", "h3-15x15-S10", "sweep-3x3-T40-steps4", "train-30x30-T80", "divergence-30x30-T80",
                   "occupancy-40x40-T80"}
-#: Cases whose estimate is known to be off, with the measured ratio (estimate / peak).
-XFAIL: dict[str, str] = {
-    "optimize-3x3-T40": "cli/reports.py CVX_BYTES_PER_ENTRY (32 KiB) is 7.3x the traced peak here (about 4.5 KiB "
-                        "an entry for kl at 1,440 entries; the solver's own allocations are not traced)",
-    "optimize-5x5-T40": "cli/reports.py CVX_BYTES_PER_ENTRY (32 KiB) is 2.8x the traced peak here (about 12 KiB an "
-                        "entry for kl at 4,000 entries; the solver's own allocations are not traced)",
-}
+#: Cases whose estimate is known to be off, with the measured ratio (estimate / peak): none.
+XFAIL: dict[str, str] = {}
 
 
 def _params() -> list:

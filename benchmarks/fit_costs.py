@@ -27,8 +27,8 @@ PATHS = ("shared", "per_policy")
 
 def grid(quick: bool) -> list[tuple[bool, int, int, int]]:
     """(sparse, S, n, T) cases; T shrinks with the work so every case runs in well under a second."""
-    dense = [(False, S, n, 100 if S * n <= 10_000 else 20) for S in (9, 30, 100, 300, 1000)
-             for n in (1, 16, 256, 1024) if S * S * n <= 3e7]
+    dense = [(False, S, n, T) for S in (9, 30, 100, 300, 1000) for n in (1, 16, 256, 1024)
+             for T in ((10, 100) if S * n <= 10_000 else (10, 20)) if S * S * n <= 3e7]
     sparse = [(True, S, n, 100 if S <= 10_000 else 10) for S in (100, 1000, 10_000, 100_000) for n in (1, 8)
               if S * n <= 2e5]
     cases = dense + sparse
@@ -55,7 +55,7 @@ def measure(cases: list[tuple[bool, int, int, int]], repeat: int) -> list[dict]:
 
 def fit(rows: list[dict]) -> dict[tuple[bool, str], tuple[float, ...]]:
     out = {}
-    for sparse in (False, True):
+    for sparse in sorted({r["sparse"] for r in rows}):
         for p in PATHS:
             sel = [r for r in rows if r["sparse"] == sparse]
             X = np.array([cost_features(r["mdp"], r["n"], r["T"])[p] for r in sel], dtype=float)
@@ -69,9 +69,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--only", choices=("dense", "sparse"), help="measure and fit one storage kind only")
     args = ap.parse_args()
+    cases = [c for c in grid(args.quick) if args.only is None or c[0] == (args.only == "sparse")]
     with threadpool_limits(1, user_api="blas"):
-        rows = measure(grid(args.quick), args.repeat)
+        rows = measure(cases, args.repeat)
     for r in rows:
         s = r["seconds"]
         print(f"{'sparse' if r['sparse'] else 'dense '} S={r['S']:>6} n={r['n']:>5} T={r['T']:>3}: "

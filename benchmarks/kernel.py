@@ -33,6 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 from threadpoolctl import threadpool_info, threadpool_limits
 
+from tabular_fdiv.mdp import FiniteMDP
 from tabular_fdiv.occupancy import backward_induction, choose_product, cost_to_go, policy_value, state_per_time
 from tabular_fdiv.problems.random_mdps import random_mdp, random_sparse_mdp
 
@@ -100,11 +101,17 @@ def dense_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
         f" ({choose_product(m, n, T)} product)")
 
 
-def copy_bandwidth(repeat: int) -> float:
+def bandwidths(repeat: int) -> tuple[float, float]:
+    """(copy, read) bandwidth in bytes per second, best of ``repeat``, one thread, 256 MiB arrays.
+
+    Copy: ``np.copyto`` counted as read + written bytes (STREAM's convention).  Read: the faster of a sum and
+    a dot product over one array (the product's matrix is read, not written, so its floor is a read stream).
+    """
     a = np.ones(32 << 20)
     b = np.empty_like(a)
-    best = min(_timed(lambda: np.copyto(b, a)) for _ in range(repeat))
-    return 2 * a.nbytes / best
+    copy = min(_timed(lambda: np.copyto(b, a)) for _ in range(repeat))
+    read = min(min(_timed(lambda: np.add.reduce(a)), _timed(lambda: np.dot(a, a))) for _ in range(repeat))
+    return 2 * a.nbytes / copy, a.nbytes / read
 
 
 def _timed(fn: Callable[[], Any]) -> float:
@@ -113,32 +120,62 @@ def _timed(fn: Callable[[], Any]) -> float:
     return time.perf_counter() - t0
 
 
+def banded_sparse_mdp(rng: np.random.Generator, S: int, A: int, T: int, successors: int, width: int) -> FiniteMDP:
+    """A sparse MDP like :func:`random_sparse_mdp` whose successors lie within ``width`` states of ``s``
+    (cyclically): the same sizes, local column indices (a grid's or a chain's kind of structure)."""
+    rows = np.repeat(np.arange(S * A), successors)
+    cols = (np.repeat(np.arange(S), A * successors) + rng.integers(-width, width + 1, S * A * successors)) % S
+    p = rng.dirichlet(np.ones(successors), S * A).ravel()
+    return FiniteMDP(sp.csr_array((p, (rows, cols)), shape=(S * A, S)), np.full(S, 1.0 / S), T, name="banded")
+
+
+def floor_row(work: str, m: FiniteMDP, pi: np.ndarray, seconds: float, bw: tuple[float, float]) -> None:
+    """The engine's time per step against the bandwidth floor of one step ``y = P_pi^T x``.
+
+    Bytes per step: the matrix read once (values 8 B + 32-bit column 4 B per stored entry, 32-bit row
+    pointers), ``x`` read once, ``y`` written once; floor = bytes read / read bandwidth + bytes written /
+    copy bandwidth.  The engine's time is the whole call over T steps, forming ``P_pi^T`` included.
+    """
+    T, S = m.horizon, m.n_states
+    MT = m.policy_matrix(pi, transposed=True)
+    build = min(_timed(lambda: m.policy_matrix(pi, transposed=True)) for _ in range(3))
+    read, written = MT.nnz * 12 + (S + 1) * 4 + S * 8, S * 8
+    floor = read / bw[1] + written / bw[0]
+    step = seconds / T
+    goal(work, 1 / 1.3)
+    ROWS.append((work, floor / step,
+                 f"{step * 1e3:.2f} ms a step (forming P_pi^T once: {build * 1e3:.1f} ms of the call) vs floor "
+                 f"{floor * 1e3:.2f} ms ({(read + written) / 2**20:.1f} MiB a step; read {bw[1] / 1e9:.1f} GB/s, "
+                 f"copy {bw[0] / 1e9:.1f} GB/s measured in this run; ratio = floor / time, "
+                 f"so {step / floor:.2f}x the floor)"))
+
+
 def sparse_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
     T = 100
-    for S in ((1000,) if quick else (1000, 100_000)):
-        m = random_sparse_mdp(rng, S, 4, T, successors=10)
+    bw = bandwidths(repeat) if not quick else (0.0, 0.0)
+    cases: list[tuple[str, int, Callable[[], FiniteMDP]]] = [
+        ("random successors", 1000, lambda: random_sparse_mdp(rng, 1000, 4, T, successors=10))]
+    if not quick:
+        cases += [("random successors", 100_000, lambda: random_sparse_mdp(rng, 100_000, 4, T, successors=10)),
+                  ("successors within 64 states", 100_000,
+                   lambda: banded_sparse_mdp(rng, 100_000, 4, T, successors=10, width=64))]
+    for kind, S, make in cases:
+        m = make()
         pi = rng.dirichlet(np.ones(4), S)
-        agree(state_per_time(m, pi), scipy_ppi_loop(m.transitions, m.rho0, pi, T), f"sparse S = {S}")
+        agree(state_per_time(m, pi), scipy_ppi_loop(m.transitions, m.rho0, pi, T), f"sparse S = {S}, {kind}")
         con: dict[str, Callable[[], Any]] = {"engine": lambda: state_per_time(m, pi),
-               "scipy.sparse P_pi loop": lambda: scipy_ppi_loop(m.transitions, m.rho0, pi, T)}
+                                             "scipy.sparse P_pi loop": lambda: scipy_ppi_loop(m.transitions,
+                                                                                              m.rho0, pi, T)}
         for path in ("shared", "per_policy"):
             con[path] = partial(state_per_time, m, pi, product=path)
         t = race(con, repeat if S <= 1000 else max(2, repeat // 2))
         faster = min(t["shared"], t["per_policy"])
         chosen = choose_product(m, 1, T)
-        row(f"one policy, sparse S = {S:,}, 10 successors", t, "engine", "scipy.sparse P_pi loop",
+        row(f"one policy, sparse S = {S:,}, 10 {kind}", t, "engine", "scipy.sparse P_pi loop",
             f" ({chosen} chosen, {t[chosen] / faster:.2f}x the faster path)")
         if S == 100_000:
-            MT = m.policy_matrix(pi, transposed=True)
-            step_bytes = MT.nnz * 12 + (S + 1) * 4 + 2 * S * 8
-            bw = copy_bandwidth(repeat)
-            step = (t["engine"]) / T
-            goal("sparse S = 100,000 against the memory-bandwidth floor (time per step / floor)", 1 / 1.3)
-            ROWS.append(("sparse S = 100,000 against the memory-bandwidth floor (time per step / floor)",
-                         (step_bytes / bw) / step,
-                         f"{step * 1e3:.2f} ms a step vs floor {step_bytes / bw * 1e3:.2f} ms "
-                         f"({step_bytes / 2**20:.1f} MiB a step, copy bandwidth {bw / 1e9:.1f} GB/s; "
-                         f"ratio = floor / time, so 1/{(step / (step_bytes / bw)):.2f}x the floor)"))
+            floor_row(f"sparse S = 100,000, {kind}, against the memory-bandwidth floor (floor / time per step)",
+                      m, pi, t["engine"], bw)
 
 
 def mdptoolbox_rows(rng: np.random.Generator, repeat: int) -> None:

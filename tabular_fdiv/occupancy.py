@@ -80,10 +80,11 @@ PRODUCTS = ("auto", "shared", "per_policy")
 
 #: Cost-model constants, seconds per unit of each feature of :func:`cost_features`, fitted by non-negative
 #: least squares to timings of both paths across S = 10^2..10^5 (``python benchmarks/fit_costs.py`` measures,
-#: fits and prints them; one BLAS thread, a 2-core x86 machine with OpenBLAS).  Keys: (sparse, path).
+#: fits and prints them; one BLAS thread, a 2-core x86 machine with OpenBLAS; the dense ones re-fitted with
+#: ``--only dense --repeat 30`` on a shared machine, T = 10 and 100).  Keys: (sparse, path).
 _COSTS: dict[tuple[bool, str], tuple[float, ...]] = {
-    (False, "shared"): (4.49e-09, 1.77e-10, 6.79e-11, 7.63e-06),
-    (False, "per_policy"): (7.42e-10, 1.99e-10, 3.02e-06),
+    (False, "shared"): (2.43e-09, 1.46e-10, 1.03e-10, 4.63e-06),
+    (False, "per_policy"): (5.15e-10, 2.44e-10, 1.14e-06),
     (True, "shared"): (0.0, 2.37e-09, 1.68e-09, 5.89e-06),
     (True, "per_policy"): (2.12e-08, 1.36e-09, 1.94e-06),
 }
@@ -94,9 +95,9 @@ _PER_POLICY_SHARE = 0.25
 def cost_features(mdp: FiniteMDP, n: int, steps: int) -> dict[str, tuple[float, ...]]:
     """The work of ``steps`` propagation steps for ``n`` policies along each path, as counts (see :data:`_COSTS`).
 
-    Dense ``shared``: joint entries ``steps n S A``, matrix-vector entries
-    ``steps S A S`` (n = 1), matrix-matrix multiply-adds ``steps n S A S`` (n > 1),
-    calls ``steps``.  Dense ``per_policy``: ``n S A S`` to form the ``P_pi``,
+    Dense ``shared``: joint entries ``steps n S A``, matrix entries read
+    ``steps S A S`` (every step reads ``P`` once, whatever n), matrix-matrix
+    multiply-adds ``steps n S A S`` (n > 1), calls ``steps``.  Dense ``per_policy``: ``n S A S`` to form the ``P_pi``,
     ``steps n S^2`` to multiply, calls ``steps``.  Sparse (``nnz`` stored
     entries) ``shared``: ``steps n S A``, ``steps nnz`` (n = 1), ``steps n nnz``
     (n > 1), ``steps``; sparse ``per_policy``: ``n nnz`` to form each
@@ -109,7 +110,7 @@ def cost_features(mdp: FiniteMDP, n: int, steps: int) -> dict[str, tuple[float, 
         nnz = float(mdp.nnz)
         return {"shared": (steps * n * S * A, steps * nnz * one, steps * n * nnz * (not one), steps),
                 "per_policy": (n * nnz, steps * n * nnz, steps * n)}
-    return {"shared": (steps * n * S * A, steps * S * A * S * one, steps * n * S * A * S * (not one), steps),
+    return {"shared": (steps * n * S * A, steps * S * A * S, steps * n * S * A * S * (not one), steps),
             "per_policy": (n * S * A * S, steps * n * S * S, steps)}
 
 

@@ -498,67 +498,32 @@ def plot_cmd(
 def compare_cmd(
     results: Annotated[Path, typer.Option("--results", help="A results directory (a sweep's --out).")],
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the bootstrap.")] = 0,
+    markdown: Annotated[bool, typer.Option("--markdown", help="Print the full tables as markdown (the README's).")]
+    = False,
     as_json: JsonOpt = False,
 ) -> None:
     """Final returns (mean of the last 10% of logged points per seed), a bootstrap 95% interval of RKL - JS per
     task, better / similar / worse / undecided, against the paper's statement; Welch's t interval beside it.
     A task where either side has a run that has not converged reads "undecided (not converged)", and the
-    runs are named; steps to 90% of each run's final gain per task and divergence, with intervals."""
+    runs are named; steps to 90% of each run's final gain per task and divergence, with intervals.  The
+    terminal tables fit 80 columns (short task names and numbers); --json and --markdown hold the full text."""
     from tabular_fdiv.mujoco.runlogs import CONVERGENCE_SLOPE_FRACTION, CONVERGENCE_TAIL, GAIN_SHARE
-    from tabular_fdiv.paper.mujoco import mujoco_verdict
+    from tabular_fdiv.paper.mujoco import compare_markdown, mujoco_verdict
 
     _check_results(results)
+    if as_json and markdown:
+        raise FdivError("markdown: --json and --markdown each print the whole result; give one")
+    if markdown:
+        print("\n".join(compare_markdown(results, seed=seed)))
+        return
     doc = _nan_to_none(mujoco_verdict(results, seed=seed))
     if _emitted_json(doc, as_json):
         return
     from rich.console import Console
-    from rich.table import Table
 
-    con = Console()
-    t = Table(title=f"RKL-VIM against JS-VIM (GAIL): verdict {doc['verdict']}", title_justify="left")
-    for c in ("task", "steps", "seeds", "RKL", "JS", "RKL - JS", "95% interval", "reading", "Welch t 95%", "paper"):
-        t.add_column(c, justify="left" if c in ("task", "reading", "Welch t 95%", "paper") else "right")
-    for r in doc["tasks"]:
-        lo, hi = r["interval"]
-        wl, wh = r["welch_interval"]
-        t.add_row(r["task"], f"{r['steps']:,}", f"{len(r['seeds']['rkl'])}/{len(r['seeds']['js'])}",
-                  _num(r["mean"]["rkl"], "{:.4g}"), _num(r["mean"]["js"], "{:.4g}"), _num(r["difference"], "{:+.4g}"),
-                  "-" if lo is None else f"[{lo:.4g}, {hi:.4g}]", r["reading"],
-                  "-" if wl is None else f"[{wl:.4g}, {wh:.4g}] {r['welch_reading']}", r["paper"] or "-")
-    con.print(t)
-    t = Table(title=f"convergence: slope of return over the last {CONVERGENCE_TAIL:.0%} of each run's steps "
-                    f"(per 100k steps, 95% interval); converged if the interval holds 0 or |slope| <= "
-                    f"{CONVERGENCE_SLOPE_FRACTION:.0%} of expert - random", title_justify="left")
-    for c in ("task", "run", "steps", "slope", "95% interval", "tolerance", "converged", "why"):
-        t.add_column(c, justify="left" if c in ("task", "run", "converged", "why") else "right")
-    for r in doc["tasks"]:
-        for div in ("rkl", "js"):
-            for c in r["convergence"][div]:
-                lo, hi = c["interval"]
-                t.add_row(r["task"], f"{div}-seed{c['seed']}", f"{c['steps']:,}", _num(c["slope_per_100k"], "{:+.4g}"),
-                          "-" if lo is None else f"[{lo:+.4g}, {hi:+.4g}]", _num(c["tolerance_per_100k"], "{:.4g}"),
-                          {True: "yes", False: "no", None: "-"}[c["converged"]], c["reason"])
-    con.print(t)
-    t = Table(title=f"steps to {GAIN_SHARE:.0%} of each run's own final gain (mean over seeds, 95% interval)",
-              title_justify="left")
-    for c in ("task", "RKL", "RKL 95%", "JS", "JS 95%", "RKL - JS Welch 95%"):
-        t.add_column(c, justify="left" if c == "task" else "right")
-    for r in doc["tasks"]:
-        g = r["steps_to_gain"]
-        cells = []
-        for div in ("rkl", "js"):
-            m, lo, hi = g[div]["mean_interval"]
-            cells += [_num(m, "{:,.0f}"), "-" if lo is None else f"[{lo:,.0f}, {hi:,.0f}]"]
-        dl, dh = r["steps_to_gain_difference"]
-        t.add_row(r["task"], *cells, "-" if dl is None else f"[{dl:+,.0f}, {dh:+,.0f}]")
-    con.print(t)
-    for r in doc["tasks"]:
-        if r["unconverged"]:
-            con.print(f"{r['task']}: undecided (not converged): "
-                      + ", ".join(Path(x).name for x in r["unconverged"]), soft_wrap=True)
-    con.print(f"from Welch's intervals: {doc['welch']['verdict']}")
-    con.print(f"budget {doc['budget']:,} steps = {doc['budget_fraction']:.0%} of the "
-              f"{doc['reference_budget']:,}-step reference (the paper states none)")
+    from .mujoco_tables import render_compare
+
+    render_compare(doc, Console(), tail=CONVERGENCE_TAIL, fraction=CONVERGENCE_SLOPE_FRACTION, share=GAIN_SHARE)
 
 
 @mujoco_app.command("weights")

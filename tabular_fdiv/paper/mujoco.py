@@ -23,9 +23,9 @@ from ..mujoco.runlogs import (CONVERGENCE_SLOPE_FRACTION, CONVERGENCE_TAIL, GAIN
                               final_returns_by_task, find_runs, load_config, load_curves, mean_interval,
                               readings_text, row_rng, run_dirs, steps_to_gain, task_key, welch_interval)
 
-__all__ = ["SETTINGS", "mujoco_markdown", "run_speeds", "PAPER_MUJOCO", "PAPER_BUDGET", "REFERENCE_BUDGET",
-           "compare_final_returns", "mujoco_verdict", "alpha_ablation", "UNCONVERGED", "weighting_comparison",
-           "VANILLA_VARY", "THRESHOLD_SHARE"]
+__all__ = ["SETTINGS", "committed_results", "RESULTS_PACKAGE_DIR", "mujoco_markdown", "run_speeds", "PAPER_MUJOCO",
+           "PAPER_BUDGET", "REFERENCE_BUDGET", "compare_final_returns", "compare_markdown", "mujoco_verdict",
+           "alpha_ablation", "UNCONVERGED", "weighting_comparison", "VANILLA_VARY", "THRESHOLD_SHARE"]
 
 #: Section 6.2: RKL-VIM "converges to a higher value" on Ant, Hopper, HalfCheetah; "similar" on the others.
 PAPER_MUJOCO = {"Ant": "better", "Hopper": "better", "HalfCheetah": "better",
@@ -38,6 +38,20 @@ REFERENCE_BUDGET = 1_000_000
 
 #: The reading of a task where either side has a run that has not converged.
 UNCONVERGED = "undecided (not converged)"
+
+#: Where the committed logs lie inside an installed package (the wheel's package data: ``results/mujoco`` of
+#: the checkout, its logs and expert summaries, mapped to ``tabular_fdiv/paper/mujoco_results``).
+RESULTS_PACKAGE_DIR = "mujoco_results"
+
+
+def committed_results() -> Path:
+    """The committed MuJoCo logs, found relative to the package, never the working folder: the package data
+    of an installed wheel (:data:`RESULTS_PACKAGE_DIR` beside this module), else the checkout's
+    ``results/mujoco`` beside the package (an editable install, or the source tree on the path)."""
+    here = Path(__file__).resolve().parent
+    shipped = here / RESULTS_PACKAGE_DIR
+    return shipped if shipped.is_dir() else here.parents[1] / "results" / "mujoco"
+
 
 #: The results directories under the root, and what each one is.
 SETTINGS = {
@@ -458,8 +472,10 @@ def _experts(root: Path) -> list[str]:
     return lines
 
 
-def _compare(root: Path) -> list[str]:
-    v = mujoco_verdict(root)
+def compare_markdown(root: str | Path, *, seed: int = 0) -> list[str]:
+    """``fdiv mujoco compare --markdown``: the README's tables of one results directory, every column in full
+    (task ids, each seed's final return, exact steps), as markdown lines."""
+    v = mujoco_verdict(root, seed=seed)
     lines = ["| task | steps | seeds RKL/JS | converged RKL/JS | RKL final (per seed) | JS final (per seed) "
              "| RKL − JS | bootstrap 95% CI: reading | Welch t 95% CI: reading | paper |",
              "|---|---|---|---|---|---|---|---|---|---|"]
@@ -523,10 +539,10 @@ def _ablation(root: Path, baseline: Path, vary: tuple[str, ...] = ()) -> list[st
     return lines
 
 
-def mujoco_markdown(root: str | Path = "results/mujoco") -> str:
+def mujoco_markdown(root: str | Path | None = None) -> str:
     """Every MuJoCo table of the README from the logs under ``root`` (one directory per :data:`SETTINGS`);
-    settings with no logged runs are named as not run."""
-    root = Path(root)
+    settings with no logged runs are named as not run.  ``root`` defaults to :func:`committed_results`."""
+    root = committed_results() if root is None else Path(root)
     out: list[str] = []
     main = root / "main"
     if main.is_dir():
@@ -539,7 +555,8 @@ def mujoco_markdown(root: str | Path = "results/mujoco") -> str:
         if not runs:
             out += [f"**{name}** ({what}): not run.", ""]
             continue
-        out += [f"**{name}** ({what}; `fdiv mujoco compare --results {d.as_posix()}`):", ""] + _compare(d) + [""]
+        out += [f"**{name}** ({what}; `fdiv mujoco compare --results {d.as_posix()}`):", ""]
+        out += compare_markdown(d) + [""]
         if name in ("alpha0", "alpha0-vanilla") and main.is_dir() and find_runs(main):
             vanilla = name == "alpha0-vanilla"
             out += [f"**The ablation against main** (`fdiv mujoco ablation --results {d.as_posix()} --baseline "

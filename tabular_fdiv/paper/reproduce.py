@@ -25,6 +25,7 @@ from ..analysis.learning import landscape, train
 from ..trajectory import sample_trajectories
 from .experiments import dagger_counterexample, dagger_search, steering_fits
 from .h1 import SWITCH_NOISES, SwitchPoints, bandit_switch_points, sweep_bandit
+from .mujoco import committed_results
 from .h2 import h2_experiment, h2_matrix_figure, h2_study, h2_study_quick
 from .h3 import h3_basin_study, h3_experiment
 from . import studies

@@ -403,7 +403,7 @@ ROWS: tuple[PaperClaim, ...] = (
     PaperClaim("mujoco-weighting", "section 6.2",
                "RKL heavily upweights states that the expert visits over the states that the learner visits",
                "per task, RKL's expert-over-learner weighting ratio above JS's by Welch's 95% interval over seeds",
-               row=_weighting_row, command="fdiv mujoco compare --results results/mujoco/main", readme="mujoco"),
+               row=_weighting_row, command="fdiv mujoco weights --results results/mujoco/main", readme="mujoco"),
     PaperClaim("mujoco-sluggish", "section 6.2", "RKL-VIM is slightly more sluggish (e.g. Ant)",
                "per task, RKL's steps to 90% of its own final gain above JS's by Welch's 95% interval (default: Ant)",
                row=_sluggish_row, command="fdiv mujoco compare --results results/mujoco/main", readme="mujoco"),

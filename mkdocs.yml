@@ -4,6 +4,12 @@ site_description: Exact analysis of imitation learning as f-divergence minimisat
 docs_dir: docs
 site_dir: site
 strict: true
+# the tutorials' code blocks marked exec="on" run when the site is built (markdown-exec); a block that fails
+# (an exception, a non-zero exit) is a warning, so the strict build fails; docs/hooks.py sets their environment
+hooks:
+  - docs/hooks.py
+exclude_docs: |
+  hooks.py
 theme:
   name: material
   font: false  # the system's fonts: the site loads nothing from elsewhere
@@ -17,6 +23,7 @@ theme:
       primary: indigo
 plugins:
   - search
+  - markdown-exec
   - mkdocstrings:
       default_handler: python
       handlers:

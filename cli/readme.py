@@ -188,33 +188,17 @@ SECTIONS: dict[str, Section] = {s.name: s for s in (
     # numbers are quoted in the prose and checked by tests/test_readings.py)
     Section("appendix-dre-seed1", "fdiv train --env bandit --algo dre --samples 100000 --seed 1",
             _fdiv("train", "--env", "bandit", "--algo", "dre", "--samples", "100000", "--seed", "1")),
-    # the README's five commands and the tutorials' outputs: the commands run when the tests check the blocks
+    # the README's five commands (two of them also in the tutorials, whose own blocks run when the site is built)
     Section("readme-bandit", "fdiv enumerate --env bandit --eps 0.28 --divergence rkl,js,kl",
             _fdiv("enumerate", "--env", "bandit", "--eps", "0.28", "--divergence", "rkl,js,kl")),
     Section("readme-switch", "fdiv sweep --env bandit --exact --divergence rkl,js,kl --noise uniform",
             _fdiv("sweep", "--env", "bandit", "--exact", "--divergence", "rkl,js,kl", "--noise", "uniform")),
     Section("readme-landscape", "fdiv landscape --env bandit --divergence rkl,js,kl",
             _fdiv("landscape", "--env", "bandit", "--divergence", "rkl,js,kl")),
-    Section("tutorial-occupancy", "fdiv occupancy --mdp examples/two_paths.json --policy left",
-            _fdiv("occupancy", "--mdp", "examples/two_paths.json", "--policy", "left")),
     Section("tutorial-divergence", "fdiv divergence --mdp examples/two_paths.json --learner left",
             _fdiv("divergence", "--mdp", "examples/two_paths.json", "--learner", "left")),
-    Section("tutorial-enumerate", "fdiv enumerate --mdp examples/two_paths.json --eps 0.1 --divergence kl,js --top 3",
-            _fdiv("enumerate", "--mdp", "examples/two_paths.json", "--eps", "0.1", "--divergence", "kl,js",
-                  "--top", "3")),
-    Section("tutorial-frozenlake-trajectory",
-            "fdiv optimize --env FrozenLake-v1 --horizon 8 --divergence kl,rkl --level trajectory --json",
-            _optima("--env", "FrozenLake-v1", "--horizon", "8", "--divergence", "kl,rkl", "--level", "trajectory"),
-            requires=("gymnasium",)),
-    Section("tutorial-frozenlake-nonslip",
-            "fdiv divergence --env FrozenLake-v1 --horizon 8 --env-arg is_slippery=false --learner uniform "
-            "--divergence kl,rkl,js,tv",
-            _fdiv("divergence", "--env", "FrozenLake-v1", "--horizon", "8", "--env-arg", "is_slippery=false",
-                  "--learner", "uniform", "--divergence", "kl,rkl,js,tv"), requires=("gymnasium",)),
     Section("tutorial-certify-optimize", "fdiv optimize --env gridworld --divergence rkl,js --json",
             _optima("--env", "gridworld", "--divergence", "rkl,js")),
-    Section("tutorial-certify-enumerate", "fdiv enumerate --env gridworld --divergence rkl,js --top 3",
-            _fdiv("enumerate", "--env", "gridworld", "--divergence", "rkl,js", "--top", "3")),
 )}
 
 _BLOCK = "<!-- generated: {name} -->\n{body}\n<!-- end generated: {name} -->"

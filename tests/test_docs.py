@@ -1,7 +1,7 @@
-"""The documentation site: mkdocs.yml names every page, the pages' links resolve, each tutorial command is
-followed by its output (a generated block, checked by tests/test_readme.py, so the tutorials run with the
-tests), quoted error lines are what the commands print, and ``mkdocs build --strict`` passes where the
-``docs`` extra is installed."""
+"""The documentation site: mkdocs.yml names every page, the pages' links resolve, each tutorial's code runs
+when the site is built (markdown-exec: a block that fails fails ``mkdocs build --strict``), quoted error
+lines are what the commands print, and ``mkdocs build --strict`` passes where the ``docs`` extra is
+installed."""
 
 import importlib.util
 import os
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from tabular_fdiv_cli.readme import DOCS, SECTIONS
+from tabular_fdiv_cli.readme import DOCS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -41,17 +41,56 @@ def test_page_links_resolve():
             assert (page.parent / target).resolve().exists(), f"{page.relative_to(ROOT)}: {target}"
 
 
-def test_every_tutorial_command_is_followed_by_its_output():
-    """Each ```bash command in a tutorial has the generated block of that very command right after it (the
-    blocks are rerun and compared by tests/test_readme.py, which makes the tutorials executed)."""
-    commands = 0
+_EXEC = re.compile(r'^```(console|python) exec="on"[^\n]*\n(.*?)^```', re.S | re.M)
+
+
+def test_every_tutorial_command_runs_when_the_site_is_built():
+    """Each tutorial's commands are blocks that markdown-exec runs during the build (the plugin is in
+    mkdocs.yml and in the docs extra), so a tutorial whose command fails fails the build; the one command left
+    as plain text is the reproduction's minutes-long first command, whose claims table is a generated block
+    (checked by the slow tests)."""
+    assert re.search(r"^plugins:\n(?:  - .*\n)*  - markdown-exec$", (ROOT / "mkdocs.yml").read_text(), re.M)
+    docs_extra = re.search(r"^docs = \[(.*?)\]$", (ROOT / "pyproject.toml").read_text(), re.S | re.M)
+    assert docs_extra and "markdown-exec" in docs_extra[1] and "tabular-fdiv[gym]" in docs_extra[1]
+    executed = {}
     for page in sorted((DOCS / "tutorials").glob("*.md")):
         text = page.read_text()
-        for m in re.finditer(r"```bash\n(fdiv [^\n]+)\n```\n\n<!-- generated: (\S+) -->", text):
-            cmd, name = m.groups()
-            assert SECTIONS[name].command.startswith(cmd.replace(" --json", "")), (page.name, cmd, name)
-            commands += 1
-    assert commands >= 6
+        blocks = _EXEC.findall(text)
+        executed[page.stem] = len(blocks)
+        for lang, body in blocks:
+            if lang == "console":  # one command per block, shown with its prompt
+                assert re.fullmatch(r"\$ fdiv [^\n]+\n", body), (page.name, body)
+        plain = re.findall(r"^```(?:bash|console|sh)\n(.*?)^```", text, re.S | re.M)
+        assert [b for b in plain if "fdiv" in b] == (["pip install . && fdiv reproduce\n"]
+                                                     if page.stem == "reproduce" else []), page.name
+        assert "<!-- generated: tutorial-" not in text, page.name  # their output is the build's now
+    assert executed == {"certify": 2, "frozenlake": 2, "own-mdp": 4, "reproduce": 1}, executed
+
+
+@pytest.mark.skipif(importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("markdown_exec") is None,
+                    reason="the docs extra is not installed (pip install '.[docs]')")
+def test_a_failing_tutorial_block_fails_the_build(tmp_path):
+    """The site's own plugin and hook settings on a one-page site: a command that exits 2 (its error line in the
+    build's log) aborts the strict build; the same page with a command that works builds."""
+    config = (ROOT / "mkdocs.yml").read_text()
+    hooks = re.search(r"^hooks:\n(?:  - .*\n)+", config, re.M)
+    assert hooks, "mkdocs.yml: no hooks"
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "mkdocs.yml").write_text("site_name: t\nstrict: true\n"
+                                         + hooks[0].replace("docs/hooks.py", str(DOCS / "hooks.py"))
+                                         + "plugins:\n  - markdown-exec\nmarkdown_extensions:\n"
+                                           "  - pymdownx.superfences\n")
+    env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}
+    for mdp, ok in ((ROOT / "examples" / "no-such.json", False), (ROOT / "examples" / "two_paths.json", True)):
+        (tmp_path / "docs" / "index.md").write_text(
+            f'# t\n\n```console exec="on" source="above" result="text"\n$ fdiv occupancy --mdp {mdp}\n```\n')
+        done = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict"], capture_output=True, text=True,
+                              cwd=tmp_path, env=env)
+        assert (done.returncode == 0) == ok, done.stderr[-2000:]
+        if not ok:
+            assert "exited with unexpected code 2" in done.stderr and "error: mdp: no such file" in done.stderr
+        else:
+            assert "rho_t(s)" in (tmp_path / "site" / "index.html").read_text()
 
 
 def test_the_figures_the_pages_show_are_committed():

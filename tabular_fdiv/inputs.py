@@ -82,9 +82,10 @@ def shown(value: Any, width: int = 80) -> str:
     return text if len(text) <= width else text[: width - 3] + "..."
 
 
-def fail(name: str, what: str, value: Any) -> FdivError:
-    """The one error form, ``NAME: WHAT (got VALUE)`` (the value as :func:`shown` spells it), to raise."""
-    return FdivError(f"{name}: {what} (got {shown(value)})")
+def fail(name: str, what: str, value: Any = None, *, got: str | None = None) -> FdivError:
+    """The one error form, ``NAME: WHAT (got VALUE)``, to raise: the value as :func:`shown` spells it, or
+    ``got`` as it is (a description where the value itself is too large to quote: ``shape (3, 2)``)."""
+    return FdivError(f"{name}: {what} (got {shown(value) if got is None else got})")
 
 
 _fail = fail

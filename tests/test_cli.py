@@ -149,7 +149,7 @@ BAD_FILES = [
     ({**GOOD, "transitions": [[[1.0], [1.0, 0.0]]]}, "transitions: must be a (non-ragged) array"),
     ({**GOOD, "initial": [-1.0]}, "initial[0]: must be non-negative"),
     ({**GOOD, "policies": {"a": [[0.5, 0.6]]}}, "policies.a[0]: must sum to 1"),
-    ({**GOOD, "policies": {"a": [[1.0]]}}, "policies.a: expected shape (1, 2)"),
+    ({**GOOD, "policies": {"a": [[1.0]]}}, "policies.a: must have shape (1, 2) (got shape (1, 1))"),
 ]
 
 
@@ -185,7 +185,7 @@ def test_check_json_and_files(tmp_path):
 
 
 @pytest.mark.parametrize("args, message", [
-    (("check", "--claim", "nope"), "claim: unknown id 'nope'"),
+    (("check", "--claim", "nope"), "claim: must be one of log-sum, "),
     (("check", "--cases", "0"), "cases: must be an integer in [1, 100000] (got 0)"),
 ])
 def test_check_bad_input(tmp_path, args, message):
@@ -264,7 +264,7 @@ def test_estimate_json():
 @pytest.mark.parametrize("args, message", [
     (("estimate", "--env", "bandit", "--estimator", "mle"), "estimator: unknown estimator 'mle'"),
     (("estimate", "--env", "bandit", "--samples", "0"), "samples: must be an integer >= 1"),
-    (("estimate", "--env", "bandit", "--mode", "x"), "mode: unknown sampling mode 'x'"),
+    (("estimate", "--env", "bandit", "--mode", "x"), "mode: must be one of rollouts, iid (got \"x\")"),
 ])
 def test_estimate_bad_input(args, message):
     res = run(*args)
@@ -298,7 +298,7 @@ def test_landscape_train_h3_json():
     (("train", "--env", "bandit", "--algo", "bc", "--iterations", "0"), "iterations: must be >= 1"),
     (("landscape", "--env", "bandit", "--points", "3"), "points: must be >= 8"),
     (("landscape", "--env", "bandit", "--mapping", "xyz"), "mapping: must be a permutation"),
-    (("h3", "--env", "bandit", "--algos", "foo"), "algo: unknown algorithm 'foo'"),
+    (("h3", "--env", "bandit", "--algos", "foo"), "algos: unknown algorithm 'foo'"),
 ])
 def test_learning_bad_input(args, message):
     res = run(*args)

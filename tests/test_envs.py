@@ -116,11 +116,11 @@ def test_json_round_trip(tmp_path):
     (lambda d: d.update(horizn=2), "unknown key 'horizn'"),
     (lambda d: d.update(horizon=True), r"horizon: must be an integer >= 1 \(got true\)"),
     (lambda d: d.update(horizon=0), r"horizon: must be an integer in \[1, 1000000\] \(got 0\)"),
-    (lambda d: d.update(initial=[0.5, 0.4]), r"initial: must sum to 1 \(tolerance 1e-09\), got"),
-    (lambda d: d.update(initial=[1.0, -0.0, 0.0]), r"initial: expected shape \(2,\)"),
+    (lambda d: d.update(initial=[0.5, 0.4]), r"initial: must sum to 1 within 1e-09 \(got 0\.9"),
+    (lambda d: d.update(initial=[1.0, -0.0, 0.0]), r"initial: must have shape \(2,\) \(got shape \(3,\)\)"),
     (lambda d: d["transitions"][0].__setitem__(1, [1.0]), "transitions: must be a .*array"),
     (lambda d: d["transitions"][1][1].__setitem__(0, -1.0), r"transitions\[1, 1, 0\]: must be non-negative"),
-    (lambda d: d["policies"].update(x=[[1.0, 0.0]]), r"policies.x: expected shape \(2, 2\)"),
+    (lambda d: d["policies"].update(x=[[1.0, 0.0]]), r"policies.x: must have shape \(2, 2\) \(got shape \(1, 2\)\)"),
     (lambda d: d["policies"].update(x=[[1.0, 0.0], [0.3, 0.3]]), r"policies.x\[1\]: must sum to 1"),
     (lambda d: d.update(policies={}), "policies: must be a non-empty object"),
     (lambda d: d.update(policies=[1]), "policies: must be a non-empty object"),
@@ -143,7 +143,7 @@ def test_json_file_errors(tmp_path):
     with pytest.raises(FdivError, match="top level .* must be an object"):
         load_mdp_json(tmp_path / "list.json")
     (tmp_path / "nan.json").write_text(json.dumps(_doc()).replace('"initial": [1.0, 0.0]', '"initial": [NaN, 1.0]'))
-    with pytest.raises(FdivError, match=r"initial\[0\]: must be finite, got nan"):
+    with pytest.raises(FdivError, match=r"initial\[0\]: must be finite \(got NaN\)"):
         load_mdp_json(tmp_path / "nan.json")
 
 

@@ -185,7 +185,7 @@ def test_conditional_ratio_estimates_pi_over_expert(rng):
     for method in ("tabular", "cvx", "kernel"):
         r = conditional_ratio(s, a, b, S, A, method=method, c=0.05, ridge=0.0)
         assert np.allclose(r, pi / star, rtol=0.05), method
-    with pytest.raises(FdivError, match="unknown DRE method"):
+    with pytest.raises(FdivError, match=r"method: must be one of tabular, cvx, kernel \(got "):
         conditional_ratio(s, a, b, S, A, method="nope")
 
 
@@ -355,7 +355,7 @@ def test_fixed_bound_boundary_rule():
 def test_an_empty_sample_is_refused_not_nan(fn):
     with pytest.raises(FdivError, match="p_counts: every repetition needs at least one sample"):
         fn("kl", np.array([[1, 2, 0], [0, 0, 0]]), np.array([[1, 1, 1], [1, 1, 1]]))
-    with pytest.raises(FdivError, match="q_counts: counts must be finite and >= 0"):
+    with pytest.raises(FdivError, match=r"q_counts\[[\d, ]+\]: counts must be finite and >= 0 \(got "):
         fn("kl", np.array([1, 2, 0]), np.array([1, -1, 1]))
 
 

@@ -22,18 +22,18 @@ def test_valid_mdp_is_frozen_and_read_only():
 
 
 @pytest.mark.parametrize("P, rho0, T, match", [
-    (np.full((2, 2), 0.5), R_OK, 1, r"transitions: expected shape \(S, A, S\)"),
-    (np.full((2, 2, 3), 1 / 3), R_OK, 1, r"transitions: expected shape"),
+    (np.full((2, 2), 0.5), R_OK, 1, r"transitions: must have shape \(S, A, S\) with S, A >= 1 \(got shape \(2, 2\)\)"),
+    (np.full((2, 2, 3), 1 / 3), R_OK, 1, r"transitions: must have shape \(S, A, S\)"),
     ([[[0.5, 0.5], [1.0]], [[0.5, 0.5], [0.5, 0.5]]], R_OK, 1, "transitions: must be a .*array"),
     (np.where(np.arange(8).reshape(2, 2, 2) == 0, math.nan, 0.5), R_OK, 1, r"transitions\[0, 0, 0\]: must be finite"),
     (np.array([[[1.5, -0.5], [0.5, 0.5]], [[0.5, 0.5], [0.5, 0.5]]]), R_OK, 1,
      r"transitions\[0, 0, 1\]: must be non-negative"),
-    (np.full((2, 2, 2), 0.4), R_OK, 1, r"transitions\[0, 0\]: must sum to 1 \(tolerance 1e-09\)"),
+    (np.full((2, 2, 2), 0.4), R_OK, 1, r"transitions\[0, 0\]: must sum to 1 within 1e-09 \(got 0\.8"),
     (P_OK, np.array([0.5, 0.6]), 1, r"initial: must sum to 1"),
-    (P_OK, np.array([1.0]), 1, r"initial: expected shape \(2,\)"),
+    (P_OK, np.array([1.0]), 1, r"initial: must have shape \(2,\) \(got shape \(1,\)\)"),
     (P_OK, np.array([math.inf, 0.0]), 1, r"initial\[0\]: must be finite"),
-    (P_OK, R_OK, 0, "horizon: must be an integer >= 1, got 0"),
-    (P_OK, R_OK, 2.5, "horizon: must be an integer >= 1, got 2.5"),
+    (P_OK, R_OK, 0, r"horizon: must be an integer >= 1 \(got 0\)"),
+    (P_OK, R_OK, 2.5, r"horizon: must be an integer >= 1 \(got 2\.5\)"),
     (P_OK, R_OK, "3", "horizon: must be an integer"),
 ])
 def test_bad_fields_are_named(P, rho0, T, match):
@@ -42,9 +42,9 @@ def test_bad_fields_are_named(P, rho0, T, match):
 
 
 def test_bad_labels():
-    with pytest.raises(FdivError, match="states: expected 2 labels, got 3"):
+    with pytest.raises(FdivError, match=r"states: must list 2 labels, one for each \(got \["):
         FiniteMDP(P_OK, R_OK, 1, states=("a", "b", "c"))
-    with pytest.raises(FdivError, match="actions: labels must be distinct"):
+    with pytest.raises(FdivError, match=r"actions: lists \"\w+\" more than once; give each once \(got \["):
         FiniteMDP(P_OK, R_OK, 1, actions=("a", "a"))
 
 

@@ -87,9 +87,9 @@ def test_sparse_validation_shape_and_missing_rows():
     with pytest.raises(FdivError, match=r"shape \(S\*A, S\)"):
         FiniteMDP(sp.csr_array(np.ones((5, 3)) / 3), np.full(3, 1 / 3), 2)
     M = sp.csr_array(np.vstack([np.eye(3)[[0, 1]], np.zeros((1, 3)), np.eye(3)[[2, 0, 1]]]))
-    with pytest.raises(FdivError, match=r"transitions\[1, 0\]: must sum to 1 .* got 0.0"):
+    with pytest.raises(FdivError, match=r"transitions\[1, 0\]: must sum to 1 within 1e-09 \(got 0\.0\)"):
         FiniteMDP(M, np.full(3, 1 / 3), 2)
-    with pytest.raises(FdivError, match="actions: expected 2 labels"):
+    with pytest.raises(FdivError, match=r"actions: must list 2 labels .* \(got 3 labels\)"):
         FiniteMDP(sp.csr_array(np.eye(3)[[0, 1, 2, 0, 1, 2]]), np.full(3, 1 / 3), 2, actions=("a", "b", "c"))
 
 

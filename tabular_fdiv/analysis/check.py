@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..divergences import NAMES, get_divergence
-from .. import outputs
+from .. import inputs, outputs
 from ..errors import FdivError
 from ..margins import Margin, compare
 from ..mdp import FiniteMDP
@@ -387,6 +387,13 @@ def _round_case(claim: Claim, d: str, case: Case) -> Case:
     return rounded if s.applicable and not s.holds() else case
 
 
+def claim_ids(claims: Iterable[str]) -> list[str]:
+    """Claim ids as given (``--claim``, repeatable): each one of :data:`CLAIM_IDS`, none twice."""
+    given = list(claims)
+    ids = [inputs.choice("claim", c, CLAIM_IDS, case_sensitive=True) for c in given]
+    return inputs.distinct("claim", ids, got=given)
+
+
 def run_checks(claims: Sequence[str] | None = None, *, cases: int = 200, seed: int = 0,
                progress: Callable[[int, int], None] | None = None) -> list[ClaimResult]:
     """Evaluate every (claim, tested divergence) pair; shrink a counterexample for each failure.
@@ -397,10 +404,7 @@ def run_checks(claims: Sequence[str] | None = None, *, cases: int = 200, seed: i
         seed: seed of the random MDPs and of the counterexample search.
         progress: called as ``progress(done, total)`` after each claim.
     """
-    ids = list(CLAIM_IDS) if not claims else list(claims)
-    for cid in ids:
-        if cid not in CLAIMS:
-            raise FdivError(f"claim: unknown id {cid!r} (known: {', '.join(CLAIM_IDS)})")
+    ids = list(CLAIM_IDS) if not claims else claim_ids(claims)
     pool = random_cases(cases, seed) + paper_cases(seed)
     sources: dict[str, Callable[[], list[Case]]] = {
         "mdp": lambda: pool,
@@ -446,12 +450,14 @@ def _problem_doc(case: Case) -> dict[str, Any]:
     A listed class (the bandit's) names the learner's member ``learner`` in place, so the
     class read back is the same list in the same order.
     """
+    if case.problem is None:
+        raise inputs.fail("case", "has no problem to write", case.label)
     doc = problem_to_json(case.problem)
     pols = doc["policies"]
     if doc["class"]["kind"] == "listed":
         same = [k for k, v in pols.items() if k != "expert" and np.allclose(v, case.learner, rtol=0, atol=1e-12)]
         if not same:
-            raise FdivError("learner: not a member of the listed class")
+            raise inputs.fail("learner", "must be a member of the listed class", got="a policy outside it")
         doc["policies"] = {("learner" if k == same[0] else k): v for k, v in pols.items()}
     else:
         doc["policies"] = pols | {"learner": np.asarray(case.learner, dtype=float).tolist()}
@@ -462,7 +468,7 @@ def write_counterexample(result: ClaimResult, out_dir: str | Path, *, force: boo
     """Write a failing case as a JSON MDP file with policies ``expert`` and ``learner``; return the path."""
     case = result.counterexample
     if case is None:
-        raise FdivError(f"counterexample: none for {result.claim.id}")
+        raise inputs.fail("counterexample", "there is none to write for this claim", result.claim.id)
     run = ""
     if case.problem is not None and case.run is not None:
         doc = _problem_doc(case)
@@ -486,12 +492,11 @@ def evaluate_file(claim_id: str, divergence: str, path: str | Path, seed: int | 
     """
     from ..problems.files import load_mdp_json
 
-    if claim_id not in CLAIMS:
-        raise FdivError(f"claim: unknown id {claim_id!r} (known: {', '.join(CLAIM_IDS)})")
+    claim_id = claim_ids([claim_id])[0]
     mdp, pols = load_mdp_json(path)
     for need in ("expert", "learner"):
         if need not in pols:
-            raise FdivError(f"policies: the file needs a policy named {need!r}")
+            raise inputs.fail("policies", f"must include a policy named {need!r}", sorted(pols))
     if seed is None:
         seed = int(mdp.name.rsplit("seed ", 1)[-1].rstrip(")")) if "seed " in mdp.name else 0
     claim = CLAIMS[claim_id]
@@ -500,7 +505,7 @@ def evaluate_file(claim_id: str, divergence: str, path: str | Path, seed: int | 
     run = {k: int(m.group(1)) for k in ("iterations", "samples")
            if (m := re.search(rf"\b{k} (\d+)", mdp.name))}
     if len(run) < 2:
-        raise FdivError(f"name: {path} must record the run as '(iterations N, samples M, rng seed K)'")
+        raise inputs.fail("name", f"{path} must record the run as '(iterations N, samples M, rng seed K)'", mdp.name)
     problem = load_problem(path)
     return _evaluate(claim, Case(mdp, problem.expert, pols["learner"], seed, str(path), problem=problem, run=run),
                      divergence)
@@ -541,10 +546,7 @@ def check_report(claims: Iterable[str] | None = None, *, cases: int = 200, seed:
     """
     cases = check_int("cases", cases, 1, MAX_CASES)
     seed = check_seed(seed)
-    ids = list(claims) if claims else None
-    for cid in ids or ():
-        if cid not in CLAIMS:
-            raise FdivError(f"claim: unknown id {cid!r} (known: {', '.join(CLAIM_IDS)})")
+    ids = claim_ids(claims) if claims else None
     if out is not None:  # checked before the work, and no counterexample of these claims replaced unless force
         existing = [p.name for cid in (ids or CLAIM_IDS) for p in sorted(Path(out).glob(f"{cid}--*.json"))
                     ] if Path(out).is_dir() else []

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import FdivError
+from .. import inputs
 from ..mdp import FiniteMDP
 from ..occupancy import Trajectories, enumerate_trajectories, state_action_distribution
 from ..policy import ProductClass
@@ -67,7 +67,7 @@ class Case:
     def trained(self, algo: str) -> TrainResult:
         """The algorithm's run on :attr:`problem` from the learner (cached per algorithm)."""
         if self.problem is None or self.run is None:
-            raise FdivError(f"case: {self.label} has no problem to train {algo!r} on")
+            raise inputs.fail("case", f"has no problem to train {algo!r} on", self.label)
         if algo not in self._runs:  # DRE starts from the learner; DAgger's start is an angle drawn from the seed
             self._runs[algo] = train(self.problem, algo, seed=self.rng_seed,
                                      init=learner_index(self) if algo == "dre" else None,
@@ -84,12 +84,14 @@ def learner_index(case: Case) -> int:
     """The index in the problem's per-state class of the case's learner (the run's ``pi_0``)."""
     pc = case.problem.policy_class if case.problem is not None else None
     if not isinstance(pc, ProductClass):
-        raise FdivError("policy class: the run needs a per-state class")
+        raise inputs.fail("class", "the run needs a per-state class",
+                          got="no class" if pc is None else f"a {type(pc).__name__}")
     choice = []
     for s, opts in enumerate(pc.options):
         hit = np.flatnonzero(np.all(np.abs(opts - case.learner[s]) <= 1e-12, axis=1))
         if hit.size == 0:
-            raise FdivError(f"learner: its row at state {s} is none of the class's options there")
+            raise inputs.fail(f"learner[{s}]", "must be one of the class's options at this state",
+                              [float(x) for x in case.learner[s]])
         choice.append(int(hit[0]))
     return int(pc.index(np.array(choice))[0])
 
@@ -104,11 +106,10 @@ def random_case(rng: np.random.Generator, S: int, A: int, T: int, sparsity: floa
 def random_cases(n: int, seed: int = 0, *, max_states: int = 3, max_actions: int = 3,
                  max_horizon: int = 3) -> list[Case]:
     """``n`` random small MDPs with an expert and a learner; every second one has exact zeros."""
-    if int(n) < 0:
-        raise FdivError(f"cases: must be >= 0, got {n!r}")
+    n = inputs.integer("cases", n, 0)
     rng = np.random.default_rng(seed)
     cases = []
-    for i in range(int(n)):
+    for i in range(n):
         S, A, T = (int(rng.integers(1, m + 1)) for m in (max_states, max_actions, max_horizon))
         A = max(A, 2) if S == 1 else A
         cases.append(random_case(rng, S, A, T, 0.35 if i % 2 else 0.0, seed * 1_000_003 + i, f"random {i}"))
@@ -144,6 +145,8 @@ RUN_SAMPLES = (1_000, 100_000)
 
 def _problem_case(problem: Problem, name: str, seed: int, samples: int, iterations: int = RUN_ITERATIONS) -> Case:
     pc = problem.policy_class
+    if not isinstance(pc, ProductClass):
+        raise inputs.fail("class", "the run needs a per-state class", got=f"a {type(pc).__name__}")
     init = int(np.random.default_rng(seed).integers(pc.size))  # what `fdiv train --algo dre --seed` starts from
     learner = pc.policies(pc.choices(init))[0]
     return Case(problem.mdp, problem.expert, learner, seed,

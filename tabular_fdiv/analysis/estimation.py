@@ -36,12 +36,12 @@ import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
+from .. import inputs
 from ..divergences import Divergence, get_divergence, variational_bound
-from ..errors import FdivError
 from ..mdp import FiniteMDP
 from ..occupancy import state_action_distribution
 from ..policy import as_policy_batch
@@ -63,6 +63,15 @@ __all__ = [
 SAMPLING_MODES = ("rollouts", "iid")
 
 
+def _needs(d: Divergence, attr: str) -> Callable[..., Any]:
+    """The divergence's optional formula ``attr`` (``f_star_prime``, ``g_f_prime``, ``f_star_cvx``), refused
+    naming the divergence where its row has none."""
+    fn = getattr(d, attr)
+    if fn is None:
+        raise inputs.fail("divergence", f"has no {attr}, which this estimator needs", d.key)
+    return cast(Callable[..., Any], fn)
+
+
 def check_positive(name: str, value: int) -> int:
     """An integer >= 1 (:func:`~tabular_fdiv.problems.record.check_int`)."""
     return check_int(name, value, 1)
@@ -79,8 +88,7 @@ def sample_state_actions(mdp: FiniteMDP, pi: np.ndarray, n: int, rng: np.random.
     i.e. i.i.d. from ``rho_pi(s, a)``.
     """
     n = check_positive("samples", n)
-    if mode not in SAMPLING_MODES:
-        raise FdivError(f"mode: unknown sampling mode {mode!r} (known: {', '.join(SAMPLING_MODES)})")
+    mode = inputs.choice("mode", mode, SAMPLING_MODES, case_sensitive=True)
     T = mdp.horizon
     if mode == "rollouts":
         states, actions = sample_trajectories(mdp, pi, -(-n // T), rng)
@@ -100,8 +108,7 @@ def sample_counts(mdp: FiniteMDP, pi: np.ndarray, n: int, repeats: int, rng: np.
     """
     R = check_positive("repeats", repeats)
     n = check_positive("samples", n)
-    if mode not in SAMPLING_MODES:
-        raise FdivError(f"mode: unknown sampling mode {mode!r} (known: {', '.join(SAMPLING_MODES)})")
+    mode = inputs.choice("mode", mode, SAMPLING_MODES, case_sensitive=True)
     if mode == "iid" or mdp.horizon == 1:
         rho = state_action_distribution(mdp, as_policy_batch(pi, mdp.n_states, mdp.n_actions)[0]).ravel()
         return rng.multinomial(n, rho / rho.sum(), size=R)
@@ -123,12 +130,15 @@ def _empirical(name: str, counts: np.ndarray) -> np.ndarray:
     """
     c = np.asarray(counts, dtype=float)
     if c.ndim == 0 or c.shape[-1] == 0:
-        raise FdivError(f"{name}: need counts over at least one outcome, got shape {c.shape}")
-    if not np.all(np.isfinite(c)) or np.any(c < 0):
-        raise FdivError(f"{name}: counts must be finite and >= 0, got {c.ravel()[:8].tolist()}")
+        raise inputs.fail(name, "must hold counts over at least one outcome", got=f"shape {c.shape}")
+    bad = ~np.isfinite(c) | (c < 0)
+    if bad.any():
+        raise inputs.fail(f"{name}[{', '.join(map(str, np.argwhere(bad)[0]))}]", "counts must be finite and >= 0",
+                          float(c[tuple(np.argwhere(bad)[0])]))
     total = c.sum(axis=-1, keepdims=True)
     if np.any(total == 0):
-        raise FdivError(f"{name}: every repetition needs at least one sample (a positive total), got a total of 0")
+        raise inputs.fail(name, "every repetition needs at least one sample (a positive total)",
+                          got="a repetition with a total of 0")
     return c / total
 
 
@@ -190,7 +200,7 @@ def _variational_program(d: Divergence, F: np.ndarray, box: float | None) -> Any
         cons.append(phi <= dom.hi)
     if box is not None:
         cons.append(cp.abs(phi) <= box)
-    objective = cp.Maximize(p @ phi - q @ d.f_star_cvx(phi))
+    objective = cp.Maximize(p @ phi - q @ _needs(d, "f_star_cvx")(phi))
     return cp.Problem(objective, cons), theta, p, q
 
 
@@ -280,7 +290,7 @@ def _lbfgs(d: Divergence, p: np.ndarray, q: np.ndarray, F: np.ndarray, box: floa
         val = _objective(d, p, q, phi)
         if not np.isfinite(val):
             return 1e300, np.zeros_like(theta)
-        grad_phi = p - np.where(on, q * d.f_star_prime(np.where(on, phi, d.phi_at_one)), 0.0)
+        grad_phi = p - np.where(on, q * _needs(d, "f_star_prime")(np.where(on, phi, d.phi_at_one)), 0.0)
         return -float(val), -(F.T @ grad_phi)
 
     from scipy.optimize import minimize  # here: importing scipy.optimize is most of this module's import time
@@ -317,8 +327,7 @@ def bounded_table_estimate(div: str | Divergence, p_hat: np.ndarray, q_hat: np.n
     ``phi = g_f(V)``, the paper's construction, solved in closed form by
     :func:`clipped_table_estimate` (returns ``(values, phi)``).
     """
-    if not (math.isfinite(bound) and bound > 0):
-        raise FdivError(f"bound: must be a positive number, got {bound!r}")
+    bound = inputs.number("bound", bound, lo=0.0, lo_open=True)
     if box != "phi":
         return clipped_table_estimate(div, p_hat, q_hat, bound=bound, box=box)
     d = get_divergence(div)
@@ -341,20 +350,18 @@ def box_interval(div: str | Divergence, bound: float, box: str = "phi") -> tuple
     * ``box="V"``: ``|V| <= bound`` and ``phi = g_f(V)``: ``[g_f(-bound), g_f(bound)]``
       (sorted: rkl's ``g_f = -exp`` decreases), the paper's construction (section 4).
     """
-    if not (isinstance(bound, (int, float)) and math.isfinite(bound) and bound > 0):
-        raise FdivError(f"bound: must be a positive number, got {bound!r}")
+    bound = inputs.number("bound", bound, lo=0.0, lo_open=True)
+    box = inputs.choice("box", box, BOX_LOCATIONS, case_sensitive=True)
     d = get_divergence(div)
     if box == "V":
         a, b = (float(v) for v in d.g_f(np.array([-float(bound), float(bound)])))
         return min(a, b), max(a, b)
-    if box != "phi":
-        raise FdivError(f"box: unknown box location {box!r} (known: {', '.join(BOX_LOCATIONS)})")
     dom = d.f_star_domain
     ends = sorted(float(v) for v in d.g_f(np.array([-V_CLIP, V_CLIP])))
     lo = -float(bound) if dom.lo == -math.inf else max(-float(bound), dom.lo if dom.lo_closed else ends[0])
     hi = float(bound) if dom.hi == math.inf else min(float(bound), dom.hi if dom.hi_closed else ends[1])
     if not lo <= hi:
-        raise FdivError(f"bound: the box [-{bound}, {bound}] misses the domain of {d.name}'s conjugate")
+        raise inputs.fail("bound", f"the box [-bound, bound] misses the domain of {d.name}'s conjugate", bound)
     return lo, hi
 
 
@@ -428,7 +435,7 @@ def discriminator_ascent(div: str | Divergence, V: np.ndarray, p_hat: np.ndarray
     V = np.array(V, dtype=float, copy=True)
     scale = 1.0 / np.maximum(p_hat + q_hat, 1e-12)
     for _ in range(int(steps)):
-        grad = d.g_f_prime(V) * (p_hat - q_hat * d.f_star_prime(d.g_f(V)))
+        grad = _needs(d, "g_f_prime")(V) * (p_hat - q_hat * _needs(d, "f_star_prime")(d.g_f(V)))
         V += lr * scale * grad
         np.clip(V, -V_CLIP, V_CLIP, out=V)
     return V
@@ -442,8 +449,7 @@ def lsq_ratio_tabular(p_hat: np.ndarray, q_hat: np.ndarray, *, ridge: float = 0.
     outcomes with ``q_hat = 0 < p_hat`` have no minimiser (``inf``) and those with
     ``p_hat = q_hat = 0`` any (0 is returned).
     """
-    if not (math.isfinite(ridge) and ridge >= 0):
-        raise FdivError(f"ridge: must be >= 0, got {ridge!r}")
+    ridge = inputs.number("ridge", ridge, lo=0.0)
     p, q = np.asarray(p_hat, dtype=float), np.asarray(q_hat, dtype=float)
     den = q + ridge
     out = np.zeros(np.broadcast(p, q).shape)
@@ -467,8 +473,8 @@ def lsq_ratio_kernel(x_p: np.ndarray, x_q: np.ndarray, centres: np.ndarray, *, s
     Returns:
         ``alpha[L]``; evaluate with :func:`_gauss` (see :func:`conditional_ratio`).
     """
-    if not (sigma > 0 and ridge >= 0):
-        raise FdivError(f"sigma, ridge: need sigma > 0 and ridge >= 0, got {sigma!r}, {ridge!r}")
+    sigma = inputs.number("sigma", sigma, lo=0.0, lo_open=True)
+    ridge = inputs.number("ridge", ridge, lo=0.0)
     Kq = _gauss(np.atleast_2d(x_q), centres, sigma)
     Kp = _gauss(np.atleast_2d(x_p), centres, sigma)
     H = Kq.T @ Kq / Kq.shape[0]
@@ -496,14 +502,18 @@ def lsq_ratio_cvx(p_hat: np.ndarray, q_hat: np.ndarray, *, c: float | None = Non
     g = F @ theta
     cons = []
     if c is not None:
-        if not 0 < c <= 1:
-            raise FdivError(f"c: must lie in (0, 1], got {c!r}")
+        c = inputs.number("c", c, lo=0.0, hi=1.0, lo_open=True)
         cons = [g >= c, g <= 1.0 / c]
     obj = cp.Minimize(q @ cp.square(g) - 2 * p @ g + ridge * cp.sum_squares(theta))
     cp.Problem(obj, cons).solve(solver=solver)
     if theta.value is None:
-        raise FdivError("solver: the least-squares DRE has no bounded minimiser (add a ridge or a range)")
+        raise inputs.fail("ridge", "the least-squares DRE has no bounded minimiser without a ridge or a range c; "
+                                   "give a positive ridge or c", ridge)
     return F @ theta.value
+
+
+#: The methods of :func:`conditional_ratio`.
+DRE_METHODS = ("tabular", "cvx", "kernel")
 
 
 def conditional_ratio(states: np.ndarray, learner_actions: np.ndarray, expert_actions: np.ndarray,
@@ -518,9 +528,11 @@ def conditional_ratio(states: np.ndarray, learner_actions: np.ndarray, expert_ac
     one-hot (s, a) features).
     """
     S, A = int(n_states), int(n_actions)
+    method = inputs.choice("method", method, DRE_METHODS, case_sensitive=True)
     s, a, b = (np.asarray(x, dtype=int) for x in (states, learner_actions, expert_actions))
     if not (s.shape == a.shape == b.shape) or s.size == 0:
-        raise FdivError(f"states, actions: need equal non-empty lengths, got {s.shape}, {a.shape}, {b.shape}")
+        raise inputs.fail("states", "states, learner and expert actions must have equal non-empty lengths",
+                          got=f"lengths {s.shape}, {a.shape}, {b.shape}")
     p_hat = np.bincount(s * A + a, minlength=S * A) / s.size  # learner: numerator
     q_hat = np.bincount(s * A + b, minlength=S * A) / s.size  # expert on the same states
     if method == "tabular":
@@ -531,8 +543,8 @@ def conditional_ratio(states: np.ndarray, learner_actions: np.ndarray, expert_ac
         onehot = np.eye(S * A)
         alpha = lsq_ratio_kernel(onehot[s * A + a], onehot[s * A + b], onehot, sigma=sigma, ridge=max(ridge, 1e-9))
         r = _gauss(onehot, onehot, sigma) @ alpha
-    else:
-        raise FdivError(f"method: unknown DRE method {method!r} (known: tabular, cvx, kernel)")
+    else:  # pragma: no cover - the choice above admits the three
+        raise AssertionError(method)
     return r.reshape(S, A)
 
 

@@ -233,12 +233,12 @@ class _SweepView:
     """Progress of a sweep on stderr: one line per finished chunk (and per finished run); on a terminal,
     a live table of every run and its state below them."""
 
-    def __init__(self, names: list[str]) -> None:
+    def __init__(self, budgets: dict[str, int], cap: int | None = None) -> None:
         from rich.console import Console
 
         self.console = Console(stderr=True, highlight=False, soft_wrap=True)
-        self.rows: dict[str, dict[str, Any]] = {n: {"state": "pending", "steps": None, "timesteps": None,
-                                                     "ret": None, "rate": None} for n in names}
+        self.rows: dict[str, dict[str, Any]] = {n: self._row(n, t) for n, t in budgets.items()}
+        self.cap, self.lanes = cap, 1
         self.live: Any = None
         if self.console.is_terminal:
             from rich.live import Live
@@ -266,21 +266,54 @@ class _SweepView:
         if self.live is not None:
             self.live.__exit__(*exc)
 
+    @staticmethod
+    def _row(name: str, timesteps: int | None = None) -> dict[str, Any]:
+        return {"state": "pending", "steps": None, "timesteps": timesteps, "ret": None, "rate": None,
+                "expert": name.endswith("/expert")}
+
+    def eta(self) -> str:
+        """The work left and its end from the rates measured so far (:func:`~tabular_fdiv.mujoco.ray_sweep.
+        remaining_work`), the lanes being the most runs seen running at once."""
+        import time
+
+        from tabular_fdiv.mujoco.ray_sweep import remaining_work
+
+        self.lanes = max(self.lanes, sum(r["state"] == "running" for r in self.rows.values()))
+        w = remaining_work(list(self.rows.values()), lanes=self.lanes, cap=self.cap)
+        if not w["runs_left"]:
+            return "remaining: nothing"
+
+        def when(s: float | None) -> str:
+            if s is None:
+                return "not yet measured"
+            return f"about {s / 3600:.1f} h (ends near {time.strftime('%H:%M', time.gmtime(time.time() + s))} UTC)"
+
+        text = (f"remaining: {w['runs_left']} run(s), {w['steps']:,} steps this round; at the measured "
+                f"{_num(w['rate'], '{:.0f}')} steps/s a run, {w['lanes']} at a time: {when(w['eta_s'])}")
+        if w["unmeasured"]:
+            text += f" ({w['unmeasured']} not yet measured, left out)"
+        if self.cap is not None:
+            text += f"; to the {self.cap:,}-step cap at most {w['cap_steps']:,} steps, {when(w['cap_eta_s'])}"
+        return text
+
     def __call__(self, ev: dict[str, Any]) -> None:
-        row = self.rows.setdefault(ev["run"], {"state": "pending", "steps": None, "timesteps": None, "ret": None,
-                                               "rate": None})
+        row = self.rows.setdefault(ev["run"], self._row(ev["run"]))
         if ev["event"] == "chunk":
+            first = row["steps"] is None
             row.update(steps=int(ev["steps"]), timesteps=int(ev["timesteps"]), ret=ev.get("mean_true_return"))
             elapsed = ev.get("elapsed_s")
             row["rate"] = ev["steps"] / elapsed if elapsed and elapsed > 0 else None
             self.console.print(f"{ev['run']}: {int(ev['steps']):,}/{int(ev['timesteps']):,} steps, "
                                f"mean true return {_num(row['ret'])}, {_num(row['rate'], '{:.0f}')} steps/s")
+            if first:
+                self.console.print(self.eta())
         elif ev["event"] == "state":
             if row["state"] in ("done", "failed") and ev["state"] == "running":
                 return  # a late worker event after the driver's verdict
             row["state"] = ev["state"]
             if ev["state"] in ("done", "failed"):
                 self.console.print(f"{ev['run']}: {ev['state']}" + (f" ({ev['error']})" if ev.get("error") else ""))
+                self.console.print(self.eta())
         if self.live is not None:
             self.live.update(self.table())
 
@@ -358,7 +391,8 @@ def sweep_cmd(
 
     for t in dict.fromkeys(r.task for r in plan.runs):
         _check_env_id(t)
-    with _SweepView([e.name for e in plan.experts] + [r.name for r in plan.runs]) as view:
+    budgets = {**{e.name: e.timesteps for e in plan.experts}, **{r.name: r.timesteps for r in plan.runs}}
+    with _SweepView(budgets, max_timesteps) as view:
         if until_converged:
             from tabular_fdiv.mujoco.ray_sweep import run_until_converged
 

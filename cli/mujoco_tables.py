@@ -94,7 +94,7 @@ def render_compare(doc: dict[str, Any], con: Console, *, tail: float, fraction: 
 
 #: The convergence reasons (:func:`tabular_fdiv.mujoco.runlogs.convergence`) in a few words; the full text is in
 #: --json.
-REASONS = {"slope interval contains 0": "interval holds 0", "still rising": "rising", "still falling": "falling"}
+REASONS = {"slope interval contains 0": "interval holds 0"}
 
 
 def _reason(text: str) -> str:

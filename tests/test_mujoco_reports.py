@@ -189,3 +189,64 @@ def test_committed_main_sweep_weighting_row_says_not_run() -> None:
     row = weighting_row(runs)
     assert row["verdict"] == "not run" and "weights.csv" in row["measured"]
 
+
+
+# ------------------------------------------------------------------ the sweep's remaining work and ETA
+def test_remaining_work_from_measured_rates() -> None:
+    from tabular_fdiv.mujoco.ray_sweep import remaining_work
+
+    rows = [{"state": "running", "steps": 400_000, "timesteps": 500_000, "rate": 500.0},
+            {"state": "pending", "steps": None, "timesteps": 200_000, "rate": None},  # priced at the median, 500
+            {"state": "done", "steps": 500_000, "timesteps": 500_000, "rate": 900.0},
+            {"state": "skipped", "steps": 500_000, "timesteps": 500_000, "rate": None, "expert": True}]
+    w = remaining_work(rows, lanes=2, cap=1_000_000)
+    assert w["runs_left"] == 2 and w["steps"] == 300_000 and w["unmeasured"] == 0
+    assert w["rate"] == 900.0  # the median of the measured VIM rates (500 and 900: the upper middle)
+    assert w["eta_s"] == pytest.approx(max((100_000 / 500 + 200_000 / 900) / 2, 200_000 / 900))
+    assert w["cap_steps"] == 600_000 + 1_000_000
+    one = remaining_work(rows, lanes=1)
+    assert one["eta_s"] == pytest.approx(100_000 / 500 + 200_000 / 900) and "cap_steps" not in one
+    fresh = remaining_work([{"state": "pending", "steps": None, "timesteps": 10, "rate": None},
+                            {"state": "pending", "steps": None, "timesteps": 10, "rate": None, "expert": True}],
+                           lanes=4)
+    assert fresh["eta_s"] is None and fresh["unmeasured"] == 2
+    expert = remaining_work([{"state": "running", "steps": 0, "timesteps": 1000, "rate": 10.0, "expert": True},
+                             {"state": "pending", "steps": None, "timesteps": 1000, "rate": None}], lanes=1)
+    assert expert["unmeasured"] == 1 and expert["eta_s"] == pytest.approx(100.0)  # a run is never priced as an expert
+    assert remaining_work([], lanes=1)["eta_s"] is None or remaining_work([], lanes=1)["runs_left"] == 0
+
+
+def test_the_sweep_view_prints_the_remaining_work() -> None:
+    from tabular_fdiv_cli.mujoco import _SweepView
+
+    view = _SweepView({"Hopper-v5/expert": 1_000_000, "Hopper-v5/rkl-seed0": 500_000, "Hopper-v5/js-seed0": 500_000},
+                      cap=1_000_000)
+    out = io.StringIO()
+    view.console = Console(file=out, width=200, color_system=None)
+    view({"event": "state", "run": "Hopper-v5/expert", "state": "skipped", "time": 0.0})
+    view({"event": "state", "run": "Hopper-v5/rkl-seed0", "state": "running", "time": 0.0})
+    view({"event": "chunk", "run": "Hopper-v5/rkl-seed0", "steps": 100_000, "timesteps": 500_000,
+          "mean_true_return": 10.0, "elapsed_s": 200.0, "time": 0.0})
+    text = out.getvalue()
+    assert "remaining: 2 run(s), 900,000 steps this round" in text and "500 steps/s a run, 1 at a time" in text
+    assert "about 0.5 h" in text  # (400k + 500k) / 500 / 1 lane = 1,800 s
+    assert "to the 1,000,000-step cap at most 1,900,000 steps, about 1.1 h" in text
+
+
+def test_run_time_table_has_every_task_and_algorithm_from_the_logs(tmp_path: Path) -> None:
+    from tabular_fdiv.paper.mujoco import mujoco_markdown
+
+    root = tmp_path / "mujoco"
+    for div in ("rkl", "js"):
+        for s in range(2):
+            write_run(root / "main" / "Hopper-v5" / f"{div}-seed{s}", "Hopper-v5", div, s, [1.0] * 10, every=1000)
+    (root / "main" / "Hopper-v5" / "expert").mkdir()
+    (root / "main" / "Hopper-v5" / "expert" / "expert.json").write_text(json.dumps(
+        {"env": "Hopper-v5", "algo": "sac", "timesteps": 36_000, "expert_return": 3000.0, "expert_return_std": 1.0,
+         "random_return": 10.0, "demo_pairs": 5, "elapsed_s": 360.0, "learn_s": 100.0}))
+    md = mujoco_markdown(root)
+    assert "| setting | task | algorithm | runs | steps | steps/s | run hours (sum) |" in md
+    assert "| main | Hopper-v5 | SAC expert | 1 | 36,000 | 100 | 0.10 |" in md  # all calls' elapsed_s
+    # progress.csv's elapsed_s column is the row number here: 10,000 steps over 10 s
+    assert "| main | Hopper-v5 | RKL-VIM | 2 | 10,000 | 1000 | 0.01 |" in md
+    assert "| main | Hopper-v5 | JS-VIM | 2 | 10,000 | 1000 | 0.01 |" in md

@@ -39,7 +39,7 @@ from tabular_fdiv.mujoco.runlogs import (DEFAULT_IMITATION_SCALE, DEFAULT_REWARD
                                          convergence, expert_references, load_config, load_curves)
 
 __all__ = ["ExpertSpec", "RunSpec", "SweepPlan", "plan_sweep", "expert_state", "run_state", "run_sweep",
-           "STATES", "run_until_converged", "CONVERGENCE_LOG"]
+           "STATES", "run_until_converged", "CONVERGENCE_LOG", "remaining_work"]
 
 #: Each run's last convergence check in a sweep ``--until-converged`` (converged, or the cap reached).
 CONVERGENCE_LOG = "convergence.json"
@@ -496,3 +496,51 @@ def run_until_converged(plan: SweepPlan, *, max_timesteps: int, grow: int | None
         current = SweepPlan(plan.out, plan.experts, tuple(more))
     summary["rounds"], summary["convergence"] = rounds, checks
     return summary
+
+
+def remaining_work(rows: Iterable[dict[str, Any]], *, lanes: int, cap: int | None = None) -> dict[str, Any]:
+    """The work a sweep has left and when it ends, from the rates measured so far.
+
+    ``rows``: one per expert and run, with ``state`` (:data:`STATES`), ``steps`` and ``timesteps`` (``None``
+    before its first report) and ``rate`` (its measured steps per second, ``None`` before one), and ``expert``
+    (true for experts).  A run or expert not yet measured is priced at the median measured rate of its kind
+    (experts and VIM runs train at different speeds); ``unmeasured`` counts those left without any.  The
+    work is shared by ``lanes`` runs at a time (at least one), so ``eta_s`` is the larger of the total
+    seconds over ``lanes`` and the longest single remainder; ``None`` while nothing is measured.  With
+    ``cap`` (``--until-converged``'s ``--max-timesteps``) ``cap_steps`` and ``cap_eta_s`` bound the work if
+    every run went on to the cap (a run's round ends where it converges, so the true work lies between).
+    """
+    lanes = max(1, int(lanes))
+    left = [r for r in rows if r.get("state") not in ("done", "skipped", "failed")]
+    median: dict[bool, float | None] = {}
+    for kind in (False, True):
+        rates = sorted(float(r["rate"]) for r in rows if bool(r.get("expert")) == kind
+                       and r.get("rate") is not None and math.isfinite(r["rate"]) and r["rate"] > 0)
+        median[kind] = rates[len(rates) // 2] if rates else None
+
+    def seconds(steps: float, r: dict[str, Any]) -> float | None:
+        rate = r.get("rate") if r.get("rate") and math.isfinite(r["rate"]) and r["rate"] > 0 else \
+            median[bool(r.get("expert"))]
+        return None if rate is None else steps / float(rate)
+
+    def total(target: Any) -> tuple[int, float | None, int]:
+        steps, secs, longest, unknown = 0, 0.0, 0.0, 0
+        for r in left:
+            todo = max(0, int(target(r)) - int(r.get("steps") or 0))
+            s = seconds(todo, r)
+            steps += todo
+            if s is None:
+                unknown += 1
+            else:
+                secs += s
+                longest = max(longest, s)
+        measured = unknown < len(left) or not left
+        return steps, (max(secs / lanes, longest) if measured else None), unknown
+
+    steps, eta, unknown = total(lambda r: r.get("timesteps") or 0)
+    out: dict[str, Any] = {"runs_left": len(left), "steps": steps, "eta_s": eta, "lanes": lanes,
+                           "unmeasured": unknown, "rate": median[False], "expert_rate": median[True]}
+    if cap is not None:
+        out["cap_steps"], out["cap_eta_s"], _ = total(lambda r: cap if not r.get("expert") else r.get("timesteps") or 0)
+    return out
+

@@ -23,9 +23,10 @@ from ..mujoco.runlogs import (CONVERGENCE_SLOPE_FRACTION, CONVERGENCE_TAIL, GAIN
                               final_returns_by_task, find_runs, load_config, load_curves, mean_interval,
                               readings_text, row_rng, run_dirs, steps_to_gain, task_key, welch_interval)
 
-__all__ = ["SETTINGS", "committed_results", "RESULTS_PACKAGE_DIR", "mujoco_markdown", "run_speeds", "PAPER_MUJOCO",
-           "PAPER_BUDGET", "REFERENCE_BUDGET", "compare_final_returns", "compare_markdown", "mujoco_verdict",
-           "alpha_ablation", "UNCONVERGED", "weighting_comparison", "VANILLA_VARY", "THRESHOLD_SHARE"]
+__all__ = ["SETTINGS", "committed_results", "RESULTS_PACKAGE_DIR", "mujoco_markdown", "run_speeds", "expert_speeds",
+           "PAPER_MUJOCO", "PAPER_BUDGET", "REFERENCE_BUDGET", "compare_final_returns", "compare_markdown",
+           "mujoco_verdict", "alpha_ablation", "UNCONVERGED", "weighting_comparison", "VANILLA_VARY",
+           "THRESHOLD_SHARE"]
 
 #: Section 6.2: RKL-VIM "converges to a higher value" on Ant, Hopper, HalfCheetah; "similar" on the others.
 PAPER_MUJOCO = {"Ant": "better", "Hopper": "better", "HalfCheetah": "better",
@@ -449,6 +450,38 @@ def run_speeds(root: str | Path) -> list[dict[str, Any]]:
     return out
 
 
+def expert_speeds(root: str | Path) -> list[dict[str, Any]]:
+    """Per task of a results directory with experts (``<task>/expert/expert.json``): the algorithm, its steps,
+    steps per second over its logged training seconds (all calls' ``elapsed_s``, else ``learn_s``; ``None``
+    without either) and the hours."""
+    out = []
+    for p in sorted(Path(root).glob("*/expert/expert.json")):
+        e = inputs.json_text(p.read_text(), f"expert: {p}")
+        seconds, steps = e.get("elapsed_s", e.get("learn_s")), e.get("timesteps")
+        ok = isinstance(seconds, (int, float)) and seconds > 0 and isinstance(steps, int) and steps > 0
+        out.append({"task": e.get("env", p.parts[-3]), "algo": str(e.get("algo", "ppo")), "steps": steps,
+                    "steps_per_s": steps / seconds if ok else None, "hours": seconds / 3600.0 if ok else None})
+    return out
+
+
+def _speed_lines(root: Path) -> list[str]:
+    """The run-time table: per setting, task and algorithm (each expert's, RKL-VIM, JS-VIM) the measured rate."""
+    rows = [(name, s["task"], f"{s['algo'].upper()} expert", 1, s["steps"], s["steps_per_s"], s["hours"])
+            for name in SETTINGS if (root / name).is_dir() for s in expert_speeds(root / name)]
+    rows += [(name, s["task"], f"{s['divergence'].upper()}-VIM", s["runs"], s["steps"], s["steps_per_s"],
+              s["hours"]) for name in SETTINGS if (root / name).is_dir() for s in run_speeds(root / name)]
+    if not rows:
+        return []
+    out = ["**Run time** (steps/s: an expert's logged steps over its training seconds; for VIM the median over "
+           "seeds of the last logged step over `elapsed_s`; this machine's two cores, shared with other runs and "
+           "work):", "", "| setting | task | algorithm | runs | steps | steps/s | run hours (sum) |",
+           "|---|---|---|---|---|---|---|"]
+    for name, task, algo, n, steps, rate, hours in rows:
+        out.append(f"| {name} | {task} | {algo} | {n} | {_fmt(steps, '{:,}')} | {_fmt(rate, '{:.0f}')} | "
+                   f"{_fmt(hours, '{:.2f}')} |")
+    return out
+
+
 def _experts(root: Path) -> list[str]:
     from ..mujoco.runlogs import EXPERT_REFERENCES, EXPERT_STOP_FRACTION, REFERENCE_SOURCE
 
@@ -562,13 +595,5 @@ def mujoco_markdown(root: str | Path | None = None) -> str:
             out += [f"**The ablation against main** (`fdiv mujoco ablation --results {d.as_posix()} --baseline "
                     f"{main.as_posix()}{' --vanilla' if vanilla else ''}`):", ""] + _ablation(
                         d, main, VANILLA_VARY if vanilla else ()) + [""]
-    speeds = [(name, s) for name in SETTINGS if (root / name).is_dir() for s in run_speeds(root / name)]
-    if speeds:
-        out += ["**Run time** (median over seeds of last logged step / `elapsed_s`, this machine's two cores; "
-                "runs shared the cores with other runs and work):", "",
-                "| setting | task | divergence | runs | steps | steps/s | run hours (sum) |",
-                "|---|---|---|---|---|---|---|"]
-        for name, s in speeds:
-            out.append(f"| {name} | {s['task']} | {s['divergence']} | {s['runs']} | {s['steps']:,} | "
-                       f"{_fmt(s['steps_per_s'], '{:.0f}')} | {_fmt(s['hours'], '{:.2f}')} |")
+    out += _speed_lines(root)
     return "\n".join(out).rstrip("\n") + "\n"

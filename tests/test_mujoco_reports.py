@@ -90,9 +90,11 @@ def test_the_wheel_ships_every_log_the_claims_read_and_no_demos() -> None:
     shipped = {f for f in files if any(fnmatch.fnmatchcase(f, pat) and f.count("/") == pat.count("/")
                                        for pat in patterns)}
     needed = {f for f in files if f.rsplit("/", 1)[-1] in ("progress.csv", "config.json", "expert.json",
-                                                             "weights.csv", "convergence.json")}
+                                                             "convergence.json")
+              or (f.startswith("main/") and f.endswith("/weights.csv"))}  # the weighting row reads main's
     assert needed and needed <= shipped, sorted(needed - shipped)[:5]
     assert not [f for f in shipped if f.endswith((".npz", ".zip", ".pt"))]
+    assert not [f for f in shipped if f.endswith("weights.csv") and not f.startswith("main/")]
     size = sum((base / f).stat().st_size for f in shipped)
     assert size < 8e6, size  # a few MB
 

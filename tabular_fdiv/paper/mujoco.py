@@ -589,7 +589,10 @@ def mujoco_markdown(root: str | Path | None = None) -> str:
             out += [f"**{name}** ({what}): not run.", ""]
             continue
         out += [f"**{name}** ({what}; `fdiv mujoco compare --results {d.as_posix()}`):", ""]
-        out += compare_markdown(d) + [""]
+        try:
+            out += compare_markdown(d) + [""]
+        except FdivError as e:  # a sweep under way: one side of a task not logged yet
+            out += [f"Not compared yet: {e}.", ""]
         if name in ("alpha0", "alpha0-vanilla") and main.is_dir() and find_runs(main):
             vanilla = name == "alpha0-vanilla"
             out += [f"**The ablation against main** (`fdiv mujoco ablation --results {d.as_posix()} --baseline "

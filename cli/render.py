@@ -15,6 +15,8 @@ from rich.table import Table
 
 from .reports import jsonable
 
+#: Policies a best-policies table prints (``--top`` up to the class size: the rest in ``--json``).
+MAX_TABLE_POLICIES = 500
 #: Arrows for the usual grid action labels.
 ARROWS = {"up": "\u2191", "right": "\u2192", "down": "\u2193", "left": "\u2190"}
 
@@ -101,11 +103,13 @@ def render_enumerate(report: dict[str, Any], console: Console) -> None:
     console.print(opt)
     if not small:
         keys = list(report["optimal"])
-        table = Table(title=f"best policies ({len(report['policies'])} of {report['n_policies']})")
+        shown = report["policies"][:MAX_TABLE_POLICIES]  # a table of 65,536 rows took minutes; --json has all
+        more = f"; the first {len(shown)} shown, --json lists all" if len(shown) < len(report["policies"]) else ""
+        table = Table(title=f"best policies ({len(report['policies'])} of {report['n_policies']}{more})")
         table.add_column("policy")
         for k in keys:
             table.add_column(k, justify="right")
-        for p in report["policies"]:
+        for p in shown:
             table.add_row(p["name"], *(f"{p['divergences'][k]:.4g}" if k in p["divergences"] else "-"
                                        for k in keys))
         console.print(table)

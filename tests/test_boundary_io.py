@@ -256,6 +256,18 @@ def test_top_is_capped_at_the_class_size() -> None:
     assert time.perf_counter() - t0 < 5.0
 
 
+def test_a_table_of_the_whole_class_prints_a_bounded_number_of_rows() -> None:
+    """--top beyond the class size lists the class (1,024 policies here) in --json; the table prints the first
+    render.MAX_TABLE_POLICIES (the 3x3 gridworld's 65,536 rows took 223 s to print, found by a battery)."""
+    from tabular_fdiv_cli.render import MAX_TABLE_POLICIES
+
+    args = ("enumerate", "--env", "gridworld", "--rows", "2", "--cols", "3", "--top", str(10**20))
+    res = run(*args)
+    assert res.exit_code == 0, res.output[-500:]
+    assert f"best policies (1024 of 1024; the first {MAX_TABLE_POLICIES} shown, --json lists all)" in res.stdout
+    assert len(json.loads(run(*args, "--json").stdout)["policies"]) == 1024
+
+
 @pytest.mark.parametrize("alpha", ["1e300", "2e154", "-1e200"])
 def test_alpha_beyond_its_domain_is_refused_never_zero(alpha: str) -> None:
     for env in ("bandit", "gridworld"):

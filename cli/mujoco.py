@@ -576,23 +576,10 @@ def weights_cmd(
     if _emitted_json(doc, as_json):
         return
     from rich.console import Console
-    from rich.table import Table
 
-    t = Table(title="expert/learner weighting ratio, mean (f*(g_f(V)) - offset) on expert pairs over learner pairs",
-              title_justify="left")
-    for c in ("task", "phase", "seeds RKL/JS", "RKL", "RKL 95%", "JS", "JS 95%", "RKL - JS Welch 95%", "reading"):
-        t.add_column(c, justify="left" if c in ("task", "reading") else "right")
-    for r in doc["rows"]:
-        cells = []
-        for div in ("rkl", "js"):
-            lo, hi = r[div]["interval"]
-            cells += [_num(r[div]["mean"], "{:.4g}"), "-" if lo is None else f"[{lo:.4g}, {hi:.4g}]"]
-        dl, dh = r["difference_interval"]
-        t.add_row(r["task"], f"{r['phase']}/{r['phases']}", f"{len(r['rkl']['seeds'])}/{len(r['js']['seeds'])}", *cells,
-                  "-" if dl is None else f"[{dl:+.4g}, {dh:+.4g}]", r["reading"])
-    Console().print(t)
-    if doc["without_weights"]:
-        Console().print(f"{doc['without_weights']} run(s) without weights.csv left out (logged before it existed)")
+    from .mujoco_tables import render_weights
+
+    render_weights(doc, Console())
 
 
 @mujoco_app.command("ablation")
@@ -619,26 +606,7 @@ def ablation_cmd(
     if _emitted_json(doc, as_json):
         return
     from rich.console import Console
-    from rich.table import Table
 
-    t = Table(title=f"alpha ablation: verdict {doc['verdict']}", title_justify="left")
-    for c in ("task", "divergence", "steps", "seeds", "ablation", "baseline", "baseline - ablation", "95% interval",
-              "score (ablation / baseline)", "reached threshold", "reading", "Welch t 95%"):
-        t.add_column(c, justify="left" if c in ("task", "divergence", "reading", "Welch t 95%") else "right")
-    for r in doc["rows"]:
-        lo, hi = r["interval"]
-        wl, wh = r["welch_interval"]
-        sc = r["score"]
-        t.add_row(r["task"], r["divergence"], f"{r['steps']:,}",
-                  f"{len(r['seeds']['ablation'])}/{len(r['seeds']['baseline'])}",
-                  _num(r["mean"]["ablation"], "{:.4g}"), _num(r["mean"]["baseline"], "{:.4g}"),
-                  _num(r["difference"], "{:+.4g}"), "-" if lo is None else f"[{lo:.4g}, {hi:.4g}]",
-                  "-" if sc is None else f"{_num(sc['ablation'], '{:.2f}')} / {_num(sc['baseline'], '{:.2f}')}",
-                  "-" if not r.get("threshold") else
-                  f"{r['threshold']['ablation']['reached']}/{len(r['threshold']['ablation']['steps'])} vs "
-                  f"{r['threshold']['baseline']['reached']}/{len(r['threshold']['baseline']['steps'])}",
-                  r["reading"], "-" if wl is None else f"[{wl:.4g}, {wh:.4g}] {r['welch_reading']}")
-    Console().print(t)
-    Console().print(f"from Welch's intervals: {doc['welch']['verdict']}")
-    Console().print("reached threshold: seeds whose return reached half the way from random to the expert "
-                    "(ablation vs baseline)")
+    from .mujoco_tables import render_ablation
+
+    render_ablation(doc, Console())

@@ -33,8 +33,11 @@ def _interval(lo: Any, hi: Any, fmt: Any = short) -> str:
     return "-" if lo is None or hi is None else f"[{fmt(lo)}, {fmt(hi)}]"
 
 
-def _table(title: str, columns: tuple[str, ...], left: tuple[str, ...]) -> Table:
-    t = Table(title=title, title_justify="left", box=box.SIMPLE_HEAD, pad_edge=False, collapse_padding=True)
+def _table(title: str, columns: tuple[str, ...], left: tuple[str, ...], lines: bool = False) -> Table:
+    """A table of ``columns`` (those in ``left`` left-aligned), cells folded where they must; ``lines``: with
+    vertical rules between the columns."""
+    t = Table(title=title, title_justify="left", box=box.SQUARE if lines else box.SIMPLE_HEAD, pad_edge=lines,
+              collapse_padding=not lines)
     for c in columns:
         t.add_column(c, justify="left" if c in left else "right", overflow="fold")
     return t
@@ -105,7 +108,56 @@ def _reason(text: str) -> str:
     return REASONS.get(text, text)
 
 
+def _num2(x: Any) -> str:
+    return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.2f}"
+
+
 def _signed(x: Any) -> str:
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "-"
     return f"{x:+.0f}" if abs(x) >= 100 else f"{x:+.3g}"
+
+
+def render_weights(doc: dict[str, Any], con: Console) -> None:
+    """``fdiv mujoco weights``: per task and phase RKL's and JS's weighting ratio with their intervals over seeds
+    and Welch's interval of the difference, within the console's width."""
+    t = _table("expert/learner weighting ratio: mean (f*(g_f(V)) - offset) on expert pairs over learner pairs",
+               ("task", "phase", "seeds", "RKL [95%]", "JS [95%]", "RKL-JS Welch 95%", "reading"),
+               ("task", "reading"))
+    for r in doc["rows"]:
+        cells = [f"{short(r[div]['mean'])} {_interval(*r[div]['interval'])}" for div in ("rkl", "js")]
+        t.add_row(_task(r["task"]), f"{r['phase']}/{r['phases']}",
+                  f"{len(r['rkl']['seeds'])}/{len(r['js']['seeds'])}", *cells,
+                  _interval(r["difference_interval"][0], r["difference_interval"][1], _signed), r["reading"])
+    con.print(t)
+    if doc["without_weights"]:
+        con.print(f"{doc['without_weights']} run(s) without weights.csv left out (logged before it existed)")
+    con.print("full text in --json")
+
+
+def render_ablation(doc: dict[str, Any], con: Console) -> None:
+    """``fdiv mujoco ablation``: the final returns without and with the true reward and their interval per task
+    and divergence, then the scores, the time to threshold and Welch's interval, each table within the
+    console's width."""
+    t = _table(f"alpha ablation: verdict {doc['verdict']} (diff: baseline - ablation)",
+               ("task", "div.", "seeds", "ablation", "baseline", "diff", "95% CI", "reading"),
+               ("task", "div.", "reading"), lines=True)
+    for r in doc["rows"]:
+        t.add_row(_task(r["task"]), r["divergence"], f"{len(r['seeds']['ablation'])}/{len(r['seeds']['baseline'])}",
+                  short(r["mean"]["ablation"]), short(r["mean"]["baseline"]), _signed(r["difference"]),
+                  _interval(*r["interval"]), r["reading"])
+    con.print(t)
+    t = _table("scores, time to threshold and Welch's t interval", ("task", "div.", "steps", "score abl. / base.",
+                                                                   "reached threshold", "Welch 95%", "reading"),
+               ("task", "div.", "reading"), lines=True)
+    for r in doc["rows"]:
+        sc, th = r["score"], r.get("threshold")
+        t.add_row(_task(r["task"]), r["divergence"], ksteps(r["steps"]),
+                  "-" if sc is None else f"{_num2(sc['ablation'])} / {_num2(sc['baseline'])}",
+                  "-" if not th else f"{th['ablation']['reached']}/{len(th['ablation']['steps'])} vs "
+                                     f"{th['baseline']['reached']}/{len(th['baseline']['steps'])}",
+                  _interval(*r["welch_interval"]), r["welch_reading"])
+    con.print(t)
+    con.print(f"from Welch's intervals: {doc['welch']['verdict']}")
+    con.print("reached threshold: seeds whose return reached half the way from random to the expert (ablation vs "
+              "baseline); full text in --json")

@@ -252,3 +252,16 @@ def test_run_time_table_has_every_task_and_algorithm_from_the_logs(tmp_path: Pat
     # progress.csv's elapsed_s column is the row number here: 10,000 steps over 10 s
     assert "| main | Hopper-v5 | RKL-VIM | 2 | 10,000 | 1000 | 0.01 |" in md
     assert "| main | Hopper-v5 | JS-VIM | 2 | 10,000 | 1000 | 0.01 |" in md
+
+
+@pytest.mark.parametrize("args", [
+    ["ablation", "--results", "results/mujoco/alpha0", "--baseline", "results/mujoco/main"],
+    ["ablation", "--results", "results/mujoco/alpha0-vanilla", "--baseline", "results/mujoco/main", "--vanilla"],
+    ["weights", "--results", "results/mujoco/demo-weights"]], ids=["ablation", "vanilla", "weights"])
+def test_ablation_and_weights_tables_fit_80_columns(args: list[str]) -> None:
+    args = [str(ROOT / a) if a.startswith("results/") else a for a in args]
+    res = runner.invoke(app, ["mujoco", *args], env={"COLUMNS": "80"})
+    assert res.exit_code == 0, res.output
+    lines = res.stdout.splitlines()
+    assert lines and max(len(x) for x in lines) <= 80 and "…" not in res.stdout, res.stdout
+    assert "--json" in res.stdout

@@ -16,7 +16,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -98,8 +98,9 @@ class Arrays:
     def write(self, out: dict[str, Any]) -> None:
         if self.dest is None:
             return
+        savez: Any = np.savez  # numpy's stub reads the arrays' keywords as its own allow_pickle
         with self.dest.open("wb") as f:
-            np.savez(f, **self.arrays)
+            savez(f, **self.arrays)
         out["npz"] = {"path": str(self.path), "arrays": sorted(self.arrays)}
 
 
@@ -308,11 +309,11 @@ def sweep_report(env: str | None = None, mdp: str | Path | None = None,
         raise FdivError(f"eps: {problem.kind} problems have no control noise to sweep")
     for name, v in (("eps_from", eps_from), ("eps_to", eps_to)):  # the factory's own range, before any work
         try:
-            replace(problem.settings, eps=float(v))
+            replace(cast(Any, problem.settings), eps=float(v))
         except FdivError as e:
             raise FdivError(f"{name}: {str(e).split(': ', 1)[1]}") from None
     eps = np.round(np.linspace(float(eps_from), float(eps_to), steps), 12)
-    return _head(problem) | sweep_eps(problem, eps, divergences=divergences, level=_check_level(level),
+    return _head(problem) | sweep_eps(problem, eps.tolist(), divergences=divergences, level=_check_level(level),
                                       progress=progress).to_dict()
 
 
@@ -519,7 +520,7 @@ def _trajectory_optimum(problem: Problem, key: str, klass: str, time_indexed: bo
         elif problem.layout is not None:
             out.setdefault("omitted", {})["per_time"] = (f"{np.size(opt.choices)} actions, over {REPORT_ENTRIES}; "
                                                          "--npz FILE writes the choices")
-    elif opt.choices is not None:
+    elif opt.choices is not None and isinstance(pc, ProductClass):
         out["policy_name"] = pc.name(opt.choices)
         out |= choice_actions(problem, opt.choices)
     return out
@@ -547,6 +548,8 @@ def _state_action_optimum(problem: Problem, d: Any, klass: str, max_nodes: int |
         kw["time_limit"] = float(time_limit)
     c = certify.certified_optimum(problem, d, **kw)
     pc = problem.policy_class
+    if not isinstance(pc, ProductClass):  # certified_optimum searches per-state classes only
+        raise inputs.fail("class", "the state-action search needs a per-state class", got=type(pc).__name__)
     choice = np.asarray(c.choices)
     out = {"value": c.value, "lower_bound": c.lower_bound, "certified": c.certified}
     arrays.put(out, "policy", c.policy, f"{d.key}.policy")

@@ -275,10 +275,10 @@ def test_alpha_beyond_its_domain_is_refused_never_zero(alpha: str) -> None:
 
 
 # ------------------------------------------------------------------ 1-state and 1-action MDPs
-ONE_STATE = {"horizon": 3, "initial": [1.0], "transitions": [[[1.0], [1.0]]],
-             "policies": {"expert": [[0.3, 0.7]], "other": [[0.9, 0.1]]}, "class": {"kind": "listed"}}
-ONE_ACTION = {"horizon": 2, "initial": [0.5, 0.5], "transitions": [[[0.5, 0.5]], [[0.2, 0.8]]],
-              "policies": {"expert": [[1.0], [1.0]]}}
+ONE_STATE: dict[str, Any] = {"horizon": 3, "initial": [1.0], "transitions": [[[1.0], [1.0]]],
+                             "policies": {"expert": [[0.3, 0.7]], "other": [[0.9, 0.1]]}, "class": {"kind": "listed"}}
+ONE_ACTION: dict[str, Any] = {"horizon": 2, "initial": [0.5, 0.5], "transitions": [[[0.5, 0.5]], [[0.2, 0.8]]],
+                              "policies": {"expert": [[1.0], [1.0]]}}
 
 
 def _brute_force_sa(doc: dict[str, Any], pi: np.ndarray) -> np.ndarray:
@@ -344,7 +344,7 @@ def test_a_new_factory_option_appears_on_every_problem_command() -> None:
     factory = registry.Factory("loud-bandit", LoudBandit, "a test factory")
     registry.ENVIRONMENTS.register(factory)
     try:
-        new = typer.main.get_command(app_module.build_app())
+        new: Any = typer.main.get_command(app_module.build_app())
         for name, _, without in app_module.PROBLEM_COMMANDS:
             flags = {o for p in new.commands[name].params for o in getattr(p, "opts", [])}
             assert {"--loudness", "--colour"} <= flags, name
@@ -365,7 +365,7 @@ def test_problem_options_are_the_factories_fields() -> None:
     app_module = importlib.import_module("tabular_fdiv_cli.app")
 
     declared = {o.flag for o in app_module.problem_options()} | {"--env", "--mdp"}
-    group = typer.main.get_command(app_module.app)
+    group: Any = typer.main.get_command(app_module.app)
     for name, fn, without in app_module.PROBLEM_COMMANDS:
         flags = {p.opts[0] for p in group.commands[name].params if getattr(p, "param_type_name", "") == "option"}
         assert declared - {o.flag for o in app_module.problem_options() if o.name in without} <= flags, name
@@ -380,7 +380,11 @@ def test_reproduce_and_check_refuse_their_out_before_any_work(tmp_path: Path, mo
 
     called: list[str] = []
     monkeypatch.setattr(reproduce, "run_experiments", lambda *a, **k: called.append("reproduce"))
-    monkeypatch.setattr(check, "run_checks", lambda *a, **k: called.append("check") or [])
+    def no_checks(*a: Any, **k: Any) -> list[Any]:
+        called.append("check")
+        return []
+
+    monkeypatch.setattr(check, "run_checks", no_checks)
     (tmp_path / "figs").mkdir()
     (tmp_path / "figs" / "table1.png").write_bytes(b"mine")
     (tmp_path / "file").write_text("x")

@@ -57,7 +57,8 @@ def optimizable(div: str | Divergence) -> str | None:
     rule alone (:class:`~tabular_fdiv.divergences.ChainRule` ``(1, 0)``),
     ``rkl`` for the learner-weighted one ``(0, 1)``; ``None`` for every other.
     """
-    return _METHODS.get(get_divergence(div).trajectory)
+    rule = get_divergence(div).trajectory
+    return _METHODS.get(rule) if isinstance(rule, ChainRule) else None
 
 
 @dataclass(frozen=True)
@@ -123,11 +124,12 @@ def _box(pc: ProductClass) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _kl_terms(m: np.ndarray, expert: np.ndarray) -> np.ndarray:
-    """``KL(m || pi*) = sum_a m(a) log(m(a)/pi*(a))`` over the last axis, from the registry (``inf`` where ``pi* = 0 < m``)."""
+    """``KL(m || pi*) = sum_a m(a) log(m(a)/pi*(a))`` over the last axis, from the registry (``inf`` where
+    ``pi* = 0 < m``)."""
     return DIVERGENCES["kl"](m, expert, axis=-1)
 
 
-def kl_cost(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
+def kl_cost(problem: Problem) -> tuple[list[np.ndarray], np.ndarray]:
     """Per state and option: ``KL(pi*(.|s) || option)``, and the expert's average occupancy.
 
     Returns:
@@ -193,7 +195,8 @@ def _soft_box(expert: np.ndarray, Q: np.ndarray, lo: np.ndarray, hi: np.ndarray)
     """
     S, A = expert.shape
     with np.errstate(divide="ignore"):
-        base = np.where(expert > 0, np.log(np.where(expert > 0, expert, 1.0)) - Q - 1.0, -np.inf)  # log of unclipped m at lam=0
+        # the log of the unclipped m at lam = 0
+        base = np.where(expert > 0, np.log(np.where(expert > 0, expert, 1.0)) - Q - 1.0, -np.inf)
     lo_lam = np.full(S, -800.0)
     hi_lam = np.full(S, 800.0)
     finite_base = np.where(np.isfinite(base), base, 0.0)
@@ -241,7 +244,7 @@ def rkl_backward(problem: Problem, klass: str = "deterministic",
     V = np.zeros(S)
     values = np.zeros((T, S))
     policy = np.empty((T, S, A))
-    choices = np.empty((T, S), dtype=np.int64) if klass == "deterministic" else None
+    choices = np.empty((T, S) if klass == "deterministic" else (0, S), dtype=np.int64)
     if klass == "deterministic":
         sizes = np.array(pc.sizes)
         K = int(sizes.max())
@@ -271,7 +274,14 @@ def rkl_backward(problem: Problem, klass: str = "deterministic",
             m, V = _soft_box(expert, Q, lo, hi)
             policy[t] = m
         values[t] = V
-    return float(mdp.rho0 @ values[0]), policy, choices, values
+    return float(mdp.rho0 @ values[0]), policy, choices if klass == "deterministic" else None, values
+
+
+def _rkl_pinned(problem: Problem, pinned: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """:func:`rkl_backward` over deterministic time-indexed policies with ``pinned`` states: (value,
+    policy[t, s, a], choices[t, s])."""
+    value, policy, choices, _ = rkl_backward(problem, "deterministic", pinned)
+    return value, policy, np.zeros((0, 0), dtype=np.int64) if choices is None else choices
 
 
 def stationary_rkl(problem: Problem, policy: np.ndarray) -> float:
@@ -286,7 +296,7 @@ def stationary_rkl(problem: Problem, policy: np.ndarray) -> float:
 def _stationary_rkl_search(problem: Problem, max_nodes: int, progress: Any = None) -> Optimum:
     pc = _options(problem)
     free0 = np.array([-1 if k > 1 else 0 for k in pc.sizes])
-    ti_value, ti_policy, ti_choices, _ = rkl_backward(problem, "deterministic", free0)
+    ti_value, ti_policy, ti_choices = _rkl_pinned(problem, free0)
 
     def complete(pin: np.ndarray, choices: np.ndarray) -> np.ndarray:
         """A stationary completion: pinned states keep their option, free ones take the t = 0 choice."""
@@ -335,7 +345,7 @@ def _stationary_rkl_search(problem: Problem, max_nodes: int, progress: Any = Non
         for k in range(pc.sizes[s]):
             child = pin.copy()
             child[s] = k
-            cb, _, cc, _ = rkl_backward(problem, "deterministic", child)
+            cb, _, cc = _rkl_pinned(problem, child)
             if cb < best - tol():
                 heapq.heappush(heap, (cb, counter, child, cc))
                 counter += 1

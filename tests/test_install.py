@@ -57,7 +57,8 @@ def test_the_files_a_newcomer_looks_for():
 
 #: The distribution that provides each third-party module the tests import.
 DISTRIBUTIONS = {"numpy": "numpy", "scipy": "scipy", "cvxpy": "cvxpy", "matplotlib": "matplotlib", "typer": "typer",
-                 "rich": "rich", "pytest": "pytest", "hypothesis": "hypothesis", "mpmath": "mpmath"}
+                 "rich": "rich", "threadpoolctl": "threadpoolctl", "pytest": "pytest", "hypothesis": "hypothesis",
+                 "mpmath": "mpmath"}
 
 
 def _module_level_imports(path: Path) -> set[str]:
@@ -102,12 +103,18 @@ def test_missing_extra_hints_name_both_install_forms():
 @pytest.fixture(scope="module")
 def wheel_site(tmp_path_factory):
     """The wheel built from this checkout, unpacked with ``pip install --no-deps --target`` (the dependencies are
-    this interpreter's: no network)."""
+    this interpreter's: no network).  Where no wheel can be built the tests skip, except in CI (CI=true), whose
+    environment has the build backend (.ci/run installs it)."""
+    import os
+
     out = tmp_path_factory.mktemp("wheel")
     build = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
                             str(out / "dist"), str(ROOT)], capture_output=True, text=True)
     if build.returncode != 0:
-        pytest.skip(f"cannot build a wheel here: {build.stderr.strip().splitlines()[-1:]}")
+        why = f"cannot build a wheel here: {build.stderr.strip().splitlines()[-1:]}"
+        if os.environ.get("CI") == "true":
+            pytest.fail(why)
+        pytest.skip(why)
     wheel = next((out / "dist").glob("tabular_fdiv-*.whl"))
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(out / "site"),
                     str(wheel)], check=True, capture_output=True)
@@ -152,3 +159,43 @@ def test_the_readme_check_from_the_wheel_is_one_line(wheel_site, tmp_path):
     done = _from_wheel(site, "-m", "tabular_fdiv_cli.readme", "--check", cwd=tmp_path)
     assert done.returncode == 2 and done.stderr.startswith("error: readme: no tabular-fdiv checkout here or above")
     assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1
+
+
+def _checkout_mujoco_rows() -> dict[str, dict]:
+    """The MuJoCo claims' rows from the checkout's committed logs (``results/mujoco/main`` and its siblings: what
+    the wheel ships as package data and ``fdiv reproduce`` reads by default)."""
+    from tabular_fdiv.mujoco.runlogs import find_runs
+    from tabular_fdiv.paper.claims import StudyContext, claim_row, registered
+
+    root = ROOT / "results" / "mujoco" / "main"
+    ctx = StudyContext({"mujoco_root": root, "mujoco_runs": find_runs(root), "settings": {}})
+    return {c.id: claim_row(c, ctx, {}) for c in registered() if c.id.startswith("mujoco")}
+
+
+@pytest.mark.slow  # minutes: the whole quick reproduction, from the wheel (.ci/run runs it: -m slow)
+def test_the_installed_wheel_reproduces_quick_outside_the_checkout(wheel_site, tmp_path):
+    """``fdiv reproduce --quick`` from the wheel, in an empty folder: the figures and report.html land in that
+    folder's ``reproduction/quick/``, every claim has its row, and the MuJoCo claims read the logs that ship
+    in the wheel (the same rows as the checkout's committed logs give; not "not run")."""
+    import json
+
+    from tabular_fdiv.paper.claims import registered
+
+    _, site = wheel_site
+    done = _from_wheel(site, "-m", "tabular_fdiv", "reproduce", "--quick", "--json", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "Traceback" not in done.stderr
+    doc = json.loads(done.stdout)
+    out = (tmp_path / "reproduction" / "quick").resolve()
+    assert (tmp_path / doc["report_html"]).resolve() == out / "report.html" and (out / "report.html").is_file()
+    paths = [(tmp_path / p).resolve() for f in doc["figures"] for p in f["paths"]]  # relative to the run's folder
+    assert paths and all(p.parent == out and p.is_file() for p in paths)
+    assert [c["id"] for c in doc["claims"]] == [c.id for c in registered()]
+    page = (out / "report.html").read_text()
+    assert all(c["id"] in page for c in doc["claims"])
+    got = {c["id"]: c for c in doc["claims"] if c["id"].startswith("mujoco")}
+    want = _checkout_mujoco_rows()
+    assert {k: (v["verdict"], v["readings"]) for k, v in got.items()} == \
+        {k: (v["verdict"], v["readings"]) for k, v in want.items()}
+    read = [k for k, v in got.items() if v["verdict"] != "not run"]
+    assert {"mujoco", "mujoco-alpha", "mujoco-sluggish"} <= set(read), {k: v["verdict"] for k, v in got.items()}

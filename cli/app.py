@@ -217,6 +217,10 @@ def problem_command(fn: Callable[..., Any], without: Sequence[str] = ()) -> Call
 
     def command(**kwargs: Any) -> Any:
         env, mdp = kwargs.pop("env"), kwargs.pop("mdp")
+        if mdp is not None:  # a FIFO, a folder, a missing file: refused before the library loads
+            from tabular_fdiv import inputs
+
+            inputs.input_file("mdp", mdp)
         given = {o.name: _plain(kwargs.pop(o.name)) for o in opts}
         problem = {"env": env, "mdp": mdp, "env_options": {k: v for k, v in given.items() if v is not None}}
         return fn(problem=problem, **kwargs)

@@ -23,7 +23,7 @@ except SystemExit as e:
     code = e.code
 cpu = resource.getrusage(resource.RUSAGE_SELF)
 print(json.dumps({"code": code, "cpu": cpu.ru_utime + cpu.ru_stime,
-                  "loaded": [m for m in ("tabular_fdiv.paper.h2", "scipy.optimize") if m in sys.modules]}))
+                  "loaded": [m for m in ("tabular_fdiv.paper.h2", "scipy.optimize", "numpy") if m in sys.modules]}))
 """
 
 
@@ -44,6 +44,21 @@ def test_estimate_refuses_before_the_experiment_loads(bad: list[str]) -> None:
     assert out["code"] == 2 and err.startswith("error: ") and err.count("\n") == 1, (bad, out, err)
     field = bad[0].lstrip("-").replace("-", "_")
     assert err.startswith(f"error: {field}:") or err.startswith(f"error: {bad[0].lstrip('-')}:"), err
-    assert out["loaded"] == [], f"{bad}: refused only after importing {out['loaded']}"
+    assert not {"tabular_fdiv.paper.h2", "scipy.optimize"} & set(out["loaded"]), f"{bad}: refused after {out['loaded']}"
     print(f"{bad}: {out['cpu']:.2f} s of CPU")
     assert out["cpu"] < 2.0, f"{bad}: {out['cpu']:.2f} s of CPU"
+
+
+@pytest.mark.parametrize("command", ["enumerate", "estimate", "optimize"])
+def test_an_mdp_that_is_not_a_regular_file_is_refused_before_the_library_loads(tmp_path, command: str) -> None:
+    """A FIFO (which would block an open forever) as --mdp: refused before numpy is imported (a fresh
+    ``fdiv`` then answers in about 0.15 s of CPU)."""
+    import os
+
+    os.mkfifo(tmp_path / "pipe")
+    extra = ["--divergence", "kl"] if command == "optimize" else []
+    out, err = _probe([command, *extra, "--mdp", str(tmp_path / "pipe")])
+    assert out["code"] == 2 and err.startswith("error: mdp: is a FIFO (named pipe)"), (out, err)
+    assert out["loaded"] == [], f"refused after importing {out['loaded']}"
+    print(f"{command}: {out['cpu']:.2f} s of CPU")
+    assert out["cpu"] < 1.0, f"{out['cpu']:.2f} s of CPU"

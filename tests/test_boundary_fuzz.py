@@ -120,9 +120,9 @@ def names_option(err: str, p: Any) -> bool:
     """Whether the message's field is the option as the user typed it (a spelling without dashes, ``algos``
     for ``--algos``, not the library's ``algo``) or its parameter name (``trajectory_limit``)."""
     field = err.removeprefix("error: ").split(": ", 1)[0]
-    base = field.split("[", 1)[0].split(".", 1)[0]  # "mdp" of "mdp.transitions[0]"
+    names = [f.split("[", 1)[0].split(".", 1)[0] for f in field.split(", ")]  # "samples, repeats"; "mdp" of "mdp.x"
     spellings = [o.lstrip("-") for o in p.opts] + [p.name]
-    return any(_norm(base) == _norm(s) for s in spellings) or any(o in err for o in p.opts)
+    return any(_norm(n) == _norm(s) for n in names for s in spellings) or any(o in err for o in p.opts)
 
 
 def snapshot(root: Path) -> dict[str, bytes | None]:
@@ -258,17 +258,19 @@ def test_library_values_are_refused_or_valid(cwd: Path, data: st.DataObject) -> 
 
 
 PROBLEM_OPTION_NAMES = {o.name for o in problem_options()} | {"env", "mdp"}
-#: Every text option of a listed command (the problem's own options once, on enumerate), and values no such
-#: option takes: a name nothing registers; for a list option, one item twice.
-NAMED_CASES = sorted({(path, p.opts[0], v) for path, p in LIBRARY_CASES if path in BASE and declared(p) is str
+#: Every text and number option of a listed command (the problem's own options once, on enumerate), and values
+#: no such option takes: a name nothing registers and, for a list option, one item twice; -1 and 10**30 for an
+#: integer (a refusal of the size names the options it multiplies: ``samples, repeats``); nan for a float.
+BAD_BY_TYPE: dict[Any, tuple[str, ...]] = {str: ("nope",), int: ("-1", str(10**30)), float: ("nan",)}
+NAMED_CASES = sorted({(path, p.opts[0], v) for path, p in LIBRARY_CASES if path in BASE and declared(p) in BAD_BY_TYPE
                       and (path == ("enumerate",) or p.name not in PROBLEM_OPTION_NAMES)
-                      for v in ("nope", "kl,kl" if p.name in ("divergence", "algos") else "nope")})
+                      for v in BAD_BY_TYPE[declared(p)] + (("kl,kl",) if p.name in ("divergence", "algos") else ())})
 
 
 @pytest.mark.parametrize("case", NAMED_CASES, ids=lambda c: " ".join(c[0]) + f" {c[1]} {c[2]}")
-def test_every_text_option_refusal_names_the_option_typed(cwd: Path, case: tuple[tuple[str, ...], str, str]) -> None:
+def test_every_option_refusal_names_the_option_typed(cwd: Path, case: tuple[tuple[str, ...], str, str]) -> None:
     """The field of every refusal is the option as typed (``algos`` for ``--algos``, never the library's
-    ``algo``): each text option given a name nothing registers, and a list option an item twice."""
+    ``algo``): each option of :data:`NAMED_CASES` given a value of its type that it refuses (or takes)."""
     path, flag, value = case
     command = dict(LEAVES)[path]
     p = next(q for q in options_of(command) if q.opts[0] == flag)
@@ -277,7 +279,7 @@ def test_every_text_option_refusal_names_the_option_typed(cwd: Path, case: tuple
         i = base.index(flag)
         base = base[:i] + base[i + 2:]
     res, _ = invoke([*path, *base, flag, value])
-    if res.exit_code == 0:  # "nope" may be valid (a file name to write, a policy name the command accepts)
+    if res.exit_code == 0:  # may be valid (a file name to write, --init -1): then nothing else is asked here
         for q in cwd.iterdir():
             if q.name.startswith("nope"):
                 q.unlink()

@@ -241,6 +241,8 @@ def input_file(name: str, path: Any) -> Path:
     if path is None or not isinstance(path, (str, os.PathLike)) or not str(os.fspath(path)).strip():
         raise _fail(name, "must name a file", path if not isinstance(path, os.PathLike) else os.fspath(path))
     p = Path(path)
+    if "\x00" in str(p):
+        raise _fail(name, "must not contain a NUL character", str(p))
     try:
         st = os.stat(p)
     except FileNotFoundError:

@@ -166,3 +166,12 @@ def test_every_json_read_of_a_user_file_goes_through_the_loader() -> None:
                     path.name == "readme.py" and "done.stdout" in line):
                 offenders.append(f"{path.relative_to(ROOT)}:{i}: {line.strip()}")
     assert not offenders, offenders
+
+
+def test_a_path_with_a_nul_character_is_refused() -> None:
+    """os.stat raises ValueError (not OSError) for it: a traceback once --mdp was checked before the library."""
+    nul = r'^mdp: must not contain a NUL character \(got "\\u0000"\)$'
+    with pytest.raises(FdivError, match=nul):
+        inputs.input_file("mdp", "\x00")
+    err = refused(["enumerate", "--mdp", "a\x00b"])
+    assert err.startswith("error: mdp: must not contain a NUL character"), err

@@ -48,24 +48,25 @@ def goal(work: str, ratio: float) -> None:
     GOALS[work] = ratio
 
 
-def mark(work: str, ratio: float) -> str:
-    """`` ✔`` where the row meets its goal, else what it misses (a ratio under 1 loses to its baseline)."""
-    if not np.isfinite(ratio):
-        return ""
-    target = GOALS.get(work, 1.0)
-    if ratio >= target:
-        return " ✔"
-    return " **loses**" if ratio < 1.0 else f" **short of the goal ({target:.2f}x)**"
+ROUNDS: list[int] = [0]  # rounds of the last race (each row states its own)
+
+
+#: Short rows go on past ``--repeat`` rounds (up to 10x as many) while the race has taken under this many
+#: seconds: on a shared machine a best of 5 over a few milliseconds is often a best of 5 slowed rounds.
+RACE_BUDGET_S = 2.0
 
 
 def race(contenders: dict[str, Callable[[], Any]], repeat: int) -> dict[str, float]:
-    """Best seconds of each contender over ``repeat`` interleaved rounds."""
+    """Best seconds of each contender over ``repeat`` interleaved rounds (short rows more: :data:`RACE_BUDGET_S`)."""
     best = {k: float("inf") for k in contenders}
-    for _ in range(repeat):
+    start, rounds = time.perf_counter(), 0
+    while rounds < repeat or (rounds < 10 * repeat and time.perf_counter() - start < RACE_BUDGET_S):
         for k, fn in contenders.items():
             t0 = time.perf_counter()
             fn()
             best[k] = min(best[k], time.perf_counter() - t0)
+        rounds += 1
+    ROUNDS[0] = rounds
     return best
 
 
@@ -76,7 +77,8 @@ def agree(a: Any, b: Any, what: str) -> None:
 
 def row(work: str, t: dict[str, float], engine: str, baseline: str, note: str = "") -> None:
     ratio = t[baseline] / t[engine]
-    ROWS.append((work, ratio, f"{t[engine] * 1e3:.3f} ms vs {t[baseline] * 1e3:.3f} ms {baseline}" + note))
+    ROWS.append((work, ratio, f"{t[engine] * 1e3:.3f} ms vs {t[baseline] * 1e3:.3f} ms {baseline}" + note
+                 + f"; best of {ROUNDS[0]}"))
 
 
 def dense_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
@@ -147,7 +149,7 @@ def floor_row(work: str, m: FiniteMDP, pi: np.ndarray, seconds: float, bw: tuple
                  f"{step * 1e3:.2f} ms a step (forming P_pi^T once: {build * 1e3:.1f} ms of the call) vs floor "
                  f"{floor * 1e3:.2f} ms ({(read + written) / 2**20:.1f} MiB a step; read {bw[1] / 1e9:.1f} GB/s, "
                  f"copy {bw[0] / 1e9:.1f} GB/s measured in this run; ratio = floor / time, "
-                 f"so {step / floor:.2f}x the floor)"))
+                 f"so {step / floor:.2f}x the floor); best of {ROUNDS[0]}"))
 
 
 def sparse_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
@@ -216,10 +218,18 @@ def mdptoolbox_rows(rng: np.random.Generator, repeat: int) -> None:
     row("value of one policy (cost_to_go: every Q_t as well)", t, "cost_to_go", "mdptoolbox skip_check=True")
 
 
+#: The whole-process rows run as an installed package runs: with bytecode cached (this machine sets
+#: PYTHONDONTWRITEBYTECODE, under which every run recompiles the project's modules from source while numpy's
+#: bytecode came with its wheel); each command runs once untimed first.
+PROCESS_ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def process_race(commands: dict[str, list[str]], repeat: int) -> dict[str, float]:
     """Best wall seconds of each whole-process command over ``repeat`` interleaved rounds (A B A B ...)."""
     def run(args: list[str]) -> Callable[[], Any]:
-        return lambda: subprocess.run(args, capture_output=True, check=True)
+        return lambda: subprocess.run(args, capture_output=True, check=True, env=PROCESS_ENV)
+    for args in commands.values():
+        run(args)()  # untimed: bytecode written
     return race({k: run(v) for k, v in commands.items()}, repeat)
 
 
@@ -242,18 +252,57 @@ def process_rows(repeat: int, quick: bool) -> None:
     numpy_s, help_s = t["numpy"], t["help"]
     ROWS.append(("fdiv --help vs python -c 'import numpy' (goal: at most 2x the import)", numpy_s * 2 / help_s,
                  f"{help_s:.2f} s vs {numpy_s:.2f} s import numpy ({help_s / numpy_s:.1f}x the import; "
-                 f"ratio = 2 x import / help)"))
+                 f"ratio = 2 x import / help); best of {ROUNDS[0]}"))
     if quick:
         return
     enum = fdiv + ["enumerate", "--env", "gridworld", "--json"]
-    report = json.loads(subprocess.run(enum, capture_output=True, check=True, text=True).stdout)
-    naive_kl = float(subprocess.run([py, "-c", NAIVE], capture_output=True, check=True, text=True).stdout)
+    report = json.loads(subprocess.run(enum, capture_output=True, check=True, text=True, env=PROCESS_ENV).stdout)
+    naive_kl = float(subprocess.run([py, "-c", NAIVE], capture_output=True, check=True, text=True,
+                                    env=PROCESS_ENV).stdout)
     agree(report["optimal"]["kl"]["value"], naive_kl, "gridworld KL optimum, command vs naive script")
     t = process_race({"enumerate": enum, "naive": [py, "-c", NAIVE]}, min(r, 3))
     enum_s, naive_s = t["enumerate"], t["naive"]
     goal("fdiv enumerate --env gridworld --json vs a naive per-policy script (KL only), whole processes", 5.0)
     ROWS.append(("fdiv enumerate --env gridworld --json vs a naive per-policy script (KL only), whole processes",
-                 naive_s / enum_s, f"{enum_s:.2f} s vs {naive_s:.2f} s (goal 5x)"))
+                 naive_s / enum_s, f"{enum_s:.2f} s vs {naive_s:.2f} s (goal 5x); best of {ROUNDS[0]}"))
+
+
+def render(doc: dict[str, Any]) -> str:
+    """The markdown of a recorded run: one line on the machine and the method, then the table."""
+    load = doc["load_average"]
+    lines = [f"One run on {doc['date']}: {doc['machine']}, {doc['cores']} cores shared with other jobs (load "
+             f"average {load[0]:.1f} at the start, {load[1]:.1f} at the end), Python {doc['python']}, numpy "
+             f"{doc['numpy']}, scipy {doc['scipy']}, BLAS {doc['blas']}; every contender of a row in one process, "
+             f"interleaved, best of the rounds the row states (--repeat {doc['repeat']}), answers asserted equal "
+             "to 1e-12 before timing.  Ratio > 1: the engine is faster; a row short of its goal says so.",
+             "", "| work | engine vs baseline (> 1: engine faster) | times |", "|---|---|---|"]
+    for r in doc["rows"]:
+        ratio, target = r["ratio"], r["goal"]
+        if ratio is None:
+            shown = "–"
+        elif ratio >= target:
+            shown = f"{ratio:.2f}x ✔"
+        elif ratio < 1.0 <= target:  # slower than its baseline
+            shown = f"{ratio:.2f}x **loses**"
+        else:
+            shown = f"{ratio:.2f}x **short of the goal ({target:.2f}x)**"
+        lines.append(f"| {r['work']} | {shown} | {r['note']} |")
+    return "\n".join(lines)
+
+
+def record(repeat: int, blas: list[str], load: tuple[float, float]) -> dict[str, Any]:
+    """The run as plain data (``--json FILE`` writes it, ``--from-json FILE`` renders it)."""
+    import scipy
+
+    cpu = platform.processor() or "cpu"
+    if os.path.exists("/proc/cpuinfo"):
+        names = [ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")]
+        cpu = names[0] if names else cpu
+    return {"date": str(datetime.date.today()), "machine": f"{platform.machine()} {cpu}",
+            "cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
+            "scipy": scipy.__version__, "blas": ", ".join(blas), "repeat": repeat, "load_average": list(load),
+            "rows": [{"work": w, "ratio": None if not np.isfinite(x) else float(x), "goal": GOALS.get(w, 1.0),
+                      "note": n} for w, x, n in ROWS]}
 
 
 def main() -> None:
@@ -262,10 +311,19 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="small sizes only (seconds)")
     ap.add_argument("--rows", default="dense,sparse,mdptoolbox,process",
                     help="comma-separated groups to run: dense, sparse, mdptoolbox, process (whole commands)")
+    ap.add_argument("--json", metavar="FILE", help="also record the run in FILE (a new file)")
+    ap.add_argument("--from-json", metavar="FILE", help="print the table of a recorded run; measure nothing")
     args = ap.parse_args()
+    if args.from_json:
+        with open(args.from_json) as f:
+            print(render(json.load(f)))
+        return
+    if args.json and os.path.exists(args.json):
+        ap.error(f"--json: {args.json} exists (a recorded run is never replaced; remove it first)")
     groups = set(args.rows.split(","))
     if groups - {"dense", "sparse", "mdptoolbox", "process"}:
         ap.error(f"--rows: unknown group(s) {sorted(groups - {'dense', 'sparse', 'mdptoolbox', 'process'})}")
+    load0 = os.getloadavg()[0]
     rng = np.random.default_rng(0)
     with threadpool_limits(1, user_api="blas"):
         blas = [f"{i['internal_api']} {i['version']} ({i['num_threads']} thread)" for i in threadpool_info()
@@ -281,14 +339,13 @@ def main() -> None:
             process_rows(args.repeat, args.quick)
     except subprocess.CalledProcessError as err:  # the command itself failed: say so, keep the other rows
         ROWS.append(("whole-process rows", float("nan"), f"skipped: {' '.join(err.cmd[3:])} exited {err.returncode}"))
-    print(f"{datetime.date.today()}, {platform.machine()} {os.cpu_count()} cores, Python "
-          f"{platform.python_version()}, numpy {np.__version__}, BLAS {', '.join(blas)}; best of {args.repeat}, "
-          "interleaved, answers equal to 1e-12")
-    print()
-    print("| work | engine vs baseline (> 1: engine faster) | times |")
-    print("|---|---|---|")
-    for work, ratio, note in ROWS:
-        print(f"| {work} | {ratio:.2f}x{mark(work, ratio)} | {note} |")
+    doc = record(args.repeat, blas, (load0, os.getloadavg()[0]))
+    if args.json:
+        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
+        with open(args.json, "x") as f:
+            json.dump(doc, f, indent=1)
+            f.write("\n")
+    print(render(doc))
 
 
 if __name__ == "__main__":

@@ -182,6 +182,9 @@ SECTIONS: dict[str, Section] = {s.name: s for s in (
     Section("gridworld-readings", "python examples/gridworld_readings.py", _script("examples/gridworld_readings.py")),
     Section("h2", "python examples/h2_table.py", _script("examples/h2_table.py"), slow=True),
     Section("h3-basins", "python examples/h3_table.py --basins", _script("examples/h3_table.py", "--basins")),
+    # the kernel benchmark (issue 26): one recorded run, rendered (a new run is a new file)
+    Section("benchmarks-kernel", "python benchmarks/kernel.py --from-json results/benchmarks/kernel.json",
+            _script("benchmarks/kernel.py", "--from-json", "results/benchmarks/kernel.json")),
     Section("mujoco", "python examples/mujoco_table.py", _script("examples/mujoco_table.py")),
     Section("dagger", "python -m tabular_fdiv.paper.studies dagger", _dagger),
     # appendix E's dre-guarantee-limit counterexample run at seed 1 (docs/reproduce/appendix.md; seed 0's

@@ -63,6 +63,11 @@ def test_a_repeatable_problem_option_given_the_same_value_twice_is_refused() -> 
     assert err.startswith("error: obstacles: lists \"1,1\" more than once"), err
 
 
+def test_a_claim_given_twice_is_refused() -> None:
+    err = refused(["check", "--claim", "log-sum", "--claim", "log-sum"])
+    assert err.startswith('error: claim: lists "log-sum" more than once'), err
+
+
 def test_distinct_lists_still_run() -> None:
     res = runner.invoke(app, ["enumerate", "--env", "bandit", "--divergence", "kl,rkl,alpha=2,alpha=3", "--json"])
     assert res.exit_code == 0, res.output

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from . import inputs
+from .inputs import distinct, fail, integer, label, shown
 from .resources import FLOAT, require
 from .sampling import categorical
 
@@ -50,9 +50,9 @@ def check_distribution(x: object, field_name: str, shape: tuple[int, ...] | None
     """
     arr = _as_array(x, field_name)
     if shape is not None and arr.shape != tuple(shape):
-        raise inputs.fail(field_name, f"must have shape {tuple(shape)}", got=f"shape {arr.shape}")
+        raise fail(field_name, f"must have shape {tuple(shape)}", got=f"shape {arr.shape}")
     if arr.size == 0:
-        raise inputs.fail(field_name, "must not be empty", got=f"shape {arr.shape}")
+        raise fail(field_name, "must not be empty", got=f"shape {arr.shape}")
     # fast path, two reductions: NaN fails both comparisons, +inf makes a sum off one
     if arr.min() >= 0 and np.abs(arr.sum(axis=axis) - 1.0).max() <= PROB_ATOL:
         return arr
@@ -65,19 +65,19 @@ def _explain(arr: np.ndarray, field_name: str, axis: int | tuple[int, ...]) -> N
     bad = ~np.isfinite(arr)
     if bad.any():
         idx = tuple(int(i) for i in np.argwhere(bad)[0])
-        raise inputs.fail(f"{field_name}{list(idx)}", "must be finite", float(arr[idx]))
+        raise fail(f"{field_name}{list(idx)}", "must be finite", float(arr[idx]))
     if (arr < 0).any():
         idx = tuple(int(i) for i in np.argwhere(arr < 0)[0])
-        raise inputs.fail(f"{field_name}{list(idx)}", "must be non-negative", float(arr[idx]))
+        raise fail(f"{field_name}{list(idx)}", "must be non-negative", float(arr[idx]))
     sums = arr.sum(axis=axis)
     off = np.abs(np.asarray(sums) - 1.0) > PROB_ATOL
     if np.any(off):
         idx = tuple(int(i) for i in np.argwhere(np.atleast_1d(off))[0])
         total = np.atleast_1d(sums)[idx]
         where = f"{list(idx)}" if np.ndim(sums) else ""
-        raise inputs.fail(f"{field_name}{where}", f"must sum to 1 within {PROB_ATOL:g}", float(total))
+        raise fail(f"{field_name}{where}", f"must sum to 1 within {PROB_ATOL:g}", float(total))
     # unreachable: the fast path failed for a reason
-    raise inputs.fail(field_name, "must be probability vectors", got=f"shape {arr.shape}")
+    raise fail(field_name, "must be probability vectors", got=f"shape {arr.shape}")
 
 
 @dataclass(frozen=True, init=False, eq=False)
@@ -120,7 +120,7 @@ class FiniteMDP:
         given: object = horizon
         if isinstance(given, float) and given.is_integer():  # 3.0 is the integer 3
             given = int(given)
-        horizon = inputs.integer("horizon", given, 1)
+        horizon = integer("horizon", given, 1)
         rho0.setflags(write=False)
         object.__setattr__(self, "transitions", flat)
         object.__setattr__(self, "rho0", rho0)
@@ -333,7 +333,7 @@ def _dense_transitions(P: object) -> tuple[np.ndarray, int, int]:
     """Validate dense ``P[s, a, s']``; a read-only float64 array is kept as it is, anything else copied."""
     P = _as_array(P, "transitions")
     if P.ndim != 3 or P.shape[0] != P.shape[2] or P.shape[0] == 0 or P.shape[1] == 0:
-        raise inputs.fail("transitions", "must have shape (S, A, S) with S, A >= 1", got=f"shape {P.shape}")
+        raise fail("transitions", "must have shape (S, A, S) with S, A >= 1", got=f"shape {P.shape}")
     S, A, _ = P.shape
     P = check_distribution(P, "transitions", axis=-1)
     # a read-only float64 input is stored as it is (no second copy of a large P); anything else is copied,
@@ -352,11 +352,11 @@ def _sparse_transitions(P: Any, actions: object) -> tuple[sp.csr_array, int, int
     """Validate sparse ``P[(s, a), s']`` of shape (S·A, S); return a read-only canonical CSR array."""
     rows, S = P.shape
     if S == 0 or rows == 0 or rows % S:
-        raise inputs.fail("transitions", "a sparse matrix must have shape (S*A, S) with S, A >= 1",
+        raise fail("transitions", "a sparse matrix must have shape (S*A, S) with S, A >= 1",
                           got=f"shape {P.shape}")
     A = rows // S
     if actions and hasattr(actions, "__len__") and not isinstance(actions, str) and len(actions) != A:
-        raise inputs.fail("actions", f"must list {A} labels for a ({rows}, {S}) sparse matrix",
+        raise fail("actions", f"must list {A} labels for a ({rows}, {S}) sparse matrix",
                           got=f"{len(actions)} labels")
     shared = (isinstance(P, (sp.csr_array, sp.csr_matrix)) and P.dtype == np.float64
               and P.has_canonical_format and not P.data.flags.writeable and not P.indices.flags.writeable
@@ -367,7 +367,7 @@ def _sparse_transitions(P: Any, actions: object) -> tuple[sp.csr_array, int, int
         try:
             csr = sp.csr_array(P, dtype=float, copy=True)
         except (TypeError, ValueError):
-            raise inputs.fail("transitions", "must be a sparse matrix of numbers", got=f"dtype {P.dtype}") from None
+            raise fail("transitions", "must be a sparse matrix of numbers", got=f"dtype {P.dtype}") from None
         csr.sum_duplicates()
     data = csr.data
     bad = ~np.isfinite(data)
@@ -375,14 +375,14 @@ def _sparse_transitions(P: Any, actions: object) -> tuple[sp.csr_array, int, int
         k = int(np.flatnonzero(bad | (data < 0))[0])
         r = int(np.searchsorted(csr.indptr, k, side="right") - 1)
         what = "must be finite" if bad[k] else "must be non-negative"
-        raise inputs.fail(f"transitions[{r // A}, {r % A}, {int(csr.indices[k])}]", what, float(data[k]))
+        raise fail(f"transitions[{r // A}, {r % A}, {int(csr.indices[k])}]", what, float(data[k]))
     if not shared:
         csr.eliminate_zeros()
     sums = np.bincount(np.repeat(np.arange(rows), np.diff(csr.indptr)), weights=csr.data, minlength=rows)
     off = np.abs(sums - 1.0) > PROB_ATOL
     if off.any():
         r = int(np.flatnonzero(off)[0])
-        raise inputs.fail(f"transitions[{r // A}, {r % A}]", f"must sum to 1 within {PROB_ATOL:g}", float(sums[r]))
+        raise fail(f"transitions[{r // A}, {r % A}]", f"must sum to 1 within {PROB_ATOL:g}", float(sums[r]))
     csr = _index32(csr)
     for arr in (csr.data, csr.indices, csr.indptr):
         if arr.flags.writeable:
@@ -404,25 +404,25 @@ def _as_array(x: object, field_name: str) -> np.ndarray:
     try:
         return np.asarray(x, dtype=float)
     except (TypeError, ValueError, OverflowError):
-        raise inputs.fail(field_name, "must be a (non-ragged) array of numbers", got=_brief(x)) from None
+        raise fail(field_name, "must be a (non-ragged) array of numbers", got=_brief(x)) from None
 
 
 def _brief(x: object) -> str:
     """What ``x`` is, shortly (an array may be too large to quote): a type, a length, a first item."""
     if isinstance(x, (list, tuple)):
-        first = f", the first {inputs.shown(x[0], 40)}" if x else ""
+        first = f", the first {shown(x[0], 40)}" if x else ""
         return f"a {type(x).__name__} of {len(x)} item{'' if len(x) == 1 else 's'}{first}"
-    return inputs.shown(x, 60)
+    return shown(x, 60)
 
 
 def _labels(labels: object, n: int, field_name: str) -> tuple[str, ...]:
     if labels is None or (isinstance(labels, (tuple, list)) and len(labels) == 0):
         return tuple(str(i) for i in range(n))
     if isinstance(labels, str) or not hasattr(labels, "__len__"):
-        raise inputs.fail(field_name, f"must be a list of {n} labels", labels)
+        raise fail(field_name, f"must be a list of {n} labels", labels)
     out = tuple(str(x) for x in labels)  # type: ignore[attr-defined]
     if len(out) != n:
-        raise inputs.fail(field_name, f"must list {n} labels, one for each", list(out))
+        raise fail(field_name, f"must list {n} labels, one for each", list(out))
     for i, v in enumerate(out):
-        inputs.label(f"{field_name}[{i}]", v)
-    return tuple(inputs.distinct(field_name, out, got=list(out)))
+        label(f"{field_name}[{i}]", v)
+    return tuple(distinct(field_name, out, got=list(out)))

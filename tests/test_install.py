@@ -199,3 +199,14 @@ def test_the_installed_wheel_reproduces_quick_outside_the_checkout(wheel_site, t
         {k: (v["verdict"], v["readings"]) for k, v in want.items()}
     read = [k for k, v in got.items() if v["verdict"] != "not run"]
     assert {"mujoco", "mujoco-alpha", "mujoco-sluggish"} <= set(read), {k: v["verdict"] for k, v in got.items()}
+
+
+def test_ci_gates_on_the_linter_and_the_type_checker():
+    """``.ci/run`` (``set -e``) runs ruff over the whole tree and mypy over both packages as plain lines, so one
+    finding fails the run, with the tools of the ``lint`` extra; and it runs the slow wheel test."""
+    lines = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
+    assert "set -euo pipefail" in lines and "pip install --quiet '.[docs,lint]'" in lines
+    assert "ruff check ." in lines and "mypy tabular_fdiv cli" in lines
+    assert not [line for line in lines if ("ruff" in line or "mypy" in line) and "||" in line]
+    assert "python -m pytest -m slow tests/test_install.py" in lines
+    assert {"ruff", "mypy"} <= _declared("lint")

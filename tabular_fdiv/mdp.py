@@ -15,14 +15,17 @@ it would not fit.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+import sys
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.sparse as sp
 
 from .inputs import distinct, fail, integer, label, shown
 from .resources import FLOAT, require
 from .sampling import categorical
+
+if TYPE_CHECKING:  # scipy.sparse loads where a sparse matrix is built or met (about 0.1 s of every command)
+    import scipy.sparse as sp
 
 __all__ = ["FiniteMDP", "PROB_ATOL", "check_distribution", "SPARSE_DENSITY"]
 
@@ -32,6 +35,14 @@ PROB_ATOL = 1e-9
 #: dense array would hold more than :data:`SPARSE_MIN_ENTRIES` entries (below that dense BLAS is faster).
 SPARSE_DENSITY = 0.1
 SPARSE_MIN_ENTRIES = 1 << 18
+
+
+def _issparse(x: object) -> bool:
+    """``scipy.sparse.issparse(x)`` without importing scipy: no object is a sparse matrix before scipy.sparse loads."""
+    module = sys.modules.get("scipy.sparse")
+    return module is not None and bool(module.issparse(x))
+
+
 
 
 def check_distribution(x: object, field_name: str, shape: tuple[int, ...] | None = None,
@@ -112,7 +123,8 @@ class FiniteMDP:
 
     def __init__(self, P: object, rho0: object, horizon: int, states: object = (), actions: object = (),
                  name: str = "mdp") -> None:
-        if sp.issparse(P):
+        sparse = _issparse(P)
+        if sparse:
             flat, S, A = _sparse_transitions(P, actions)
         else:
             flat, S, A = _dense_transitions(P)
@@ -130,6 +142,7 @@ class FiniteMDP:
         object.__setattr__(self, "name", str(name))
         object.__setattr__(self, "_cache", {})
         object.__setattr__(self, "_sizes", (S, A))
+        object.__setattr__(self, "_sparse", sparse)
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -145,7 +158,7 @@ class FiniteMDP:
     @property
     def sparse(self) -> bool:
         """Whether the transitions are stored sparse (CSR)."""
-        return sp.issparse(self.transitions)
+        return self._sparse  # type: ignore[attr-defined]
 
     @property
     def nnz(self) -> int:
@@ -179,6 +192,8 @@ class FiniteMDP:
         if "support" not in self._cache:
             t = self.transitions
             if self.sparse:
+                import scipy.sparse as sp
+
                 sup = sp.csr_array((np.ones_like(t.data), t.indices, t.indptr), shape=t.shape, copy=False)
             else:
                 sup = (t > 0).astype(float)
@@ -247,6 +262,8 @@ class FiniteMDP:
                 data = PT.data * w[PT.indices]
                 if starts is not None:
                     data = np.add.reduceat(data, starts) if data.size else data
+                import scipy.sparse as sp
+
                 return sp.csr_array((data, cols, indptr), shape=(S, S))
             return _index32(self.policy_matrix(w, support=support, transposed=True).T.tocsr())  # sorted
         if transposed:
@@ -295,6 +312,8 @@ class FiniteMDP:
         """The same MDP with CSR transitions (itself when already sparse)."""
         if self.sparse:
             return self
+        import scipy.sparse as sp
+
         return FiniteMDP(sp.csr_array(self.transitions), self.rho0, self.horizon, self.states, self.actions, self.name)
 
     def to_dense(self) -> "FiniteMDP":
@@ -319,6 +338,8 @@ class FiniteMDP:
         if not np.array_equal(self.rho0, other.rho0) or self.transitions.shape != other.transitions.shape:
             return False
         if self.sparse or other.sparse:
+            import scipy.sparse as sp
+
             a, b = sp.csr_array(self.transitions), sp.csr_array(other.transitions)
             return (a != b).nnz == 0
         return bool(np.array_equal(self.transitions, other.transitions))
@@ -350,6 +371,8 @@ def _dense_transitions(P: object) -> tuple[np.ndarray, int, int]:
 
 def _sparse_transitions(P: Any, actions: object) -> tuple[sp.csr_array, int, int]:
     """Validate sparse ``P[(s, a), s']`` of shape (S·A, S); return a read-only canonical CSR array."""
+    import scipy.sparse as sp
+
     rows, S = P.shape
     if S == 0 or rows == 0 or rows % S:
         raise fail("transitions", "a sparse matrix must have shape (S*A, S) with S, A >= 1",
@@ -396,6 +419,8 @@ def _index32(csr: Any) -> Any:
         return csr
     if max(csr.nnz, *csr.shape) >= np.iinfo(np.int32).max:
         return csr
+    import scipy.sparse as sp
+
     return sp.csr_array((csr.data, csr.indices.astype(np.int32), csr.indptr.astype(np.int32)), shape=csr.shape,
                         copy=False)
 

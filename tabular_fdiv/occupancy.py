@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+import functools
 import math
 
 import numpy as np
@@ -29,10 +30,6 @@ from .mdp import FiniteMDP
 from .policy import as_policy_batch
 from .resources import FLOAT, blas_threads, memory_limit, require
 
-try:  # scipy's own CSR kernel, writing into a given vector (``y += A x``); ``A @ x`` where it is missing
-    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
-except ImportError:  # pragma: no cover - a scipy without it
-    _csr_matvec = None
 
 __all__ = [
     "DEFAULT_TRAJECTORY_LIMIT",
@@ -217,15 +214,29 @@ def _propagate(mdp: FiniteMDP, w: np.ndarray, x0: np.ndarray, steps: int, visit:
                 break
 
 
+@functools.cache
+def _csr_matvec() -> Callable[..., None] | None:
+    """scipy's own CSR kernel, writing into a given vector (``y += A x``), or ``None`` in a scipy without it.
+
+    Imported here, not at the top: a dense command never loads scipy.sparse (a CSR ``M`` has loaded it already).
+    """
+    try:
+        from scipy.sparse._sparsetools import csr_matvec
+    except ImportError:  # pragma: no cover - a scipy without it
+        return None
+    return csr_matvec
+
+
 def _matvec_into(M: object, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """``y = M x`` written into ``y`` (dense ``M``: BLAS; CSR ``M``: scipy's CSR kernel, no temporary)."""
     if isinstance(M, np.ndarray):
         return np.dot(M, x, out=y)
-    if _csr_matvec is None or M.indices.dtype != M.indptr.dtype:  # type: ignore[attr-defined]
+    csr_matvec = _csr_matvec()
+    if csr_matvec is None or M.indices.dtype != M.indptr.dtype:  # type: ignore[attr-defined]
         y[...] = M @ x
         return y
     y.fill(0.0)
-    _csr_matvec(M.shape[0], M.shape[1], M.indptr, M.indices, M.data, x, y)  # type: ignore[attr-defined]
+    csr_matvec(M.shape[0], M.shape[1], M.indptr, M.indices, M.data, x, y)  # type: ignore[attr-defined]
     return y
 
 

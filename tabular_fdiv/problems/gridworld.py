@@ -15,7 +15,6 @@ from .record import MAX_HORIZON, Settings, check_eps, check_json_int, option
 
 if TYPE_CHECKING:  # numpy, scipy and the core load when a grid is built (fdiv --help reads the options only)
     import numpy as np
-    import scipy.sparse as sp
 
     from .record import Problem
 
@@ -189,11 +188,11 @@ def _grid_transitions(rows: int, cols: int, blocked: set, terminal: int, slip: s
     deterministic successors, without a Python loop over cells.
     """
     import numpy as np
-    import scipy.sparse as sp
 
     from ..mdp import SPARSE_MIN_ENTRIES
 
     S, A = rows * cols, 4
+    small = float(S) * A * S <= SPARSE_MIN_ENTRIES  # built dense: no scipy.sparse (about 0.1 s of a command)
     require("rows, cols", 10.0 * S * A * A * (FLOAT + 8), f"the transitions of a {rows}x{cols} gridworld")
     r, c = np.divmod(np.arange(S), cols)
     free = np.ones((rows, cols), dtype=bool)
@@ -209,7 +208,13 @@ def _grid_transitions(rows: int, cols: int, blocked: set, terminal: int, slip: s
     live = np.arange(S) != terminal  # the terminal's rows are replaced by a self-loop
     r_live = row[live].ravel()
 
-    def csr(data: np.ndarray, i: np.ndarray, j: np.ndarray) -> sp.csr_array:
+    def csr(data: np.ndarray, i: np.ndarray, j: np.ndarray) -> Any:
+        if small:  # duplicates summed as the CSR sums them (quarters and halves: exact in any order)
+            out = np.zeros((S * A, S))
+            np.add.at(out, (i, j), data)
+            return out
+        import scipy.sparse as sp
+
         return sp.csr_array((data, (i, j)), shape=(S * A, S))
 
     D = csr(np.ones(r_live.size), r_live, nxt[live].ravel())  # the intended move
@@ -222,8 +227,8 @@ def _grid_transitions(rows: int, cols: int, blocked: set, terminal: int, slip: s
                 np.repeat(nxt[live][:, None, :], A, axis=1).ravel())
     # the same arithmetic as the dense (1 - eps2) D + eps2 W, entry by entry
     P = (1.0 - eps2) * D + eps2 * W + csr(np.ones(A), row[terminal], np.full(A, terminal))
-    if float(S) * A * S <= SPARSE_MIN_ENTRIES:
-        dense = P.toarray().reshape(S, A, S)
+    if small:
+        dense = P.reshape(S, A, S)
         dense.setflags(write=False)  # handed over: FiniteMDP keeps it without a copy
         return dense
     P.eliminate_zeros()

@@ -265,3 +265,25 @@ def test_ablation_and_weights_tables_fit_80_columns(args: list[str]) -> None:
     lines = res.stdout.splitlines()
     assert lines and max(len(x) for x in lines) <= 80 and "…" not in res.stdout, res.stdout
     assert "--json" in res.stdout
+
+
+def test_the_ablation_table_reports_time_to_threshold_beside_the_final_return(tmp_path: Path) -> None:
+    from tabular_fdiv.paper.mujoco import mujoco_markdown
+
+    root = tmp_path / "mujoco"
+    for s in range(2):
+        write_run(root / "main" / "Hopper-v5" / f"rkl-seed{s}", "Hopper-v5", "rkl", s,
+                  [10.0 * k for k in range(1, 11)], every=1000)  # 60 (the threshold) at step 6,000
+        write_run(root / "alpha0" / "Hopper-v5" / f"rkl-seed{s}", "Hopper-v5", "rkl", s, [10.0] * 10, every=1000,
+                  alpha=0.0)
+        write_run(root / "main" / "Hopper-v5" / f"js-seed{s}", "Hopper-v5", "js", s, [50.0] * 10, every=1000)
+        write_run(root / "alpha0" / "Hopper-v5" / f"js-seed{s}", "Hopper-v5", "js", s, [50.0] * 10, every=1000,
+                  alpha=0.0)
+    (root / "main" / "Hopper-v5" / "expert").mkdir()
+    (root / "main" / "Hopper-v5" / "expert" / "expert.json").write_text(json.dumps(
+        {"env": "Hopper-v5", "timesteps": 1000, "expert_return": 110.0, "random_return": 10.0, "learn_s": 1.0}))
+    md = mujoco_markdown(root)
+    assert "time to threshold α=0 / α=0.2" in md
+    rkl = next(x for x in md.splitlines() if x.startswith("| Hopper-v5 | rkl | 10,000 |"))
+    js = next(x for x in md.splitlines() if x.startswith("| Hopper-v5 | js | 10,000 |"))
+    assert "| 0/2 / 2/2 (6,000) |" in rkl and "| 0/2 / 0/2 |" in js

@@ -553,22 +553,37 @@ def _ci(interval: list[float], reading: str) -> str:
     return f"[{_fmt(lo, '{:+.3g}')}, {_fmt(hi, '{:+.3g}')}]: {reading}"
 
 
+def _time_to_threshold(r: dict[str, Any]) -> str:
+    """``reached/seeds (median steps of those reached)`` per side, ablation / baseline; ``-`` without an expert."""
+    th = r.get("threshold")
+    if not th:
+        return "-"
+    cells = []
+    for side in ("ablation", "baseline"):
+        got = sorted(s for s in th[side]["steps"] if s is not None)
+        cells.append(f"{len(got)}/{len(th[side]['steps'])}" + (f" ({int(np.median(got)):,})" if got else ""))
+    return " / ".join(cells)
+
+
 def _ablation(root: Path, baseline: Path, vary: tuple[str, ...] = ()) -> list[str]:
     v = alpha_ablation(root, baseline, vary=vary)
     lines = ["| task | divergence | steps | seeds α=0/α=0.2 | α = 0 final | α = 0.2 final | α=0.2 − α=0 | "
-             "bootstrap 95% CI: reading | Welch t 95% CI: reading | score α=0 / α=0.2 |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "bootstrap 95% CI: reading | Welch t 95% CI: reading | time to threshold α=0 / α=0.2 | "
+             "score α=0 / α=0.2 |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in v["rows"]:
         sc = r["score"]
         score = "-" if sc is None else f"{_fmt(sc['ablation'], '{:.2f}')} / {_fmt(sc['baseline'], '{:.2f}')}"
         lines.append(f"| {r['task']} | {r['divergence']} | {r['steps']:,} | {len(r['seeds']['ablation'])}/"
                      f"{len(r['seeds']['baseline'])} | {_fmt(r['mean']['ablation'])} | {_fmt(r['mean']['baseline'])} | "
                      f"{_fmt(r['difference'], '{:+.3g}')} | {_ci(r['interval'], r['reading'])} | "
-                     f"{_ci(r['welch_interval'], r['welch_reading'])} | {score} |")
+                     f"{_ci(r['welch_interval'], r['welch_reading'])} | {_time_to_threshold(r)} | {score} |")
     w = v["welch"]
     lines += ["", f"Verdict on \"alpha = 0 gets stuck, alpha = 0.2 converges\": **{v['verdict']}** (bootstrap; "
                   f"stuck on {', '.join(v['stuck_on']) or 'none'}); from Welch's intervals: **{w['verdict']}** "
-                  f"(stuck on {', '.join(w['stuck_on']) or 'none'}). Score: (R − random) / (expert − random)."]
+                  f"(stuck on {', '.join(w['stuck_on']) or 'none'}). Score: (R − random) / (expert − random). Time to "
+                  f"threshold: seeds whose logged return reached {THRESHOLD_SHARE:.0%} of the way from random to the "
+                  "expert, and the median steps it took them."]
     return lines
 
 

@@ -60,8 +60,9 @@ def js_weighted(pi: float = 0.5) -> Divergence:
 
     def terms(r: Ratio) -> Array:
         # q f(u) = pi p log(p / M) + c q log(q / M), M = pi p + c q; the logs as log1p of small arguments
-        u = r.u
-        out = -(pi * r.ps * np.log1p(c * (1.0 / u - 1.0)) + c * r.qs * np.log1p(pi * (u - 1.0)))
+        out = pi * r.ps * r.log1p_inv(c)
+        out += c * r.qs * r.log1p_dir(pi)
+        np.negative(out, out=out)
         return r.patch_wide(out, lambda p, q, L: -(pi * p * np.logaddexp(log_pi, log_c - L)
                                                    + c * q * np.logaddexp(log_pi + L, log_c)))
 
@@ -191,7 +192,9 @@ def _alpha_terms(a: float) -> Callable[[Ratio], Array]:
         P, Q = r.ps, r.qs
         L = r.log_u
         e = np.expm1(a * L)
-        out = (Q * e - a * (P - Q)) / den
+        out = Q * e
+        out -= a * r.diff
+        out /= den
         big = np.isinf(e)
         if big.any():
             out[big] = far(P[big], Q[big], L[big])

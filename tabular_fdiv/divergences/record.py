@@ -12,7 +12,7 @@ f-VIM objective (``vim_closed_form``).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -174,7 +174,7 @@ class Divergence:
             r = Ratio.of(p, q)
         with _limits():
             if self.perspective is not None:
-                out = np.array(self.perspective(r), dtype=float)
+                out = r.own(self.perspective(r))
             else:
                 out = r.q * self.f(r.u)
         if self.perspective is None and r.wide is not None:  # no exact form: the limits
@@ -305,6 +305,59 @@ class Ratio:
         return self.q if self.edge is None else np.where(self.edge, 1.0, self.q)
 
     @cached_property
+    def diff(self) -> Array:
+        """``ps - qs`` (``p - q`` off the boundary), shared by tv, hellinger, jeffreys, the chi-squares, alpha."""
+        return self.ps - self.qs
+
+    @cached_property
+    def inv_u(self) -> Array:
+        """``1 / u`` (``u`` is a normal float there: no overflow), shared by js, gan and js_weighted."""
+        return 1.0 / self.u
+
+    @cached_property
+    def sqrt_ps(self) -> Array:
+        """``sqrt(ps)``; a broadcast expert ``p`` takes its roots once, not once per learner."""
+        return _on_base(np.sqrt, self.ps)
+
+    @cached_property
+    def sqrt_qs(self) -> Array:
+        """``sqrt(qs)``."""
+        return _on_base(np.sqrt, self.qs)
+
+    def log1p_inv(self, c: float) -> Array:
+        """``log1p(c (1/u - 1))``, computed once per ``c`` (js's ``c = 1/2`` is js_weighted's at ``pi = 1/2``)."""
+        return self._shared(("log1p_inv", c), lambda: np.log1p(c * (self.inv_u - 1.0)))
+
+    def log1p_dir(self, c: float) -> Array:
+        """``log1p(c (u - 1))``, computed once per ``c``."""
+        return self._shared(("log1p_dir", c), lambda: np.log1p(c * (self.u - 1.0)))
+
+    def _shared(self, key: tuple[str, float], make: Callable[[], Array]) -> Array:
+        memo = self.__dict__.setdefault("_memo", {})
+        if key not in memo:
+            memo[key] = make()
+        return memo[key]
+
+    def own(self, x: Array) -> Array:
+        """``x`` as a float64 array the caller may write into: ``x`` itself when it is a fresh result, else a copy.
+
+        A form that returns one of this ratio's own arrays (``p``, ``u``, a shared log) gets a copy, so that the
+        limits written into a divergence's terms never reach the ratio the next divergence reads.
+        """
+        if (isinstance(x, np.ndarray) and x.dtype == np.float64 and x.flags.owndata and x.flags.writeable
+                and not any(x is v for v in self._arrays())):
+            return x
+        return np.array(x, dtype=float)
+
+    def _arrays(self) -> Iterator[Any]:
+        """Every array this ratio holds: its fields, its cached properties, its shared logs."""
+        for v in vars(self).values():
+            if isinstance(v, dict):
+                yield from v.values()
+            else:
+                yield v
+
+    @cached_property
     def log_u(self) -> Array:
         """``log(p / q)`` where both are positive, exact also where ``u`` is not (0 at the boundary)."""
         out = np.log(self.u)
@@ -319,6 +372,14 @@ class Ratio:
             w = self.wide
             out[w] = form(self.p[w], self.q[w], self.log_u[w])
         return out
+
+
+def _on_base(fn: Callable[[Array], Array], x: Array) -> Array:
+    """``fn(x)`` for an elementwise ``fn``, on the distinct entries of a broadcast ``x`` only (a read-only view)."""
+    if x.size and 0 in x.strides:
+        base = x[tuple(slice(0, 1) if st == 0 else slice(None) for st in x.strides)]
+        return np.broadcast_to(fn(base), x.shape)
+    return fn(x)
 
 
 def _sum(x: Array, axis: int | tuple[int, ...] | None) -> Array:

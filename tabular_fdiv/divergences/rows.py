@@ -44,46 +44,53 @@ def _rkl_terms(r: Ratio) -> Array:  # q (-log u) = -q log(p / q)
 
 
 def _jeffreys_terms(r: Ratio) -> Array:  # q (u - 1) log u = (p - q) log(p / q)
-    return (r.ps - r.qs) * r.log_u
+    return r.diff * r.log_u
 
 
 def _tv_terms(r: Ratio) -> Array:  # q |u - 1| / 2 = |p - q| / 2
-    return 0.5 * np.abs(r.ps - r.qs)
+    out = np.abs(r.diff)
+    out *= 0.5
+    return out
 
 
 def _hellinger_terms(r: Ratio) -> Array:  # q (sqrt u - 1)^2 = (p - q)^2 / (sqrt p + sqrt q)^2, no cancellation
-    P, Q = r.ps, r.qs
-    return ((P - Q) / (np.sqrt(P) + np.sqrt(Q))) ** 2
+    out = r.sqrt_ps + r.sqrt_qs
+    np.divide(r.diff, out, out=out)
+    out *= out
+    return out
 
 
 def _square_over(d: Array, w: Array) -> Array:
     """``d^2 / w`` (w > 0) as ``d * (d / w)``: no underflow of ``d^2``; ``d^2 / w`` where ``d / w`` overflows."""
-    t = d / w
-    out = d * t
-    big = np.isinf(t)
+    out = d / w
+    big = np.isinf(out)
+    out *= d
     if big.any():  # |d| > w * 1.8e308 >= 1e-15 here: d^2 neither under- nor spuriously overflows
         out[big] = d[big] ** 2 / w[big]
     return out
 
 
 def _pearson_terms(r: Ratio) -> Array:  # q (u - 1)^2 = (p - q)^2 / q
-    return _square_over(r.ps - r.qs, r.qs)
+    return _square_over(r.diff, r.qs)
 
 
 def _neyman_terms(r: Ratio) -> Array:  # q (1 - u)^2 / u = (p - q)^2 / p
-    return _square_over(r.ps - r.qs, r.ps)
+    return _square_over(r.diff, r.ps)
 
 
 def _js_terms(r: Ratio) -> Array:
-    # q f(u) = p log(2p / (p + q)) + q log(2q / (p + q)), each log as log1p of a small argument
-    u = r.u
-    out = -(r.ps * np.log1p(0.5 * (1.0 / u - 1.0)) + r.qs * np.log1p(0.5 * (u - 1.0)))
+    # q f(u) = p log(2p / (p + q)) + q log(2q / (p + q)), each log as log1p of a small argument (shared with
+    # js_weighted at pi = 1/2)
+    out = r.ps * r.log1p_inv(0.5)
+    out += r.qs * r.log1p_dir(0.5)
+    np.negative(out, out=out)
     return r.patch_wide(out, lambda p, q, L: p * (LOG2 + log_expit(L)) + q * (LOG2 + log_expit(-L)))
 
 
 def _gan_terms(r: Ratio) -> Array:  # q f(u) = p log(p / (p + q)) + q log(q / (p + q))
-    u = r.u
-    out = -(r.ps * np.log1p(1.0 / u) + r.qs * np.log1p(u))
+    out = r.ps * np.log1p(r.inv_u)
+    out += r.qs * np.log1p(r.u)
+    np.negative(out, out=out)
     return r.patch_wide(out, lambda p, q, L: p * log_expit(L) + q * log_expit(-L))
 
 

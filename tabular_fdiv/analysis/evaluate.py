@@ -17,12 +17,7 @@ import numpy as np
 from ..divergences import DIVERGENCES, Divergence, Ratio, parse_divergences
 from ..errors import FdivError
 from ..mdp import FiniteMDP
-from ..occupancy import (
-    DEFAULT_TRAJECTORY_LIMIT,
-    enumerate_trajectories,
-    state_action_distribution,
-    state_distribution,
-)
+from ..occupancy import DEFAULT_TRAJECTORY_LIMIT, enumerate_trajectories, trusted_state_distribution
 from ..policy import PolicySet, ProductClass, as_policy_batch
 from ..problems.record import Problem, json_count
 from ..resources import FLOAT, require
@@ -65,15 +60,22 @@ def level_distributions(mdp: FiniteMDP, expert: np.ndarray, learners: np.ndarray
     """
     expert = as_policy_batch(expert, mdp.n_states, mdp.n_actions, "expert")
     learners = as_policy_batch(learners, mdp.n_states, mdp.n_actions, "learner")
-    if level == "state_action":
-        return (state_action_distribution(mdp, expert).reshape(-1),
-                state_action_distribution(mdp, learners).reshape(learners.shape[0], -1))
-    if level == "state":
-        return state_distribution(mdp, expert)[0], state_distribution(mdp, learners)
+    if level in ("state_action", "state"):
+        n, S = learners.shape[0], mdp.n_states
+        require("policies", float(n) * 4 * S * FLOAT, f"the state distributions of {n} policies over {S} states")
+        return _trusted_distributions(mdp, expert, level)[0], _trusted_distributions(mdp, learners, level)
     if level == "trajectory":
         traj = enumerate_trajectories(mdp, np.concatenate([expert, learners]), limit=trajectory_limit)
         return traj.prob[0], traj.prob[1:]
     raise FdivError(f"level: unknown level {level!r} (known: {', '.join(LEVELS)})")
+
+
+def _trusted_distributions(mdp: FiniteMDP, pib: np.ndarray, level: str) -> np.ndarray:
+    """``q[n, x]`` at the state-action or state level for validated policies ``pib[n, s, a]`` (no checks)."""
+    rho = trusted_state_distribution(mdp, pib)
+    if level == "state":
+        return rho
+    return (rho[:, :, None] * pib).reshape(pib.shape[0], -1)
 
 
 def divergence_table(p: np.ndarray, q: np.ndarray, divergences: Sequence[Divergence]) -> dict[str, np.ndarray]:
@@ -222,12 +224,19 @@ def evaluate_class(problem: Problem, *, level: str = "state_action",
             + (2.0 * n * len(divs) * FLOAT if keep else 0.0), f"evaluating {n} policies in chunks of {min(chunk, n)}")
     threads = int(threads)
 
+    mdp = problem.mdp
+    # validated once, here: the expert (a Problem's), its distribution (the same for every chunk), the class
+    # (a product class checked its options; a policy set is checked chunk by chunk)
+    p = None if level == "trajectory" else _trusted_distributions(mdp, as_policy_batch(problem.expert, S, A, "expert"),
+                                                                  level)[0]
+    trusted = isinstance(pc, ProductClass)
+
     def work(lo: int) -> dict[str, np.ndarray]:
         pi, _ = pc.chunk(lo, min(lo + chunk, n))
-        if level == "trajectory":
-            return trajectory_table(problem.mdp, problem.expert, pi, divs, trajectory_limit=trajectory_limit)
-        p, q = level_distributions(problem.mdp, problem.expert, pi, level)
-        return divergence_table(p, q, divs)
+        if p is None:
+            return trajectory_table(mdp, problem.expert, pi, divs, trajectory_limit=trajectory_limit)
+        pib = pi if trusted else as_policy_batch(pi, S, A, "learner")
+        return divergence_table(p, _trusted_distributions(mdp, pib, level), divs)
 
     parts, best = _run_chunks(work, n, chunk, threads, progress, keep, max(int(top), 64))
     values, optimal, ties, tops = _summarise(divs, n, int(top), parts if keep else None, best)

@@ -12,7 +12,7 @@ meet the same rules and fail with one error type
   ``OverflowError``).
 * :func:`integer` — integers (any size, checked against the range before use).
 * :func:`probability` — a number in [0, 1].
-* :func:`boolean` — ``true`` / ``false`` (any case) or a bool; nothing else.
+* :func:`boolean` — ``true`` / ``false`` (exactly these spellings) or a bool; nothing else.
 * :func:`label`, :func:`index`, :func:`choice` — strings, indices, one of a set
   (with a "did you mean").
 * :func:`input_file` — a path to read: it must exist and be a regular file; a
@@ -175,13 +175,14 @@ def probability(name: str, value: Any) -> float:
 
 
 def boolean(name: str, value: Any) -> bool:
-    """``True`` / ``False``, or the words ``true`` / ``false`` (any case); nothing else (not yes, 1, off)."""
+    """``True`` / ``False``, or the words ``true`` / ``false`` as written (lower case, as JSON spells them);
+    nothing else (not ``TRUE``, ``False``, yes, 1, off)."""
     import numpy as np
 
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
-    if isinstance(value, str) and value.strip().lower() in ("true", "false"):
-        return value.strip().lower() == "true"
+    if isinstance(value, str) and value in ("true", "false"):
+        return value == "true"
     raise _fail(name, "must be true or false", value)
 
 

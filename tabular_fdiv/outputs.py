@@ -3,7 +3,8 @@
 The contract, for every destination:
 
 * **checked before any work**: :func:`output_file` and :func:`output_dir` refuse
-  an empty path, a missing or non-folder parent, a name longer than the file
+  an empty path, a file path ending in a separator (``newdir/`` names a folder),
+  a missing or non-folder parent, a name longer than the file
   system allows, an existing file (unless ``force``), a directory where a file is
   wanted (or a file where a folder is), and prove that the folder is writable by
   actually creating (and removing) a temporary file in it, so a path that cannot
@@ -187,6 +188,12 @@ def output_file(path: Any, name: str = "out", *, force: bool = False, suffix: st
         suffix: the ending the name must have (``.npz``), or ``None``.
     """
     p = _as_path(path, name)
+    text = os.fspath(path)
+    if text.endswith(os.sep) or (os.altsep and text.endswith(os.altsep)):
+        # Path() drops a trailing separator: "newdir/" names a folder, never the file "newdir"
+        raise FdivError(f"{name}: ends in a separator, so it names a folder; name a file (got {_shown(text)})")
+    if os.path.basename(text) in (".", ".."):
+        raise FdivError(f"{name}: must name a file, not a folder (got {_shown(text)})")
     if suffix is not None and p.suffix != suffix:
         raise FdivError(f"{name}: the file name must end in {suffix} (got {_shown(p)})")
     if p.name in ("", ".", ".."):

@@ -45,7 +45,8 @@ from .mdp import FiniteMDP
 from .occupancy import average_state, cost_to_go, state_distribution, state_per_time
 from .policy import PolicySet, ProductClass, get_noise
 
-__all__ = ["PolicyFamily", "CosineSoftmax", "Softmax", "bandit_family", "gridworld_family", "softmax_family",
+__all__ = ["PolicyFamily", "CosineSoftmax", "check_cosine_fields", "SHARPNESS_MAX",
+           "Softmax", "bandit_family", "gridworld_family", "softmax_family",
            "objective", "gradient", "policy_gradient", "OBJECTIVE_LEVELS", "divergence_values"]
 
 #: Levels of the objectives with exact gradients.
@@ -85,6 +86,41 @@ def _execute(fixed: np.ndarray, free: np.ndarray, sig: np.ndarray, noise: str, e
     return pi
 
 
+#: The domain of a cosine-softmax family's ``sharpness`` A: positive (A = 0 makes every angle give the
+#: uniform policy, a negative A points each angle away from its action) and at most this, so that
+#: ``A (V + 1)`` and its derivatives stay far inside float range.
+SHARPNESS_MAX = 1e6
+
+
+def check_cosine_fields(offsets: Any, free: Any, fixed: Any, sharpness: Any, noise: Any, eps: Any,
+                        field: str = "family") -> None:
+    """Raise unless the fields of a cosine-softmax family are in their domains: ``offsets[s, a]`` finite,
+    ``free`` distinct state indices (at least one), ``fixed[s, a]`` of the offsets' shape, ``sharpness`` in
+    ``(0, SHARPNESS_MAX]``, ``noise`` a known model, ``eps`` in [0, 1]; messages name ``field.NAME``."""
+    from . import inputs
+
+    off, fx, fr = np.asarray(offsets), np.asarray(fixed), np.asarray(free)
+    if off.ndim != 2 or off.dtype.kind not in "fiu" or not np.all(np.isfinite(off)):
+        raise inputs.fail(f"{field}.offsets", "must be a finite [S][A] array", got=f"shape {off.shape}")
+    S = off.shape[0]
+    if fr.ndim != 1 or fr.size == 0 or fr.dtype.kind not in "iu":
+        raise inputs.fail(f"{field}.free", "must list at least one state index", got=f"shape {fr.shape}")
+    for s in fr.tolist():
+        inputs.index(f"{field}.free", s, S)
+    inputs.distinct(f"{field}.free", fr.tolist())
+    if fx.shape != off.shape:
+        raise inputs.fail(f"{field}.fixed", f"must have the offsets' shape {off.shape}", got=f"shape {fx.shape}")
+    inputs.number(f"{field}.sharpness", sharpness, lo=0.0, hi=SHARPNESS_MAX, lo_open=True)
+    inputs.choice(f"{field}.noise", noise, tuple(_noise_names()), case_sensitive=True)
+    inputs.probability(f"{field}.eps", eps)
+
+
+def _noise_names() -> tuple[str, ...]:
+    from .noise import NOISE_MODELS
+
+    return tuple(NOISE_MODELS)
+
+
 @dataclass(frozen=True)
 class CosineSoftmax:
     """A cosine-softmax family: ``pi_theta(a | s) = noise(softmax(A (cos(offsets[s, a] - theta_s) + 1)))``.
@@ -106,6 +142,10 @@ class CosineSoftmax:
     noise: str = "uniform"
     eps: float = 0.0
     per_state = 1
+
+    def __post_init__(self) -> None:
+        """Each field in its domain (:func:`check_cosine_fields`): a record built by hand meets the file's rules."""
+        check_cosine_fields(self.offsets, self.free, self.fixed, self.sharpness, self.noise, self.eps)
 
     @property
     def dim(self) -> int:

@@ -62,14 +62,14 @@ def test_number_accepts_integers_of_any_size_within_float_range_and_text_where_a
         inputs.number("x", 1, lo=0, hi=1, lo_open=True, hi_open=True)
 
 
-@pytest.mark.parametrize("word", ["no", "off", "2", "sometimes", "yes", "1", "", 1, 0, None])
+@pytest.mark.parametrize("word", ["no", "off", "2", "sometimes", "yes", "1", "", 1, 0, None, "False", "TRUE"])
 def test_booleans_are_true_or_false_only(word: Any) -> None:
     with pytest.raises(FdivError, match=r"flag: must be true or false \(got "):
         inputs.boolean("flag", word)
 
 
 def test_booleans_and_integers_and_sizes() -> None:
-    assert inputs.boolean("b", "true") is True and inputs.boolean("b", "False") is False
+    assert inputs.boolean("b", "true") is True and inputs.boolean("b", "false") is False
     assert inputs.integer("n", 10**30, 0) == 10**30
     for bad in (1.0, "3", True):
         with pytest.raises(FdivError, match="n: must be an integer"):

@@ -270,8 +270,11 @@ def test_settings_normalise():
 
 
 def test_parse_env_args():
-    assert parse_env_args(["is_slippery=false", "a=TRUE", "n=3", "x=-1.5e2", "map_name=8x8", "s=nan", "e="]) == (
-        ("is_slippery", False), ("a", True), ("n", 3), ("x", -150.0), ("map_name", "8x8"), ("s", "nan"), ("e", ""))
+    # booleans are spelt true / false only (issue 23): TRUE stays text, refused where the keyword is a boolean
+    assert parse_env_args(["is_slippery=false", "a=TRUE", "b=true", "n=3", "x=-1.5e2", "map_name=8x8", "s=nan",
+                           "e="]) == (
+        ("is_slippery", False), ("a", "TRUE"), ("b", True), ("n", 3), ("x", -150.0), ("map_name", "8x8"),
+        ("s", "nan"), ("e", ""))
     assert parse_env_args([]) == ()
     _error("env-arg: expected key=value (got 'x')", parse_env_args, ["x"])
     _error("env-arg: empty key", parse_env_args, ["=1"])

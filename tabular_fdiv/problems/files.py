@@ -177,6 +177,9 @@ def _load_doc(source: str | Path | Mapping[str, Any]) -> tuple[FiniteMDP, dict[s
 
 #: Entries a sparse ``transitions`` object may list (each costs about 200 bytes parsed).
 MAX_SPARSE_ENTRIES = 50_000_000
+#: The largest state count, action count and ``S * A`` a sparse shape may give (row indices ``s * A + a``
+#: and next-state indices stay far inside int64).
+MAX_SPARSE_SIZE = 2**40
 
 
 def _sparse_json(x: Mapping[str, Any]) -> sp.csr_array:
@@ -193,10 +196,13 @@ def _sparse_json(x: Mapping[str, Any]) -> sp.csr_array:
         raise FdivError(f"transitions: a sparse form has exactly the keys 'shape' and 'entries' "
                         f"(got {json_repr(keys)})")
     shape = x["shape"]
-    if (not isinstance(shape, list) or len(shape) != 3
-            or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in shape)):
+    if not isinstance(shape, list) or len(shape) != 3:
         raise FdivError(f"transitions.shape: must be [S, A, S] with positive integers (got {json_repr(shape)})")
-    S, A, S2 = shape
+    # each size an integer in [1, MAX_SPARSE_SIZE], checked on the Python int before numpy sees it
+    S, A, S2 = (inputs.integer("transitions.shape", v, 1, MAX_SPARSE_SIZE) for v in shape)
+    if S * A > MAX_SPARSE_SIZE:
+        raise inputs.fail("transitions.shape", f"has S x A = {S * A} (s, a) rows, over the limit {MAX_SPARSE_SIZE}",
+                          shape)
     if S2 != S:
         raise FdivError(f"transitions.shape: the next-state size must equal the state count (got {json_repr(shape)})")
     entries = x["entries"]
@@ -502,42 +508,62 @@ def _family(doc: Mapping[str, Any], mdp: FiniteMDP, spec: ClassSpec, expert: np.
     """The factory of the file's ``"family"`` where it is a cosine-softmax one (``None``: the default softmax)."""
     import numpy as np
 
-    from ..parametric import CosineSoftmax
+    from ..parametric import SHARPNESS_MAX, CosineSoftmax
 
     if "family" not in doc:
         return None
     fd = _object(doc, "family", ("kind", "offsets", "free", "sharpness", "noise", "eps"))
-    fkind = fd.get("kind", "softmax")
-    if fkind == "cosine_softmax":
-        offsets = np.asarray(_numbers(fd.get("offsets"), "family.offsets", 2), dtype=float)
-        if offsets.shape != (mdp.n_states, mdp.n_actions) or not np.all(np.isfinite(offsets)):
-            raise FdivError(f"family.offsets: expected finite [S][A] = {(mdp.n_states, mdp.n_actions)}, "
-                            f"got {offsets.shape}")
-        if not isinstance(fd.get("free", []), list):
-            raise FdivError(f"family.free: must be a list of states (got {json_repr(fd['free'])})")
-        free = np.array([_state_index(mdp, s, "family.free") for s in fd.get("free", [])], dtype=int)
-        if free.size == 0:
-            raise FdivError("family.free: needs at least one state")
-        sharp = inputs.number("family.sharpness", fd.get("sharpness", 2.5))
-        fnoise = get_noise(fd.get("noise", spec.noise)).name
-        feps = check_eps("family.eps", fd.get("eps", spec.eps))
-        fam = CosineSoftmax(offsets, free, np.array(expert), float(sharp), fnoise, feps)
-        return lambda: fam
-    if fkind != "softmax":
-        raise FdivError(f"family.kind: unknown kind {fkind!r} (known: softmax, cosine_softmax)")
-    return None
+    fkind = inputs.choice("family.kind", fd.get("kind", "softmax"), ("softmax", "cosine_softmax"),
+                          case_sensitive=True)
+    if fkind == "softmax":
+        extra = [k for k in fd if k != "kind"]
+        if extra:  # the softmax family has no fields: a value given for one would be ignored silently
+            raise inputs.fail(f"family.{extra[0]}", "applies to a cosine_softmax family only", fd[extra[0]])
+        return None
+    for k in ("offsets", "free"):
+        if k not in fd:
+            raise inputs.fail(f"family.{k}", "missing from a cosine_softmax family", None, got="nothing")
+    offsets = np.asarray(_numbers(fd["offsets"], "family.offsets", 2), dtype=float)
+    if offsets.shape != (mdp.n_states, mdp.n_actions):
+        raise inputs.fail("family.offsets", f"must be [S][A] = {(mdp.n_states, mdp.n_actions)}",
+                          got=f"shape {offsets.shape}")
+    if not isinstance(fd["free"], list):
+        raise inputs.fail("family.free", "must be a list of states", fd["free"])
+    free_list = [_state_index(mdp, s, "family.free") for s in fd["free"]]
+    inputs.distinct("family.free", free_list, got=fd["free"])
+    free = np.array(free_list, dtype=int)
+    sharp = inputs.number("family.sharpness", fd.get("sharpness", 2.5), lo=0.0, hi=SHARPNESS_MAX, lo_open=True)
+    noise_name = fd.get("noise", spec.noise)
+    fnoise = get_noise(inputs.label("family.noise", noise_name)).name
+    feps = check_eps("family.eps", fd.get("eps", spec.eps))
+    fam = CosineSoftmax(offsets, free, np.array(expert), sharp, fnoise, feps)  # checks every field again
+    return lambda: fam
+
+
+def _expert_export_name(problem: Problem, taken: tuple[str, ...]) -> str:
+    """The name the expert is written under: ``expert`` where that named policy is the expert, else the name
+    of a named policy equal to it (a file's ``"expert": "demo"``), never one of ``taken`` (a listed class's)."""
+    import numpy as np
+
+    named = problem.named_policies
+    same = [k for k, v in named.items() if k not in taken and np.array_equal(v, problem.expert)]
+    if "expert" in same or ("expert" not in named and "expert" not in taken):
+        return "expert"
+    if same:
+        return same[0]
+    raise FdivError("export: the expert has no name of its own (the names 'expert' and "
+                    f"{', '.join(repr(k) for k in list(named)[:5])} belong to other policies)")
 
 
 def problem_to_json(problem: Problem) -> dict[str, Any]:
     """The JSON document of a whole problem; :func:`load_problem` reads it back to the same problem.
 
-    Policies: the expert (named ``expert``), and for a deterministic class a
-    ``uniform`` policy, for a listed class exactly the class's policies.  The
+    Policies: the expert (named ``expert``, or the name of the named policy equal to it), and for a
+    deterministic class every named policy (a file's, ``uniform``), each under its own name; for a listed
+    class exactly the class's policies (the file's others would join the class).  The
     class spec (with its single-option states as ``fixed``), the modes, the
     layout and a cosine-softmax family are written where the problem has them.
     """
-    import numpy as np
-
     from ..policy import ProductClass
 
     mdp, pc = problem.mdp, problem.policy_class
@@ -546,17 +572,20 @@ def problem_to_json(problem: Problem) -> dict[str, Any]:
     require("export", (entries + float(mdp.n_states) * mdp.n_actions * n_listed) * PY_FLOAT,
             f"the JSON document of {mdp.n_states} states and {mdp.n_actions} actions")
     spec = problem.class_spec or ClassSpec("listed")
+    named = problem.named_policies
     if isinstance(pc, ProductClass) and spec.kind == "deterministic":
-        policies = {"expert": problem.expert,
-                    "uniform": np.full((mdp.n_states, mdp.n_actions), 1.0 / mdp.n_actions)}
+        expert_name = _expert_export_name(problem, ())
+        # every named policy, each under its own name, in the problem's order
+        policies = dict(named) if expert_name in named else {expert_name: problem.expert} | dict(named)
         cls = spec.to_dict() | {"fixed": [s for s, k in enumerate(pc.sizes) if k == 1]}
-    else:
+    else:  # the file's policies other than the expert are the class: exactly the class's, no others
         listed = problem.policies
-        if "expert" in listed.names:
-            raise FdivError("export: a listed class may not contain a policy named 'expert'")
-        policies = {"expert": problem.expert} | {n: listed.pi[i] for i, n in enumerate(listed.names)}
+        expert_name = _expert_export_name(problem, listed.names)
+        policies = {expert_name: problem.expert} | {n: listed.pi[i] for i, n in enumerate(listed.names)}
+        order = [k for k in named if k in policies]  # the named policies' order where they are these
+        policies = {k: policies[k] for k in order + [k for k in policies if k not in order]}
         cls = spec.to_dict() | {"kind": "listed"}
-    doc = mdp_to_json(mdp, policies) | {"expert": "expert", "class": cls}
+    doc = mdp_to_json(mdp, policies) | {"expert": expert_name, "class": cls}
     if problem.modes is not None:
         doc |= problem.modes.to_dict()
     if problem.layout is not None:

@@ -238,9 +238,8 @@ _FLOAT = re.compile(r"[+-]?(\d+\.\d*|\.\d+|\d+)([eE][+-]?\d+)?")
 
 
 def _parse_value(raw: str) -> Any:
-    low = raw.lower()
-    if low in ("true", "false"):
-        return low == "true"
+    if raw in ("true", "false"):  # exactly these spellings: ``TRUE`` stays text, refused by a boolean keyword
+        return raw == "true"
     if _INT.fullmatch(raw):
         return int(raw)
     if _FLOAT.fullmatch(raw):

@@ -60,9 +60,7 @@ def js_weighted(pi: float = 0.5) -> Divergence:
 
     def terms(r: Ratio) -> Array:
         # q f(u) = pi p log(p / M) + c q log(q / M), M = pi p + c q; the logs as log1p of small arguments
-        out = pi * r.ps * r.log1p_inv(c)
-        out += c * r.qs * r.log1p_dir(pi)
-        np.negative(out, out=out)
+        out = -(pi * r.ps * r.log1p_inv(c) + c * r.qs * r.log1p_dir(pi))
         return r.patch_wide(out, lambda p, q, L: -(pi * p * np.logaddexp(log_pi, log_c - L)
                                                    + c * q * np.logaddexp(log_pi + L, log_c)))
 
@@ -192,7 +190,7 @@ def _alpha_terms(a: float) -> Callable[[Ratio], Array]:
         P, Q = r.ps, r.qs
         L = r.log_u
         e = np.expm1(a * L)
-        out = Q * e
+        out = np.asarray(Q * e)  # an array also for 0-d inputs
         out -= a * r.diff
         out /= den
         big = np.isinf(e)

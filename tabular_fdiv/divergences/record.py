@@ -360,7 +360,7 @@ class Ratio:
     @cached_property
     def log_u(self) -> Array:
         """``log(p / q)`` where both are positive, exact also where ``u`` is not (0 at the boundary)."""
-        out = np.log(self.u)
+        out = np.asarray(np.log(self.u))  # an array also for 0-d inputs (a ufunc gives those a scalar)
         if self.wide is not None:  # the ratio is beyond float64: its log is not
             w = self.wide
             out[w] = np.log(self.p[w]) - np.log(self.q[w])
@@ -370,6 +370,7 @@ class Ratio:
         """Overwrite ``out`` on the :attr:`wide` entries with ``form(p, q, log(p/q))`` there."""
         if self.wide is not None:
             w = self.wide
+            out = np.asarray(out)  # 0-d inputs: a scalar becomes an array to write into
             out[w] = form(self.p[w], self.q[w], self.log_u[w])
         return out
 

@@ -48,21 +48,16 @@ def _jeffreys_terms(r: Ratio) -> Array:  # q (u - 1) log u = (p - q) log(p / q)
 
 
 def _tv_terms(r: Ratio) -> Array:  # q |u - 1| / 2 = |p - q| / 2
-    out = np.abs(r.diff)
-    out *= 0.5
-    return out
+    return 0.5 * np.abs(r.diff)
 
 
 def _hellinger_terms(r: Ratio) -> Array:  # q (sqrt u - 1)^2 = (p - q)^2 / (sqrt p + sqrt q)^2, no cancellation
-    out = r.sqrt_ps + r.sqrt_qs
-    np.divide(r.diff, out, out=out)
-    out *= out
-    return out
+    return (r.diff / (r.sqrt_ps + r.sqrt_qs)) ** 2
 
 
 def _square_over(d: Array, w: Array) -> Array:
     """``d^2 / w`` (w > 0) as ``d * (d / w)``: no underflow of ``d^2``; ``d^2 / w`` where ``d / w`` overflows."""
-    out = d / w
+    out = np.asarray(d / w)  # an array also for 0-d inputs
     big = np.isinf(out)
     out *= d
     if big.any():  # |d| > w * 1.8e308 >= 1e-15 here: d^2 neither under- nor spuriously overflows
@@ -81,16 +76,12 @@ def _neyman_terms(r: Ratio) -> Array:  # q (1 - u)^2 / u = (p - q)^2 / p
 def _js_terms(r: Ratio) -> Array:
     # q f(u) = p log(2p / (p + q)) + q log(2q / (p + q)), each log as log1p of a small argument (shared with
     # js_weighted at pi = 1/2)
-    out = r.ps * r.log1p_inv(0.5)
-    out += r.qs * r.log1p_dir(0.5)
-    np.negative(out, out=out)
+    out = -(r.ps * r.log1p_inv(0.5) + r.qs * r.log1p_dir(0.5))
     return r.patch_wide(out, lambda p, q, L: p * (LOG2 + log_expit(L)) + q * (LOG2 + log_expit(-L)))
 
 
 def _gan_terms(r: Ratio) -> Array:  # q f(u) = p log(p / (p + q)) + q log(q / (p + q))
-    out = r.ps * np.log1p(r.inv_u)
-    out += r.qs * np.log1p(r.u)
-    np.negative(out, out=out)
+    out = -(r.ps * np.log1p(r.inv_u) + r.qs * np.log1p(r.u))
     return r.patch_wide(out, lambda p, q, L: p * log_expit(L) + q * log_expit(-L))
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import copy
 import json
+import math
+import time
 from pathlib import Path
 from typing import Any
 
@@ -185,3 +187,64 @@ def test_export_round_trips_the_paper_problems(tmp_path: Path, env: tuple[str, .
     assert np.array_equal(built.expert, again.expert)
     for k, v in built.named_policies.items():
         assert np.array_equal(v, again.named_policies[k]), k
+
+
+# ------------------------------------------------------------------ [456] / [457] budgets hold
+def _exact_value(problem: Any, key: str, policy: np.ndarray) -> float:
+    from tabular_fdiv.analysis.evaluate import divergence_table, level_distributions
+    from tabular_fdiv.divergences import DIVERGENCES
+
+    p, q = level_distributions(problem.mdp, problem.expert, policy[None], "state_action")
+    return float(divergence_table(p, q, [DIVERGENCES[key]])[key][0])
+
+
+def test_certified_optimum_holds_a_short_limit_through_the_first_compilation() -> None:
+    """Gridworld 12 x 12, T = 30, rkl: the root program's compilation alone took 12 s, so a 3 s limit ran
+    15.5 s; the search now runs in a worker stopped at the limit, with the best policy so far."""
+    import multiprocessing
+
+    from tabular_fdiv.analysis.certify import certified_optimum
+    from tabular_fdiv.problems.registry import make_problem
+
+    problem = make_problem("gridworld", rows=12, cols=12, horizon=30)
+    t0 = time.perf_counter()
+    c = certified_optimum(problem, "rkl", time_limit=2.0)
+    wall = time.perf_counter() - t0
+    assert wall <= 2.2 and c.seconds <= 2.2, (wall, c.seconds)
+    assert c.certified is False and c.stopped == "time_limit"
+    assert c.lower_bound <= c.value and math.isfinite(c.value)
+    assert _exact_value(problem, "rkl", c.policy) == pytest.approx(c.value, rel=1e-14)
+    assert not multiprocessing.active_children()  # the worker is stopped and reaped
+
+
+def test_a_stopped_search_keeps_a_valid_bound_and_its_best_policy() -> None:
+    """The gridworld's js search takes 69 programs (certified 0.17696...): stopped part-way, its bound is
+    still below the optimum and its value the exact value of its policy."""
+    from tabular_fdiv.analysis.certify import certified_optimum
+    from tabular_fdiv.problems.registry import make_problem
+
+    problem = make_problem("gridworld")
+    full = certified_optimum(problem, "js", worker=False)
+    assert full.certified
+    for limit in (1.0, 2.0):
+        c = certified_optimum(problem, "js", time_limit=limit)
+        assert c.seconds <= 1.1 * limit
+        assert c.lower_bound <= full.value + 1e-9 * max(1.0, full.value) and c.value >= full.value - 1e-12
+        assert _exact_value(problem, "js", c.policy) == pytest.approx(c.value, rel=1e-14)
+        assert c.certified or c.stopped == "time_limit"
+    same = certified_optimum(problem, "js")  # in a worker, unhurried: the same certificate as in process
+    assert (same.value, same.lower_bound, same.choices, same.nodes, same.ties) == (
+        full.value, full.lower_bound, full.choices, full.nodes, full.ties)
+
+
+def test_optimize_time_limit_holds_on_the_problems_that_overran() -> None:
+    pytest.importorskip("gymnasium")
+    for args in (("--env", "FrozenLake8x8-v1", "--horizon", "20", "--divergence", "js"),
+                 ("--env", "gridworld", "--rows", "12", "--cols", "12", "--horizon", "30", "--divergence", "rkl")):
+        t0 = time.perf_counter()
+        res = run("optimize", *args, "--time-limit", "2", "--json")
+        wall = time.perf_counter() - t0
+        assert res.exit_code == 0, res.output
+        o = next(iter(json.loads(res.stdout)["optima"].values()))
+        assert o["seconds"] <= 2.2 and o["certified"] is False and o["stopped"] == "time_limit", o["seconds"]
+        assert wall <= 2.2 + 1.0, wall  # the budget, and rendering the report

@@ -34,7 +34,8 @@ from __future__ import annotations
 import heapq
 import math
 import time
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -52,6 +53,7 @@ from .programs import (
     check_pins,
     hull_kind,  # noqa: F401  (the hull tests import it from here)
     OccupancyProgram,
+    _product_class,
     occupancy_program,
     time_indexed_occupancy,
 )
@@ -122,6 +124,11 @@ class Certificate:
 
 
 # ------------------------------------------------------- branch and bound
+#: Seconds between two reports of a search's result so far (besides one at each new incumbent).
+_REPORT_EVERY = 0.05
+#: The share of the time limit a worker's search gives itself (it then reports its own result; the rest
+#: covers starting the worker and sending the result back before the hard deadline).
+_WORKER_SHARE = 0.95
 class _Evaluator:
     """Exact engine values of stationary deterministic policies, by choice vector, cached."""
 
@@ -190,29 +197,57 @@ def _branch_state(prog: OccupancyProgram, res: ProgramResult, pin: np.ndarray) -
     return best
 
 
+def _nearest(pc: ProductClass, expert: np.ndarray) -> np.ndarray:
+    """Per state, the option nearest (L1) the expert's distribution: a first incumbent, found without a program."""
+    return np.array([int(np.argmin(np.abs(o - expert[s][None]).sum(axis=1))) for s, o in enumerate(pc.options)])
+
+
 class _Search:
-    """The state of one best-first search: the incumbent, the queue of open nodes and the closed bound."""
+    """The state of one best-first search: the incumbent, the queue of open nodes and the closed bound.
+
+    ``report(certificate)``, where given, receives the search's result so far (a valid certificate: the
+    incumbent and a proven lower bound) whenever the incumbent improves and at most every
+    :data:`_REPORT_EVERY` seconds between nodes: what a stopped worker leaves (:func:`_search_in_worker`).
+    """
 
     def __init__(self, problem: Problem, d: Divergence, rtol: float, solver: str | None, local_search: int,
-                 time_limit: float | None = None) -> None:
+                 time_limit: float | None = None, report: Callable[[Certificate], None] | None = None) -> None:
         self.start = time.perf_counter()
         self.deadline = None if time_limit is None else self.start + time_limit  # every program's solver limit
         self.d, self.rtol, self.local_search = d, rtol, local_search
-        self.prog = OccupancyProgram(problem, d, solver)
-        self.ev = _Evaluator(problem, d, self.prog.pc)
+        self.report, self.reported = report, -math.inf
         self.expert = problem.expert
         self.failures = 0
         self.nodes = 0
         self.floor = math.inf  # least bound among the nodes closed or pruned
+        self.open_bound = -math.inf  # the bound of the node being expanded (its children not all queued yet)
         self.heap: list[tuple[float, int, np.ndarray, ProgramResult]] = []
         self.counter = 0
         self.stopped: str | None = None
+        self.root: ProgramResult | None = None
+        pc = _product_class(problem)
+        self.ev = _Evaluator(problem, d, pc)
+        first = _nearest(pc, self.expert)  # an incumbent before the first program, whose compilation is long
+        self.best_choice, self.best = first, float(self.ev(first)[0])
+        self.snapshot()
+        self.prog = OccupancyProgram(problem, d, solver)
         root_pin = check_pins(self.prog, None)
         self.root = self.solve(root_pin, None)
+        self.open_bound = self.root.lower_bound
         choice = _round(self.prog, self.root, root_pin, self.expert)
-        self.best_choice, self.best = _improve(self.ev, choice, float(self.ev(choice)[0]), self.prog.sizes,
-                                               local_search)
+        choice, value = _improve(self.ev, choice, float(self.ev(choice)[0]), self.prog.sizes, local_search)
+        if not value > self.best:  # the root's completion, unless the first incumbent is strictly better
+            self.best_choice, self.best = choice, value
         self.consider(root_pin, self.root)
+        self.open_bound = math.inf
+        self.snapshot()
+
+    def snapshot(self, every: float = 0.0) -> None:
+        """Send the result so far to :attr:`report` (at most every ``every`` seconds)."""
+        now = time.perf_counter()
+        if self.report is not None and now - self.reported >= every:
+            self.reported = now
+            self.report(self.certificate())
 
     def tol(self, v: float) -> float:
         return self.rtol * max(1.0, abs(v)) if math.isfinite(v) else 0.0
@@ -224,6 +259,7 @@ class _Search:
         """A policy of the class with its exact value: the new incumbent if it is better."""
         if value < self.best:
             self.best, self.best_choice = value, choice
+            self.snapshot()
 
     def solve(self, pin: np.ndarray, parent: ProgramResult | None) -> ProgramResult:
         """The node's program; where every solver fails, the parent's bound (still a bound: the node is a subset)."""
@@ -260,6 +296,13 @@ class _Search:
         s = _branch_state(self.prog, res, pin)
         if s < 0:  # nothing free: the node is its completion's single policy, evaluated already
             return
+        self.open_bound = bound
+        try:
+            self._children(bound, pin, res, s, time_limit)
+        finally:
+            self.open_bound = math.inf
+
+    def _children(self, bound: float, pin: np.ndarray, res: ProgramResult, s: int, time_limit: float) -> None:
         for k in range(self.prog.sizes[s]):
             if k and self.elapsed() > time_limit:
                 # out of time inside an expansion: the parent goes back on the heap, its bound standing for
@@ -288,25 +331,29 @@ class _Search:
             else:
                 _, _, pin, res = heapq.heappop(self.heap)
                 self.expand(bound, pin, res, time_limit)
+                self.snapshot(_REPORT_EVERY)
 
     def certificate(self) -> Certificate:
         """The search's result: the incumbent, the proven lower bound, the policies tied with it."""
-        best, ev, pc = self.best, self.ev, self.prog.pc
-        lower = min(best, self.floor, self.heap[0][0] if self.heap else math.inf)
+        best, ev, pc = self.best, self.ev, self.ev.pc
+        lower = min(best, self.floor, self.heap[0][0] if self.heap else math.inf, self.open_bound)
         certified = (math.isinf(best) and math.isinf(lower)) or best - lower <= self.tol(best)
         t = self.tol(best)
         choice = tuple(int(c) for c in self.best_choice)
+        root = self.root
         ties = tuple(sorted(key for key, v in ev.cache.items() if key != choice and (v <= best + t or v == best)))
         return Certificate(self.d.key, bool(certified), best, lower, choice, pc.policies(np.array(choice))[0],
                            pc.name(np.array(choice)), self.nodes, len(ev.cache), self.elapsed(), ties,
-                           self.root.value, float(self.rtol), None if certified else self.stopped,
-                           {"root_lower_bound": self.root.lower_bound, "root_duality_gap": self.root.duality_gap,
+                           math.nan if root is None else root.value, float(self.rtol),
+                           None if certified else self.stopped,
+                           {"root_lower_bound": -math.inf if root is None else root.lower_bound,
+                            "root_duality_gap": math.nan if root is None else root.duality_gap,
                             "solver_failures": self.failures})
 
 
 def certified_optimum(problem: Problem, divergence: str | Divergence, *, rtol: float = 1e-9,
                       max_nodes: int = 10_000, time_limit: float = 60.0, solver: str | None = None,
-                      local_search: int = 8) -> Certificate:
+                      local_search: int = 8, worker: bool | None = None) -> Certificate:
     """The optimum of a state-action divergence over the stationary deterministic policies of the class.
 
     Best-first branch and bound with the convex program of :func:`occupancy_program`
@@ -318,10 +365,15 @@ def certified_optimum(problem: Problem, divergence: str | Divergence, *, rtol: f
         divergence: a registry name or record.
         rtol: stop when ``value - lower_bound <= rtol * max(1, |value|)``.
         max_nodes: most convex programs solved.
-        time_limit: seconds; checked before each node's program, and the time left is each solver
-            call's own limit (a search overruns it by one program's set-up at most).
+        time_limit: seconds, held whatever the problem: the search runs in a forked worker process
+            (:func:`_search_in_worker`) that reports its best policy and proven bound as they improve and
+            is stopped at the limit (a program's compilation cannot be interrupted otherwise); inside it,
+            the limit is checked before each node's program and the time left is each solver call's own.
         solver: ``CLARABEL`` or ``SCS`` (default: Clarabel, SCS as the fallback).
         local_search: most single-state improvement moves from each completion (0: none).
+        worker: run the search in a worker process (default: where the ``fork`` start method exists and
+            this process is not itself a daemonic worker);
+            ``False``: in this process, where the limit can be overrun by one program's compilation.
 
     Returns:
         the :class:`Certificate`; ``certified`` is False (with the best policy and
@@ -334,6 +386,93 @@ def certified_optimum(problem: Problem, divergence: str | Divergence, *, rtol: f
         raise FdivError(f"max_nodes: must be a positive integer, got {max_nodes!r}")
     if not (isinstance(time_limit, (int, float)) and time_limit > 0):
         raise FdivError(f"time_limit: must be a positive number of seconds, got {time_limit!r}")
+    _product_class(problem)  # refused here, in one line, not in the worker
+    if worker is None:
+        import multiprocessing
+
+        # a daemonic process (a pool's worker) may not start one of its own: the search runs in it
+        worker = "fork" in multiprocessing.get_all_start_methods() and not multiprocessing.current_process().daemon
+    if worker:
+        return _search_in_worker(problem, d, rtol, solver, local_search, int(max_nodes), float(time_limit))
     search = _Search(problem, d, rtol, solver, local_search, time_limit)
     search.run(max_nodes, time_limit)
     return search.certificate()
+
+
+def _search_in_worker(problem: Problem, d: Divergence, rtol: float, solver: str | None, local_search: int,
+                      max_nodes: int, time_limit: float) -> Certificate:
+    """The search in a forked worker, stopped at ``time_limit`` seconds: its own result where it finishes
+    (it gives itself :data:`_WORKER_SHARE` of the limit), else the last result it reported (best policy,
+    proven lower bound, ``certified`` False unless already proved, ``stopped: time_limit``)."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    start = time.perf_counter()
+    deadline = start + time_limit
+    recv, send = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_worker, args=(send, problem, d, rtol, solver, local_search, max_nodes,
+                                             _WORKER_SHARE * time_limit), daemon=True)
+    proc.start()
+    send.close()
+    last: Certificate | None = None
+    try:
+        while True:
+            left = deadline - time.perf_counter()
+            if left <= 0 or not recv.poll(left):
+                break
+            try:
+                kind, payload = recv.recv()
+            except EOFError:  # the worker ended without a result (killed from outside)
+                raise FdivError("certify: the search's worker process ended without a result") from None
+            if kind == "error":
+                raise payload
+            if kind == "final":
+                return replace(payload, seconds=time.perf_counter() - start)
+            last = payload
+    finally:
+        _stop(proc)
+        recv.close()
+    if last is None:  # stopped before its first report: the expert's nearest policy, no bound
+        last = _first_certificate(problem, d, rtol)
+    stopped = None if last.certified else "time_limit"
+    return replace(last, stopped=stopped, seconds=time.perf_counter() - start)
+
+
+def _first_certificate(problem: Problem, d: Divergence, rtol: float) -> Certificate:
+    """The first incumbent's certificate (:func:`_nearest`), with no proven bound."""
+    pc = _product_class(problem)
+    ev = _Evaluator(problem, d, pc)
+    choice = _nearest(pc, problem.expert)
+    value = float(ev(choice)[0])
+    key = tuple(int(c) for c in choice)
+    return Certificate(d.key, False, value, -math.inf, key, pc.policies(choice)[0], pc.name(choice), 0, 1, 0.0, (),
+                       math.nan, float(rtol), "time_limit", {"root_lower_bound": -math.inf,
+                                                             "root_duality_gap": math.nan, "solver_failures": 0})
+
+
+def _worker(conn: Any, problem: Problem, d: Divergence, rtol: float, solver: str | None, local_search: int,
+            max_nodes: int, time_limit: float) -> None:
+    """The search in the worker: ``("report", certificate)`` as it improves, then ``("final", certificate)``
+    or ``("error", exception)``; nothing reaches the terminal."""
+    try:
+        search = _Search(problem, d, rtol, solver, local_search, time_limit,
+                         report=lambda c: conn.send(("report", c)))
+        search.run(max_nodes, time_limit)
+        conn.send(("final", search.certificate()))
+    except BaseException as e:  # noqa: BLE001 - the parent raises it (a traceback here would reach stderr)
+        try:
+            conn.send(("error", e if isinstance(e, FdivError) else FdivError(f"certify: {type(e).__name__}: {e}")))
+        except Exception:  # pragma: no cover - the pipe is gone: the parent is stopping this worker
+            pass
+    finally:
+        conn.close()
+
+
+def _stop(proc: Any) -> None:
+    """End a worker: terminate, then kill if it does not go within a moment."""
+    if proc.is_alive():
+        proc.terminate()
+        proc.join(0.5)
+        if proc.is_alive():  # pragma: no cover - SIGTERM ignored inside a solver
+            proc.kill()
+    proc.join()

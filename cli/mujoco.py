@@ -27,6 +27,26 @@ TimingOpt = Annotated[Optional[str], typer.Option(
 #: The figure formats ``fdiv mujoco plot --out`` writes.
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
+_STEPS = (1, 10 ** 12)  # a budget of at most 10**12 steps (runconfig.INT_FIELDS' timesteps)
+#: Every integer option of the ``mujoco`` commands and its range, checked through the one input layer before any
+#: work (typer takes any size of integer): a seed numpy and stable-baselines3 take, step budgets, sizes a run can
+#: allocate (runconfig.INT_FIELDS' ranges for the fields a run's config logs).
+INT_OPTIONS: dict[str, tuple[int, int]] = {
+    "seed": (0, 2 ** 32 - 1), "seeds": (0, 2 ** 32 - 1), "timesteps": _STEPS, "expert-timesteps": _STEPS,
+    "max-timesteps": _STEPS, "grow-timesteps": _STEPS, "eval-every": _STEPS, "expert-episodes": (1, 10 ** 6),
+    "n-envs": (1, 4096), "num-cpus": (1, 4096), "cpus-per-run": (1, 4096), "phases": (1, 100)}
+
+
+def _ints(**values: int | None) -> None:
+    """Each given integer option (keyword ``n_envs`` for ``--n-envs``) in its :data:`INT_OPTIONS` range, refused
+    in one line naming the option otherwise."""
+    from tabular_fdiv import inputs
+
+    for key, value in values.items():
+        name = key.replace("_", "-")
+        if value is not None:
+            inputs.integer(name, value, *INT_OPTIONS[name])
+
 
 def _deep() -> Any:
     try:
@@ -103,6 +123,7 @@ def expert_cmd(
     the same settings from its checkpoint in OUT; refuses OUT holding anything else unless --force."""
     from tabular_fdiv.mujoco.runlogs import EXPERT_ALGOS, run_dir_state
 
+    _ints(timesteps=timesteps, seed=seed, eval_every=eval_every)
     kw: dict[str, Any] = {} if seed is None else {"seed": seed}
     _check_env_id(env)
     if algo not in EXPERT_ALGOS:
@@ -143,17 +164,23 @@ def train_cmd(
                             "n_envs": n_envs, "reward_timing": reward_timing}.items() if v is not None}
     kw["shift"] = not no_shift
     # what can be checked without torch is checked first: importing it takes seconds
+    _ints(timesteps=timesteps, seed=seed, n_envs=n_envs)
+    from tabular_fdiv import inputs
     from tabular_fdiv.divergences import get_divergence
 
-    from tabular_fdiv.mujoco.demos import check_device_name, load_demos
+    from tabular_fdiv.mujoco.demos import check_demo_sizes, check_device_name, load_demos
+    from tabular_fdiv.mujoco.runconfig import check_task
 
+    check_task(env)
     get_divergence(divergence)
     if device is not None:
         check_device_name(device)  # an unknown name, or a machine that can have no CUDA device
     _check_choices(imitation_scale, reward_timing)
-    if not demos.is_file():
+    if not os.path.lexists(demos):
         raise FdivError(f"demos: no file {str(demos)!r} (write one with 'fdiv mujoco expert')")
-    load_demos(demos)  # with numpy alone: a demonstration file that cannot be trained on is refused here
+    inputs.input_file("demos", demos)  # a FIFO, a directory, a device behind a link: refused unopened
+    # with numpy alone: a demonstration file that cannot be trained on, or of another task's sizes, is refused here
+    check_demo_sizes(load_demos(demos), env, demos)
     _check_env_id(env)
     from tabular_fdiv.mujoco.runlogs import (DEFAULT_ALPHA, DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING,
                                              run_dir_state)
@@ -214,19 +241,17 @@ def _check_choices(imitation_scale: str | None, reward_timing: str | None) -> No
 
 
 def _split(name: str, text: str) -> list[str]:
-    parts = [p.strip() for p in text.split(",")]
-    if not text.strip() or any(not p for p in parts):
-        raise FdivError(f"{name}: a comma-separated list without empty items, got {text!r}")
-    return parts
+    """A comma-separated list option through the one list parser: no empty item, no item twice (any case)."""
+    from tabular_fdiv import inputs
+
+    return inputs.items(name, text)
 
 
 def _seeds(text: str) -> list[int]:
-    out = []
-    for p in _split("seeds", text):
-        if not p.isdigit():
-            raise FdivError(f"seeds: integers >= 0, got {p!r}")
-        out.append(int(p))
-    return out
+    from tabular_fdiv import inputs
+
+    seeds = [inputs.integer("seeds", p, *INT_OPTIONS["seeds"], text=True) for p in _split("seeds", text)]
+    return inputs.distinct("seeds", seeds, got=text)  # "0,00" names seed 0 twice
 
 
 class _SweepView:
@@ -377,8 +402,15 @@ def sweep_cmd(
     from tabular_fdiv.mujoco.runlogs import DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING
     from tabular_fdiv.mujoco.ray_sweep import plan_sweep, run_sweep
 
+    _ints(timesteps=timesteps, expert_timesteps=expert_timesteps, expert_episodes=expert_episodes, n_envs=n_envs,
+          num_cpus=num_cpus, cpus_per_run=cpus_per_run, max_timesteps=max_timesteps, grow_timesteps=grow_timesteps)
     _check_sweep_options(imitation_scale, reward_timing, address, num_cpus, until_converged, max_timesteps,
                          grow_timesteps)
+    if num_cpus is not None and cpus_per_run > num_cpus:
+        from tabular_fdiv import inputs
+
+        raise inputs.fail("cpus-per-run", f"must be at most --num-cpus ({num_cpus}): a run cannot take more CPUs "
+                                          "than the local Ray has", cpus_per_run)
     task_ids = _split("tasks", tasks)
     for t in task_ids:
         _check_env_id(t, "tasks")
@@ -391,6 +423,7 @@ def sweep_cmd(
 
     for t in dict.fromkeys(r.task for r in plan.runs):
         _check_env_id(t)
+    _check_sweep_tree(plan)
     budgets = {**{e.name: e.timesteps for e in plan.experts}, **{r.name: r.timesteps for r in plan.runs}}
     with _SweepView(budgets, max_timesteps) as view:
         if until_converged:
@@ -415,6 +448,18 @@ def sweep_cmd(
 
         print(f"error: {len(failed)} failed: {', '.join(failed)}", file=sys.stderr)
         raise typer.Exit(1)
+
+
+def _check_sweep_tree(plan: Any) -> None:
+    """Every folder a sweep writes (``OUT/<task>``, its expert's and its runs') is a folder or absent, before Ray
+    starts: a user's file in its place is refused in one line, not found failing in each worker."""
+    from tabular_fdiv import inputs
+
+    folders = [Path(plan.out) / t for t in dict.fromkeys(e.task for e in plan.experts)]
+    for p in folders + [Path(x.out) for x in (*plan.experts, *plan.runs)]:
+        if os.path.lexists(p) and not os.path.isdir(p):
+            raise inputs.fail("out", "holds a file where the sweep needs a folder; move it or use another --out",
+                              got=inputs.shown(str(p), 4096))  # the whole path: the user must find that file
 
 
 def _check_sweep_options(imitation_scale: str | None, reward_timing: str | None, address: str | None,
@@ -465,6 +510,14 @@ def _print_sweep(summary: dict[str, Any]) -> None:
 
 
 def _runs_from(runs: Optional[list[Path]], more_runs: Optional[list[Path]], results: Optional[Path]) -> list[Path]:
+    """The runs ``plot`` reads, each once (the same folder twice, however spelt, is refused)."""
+    from tabular_fdiv import inputs
+
+    every = _named_runs(runs, more_runs, results)
+    return inputs.distinct("runs", every, key=lambda r: os.path.realpath(r), got=[str(r) for r in every])
+
+
+def _named_runs(runs: Optional[list[Path]], more_runs: Optional[list[Path]], results: Optional[Path]) -> list[Path]:
     from tabular_fdiv.mujoco.runlogs import find_runs
 
     if results is not None:
@@ -544,6 +597,7 @@ def compare_cmd(
     from tabular_fdiv.mujoco.runlogs import CONVERGENCE_SLOPE_FRACTION, CONVERGENCE_TAIL, GAIN_SHARE
     from tabular_fdiv.paper.mujoco import compare_markdown, mujoco_verdict
 
+    _ints(seed=seed)
     _check_results(results)
     if as_json and markdown:
         raise FdivError("markdown: --json and --markdown each print the whole result; give one")
@@ -571,6 +625,7 @@ def weights_cmd(
     intervals over seeds and Welch's interval of the difference."""
     from tabular_fdiv.paper.mujoco import weighting_comparison
 
+    _ints(phases=phases)
     _check_results(results)
     doc = _nan_to_none(weighting_comparison(results, phases=phases))
     if _emitted_json(doc, as_json):
@@ -597,6 +652,7 @@ def ablation_cmd(
     beside it."""
     from tabular_fdiv.paper.mujoco import alpha_ablation
 
+    _ints(seed=seed)
     for name, path in (("results", results), ("baseline", baseline)):
         if not path.is_dir():
             raise FdivError(f"{name}: {str(path)!r} is not a directory")

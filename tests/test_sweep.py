@@ -346,8 +346,9 @@ def test_expert_states(tmp_path: Path) -> None:
 def test_sweep_command_bad_input(tmp_path: Path) -> None:
     pytest.importorskip("gymnasium")
     base = ["mujoco", "sweep", "--timesteps", "10", "--out", str(tmp_path / "s")]
-    for extra, match in ((["--tasks", "Nope-v0"], "Nope-v0"), (["--tasks", "Hopper-v5,"], "tasks: a comma"),
-                         (["--tasks", "Hopper-v5", "--seeds", "0,x"], "seeds: integers"),
+    for extra, match in ((["--tasks", "Nope-v0"], "Nope-v0"),
+                         (["--tasks", "Hopper-v5,"], "tasks: must be a comma-separated list"),
+                         (["--tasks", "Hopper-v5", "--seeds", "0,x"], "seeds: must be an integer"),
                          (["--tasks", "Hopper-v5", "--imitation-scale", "std"], "imitation_scale"),
                          (["--tasks", "Hopper-v5", "--address", "h:1", "--num-cpus", "2"], "num_cpus")):
         res = runner.invoke(app, base + extra)

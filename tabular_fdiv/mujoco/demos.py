@@ -13,7 +13,7 @@ import numpy as np
 
 from tabular_fdiv.errors import FdivError
 
-__all__ = ["load_demos", "cuda_unavailable", "check_device_name", "NVIDIA_DRIVER", "DEVICES"]
+__all__ = ["load_demos", "check_demo_sizes", "cuda_unavailable", "check_device_name", "NVIDIA_DRIVER", "DEVICES"]
 
 #: The devices a run trains on.
 DEVICES = ("cpu", "cuda")
@@ -22,11 +22,20 @@ NVIDIA_DRIVER = "/proc/driver/nvidia/version"
 
 
 def load_demos(path: str | Path) -> dict[str, np.ndarray]:
-    """``observations`` and ``actions`` of a demonstration file: 2-D, numeric, finite, of equal length;
-    anything else is refused in one line naming the file."""
+    """``observations`` and ``actions`` of a demonstration file: 2-D arrays of real floats, finite, of equal
+    length; its ``episode_returns`` where it has them (``fdiv mujoco expert`` writes them) one finite real
+    float per episode; anything else (complex values, integers, text, nan) is refused in one line naming the
+    file.  A FIFO or a device is refused before it is opened."""
+    from tabular_fdiv import inputs
+
+    try:
+        inputs.input_file("demos", path)
+    except FdivError as e:  # no such file, a FIFO, a device behind a link: refused before np.load opens it
+        raise FdivError(f"demos: cannot read {path}: {str(e).partition(': ')[2]}") from None
     try:
         with np.load(path) as z:
             demos = {k: z[k] for k in ("observations", "actions")}
+            returns = z["episode_returns"] if "episode_returns" in z.files else None
     except (AttributeError, TypeError):  # np.load gave one array (a .npy file), not an archive
         raise FdivError(f"demos: cannot read {path}: a .npy array, not an .npz archive") from None
     except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as e:
@@ -36,14 +45,35 @@ def load_demos(path: str | Path) -> dict[str, np.ndarray]:
             or len(demos["observations"]) != len(demos["actions"]):
         raise FdivError(f"demos: expected 2-D observations and actions of equal length in {path}")
     for k, x in demos.items():
-        if not np.issubdtype(x.dtype, np.number) or not len(x):
-            raise FdivError(f"demos: {k} in {path} must be a non-empty numeric array (got dtype {x.dtype}, "
-                            f"{len(x)} rows)")
+        if not np.issubdtype(x.dtype, np.floating) or not len(x) or not x.shape[1]:
+            raise FdivError(f"demos: {k} in {path} must be a non-empty array of real floats (got dtype {x.dtype}, "
+                            f"shape {x.shape})")
         bad = ~np.isfinite(x)
         if bad.any():
             row = int(np.flatnonzero(bad.any(axis=1))[0])
             raise FdivError(f"demos: {k} in {path} must be finite (got {float(x[row][bad[row]][0])!r} in row {row})")
+    if returns is not None:
+        if returns.ndim != 1 or not len(returns) or not np.issubdtype(returns.dtype, np.floating):
+            raise FdivError(f"demos: episode_returns in {path} must be a 1-D array of real floats, one per episode "
+                            f"(got dtype {returns.dtype}, shape {returns.shape})")
+        bad = np.flatnonzero(~np.isfinite(returns))
+        if len(bad):
+            raise FdivError(f"demos: episode_returns in {path} must be finite (got {float(returns[bad[0]])!r} for "
+                            f"episode {int(bad[0])})")
     return demos
+
+
+def check_demo_sizes(demos: dict[str, np.ndarray], env_id: str, path: str | Path) -> None:
+    """Demonstrations of ``env_id``'s observation and action sizes
+    (:data:`~tabular_fdiv.mujoco.runconfig.TASK_SIZES`), without gymnasium: another task's are refused in one
+    line."""
+    from tabular_fdiv.mujoco.runconfig import TASK_SIZES, check_task
+
+    want = TASK_SIZES.get(check_task(env_id))
+    got = (int(demos["observations"].shape[1]), int(demos["actions"].shape[1]))
+    if want is not None and got != want:
+        raise FdivError(f"demos: {path}: observation and action sizes {got[0]}, {got[1]} do not match {env_id}'s "
+                        f"{want[0]}, {want[1]} (got demonstrations of another task)")
 
 
 def cuda_unavailable() -> str | None:

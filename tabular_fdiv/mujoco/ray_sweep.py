@@ -167,7 +167,10 @@ def expert_state(spec: ExpertSpec) -> tuple[str, int]:
     trained it), ``resume`` where an interrupted expert left its checkpoint, else ``new``.  An expert
     directory started with another env or seed (``expert-config.json``) is refused (:class:`FdivError`)."""
     import csv
+    import io
+
     from tabular_fdiv import inputs
+    from tabular_fdiv.mujoco.runlogs import CONFIG_MAX_BYTES, read_log_text
 
     out = Path(spec.out)
     if (out / "expert.json").is_file() and (out / "demos.npz").is_file():
@@ -176,11 +179,12 @@ def expert_state(spec: ExpertSpec) -> tuple[str, int]:
     if not ((out / EXPERT_CHECKPOINT).is_file() and cfg.is_file() and log.is_file()):
         return "new", 0
     try:
-        old = inputs.json_text(cfg.read_text(encoding="utf-8"), f"out: {cfg}")
-        with open(log, newline="") as fh:
-            rows = [r for r in csv.reader(fh)][1:]
+        old = inputs.json_text(read_log_text(f"out: {cfg}", cfg, CONFIG_MAX_BYTES), f"out: {cfg}")
+        rows = [r for r in csv.reader(io.StringIO(read_log_text(f"out: {log}", log), newline=""))][1:]
         steps = int(float(rows[-1][0])) if rows and rows[-1] else 0
     except (OSError, ValueError, UnicodeDecodeError, IndexError) as e:
+        if isinstance(e, FdivError):  # a FIFO, a link to a device, a file over the size limit: its own line
+            raise
         raise FdivError(f"out: cannot read the expert in {str(out)!r}: {type(e).__name__}") from None
     if not isinstance(old, dict):
         raise FdivError(f"out: {cfg} is not an expert's config")
@@ -195,13 +199,14 @@ def run_state(spec: RunSpec) -> tuple[str, int]:
     """``(state, logged steps)``: ``done`` (the log reached the budget), ``resume`` (a checkpoint is there)
     or ``new``.  A run directory started with other settings is refused (:class:`FdivError`)."""
     from tabular_fdiv import inputs
+    from tabular_fdiv.mujoco.runlogs import CONFIG_MAX_BYTES, read_log_text
 
     out = Path(spec.out)
     cfg_path = out / "config.json"
-    if not cfg_path.is_file():
+    if not os.path.lexists(cfg_path):  # a FIFO or a link to a device is refused in the read, not taken as new
         return "new", 0
     try:
-        old = inputs.json_text(cfg_path.read_text(encoding="utf-8"), f"out: {cfg_path}")
+        old = inputs.json_text(read_log_text(f"out: {cfg_path}", cfg_path, CONFIG_MAX_BYTES), f"out: {cfg_path}")
     except FdivError:  # a key given twice: its own message
         raise
     except (OSError, ValueError, UnicodeDecodeError) as e:

@@ -9,8 +9,8 @@ from typing import Any
 from tabular_fdiv import inputs
 from tabular_fdiv.errors import FdivError
 
-__all__ = ["MUJOCO_TASKS", "MUJOCO_VERSIONS", "IMITATION_SCALES", "REWARD_TIMINGS", "INT_FIELDS",
-           "NUMBER_FIELDS", "check_task", "load_config", "check_config"]
+__all__ = ["MUJOCO_TASKS", "MUJOCO_VERSIONS", "TASK_SIZES", "CONFIG_MAX_BYTES", "IMITATION_SCALES",
+           "REWARD_TIMINGS", "INT_FIELDS", "NUMBER_FIELDS", "check_task", "load_config", "check_config"]
 
 #: The MuJoCo tasks the module trains and reads (gymnasium's MuJoCo families; ids ``<name>-v4`` or ``-v5``).
 MUJOCO_TASKS = ("Ant", "HalfCheetah", "Hopper", "Humanoid", "HumanoidStandup", "InvertedDoublePendulum",
@@ -31,6 +31,21 @@ INT_FIELDS: dict[str, tuple[int, int]] = {"seed": (0, 2 ** 32 - 1), "timesteps":
 #: The real-valued fields: (lower bound, upper bound, lower bound open), all finite.
 NUMBER_FIELDS: dict[str, tuple[float, float | None, bool]] = {"alpha": (0.0, 1.0, False), "lr": (0.0, 1.0, True),
                                                              "clip": (0.0, None, True)}
+
+
+#: Each supported task's observation and action sizes (gymnasium's default ``gym.make(id)``, which the runs use):
+#: demonstrations of another task's sizes are refused before torch and gymnasium load.  Checked against
+#: gymnasium's spaces by tests/test_mujoco_battery2.py.
+TASK_SIZES: dict[str, tuple[int, int]] = {
+    "Ant-v4": (27, 8), "Ant-v5": (105, 8), "HalfCheetah-v4": (17, 6), "HalfCheetah-v5": (17, 6),
+    "Hopper-v4": (11, 3), "Hopper-v5": (11, 3), "Humanoid-v4": (376, 17), "Humanoid-v5": (348, 17),
+    "HumanoidStandup-v4": (376, 17), "HumanoidStandup-v5": (348, 17), "InvertedDoublePendulum-v4": (11, 1),
+    "InvertedDoublePendulum-v5": (9, 1), "InvertedPendulum-v4": (4, 1), "InvertedPendulum-v5": (4, 1),
+    "Pusher-v4": (23, 7), "Pusher-v5": (23, 7), "Reacher-v4": (11, 2), "Reacher-v5": (10, 2),
+    "Swimmer-v4": (8, 2), "Swimmer-v5": (8, 2), "Walker2d-v4": (17, 6), "Walker2d-v5": (17, 6)}
+
+#: The most bytes a run's ``config.json`` may hold (a config is a few hundred bytes).
+CONFIG_MAX_BYTES = 2 ** 20
 
 
 def check_task(env_id: Any, name: str = "env") -> str:
@@ -70,8 +85,9 @@ def load_config(run: str | Path) -> dict:
     """One run's ``config.json``, validated (:func:`check_config`); an unreadable file, malformed JSON (an
     integer of more than 4,300 digits included) or a key given twice is refused naming the file."""
     path = Path(run) / "config.json"
-    try:
-        cfg = inputs.json_text(path.read_text(encoding="utf-8"), f"runs: {path}")
+    try:  # a regular file of at most CONFIG_MAX_BYTES: a FIFO or /dev/zero behind a link is refused unopened
+        cfg = inputs.json_text(inputs.read_input(f"runs: {path}", path, max_bytes=CONFIG_MAX_BYTES).decode("utf-8"),
+                               f"runs: {path}")
     except (OSError, ValueError, UnicodeDecodeError, RecursionError) as e:  # JSONDecodeError is a ValueError
         if isinstance(e, FdivError):
             raise

@@ -13,6 +13,8 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
+import re
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -20,8 +22,8 @@ import numpy as np
 
 from tabular_fdiv import inputs
 from tabular_fdiv.errors import FdivError
-from tabular_fdiv.mujoco.runconfig import (IMITATION_SCALES, MUJOCO_TASKS, MUJOCO_VERSIONS, REWARD_TIMINGS,
-                                           check_task, load_config)
+from tabular_fdiv.mujoco.runconfig import (CONFIG_MAX_BYTES, IMITATION_SCALES, MUJOCO_TASKS, MUJOCO_VERSIONS,
+                                           REWARD_TIMINGS, check_task, load_config)
 
 __all__ = ["PROGRESS", "COLUMNS", "EXTRA_COLUMNS", "load_curves", "load_config", "find_runs", "group_curves",
            "interval_curves", "final_return", "IMITATION_SCALES", "DEFAULT_IMITATION_SCALE", "REWARD_TIMINGS",
@@ -34,7 +36,8 @@ __all__ = ["PROGRESS", "COLUMNS", "EXTRA_COLUMNS", "load_curves", "load_config",
            "steps_to_gain", "mean_interval", "WEIGHTS", "WEIGHT_STATS", "WEIGHT_COLUMNS", "load_weights",
            "weighting_ratio", "weighting_phases", "DEFAULT_ALPHA", "check_reported",
            "EXPERT_ALGOS", "EXPERT_EVAL", "EXPERT_EVAL_COLUMNS", "REFERENCE_SOURCE", "EXPERT_REFERENCES",
-           "EXPERT_STOP_FRACTION", "PLATEAU_EVALS", "PLATEAU_GAIN", "expert_stop"]
+           "EXPERT_STOP_FRACTION", "PLATEAU_EVALS", "PLATEAU_GAIN", "expert_stop", "LOG_MAX_BYTES",
+           "CONFIG_MAX_BYTES", "read_log_text", "check_folders"]
 
 PROGRESS = "progress.csv"
 COLUMNS = ("steps", "mean_true_return", "discriminator_objective", "divergence_estimate")
@@ -90,13 +93,29 @@ def load_curves(run: str | Path) -> dict[str, np.ndarray]:
     return _validate_curve(path, _read_csv(path, COLUMNS, EXTRA_COLUMNS))
 
 
+#: The most bytes a run's logged CSV (``progress.csv``, ``weights.csv``) may hold (``config.json``:
+#: :data:`~tabular_fdiv.mujoco.runconfig.CONFIG_MAX_BYTES`): a run of 3M steps logs a few MB; a larger file is
+#: refused before it is read.
+LOG_MAX_BYTES = 256 * 2 ** 20
+
+
+def read_log_text(name: str, path: Path, max_bytes: int | None = None) -> str:
+    """A run's logged file as text, through the one input layer (:func:`~tabular_fdiv.inputs.read_input`): a
+    regular file of at most ``max_bytes`` (default :data:`LOG_MAX_BYTES`; a FIFO, a directory, a device behind
+    a link refused unopened), UTF-8; errors read ``NAME: what is wrong (got PATH)``."""
+    data = inputs.read_input(name, path, max_bytes=LOG_MAX_BYTES if max_bytes is None else max_bytes)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise inputs.fail(name, "is not UTF-8 text", str(path)) from None
+
+
 def _read_csv(path: Path, required: tuple[str, ...], optional: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
     """A logged CSV's ``required`` columns (and those of ``optional`` it has) as float arrays."""
+    import io
+
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
-            rows = list(csv.DictReader(fh))
-    except OSError as e:
-        raise FdivError(f"runs: cannot read {path}: {e.strerror}") from None
+        rows = list(csv.DictReader(io.StringIO(read_log_text(f"runs: {path}", path), newline="")))
     except (UnicodeDecodeError, csv.Error) as e:
         raise FdivError(f"runs: malformed {path}: {type(e).__name__}") from None
     if not rows:
@@ -320,13 +339,53 @@ def run_dirs(runs: str | Path | Iterable[str | Path], name: str = "runs") -> lis
 def check_reported(run: str | Path) -> dict[str, np.ndarray]:
     """A run's curves (:func:`load_curves`, after its config: :func:`load_config`), refused where no row
     holds a finite return: a log of nan only (no episode ever finished) has nothing to report.  A nan row
-    before the first finished episode is the log's rule and stays."""
-    load_config(run)
+    before the first finished episode is the log's rule and stays.  The config must agree with the run's
+    folders (:func:`check_folders`)."""
+    check_folders(run, load_config(run))
     c = load_curves(run)
     if not np.isfinite(c["mean_true_return"]).any():
         raise FdivError(f"runs: {Path(run) / PROGRESS}: mean_true_return has no finite value in its "
                         f"{len(c['steps'])} rows (no finished episode logged); a run is reported once one has")
     return c
+
+
+#: A folder named like a gymnasium id (``Hopper-v5``, ``Bogus-v0``): a sweep's task folder.
+_TASK_FOLDER = re.compile(r"[A-Za-z][A-Za-z0-9]*-v\d+")
+#: A sweep's run folder, ``<divergence>-seed<k>``.
+_RUN_FOLDER = re.compile(r"(.+)-seed(\d+)")
+
+
+def check_folders(run: str | Path, cfg: dict[str, Any]) -> None:
+    """A run's ``config.json`` against the names of its folders, in a sweep's layout
+    ``OUT/<task>/<divergence>-seed<k>/``: a parent folder named like a task id must be a supported task
+    (:func:`check_task`) and the config's ``env``; a folder named ``<divergence>-seed<k>`` must hold that seed
+    (and, where the name is a registry divergence, that divergence).  Folders named otherwise (``--runs
+    my-run``) are not read.  Refused in one line naming the file and the field."""
+    run = Path(run)
+    where = f"runs: {run / 'config.json'}"
+    here = Path(os.path.abspath(run))
+    task = here.parent.name
+    if _TASK_FOLDER.fullmatch(task):
+        check_task(task, f"runs: {run}: task folder")
+        if cfg["env"] != task:
+            raise inputs.fail(f"{where}: env", f"disagrees with the run's task folder {task}", cfg["env"])
+    m = _RUN_FOLDER.fullmatch(here.name)
+    if m is None:
+        return
+    seed = cfg.get("seed", 0)
+    if seed != int(m.group(2)):
+        raise inputs.fail(f"{where}: seed", f"disagrees with the run's folder name {here.name}", seed)
+    from tabular_fdiv.divergences import get_divergence
+
+    keys = []
+    for name in (m.group(1), cfg["divergence"]):
+        try:
+            keys.append(get_divergence(name).key)
+        except FdivError:  # a folder name (or an old config's name) that is not a registry row: not compared
+            return
+    if keys[0] != keys[1]:
+        raise inputs.fail(f"{where}: divergence", f"disagrees with the run's folder name {here.name}",
+                          cfg["divergence"])
 
 
 def check_stats(level: float, n_boot: int) -> None:
@@ -375,9 +434,9 @@ def expert_summary(roots: Iterable[str | Path | Iterable[str | Path]], task: str
     for root in roots:
         if isinstance(root, (str, Path)):
             p = Path(root) / task / "expert" / "expert.json"
-            if p.is_file():
+            if os.path.lexists(p):  # a FIFO or a link to a device is refused in the read, not skipped
                 try:
-                    doc = inputs.json_text(p.read_text(), f"expert: {p}")
+                    doc = inputs.json_text(read_log_text(f"expert: {p}", p, CONFIG_MAX_BYTES), f"expert: {p}")
                 except (OSError, ValueError) as e:
                     raise FdivError(f"expert: cannot read {str(p)!r}: {e}"[:300]) from None
                 if isinstance(doc, dict):
@@ -397,11 +456,14 @@ EXPERT_FILES = (EXPERT_CONFIG, EXPERT_PROGRESS, EXPERT_CHECKPOINT, "expert.json"
 
 def _logged_steps(path: Path) -> int:
     """The last logged step of a CSV log whose first column is ``steps`` (0 for a header only)."""
+    import io
+
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
-            rows = [r for r in csv.reader(fh)][1:]
+        rows = [r for r in csv.reader(io.StringIO(read_log_text(f"out: {path}", path), newline=""))][1:]
         return int(float(rows[-1][0])) if rows and rows[-1] else 0
     except (OSError, ValueError, UnicodeDecodeError, IndexError, csv.Error, OverflowError) as e:
+        if isinstance(e, FdivError):
+            raise
         raise FdivError(f"out: cannot read {path}: {type(e).__name__}") from None
 
 
@@ -443,7 +505,7 @@ def run_dir_state(out: str | Path, config: dict[str, Any], *, timesteps: int, fo
             _clear(out, names)
         return "new", 0
     try:
-        old = inputs.json_text(cfg_path.read_text(encoding="utf-8"), f"out: {cfg_path}")
+        old = inputs.json_text(read_log_text(f"out: {cfg_path}", cfg_path, CONFIG_MAX_BYTES), f"out: {cfg_path}")
     except (OSError, ValueError, UnicodeDecodeError, RecursionError) as e:
         if not force:
             if isinstance(e, FdivError):  # a key given twice: its own message
@@ -464,8 +526,8 @@ def run_dir_state(out: str | Path, config: dict[str, Any], *, timesteps: int, fo
         _clear(out, names)
         return "new", 0
     if expert and (out / "expert.json").is_file() and (out / "demos.npz").is_file():
-        return "done", _logged_steps(log) if log.is_file() else 0
-    steps = _logged_steps(log) if log.is_file() else 0
+        return "done", _logged_steps(log) if os.path.lexists(log) else 0
+    steps = _logged_steps(log) if os.path.lexists(log) else 0  # a FIFO or a link to a device: refused there
     ckpts = (EXPERT_CHECKPOINT,) if expert else RUN_CHECKPOINTS
     has_ckpt = all((out / c).is_file() for c in ckpts)
     if steps >= int(timesteps) and not expert:  # nothing to train: only the budget it was run with is done

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from .. import inputs
 import math
+import os
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -229,7 +230,7 @@ def weighting_comparison(runs: str | Path | Iterable[str | Path], *, a: str = "r
     if isinstance(phases, bool) or not isinstance(phases, int) or not 1 <= phases <= 100:
         raise FdivError(f"phases: must be an integer in [1, 100] (got {phases!r})")
     dirs = run_dirs(runs)
-    have = [r for r in dirs if (Path(r) / WEIGHTS).is_file()]
+    have = [r for r in dirs if os.path.lexists(Path(r) / WEIGHTS)]  # a FIFO or a link to a device: refused on read
     if not have:
         raise FdivError(f"runs: none of the {len(dirs)} runs has a {WEIGHTS} (runs logged before the weighting "
                         "log existed)")

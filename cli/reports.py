@@ -535,7 +535,7 @@ def _state_action_optimum(problem: Problem, d: Any, klass: str, max_nodes: int |
             f"a convex program over {m.horizon} x {m.n_states} x {m.n_actions} occupancy entries "
             f"({m.horizon} x {m.n_states * m.n_actions} x {m.n_states} flow coefficients)")
     if klass == "stochastic":
-        r = certify.occupancy_program(problem, d)
+        r = certify.occupancy_program(problem, d, time_limit=time_limit)
         out: dict[str, Any] = {"value": r.exact_value, "lower_bound": r.lower_bound, "certified": bool(
             abs(r.exact_value - r.lower_bound) <= 1e-7 * max(1.0, abs(r.exact_value)))}
         arrays.put(out, "policy", r.policy, f"{d.key}.policy")

@@ -248,3 +248,24 @@ def test_optimize_time_limit_holds_on_the_problems_that_overran() -> None:
         o = next(iter(json.loads(res.stdout)["optima"].values()))
         assert o["seconds"] <= 2.2 and o["certified"] is False and o["stopped"] == "time_limit", o["seconds"]
         assert wall <= 2.2 + 1.0, wall  # the budget, and rendering the report
+
+
+def test_stochastic_time_indexed_program_holds_its_limit() -> None:
+    """--class stochastic --time-indexed is one convex program (12 s to compile on this problem): it runs in
+    a worker stopped at the limit; out of time, the options' means with their exact value, no bound."""
+    warm = run("optimize", "--env", "gridworld", "--divergence", "rkl", "--class", "stochastic", "--time-indexed",
+               "--json")  # the command's imports, once, outside the measured call
+    assert warm.exit_code == 0 and json.loads(warm.stdout)["optima"]["rkl"]["certified"] is True, warm.output
+    t0 = time.perf_counter()
+    res = run("optimize", "--env", "gridworld", "--rows", "12", "--cols", "12", "--horizon", "30", "--divergence",
+              "rkl", "--class", "stochastic", "--time-indexed", "--time-limit", "2", "--json")
+    wall = time.perf_counter() - t0
+    assert res.exit_code == 0, res.output
+    o = json.loads(res.stdout)["optima"]["rkl"]
+    assert o["certified"] is False and o["status"] == "time_limit" and o["lower_bound"] == "-inf", o
+    assert o["seconds"] <= 2.2 and wall <= 2.2 + 1.0, (o["seconds"], wall)  # the budget, and the report
+    from tabular_fdiv.analysis.certify import occupancy_program
+    from tabular_fdiv.problems.registry import make_problem
+
+    small = make_problem("gridworld")
+    assert occupancy_program(small, "js", time_limit=60).value == occupancy_program(small, "js").value

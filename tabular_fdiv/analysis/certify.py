@@ -54,7 +54,9 @@ from .programs import (
     hull_kind,  # noqa: F401  (the hull tests import it from here)
     OccupancyProgram,
     _product_class,
+    can_fork,
     occupancy_program,
+    stop_worker,
     time_indexed_occupancy,
 )
 
@@ -387,12 +389,7 @@ def certified_optimum(problem: Problem, divergence: str | Divergence, *, rtol: f
     if not (isinstance(time_limit, (int, float)) and time_limit > 0):
         raise FdivError(f"time_limit: must be a positive number of seconds, got {time_limit!r}")
     _product_class(problem)  # refused here, in one line, not in the worker
-    if worker is None:
-        import multiprocessing
-
-        # a daemonic process (a pool's worker) may not start one of its own: the search runs in it
-        worker = "fork" in multiprocessing.get_all_start_methods() and not multiprocessing.current_process().daemon
-    if worker:
+    if worker if worker is not None else can_fork():
         return _search_in_worker(problem, d, rtol, solver, local_search, int(max_nodes), float(time_limit))
     search = _Search(problem, d, rtol, solver, local_search, time_limit)
     search.run(max_nodes, time_limit)
@@ -430,7 +427,7 @@ def _search_in_worker(problem: Problem, d: Divergence, rtol: float, solver: str 
                 return replace(payload, seconds=time.perf_counter() - start)
             last = payload
     finally:
-        _stop(proc)
+        stop_worker(proc)
         recv.close()
     if last is None:  # stopped before its first report: the expert's nearest policy, no bound
         last = _first_certificate(problem, d, rtol)
@@ -466,13 +463,3 @@ def _worker(conn: Any, problem: Problem, d: Divergence, rtol: float, solver: str
             pass
     finally:
         conn.close()
-
-
-def _stop(proc: Any) -> None:
-    """End a worker: terminate, then kill if it does not go within a moment."""
-    if proc.is_alive():
-        proc.terminate()
-        proc.join(0.5)
-        if proc.is_alive():  # pragma: no cover - SIGTERM ignored inside a solver
-            proc.kill()
-    proc.join()

@@ -457,7 +457,7 @@ def _into_box(m: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 
 def occupancy_program(problem: Problem, divergence: str | Divergence, *, pinned: np.ndarray | None = None,
-                      solver: str | None = None) -> ProgramResult:
+                      solver: str | None = None, time_limit: float | None = None) -> ProgramResult:
     """The optimum of the state-action divergence over the time-indexed stochastic policies of the class.
 
     Args:
@@ -466,24 +466,125 @@ def occupancy_program(problem: Problem, divergence: str | Divergence, *, pinned:
         pinned: ``pinned[s] = k`` holds state s at option k at every time (-1: free);
             default every state free.
         solver: ``CLARABEL`` or ``SCS``; default Clarabel, SCS where Clarabel fails.
+        time_limit: seconds, held whatever the problem: the program is built, compiled and solved in a forked
+            worker process stopped at the limit (where ``fork`` exists), the solver's own limit set to the
+            time left.  Out of time, the result is the policy of the options' means with its exact value
+            (as ``value`` too: a feasible point), no bound (``lower_bound = -inf``, ``duality_gap = inf``) and
+            status ``time_limit``.
 
     Returns:
         the :class:`ProgramResult`: value, dual bound, the optimal ``pi[t, s, a]``,
         its exact value, status, duality gap and seconds.
     """
     d = get_divergence(divergence)
-    prog = OccupancyProgram(problem, d, solver)
-    return prog.solve(check_pins(prog, pinned))
+    if time_limit is None:
+        prog = OccupancyProgram(problem, d, solver)
+        return prog.solve(check_pins(prog, pinned))
+    if isinstance(time_limit, bool) or not isinstance(time_limit, (int, float)) or not time_limit > 0:
+        raise FdivError(f"time_limit: must be a positive number of seconds (got {time_limit!r})")
+    start = time.perf_counter()
+    pins = _pins(np.array(_product_class(problem).sizes), pinned)  # refused here, not in the worker
+    deadline = start + 0.95 * float(time_limit)
+
+    def work() -> ProgramResult:
+        prog = OccupancyProgram(problem, d, solver)
+        try:
+            return prog.solve(pins, deadline)
+        except FdivError:
+            if time.perf_counter() < deadline:
+                raise
+            return _stopped_result(problem, d, pins, start)
+
+    done, result = forked_call(work, float(time_limit)) if can_fork() else (True, work())
+    return result if done else _stopped_result(problem, d, pins, start)
+
+
+def _stopped_result(problem: Problem, d: Divergence, pins: np.ndarray, start: float) -> ProgramResult:
+    """A program stopped by its time limit: the policy of each state's (pinned or) mean option, its exact
+    value, no bound."""
+    pc = _product_class(problem)
+    T = problem.mdp.horizon
+    pi = np.stack([o[int(pins[s])] if pins[s] >= 0 else o.mean(axis=0) for s, o in enumerate(pc.options)])
+    policy = np.broadcast_to(pi, (T,) + pi.shape).copy()
+    x = time_indexed_occupancy(problem, policy)
+    p = state_action_distribution(problem.mdp, problem.expert).reshape(-1)
+    exact = float(d(p, x.mean(axis=0).reshape(-1)))
+    # its occupancy is a feasible point of the program: the primal value there is the exact value
+    return ProgramResult(d.key, exact, -math.inf, exact, policy, x, "time_limit", "", math.inf, "none",
+                         time.perf_counter() - start, tuple(int(k) for k in pins))
+
+
+def can_fork() -> bool:
+    """Whether work can run in a forked worker: the ``fork`` start method exists and this process is not a
+    daemonic worker itself (which may not start one)."""
+    import multiprocessing
+
+    return "fork" in multiprocessing.get_all_start_methods() and not multiprocessing.current_process().daemon
+
+
+def forked_call(fn: Any, time_limit: float) -> tuple[bool, Any]:
+    """``fn()`` in a forked worker process stopped after ``time_limit`` seconds: ``(True, its value)``, or
+    ``(False, None)`` out of time; an :class:`FdivError` it raises is raised here (any other exception as an
+    :class:`FdivError` naming it); nothing it would print reaches the terminal."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    deadline = time.perf_counter() + time_limit
+    recv, send = ctx.Pipe(duplex=False)
+
+    def target() -> None:
+        try:
+            send.send(("final", fn()))
+        except BaseException as e:  # noqa: BLE001 - raised in the parent (a traceback here would reach stderr)
+            try:
+                send.send(("error", e if isinstance(e, FdivError) else FdivError(f"{type(e).__name__}: {e}")))
+            except Exception:  # pragma: no cover - the pipe is gone: the parent is stopping this worker
+                pass
+        finally:
+            send.close()
+
+    proc = ctx.Process(target=target, daemon=True)
+    proc.start()
+    send.close()
+    try:
+        left = deadline - time.perf_counter()
+        if left <= 0 or not recv.poll(left):
+            return False, None
+        try:
+            kind, payload = recv.recv()
+        except EOFError:  # the worker ended without a result (killed from outside)
+            raise FdivError("the worker process ended without a result") from None
+        if kind == "error":
+            raise payload
+        return True, payload
+    finally:
+        stop_worker(proc)
+        recv.close()
+
+
+def stop_worker(proc: Any) -> None:
+    """End a worker process: terminate, then kill if it does not go within a moment; reap it."""
+    if proc.is_alive():
+        proc.terminate()
+        proc.join(0.5)
+        if proc.is_alive():  # pragma: no cover - SIGTERM ignored inside a solver
+            proc.kill()
+    proc.join()
 
 
 def check_pins(prog: OccupancyProgram, pinned: np.ndarray | None) -> np.ndarray:
-    S = prog.S
+    """The node's pins ``pin[s]`` (-1 free; a state with one option pinned to it), checked."""
+    return _pins(prog.sizes, pinned)
+
+
+def _pins(sizes: np.ndarray, pinned: np.ndarray | None) -> np.ndarray:
+    S = sizes.size
     if pinned is None:
-        return np.where(prog.sizes == 1, 0, -1).astype(np.int64)
+        return np.where(sizes == 1, 0, -1).astype(np.int64)
     pin = np.asarray(pinned)
     if pin.shape != (S,) or not np.issubdtype(pin.dtype, np.integer):
         raise FdivError(f"pinned: expected {S} option indices (-1: free), got {np.asarray(pinned).tolist()!r}"[:200])
-    if np.any(pin < -1) or np.any(pin >= prog.sizes):
-        raise FdivError(f"pinned: option indices must lie in -1 .. sizes - 1 {list(prog.sizes - 1)}, "
+    if np.any(pin < -1) or np.any(pin >= sizes):
+        raise FdivError(f"pinned: option indices must lie in -1 .. sizes - 1 {list(sizes - 1)}, "
                         f"got {pin.tolist()}")
-    return np.where((pin < 0) & (prog.sizes == 1), 0, pin).astype(np.int64)
+    return np.where((pin < 0) & (sizes == 1), 0, pin).astype(np.int64)

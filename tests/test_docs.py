@@ -102,8 +102,8 @@ def test_the_figures_the_pages_show_are_committed():
 
 @pytest.mark.parametrize("args, quote", [
     (["optimize", "--env", "gridworld", "--rows", "300", "--cols", "300", "--divergence", "kl"],
-     "error: horizon: a convex program over 6 x 90000 x 4 occupancy entries would need about 65.9 GiB, over the "
-     "memory limit"),
+     "error: horizon: a convex program over 6 x 90000 x 4 occupancy entries (6 x 360000 x 90000 flow coefficients) "
+     "would need about 70.7 TiB, over the memory limit"),
     (["enumerate", "--env", "gridworld", "--rows", "300", "--cols", "300"],
      "error: policy class: 6.27e+54184 policies exceed the enumeration limit 16,777,216; fdiv optimize finds "
      "optima without enumerating the class"),

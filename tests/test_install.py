@@ -81,8 +81,8 @@ def _declared(extra: str) -> set[str]:
 def test_every_module_level_test_import_is_declared_in_the_test_extra(path):
     """``pip install '.[test]'`` then ``python -m pytest`` collects every test file (the MuJoCo ones skip):
     what a test file imports at collection is the core's dependencies or the test extra's."""
-    third = {n for n in _module_level_imports(path) if n not in sys.stdlib_module_names
-             and n not in {"tabular_fdiv", "tabular_fdiv_cli", "conftest"}}
+    local = {"tabular_fdiv", "tabular_fdiv_cli"} | {p.stem for p in (ROOT / "tests").glob("*.py")}  # sibling tests
+    third = {n for n in _module_level_imports(path) if n not in sys.stdlib_module_names and n not in local}
     unknown = third - set(DISTRIBUTIONS)
     assert not unknown, f"{path.name} imports {sorted(unknown)} at module level: declare it, or import it lazily"
     missing = {DISTRIBUTIONS[n] for n in third} - _declared("test")

@@ -97,22 +97,22 @@ def check_cosine_fields(offsets: Any, free: Any, fixed: Any, sharpness: Any, noi
     """Raise unless the fields of a cosine-softmax family are in their domains: ``offsets[s, a]`` finite,
     ``free`` distinct state indices (at least one), ``fixed[s, a]`` of the offsets' shape, ``sharpness`` in
     ``(0, SHARPNESS_MAX]``, ``noise`` a known model, ``eps`` in [0, 1]; messages name ``field.NAME``."""
-    from . import inputs
+    from .inputs import choice, distinct, fail, index, number, probability
 
     off, fx, fr = np.asarray(offsets), np.asarray(fixed), np.asarray(free)
     if off.ndim != 2 or off.dtype.kind not in "fiu" or not np.all(np.isfinite(off)):
-        raise inputs.fail(f"{field}.offsets", "must be a finite [S][A] array", got=f"shape {off.shape}")
+        raise fail(f"{field}.offsets", "must be a finite [S][A] array", got=f"shape {off.shape}")
     S = off.shape[0]
     if fr.ndim != 1 or fr.size == 0 or fr.dtype.kind not in "iu":
-        raise inputs.fail(f"{field}.free", "must list at least one state index", got=f"shape {fr.shape}")
+        raise fail(f"{field}.free", "must list at least one state index", got=f"shape {fr.shape}")
     for s in fr.tolist():
-        inputs.index(f"{field}.free", s, S)
-    inputs.distinct(f"{field}.free", fr.tolist())
+        index(f"{field}.free", s, S)
+    distinct(f"{field}.free", fr.tolist())
     if fx.shape != off.shape:
-        raise inputs.fail(f"{field}.fixed", f"must have the offsets' shape {off.shape}", got=f"shape {fx.shape}")
-    inputs.number(f"{field}.sharpness", sharpness, lo=0.0, hi=SHARPNESS_MAX, lo_open=True)
-    inputs.choice(f"{field}.noise", noise, tuple(_noise_names()), case_sensitive=True)
-    inputs.probability(f"{field}.eps", eps)
+        raise fail(f"{field}.fixed", f"must have the offsets' shape {off.shape}", got=f"shape {fx.shape}")
+    number(f"{field}.sharpness", sharpness, lo=0.0, hi=SHARPNESS_MAX, lo_open=True)
+    choice(f"{field}.noise", noise, tuple(_noise_names()), case_sensitive=True)
+    probability(f"{field}.eps", eps)
 
 
 def _noise_names() -> tuple[str, ...]:

@@ -50,11 +50,13 @@ def no_hang() -> Iterator[None]:
 
 
 def refused(args: list[str], *needles: str, cwd: Path | None = None) -> str:
-    """``fdiv ARGS`` refused in one line naming each of ``needles``, in under 2 s, leaving ``cwd`` as it was."""
+    """``fdiv ARGS`` refused in one line naming each of ``needles``, in under 2 CPU seconds (the battery's
+    measure: wall time follows the shared machine's load; a blocking read is caught by :func:`no_hang`), leaving
+    ``cwd`` as it was."""
     before = sorted(p.relative_to(cwd) for p in cwd.rglob("*")) if cwd is not None else None
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     res = runner.invoke(app, args)
-    took = time.perf_counter() - t0
+    took = time.process_time() - t0
     line = one_error_line(res, *needles)
     assert took < 2.0, (args, took)
     if cwd is not None:

@@ -3,6 +3,8 @@ field's type and range, each refused in one line naming the file and the field. 
 
 from __future__ import annotations
 
+import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -10,7 +12,8 @@ from tabular_fdiv import inputs
 from tabular_fdiv.errors import FdivError
 
 __all__ = ["MUJOCO_TASKS", "MUJOCO_VERSIONS", "TASK_SIZES", "CONFIG_MAX_BYTES", "IMITATION_SCALES",
-           "REWARD_TIMINGS", "INT_FIELDS", "NUMBER_FIELDS", "check_task", "load_config", "check_config"]
+           "REWARD_TIMINGS", "INT_FIELDS", "NUMBER_FIELDS", "check_task", "load_config", "check_config",
+           "check_folders"]
 
 #: The MuJoCo tasks the module trains and reads (gymnasium's MuJoCo families; ids ``<name>-v4`` or ``-v5``).
 MUJOCO_TASKS = ("Ant", "HalfCheetah", "Hopper", "Humanoid", "HumanoidStandup", "InvertedDoublePendulum",
@@ -79,6 +82,45 @@ def check_config(cfg: Any, where: str) -> dict[str, Any]:
         if key in cfg and cfg[key] not in names:
             raise inputs.fail(f"{where}: {key}", f"must be one of {', '.join(names)}", cfg[key])
     return cfg
+
+
+#: A folder named like a gymnasium id (``Hopper-v5``, ``Bogus-v0``): a sweep's task folder.
+_TASK_FOLDER = re.compile(r"[A-Za-z][A-Za-z0-9]*-v\d+")
+#: A sweep's run folder, ``<divergence>-seed<k>``.
+_RUN_FOLDER = re.compile(r"(.+)-seed(\d+)")
+
+
+def check_folders(run: str | Path, cfg: dict[str, Any]) -> None:
+    """A run's ``config.json`` against the names of its folders, in a sweep's layout
+    ``OUT/<task>/<divergence>-seed<k>/``: a parent folder named like a task id must be a supported task
+    (:func:`check_task`) and the config's ``env``; a folder named ``<divergence>-seed<k>`` must hold that seed
+    (and, where the name is a registry divergence, that divergence).  Folders named otherwise (``--runs
+    my-run``) are not read.  Refused in one line naming the file and the field."""
+    run = Path(run)
+    where = f"runs: {run / 'config.json'}"
+    here = Path(os.path.abspath(run))
+    task = here.parent.name
+    if _TASK_FOLDER.fullmatch(task):
+        check_task(task, f"runs: {run}: task folder")
+        if cfg["env"] != task:
+            raise inputs.fail(f"{where}: env", f"disagrees with the run's task folder {task}", cfg["env"])
+    m = _RUN_FOLDER.fullmatch(here.name)
+    if m is None:
+        return
+    seed = cfg.get("seed", 0)
+    if seed != int(m.group(2)):
+        raise inputs.fail(f"{where}: seed", f"disagrees with the run's folder name {here.name}", seed)
+    from tabular_fdiv.divergences import get_divergence
+
+    keys = []
+    for name in (m.group(1), cfg["divergence"]):
+        try:
+            keys.append(get_divergence(name).key)
+        except FdivError:  # a folder name (or an old config's name) that is not a registry row: not compared
+            return
+    if keys[0] != keys[1]:
+        raise inputs.fail(f"{where}: divergence", f"disagrees with the run's folder name {here.name}",
+                          cfg["divergence"])
 
 
 def load_config(run: str | Path) -> dict:

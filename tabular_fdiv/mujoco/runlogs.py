@@ -14,7 +14,6 @@ import csv
 import json
 import math
 import os
-import re
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -23,7 +22,7 @@ import numpy as np
 from tabular_fdiv import inputs
 from tabular_fdiv.errors import FdivError
 from tabular_fdiv.mujoco.runconfig import (CONFIG_MAX_BYTES, IMITATION_SCALES, MUJOCO_TASKS, MUJOCO_VERSIONS,
-                                           REWARD_TIMINGS, check_task, load_config)
+                                           REWARD_TIMINGS, check_folders, check_task, load_config)
 
 __all__ = ["PROGRESS", "COLUMNS", "EXTRA_COLUMNS", "load_curves", "load_config", "find_runs", "group_curves",
            "interval_curves", "final_return", "IMITATION_SCALES", "DEFAULT_IMITATION_SCALE", "REWARD_TIMINGS",
@@ -347,45 +346,6 @@ def check_reported(run: str | Path) -> dict[str, np.ndarray]:
         raise FdivError(f"runs: {Path(run) / PROGRESS}: mean_true_return has no finite value in its "
                         f"{len(c['steps'])} rows (no finished episode logged); a run is reported once one has")
     return c
-
-
-#: A folder named like a gymnasium id (``Hopper-v5``, ``Bogus-v0``): a sweep's task folder.
-_TASK_FOLDER = re.compile(r"[A-Za-z][A-Za-z0-9]*-v\d+")
-#: A sweep's run folder, ``<divergence>-seed<k>``.
-_RUN_FOLDER = re.compile(r"(.+)-seed(\d+)")
-
-
-def check_folders(run: str | Path, cfg: dict[str, Any]) -> None:
-    """A run's ``config.json`` against the names of its folders, in a sweep's layout
-    ``OUT/<task>/<divergence>-seed<k>/``: a parent folder named like a task id must be a supported task
-    (:func:`check_task`) and the config's ``env``; a folder named ``<divergence>-seed<k>`` must hold that seed
-    (and, where the name is a registry divergence, that divergence).  Folders named otherwise (``--runs
-    my-run``) are not read.  Refused in one line naming the file and the field."""
-    run = Path(run)
-    where = f"runs: {run / 'config.json'}"
-    here = Path(os.path.abspath(run))
-    task = here.parent.name
-    if _TASK_FOLDER.fullmatch(task):
-        check_task(task, f"runs: {run}: task folder")
-        if cfg["env"] != task:
-            raise inputs.fail(f"{where}: env", f"disagrees with the run's task folder {task}", cfg["env"])
-    m = _RUN_FOLDER.fullmatch(here.name)
-    if m is None:
-        return
-    seed = cfg.get("seed", 0)
-    if seed != int(m.group(2)):
-        raise inputs.fail(f"{where}: seed", f"disagrees with the run's folder name {here.name}", seed)
-    from tabular_fdiv.divergences import get_divergence
-
-    keys = []
-    for name in (m.group(1), cfg["divergence"]):
-        try:
-            keys.append(get_divergence(name).key)
-        except FdivError:  # a folder name (or an old config's name) that is not a registry row: not compared
-            return
-    if keys[0] != keys[1]:
-        raise inputs.fail(f"{where}: divergence", f"disagrees with the run's folder name {here.name}",
-                          cfg["divergence"])
 
 
 def check_stats(level: float, n_boot: int) -> None:

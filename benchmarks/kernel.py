@@ -290,6 +290,17 @@ def render(doc: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def summary(doc: dict[str, Any]) -> str:
+    """One line for the README: how many rows of a recorded run meet their goal, and which fall short."""
+    rows = [r for r in doc["rows"] if r["ratio"] is not None]
+    short = [r for r in rows if r["ratio"] < r["goal"]]
+    names = "; ".join(f"{r['work']}: {r['ratio']:.2f}x (goal {r['goal']:.2f}x)" for r in short)
+    return (f"Kernel benchmark, one run on {doc['date']} ({doc['cores']} shared cores, BLAS {doc['blas']}): "
+            f"{len(rows) - len(short)} of {len(rows)} rows meet their goal"
+            + (f"; short: {names}." if short else ".")
+            + " [The table](docs/benchmarks.md).")
+
+
 def record(repeat: int, blas: list[str], load: tuple[float, float]) -> dict[str, Any]:
     """The run as plain data (``--json FILE`` writes it, ``--from-json FILE`` renders it)."""
     import scipy
@@ -313,10 +324,12 @@ def main() -> None:
                     help="comma-separated groups to run: dense, sparse, mdptoolbox, process (whole commands)")
     ap.add_argument("--json", metavar="FILE", help="also record the run in FILE (a new file)")
     ap.add_argument("--from-json", metavar="FILE", help="print the table of a recorded run; measure nothing")
+    ap.add_argument("--summary", action="store_true", help="with --from-json: one line (the README's)")
     args = ap.parse_args()
     if args.from_json:
         with open(args.from_json) as f:
-            print(render(json.load(f)))
+            doc = json.load(f)
+        print(summary(doc) if args.summary else render(doc))
         return
     if args.json and os.path.exists(args.json):
         ap.error(f"--json: {args.json} exists (a recorded run is never replaced; remove it first)")

@@ -185,6 +185,9 @@ SECTIONS: dict[str, Section] = {s.name: s for s in (
     # the kernel benchmark (issue 26): one recorded run, rendered (a new run is a new file)
     Section("benchmarks-kernel", "python benchmarks/kernel.py --from-json results/benchmarks/kernel.json",
             _script("benchmarks/kernel.py", "--from-json", "results/benchmarks/kernel.json")),
+    Section("benchmarks-kernel-summary",
+            "python benchmarks/kernel.py --from-json results/benchmarks/kernel.json --summary",
+            _script("benchmarks/kernel.py", "--from-json", "results/benchmarks/kernel.json", "--summary")),
     Section("mujoco", "python examples/mujoco_table.py", _script("examples/mujoco_table.py")),
     Section("dagger", "python -m tabular_fdiv.paper.studies dagger", _dagger),
     # appendix E's dre-guarantee-limit counterexample run at seed 1 (docs/reproduce/appendix.md; seed 0's

@@ -724,3 +724,26 @@ def test_mujoco_outputs_are_checked_by_the_one_writer_before_any_work(tmp_path: 
     for out in ("/proc/fdiv-fig.png", long + ".png"):
         _one_error_line(_cli("plot", "--results", str(runs), "--out", out), "out: ")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["demos.npz", "res"]
+
+
+def test_ablation_says_undecided_where_runs_have_not_converged(tmp_path: Path) -> None:
+    """The ablation's reading waits for convergence as compare's does: an alpha = 0 side still falling (or a
+    baseline still rising) decides nothing, whatever its interval at the budget."""
+    base, abl = tmp_path / "main", tmp_path / "alpha0"
+    for s in range(3):
+        write_run(base / "Hopper-v5" / f"rkl-seed{s}", "Hopper-v5", "rkl", s, curve(3000.0 + 50 * s))
+        falling = list(np.linspace(900.0 - 20 * s, 100.0, 20))  # ends far lower, still falling
+        write_run(abl / "Hopper-v5" / f"rkl-seed{s}", "Hopper-v5", "rkl", s, falling, alpha=0.0)
+        write_run(base / "Hopper-v5" / f"js-seed{s}", "Hopper-v5", "js", s, curve(2000.0 + 50 * s))
+        write_run(abl / "Hopper-v5" / f"js-seed{s}", "Hopper-v5", "js", s, curve(500.0 + 50 * s), alpha=0.0)
+    v = alpha_ablation(abl, base)
+    rows = {r["divergence"]: r for r in v["rows"]}
+    assert rows["rkl"]["reading_at_budget"] == "stuck" and rows["rkl"]["reading"] == "undecided (not converged)"
+    assert sorted(Path(x).name for x in rows["rkl"]["unconverged"]) == ["rkl-seed0", "rkl-seed1", "rkl-seed2"]
+    assert rows["js"]["reading"] == "stuck" and rows["js"]["unconverged"] == []  # both sides flat: decided
+    assert v["verdict"] == "holds" and v["stuck_on"] == ["Hopper-v5 js"]  # the unconverged row decides nothing
+    for s in range(3):  # the js side's alpha = 0 runs still moving too: nothing is decided
+        shutil.rmtree(abl / "Hopper-v5" / f"js-seed{s}")
+        write_run(abl / "Hopper-v5" / f"js-seed{s}", "Hopper-v5", "js", s, list(np.linspace(0.0, 500.0, 20)),
+                  alpha=0.0)
+    assert alpha_ablation(abl, base)["verdict"] == "undecided"

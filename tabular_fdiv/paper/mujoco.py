@@ -343,8 +343,9 @@ def _thresholds(row: dict[str, Any], dirs: dict[str, list[Path]], task: str, div
 
 
 def _judge_ablation(rows: list[dict[str, Any]], key: str) -> tuple[str, list[dict[str, Any]]]:
-    """The ablation's verdict from the rows' ``key`` readings, and the rows that read ``stuck``."""
-    decided = [r for r in rows if r[key] != "undecided"]
+    """The ablation's verdict from the rows' ``key`` readings, and the rows that read ``stuck``; a row with an
+    unconverged run on either side (:data:`UNCONVERGED`) decides nothing."""
+    decided = [r for r in rows if r[key] not in ("undecided", UNCONVERGED)]
     stuck = [r for r in decided if r[key] == "stuck"]
     if not rows:
         return "not run", stuck
@@ -378,8 +379,11 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
     percentile bootstrap interval (seeds resampled within each side) of mean baseline - mean ablation.
     ``reading``: ``stuck`` where the interval lies above 0 (the ablation ends lower, as the paper says),
     ``higher`` below 0, ``similar`` where it contains 0, ``undecided`` with fewer than two seeds on
-    either side.  ``score`` is a mean final return as (R - random) / (expert - random), from the task's
-    ``<results>/<task>/expert/expert.json`` where either directory has one (else ``None``).
+    either side, and ``undecided (not converged)`` where any run of either side has not converged (the
+    same test as :func:`compare_final_returns`'; the budget's readings stay in ``reading_at_budget`` and
+    ``welch_reading_at_budget``, the test per run in ``convergence``).  ``score`` is a mean final return
+    as (R - random) / (expert - random), from the task's ``<results>/<task>/expert/expert.json`` where
+    either directory has one (else ``None``).
 
     Each row also carries ``welch_interval`` / ``welch_reading`` (:func:`welch_interval`), and ``welch``
     the verdict from them.
@@ -415,6 +419,10 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
             row["settings"] = {k: {"ablation": cl.get(k, RESUME_KEYS[k]), "baseline": ch.get(k, RESUME_KEYS[k])}
                                for k in ("shift", "imitation_scale")}
             row["threshold"] = None if row["expert_return"] is None else _thresholds(row, dirs, task, div)
+            runs_of = {name: sorted((int(load_config(r).get("seed", 0)), r) for r in dirs[name]
+                                    if load_config(r)["env"] == task and load_config(r)["divergence"] == div)
+                       for name in ("ablation", "baseline")}
+            _add_convergence(row, runs_of, ("ablation", "baseline"), row["expert_return"], row["random_return"])
             rows.append(row)
     if not rows:
         raise FdivError("ablation: the ablation and the baseline share no (task, divergence) with runs on both sides "

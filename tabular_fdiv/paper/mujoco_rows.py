@@ -46,13 +46,13 @@ def mujoco_row(runs: list[Path]) -> dict[str, Any]:
 def alpha_row(root: Path | None) -> dict[str, Any]:
     """Section 6.2's ablation: ``<root>/../alpha0`` (alpha = 0) against ``root`` (alpha = 0.2)."""
     from ..mujoco.runlogs import find_runs
-    from .mujoco import alpha_ablation
+    from .mujoco import UNCONVERGED, alpha_ablation
 
     abl = None if root is None else Path(root).parent / "alpha0"
     if root is None or abl is None or not abl.is_dir() or not find_runs(abl) or not Path(root).is_dir():
         return not_run("no logged alpha = 0 runs beside the main sweep")
     v = alpha_ablation(abl, root)
-    decided = sum(r["reading"] != "undecided" for r in v["rows"])
+    decided = sum(r["reading"] not in ("undecided", UNCONVERGED) for r in v["rows"])
     return {"measured": v["measured"] + f"; budget {v['budget']:,} steps", "verdict": v["verdict"],
             "readings": {"total": len(v["rows"]), "holds": len(v["stuck_on"]), "decided": decided, "ties": 0},
             "where_holds": ", ".join(v["stuck_on"]) or "none", "default_reading": "imitation scale as run",

@@ -99,7 +99,7 @@ def test_file_listed_class_expert_key_and_modes():
     (dict(states=[1, 2, 3]), "states: must be a list of strings"),
     (dict(horizon=10 ** 30), r"horizon: must be an integer in \[1, 1000000\] \(got 1000000000000000000000000000000\)"),
     (dict(horizon=1e30), "horizon: must be an integer >= 1"),
-    (dict(family={"kind": "neural"}), "family.kind: unknown kind 'neural'"),
+    (dict(family={"kind": "neural"}), r'family.kind: must be one of softmax, cosine_softmax \(got "neural"\)'),
 ])
 def test_file_problem_errors_name_the_field(edit, match):
     with pytest.raises(FdivError, match=match):

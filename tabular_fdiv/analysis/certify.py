@@ -53,7 +53,7 @@ from .programs import (
     check_pins,
     hull_kind,  # noqa: F401  (the hull tests import it from here)
     OccupancyProgram,
-    _product_class,
+    product_class_of,
     can_fork,
     occupancy_program,
     stop_worker,
@@ -227,7 +227,7 @@ class _Search:
         self.counter = 0
         self.stopped: str | None = None
         self.root: ProgramResult | None = None
-        pc = _product_class(problem)
+        pc = product_class_of(problem)
         self.ev = _Evaluator(problem, d, pc)
         first = _nearest(pc, self.expert)  # an incumbent before the first program, whose compilation is long
         self.best_choice, self.best = first, float(self.ev(first)[0])
@@ -388,7 +388,7 @@ def certified_optimum(problem: Problem, divergence: str | Divergence, *, rtol: f
         raise FdivError(f"max_nodes: must be a positive integer, got {max_nodes!r}")
     if not (isinstance(time_limit, (int, float)) and time_limit > 0):
         raise FdivError(f"time_limit: must be a positive number of seconds, got {time_limit!r}")
-    _product_class(problem)  # refused here, in one line, not in the worker
+    product_class_of(problem)  # refused here, in one line, not in the worker
     if worker if worker is not None else can_fork():
         return _search_in_worker(problem, d, rtol, solver, local_search, int(max_nodes), float(time_limit))
     search = _Search(problem, d, rtol, solver, local_search, time_limit)
@@ -437,7 +437,7 @@ def _search_in_worker(problem: Problem, d: Divergence, rtol: float, solver: str 
 
 def _first_certificate(problem: Problem, d: Divergence, rtol: float) -> Certificate:
     """The first incumbent's certificate (:func:`_nearest`), with no proven bound."""
-    pc = _product_class(problem)
+    pc = product_class_of(problem)
     ev = _Evaluator(problem, d, pc)
     choice = _nearest(pc, problem.expert)
     value = float(ev(choice)[0])

@@ -59,6 +59,7 @@ __all__ = [
     "time_indexed_occupancy",
     "SOLVERS",
     "CLARABEL_SETTINGS",
+    "product_class_of",
 ]
 
 #: Solvers tried in order (a solver that fails or returns an inaccurate status hands over to the next).
@@ -179,7 +180,8 @@ def hull_kind(options: np.ndarray, atol: float = 1e-12) -> tuple[str, np.ndarray
     return "hull", lo, hi
 
 
-def _product_class(problem: Problem) -> ProductClass:
+def product_class_of(problem: Problem) -> ProductClass:
+    """The problem's per-state class; refused in one line for an explicit list of policies."""
     pc = problem.policy_class
     if not isinstance(pc, ProductClass):
         raise FdivError("policy class: certified optima need a per-state (product) class, not an explicit list")
@@ -229,7 +231,7 @@ class OccupancyProgram:
         mdp = problem.mdp
         S, A, T = mdp.n_states, mdp.n_actions, mdp.horizon
         self.S, self.A, self.T = S, A, T
-        pc = _product_class(problem)
+        pc = product_class_of(problem)
         self.pc = pc
         self.options = pc.options
         self.sizes = np.array(pc.sizes)
@@ -483,7 +485,7 @@ def occupancy_program(problem: Problem, divergence: str | Divergence, *, pinned:
     if isinstance(time_limit, bool) or not isinstance(time_limit, (int, float)) or not time_limit > 0:
         raise FdivError(f"time_limit: must be a positive number of seconds (got {time_limit!r})")
     start = time.perf_counter()
-    pins = _pins(np.array(_product_class(problem).sizes), pinned)  # refused here, not in the worker
+    pins = _pins(np.array(product_class_of(problem).sizes), pinned)  # refused here, not in the worker
     deadline = start + 0.95 * float(time_limit)
 
     def work() -> ProgramResult:
@@ -502,7 +504,7 @@ def occupancy_program(problem: Problem, divergence: str | Divergence, *, pinned:
 def _stopped_result(problem: Problem, d: Divergence, pins: np.ndarray, start: float) -> ProgramResult:
     """A program stopped by its time limit: the policy of each state's (pinned or) mean option, its exact
     value, no bound."""
-    pc = _product_class(problem)
+    pc = product_class_of(problem)
     T = problem.mdp.horizon
     pi = np.stack([o[int(pins[s])] if pins[s] >= 0 else o.mean(axis=0) for s, o in enumerate(pc.options)])
     policy = np.broadcast_to(pi, (T,) + pi.shape).copy()

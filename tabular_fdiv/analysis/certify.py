@@ -54,6 +54,7 @@ from .programs import (
     hull_kind,  # noqa: F401  (the hull tests import it from here)
     OccupancyProgram,
     product_class_of,
+    send_outcome,
     can_fork,
     occupancy_program,
     stop_worker,
@@ -451,15 +452,9 @@ def _worker(conn: Any, problem: Problem, d: Divergence, rtol: float, solver: str
             max_nodes: int, time_limit: float) -> None:
     """The search in the worker: ``("report", certificate)`` as it improves, then ``("final", certificate)``
     or ``("error", exception)``; nothing reaches the terminal."""
-    try:
-        search = _Search(problem, d, rtol, solver, local_search, time_limit,
-                         report=lambda c: conn.send(("report", c)))
-        search.run(max_nodes, time_limit)
-        conn.send(("final", search.certificate()))
-    except BaseException as e:  # noqa: BLE001 - the parent raises it (a traceback here would reach stderr)
-        try:
-            conn.send(("error", e if isinstance(e, FdivError) else FdivError(f"certify: {type(e).__name__}: {e}")))
-        except Exception:  # pragma: no cover - the pipe is gone: the parent is stopping this worker
-            pass
-    finally:
-        conn.close()
+    def search() -> Any:
+        s = _Search(problem, d, rtol, solver, local_search, time_limit, report=lambda c: conn.send(("report", c)))
+        s.run(max_nodes, time_limit)
+        return s.certificate()
+
+    send_outcome(conn, search, "certify: ")

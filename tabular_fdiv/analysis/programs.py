@@ -42,6 +42,7 @@ import math
 import time
 import warnings
 from dataclasses import dataclass
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -60,6 +61,7 @@ __all__ = [
     "SOLVERS",
     "CLARABEL_SETTINGS",
     "product_class_of",
+    "send_outcome",
 ]
 
 #: Solvers tried in order (a solver that fails or returns an inaccurate status hands over to the next).
@@ -524,6 +526,20 @@ def can_fork() -> bool:
     return "fork" in multiprocessing.get_all_start_methods() and not multiprocessing.current_process().daemon
 
 
+def send_outcome(conn: Any, fn: Callable[[], Any], prefix: str = "") -> None:
+    """In a worker: ``("final", fn())`` through ``conn``, or ``("error", FdivError)`` where ``fn`` raised (any
+    other exception wrapped, named by ``prefix``), then close it; a traceback never reaches the terminal."""
+    try:
+        conn.send(("final", fn()))
+    except BaseException as e:  # noqa: BLE001 - raised in the parent (a traceback here would reach stderr)
+        try:
+            conn.send(("error", e if isinstance(e, FdivError) else FdivError(f"{prefix}{type(e).__name__}: {e}")))
+        except Exception:  # pragma: no cover - the pipe is gone: the parent is stopping this worker
+            pass
+    finally:
+        conn.close()
+
+
 def forked_call(fn: Any, time_limit: float) -> tuple[bool, Any]:
     """``fn()`` in a forked worker process stopped after ``time_limit`` seconds: ``(True, its value)``, or
     ``(False, None)`` out of time; an :class:`FdivError` it raises is raised here (any other exception as an
@@ -534,18 +550,7 @@ def forked_call(fn: Any, time_limit: float) -> tuple[bool, Any]:
     deadline = time.perf_counter() + time_limit
     recv, send = ctx.Pipe(duplex=False)
 
-    def target() -> None:
-        try:
-            send.send(("final", fn()))
-        except BaseException as e:  # noqa: BLE001 - raised in the parent (a traceback here would reach stderr)
-            try:
-                send.send(("error", e if isinstance(e, FdivError) else FdivError(f"{type(e).__name__}: {e}")))
-            except Exception:  # pragma: no cover - the pipe is gone: the parent is stopping this worker
-                pass
-        finally:
-            send.close()
-
-    proc = ctx.Process(target=target, daemon=True)
+    proc = ctx.Process(target=send_outcome, args=(send, fn), daemon=True)
     proc.start()
     send.close()
     try:

@@ -108,8 +108,9 @@ def wheel_site(tmp_path_factory):
     import os
 
     out = tmp_path_factory.mktemp("wheel")
-    build = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
+    build = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-v", "-w",
                             str(out / "dist"), str(ROOT)], capture_output=True, text=True)
+    (out / "build.log").write_text(build.stdout + build.stderr)  # -v: the backend's warnings are in it
     if build.returncode != 0:
         why = f"cannot build a wheel here: {build.stderr.strip().splitlines()[-1:]}"
         if os.environ.get("CI") == "true":
@@ -119,6 +120,15 @@ def wheel_site(tmp_path_factory):
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(out / "site"),
                     str(wheel)], check=True, capture_output=True)
     return wheel, out / "site"
+
+
+def test_the_wheel_builds_without_backend_warnings(wheel_site):
+    """setuptools' deprecations (a license table, data folders named like packages but not declared) are
+    warnings today and errors on a later setuptools: the build log has none."""
+    wheel, _ = wheel_site
+    log = (wheel.parents[1] / "build.log").read_text()
+    warned = sorted({line.strip() for line in log.splitlines() if "BuildBackendWarning" in line})
+    assert not warned, warned
 
 
 def _from_wheel(site: Path, *args: str, cwd: Path) -> subprocess.CompletedProcess:

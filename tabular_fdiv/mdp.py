@@ -207,11 +207,14 @@ class FiniteMDP:
             self._cache[key] = _index32((self.support if support else self.transitions).T.tocsr())
         return self._cache[key]
 
-    def _policy_pattern(self, support: bool) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
-        """The pattern of ``P_pi^T`` (any policy): ``(columns, merge starts or None, row pointers)``, cached.
+    def _policy_pattern(self, support: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, Any]:
+        """The pattern of ``P_pi^T`` (any policy), cached: ``(columns, row pointers, gather, merges)``.
 
         ``P^T[s', (s, a)]`` has sorted columns, so the states ``s = (s, a) // A`` of
-        one row are sorted too and the actions to merge are adjacent.
+        one row are sorted too and the actions to merge are adjacent: runs of
+        entries, one run a stored entry of ``P_pi^T``.  ``gather`` holds the
+        columns ``(s, a)`` of ``P^T`` as native integers (numpy gathers with them
+        without a cast).  ``merges`` says how to sum a run (see :func:`_merge_runs`).
         """
         key = ("pattern_T", support)
         if key not in self._cache:
@@ -220,12 +223,13 @@ class FiniteMDP:
             first = np.ones(cols.size, dtype=bool)
             first[1:] = cols[1:] != cols[:-1]
             first[PT.indptr[:-1][np.diff(PT.indptr) > 0]] = True  # every row starts a run
+            gather = PT.indices.astype(np.intp)
             if first.all():
-                self._cache[key] = (cols, None, PT.indptr)
+                self._cache[key] = (cols, PT.indptr, gather, None)
             else:
                 starts = np.flatnonzero(first)
                 indptr = np.searchsorted(starts, PT.indptr).astype(np.int32)
-                self._cache[key] = (cols[starts], starts, indptr)
+                self._cache[key] = (cols[starts], indptr, gather, _merge_plan(starts, cols.size))
         return self._cache[key]
 
     # ------------------------------------------------------------------ products
@@ -258,10 +262,11 @@ class FiniteMDP:
         if self.sparse:
             if transposed:
                 PT = self._transposed(support)
-                cols, starts, indptr = self._policy_pattern(support)
-                data = PT.data * w[PT.indices]
-                if starts is not None:
-                    data = np.add.reduceat(data, starts) if data.size else data
+                cols, indptr, gather, merges = self._policy_pattern(support)
+                data = np.take(w, gather, mode="clip")  # in range by construction; clip skips the check
+                data *= PT.data
+                if merges is not None:
+                    data = _merge_runs(data, merges)
                 import scipy.sparse as sp
 
                 return sp.csr_array((data, cols, indptr), shape=(S, S))
@@ -423,6 +428,47 @@ def _index32(csr: Any) -> Any:
 
     return sp.csr_array((csr.data, csr.indices.astype(np.int32), csr.indptr.astype(np.int32)), shape=csr.shape,
                         copy=False)
+
+
+#: Runs longer than this are summed by ``np.add.reduceat`` itself (its order differs from a running sum there).
+_RUN_MAX = 8
+
+
+def _merge_plan(starts: np.ndarray, size: int) -> Any:
+    """How :func:`_merge_runs` sums runs of entries that begin at ``starts`` (of ``size`` entries in all).
+
+    ``(starts, firsts, seconds, rest)``: the run of each second entry (``firsts``)
+    and its position (``seconds``); ``rest`` lists, for the k-th entries
+    (k = 2, 3, ...), their runs' places in ``firsts`` and their positions.
+    ``None`` in place of the plan when some run is longer than :data:`_RUN_MAX`.
+    """
+    lengths = np.diff(np.append(starts, size))
+    if lengths.max() > _RUN_MAX:
+        return (starts, None, None, None)
+    firsts = np.flatnonzero(lengths > 1)
+    rest = []
+    for k in range(2, int(lengths.max())):
+        place = np.flatnonzero(lengths[firsts] > k)
+        rest.append((place, starts[firsts[place]] + k))
+    return (starts, firsts, starts[firsts] + 1, rest)
+
+
+def _merge_runs(data: np.ndarray, plan: Any) -> np.ndarray:
+    """``np.add.reduceat(data, starts)``, bitwise, in a few vector operations for short runs.
+
+    numpy sums a short run ``a0, a1, a2, ...`` as ``a0 + ((a1 + a2) + ...)``: the
+    tail first, left to right, then added to the head; so does this (one gather
+    per rank of entry within its run, no loop over runs).
+    """
+    starts, firsts, seconds, rest = plan
+    if firsts is None:
+        return np.add.reduceat(data, starts)
+    out = np.take(data, starts)
+    tail = np.take(data, seconds)
+    for place, pos in rest:
+        tail[place] += data[pos]
+    out[firsts] += tail
+    return out
 
 
 def _as_array(x: object, field_name: str) -> np.ndarray:

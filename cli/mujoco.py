@@ -587,10 +587,15 @@ def compare_cmd(
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the bootstrap.")] = 0,
     markdown: Annotated[bool, typer.Option("--markdown", help="Print the full tables as markdown (the README's).")]
     = False,
+    references: Annotated[Optional[list[Path]], typer.Option(
+        "--references", help="Another results directory whose <task>/expert/expert.json gives the expert and "
+                             "random returns where --results has none (repeatable).")] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Final returns (mean of the last 10% of logged points per seed), a bootstrap 95% interval of RKL - JS per
     task, better / similar / worse / undecided, against the paper's statement; Welch's t interval beside it.
+    better / worse only where the interval clears a margin of 5% of the task's |expert - random| (its
+    expert.json, else --references', else the runs' convergence.json; 0 without any); inside it, similar.
     A task where either side has a run that has not converged reads "undecided (not converged)", and the
     runs are named; steps to 90% of each run's final gain per task and divergence, with intervals.  The
     terminal tables fit 80 columns (short task names and numbers); --json and --markdown hold the full text."""
@@ -599,12 +604,16 @@ def compare_cmd(
 
     _ints(seed=seed)
     _check_results(results)
+    refs = list(references or [])
+    for r in refs:
+        if not r.is_dir():
+            raise FdivError(f"references: not a directory (got {str(r)!r})")
     if as_json and markdown:
         raise FdivError("markdown: --json and --markdown each print the whole result; give one")
     if markdown:
-        print("\n".join(compare_markdown(results, seed=seed)))
+        print("\n".join(compare_markdown(results, seed=seed, references=refs)))
         return
-    doc = _nan_to_none(mujoco_verdict(results, seed=seed))
+    doc = _nan_to_none(mujoco_verdict(results, seed=seed, references=refs))
     if _emitted_json(doc, as_json):
         return
     from rich.console import Console
@@ -649,7 +658,8 @@ def ablation_cmd(
 ) -> None:
     """Section 6.2's ablation: final returns without the true reward against with it, per task and divergence,
     a bootstrap 95% interval of baseline - ablation: stuck / similar / higher / undecided; Welch's t interval
-    beside it."""
+    beside it.  stuck / higher only where the interval clears a margin of 5% of the task's |expert - random|
+    (the ablation's expert.json, else the baseline's, else the runs' convergence.json; 0 without any)."""
     from tabular_fdiv.paper.mujoco import alpha_ablation
 
     _ints(seed=seed)

@@ -57,6 +57,7 @@ def render_compare(doc: dict[str, Any], con: Console, *, tail: float, fraction: 
                   short(r["mean"]["js"]), short(r["difference"]), _interval(*r["interval"]), r["reading"],
                   r["paper"] or "-")
     con.print(t)
+    con.print(_margins(doc["tasks"], "better", "worse"))
     t = _table("Welch t 95% interval of RKL - JS, and each side's runs", ("task", "steps", "Welch 95%", "reading",
                                                                         "converged RKL/JS"), ("task", "reading"))
     for r in doc["tasks"]:
@@ -98,6 +99,16 @@ def render_compare(doc: dict[str, Any], con: Console, *, tail: float, fraction: 
 #: The convergence reasons (:func:`tabular_fdiv.mujoco.runlogs.convergence`) in a few words; the full text is in
 #: --json.
 REASONS = {"slope interval contains 0": "interval holds 0"}
+
+
+def _margins(rows: list[dict[str, Any]], above: str, below: str) -> str:
+    """One line: each task's margin (a reading is ``above`` / ``below`` only beyond it; within it, similar)."""
+    seen: dict[str, str] = {}
+    for r in rows:
+        m = r.get("margin")
+        seen.setdefault(_task(r["task"]), "-" if m is None else "0 (no expert reference)" if m == 0 else f"±{short(m)}")
+    return (f"margin (5% of |expert - random|): {above} / {below} only beyond it, similar within: "
+            + ", ".join(f"{k} {v}" for k, v in seen.items()))
 
 
 def _reason(text: str) -> str:
@@ -147,6 +158,7 @@ def render_ablation(doc: dict[str, Any], con: Console) -> None:
                   short(r["mean"]["ablation"]), short(r["mean"]["baseline"]), _signed(r["difference"]),
                   _interval(*r["interval"]), r["reading"])
     con.print(t)
+    con.print(_margins(doc["rows"], "stuck", "higher"))
     t = _table("scores, time to threshold and Welch's t interval", ("task", "div.", "steps", "score abl. / base.",
                                                                    "reached threshold", "Welch 95%", "reading"),
                ("task", "div.", "reading"), lines=True)

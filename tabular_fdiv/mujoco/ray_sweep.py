@@ -33,16 +33,14 @@ from typing import Any, Callable, Iterable
 
 from tabular_fdiv.divergences import get_divergence
 from tabular_fdiv.errors import FdivError
+from tabular_fdiv.mujoco.references import CONVERGENCE_LOG, task_references
 from tabular_fdiv.mujoco.runlogs import (DEFAULT_IMITATION_SCALE, DEFAULT_REWARD_TIMING, EXPERT_ALGOS,
                                          EXPERT_CHECKPOINT, EXPERT_CONFIG, EXPERT_PROGRESS, EXPERT_RESUME_KEYS,
                                          IMITATION_SCALES, PROGRESS, REWARD_TIMINGS, check_task, config_mismatch,
-                                         convergence, expert_references, load_config, load_curves)
+                                         convergence, load_config, load_curves)
 
 __all__ = ["ExpertSpec", "RunSpec", "SweepPlan", "plan_sweep", "expert_state", "run_state", "run_sweep",
            "STATES", "run_until_converged", "CONVERGENCE_LOG", "remaining_work"]
-
-#: Each run's last convergence check in a sweep ``--until-converged`` (converged, or the cap reached).
-CONVERGENCE_LOG = "convergence.json"
 
 #: A run's states as a sweep reports them.
 STATES = ("pending", "running", "done", "skipped", "failed")
@@ -176,6 +174,9 @@ def expert_state(spec: ExpertSpec) -> tuple[str, int]:
     if (out / "expert.json").is_file() and (out / "demos.npz").is_file():
         return "done", spec.timesteps
     cfg, log = out / EXPERT_CONFIG, out / EXPERT_PROGRESS
+    for p in (cfg, log):  # a FIFO or a link to a device is refused in the read, never taken for "new"
+        if os.path.lexists(p) and not p.is_file():
+            read_log_text(f"out: {p}", p, CONFIG_MAX_BYTES if p == cfg else None)
     if not ((out / EXPERT_CHECKPOINT).is_file() and cfg.is_file() and log.is_file()):
         return "new", 0
     try:
@@ -460,8 +461,11 @@ def run_until_converged(plan: SweepPlan, *, max_timesteps: int, grow: int | None
     """:func:`run_sweep`, then each run continued in place (resumed from its checkpoint) by ``grow`` steps
     (default: the plan's budget) at a time until it has converged
     (:func:`~tabular_fdiv.mujoco.runlogs.convergence`, the task's expert and random returns from its
-    ``expert.json``) or reached ``max_timesteps``.  Each run's ``convergence.json`` says which
-    (``stopped``: ``converged``, ``cap`` or ``pending``); ``on_round`` gets each round's checks.  The
+    ``expert.json``, else from the run's earlier ``convergence.json``:
+    :func:`~tabular_fdiv.mujoco.references.task_references`) or reached ``max_timesteps``.  Each run's
+    ``convergence.json`` (:data:`CONVERGENCE_LOG`) says which (``stopped``: ``converged``, ``cap`` or
+    ``pending``) and records the references it used (``expert_return``, ``random_return``, ``span``,
+    ``reference_source``); ``on_round`` gets each round's checks.  The
     summary is the last round's, with ``rounds`` and ``convergence`` (per run) added."""
     max_timesteps = _int("max_timesteps", max_timesteps, 1)
     budget = max(r.timesteps for r in plan.runs) if plan.runs else 1
@@ -478,13 +482,15 @@ def run_until_converged(plan: SweepPlan, *, max_timesteps: int, grow: int | None
         summary = run_sweep(current, **kw)
         rounds += 1
         runs = [Path(r.out) for r in current.runs if (Path(r.out) / PROGRESS).is_file()]
-        refs = expert_references(runs) if runs else {}
+        refs = task_references(runs) if runs else {}
         more = []
         for r in current.runs:
             if not (Path(r.out) / PROGRESS).is_file():
                 continue
-            ref = refs.get(r.task, (None, None))
-            c = convergence(r.out, expert_return=ref[0], random_return=ref[1])
+            ref = refs.get(r.task)
+            c = convergence(r.out) if ref is None else convergence(
+                r.out, expert_return=ref.expert_return, random_return=ref.random_return, span=ref.span)
+            c["span"], c["reference_source"] = (None, None) if ref is None else (ref.span, ref.source)
             stopped = ("converged" if c["converged"] else "cap" if c["steps"] >= max_timesteps else "pending")
             c["stopped"], c["max_timesteps"] = stopped, max_timesteps
             checks[r.name] = c

@@ -21,6 +21,7 @@ import numpy as np
 
 from tabular_fdiv import inputs
 from tabular_fdiv.errors import FdivError
+from tabular_fdiv.margins import Margin, compare_interval
 from tabular_fdiv.mujoco.runconfig import (CONFIG_MAX_BYTES, IMITATION_SCALES, MUJOCO_TASKS, MUJOCO_VERSIONS,
                                            REWARD_TIMINGS, check_folders, check_task, load_config)
 
@@ -36,7 +37,7 @@ __all__ = ["PROGRESS", "COLUMNS", "EXTRA_COLUMNS", "load_curves", "load_config",
            "weighting_ratio", "weighting_phases", "DEFAULT_ALPHA", "check_reported",
            "EXPERT_ALGOS", "EXPERT_EVAL", "EXPERT_EVAL_COLUMNS", "REFERENCE_SOURCE", "EXPERT_REFERENCES",
            "EXPERT_STOP_FRACTION", "PLATEAU_EVALS", "PLATEAU_GAIN", "expert_stop", "LOG_MAX_BYTES",
-           "CONFIG_MAX_BYTES", "read_log_text", "check_folders"]
+           "CONFIG_MAX_BYTES", "read_log_text", "check_folders", "RESULT_MARGIN_SHARE"]
 
 PROGRESS = "progress.csv"
 COLUMNS = ("steps", "mean_true_return", "discriminator_objective", "divergence_estimate")
@@ -286,31 +287,51 @@ def welch_interval(a: np.ndarray, b: np.ndarray, level: float) -> tuple[float, f
     return d - half, d + half
 
 
-def reading_of(lo: float, hi: float, above: str, below: str, inside: str) -> str:
-    return above if lo > 0 else (below if hi < 0 else inside)
+#: The readings' margin (compare's better / worse, the ablation's stuck / higher): a difference of mean final
+#: returns within this share of the task's |expert - random| is a tie.  The same 5% as
+#: :data:`CONVERGENCE_SLOPE_FRACTION` (a run that still moves by 5% of the range per 100k steps counts as
+#: converged, so a gap of that size between two converged sides is within what the convergence rule leaves
+#: open); declared once, not tuned to any reading.  A task without an expert and a random return has margin 0.
+RESULT_MARGIN_SHARE = 0.05
+
+
+def reading_of(lo: float, hi: float, above: str, below: str, inside: str, margin: Margin | None = None) -> str:
+    """The reading of a difference's interval ``[lo, hi]`` against ``margin`` (:class:`~tabular_fdiv.margins.Margin`,
+    its ``abs``; ``None``: 0): ``above`` where the interval lies above ``+margin``, ``below`` where it lies below
+    ``-margin``, else ``inside`` (a tie: a difference within the margin decides nothing)."""
+    m = 0.0 if margin is None else margin.abs
+    if compare_interval((lo, hi), m).order == "greater":
+        return above
+    return below if compare_interval((lo, hi), -m).order == "less" else inside
 
 
 def difference_intervals(a: np.ndarray, b: np.ndarray, level: float, n_boot: int, rng: np.random.Generator,
-               words: tuple[str, str, str]) -> dict[str, Any]:
-    """The bootstrap and Welch intervals of ``mean(a) - mean(b)`` and their readings (``words``: above 0,
-    below 0, containing 0); ``undecided`` with fewer than two values on either side."""
+                         words: tuple[str, str, str], margin: Margin | None = None) -> dict[str, Any]:
+    """The bootstrap and Welch intervals of ``mean(a) - mean(b)`` and their readings against ``margin``
+    (:func:`reading_of`; ``words``: above ``+margin``, below ``-margin``, within: a tie); ``undecided`` with
+    fewer than two values on either side.  ``margin`` and ``margin_why`` say the margin used (``None``: 0,
+    "no expert reference: margin 0")."""
+    margin = Margin(0.0, 0.0, "no expert reference: margin 0") if margin is None else margin
+    out: dict[str, Any] = {"margin": margin.abs, "margin_why": margin.why}
     if len(a) < 2 or len(b) < 2:
         return {"interval": [math.nan, math.nan], "reading": "undecided",
-                "welch_interval": [math.nan, math.nan], "welch_reading": "undecided"}
+                "welch_interval": [math.nan, math.nan], "welch_reading": "undecided", **out}
     lo, hi = bootstrap_difference(a, b, float(level), int(n_boot), rng)
     wl, wh = welch_interval(a, b, float(level))
-    return {"interval": [lo, hi], "reading": reading_of(lo, hi, *words),
-            "welch_interval": [wl, wh], "welch_reading": reading_of(wl, wh, *words)}
+    return {"interval": [lo, hi], "reading": reading_of(lo, hi, *words, margin=margin),
+            "welch_interval": [wl, wh], "welch_reading": reading_of(wl, wh, *words, margin=margin), **out}
 
 
 def readings_text(r: dict[str, Any], fmt: Any) -> str:
-    """`` [lo, hi] reading; Welch t [lo, hi] reading`` of a row (:func:`difference_intervals`), for ``measured``
-    lines."""
+    """`` [lo, hi] reading; Welch t [lo, hi] reading; margin ±m`` of a row (:func:`difference_intervals`), for
+    ``measured`` lines."""
     lo, hi = r["interval"]
     ci = f" [{fmt(lo)}, {fmt(hi)}]" if r["reading"] != "undecided" else ""
     wl, wh = r["welch_interval"]
     welch = f"; Welch t [{fmt(wl)}, {fmt(wh)}] {r['welch_reading']}" if r["welch_reading"] != "undecided" else ""
-    return f"{ci} {r['reading']}{welch}"
+    m = r.get("margin")
+    margin = "" if m is None else "; margin 0 (no expert reference)" if m == 0 else f"; margin ±{m:.3g}"
+    return f"{ci} {r['reading']}{welch}{margin}"
 
 
 #: Settings that must agree between the runs compared on one task.
@@ -544,13 +565,16 @@ def slope_interval(steps: np.ndarray, y: np.ndarray, level: float = 0.95) -> tup
 
 def convergence(run: str | Path, *, expert_return: float | None = None, random_return: float | None = None,
                 tail: float = CONVERGENCE_TAIL, fraction: float = CONVERGENCE_SLOPE_FRACTION,
-                level: float = 0.95) -> dict[str, Any]:
+                level: float = 0.95, span: float | None = None) -> dict[str, Any]:
     """Whether a run has converged (the rule of :data:`CONVERGENCE_SLOPE_FRACTION`).
 
     ``slope_per_100k`` and ``interval`` over the points in the last ``tail`` of the run's steps;
-    ``tolerance`` is ``fraction * (expert - random)`` per 100k steps (``None`` without the references);
+    ``tolerance`` is ``fraction * |expert - random|`` per 100k steps (``span``, where given, stands for
+    ``|expert - random|``: a reference known by its range only; ``None`` without either);
     ``converged`` is ``True`` when the interval contains 0 or ``|slope| <= tolerance``, ``False`` otherwise,
-    ``None`` where fewer than three finite points lie in the tail; ``reason`` says which.
+    ``None`` where fewer than three finite points lie in the tail; ``reason`` says which.  The references
+    used are returned too (``expert_return``, ``random_return``; the sweep records them in
+    ``convergence.json``).
     """
     if not 0.0 < float(tail) <= 1.0:
         raise FdivError(f"tail: must lie in (0, 1] (got {tail!r})")
@@ -559,8 +583,10 @@ def convergence(run: str | Path, *, expert_return: float | None = None, random_r
     keep = c["steps"] >= (1.0 - float(tail)) * last
     b, lo, hi, n = slope_interval(c["steps"][keep], c["mean_true_return"][keep], level)
     tol = None
-    if expert_return is not None and random_return is not None and math.isfinite(expert_return - random_return):
-        tol = float(fraction) * abs(float(expert_return) - float(random_return))
+    if span is None and expert_return is not None and random_return is not None:
+        span = abs(float(expert_return) - float(random_return))
+    if span is not None and math.isfinite(span):
+        tol = float(fraction) * abs(float(span))
     if not math.isfinite(lo):
         converged, reason = None, f"fewer than 3 finite points in the last {tail:.0%} of the steps"
     elif lo <= 0.0 <= hi:
@@ -571,7 +597,7 @@ def convergence(run: str | Path, *, expert_return: float | None = None, random_r
         converged, reason = False, ("still rising" if lo > 0 else "still falling")
     return {"run": str(run), "steps": int(last), "slope_per_100k": b, "interval": [lo, hi], "points": n,
             "tolerance_per_100k": tol, "converged": converged, "reason": reason, "tail": float(tail),
-            "fraction": float(fraction)}
+            "fraction": float(fraction), "expert_return": expert_return, "random_return": random_return}
 
 
 def steps_to_gain(run: str | Path, share: float = GAIN_SHARE, fraction: float = 0.1) -> dict[str, Any]:

@@ -19,10 +19,11 @@ from typing import Any, Iterable
 import numpy as np
 
 from ..errors import FdivError
-from ..mujoco.runlogs import (CONVERGENCE_SLOPE_FRACTION, CONVERGENCE_TAIL, GAIN_SHARE, RESUME_KEYS, check_stats,
-                              convergence, difference_intervals, expert_references, expert_summary,
-                              final_returns_by_task, find_runs, load_config, load_curves, mean_interval,
-                              readings_text, row_rng, run_dirs, steps_to_gain, task_key, welch_interval)
+from ..mujoco.references import TaskReference, result_margin, task_references
+from ..mujoco.runlogs import (CONVERGENCE_SLOPE_FRACTION, CONVERGENCE_TAIL, GAIN_SHARE, RESULT_MARGIN_SHARE,
+                              RESUME_KEYS, check_stats, convergence, difference_intervals, final_returns_by_task,
+                              find_runs, load_config, load_curves, mean_interval, readings_text, row_rng, run_dirs,
+                              steps_to_gain, task_key, welch_interval)
 
 __all__ = ["SETTINGS", "committed_results", "RESULTS_PACKAGE_DIR", "mujoco_markdown", "run_speeds", "expert_speeds",
            "PAPER_MUJOCO", "PAPER_BUDGET", "REFERENCE_BUDGET", "compare_final_returns", "compare_markdown",
@@ -67,13 +68,20 @@ SETTINGS = {
 
 def compare_final_returns(runs: str | Path | Iterable[str | Path], *, a: str = "rkl", b: str = "js",
                           fraction: float = 0.1, level: float = 0.95, n_boot: int = 10_000,
-                          seed: int = 0) -> list[dict[str, Any]]:
+                          seed: int = 0, references: Iterable[str | Path] = ()) -> list[dict[str, Any]]:
     """Per task: the final returns of ``a`` and ``b`` per seed and a bootstrap interval of ``mean a - mean b``.
 
     ``runs`` is a results directory (every run below it) or a list of run
-    directories.  ``reading`` is ``better`` (interval above 0), ``worse``
-    (below), ``similar`` (contains 0), or ``undecided`` where either side has
-    fewer than two seeds with a finite final return: no verdict from one seed.
+    directories.  ``reading`` is ``better`` (interval above ``+margin``),
+    ``worse`` (below ``-margin``), ``similar`` (reaching into the margin: a
+    tie, within ``margin``), or ``undecided`` where either side has fewer than
+    two seeds with a finite final return: no verdict from one seed.
+    ``margin`` is :data:`~tabular_fdiv.mujoco.runlogs.RESULT_MARGIN_SHARE` of
+    the task's ``|expert - random|`` (0 without references), ``margin_why``
+    says which, ``references`` where they came from
+    (:func:`~tabular_fdiv.mujoco.references.task_references`: the runs' own results directory's
+    ``expert.json``, else that of the results directories in ``references``, else the runs'
+    ``convergence.json``).
     ``paper`` is section 6.2's statement for the task (``None`` for tasks it
     did not run), ``agrees`` whether the reading matches it (``None`` when
     either is missing).  ``steps`` is the least last logged step over the
@@ -84,7 +92,7 @@ def compare_final_returns(runs: str | Path | Iterable[str | Path], *, a: str = "
     The same ``seed`` gives the same intervals.
 
     Convergence (:func:`~tabular_fdiv.mujoco.runlogs.convergence`, the task's expert and random returns
-    from ``<results>/<task>/expert/expert.json`` where there): ``convergence`` per divergence and seed;
+    from ``references`` above): ``convergence`` per divergence and seed;
     where any run of either side has not converged, ``reading`` and ``welch_reading`` are
     ``undecided (not converged)`` and ``unconverged`` names the runs (the interval's reading at the budget
     stays in ``reading_at_budget``).  ``steps_to_gain``: per divergence, the steps each seed took to reach
@@ -95,7 +103,7 @@ def compare_final_returns(runs: str | Path | Iterable[str | Path], *, a: str = "
     check_stats(level, n_boot)
     dirs = run_dirs(runs)
     tasks = final_returns_by_task(dirs, fraction)
-    refs = expert_references(dirs)
+    refs = task_references(dirs, others=references)
     by_run: dict[str, dict[str, list[tuple[int, Path]]]] = {}
     for run in dirs:
         cfg = load_config(run)
@@ -123,9 +131,12 @@ def compare_final_returns(runs: str | Path | Iterable[str | Path], *, a: str = "
             "alpha": cfgs[0].get("alpha"), "imitation_scale": cfgs[0].get("imitation_scale", "raw"),
         }
         entry["budget_fraction"] = entry["steps"] / REFERENCE_BUDGET
-        entry.update(difference_intervals(xa, xb, level, n_boot, row_rng(seed, task), ("better", "worse", "similar")))
+        ref = refs.get(task)
+        entry["references"] = None if ref is None else ref.to_dict()
+        entry.update(difference_intervals(xa, xb, level, n_boot, row_rng(seed, task), ("better", "worse", "similar"),
+                                          result_margin(ref)))
         runs_of = {k: sorted(by_run[task].get(k, [])) for k in (a, b)}
-        _add_convergence(entry, runs_of, (a, b), *refs.get(task, (None, None)))
+        _add_convergence(entry, runs_of, (a, b), ref)
         _add_steps_to_gain(entry, runs_of, a, b, fraction, level)
         decided = entry["reading"] not in ("undecided", UNCONVERGED)
         entry["agrees"] = None if paper is None or not decided else entry["reading"] == paper
@@ -136,11 +147,13 @@ def compare_final_returns(runs: str | Path | Iterable[str | Path], *, a: str = "
 
 
 def _add_convergence(entry: dict[str, Any], runs_of: dict[str, list[tuple[int, Path]]], sides: tuple[str, str],
-                     expert: float | None, rand: float | None) -> None:
-    """``convergence`` per side and seed into a task's row; where any run has not converged, the readings
-    become :data:`UNCONVERGED` (the budget's stay in ``reading_at_budget`` and ``welch_reading_at_budget``)."""
-    conv = {k: [dict(convergence(r, expert_return=expert, random_return=rand), seed=sd) for sd, r in runs]
-            for k, runs in runs_of.items()}
+                     ref: TaskReference | None) -> None:
+    """``convergence`` per side and seed into a task's row (its tolerance from ``ref``); where any run has not
+    converged, the readings become :data:`UNCONVERGED` (the budget's stay in ``reading_at_budget`` and
+    ``welch_reading_at_budget``)."""
+    kw: dict[str, Any] = {} if ref is None else {"expert_return": ref.expert_return,
+                                                 "random_return": ref.random_return, "span": ref.span}
+    conv = {k: [dict(convergence(r, **kw), seed=sd) for sd, r in runs] for k, runs in runs_of.items()}
     unconverged = [c["run"] for k in sides for c in conv[k] if c["converged"] is not True]
     entry["convergence"] = conv
     entry["unconverged"] = unconverged
@@ -320,11 +333,12 @@ def _ablation_row(task: str, div: str, low: dict[str, Any], high: dict[str, Any]
     }
 
 
-def _add_scores(row: dict[str, Any], expert: dict[str, Any] | None) -> None:
-    """The task's expert and random returns into ``row``, and each side's mean as (R - random) / (expert -
-    random) where the two differ; nothing without an expert summary holding both numbers."""
-    if expert is not None and all(isinstance(expert.get(k), (int, float)) for k in ("expert_return", "random_return")):
-        e, r = float(expert["expert_return"]), float(expert["random_return"])
+def _add_scores(row: dict[str, Any], ref: TaskReference | None) -> None:
+    """The task's references into ``row``, and each side's mean as (R - random) / (expert - random) where the
+    two differ; no score without both returns (none, or a range only)."""
+    row["references"] = None if ref is None else ref.to_dict()
+    if ref is not None and ref.expert_return is not None and ref.random_return is not None:
+        e, r = ref.expert_return, ref.random_return
         row["expert_return"], row["random_return"] = e, r
         if e != r:
             row["score"] = {k: (m - r) / (e - r) for k, m in row["mean"].items()}
@@ -377,13 +391,18 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
     Per task and divergence present in both, the final returns (:func:`final_return`) of the ``ablation``
     runs (the smaller alpha, 0 for the paper's) and the ``baseline`` runs (the larger, 0.2), and a
     percentile bootstrap interval (seeds resampled within each side) of mean baseline - mean ablation.
-    ``reading``: ``stuck`` where the interval lies above 0 (the ablation ends lower, as the paper says),
-    ``higher`` below 0, ``similar`` where it contains 0, ``undecided`` with fewer than two seeds on
-    either side, and ``undecided (not converged)`` where any run of either side has not converged (the
+    ``reading``: ``stuck`` where the interval lies above ``+margin`` (the ablation ends lower, as the paper
+    says), ``higher`` below ``-margin``, ``similar`` where it reaches into the margin (a tie),
+    ``undecided`` with fewer than two seeds on either side, and ``undecided (not converged)`` where any run
+    of either side has not converged (the
     same test as :func:`compare_final_returns`'; the budget's readings stay in ``reading_at_budget`` and
-    ``welch_reading_at_budget``, the test per run in ``convergence``).  ``score`` is a mean final return
-    as (R - random) / (expert - random), from the task's ``<results>/<task>/expert/expert.json`` where
-    either directory has one (else ``None``).
+    ``welch_reading_at_budget``, the test per run in ``convergence``).  ``margin`` is
+    :data:`~tabular_fdiv.mujoco.runlogs.RESULT_MARGIN_SHARE` of the task's ``|expert - random|`` (0 without
+    references; ``margin_why`` says which).  The references
+    (:func:`~tabular_fdiv.mujoco.references.task_references`, ``others`` the baseline's results directories):
+    the ablation's own ``<results>/<task>/expert/expert.json``, else the baseline's, else the ablation runs'
+    ``convergence.json``.  ``score`` is a mean final return as (R - random) / (expert - random) where both
+    returns are known (else ``None``).
 
     Each row also carries ``welch_interval`` / ``welch_reading`` (:func:`welch_interval`), and ``welch``
     the verdict from them.
@@ -404,25 +423,26 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
     low = final_returns_by_task(ablation, fraction, "ablation")
     high = final_returns_by_task(baseline, fraction, "baseline")
     dirs = {name: run_dirs(x, name) for name, x in (("ablation", ablation), ("baseline", baseline))}
+    refs = task_references(dirs["ablation"], others=dict.fromkeys(r.parent.parent for r in dirs["baseline"]))
     rows: list[dict[str, Any]] = []
     for task in sorted(set(low) & set(high)):
         cl = next(c for r in low[task].values() for *_, c in r)
         ch = next(c for r in high[task].values() for *_, c in r)
         alphas = _ablation_alphas(task, cl, ch, vary)
-        expert = expert_summary([ablation, baseline], task)
+        ref = refs.get(task)
         for div in sorted(set(low[task]) & set(high[task])):
             row = _ablation_row(task, div, low, high, alphas, level)
-            _add_scores(row, expert)
+            _add_scores(row, ref)
             xl, xh = (np.array([f for f in row["final"][k] if math.isfinite(f)]) for k in ("ablation", "baseline"))
             row.update(difference_intervals(xh, xl, level, n_boot, row_rng(seed, task, div),
-                                            ("stuck", "higher", "similar")))
+                                            ("stuck", "higher", "similar"), result_margin(ref)))
             row["settings"] = {k: {"ablation": cl.get(k, RESUME_KEYS[k]), "baseline": ch.get(k, RESUME_KEYS[k])}
                                for k in ("shift", "imitation_scale")}
             row["threshold"] = None if row["expert_return"] is None else _thresholds(row, dirs, task, div)
             runs_of = {name: sorted((int(load_config(r).get("seed", 0)), r) for r in dirs[name]
                                     if load_config(r)["env"] == task and load_config(r)["divergence"] == div)
                        for name in ("ablation", "baseline")}
-            _add_convergence(row, runs_of, ("ablation", "baseline"), row["expert_return"], row["random_return"])
+            _add_convergence(row, runs_of, ("ablation", "baseline"), ref)
             rows.append(row)
     if not rows:
         raise FdivError("ablation: the ablation and the baseline share no (task, divergence) with runs on both sides "
@@ -514,21 +534,23 @@ def _experts(root: Path) -> list[str]:
     return lines
 
 
-def compare_markdown(root: str | Path, *, seed: int = 0) -> list[str]:
+def compare_markdown(root: str | Path, *, seed: int = 0, references: Iterable[str | Path] = ()) -> list[str]:
     """``fdiv mujoco compare --markdown``: the README's tables of one results directory, every column in full
-    (task ids, each seed's final return, exact steps), as markdown lines."""
-    v = mujoco_verdict(root, seed=seed)
+    (task ids, each seed's final return, exact steps), as markdown lines (``references``:
+    :func:`compare_final_returns`')."""
+    v = mujoco_verdict(root, seed=seed, references=list(references))
     lines = ["| task | steps | seeds RKL/JS | converged RKL/JS | RKL final (per seed) | JS final (per seed) "
-             "| RKL − JS | bootstrap 95% CI: reading | Welch t 95% CI: reading | paper |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| RKL − JS | margin ± | bootstrap 95% CI: reading | Welch t 95% CI: reading | paper |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in v["tasks"]:
         per = {k: " / ".join(_fmt(x, "{:.4g}") for x in r["final"][k]) or "no run" for k in ("rkl", "js")}
         conv = "/".join(str(sum(c["converged"] is True for c in r["convergence"][k])) for k in ("rkl", "js"))
         lines.append(f"| {r['task']} | {r['steps']:,} | {len(r['seeds']['rkl'])}/{len(r['seeds']['js'])} | {conv} | "
                      f"{_fmt(r['mean']['rkl'])} ({per['rkl']}) | {_fmt(r['mean']['js'])} ({per['js']}) | "
-                     f"{_fmt(r['difference'], '{:+.3g}')} | {_ci(r['interval'], r['reading'])} | "
+                     f"{_fmt(r['difference'], '{:+.3g}')} | {_margin_cell(r)} | {_ci(r['interval'], r['reading'])} | "
                      f"{_ci(r['welch_interval'], r['welch_reading'])} | {r['paper'] or '-'} |")
-    lines += ["", f"Converged: the slope of a run's return over the last {CONVERGENCE_TAIL:.0%} of its steps has a 95% "
+    lines += ["", _MARGIN_NOTE.format(share=RESULT_MARGIN_SHARE, above="better", below="worse"),
+              "", f"Converged: the slope of a run's return over the last {CONVERGENCE_TAIL:.0%} of its steps has a 95% "
                   f"interval containing 0, or lies within {CONVERGENCE_SLOPE_FRACTION:.0%} of expert − random per "
                   "100k steps; a task with an unconverged run on either side reads undecided (not converged) "
                   "whatever its interval at the budget. Steps to "
@@ -555,6 +577,18 @@ def compare_markdown(root: str | Path, *, seed: int = 0) -> list[str]:
     return lines
 
 
+#: The tables' note on the readings' margin.
+_MARGIN_NOTE = ("Margin: {share:.0%} of the task's |expert − random| (the convergence rule's {share:.0%}; 0 where the "
+                "task has no expert reference: its expert.json, else the baseline's, else the runs' "
+                "convergence.json). A reading is {above} only where the interval lies above +margin, {below} only "
+                "where it lies below −margin; otherwise similar, a tie.")
+
+
+def _margin_cell(r: dict[str, Any]) -> str:
+    m = r.get("margin")
+    return "-" if m is None else ("0 (no expert reference)" if m == 0 else f"{m:.3g}")
+
+
 def _ci(interval: list[float], reading: str) -> str:
     if reading == "undecided":
         return "undecided"
@@ -576,23 +610,24 @@ def _time_to_threshold(r: dict[str, Any]) -> str:
 
 def _ablation(root: Path, baseline: Path, vary: tuple[str, ...] = ()) -> list[str]:
     v = alpha_ablation(root, baseline, vary=vary)
-    lines = ["| task | divergence | steps | seeds α=0/α=0.2 | α = 0 final | α = 0.2 final | α=0.2 − α=0 | "
+    lines = ["| task | divergence | steps | seeds α=0/α=0.2 | α = 0 final | α = 0.2 final | α=0.2 − α=0 | margin ± | "
              "bootstrap 95% CI: reading | Welch t 95% CI: reading | time to threshold α=0 / α=0.2 | "
              "score α=0 / α=0.2 |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in v["rows"]:
         sc = r["score"]
         score = "-" if sc is None else f"{_fmt(sc['ablation'], '{:.2f}')} / {_fmt(sc['baseline'], '{:.2f}')}"
         lines.append(f"| {r['task']} | {r['divergence']} | {r['steps']:,} | {len(r['seeds']['ablation'])}/"
                      f"{len(r['seeds']['baseline'])} | {_fmt(r['mean']['ablation'])} | {_fmt(r['mean']['baseline'])} | "
-                     f"{_fmt(r['difference'], '{:+.3g}')} | {_ci(r['interval'], r['reading'])} | "
+                     f"{_fmt(r['difference'], '{:+.3g}')} | {_margin_cell(r)} | {_ci(r['interval'], r['reading'])} | "
                      f"{_ci(r['welch_interval'], r['welch_reading'])} | {_time_to_threshold(r)} | {score} |")
     w = v["welch"]
     lines += ["", f"Verdict on \"alpha = 0 gets stuck, alpha = 0.2 converges\": **{v['verdict']}** (bootstrap; "
                   f"stuck on {', '.join(v['stuck_on']) or 'none'}); from Welch's intervals: **{w['verdict']}** "
                   f"(stuck on {', '.join(w['stuck_on']) or 'none'}). Score: (R − random) / (expert − random). Time to "
                   f"threshold: seeds whose logged return reached {THRESHOLD_SHARE:.0%} of the way from random to the "
-                  "expert, and the median steps it took them."]
+                  "expert, and the median steps it took them.",
+              "", _MARGIN_NOTE.format(share=RESULT_MARGIN_SHARE, above="stuck", below="higher")]
     return lines
 
 
@@ -612,9 +647,11 @@ def mujoco_markdown(root: str | Path | None = None) -> str:
         if not runs:
             out += [f"**{name}** ({what}): not run.", ""]
             continue
-        out += [f"**{name}** ({what}; `fdiv mujoco compare --results {d.as_posix()}`):", ""]
+        refs = [main] if name != "main" and main.is_dir() else []  # the sweep's experts serve every setting
+        more = "".join(f" --references {r.as_posix()}" for r in refs)
+        out += [f"**{name}** ({what}; `fdiv mujoco compare --results {d.as_posix()}{more}`):", ""]
         try:
-            out += compare_markdown(d) + [""]
+            out += compare_markdown(d, references=refs) + [""]
         except FdivError as e:  # a sweep under way: one side of a task not logged yet
             out += [f"Not compared yet: {e}.", ""]
         if name in ("alpha0", "alpha0-vanilla") and main.is_dir() and find_runs(main):

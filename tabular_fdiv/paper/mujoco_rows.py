@@ -34,7 +34,9 @@ def mujoco_row(runs: list[Path]) -> dict[str, Any]:
 
         raw = find_runs(raw_root)
         if raw:
-            budget += f"; the raw imitation scale (the paper's formula): {mujoco_verdict(raw)['measured']}"
+            main = Path(runs[0]).parents[1]  # the sweep's experts give the raw runs' references
+            budget += ("; the raw imitation scale (the paper's formula): "
+                       f"{mujoco_verdict(raw, references=[main])['measured']}")
     tasks = v.get("tasks", [])
     decided = len(tasks) - len(v.get("undecided_on", []))
     return {"measured": v["measured"] + budget, "verdict": v["verdict"],

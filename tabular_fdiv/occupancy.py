@@ -21,14 +21,16 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 import functools
+import itertools
 import math
+import time
 
 import numpy as np
 
 from .errors import FdivError
 from .mdp import FiniteMDP
 from .policy import as_policy_batch
-from .resources import FLOAT, blas_threads, memory_limit, require
+from .resources import FLOAT, blas_threads, memory_limit, require, sparse_threads, thread_pool
 
 
 __all__ = [
@@ -227,26 +229,103 @@ def _csr_matvec() -> Callable[..., None] | None:
     return csr_matvec
 
 
-def _matvec_into(M: object, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """``y = M x`` written into ``y`` (dense ``M``: BLAS; CSR ``M``: scipy's CSR kernel, no temporary)."""
+def _matvec_into(M: object, x: np.ndarray, y: np.ndarray, threads: int | None = None) -> np.ndarray:
+    """``y = M x`` written into ``y`` (dense ``M``: BLAS; CSR ``M``: scipy's CSR kernel, no temporary).
+
+    A CSR product runs in row blocks over ``threads`` threads (``None``:
+    :func:`~tabular_fdiv.resources.sparse_threads`, one below
+    :data:`~tabular_fdiv.resources.THREADED_MIN_NNZ` stored entries); scipy's
+    kernel releases the interpreter lock, and every row's sum is the same sum in
+    the same order, so the answer is bitwise the single-thread one.
+    """
     if isinstance(M, np.ndarray):
         return np.dot(M, x, out=y)
     csr_matvec = _csr_matvec()
     if csr_matvec is None or M.indices.dtype != M.indptr.dtype:  # type: ignore[attr-defined]
         y[...] = M @ x
         return y
+    threads = sparse_threads(M.nnz) if threads is None else threads  # type: ignore[attr-defined]
+    if threads > 1 and M.shape[0] >= 2 * threads:  # type: ignore[attr-defined]
+        _threaded_matvec(csr_matvec, M, x, y, threads)
+        return y
     y.fill(0.0)
     csr_matvec(M.shape[0], M.shape[1], M.indptr, M.indices, M.data, x, y)  # type: ignore[attr-defined]
     return y
+
+
+#: A threaded product cuts its rows into this many blocks a thread, of equal stored entries, taken in turn by
+#: whichever thread is free: a thread on a core that another process holds takes fewer blocks, not a fixed half.
+_BLOCKS_PER_THREAD = 4
+
+
+def _threaded_matvec(csr_matvec: Callable[..., None], M: object, x: np.ndarray, y: np.ndarray,
+                     threads: int) -> None:
+    """``y = M x`` for a CSR ``M`` in row blocks over ``threads`` threads (this one and the pool's)."""
+    indptr, indices, data = M.indptr, M.indices, M.data  # type: ignore[attr-defined]
+    n_rows, n_cols = M.shape  # type: ignore[attr-defined]
+    blocks = threads * _BLOCKS_PER_THREAD
+    bounds = np.searchsorted(indptr, np.linspace(0, indptr[-1], blocks + 1)[1:-1]).tolist()
+    bounds = [0, *bounds, n_rows]
+    turn = itertools.count()
+
+    def work() -> None:
+        while (k := next(turn)) < blocks:  # next() on a count is atomic under the interpreter lock
+            lo, hi = bounds[k], bounds[k + 1]
+            if hi > lo:
+                part = y[lo:hi]
+                part.fill(0.0)
+                # the row pointers of rows lo..hi index the whole indices / data arrays: views, no copy
+                csr_matvec(hi - lo, n_cols, indptr[lo:hi + 1], indices, data, x, part)
+
+    pool = thread_pool(threads - 1)
+    helpers = [pool.submit(work) for _ in range(threads - 1)]
+    work()
+    for h in helpers:
+        h.result()
+
+
+class _Products:
+    """``y = M x`` for one matrix ``M`` over a sequence of products, on the thread count that measures faster.
+
+    A small product (or a one-core machine) runs on one thread.  A large one
+    (:func:`~tabular_fdiv.resources.sparse_threads` > 1) times its first product on
+    one thread and its second on the machine's cores, then runs on the faster,
+    timing the other again every :data:`RETRY` products: on a machine whose other
+    cores are busy the threads lose (each waits for a loaded core), on an idle one
+    they win, and the loop follows the load as it changes.  Every count gives
+    bitwise the same answer.
+    """
+
+    #: Every this many products the thread count not in use is timed again.
+    RETRY = 32
+
+    def __init__(self, M: object) -> None:
+        self.M = M
+        many = 1 if isinstance(M, np.ndarray) else sparse_threads(M.nnz)  # type: ignore[attr-defined]
+        self.options = (1, many) if many > 1 else (1,)
+        self.seconds = [math.inf] * len(self.options)
+        self.calls = 0
+
+    def __call__(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        if len(self.options) == 1:
+            return _matvec_into(self.M, x, y, 1)
+        k = self.calls
+        self.calls += 1
+        fast = int(self.seconds[1] < self.seconds[0])
+        i = k if k < 2 else (1 - fast if k % self.RETRY == 0 else fast)
+        t0 = time.perf_counter()
+        _matvec_into(self.M, x, y, self.options[i])
+        self.seconds[i] = time.perf_counter() - t0
+        return y
 
 
 def _per_time_one(mdp: FiniteMDP, pi: np.ndarray, rho: np.ndarray) -> None:
     """The per-policy loop for one policy ``pi[s, a]``, writing ``rho[t]`` in place (trusted inputs)."""
     rows = list(rho)  # row views made once, not per step
     if mdp.sparse:
-        MT = mdp.policy_matrix(pi, transposed=True)  # P_pi^T, for P_pi^T x
+        product = _Products(mdp.policy_matrix(pi, transposed=True))  # P_pi^T, for P_pi^T x
         for t in range(1, len(rows)):
-            _matvec_into(MT, rows[t - 1], rows[t])
+            product(rows[t - 1], rows[t])
         return
     M = mdp.policy_matrix(pi)
     with blas_threads(M.size):
@@ -298,10 +377,10 @@ def trusted_state_distribution(mdp: FiniteMDP, pib: np.ndarray, product: str = "
     total = np.broadcast_to(mdp.rho0, (n, S)).copy()
     if n == 1 and T > 1 and choose_product(mdp, 1, T - 1, product) == "per_policy":
         x, y = mdp.rho0.copy(), np.empty(S)
-        M = mdp.policy_matrix(pib[0], transposed=True)  # P_pi^T (a dense one is a transposed view)
+        matvec = _Products(mdp.policy_matrix(pib[0], transposed=True))  # P_pi^T (dense: a transposed view)
         with blas_threads(0.0 if mdp.sparse else S * S):
             for _ in range(T - 1):
-                _matvec_into(M, x, y)
+                matvec(x, y)
                 total[0] += y
                 x, y = y, x
         return total / T
@@ -339,10 +418,10 @@ def _values_one(mdp: FiniteMDP, pi: np.ndarray, c_pi: np.ndarray) -> np.ndarray:
     T, S = c_pi.shape
     V = np.zeros((T + 1, S))
     rows = list(V)
-    M = mdp.policy_matrix(pi)  # P_pi: dense (S, S) or CSR
+    product = _Products(mdp.policy_matrix(pi))  # P_pi: dense (S, S) or CSR
     with blas_threads(0.0 if mdp.sparse else S * S):
         for t in range(T - 1, -1, -1):
-            _matvec_into(M, rows[t + 1], rows[t])
+            product(rows[t + 1], rows[t])
             rows[t] += c_pi[t]
     return V
 
@@ -365,9 +444,9 @@ def _cost_to_go_one(mdp: FiniteMDP, pi: np.ndarray, cost: np.ndarray) -> np.ndar
     Q = np.empty((T, S, A))
     q = Q.reshape(T, S * A)
     v = np.zeros(S)
-    P = mdp.transitions
+    product = _Products(mdp.transitions)
     for t in range(T - 1, -1, -1):
-        _matvec_into(P, v, q[t])
+        product(v, q[t])
         np.add(Q[t], cost[t], out=Q[t])
         np.einsum("sa,sa->s", pi, Q[t], out=v)
     return Q
@@ -455,10 +534,11 @@ def option_matrix(mdp: FiniteMDP, options: np.ndarray | None) -> object:
     return sp.csr_array((out.data, out.indices.astype(np.int32), out.indptr.astype(np.int32)), shape=out.shape)
 
 
-def _expect_inf(M: object, v: np.ndarray, q: np.ndarray) -> np.ndarray:
+def _expect_inf(product: _Products, v: np.ndarray, q: np.ndarray) -> np.ndarray:
     """``q = M v`` where ``v`` may hold ``+inf``: a successor with positive probability and value inf gives inf."""
+    M = product.M
     top = np.isinf(v)
-    _matvec_into(M, np.where(top, 0.0, v), q)
+    product(np.where(top, 0.0, v), q)
     hit = (M @ top.astype(float)) if not isinstance(M, np.ndarray) else (M > 0) @ top
     q[np.asarray(hit) > 0] = np.inf
     return q
@@ -489,6 +569,7 @@ def backward_induction(mdp: FiniteMDP, cost: np.ndarray, *, options: np.ndarray 
     c = np.asarray(cost, dtype=float)
     c = np.broadcast_to(c if c.ndim == 3 else c[None], (T, S, K)).reshape(T, S * K)
     M = option_matrix(mdp, None if options is None else np.asarray(options, dtype=float))
+    product = _Products(M)
     V = np.zeros((T + 1, S))
     choice = np.empty((T, S), dtype=np.int64)
     q = np.empty(S * K)
@@ -498,9 +579,9 @@ def backward_induction(mdp: FiniteMDP, cost: np.ndarray, *, options: np.ndarray 
         for t in range(T - 1, -1, -1):
             v = V[t + 1]
             if t < T - 1 and not np.isfinite(v).all():
-                _expect_inf(M, v, q)
+                _expect_inf(product, v, q)
             else:
-                _matvec_into(M, v, q)
+                product(v, q)
             q += c[t]
             k = q2.argmin(axis=1)
             choice[t] = k

@@ -18,11 +18,16 @@ import os
 import re
 import time
 from collections.abc import Iterator
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # concurrent.futures loads with the first threaded product, not with every command
+    from concurrent.futures import ThreadPoolExecutor
 
 from .errors import FdivError
 
 __all__ = ["available_memory", "memory_limit", "set_memory_limit", "limited_memory", "require", "parse_size",
-           "format_size", "recorded_estimates", "FLOAT", "PY_FLOAT", "blas_threads", "THREADED_MIN_ENTRIES"]
+           "format_size", "recorded_estimates", "FLOAT", "PY_FLOAT", "blas_threads", "THREADED_MIN_ENTRIES",
+           "THREADED_MIN_NNZ", "machine_cores", "sparse_threads", "limited_threads", "thread_pool"]
 
 #: Bytes per float64 array entry.
 FLOAT = 8
@@ -193,3 +198,59 @@ def blas_threads(entries: float) -> AbstractContextManager:
     if all(n == 1 for n in before):
         return nullcontext()
     return _one_thread(libs, before)
+
+
+#: A sparse matrix-vector product over at least this many stored entries runs in row blocks over the machine's
+#: cores (:func:`sparse_threads`); a smaller one on the calling thread.  Handing the blocks to the pool costs
+#: about 20-40 us a product; a product over 2**20 entries takes about 1-3 ms on one core (1 ns a stored entry
+#: with local columns, 2-3 ns with random ones), so above it the handing-over is under 4% of one thread's time.
+THREADED_MIN_NNZ = 1 << 20
+_THREADS: ContextVar[int | None] = ContextVar("product_threads", default=None)
+_POOL: list = []  # [(ThreadPoolExecutor, its number of workers)], made on first use, dropped in a forked child
+_FORK_HOOK: list = []  # [True] once the hook that drops the pool in a forked child is registered
+
+
+def machine_cores() -> int:
+    """The cores this process may run on (``os.sched_getaffinity``; else ``os.cpu_count()``; else 1)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # pragma: no cover - a platform without affinity
+        return max(1, os.cpu_count() or 1)
+
+
+def sparse_threads(nnz: float) -> int:
+    """Threads for one sparse matrix-vector product over ``nnz`` stored entries.
+
+    One below :data:`THREADED_MIN_NNZ`; at or above it the machine's cores
+    (:func:`machine_cores`), or the number a :func:`limited_threads` block sets.
+    """
+    if nnz < THREADED_MIN_NNZ:
+        return 1
+    cap = _THREADS.get()
+    return machine_cores() if cap is None else cap
+
+
+@contextmanager
+def limited_threads(n: int | None) -> Iterator[None]:
+    """A ``with`` block whose large sparse products run on at most ``n`` threads (``None``: the machine's cores)."""
+    if n is not None and (isinstance(n, bool) or int(n) < 1):
+        raise FdivError(f"threads: must be a positive number of threads, got {n!r}")
+    token = _THREADS.set(None if n is None else int(n))
+    try:
+        yield
+    finally:
+        _THREADS.reset(token)
+
+
+def thread_pool(workers: int) -> ThreadPoolExecutor:
+    """A pool of ``workers`` threads kept for the process (made again when asked for more, or after a fork)."""
+    if not _POOL or _POOL[0][1] < workers:
+        from concurrent.futures import ThreadPoolExecutor
+
+        if not _FORK_HOOK:
+            os.register_at_fork(after_in_child=_POOL.clear)  # a child has none of its parent's threads
+            _FORK_HOOK.append(True)
+        if _POOL:
+            _POOL[0][0].shutdown(wait=False)
+        _POOL[:] = [(ThreadPoolExecutor(workers, thread_name_prefix="fdiv-product"), workers)]
+    return _POOL[0][0]

@@ -125,3 +125,107 @@ def test_blas_threads_restores_the_setting():
         pass
     with blas_threads(1e12):
         pass
+
+
+def test_sparse_threads_follow_the_nnz_threshold():
+    from tabular_fdiv.resources import THREADED_MIN_NNZ, limited_threads, machine_cores, sparse_threads
+
+    assert sparse_threads(THREADED_MIN_NNZ - 1) == 1  # small products on the calling thread
+    assert sparse_threads(THREADED_MIN_NNZ) == machine_cores() >= 1  # large ones over the machine's cores
+    with limited_threads(3):
+        assert sparse_threads(THREADED_MIN_NNZ) == 3 and sparse_threads(10) == 1
+    with limited_threads(1):
+        assert sparse_threads(1e12) == 1
+    with pytest.raises(FdivError, match="threads: must be a positive"):
+        with limited_threads(0):
+            pass
+
+
+def _threaded(monkeypatch):
+    """Every CSR product of over 50 stored entries in row blocks (threads as ``limited_threads`` sets them)."""
+    import tabular_fdiv.resources as resources
+
+    monkeypatch.setattr(resources, "THREADED_MIN_NNZ", 50)
+    return resources.limited_threads
+
+
+@pytest.mark.parametrize("threads", [2, 3, 7])
+def test_threaded_sparse_products_are_bitwise_the_single_thread_ones(rng, monkeypatch, threads):
+    import tabular_fdiv.occupancy as occupancy
+
+    calls: list[int] = []
+    real = occupancy._threaded_matvec
+
+    def spy(*args: Any) -> None:
+        calls.append(args[-1])
+        real(*args)
+
+    monkeypatch.setattr(occupancy, "_threaded_matvec", spy)
+    limited = _threaded(monkeypatch)
+    for m in _mdps(rng)[1:] + [random_sparse_mdp(rng, 300, 4, 7, successors=9)]:
+        S, A, T = m.n_states, m.n_actions, m.horizon
+        pi = rng.dirichlet(np.ones(A), S)
+        cost = rng.random((T, S, A))
+
+        def answers():
+            return [state_per_time(m, pi, product="per_policy"), state_distribution(m, pi, product="per_policy"),
+                    policy_value(m, pi, cost), cost_to_go(m, pi, cost), *backward_induction(m, cost[0])]
+
+        with limited(1):
+            single = answers()
+        assert not calls
+        with limited(threads):
+            many = answers()
+        assert calls and set(calls) == {threads}  # the threaded kernel ran, with the threads asked for
+        calls.clear()
+        for a, b in zip(single, many):
+            assert np.array_equal(a, b)  # row blocks: every row's sum in the same order
+        np.testing.assert_allclose(many[0], np.array(_brute_rho(m, pi)), **TIGHT)
+
+
+def test_a_forked_child_runs_threaded_products(rng, monkeypatch):
+    import multiprocessing as mp
+
+    m = random_sparse_mdp(rng, 200, 3, 5, successors=6)
+    pi = rng.dirichlet(np.ones(3), 200)
+    with _threaded(monkeypatch)(2):
+        want = state_per_time(m, pi, product="per_policy")  # the parent's pool exists now
+        ctx = mp.get_context("fork")
+        queue = ctx.Queue()
+        child = ctx.Process(target=lambda: queue.put(state_per_time(m, pi, product="per_policy")))
+        child.start()
+        try:
+            got = queue.get(timeout=30)  # with the parent's pool in the child its helpers would never run
+        finally:
+            child.join(5)
+            if child.is_alive():
+                child.kill()
+    assert np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("slow", [1, 4])
+def test_a_product_sequence_runs_on_the_thread_count_that_measures_faster(monkeypatch, slow):
+    import time
+
+    import tabular_fdiv.occupancy as occupancy
+
+    used: list[int] = []
+
+    def fake(M, x, y, threads=None):  # the thread count `slow` takes 3 ms a product, the other none
+        used.append(threads)
+        if threads == slow:
+            time.sleep(0.003)
+        return y
+
+    monkeypatch.setattr(occupancy, "_matvec_into", fake)
+    M = sp.csr_array(np.ones((8, 8)))  # 64 stored entries, over the test's threshold of 50
+    with _threaded(monkeypatch)(4):
+        products = occupancy._Products(M)
+        assert products.options == (1, 4)
+        for _ in range(48):
+            products(np.ones(8), np.empty(8))
+    fast = 4 if slow == 1 else 1
+    assert used[:2] == [1, 4]  # each timed once, then the faster
+    retries = [k for k in range(2, 48) if k % occupancy._Products.RETRY == 0]
+    assert all(used[k] == slow for k in retries) and used.count(fast) == 48 - 1 - len(retries)
+    assert occupancy._Products(sp.csr_array(np.eye(8))).options == (1,)  # below the threshold: one thread only

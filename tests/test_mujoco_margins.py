@@ -18,7 +18,8 @@ from tabular_fdiv.mujoco.references import NO_REFERENCE, task_references
 from tabular_fdiv.mujoco.runlogs import CONVERGENCE_SLOPE_FRACTION, RESULT_MARGIN_SHARE, reading_of
 from tabular_fdiv.margins import Margin
 from tabular_fdiv.paper.mujoco import alpha_ablation, compare_final_returns
-from test_mujoco_reports import write_run
+from tabular_fdiv_cli.app import app
+from test_mujoco_reports import runner, write_run
 
 ROOT = Path(__file__).resolve().parents[1]
 SPREAD = (0.0, 0.1, -0.1)  # three seeds around each side's level: intervals about +-0.15 wide
@@ -171,3 +172,22 @@ def test_a_fifo_expert_config_is_refused_not_taken_for_new(tmp_path: Path) -> No
     os.mkfifo(out / "expert-config.json")
     with pytest.raises(FdivError, match="expert-config.json: is a FIFO"):
         expert_state(expert)
+
+
+def test_compare_command_takes_references_from_another_folder(tmp_path: Path) -> None:
+    root, other = tmp_path / "raw", tmp_path / "main"
+    _side(root, "Hopper-v5", "rkl", 54.0)
+    _side(root, "Hopper-v5", "js", 50.0)
+    _expert(other, "Hopper-v5")
+    bare = runner.invoke(app, ["mujoco", "compare", "--results", str(root), "--json"])
+    assert bare.exit_code == 0, bare.output
+    assert json.loads(bare.stdout)["tasks"][0]["reading"] == "better"  # margin 0: no expert reference
+    res = runner.invoke(app, ["mujoco", "compare", "--results", str(root), "--references", str(other), "--json"])
+    assert res.exit_code == 0, res.output
+    row = json.loads(res.stdout)["tasks"][0]
+    assert row["reading"] == "similar" and row["margin"] == pytest.approx(5.0)
+    table = runner.invoke(app, ["mujoco", "compare", "--results", str(root), "--references", str(other)],
+                          env={"COLUMNS": "80"})
+    assert table.exit_code == 0 and "Hopper ±5" in table.stdout
+    bad = runner.invoke(app, ["mujoco", "compare", "--results", str(root), "--references", str(tmp_path / "no")])
+    assert bad.exit_code == 2 and "references: not a directory" in bad.output

@@ -443,6 +443,9 @@ def test_sweep_until_converged_continues_runs_in_place(local_ray, tmp_path: Path
     s = run_until_converged(plan, max_timesteps=3072, grow=1024, on_round=rounds.append)
     c = json.loads((Path(plan.runs[0].out) / CONVERGENCE_LOG).read_text())
     assert c["stopped"] in ("converged", "cap") and c["max_timesteps"] == 3072
+    e = json.loads((Path(plan.experts[0].out) / "expert.json").read_text())  # the references it used, recorded
+    assert (c["expert_return"], c["random_return"]) == (e["expert_return"], e["random_return"])
+    assert c["span"] == abs(e["expert_return"] - e["random_return"]) and c["reference_source"].endswith("expert.json")
     assert s["rounds"] == len(rounds) >= 1 and s["convergence"][plan.runs[0].name]["stopped"] == c["stopped"]
     if c["stopped"] == "cap":  # continued in place from its checkpoint, one log
         assert c["steps"] >= 3072 and len(rounds) == 3

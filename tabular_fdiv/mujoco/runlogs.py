@@ -288,17 +288,15 @@ def welch_interval(a: np.ndarray, b: np.ndarray, level: float) -> tuple[float, f
 
 
 #: The readings' margin (compare's better / worse, the ablation's stuck / higher): a difference of mean final
-#: returns within this share of the task's |expert - random| is a tie.  The same 5% as
-#: :data:`CONVERGENCE_SLOPE_FRACTION` (a run that still moves by 5% of the range per 100k steps counts as
-#: converged, so a gap of that size between two converged sides is within what the convergence rule leaves
-#: open); declared once, not tuned to any reading.  A task without an expert and a random return has margin 0.
+#: returns within this share of the task's |expert - random| is a tie (margin 0 without references).  The same
+#: 5% as :data:`CONVERGENCE_SLOPE_FRACTION` (a run still moving by 5% of the range per 100k steps counts as
+#: converged: a gap that size between converged sides is within what that rule leaves open); not tuned.
 RESULT_MARGIN_SHARE = 0.05
 
 
 def reading_of(lo: float, hi: float, above: str, below: str, inside: str, margin: Margin | None = None) -> str:
-    """The reading of a difference's interval ``[lo, hi]`` against ``margin`` (:class:`~tabular_fdiv.margins.Margin`,
-    its ``abs``; ``None``: 0): ``above`` where the interval lies above ``+margin``, ``below`` where it lies below
-    ``-margin``, else ``inside`` (a tie: a difference within the margin decides nothing)."""
+    """``above`` where ``[lo, hi]`` lies above ``+margin`` (its ``abs``; ``None``: 0), ``below`` where it lies
+    below ``-margin``, else ``inside`` (a tie: a difference within the margin decides nothing)."""
     m = 0.0 if margin is None else margin.abs
     if compare_interval((lo, hi), m).order == "greater":
         return above
@@ -323,15 +321,15 @@ def difference_intervals(a: np.ndarray, b: np.ndarray, level: float, n_boot: int
 
 
 def readings_text(r: dict[str, Any], fmt: Any) -> str:
-    """`` [lo, hi] reading; Welch t [lo, hi] reading; margin ±m`` of a row (:func:`difference_intervals`), for
+    """``, margin ±m: [lo, hi] reading; Welch t [lo, hi] reading`` of a row (:func:`difference_intervals`), for
     ``measured`` lines."""
     lo, hi = r["interval"]
     ci = f" [{fmt(lo)}, {fmt(hi)}]" if r["reading"] != "undecided" else ""
     wl, wh = r["welch_interval"]
     welch = f"; Welch t [{fmt(wl)}, {fmt(wh)}] {r['welch_reading']}" if r["welch_reading"] != "undecided" else ""
-    m = r.get("margin")
-    margin = "" if m is None else "; margin 0 (no expert reference)" if m == 0 else f"; margin ±{m:.3g}"
-    return f"{ci} {r['reading']}{welch}{margin}"
+    m = r.get("margin") if ci else None
+    margin = "" if m is None else ", margin 0 (no expert reference):" if m == 0 else f", margin ±{m:.3g}:"
+    return f"{margin}{ci} {r['reading']}{welch}"
 
 
 #: Settings that must agree between the runs compared on one task.
@@ -572,9 +570,8 @@ def convergence(run: str | Path, *, expert_return: float | None = None, random_r
     ``tolerance`` is ``fraction * |expert - random|`` per 100k steps (``span``, where given, stands for
     ``|expert - random|``: a reference known by its range only; ``None`` without either);
     ``converged`` is ``True`` when the interval contains 0 or ``|slope| <= tolerance``, ``False`` otherwise,
-    ``None`` where fewer than three finite points lie in the tail; ``reason`` says which.  The references
-    used are returned too (``expert_return``, ``random_return``; the sweep records them in
-    ``convergence.json``).
+    ``None`` where fewer than three finite points lie in the tail; ``reason`` says which; ``expert_return``
+    and ``random_return`` the references used (the sweep records them in ``convergence.json``).
     """
     if not 0.0 < float(tail) <= 1.0:
         raise FdivError(f"tail: must lie in (0, 1] (got {tail!r})")

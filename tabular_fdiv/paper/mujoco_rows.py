@@ -19,8 +19,9 @@ __all__ = ["mujoco_row", "alpha_row", "weighting_row", "sluggish_row"]
 
 def mujoco_row(runs: list[Path]) -> dict[str, Any]:
     """Per task a bootstrap interval of the final-return difference RKL - JS over seeds, better / similar / worse
-    against the paper's statement (:func:`~tabular_fdiv.paper.mujoco.mujoco_verdict`); undecided with one seed or
-    unconverged runs."""
+    against the paper's statement (:func:`~tabular_fdiv.paper.mujoco.mujoco_verdict`; better / worse only beyond
+    the task's margin, 5% of |expert - random|); undecided with one seed or unconverged runs.  The raw setting
+    beside it takes the main sweep's experts as its references."""
     if not runs:
         return not_run("no logged runs found")
     from .mujoco import mujoco_verdict
@@ -46,7 +47,8 @@ def mujoco_row(runs: list[Path]) -> dict[str, Any]:
 
 
 def alpha_row(root: Path | None) -> dict[str, Any]:
-    """Section 6.2's ablation: ``<root>/../alpha0`` (alpha = 0) against ``root`` (alpha = 0.2)."""
+    """Section 6.2's ablation: ``<root>/../alpha0`` (alpha = 0) against ``root`` (alpha = 0.2); stuck only where
+    the interval clears the task's margin (:func:`~tabular_fdiv.paper.mujoco.alpha_ablation`)."""
     from ..mujoco.runlogs import find_runs
     from .mujoco import UNCONVERGED, alpha_ablation
 

@@ -288,22 +288,28 @@ class _Products:
     """``y = M x`` for one matrix ``M`` over a sequence of products, on the thread count that measures faster.
 
     A small product (or a one-core machine) runs on one thread.  A large one
-    (:func:`~tabular_fdiv.resources.sparse_threads` > 1) times its first product on
-    one thread and its second on the machine's cores, then runs on the faster,
-    timing the other again every :data:`RETRY` products: on a machine whose other
-    cores are busy the threads lose (each waits for a loaded core), on an idle one
-    they win, and the loop follows the load as it changes.  Every count gives
-    bitwise the same answer.
+    (:func:`~tabular_fdiv.resources.sparse_threads` > 1) times its first
+    ``2 * PROBES`` products on one thread and on the machine's cores in turn, then
+    runs on the cores only where their best recent time is under :data:`MARGIN`
+    times one thread's (a tie keeps one thread), timing the other count again
+    every :data:`RETRY` products.  On a machine whose other cores are busy the
+    threads lose (a block waits for a loaded core), on an idle one they win, and
+    the loop follows the load as it changes.  Every count gives bitwise the same
+    answer.
     """
 
-    #: Every this many products the thread count not in use is timed again.
+    #: Products timed on each count before choosing.
+    PROBES = 3
+    #: Every this many products the count not in use is timed again.
     RETRY = 32
+    #: The cores are chosen only when their best of the last ``PROBES`` times is under this share of one thread's.
+    MARGIN = 0.9
 
     def __init__(self, M: object) -> None:
         self.M = M
         many = 1 if isinstance(M, np.ndarray) else sparse_threads(M.nnz)  # type: ignore[attr-defined]
         self.options = (1, many) if many > 1 else (1,)
-        self.seconds = [math.inf] * len(self.options)
+        self.recent: tuple[list[float], list[float]] = ([], [])  # the last PROBES times on each count
         self.calls = 0
 
     def __call__(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -311,11 +317,16 @@ class _Products:
             return _matvec_into(self.M, x, y, 1)
         k = self.calls
         self.calls += 1
-        fast = int(self.seconds[1] < self.seconds[0])
-        i = k if k < 2 else (1 - fast if k % self.RETRY == 0 else fast)
+        if k < 2 * self.PROBES:
+            i = k % 2
+        else:
+            threaded = min(self.recent[1]) < self.MARGIN * min(self.recent[0])
+            i = int(threaded) if k % self.RETRY else int(not threaded)
         t0 = time.perf_counter()
         _matvec_into(self.M, x, y, self.options[i])
-        self.seconds[i] = time.perf_counter() - t0
+        times = self.recent[i]
+        times.append(time.perf_counter() - t0)
+        del times[:-self.PROBES]
         return y
 
 

@@ -219,13 +219,29 @@ def test_a_product_sequence_runs_on_the_thread_count_that_measures_faster(monkey
 
     monkeypatch.setattr(occupancy, "_matvec_into", fake)
     M = sp.csr_array(np.ones((8, 8)))  # 64 stored entries, over the test's threshold of 50
+    calls, probes = 70, occupancy._Products.PROBES
     with _threaded(monkeypatch)(4):
         products = occupancy._Products(M)
         assert products.options == (1, 4)
-        for _ in range(48):
+        for _ in range(calls):
             products(np.ones(8), np.empty(8))
     fast = 4 if slow == 1 else 1
-    assert used[:2] == [1, 4]  # each timed once, then the faster
-    retries = [k for k in range(2, 48) if k % occupancy._Products.RETRY == 0]
-    assert all(used[k] == slow for k in retries) and used.count(fast) == 48 - 1 - len(retries)
+    assert used[:2 * probes] == [1, 4] * probes  # each timed in turn, then the faster
+    retries = [k for k in range(2 * probes, calls) if k % occupancy._Products.RETRY == 0]
+    assert retries and all(used[k] == slow for k in retries)
+    assert used.count(fast) == calls - probes - len(retries)
     assert occupancy._Products(sp.csr_array(np.eye(8))).options == (1,)  # below the threshold: one thread only
+
+
+def test_a_tie_keeps_one_thread(monkeypatch):
+    import tabular_fdiv.occupancy as occupancy
+
+    used: list[int] = []
+    monkeypatch.setattr(occupancy, "_matvec_into", lambda M, x, y, threads=None: used.append(threads))
+    ticks = iter(np.arange(0.0, 1e3, 1e-3))  # every product takes exactly 1 ms, whatever its threads
+    monkeypatch.setattr(occupancy.time, "perf_counter", lambda: next(ticks))
+    with _threaded(monkeypatch)(2):
+        products = occupancy._Products(sp.csr_array(np.ones((8, 8))))
+        for _ in range(20):
+            products(np.ones(8), np.empty(8))
+    assert used[2 * occupancy._Products.PROBES:] == [1] * (20 - 2 * occupancy._Products.PROBES)

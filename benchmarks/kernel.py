@@ -6,9 +6,12 @@ answers are asserted equal (1e-12) before any timing.  Ratio > 1: the engine is
 faster.  The sparse S = 100,000 row is also compared with the memory-bandwidth
 floor measured in the same run: bytes the product touches per step (values 8 B +
 32-bit column 4 B per stored entry, row pointers, the vector read and written)
-divided by the copy bandwidth (``np.copyto`` of 256 MiB, read + written bytes
-counted, STREAM's convention).  Whole-process rows (``fdiv`` start-up, the
-gridworld enumerate command) run the commands as subprocesses.
+over the read bandwidth (a sum or dot product of 256 MiB) and the copy bandwidth
+(``np.copyto``, read + written bytes counted, STREAM's convention), each measured
+on one thread and on the machine's cores (the engine's large sparse products may
+use them, ``resources.sparse_threads``), the lower floor taken.  Whole-process
+rows (``fdiv`` start-up, the gridworld enumerate command) run the commands as
+subprocesses.
 
 Run: ``python benchmarks/kernel.py [--repeat 5] [--quick] [--rows dense,sparse,mdptoolbox,process]``.
 """
@@ -36,6 +39,8 @@ from threadpoolctl import threadpool_info, threadpool_limits
 from tabular_fdiv.mdp import FiniteMDP
 from tabular_fdiv.occupancy import backward_induction, choose_product, cost_to_go, policy_value, state_per_time
 from tabular_fdiv.problems.random_mdps import random_mdp, random_sparse_mdp
+from tabular_fdiv.resources import (THREADED_MIN_NNZ, limited_threads, machine_cores, sparse_threads,
+                                    thread_pool)
 
 from baselines import numpy_ppi_loop, scipy_ppi_loop  # benchmarks/ is the script directory, first on sys.path
 
@@ -103,16 +108,28 @@ def dense_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
         f" ({choose_product(m, n, T)} product)")
 
 
-def bandwidths(repeat: int) -> tuple[float, float]:
-    """(copy, read) bandwidth in bytes per second, best of ``repeat``, one thread, 256 MiB arrays.
+def bandwidths(repeat: int, threads: int = 1) -> tuple[float, float]:
+    """(copy, read) bandwidth in bytes per second, best of ``repeat``, over ``threads`` threads, 256 MiB arrays.
 
     Copy: ``np.copyto`` counted as read + written bytes (STREAM's convention).  Read: the faster of a sum and
     a dot product over one array (the product's matrix is read, not written, so its floor is a read stream).
+    With ``threads`` > 1 each thread streams its own slice (numpy releases the interpreter lock), in the pool
+    the sparse products use (``resources.thread_pool``), timed from the first start to the last end.
     """
     a = np.ones(32 << 20)
     b = np.empty_like(a)
-    copy = min(_timed(lambda: np.copyto(b, a)) for _ in range(repeat))
-    read = min(min(_timed(lambda: np.add.reduce(a)), _timed(lambda: np.dot(a, a))) for _ in range(repeat))
+    cuts = np.linspace(0, a.size, threads + 1).astype(int)
+    parts = [(a[lo:hi], b[lo:hi]) for lo, hi in zip(cuts[:-1], cuts[1:])]
+    pool = thread_pool(threads) if threads > 1 else None
+
+    def each(fn: Callable[[np.ndarray, np.ndarray], Any]) -> Callable[[], Any]:
+        if pool is None:
+            return lambda: fn(a, b)
+        return lambda: list(pool.map(lambda ab: fn(*ab), parts))
+
+    copy = min(_timed(each(lambda x, y: np.copyto(y, x))) for _ in range(repeat))
+    read = min(min(_timed(each(lambda x, y: np.add.reduce(x))), _timed(each(lambda x, y: np.dot(x, x))))
+               for _ in range(repeat))
     return 2 * a.nbytes / copy, a.nbytes / read
 
 
@@ -131,30 +148,35 @@ def banded_sparse_mdp(rng: np.random.Generator, S: int, A: int, T: int, successo
     return FiniteMDP(sp.csr_array((p, (rows, cols)), shape=(S * A, S)), np.full(S, 1.0 / S), T, name="banded")
 
 
-def floor_row(work: str, m: FiniteMDP, pi: np.ndarray, seconds: float, bw: tuple[float, float]) -> None:
+def floor_row(work: str, m: FiniteMDP, pi: np.ndarray, t: dict[str, float],
+              bw: dict[int, tuple[float, float]]) -> None:
     """The engine's time per step against the bandwidth floor of one step ``y = P_pi^T x``.
 
     Bytes per step: the matrix read once (values 8 B + 32-bit column 4 B per stored entry, 32-bit row
     pointers), ``x`` read once, ``y`` written once; floor = bytes read / read bandwidth + bytes written /
-    copy bandwidth.  The engine's time is the whole call over T steps, forming ``P_pi^T`` included.
+    copy bandwidth, at each thread count the product may use (one, and the cores ``sparse_threads`` gives
+    it), the lower taken.  The engine's time is the whole call over T steps, forming ``P_pi^T`` included.
     """
     T, S = m.horizon, m.n_states
     MT = m.policy_matrix(pi, transposed=True)
     build = min(_timed(lambda: m.policy_matrix(pi, transposed=True)) for _ in range(3))
     read, written = MT.nnz * 12 + (S + 1) * 4 + S * 8, S * 8
-    floor = read / bw[1] + written / bw[0]
-    step = seconds / T
+    floors = {n: read / bw[n][1] + written / bw[n][0] for n in sorted({1, sparse_threads(MT.nnz)}) if n in bw}
+    at = min(floors, key=lambda n: floors[n])
+    floor, step, one = floors[at], t["engine"] / T, t["engine, one thread"] / T
+    shown = "; ".join(f"{n} thread{'s' * (n > 1)}: {floors[n] * 1e3:.2f} ms (read {bw[n][1] / 1e9:.1f} GB/s, "
+                      f"copy {bw[n][0] / 1e9:.1f} GB/s)" for n in floors)
     goal(work, 1 / 1.3)
     ROWS.append((work, floor / step,
-                 f"{step * 1e3:.2f} ms a step (forming P_pi^T once: {build * 1e3:.1f} ms of the call) vs floor "
-                 f"{floor * 1e3:.2f} ms ({(read + written) / 2**20:.1f} MiB a step; read {bw[1] / 1e9:.1f} GB/s, "
-                 f"copy {bw[0] / 1e9:.1f} GB/s measured in this run; ratio = floor / time, "
-                 f"so {step / floor:.2f}x the floor); best of {ROUNDS[0]}"))
+                 f"{step * 1e3:.2f} ms a step (threads chosen per product, up to {max(floors)}; on one thread "
+                 f"{one * 1e3:.2f} ms; forming P_pi^T once: {build * 1e3:.1f} ms of the call) vs floor "
+                 f"{floor * 1e3:.2f} ms ({(read + written) / 2**20:.1f} MiB a step; {shown}; measured in this run, "
+                 f"the lower taken; ratio = floor / time, so {step / floor:.2f}x the floor); best of {ROUNDS[0]}"))
 
 
 def sparse_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
     T = 100
-    bw = bandwidths(repeat) if not quick else (0.0, 0.0)
+    bw = {n: bandwidths(repeat, n) for n in sorted({1, machine_cores()})} if not quick else {}
     cases: list[tuple[str, int, Callable[[], FiniteMDP]]] = [
         ("random successors", 1000, lambda: random_sparse_mdp(rng, 1000, 4, T, successors=10))]
     if not quick:
@@ -170,14 +192,22 @@ def sparse_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
                                                                                               m.rho0, pi, T)}
         for path in ("shared", "per_policy"):
             con[path] = partial(state_per_time, m, pi, product=path)
+        if S == 100_000:
+            con["engine, one thread"] = partial(_one_thread, m, pi)
         t = race(con, repeat if S <= 1000 else max(2, repeat // 2))
         faster = min(t["shared"], t["per_policy"])
         chosen = choose_product(m, 1, T)
         row(f"one policy, sparse S = {S:,}, 10 {kind}", t, "engine", "scipy.sparse P_pi loop",
-            f" ({chosen} chosen, {t[chosen] / faster:.2f}x the faster path)")
+            f" ({chosen} chosen, {t[chosen] / faster:.2f}x the faster path; threads chosen per product, up to "
+            f"{sparse_threads(m.nnz)}, the baseline on one)")
         if S == 100_000:
             floor_row(f"sparse S = 100,000, {kind}, against the memory-bandwidth floor (floor / time per step)",
-                      m, pi, t["engine"], bw)
+                      m, pi, t, bw)
+
+
+def _one_thread(m: FiniteMDP, pi: np.ndarray) -> np.ndarray:
+    with limited_threads(1):
+        return state_per_time(m, pi)
 
 
 def mdptoolbox_rows(rng: np.random.Generator, repeat: int) -> None:
@@ -274,7 +304,10 @@ def render(doc: dict[str, Any]) -> str:
              f"average {load[0]:.1f} at the start, {load[1]:.1f} at the end), Python {doc['python']}, numpy "
              f"{doc['numpy']}, scipy {doc['scipy']}, BLAS {doc['blas']}; every contender of a row in one process, "
              f"interleaved, best of the rounds the row states (--repeat {doc['repeat']}), answers asserted equal "
-             "to 1e-12 before timing.  Ratio > 1: the engine is faster; a row short of its goal says so.",
+             f"to 1e-12 before timing; sparse products of {doc.get('sparse_threads_min_nnz', 0):,} stored entries "
+             f"or more on one thread or on {doc.get('sparse_threads', 1)} (chosen per product by timing), the "
+             "bandwidth floor measured on both.  "
+             "Ratio > 1: the engine is faster; a row short of its goal says so.",
              "", "| work | engine vs baseline (> 1: engine faster) | times |", "|---|---|---|"]
     for r in doc["rows"]:
         ratio, target = r["ratio"], r["goal"]
@@ -310,7 +343,8 @@ def record(repeat: int, blas: list[str], load: tuple[float, float]) -> dict[str,
         names = [ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name")]
         cpu = names[0] if names else cpu
     return {"date": str(datetime.date.today()), "machine": f"{platform.machine()} {cpu}",
-            "cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
+            "cores": os.cpu_count(), "sparse_threads": machine_cores(), "sparse_threads_min_nnz": THREADED_MIN_NNZ,
+            "python": platform.python_version(), "numpy": np.__version__,
             "scipy": scipy.__version__, "blas": ", ".join(blas), "repeat": repeat, "load_average": list(load),
             "rows": [{"work": w, "ratio": None if not np.isfinite(x) else float(x), "goal": GOALS.get(w, 1.0),
                       "note": n} for w, x, n in ROWS]}

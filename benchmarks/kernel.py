@@ -108,29 +108,43 @@ def dense_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
         f" ({choose_product(m, n, T)} product)")
 
 
-def bandwidths(repeat: int, threads: int = 1) -> tuple[float, float]:
-    """(copy, read) bandwidth in bytes per second, best of ``repeat``, over ``threads`` threads, 256 MiB arrays.
+#: Each bandwidth measurement runs this many times in every round of the race it joins (it takes ~30 ms).
+STREAM_SAMPLES = 3
 
-    Copy: ``np.copyto`` counted as read + written bytes (STREAM's convention).  Read: the faster of a sum and
-    a dot product over one array (the product's matrix is read, not written, so its floor is a read stream).
-    With ``threads`` > 1 each thread streams its own slice (numpy releases the interpreter lock), in the pool
-    the sparse products use (``resources.thread_pool``), timed from the first start to the last end.
+
+def streams(threads: list[int]) -> tuple[dict[str, Callable[[], Any]], Callable[[dict[str, float]], dict]]:
+    """Bandwidth measurements to race beside the engine, and the function that reads (copy, read) from the times.
+
+    Copy: ``np.copyto`` of 256 MiB counted as read + written bytes (STREAM's convention).  Read: the faster of
+    a sum and a dot product over one 256 MiB array (the product's matrix is read, not written, so its floor is
+    a read stream).  On ``n`` > 1 threads each thread streams its own slice (numpy releases the interpreter
+    lock) in the pool the sparse products use (``resources.thread_pool``).  Raced with the engine, the floor
+    and the engine are timed under the same load; returns ``{n: (copy, read)}`` bytes per second.
     """
     a = np.ones(32 << 20)
     b = np.empty_like(a)
-    cuts = np.linspace(0, a.size, threads + 1).astype(int)
-    parts = [(a[lo:hi], b[lo:hi]) for lo, hi in zip(cuts[:-1], cuts[1:])]
-    pool = thread_pool(threads) if threads > 1 else None
+    con: dict[str, Callable[[], Any]] = {}
+    for n in threads:
+        cuts = np.linspace(0, a.size, n + 1).astype(int)
+        parts = [(a[lo:hi], b[lo:hi]) for lo, hi in zip(cuts[:-1], cuts[1:])]
+        pool = thread_pool(n) if n > 1 else None
 
-    def each(fn: Callable[[np.ndarray, np.ndarray], Any]) -> Callable[[], Any]:
-        if pool is None:
-            return lambda: fn(a, b)
-        return lambda: list(pool.map(lambda ab: fn(*ab), parts))
+        def each(fn: Callable[[np.ndarray, np.ndarray], Any], parts: list = parts, pool: Any = pool) -> Callable:
+            if pool is None:
+                return lambda: fn(a, b)
+            return lambda: list(pool.map(lambda ab: fn(*ab), parts))
 
-    copy = min(_timed(each(lambda x, y: np.copyto(y, x))) for _ in range(repeat))
-    read = min(min(_timed(each(lambda x, y: np.add.reduce(x))), _timed(each(lambda x, y: np.dot(x, x))))
-               for _ in range(repeat))
-    return 2 * a.nbytes / copy, a.nbytes / read
+        for k in range(STREAM_SAMPLES):
+            con[f"copy {n} {k}"] = each(lambda x, y: np.copyto(y, x))
+            con[f"sum {n} {k}"] = each(lambda x, y: np.add.reduce(x))
+            con[f"dot {n} {k}"] = each(lambda x, y: np.dot(x, x))
+
+    def read(t: dict[str, float]) -> dict[int, tuple[float, float]]:
+        def best(kind: str, n: int) -> float:
+            return min(t[f"{kind} {n} {k}"] for k in range(STREAM_SAMPLES))
+        return {n: (2 * a.nbytes / best("copy", n), a.nbytes / min(best("sum", n), best("dot", n))) for n in threads}
+
+    return con, read
 
 
 def _timed(fn: Callable[[], Any]) -> float:
@@ -176,7 +190,7 @@ def floor_row(work: str, m: FiniteMDP, pi: np.ndarray, t: dict[str, float],
 
 def sparse_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
     T = 100
-    bw = {n: bandwidths(repeat, n) for n in sorted({1, machine_cores()})} if not quick else {}
+    stream, bandwidths = streams(sorted({1, machine_cores()})) if not quick else ({}, lambda t: {})
     cases: list[tuple[str, int, Callable[[], FiniteMDP]]] = [
         ("random successors", 1000, lambda: random_sparse_mdp(rng, 1000, 4, T, successors=10))]
     if not quick:
@@ -194,7 +208,8 @@ def sparse_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
             con[path] = partial(state_per_time, m, pi, product=path)
         if S == 100_000:
             con["engine, one thread"] = partial(_one_thread, m, pi)
-        t = race(con, repeat if S <= 1000 else max(2, repeat // 2))
+            con.update(stream)  # the floor timed in the same rounds as the engine, under the same load
+        t = race(con, repeat)  # S = 100,000 too: best of --repeat, the floor's streams in the same rounds
         faster = min(t["shared"], t["per_policy"])
         chosen = choose_product(m, 1, T)
         row(f"one policy, sparse S = {S:,}, 10 {kind}", t, "engine", "scipy.sparse P_pi loop",
@@ -202,7 +217,7 @@ def sparse_rows(rng: np.random.Generator, repeat: int, quick: bool) -> None:
             f"{sparse_threads(m.nnz)}, the baseline on one)")
         if S == 100_000:
             floor_row(f"sparse S = 100,000, {kind}, against the memory-bandwidth floor (floor / time per step)",
-                      m, pi, t, bw)
+                      m, pi, t, bandwidths(t))
 
 
 def _one_thread(m: FiniteMDP, pi: np.ndarray) -> np.ndarray:

@@ -35,9 +35,9 @@ HUGE = [
 @pytest.mark.parametrize("args", HUGE, ids=[" ".join(a[:3]) + ("..." if len(a) > 3 else "") for a in HUGE])
 def test_work_that_cannot_fit_is_refused_fast(tmp_path, monkeypatch, args):
     monkeypatch.chdir(tmp_path)
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # this process's CPU (the command runs in it): a busy machine's wait is not work
     res = runner.invoke(app, list(args))
-    took = time.perf_counter() - t0
+    took = time.process_time() - t0
     lines = res.stderr.strip().splitlines()
     assert res.exit_code == 2 and len(lines) == 1, (res.exit_code, res.stderr[-500:])
     assert lines[0].startswith("error: ") and "would need about" in lines[0] and "memory limit" in lines[0]

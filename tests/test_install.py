@@ -47,7 +47,7 @@ def test_py_typed_ships():
 
 def test_the_files_a_newcomer_looks_for():
     lic = (ROOT / "LICENSE").read_text()
-    assert lic.startswith("MIT License") and PYPROJECT["project"]["license"] == {"text": "MIT"}
+    assert lic.startswith("MIT License") and PYPROJECT["project"]["license"] == "MIT"
     cff = (ROOT / "CITATION.cff").read_text()
     assert "cff-version: 1.2.0" in cff and "Imitation Learning as f-Divergence Minimization" in cff
     assert "preferred-citation:" in cff and "family-names: Srinivasa" in cff

@@ -15,7 +15,8 @@ import pytest
 
 from tabular_fdiv import FdivError
 from tabular_fdiv.mujoco.references import NO_REFERENCE, task_references
-from tabular_fdiv.mujoco.runlogs import CONVERGENCE_SLOPE_FRACTION, RESULT_MARGIN_SHARE, reading_of
+from tabular_fdiv.mujoco.runlogs import (CONVERGENCE_SLOPE_FRACTION, CROSSES_MARGIN, RESULT_MARGIN_SHARE, is_decided,
+                                         reading_of)
 from tabular_fdiv.margins import Margin
 from tabular_fdiv.paper.mujoco import alpha_ablation, compare_final_returns
 from tabular_fdiv_cli.app import app
@@ -52,10 +53,17 @@ def test_the_margin_is_the_convergence_rules_five_percent() -> None:
 def test_reading_of_clears_the_margin_on_each_side() -> None:
     m = Margin(0.0, 5.0, "5")
     assert reading_of(5.01, 6.0, "up", "down", "tie", m) == "up"
-    assert reading_of(4.99, 6.0, "up", "down", "tie", m) == "tie"
     assert reading_of(-6.0, -5.01, "up", "down", "tie", m) == "down"
-    assert reading_of(-6.0, -4.99, "up", "down", "tie", m) == "tie"
+    # a tie only where the whole interval lies within the margin (two one-sided tests) ...
+    assert reading_of(-4.99, 4.99, "up", "down", "tie", m) == "tie"
+    assert reading_of(-5.0, 5.0, "up", "down", "tie", m) == "tie"
+    # ... an interval across an edge of the margin is neither a difference nor a tie
+    assert reading_of(4.99, 6.0, "up", "down", "tie", m) == CROSSES_MARGIN
+    assert reading_of(-6.0, -4.99, "up", "down", "tie", m) == CROSSES_MARGIN
+    assert reading_of(-5.01, 0.0, "up", "down", "tie", m) == CROSSES_MARGIN
+    assert not is_decided(CROSSES_MARGIN) and is_decided("tie") and is_decided("up")
     assert reading_of(0.01, 0.02, "up", "down", "tie") == "up"  # no margin: against 0, as before
+    assert reading_of(-0.01, 0.02, "up", "down", "tie") == CROSSES_MARGIN  # and no tie can be shown
 
 
 @pytest.mark.parametrize(("gap", "reading"), [(4.0, "similar"), (6.0, "better"), (-4.0, "similar"),
@@ -153,14 +161,20 @@ def test_compare_on_the_committed_vanilla_ablation_counts_what_the_sweep_counted
     assert row["converged"] is True and row["margin"] == pytest.approx(0.05 * (-7.737541938728727 + 43.633119048101705))
 
 
-def test_the_committed_vanilla_reacher_rkl_gap_is_inside_the_margin() -> None:
-    """The 2.08-point gap (scores 0.91 against 0.97) lies within 5% of the 35.9-point range: a tie, not stuck."""
+def test_the_committed_vanilla_reacher_rkl_gap_crosses_the_margin() -> None:
+    """The 2.08-point gap (scores 0.91 against 0.97): its intervals reach across the margin's edge (5% of the
+    35.9-point range, 1.79), so three seeds show neither "stuck" nor a tie; JS's lies within it: a tie."""
     mj = ROOT / "results" / "mujoco"
     v = alpha_ablation(sorted((mj / "alpha0-vanilla" / "Reacher-v5").glob("*-seed*")), mj / "main",
                        vary=("shift", "imitation_scale"))
-    row = next(r for r in v["rows"] if r["divergence"] == "rkl")
+    rows = {r["divergence"]: r for r in v["rows"]}
+    row = rows["rkl"]
     assert row["difference"] == pytest.approx(2.08, abs=0.01) and row["margin"] == pytest.approx(1.795, abs=1e-3)
-    assert row["interval"][0] > 0 and row["reading"] == row["welch_reading"] == "similar"
+    assert 0 < row["interval"][0] < row["margin"] < row["interval"][1]
+    assert row["reading"] == row["welch_reading"] == CROSSES_MARGIN
+    js = rows["js"]
+    assert -js["margin"] <= js["interval"][0] and js["interval"][1] <= js["margin"] and js["reading"] == "similar"
+    assert v["verdict"] == "does not hold" and v["stuck_on"] == []  # the one decided pair is a tie
 
 
 def test_a_fifo_expert_config_is_refused_not_taken_for_new(tmp_path: Path) -> None:

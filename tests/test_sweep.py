@@ -21,7 +21,7 @@ from typer.testing import CliRunner
 
 from tabular_fdiv import FdivError
 from tabular_fdiv.mujoco.ray_sweep import expert_state, plan_sweep, run_state, run_sweep
-from tabular_fdiv.mujoco.runlogs import COLUMNS, final_return, interval_curves
+from tabular_fdiv.mujoco.runlogs import COLUMNS, CROSSES_MARGIN, final_return, interval_curves
 from tabular_fdiv.paper.mujoco import (PAPER_MUJOCO, REFERENCE_BUDGET, alpha_ablation, compare_final_returns,
                                        mujoco_verdict)
 from tabular_fdiv_cli.app import app
@@ -57,7 +57,7 @@ def results(tmp_path: Path) -> Path:
     root = tmp_path / "results"
     finals = {  # task: (rkl seeds, js seeds)
         "Hopper-v5": ([3000, 3100, 3050], [2000, 2100, 2050]),     # better, as the paper says
-        "Walker2d-v5": ([1000, 3000, 2000], [1500, 2500, 2100]),   # similar, as the paper says
+        "Walker2d-v5": ([2000, 2040, 2020], [2010, 2030, 2050]),   # similar (within its margin), as the paper says
         "Reacher-v5": ([-40, -42, -41], [-10, -11, -12]),          # worse: the paper says similar
         "Ant-v5": ([900], [500]),                                  # one seed: undecided
         "InvertedPendulum-v5": ([10, 11], [10, 11]),               # not in the paper
@@ -66,7 +66,15 @@ def results(tmp_path: Path) -> Path:
         for div, xs in (("rkl", rkl), ("js", js)):
             for s, f in enumerate(xs):
                 write_run(root / task / f"{div}-seed{s}", task, div, s, curve(float(f)))
+    write_expert(root, "Walker2d-v5", 4000.0, 0.0)  # margin 5% of 4000: 200
     return root
+
+
+def write_expert(root: Path, task: str, expert: float, random: float) -> None:
+    """``root/task/expert/expert.json``: the task's references, so its readings have a margin."""
+    (root / task / "expert").mkdir(parents=True, exist_ok=True)
+    (root / task / "expert" / "expert.json").write_text(json.dumps({"expert_return": expert,
+                                                                   "random_return": random}))
 
 
 def test_final_return_is_the_mean_of_the_last_tenth(tmp_path: Path) -> None:
@@ -85,7 +93,8 @@ def test_verdict_on_synthetic_logs(results: Path) -> None:
     lo, hi = rows["Hopper-v5"]["interval"]
     assert 900 <= lo < 1000 < hi <= 1100  # the bootstrap of 3 seeds each stays within the seeds' spread
     assert rows["Walker2d-v5"]["reading"] == "similar" and rows["Walker2d-v5"]["agrees"] is True
-    assert rows["Walker2d-v5"]["interval"][0] < 0 < rows["Walker2d-v5"]["interval"][1]
+    assert -200 <= rows["Walker2d-v5"]["interval"][0] < 0 < rows["Walker2d-v5"]["interval"][1] <= 200  # ±margin
+    assert rows["Walker2d-v5"]["margin"] == pytest.approx(200.0) and rows["Reacher-v5"]["margin"] == 0.0
     assert rows["Reacher-v5"]["reading"] == "worse" and rows["Reacher-v5"]["agrees"] is False
     assert rows["Ant-v5"]["reading"] == "undecided" and rows["Ant-v5"]["agrees"] is None  # no verdict from one seed
     assert rows["InvertedPendulum-v5"]["paper"] is None and rows["InvertedPendulum-v5"]["agrees"] is None
@@ -109,6 +118,7 @@ def test_verdict_holds_only_on_all_six_and_undecided_from_one_seed(tmp_path: Pat
         for div, xs in (("rkl", rkl), ("js", js)):
             for s, f in enumerate(xs):
                 write_run(root / task / f"{div}-seed{s}", f"{task}-v5", div, s, curve(float(f)))
+        write_expert(root, task, 100.0, 0.0)  # margin 5: the similar tasks' intervals lie within it
     assert mujoco_verdict(root)["verdict"] == "holds" and mujoco_verdict(root)["welch"]["verdict"] == "holds"
     one = tmp_path / "one"
     for div in ("rkl", "js"):
@@ -191,7 +201,7 @@ def test_mujoco_tables_and_ablation_claim_from_logs(tmp_path: Path) -> None:
 
     root = tmp_path / "mujoco"
     assert _mujoco_ablation_claim(root / "main")["verdict"] == "not run"
-    for div, (hi, lo) in {"rkl": ([100, 110], [10, 12]), "js": ([90, 95], [85, 99])}.items():
+    for div, (hi, lo) in {"rkl": ([100, 110], [10, 12]), "js": ([90, 95], [91, 94])}.items():
         for s in range(2):
             write_run(root / "main" / "Hopper-v5" / f"{div}-seed{s}", "Hopper-v5", div, s, curve(float(hi[s])))
             write_run(root / "alpha0" / "Hopper-v5" / f"{div}-seed{s}", "Hopper-v5", div, s, curve(float(lo[s])),
@@ -238,12 +248,12 @@ def test_welch_interval_against_a_hand_computation_and_the_bootstrap(tmp_path: P
         for s, f in enumerate(xs):
             write_run(root / "Hopper-v5" / f"{div}-seed{s}", "Hopper-v5", div, s, curve(float(f)))
     row = compare_final_returns(root)[0]
-    assert row["reading"] == "better" and row["welch_reading"] == "similar"
+    assert row["reading"] == "better" and row["welch_reading"] == CROSSES_MARGIN  # no references: no tie shown
     assert row["welch_interval"][0] < 0 < row["interval"][0] < row["interval"][1] < row["welch_interval"][1]
     v = mujoco_verdict(root)
     assert v["verdict"] == "partly" and v["holds_on"] == ["Hopper-v5"]  # better, as the paper says
-    assert v["welch"] == {"verdict": "does not hold", "holds_on": [], "differs_on": ["Hopper-v5"]}  # similar
-    assert "Welch t [" in v["measured"] and "similar (paper: better)" in v["measured"]
+    assert v["welch"] == {"verdict": "undecided", "holds_on": [], "differs_on": []}  # across the margin
+    assert "Welch t [" in v["measured"] and f"{CROSSES_MARGIN} (paper: better)" in v["measured"]
     # a row's interval does not depend on the other rows (one generator per row)
     for div in ("rkl", "js"):
         write_run(root / "Ant-v5" / f"{div}-seed0", "Ant-v5", div, 0, curve(1.0))

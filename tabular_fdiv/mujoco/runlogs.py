@@ -37,7 +37,8 @@ __all__ = ["PROGRESS", "COLUMNS", "EXTRA_COLUMNS", "load_curves", "load_config",
            "weighting_ratio", "weighting_phases", "DEFAULT_ALPHA", "check_reported",
            "EXPERT_ALGOS", "EXPERT_EVAL", "EXPERT_EVAL_COLUMNS", "REFERENCE_SOURCE", "EXPERT_REFERENCES",
            "EXPERT_STOP_FRACTION", "PLATEAU_EVALS", "PLATEAU_GAIN", "expert_stop", "LOG_MAX_BYTES",
-           "CONFIG_MAX_BYTES", "read_log_text", "check_folders", "RESULT_MARGIN_SHARE"]
+           "CONFIG_MAX_BYTES", "read_log_text", "check_folders", "RESULT_MARGIN_SHARE",
+           "CROSSES_MARGIN", "is_decided"]
 
 PROGRESS = "progress.csv"
 COLUMNS = ("steps", "mean_true_return", "discriminator_objective", "divergence_estimate")
@@ -294,13 +295,28 @@ def welch_interval(a: np.ndarray, b: np.ndarray, level: float) -> tuple[float, f
 RESULT_MARGIN_SHARE = 0.05
 
 
+#: The reading of an interval that reaches across an edge of the margin: neither beyond it nor inside it.
+CROSSES_MARGIN = "undecided (crosses the margin)"
+
+
 def reading_of(lo: float, hi: float, above: str, below: str, inside: str, margin: Margin | None = None) -> str:
     """``above`` where ``[lo, hi]`` lies above ``+margin`` (its ``abs``; ``None``: 0), ``below`` where it lies
-    below ``-margin``, else ``inside`` (a tie: a difference within the margin decides nothing)."""
+    below ``-margin``, ``inside`` where it lies within ``[-margin, +margin]`` (a tie, shown: the difference is
+    within the margin at the interval's level, two one-sided tests), else :data:`CROSSES_MARGIN`: the
+    interval reaches across an edge of the margin, so the data tell neither a difference nor a tie.  With no
+    margin (0) ``inside`` needs an interval of width 0: without a scale no tie is ever shown."""
     m = 0.0 if margin is None else margin.abs
     if compare_interval((lo, hi), m).order == "greater":
         return above
-    return below if compare_interval((lo, hi), -m).order == "less" else inside
+    if compare_interval((lo, hi), -m).order == "less":
+        return below
+    return inside if -m <= lo and hi <= m else CROSSES_MARGIN
+
+
+def is_decided(reading: str) -> bool:
+    """Whether a reading decides anything: every ``undecided ...`` reading (too few seeds, not converged, an
+    interval across the margin's edge) does not."""
+    return not str(reading).startswith("undecided")
 
 
 def difference_intervals(a: np.ndarray, b: np.ndarray, level: float, n_boot: int, rng: np.random.Generator,
@@ -324,9 +340,9 @@ def readings_text(r: dict[str, Any], fmt: Any) -> str:
     """``, margin ±m: [lo, hi] reading; Welch t [lo, hi] reading`` of a row (:func:`difference_intervals`), for
     ``measured`` lines."""
     lo, hi = r["interval"]
-    ci = f" [{fmt(lo)}, {fmt(hi)}]" if r["reading"] != "undecided" else ""
+    ci = f" [{fmt(lo)}, {fmt(hi)}]" if math.isfinite(lo) else ""
     wl, wh = r["welch_interval"]
-    welch = f"; Welch t [{fmt(wl)}, {fmt(wh)}] {r['welch_reading']}" if r["welch_reading"] != "undecided" else ""
+    welch = f"; Welch t [{fmt(wl)}, {fmt(wh)}] {r['welch_reading']}" if math.isfinite(wl) else ""
     m = r.get("margin") if ci else None
     margin = "" if m is None else ", margin 0 (no expert reference):" if m == 0 else f", margin ±{m:.3g}:"
     return f"{margin}{ci} {r['reading']}{welch}"

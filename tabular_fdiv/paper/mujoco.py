@@ -19,11 +19,12 @@ from typing import Any, Iterable
 import numpy as np
 
 from ..errors import FdivError
+from ..margins import Margin
 from ..mujoco.references import TaskReference, result_margin, task_references
 from ..mujoco.runlogs import (CONVERGENCE_SLOPE_FRACTION, CONVERGENCE_TAIL, GAIN_SHARE, RESULT_MARGIN_SHARE,
                               RESUME_KEYS, check_stats, convergence, difference_intervals, final_returns_by_task,
-                              find_runs, load_config, load_curves, mean_interval, readings_text, row_rng, run_dirs,
-                              steps_to_gain, task_key, welch_interval)
+                              find_runs, is_decided, load_config, load_curves, mean_interval, readings_text, row_rng,
+                              reading_of, run_dirs, steps_to_gain, task_key, welch_interval)
 
 __all__ = ["SETTINGS", "committed_results", "RESULTS_PACKAGE_DIR", "mujoco_markdown", "run_speeds", "expert_speeds",
            "PAPER_MUJOCO", "PAPER_BUDGET", "REFERENCE_BUDGET", "compare_final_returns", "compare_markdown",
@@ -73,8 +74,9 @@ def compare_final_returns(runs: str | Path | Iterable[str | Path], *, a: str = "
 
     ``runs`` is a results directory (every run below it) or a list of run
     directories.  ``reading`` is ``better`` (interval above ``+margin``),
-    ``worse`` (below ``-margin``), ``similar`` (reaching into the margin: a
-    tie, within ``margin``), or ``undecided`` where either side has fewer than
+    ``worse`` (below ``-margin``), ``similar`` (inside ``[-margin, +margin]``:
+    a tie, shown), ``undecided (crosses the margin)`` (across an edge of the
+    margin: neither), or ``undecided`` where either side has fewer than
     two seeds with a finite final return: no verdict from one seed.
     ``margin`` is :data:`~tabular_fdiv.mujoco.runlogs.RESULT_MARGIN_SHARE` of
     the task's ``|expert - random|`` (0 without references), ``margin_why``
@@ -138,9 +140,9 @@ def compare_final_returns(runs: str | Path | Iterable[str | Path], *, a: str = "
         runs_of = {k: sorted(by_run[task].get(k, [])) for k in (a, b)}
         _add_convergence(entry, runs_of, (a, b), ref)
         _add_steps_to_gain(entry, runs_of, a, b, fraction, level)
-        decided = entry["reading"] not in ("undecided", UNCONVERGED)
+        decided = is_decided(entry["reading"])
         entry["agrees"] = None if paper is None or not decided else entry["reading"] == paper
-        entry["welch_agrees"] = (None if paper is None or entry["welch_reading"] in ("undecided", UNCONVERGED)
+        entry["welch_agrees"] = (None if paper is None or not is_decided(entry["welch_reading"])
                                  else entry["welch_reading"] == paper)
         out.append(entry)
     return out
@@ -163,6 +165,13 @@ def _add_convergence(entry: dict[str, Any], runs_of: dict[str, list[tuple[int, P
         entry["reading"] = entry["welch_reading"] = UNCONVERGED
 
 
+#: Two mean weighting ratios within this share of the larger one are a tie (``weighting_comparison``).
+WEIGHTING_MARGIN_SHARE = 0.05
+#: Two mean steps-to-gain within this share of the task's least logged steps are a tie (the same 5% as
+#: :data:`~tabular_fdiv.mujoco.runlogs.RESULT_MARGIN_SHARE`; not tuned).
+STEPS_MARGIN_SHARE = 0.05
+
+
 def _add_steps_to_gain(entry: dict[str, Any], runs_of: dict[str, list[tuple[int, Path]]], a: str, b: str,
                        fraction: float, level: float) -> None:
     """``steps_to_gain`` per side (each seed's, the mean's interval) and ``steps_to_gain_difference`` (Welch's
@@ -172,6 +181,7 @@ def _add_steps_to_gain(entry: dict[str, Any], runs_of: dict[str, list[tuple[int,
         [float(x) for x in v if x is not None], level))} for k, v in speed.items()}
     sa = np.array([x for x in speed[a] if x is not None], dtype=float)
     sb = np.array([x for x in speed[b] if x is not None], dtype=float)
+    entry["steps_to_gain_margin"] = STEPS_MARGIN_SHARE * float(entry["steps"])
     entry["steps_to_gain_difference"] = (list(welch_interval(sa, sb, level)) if len(sa) > 1 and len(sb) > 1
                                          and (sa.std() + sb.std()) > 0 else [math.nan, math.nan])
 
@@ -233,8 +243,10 @@ def weighting_comparison(runs: str | Path | Iterable[str | Path], *, a: str = "r
     mean weighting ratio (:func:`~tabular_fdiv.mujoco.runlogs.weighting_ratio`: mean shifted imitation
     reward on expert pairs over that on learner pairs), the mean over seeds with a Student-t interval per
     divergence, and Welch's interval of ``a - b`` (``a`` upweights the expert's pairs more where it lies
-    above 0: ``reading`` ``higher``; ``lower`` below; ``similar`` containing 0; ``undecided`` with fewer
-    than two seeds a side).  Runs without ``weights.csv`` (logged before it existed) are left out and
+    above ``+margin``: ``reading`` ``higher``; ``lower`` below ``-margin``; ``similar`` within the margin;
+    ``undecided (crosses the margin)`` across an edge of it; ``undecided`` with fewer than two seeds a
+    side).  ``margin`` is :data:`WEIGHTING_MARGIN_SHARE` of the larger of the two mean ratios.  Runs without
+    ``weights.csv`` (logged before it existed) are left out and
     counted in ``without_weights``.  Raises :class:`FdivError` where no run has the log or a task lacks
     either side.
     """
@@ -267,10 +279,12 @@ def weighting_comparison(runs: str | Path | Iterable[str | Path], *, a: str = "r
                 m, lo, hi = mean_interval(xs[k].tolist(), level)
                 row[k] = {"seeds": [sd for sd, _ in seeds], "per_seed": [float(v[p]) for _, v in seeds],
                           "mean": m, "interval": [lo, hi]}
+            row["margin"] = WEIGHTING_MARGIN_SHARE * max(abs(row[a]["mean"]), abs(row[b]["mean"]))
             if len(xs[a]) > 1 and len(xs[b]) > 1 and (xs[a].std() + xs[b].std()) > 0:
                 lo, hi = welch_interval(xs[a], xs[b], level)
                 row["difference_interval"] = [lo, hi]
-                row["reading"] = "higher" if lo > 0 else ("lower" if hi < 0 else "similar")
+                row["reading"] = reading_of(lo, hi, "higher", "lower", "similar",
+                                            Margin(0.0, row["margin"], "5% of the larger mean ratio"))
             else:
                 row["difference_interval"] = [math.nan, math.nan]
                 row["reading"] = "undecided"
@@ -359,7 +373,7 @@ def _thresholds(row: dict[str, Any], dirs: dict[str, list[Path]], task: str, div
 def _judge_ablation(rows: list[dict[str, Any]], key: str) -> tuple[str, list[dict[str, Any]]]:
     """The ablation's verdict from the rows' ``key`` readings, and the rows that read ``stuck``; a row with an
     unconverged run on either side (:data:`UNCONVERGED`) decides nothing."""
-    decided = [r for r in rows if r[key] not in ("undecided", UNCONVERGED)]
+    decided = [r for r in rows if is_decided(r[key])]
     stuck = [r for r in decided if r[key] == "stuck"]
     if not rows:
         return "not run", stuck
@@ -392,7 +406,8 @@ def alpha_ablation(ablation: str | Path | Iterable[str | Path], baseline: str | 
     runs (the smaller alpha, 0 for the paper's) and the ``baseline`` runs (the larger, 0.2), and a
     percentile bootstrap interval (seeds resampled within each side) of mean baseline - mean ablation.
     ``reading``: ``stuck`` where the interval lies above ``+margin`` (the ablation ends lower, as the paper
-    says), ``higher`` below ``-margin``, ``similar`` where it reaches into the margin (a tie),
+    says), ``higher`` below ``-margin``, ``similar`` where it lies inside the margin (a tie, shown),
+    ``undecided (crosses the margin)`` across an edge of it,
     ``undecided`` with fewer than two seeds on either side, and ``undecided (not converged)`` where any run
     of either side has not converged (the
     same test as :func:`compare_final_returns`'; the budget's readings stay in ``reading_at_budget`` and
@@ -581,7 +596,8 @@ def compare_markdown(root: str | Path, *, seed: int = 0, references: Iterable[st
 _MARGIN_NOTE = ("Margin: {share:.0%} of the task's |expert − random| (the convergence rule's {share:.0%}; 0 where the "
                 "task has no expert reference: its expert.json, else the baseline's, else the runs' "
                 "convergence.json). A reading is {above} only where the interval lies above +margin, {below} only "
-                "where it lies below −margin; otherwise similar, a tie.")
+                "where it lies below −margin, similar (a tie) only where it lies within ±margin; an interval "
+                "across an edge of the margin is undecided.")
 
 
 def _margin_cell(r: dict[str, Any]) -> str:

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import FdivError
-from ..margins import compare_interval
+from ..margins import Margin
 from .claims import not_run
 
 __all__ = ["mujoco_row", "alpha_row", "weighting_row", "sluggish_row"]
@@ -50,13 +50,14 @@ def alpha_row(root: Path | None) -> dict[str, Any]:
     """Section 6.2's ablation: ``<root>/../alpha0`` (alpha = 0) against ``root`` (alpha = 0.2); stuck only where
     the interval clears the task's margin (:func:`~tabular_fdiv.paper.mujoco.alpha_ablation`)."""
     from ..mujoco.runlogs import find_runs
-    from .mujoco import UNCONVERGED, alpha_ablation
+    from ..mujoco.runlogs import is_decided
+    from .mujoco import alpha_ablation
 
     abl = None if root is None else Path(root).parent / "alpha0"
     if root is None or abl is None or not abl.is_dir() or not find_runs(abl) or not Path(root).is_dir():
         return not_run("no logged alpha = 0 runs beside the main sweep")
     v = alpha_ablation(abl, root)
-    decided = sum(r["reading"] not in ("undecided", UNCONVERGED) for r in v["rows"])
+    decided = sum(is_decided(r["reading"]) for r in v["rows"])
     return {"measured": v["measured"] + f"; budget {v['budget']:,} steps", "verdict": v["verdict"],
             "readings": {"total": len(v["rows"]), "holds": len(v["stuck_on"]), "decided": decided, "ties": 0},
             "where_holds": ", ".join(v["stuck_on"]) or "none", "default_reading": "imitation scale as run",
@@ -73,12 +74,16 @@ def _tally(rows: list[tuple[str, bool | None, bool]], default: str) -> dict[str,
             "outcomes": v["outcomes"]}
 
 
-def _decide(lo: float, hi: float) -> tuple[bool | None, bool]:
-    """(holds, tie) of "above 0" from a difference interval; a non-finite interval is undecided, not a tie."""
+def _decide(lo: float, hi: float, margin: float) -> tuple[bool | None, bool]:
+    """(holds, tie) of "above ``+margin``" from a difference interval
+    (:func:`~tabular_fdiv.mujoco.runlogs.reading_of`): within ``[-margin, +margin]`` a tie, across an edge
+    of it or non-finite undecided (neither holding nor a tie)."""
     if not (math.isfinite(lo) and math.isfinite(hi)):
         return None, False
-    c = compare_interval((lo, hi), 0.0)
-    return c.means("greater"), c.tie
+    from ..mujoco.runlogs import reading_of
+
+    r = reading_of(lo, hi, "above", "below", "inside", Margin(0.0, margin, "declared by the row"))
+    return {"above": True, "below": False}.get(r), r == "inside"
 
 
 def weighting_row(runs: list[Path]) -> dict[str, Any]:
@@ -98,7 +103,7 @@ def weighting_row(runs: list[Path]) -> dict[str, Any]:
     rows = []
     for r in last:
         lo, hi = r["difference_interval"]
-        rows.append((r["task"], *_decide(lo, hi)))
+        rows.append((r["task"], *_decide(lo, hi, r["margin"])))
     if not rows:
         return not_run("no task has weighting logs of both divergences")
     cells = "; ".join(f"{r['task']}: RKL {r['rkl']['mean']:.3g} vs JS {r['js']['mean']:.3g}, difference "
@@ -110,7 +115,8 @@ def weighting_row(runs: list[Path]) -> dict[str, Any]:
 
 def sluggish_row(runs: list[Path]) -> dict[str, Any]:
     """"slightly more sluggish (e.g. Ant)": per task, Welch's interval of RKL's minus JS's steps to reach 90% of
-    the run's own final gain (:func:`~tabular_fdiv.paper.mujoco.compare_final_returns`), above 0: slower."""
+    the run's own final gain (:func:`~tabular_fdiv.paper.mujoco.compare_final_returns`), above its margin
+    (:data:`~tabular_fdiv.paper.mujoco.STEPS_MARGIN_SHARE` of the task's steps): slower."""
     if not runs:
         return not_run("no logged runs found")
     from .mujoco import compare_final_returns
@@ -122,8 +128,9 @@ def sluggish_row(runs: list[Path]) -> dict[str, Any]:
     for e in entries:
         lo, hi = e["steps_to_gain_difference"]
         ok = math.isfinite(lo) and math.isfinite(hi)
-        rows.append((e["task"], *_decide(lo, hi)))
-        cells.append(f"{e['task']} RKL - JS [{lo:+,.0f}, {hi:+,.0f}] steps" if ok else f"{e['task']} undecided")
+        rows.append((e["task"], *_decide(lo, hi, e["steps_to_gain_margin"])))
+        cells.append(f"{e['task']} RKL - JS [{lo:+,.0f}, {hi:+,.0f}] steps (margin ±{e['steps_to_gain_margin']:,.0f})"
+                     if ok else f"{e['task']} undecided")
     default = next((t for t, _, _ in rows if t.startswith("Ant")), rows[0][0])
     return {"measured": "steps to 90% of each run's own final gain, Welch 95% over seeds: " + "; ".join(cells),
             **_tally(rows, default)}

@@ -413,7 +413,7 @@ def render_reproduce(report: dict[str, Any], console: Console) -> None:
     table.add_column("readings", overflow="fold", max_width=10)
     table.add_column("verdict", overflow="fold", max_width=16)
     colour = {"holds": "green", "holds under the default reading": "green", "partly": "yellow",
-              "does not hold": "red", "not run": "dim", "undecided (quick)": "dim"}
+              "does not hold": "red", "not run": "dim", "undecided": "dim"}
     for c in report["claims"]:
         r = c["readings"]
         table.add_row(c["id"], c["where"], _short(c["measured"], MEASURED_CHARS),

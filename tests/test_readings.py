@@ -249,8 +249,8 @@ def test_verdict_over_readings_is_computed_from_the_outcomes():
     assert v(True, False)["verdict"] == "holds under the default reading"
     assert v(False, True)["verdict"] == "partly"
     assert v(False, False)["verdict"] == "does not hold"
-    assert v(None, None)["verdict"] == "undecided (quick)"
-    assert v(None, False)["verdict"] == "undecided (quick)"
+    assert v(None, None)["verdict"] == "undecided"
+    assert v(None, False)["verdict"] == "undecided"
     r = v(False, True, True)
     assert r["readings"] == {"total": 3, "holds": 2, "decided": 3, "ties": 0} and r["where"] == ["r=1", "r=2"]
     with pytest.raises(ValueError):

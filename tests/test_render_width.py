@@ -25,7 +25,7 @@ def _claim(cid: str, verdict: str) -> dict[str, Any]:
 
 
 def _report() -> dict[str, Any]:
-    verdicts = ("holds", "holds under the default reading", "partly", "does not hold", "not run", "undecided (quick)")
+    verdicts = ("holds", "holds under the default reading", "partly", "does not hold", "not run", "undecided")
     return {"figures": [{"id": "h2", "paths": ["/a/rather/long/path/to/the/reproduction/folder/quick/"
                                                  "h2-true-vs-estimated.png", "/a/rather/long/path/h2.pdf"]}],
             "report_html": "/a/rather/long/path/to/the/reproduction/folder/quick/report.html",

@@ -11,7 +11,8 @@ claim's verdict, computed and never typed:
 * ``partly``: not under the default, under some other;
 * ``does not hold``: under none;
 * ``undecided (tie)``: the default reading is a tie and no reading holds;
-* ``undecided (quick)``: the default reading was not decided and no reading decides it either way.
+* ``undecided``: the default reading was not decided and no reading decides it either way (a quick run
+  too short to tell, sampled intervals that reach across their margins).
 
 with ``readings: {"total", "holds", "decided", "ties"}`` and the list of readings under which it holds.
 
@@ -31,7 +32,7 @@ __all__ = ["Outcome", "verdict", "VERDICTS", "reading_label", "grid"]
 
 #: Every verdict :func:`verdict` can give.
 VERDICTS = ("holds", "holds under the default reading", "partly", "does not hold", "undecided (tie)",
-            "undecided (quick)")
+            "undecided")
 
 
 @dataclass(frozen=True)
@@ -101,7 +102,7 @@ def verdict(outcomes: Iterable[Outcome | Mapping[str, Any]]) -> dict[str, Any]:
     if d.holds is None and not held and d.tie:
         v = "undecided (tie)"
     elif d.holds is None and not decided:
-        v = "undecided (quick)"
+        v = "undecided"
     elif len(held) == len(outs):
         v = "holds"
     elif d.holds:
@@ -109,7 +110,7 @@ def verdict(outcomes: Iterable[Outcome | Mapping[str, Any]]) -> dict[str, Any]:
     elif held:
         v = "partly"
     elif d.holds is None:
-        v = "undecided (quick)"
+        v = "undecided"
     else:
         v = "does not hold"
     return {"verdict": v, "readings": {"total": len(outs), "holds": len(held), "decided": len(decided),

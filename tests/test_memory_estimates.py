@@ -94,6 +94,10 @@ def _measure(argv: list[str]) -> tuple[int, float, list[tuple[str, float, str]],
 def warm() -> None:
     """Import and cache what every command needs once, so one-off imports do not count as a command's peak."""
     for args in ("enumerate --env bandit --json", "optimize --env bandit --divergence tv --json",
+                 # the convex programs' first solve (cvxpy's cone paths, the solver) once, so a case run alone
+                 # (-k, or first on its worker) measures its program, not those imports (0.39 alone before)
+                 "optimize --env bandit --divergence kl --class stochastic --time-indexed --json",
+                 "optimize --env bandit --divergence js --class stochastic --time-indexed --json",
                  "estimate --env bandit --samples 10 --repeats 2 --json", "landscape --env bandit --points 8 --json",
                  "train --env bandit --algo rkl-vim --iterations 2 --json",
                  "h3 --env bandit --seeds 2 --iterations 2 --json", "sweep --env bandit --steps 2 --json",

@@ -46,6 +46,7 @@ from ..policy import ProductClass
 from ..problems.record import Problem
 from .evaluate import divergence_table, level_distributions
 from .programs import (
+    receive_outcome,
     MASS_TINY,
     CLARABEL_SETTINGS,
     SOLVERS,
@@ -415,15 +416,10 @@ def _search_in_worker(problem: Problem, d: Divergence, rtol: float, solver: str 
     last: Certificate | None = None
     try:
         while True:
-            left = deadline - time.perf_counter()
-            if left <= 0 or not recv.poll(left):
+            got = receive_outcome(recv, deadline, "certify: the search's worker process")
+            if got is None:
                 break
-            try:
-                kind, payload = recv.recv()
-            except EOFError:  # the worker ended without a result (killed from outside)
-                raise FdivError("certify: the search's worker process ended without a result") from None
-            if kind == "error":
-                raise payload
+            kind, payload = got
             if kind == "final":
                 return replace(payload, seconds=time.perf_counter() - start)
             last = payload

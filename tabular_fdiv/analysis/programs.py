@@ -62,6 +62,7 @@ __all__ = [
     "CLARABEL_SETTINGS",
     "product_class_of",
     "send_outcome",
+    "receive_outcome",
 ]
 
 #: Solvers tried in order (a solver that fails or returns an inaccurate status hands over to the next).
@@ -554,19 +555,27 @@ def forked_call(fn: Any, time_limit: float) -> tuple[bool, Any]:
     proc.start()
     send.close()
     try:
-        left = deadline - time.perf_counter()
-        if left <= 0 or not recv.poll(left):
-            return False, None
-        try:
-            kind, payload = recv.recv()
-        except EOFError:  # the worker ended without a result (killed from outside)
-            raise FdivError("the worker process ended without a result") from None
-        if kind == "error":
-            raise payload
-        return True, payload
+        got = receive_outcome(recv, deadline, "the worker process")
+        return (False, None) if got is None else (True, got[1])
     finally:
         stop_worker(proc)
         recv.close()
+
+
+def receive_outcome(recv: Any, deadline: float, who: str) -> tuple[str, Any] | None:
+    """The next ``(kind, payload)`` a worker sent through :func:`send_outcome`, or ``None`` when ``deadline``
+    (a ``time.perf_counter()`` value) passes first; an ``error`` it sent is raised here, and a worker that
+    ended without a message raises :class:`FdivError` naming ``who``."""
+    left = deadline - time.perf_counter()
+    if left <= 0 or not recv.poll(left):
+        return None
+    try:
+        kind, payload = recv.recv()
+    except EOFError:  # the worker ended without a result (killed from outside)
+        raise FdivError(f"{who} ended without a result") from None
+    if kind == "error":
+        raise payload
+    return kind, payload
 
 
 def stop_worker(proc: Any) -> None:
